@@ -1,0 +1,14 @@
+"""flagenv.physics: the solver core.  Imports numpy and scipy only, never gymnasium."""
+from .bem import CycleResult, PhaseResult, RigidBEM
+from .errors import ConvergenceError, NearContactError, SolverError
+from .params import SwimmerParams
+
+__all__ = [
+    "SwimmerParams",
+    "RigidBEM",
+    "PhaseResult",
+    "CycleResult",
+    "NearContactError",
+    "SolverError",
+    "ConvergenceError",
+]

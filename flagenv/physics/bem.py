@@ -1,0 +1,211 @@
+"""Rigid-hair boundary-element swimmer: one linear solve per phase.
+
+At each phase t the body-frame shape and its deformation velocity u_s are
+prescribed (``geometry.body_state``).  The unknowns are the nodal tractions t
+exerted on the fluid (paper Eq. (A10), T = -T_d) and the rigid-body velocity
+ξ of the body frame.  With R the (2N × n_r) matrix of rigid modes and
+M the consistent mass matrix (paper Eq. (A11)):
+
+    G t - R ξ = u_s          no-slip at every node   (paper Eq. (A10))
+    Rᵀ (M ⊗ I) t = 0         zero net force (and torque) on the swimmer
+
+Rigid modes by kinematics:
+
+* ``paper``: ξ = (U,), translation in x only; the y-motion is prescribed.
+* ``free`` (finite domain): ξ = (U, V, Ω) about the flagellum's centroid.
+* ``free`` (periodic domain): ξ = (U, V); a torque per period has no meaning
+  for an infinite sheet.
+
+The mean dissipated power is P = ∫ f·u ds = tᵀ (M ⊗ I) u over the whole body,
+which Stokes flow makes positive.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from .errors import SolverError
+from .geometry import body_state, build_topology, element_endpoints, mass_matrix
+from .kernels import make_kernel
+from .params import SwimmerParams
+from .quadrature import assemble, element_integrals
+
+
+@dataclass
+class PhaseResult:
+    """The solution at one phase.
+
+    U, V: body-frame rigid velocity [λ/T]; Omega: angular velocity [rad/T].
+    traction: (N, 2) force per length exerted on the fluid [μ λ/T / λ].
+    pos: (N, 2) node positions [λ]; vel: (N, 2) node velocities in the lab
+    frame [λ/T].  power: ∫ f·u ds [μ λ²/T²].
+    """
+
+    t: float
+    U: float
+    V: float
+    Omega: float
+    power: float
+    traction: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+
+
+@dataclass
+class CycleResult:
+    """Cycle averages over ``phases`` equally spaced phases (the trapezoid rule
+    on a periodic function, spectrally accurate in the number of phases)."""
+
+    params: SwimmerParams
+    U: float
+    V: float
+    Omega: float
+    power: float
+    U_t: np.ndarray
+    V_t: np.ndarray
+    Omega_t: np.ndarray
+    power_t: np.ndarray
+    wall_time_s: float
+    counters: dict = field(default_factory=dict)
+
+
+def rigid_modes(pos: np.ndarray, mode: str, periodic: bool, center: np.ndarray):
+    """(2N × n_r) matrix of rigid-body velocity modes at node positions."""
+    n = pos.shape[0]
+    cols = []
+    ex = np.zeros((n, 2))
+    ex[:, 0] = 1.0
+    cols.append(ex.ravel())
+    if mode == "free":
+        ey = np.zeros((n, 2))
+        ey[:, 1] = 1.0
+        cols.append(ey.ravel())
+        if not periodic:
+            rot = np.stack([-(pos[:, 1] - center[1]), pos[:, 0] - center[0]], axis=1)
+            cols.append(rot.ravel())
+    return np.stack(cols, axis=1)
+
+
+class RigidBEM:
+    """Stokeslet boundary-element solver for a flagellum with rigid hairs.
+
+    Counters (scipy-style): ``nassemble`` matrix assemblies, ``nlu`` LU
+    factorisations, ``nsolve`` triangular solves.
+    """
+
+    def __init__(self, params: SwimmerParams):
+        self.params = params
+        self.topo = build_topology(params)
+        self.kernel = make_kernel(self.topo.period)
+        self.periodic = self.topo.period is not None
+        self.nassemble = 0
+        self.nlu = 0
+        self.nsolve = 0
+        self.quad_stats = {}
+
+    # -- building blocks -------------------------------------------------
+    def single_layer(self, pos: np.ndarray) -> np.ndarray:
+        """Dense G (2N × 2N) at node positions ``pos``."""
+        topo = self.topo
+        a, b = element_endpoints(topo, pos)
+        J, self.quad_stats = element_integrals(
+            pos, np.arange(topo.n_nodes), a, b, topo.elems, self.kernel, context=f"{self.params}"
+        )
+        self.nassemble += 1
+        return assemble(J, topo.elems, topo.n_nodes)
+
+    def center(self, pos: np.ndarray) -> np.ndarray:
+        return pos[self.topo.flag_nodes].mean(axis=0)
+
+    def system(self, pos: np.ndarray):
+        """The saddle-point matrix [[G, -R], [Rᵀ M, 0]] and its pieces."""
+        G = self.single_layer(pos)
+        R = rigid_modes(pos, self.params.mode, self.periodic, self.center(pos))
+        Mb = mass_matrix(self.topo, pos)
+        n2 = G.shape[0]
+        nr = R.shape[1]
+        # (M ⊗ I) acting on interleaved vectors
+        MR = np.empty_like(R)
+        MR[0::2] = Mb @ R[0::2]
+        MR[1::2] = Mb @ R[1::2]
+        S = np.zeros((n2 + nr, n2 + nr))
+        S[:n2, :n2] = G
+        S[:n2, n2:] = -R
+        S[n2:, :n2] = MR.T
+        return S, R, Mb
+
+    def solve_state(self, t: float, pos: np.ndarray, vel_shape: np.ndarray) -> PhaseResult:
+        """Solve at given node positions and shape velocities (body frame)."""
+        S, R, Mb = self.system(pos)
+        n2 = 2 * pos.shape[0]
+        rhs = np.zeros(S.shape[0])
+        rhs[:n2] = vel_shape.ravel()
+        try:
+            lu = sla.lu_factor(S, check_finite=True)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            raise SolverError(f"LU factorisation failed at t={t}: {exc}", t=t, params=self.params) from exc
+        self.nlu += 1
+        z = sla.lu_solve(lu, rhs)
+        self.nsolve += 1
+        if not np.all(np.isfinite(z)):
+            raise SolverError(f"non-finite solution at t={t} for {self.params}", t=t, params=self.params)
+        trac = z[:n2].reshape(-1, 2)
+        xi = z[n2:]
+        vel_lab = vel_shape + (R @ xi).reshape(-1, 2)
+        power = float(trac[:, 0] @ (Mb @ vel_lab[:, 0]) + trac[:, 1] @ (Mb @ vel_lab[:, 1]))
+        U = float(xi[0])
+        V = float(xi[1]) if xi.size > 1 else 0.0
+        Om = float(xi[2]) if xi.size > 2 else 0.0
+        return PhaseResult(t=t, U=U, V=V, Omega=Om, power=power, traction=trac, pos=pos, vel=vel_lab)
+
+    # -- public interface ------------------------------------------------
+    def solve_phase(self, t: float) -> PhaseResult:
+        """Solve at phase t [T] (rigid hairs, prescribed kinematics)."""
+        pos, vel = body_state(self.params, self.topo, t)
+        return self.solve_state(t, pos, vel)
+
+    def cycle(self, progress: bool = False) -> CycleResult:
+        """Cycle-averaged U, V, Ω and power over ``params.phases`` phases."""
+        p = self.params
+        t0 = time.perf_counter()
+        ts = np.arange(p.phases) / p.phases
+        it = ts
+        if progress:
+            from tqdm import tqdm
+
+            it = tqdm(ts, desc="phases", leave=False)
+        res = [self.solve_phase(float(t)) for t in it]
+        U_t = np.array([r.U for r in res])
+        V_t = np.array([r.V for r in res])
+        O_t = np.array([r.Omega for r in res])
+        P_t = np.array([r.power for r in res])
+        wall = time.perf_counter() - t0
+        return CycleResult(
+            params=p,
+            U=float(U_t.mean()),
+            V=float(V_t.mean()),
+            Omega=float(O_t.mean()),
+            power=float(P_t.mean()),
+            U_t=U_t,
+            V_t=V_t,
+            Omega_t=O_t,
+            power_t=P_t,
+            wall_time_s=wall,
+            counters={"nassemble": self.nassemble, "nlu": self.nlu, "nsolve": self.nsolve},
+        )
+
+    def field_velocity(self, phase: PhaseResult, points: np.ndarray) -> np.ndarray:
+        """Fluid velocity [λ/T] at field points (M, 2) [λ], lab frame at rest
+        at infinity, from the phase's tractions: u(x) = ∫ G f ds."""
+        points = np.atleast_2d(np.asarray(points, dtype=float))
+        if not np.all(np.isfinite(points)):
+            raise ValueError("points must be finite")
+        a, b = element_endpoints(self.topo, phase.pos)
+        J, _ = element_integrals(
+            points, -np.ones(points.shape[0], dtype=int), a, b, self.topo.elems, self.kernel, context="field point"
+        )
+        Gf = assemble(J, self.topo.elems, self.topo.n_nodes)
+        return (Gf @ phase.traction.ravel()).reshape(-1, 2)

@@ -1,0 +1,23 @@
+"""Exceptions raised by the physics core.
+
+Each carries enough of the state in its message (and attributes) to reproduce
+the failure; none is ever swallowed into a silent result.
+"""
+from __future__ import annotations
+
+
+class NearContactError(ValueError):
+    """Two elements that are not neighbours come closer than the quadrature can
+    integrate accurately (or an element has collapsed)."""
+
+
+class SolverError(RuntimeError):
+    """A solve produced non-finite numbers or an ill-conditioned system."""
+
+    def __init__(self, message: str, **state):
+        super().__init__(message)
+        self.state = state
+
+
+class ConvergenceError(SolverError):
+    """An iteration (Newton, cycle-to-cycle) did not reach its tolerance."""

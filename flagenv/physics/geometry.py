@@ -1,0 +1,208 @@
+"""Mesh of line elements over the flagellum and its mastigonemes, and the
+prescribed (rigid-hair) kinematics.
+
+All beams form one graph of straight two-node elements.  A mastigoneme root is
+the flagellum node at the hair's material coordinate: the upper and the lower
+hair share it (paper Fig. 2, hairs on both sides, s from -H to H).
+
+Kinematics (paper Eq. (1) and the text after Eq. (1)):
+
+    flagellum:     x = X,   y = A sin(ωt - kX),           ω = 2π/T, k = 2π/λ
+    tangent angle: θ = arctan(∂y/∂X)
+    mastigoneme:   x = X_j - s sin θ,   y = y(X_j) + s cos θ,   s ∈ [-H, H]
+
+These positions are in the body frame.  The rigid-body motion of the frame
+(U, V, Ω) is found by the solver.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import SwimmerParams
+
+OMEGA = 2.0 * math.pi  # ω [1/T]
+K_WAVE = 2.0 * math.pi  # k [1/λ]
+
+
+@dataclass(frozen=True)
+class Topology:
+    """Connectivity of the node graph; independent of time.
+
+    Attributes:
+        X: (n_flag,) material coordinate of each flagellum node [λ].
+        flag_nodes: (n_flag,) node ids of the flagellum, in order of X.
+        hair_roots: (n_hairs,) flagellum node id of each hair root.
+        hair_nodes: (n_hairs, 2, n_per_hair+1) node ids along each hair,
+            side 0 = upper (s > 0), side 1 = lower (s < 0); index 0 is the root.
+        hair_s: (n_per_hair+1,) distance from the root of each hair node [λ].
+        elems: (M, 2) node ids of every element.
+        elem_shift: (M, 2) offset [λ] added to the second node's position
+            (non-zero only for the element that wraps round a periodic cell).
+        period: the periodic cell length [λ], or None in free space.
+        n_nodes: total node count.
+    """
+
+    X: np.ndarray
+    flag_nodes: np.ndarray
+    hair_roots: np.ndarray
+    hair_X: np.ndarray
+    hair_nodes: np.ndarray
+    hair_s: np.ndarray
+    elems: np.ndarray
+    elem_shift: np.ndarray
+    period: float | None
+    n_nodes: int
+
+    @property
+    def n_flag(self) -> int:
+        return int(self.flag_nodes.size)
+
+    @property
+    def is_hair(self) -> np.ndarray:
+        mask = np.zeros(self.n_nodes, dtype=bool)
+        mask[self.n_flag:] = True
+        return mask
+
+
+def hair_root_positions(p: SwimmerParams) -> np.ndarray:
+    """Material coordinates X_j [λ] of the mastigoneme roots, spaced ΔS = λ/Nm
+    and centred on the flagellum (at (j + 1/2) ΔS when Nm·L is whole)."""
+    n = p.n_hairs
+    if n == 0:
+        return np.zeros(0)
+    ds = 1.0 / p.Nm
+    x0 = 0.5 * (p.L - (n - 1) * ds)
+    return x0 + ds * np.arange(n)
+
+
+def build_topology(p: SwimmerParams) -> Topology:
+    """Build the node graph for ``p``.
+
+    The flagellum is cut at the hair roots, and each piece is divided into
+    ceil(length · n_per_wavelength) equal elements, so that every root is a
+    node and the mesh is nearly uniform.
+    """
+    periodic = p.domain == "periodic"
+    roots_X = hair_root_positions(p)
+    breaks = np.concatenate([[0.0], roots_X, [p.L]])
+    pieces = []
+    for a, b in zip(breaks[:-1], breaks[1:]):
+        n = max(1, math.ceil((b - a) * p.n_per_wavelength - 1e-9))
+        pieces.append(np.linspace(a, b, n + 1)[:-1])
+    X = np.concatenate(pieces)
+    if not periodic:
+        X = np.append(X, p.L)
+    n_flag = X.size
+    flag_nodes = np.arange(n_flag)
+    elems = [np.stack([flag_nodes[:-1], flag_nodes[1:]], axis=1)]
+    shifts = [np.zeros((n_flag - 1, 2))]
+    if periodic:
+        elems.append(np.array([[n_flag - 1, 0]]))
+        shifts.append(np.array([[p.L, 0.0]]))
+
+    n_hairs = roots_X.size
+    nh = p.n_per_hair
+    hair_roots = np.array([int(np.argmin(np.abs(X - xr))) for xr in roots_X], dtype=int)
+    if n_hairs:
+        assert np.allclose(X[hair_roots], roots_X, atol=1e-12)
+    hair_nodes = np.zeros((n_hairs, 2, nh + 1), dtype=int)
+    next_id = n_flag
+    for j in range(n_hairs):
+        for side in range(2):
+            hair_nodes[j, side, 0] = hair_roots[j]
+            hair_nodes[j, side, 1:] = np.arange(next_id, next_id + nh)
+            next_id += nh
+            ids = hair_nodes[j, side]
+            elems.append(np.stack([ids[:-1], ids[1:]], axis=1))
+            shifts.append(np.zeros((nh, 2)))
+    return Topology(
+        X=X,
+        flag_nodes=flag_nodes,
+        hair_roots=hair_roots,
+        hair_X=roots_X,
+        hair_nodes=hair_nodes,
+        hair_s=np.linspace(0.0, p.H, nh + 1),
+        elems=np.concatenate(elems, axis=0).astype(int),
+        elem_shift=np.concatenate(shifts, axis=0),
+        period=float(p.L) if periodic else None,
+        n_nodes=next_id,
+    )
+
+
+def wave(p: SwimmerParams, X: np.ndarray, t: float):
+    """The prescribed travelling wave, paper Eq. (1), and its derivatives.
+
+    Returns (y, dy/dt, dy/dX, d²y/dXdt, d²y/dX²) at material points X and time t.
+    """
+    phase = OMEGA * t - K_WAVE * X
+    s, c = np.sin(phase), np.cos(phase)
+    y = p.A * s
+    y_t = p.A * OMEGA * c  # [λ/T]
+    y_X = -p.A * K_WAVE * c
+    y_Xt = p.A * K_WAVE * OMEGA * s
+    y_XX = -p.A * K_WAVE**2 * s
+    return y, y_t, y_X, y_Xt, y_XX
+
+
+def root_frames(p: SwimmerParams, topo: Topology, t: float):
+    """Position [λ], tangent angle θ [rad] and angular rate dθ/dt [rad/T] of
+    the flagellum at each mastigoneme root (body frame).  A clamped hair
+    leaves its root along the normal, at angle θ + 90°."""
+    Xr = topo.hair_X
+    y, y_t, y_X, y_Xt, _ = wave(p, Xr, t)
+    theta = np.arctan(y_X)
+    theta_t = y_Xt / (1.0 + y_X**2)
+    pos = np.stack([Xr, y], axis=1)
+    vel = np.stack([np.zeros_like(Xr), y_t], axis=1)
+    return pos, vel, theta, theta_t
+
+
+def body_state(p: SwimmerParams, topo: Topology, t: float):
+    """Node positions and shape velocities in the body frame at time t, with
+    rigid mastigonemes clamped perpendicular to the local tangent.
+
+    Returns:
+        pos: (n_nodes, 2) [λ]
+        vel: (n_nodes, 2) [λ/T], the deformation velocity (rigid-body part
+            excluded).
+    """
+    pos = np.zeros((topo.n_nodes, 2))
+    vel = np.zeros((topo.n_nodes, 2))
+    y, y_t, *_ = wave(p, topo.X, t)
+    pos[topo.flag_nodes, 0] = topo.X
+    pos[topo.flag_nodes, 1] = y
+    vel[topo.flag_nodes, 1] = y_t
+    if topo.hair_nodes.size:
+        rpos, rvel, theta, theta_t = root_frames(p, topo, t)
+        normal = np.stack([-np.sin(theta), np.cos(theta)], axis=1)  # (n_hairs, 2)
+        dnormal = -theta_t[:, None] * np.stack([np.cos(theta), np.sin(theta)], axis=1)
+        for side, sign in ((0, 1.0), (1, -1.0)):
+            ids = topo.hair_nodes[:, side, 1:]  # (n_hairs, nh)
+            s = sign * topo.hair_s[1:]  # (nh,)
+            pos[ids] = rpos[:, None, :] + s[None, :, None] * normal[:, None, :]
+            vel[ids] = rvel[:, None, :] + s[None, :, None] * dnormal[:, None, :]
+    return pos, vel
+
+
+def element_endpoints(topo: Topology, pos: np.ndarray):
+    """(M, 2) start and end coordinates of every element (periodic wrap applied)."""
+    a = pos[topo.elems[:, 0]]
+    b = pos[topo.elems[:, 1]] + topo.elem_shift
+    return a, b
+
+
+def mass_matrix(topo: Topology, pos: np.ndarray):
+    """Consistent mass matrix M_ab = ∫ N_a N_b ds of the linear traction
+    interpolation (paper Eq. (A11)), as a scipy sparse (n_nodes × n_nodes)."""
+    import scipy.sparse as sp
+
+    a, b = element_endpoints(topo, pos)
+    le = np.linalg.norm(b - a, axis=1)
+    i, j = topo.elems[:, 0], topo.elems[:, 1]
+    rows = np.concatenate([i, j, i, j])
+    cols = np.concatenate([i, j, j, i])
+    vals = np.concatenate([le / 3, le / 3, le / 6, le / 6])
+    return sp.csr_matrix((vals, (rows, cols)), shape=(topo.n_nodes, topo.n_nodes))

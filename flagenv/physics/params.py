@@ -1,0 +1,133 @@
+"""Swimmer parameters and their validation.
+
+Units throughout the physics core: lengths in wavelengths λ, times in beat
+periods T, viscosity μ = 1.  Velocities are then in units of the wave speed
+c = λ/T and forces per unit depth in μλ/T.  ``flagenv.physics.units``
+converts to SI at the edges.
+
+Dimensionless groups (paper, section "Dimensional analysis"):
+
+* A* = A/λ   wave amplitude
+* L* = L/λ   flagellum length
+* H* = H/λ   mastigoneme height (each side of the flagellum)
+* Nm = λ/ΔS  mastigonemes per wavelength
+* Fm = 12 μ k A ω H³ / (E h³)   flexibility number (flexible hairs only)
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+MODES = ("paper", "free")
+DOMAINS = ("finite", "periodic")
+
+
+def _check_finite(name: str, value: float) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+
+
+def _check_range(name: str, value: float, lo: float, hi: float, *, lo_open: bool = False) -> None:
+    _check_finite(name, value)
+    bad_lo = value <= lo if lo_open else value < lo
+    if bad_lo or value > hi:
+        lb = "(" if lo_open else "["
+        raise ValueError(f"{name}={value!r} is outside the allowed range {lb}{lo}, {hi}]")
+
+
+def _check_int(name: str, value: int, lo: int, hi: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int):
+        if isinstance(value, float) and value.is_integer():
+            raise ValueError(f"{name} must be an integer, got float {value!r}")
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if value < lo or value > hi:
+        raise ValueError(f"{name}={value!r} is outside the allowed range [{lo}, {hi}]")
+
+
+@dataclass(frozen=True)
+class SwimmerParams:
+    """A flagellum with (optionally) rigid mastigonemes, and its discretisation.
+
+    Physical parameters (dimensionless, see module docstring):
+        A: wave amplitude A* [λ], 0 < A <= 0.25.
+        L: flagellum length L* [λ].  In the periodic domain L is the period
+           and must be a whole number of wavelengths.
+        H: mastigoneme height H* [λ] on each side; 0 means a smooth flagellum.
+        Nm: mastigonemes per wavelength (per side pair); 0 means smooth.
+        mode: "paper" (material points move in y only, free x-translation with
+            the x-force balanced) or "free" (force- and torque-free rigid-body
+            motion of the body-frame shape).
+        domain: "finite" (free space) or "periodic" (infinite flagellum of
+            period L with the periodic Stokeslet).
+
+    Resolution:
+        n_per_wavelength: flagellum elements per wavelength.
+        n_per_hair: elements along each hair (each side).
+        phases: phases per beat cycle used for cycle averages.
+    """
+
+    A: float = 0.05
+    L: float = 1.0
+    H: float = 0.0
+    Nm: int = 0
+    mode: str = "paper"
+    domain: str = "finite"
+    n_per_wavelength: int = 64
+    n_per_hair: int = 4
+    phases: int = 32
+
+    def __post_init__(self) -> None:
+        _check_range("A", self.A, 0.0, 0.25, lo_open=True)
+        _check_range("L", self.L, 0.0, 50.0, lo_open=True)
+        _check_range("H", self.H, 0.0, 1.0)
+        _check_int("Nm", self.Nm, 0, 256)
+        if self.mode not in MODES:
+            raise ValueError(f"mode={self.mode!r} is not one of {MODES}")
+        if self.domain not in DOMAINS:
+            raise ValueError(f"domain={self.domain!r} is not one of {DOMAINS}")
+        _check_int("n_per_wavelength", self.n_per_wavelength, 4, 4096)
+        _check_int("n_per_hair", self.n_per_hair, 1, 256)
+        _check_int("phases", self.phases, 1, 100000)
+        if self.domain == "periodic" and abs(self.L - round(self.L)) > 1e-12:
+            raise ValueError(f"L={self.L!r}: the periodic domain needs a whole number of wavelengths")
+        # A chord of the wave must resolve its curvature: the sagitta error of a
+        # straight element on y = A sin(kx) is ~ A k² h² / 8.  Demand that the
+        # element length h = 1/n is below a quarter of the local radius of
+        # curvature at the crest, 1/(A k²).
+        k = 2.0 * math.pi
+        h = 1.0 / self.n_per_wavelength
+        if h * self.A * k * k > 0.25:
+            n_min = math.ceil(4.0 * self.A * k * k)
+            raise ValueError(
+                f"n_per_wavelength={self.n_per_wavelength} is too coarse for A={self.A}: "
+                f"need n_per_wavelength >= {n_min} (element length below a quarter of the crest's radius of curvature)"
+            )
+        if self.has_hairs:
+            n_hairs = self.Nm * self.L
+            if self.domain == "periodic" and abs(n_hairs - round(n_hairs)) > 1e-9:
+                raise ValueError(
+                    f"Nm*L={n_hairs!r} must be a whole number in the periodic domain (Nm={self.Nm}, L={self.L})"
+                )
+            if math.floor(n_hairs + 1e-9) < 1:
+                raise ValueError(f"Nm*L={n_hairs!r} leaves no room for a mastigoneme (Nm={self.Nm}, L={self.L})")
+
+    @property
+    def has_hairs(self) -> bool:
+        return self.H > 0.0 and self.Nm > 0
+
+    @property
+    def n_hairs(self) -> int:
+        return int(math.floor(self.Nm * self.L + 1e-9)) if self.has_hairs else 0
+
+    def smooth(self) -> "SwimmerParams":
+        """The same swimmer with the mastigonemes removed (for U* = U/U_smooth)."""
+        return dataclasses.replace(self, H=0.0, Nm=0)
+
+    def replace(self, **changes) -> "SwimmerParams":
+        return dataclasses.replace(self, **changes)
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
