@@ -31,7 +31,7 @@ from .errors import SolverError
 from .geometry import body_state, build_topology, element_endpoints, mass_matrix
 from .kernels import make_kernel
 from .params import SwimmerParams
-from .quadrature import assemble, element_integrals
+from .quadrature import single_layer_matrix
 
 
 @dataclass
@@ -96,8 +96,9 @@ class RigidBEM:
     factorisations, ``nsolve`` triangular solves.
     """
 
-    def __init__(self, params: SwimmerParams):
+    def __init__(self, params: SwimmerParams, *, backend: str | None = None):
         self.params = params
+        self.backend = backend
         self.topo = build_topology(params)
         self.kernel = make_kernel(self.topo.period)
         self.periodic = self.topo.period is not None
@@ -111,11 +112,12 @@ class RigidBEM:
         """Dense G (2N × 2N) at node positions ``pos``."""
         topo = self.topo
         a, b = element_endpoints(topo, pos)
-        J, self.quad_stats = element_integrals(
-            pos, np.arange(topo.n_nodes), a, b, topo.elems, self.kernel, context=f"{self.params}"
+        G, self.quad_stats = single_layer_matrix(
+            pos, np.arange(topo.n_nodes), a, b, topo.elems, topo.n_nodes, self.kernel,
+            backend=self.backend, context=f"{self.params}",
         )
         self.nassemble += 1
-        return assemble(J, topo.elems, topo.n_nodes)
+        return G
 
     def center(self, pos: np.ndarray) -> np.ndarray:
         return pos[self.topo.flag_nodes].mean(axis=0)
@@ -204,8 +206,8 @@ class RigidBEM:
         if not np.all(np.isfinite(points)):
             raise ValueError("points must be finite")
         a, b = element_endpoints(self.topo, phase.pos)
-        J, _ = element_integrals(
-            points, -np.ones(points.shape[0], dtype=int), a, b, self.topo.elems, self.kernel, context="field point"
+        Gf, _ = single_layer_matrix(
+            points, -np.ones(points.shape[0], dtype=int), a, b, self.topo.elems, self.topo.n_nodes, self.kernel,
+            backend=self.backend, context="field point",
         )
-        Gf = assemble(J, self.topo.elems, self.topo.n_nodes)
         return (Gf @ phase.traction.ravel()).reshape(-1, 2)

@@ -183,3 +183,59 @@ def assemble(J, elems, n_nodes):
     G[1::2, 1::2] = blocks[2]
     G *= _INV_4PI
     return G
+
+
+def _numba_available() -> bool:
+    try:
+        import numba  # noqa: F401
+    except ImportError:  # pragma: no cover - numba is a core dependency
+        return False
+    return True
+
+
+BACKEND = "numba" if _numba_available() else "numpy"
+
+
+def single_layer_matrix(targets, target_nodes, a, b, elems, n_nodes, kernel, *, backend=None, context="geometry"):
+    """Dense single-layer matrix G (2T × 2N), u(x_i) = G t, by the rules in
+    the module docstring.  ``backend`` is "numba" (compiled, fused scatter) or
+    "numpy" (the vectorised reference); both give the same numbers.
+
+    Returns (G, stats) with stats the counts of touching / near / far pairs.
+    """
+    backend = backend or BACKEND
+    if backend == "numpy":
+        J, stats = element_integrals(targets, target_nodes, a, b, elems, kernel, context=context)
+        return assemble(J, elems, n_nodes), stats
+    if backend != "numba":
+        raise ValueError(f"backend={backend!r} is not one of ('numba', 'numpy')")
+    from ._assembly_numba import assemble_numba
+
+    le = np.hypot(*(b - a).T)
+    if np.any(le <= 0):
+        raise NearContactError(f"{context}: an element has zero length")
+    xf, wf = gauss01(N_FAR)
+    xn, wn = gauss01(N_NEAR)
+    xt, wt = gauss01(N_TOUCH)
+    period = -1.0 if kernel.period is None else float(kernel.period)
+    G, worst, worst_e, counts = assemble_numba(
+        np.ascontiguousarray(targets, dtype=float),
+        np.ascontiguousarray(target_nodes, dtype=np.int64),
+        np.ascontiguousarray(a, dtype=float),
+        np.ascontiguousarray(b, dtype=float),
+        np.ascontiguousarray(elems, dtype=np.int64),
+        int(n_nodes),
+        period,
+        xf, wf, xn, wn, xt, wt,
+        FAR_RATIO, PANEL_RATIO, MIN_RATIO,
+    )
+    if worst.size and worst.min() < MIN_RATIO:
+        i = int(np.argmin(worst))
+        e = int(worst_e[i])
+        raise NearContactError(
+            f"{context}: a target at {np.round(targets[i], 5).tolist()} lies {worst[i] * le[e]:.3g} λ from "
+            f"element {e} of length {le[e]:.3g} λ (ratio {worst[i]:.2g} < {MIN_RATIO}); "
+            "near-contact below the quadrature's reach"
+        )
+    tot = counts.sum(axis=0)
+    return G, {"touching": int(tot[0]), "near": int(tot[1]), "far": int(tot[2])}

@@ -1,0 +1,213 @@
+"""The ``flagenv`` command line.
+
+    flagenv velocity --A 0.05 --L 1 --H 0.125 --Nm 16 --mode paper --domain finite --phases 32 --json
+    flagenv sweep --vary H=0:0.25:11 [--vary A=0.025,0.05,0.1] --csv out.csv --plot out.png
+
+Bad input gives a one-line message on stderr and exit code 2, never a
+traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import itertools
+import json
+import math
+import sys
+
+import numpy as np
+
+from .physics.errors import NearContactError, SolverError
+from .physics.params import DOMAINS, MODES, SwimmerParams
+from .physics.solve import FIDELITIES, swimming_velocity
+
+SWEEPABLE = {"A": float, "L": float, "H": float, "Nm": int, "Fm": float, "n_per_wavelength": int,
+             "n_per_hair": int, "phases": int}
+
+
+class CLIError(Exception):
+    pass
+
+
+def _add_swimmer_args(ap: argparse.ArgumentParser) -> None:
+    g = ap.add_argument_group("swimmer (units: λ, T)")
+    g.add_argument("--A", type=float, default=0.05, help="wave amplitude A* = A/λ (default 0.05)")
+    g.add_argument("--L", type=float, default=1.0, help="flagellum length L* = L/λ (default 1)")
+    g.add_argument("--H", type=float, default=0.0, help="mastigoneme height H* = H/λ (default 0: smooth)")
+    g.add_argument("--Nm", type=int, default=16, help="mastigonemes per wavelength (default 16)")
+    g.add_argument("--mode", default="paper", help=f"kinematics, one of {MODES}")
+    g.add_argument("--domain", default="finite", help=f"one of {DOMAINS}")
+    g.add_argument("--Fm", type=float, default=None, help="flexibility number; > 0 selects the FSI solver")
+    g.add_argument("--fidelity", default=None, help=f"one of {FIDELITIES} (default: fsi if Fm > 0 else bem)")
+    r = ap.add_argument_group("resolution")
+    r.add_argument("--phases", type=int, default=32, help="phases per beat cycle (default 32)")
+    r.add_argument("--n-per-wavelength", type=int, default=64, help="flagellum elements per wavelength (default 64)")
+    r.add_argument("--n-per-hair", type=int, default=4, help="elements per mastigoneme side (default 4)")
+
+
+def _params_from(ns: dict) -> SwimmerParams:
+    H = ns["H"]
+    Nm = ns["Nm"] if H > 0 else 0
+    return SwimmerParams(A=ns["A"], L=ns["L"], H=H, Nm=Nm, mode=ns["mode"], domain=ns["domain"],
+                         n_per_wavelength=ns["n_per_wavelength"], n_per_hair=ns["n_per_hair"],
+                         phases=ns["phases"])
+
+
+def _solve(ns: dict, progress: bool = False) -> dict:
+    p = _params_from(ns)
+    opts = {}
+    if ns.get("Fm") is not None:
+        _finite("Fm", ns["Fm"])
+        if ns["Fm"] < 0:
+            raise ValueError(f"Fm={ns['Fm']} must be >= 0 (0 means rigid)")
+        opts["Fm"] = ns["Fm"]
+    fid = ns.get("fidelity")
+    if fid is None and ns.get("Fm") == 0:
+        fid = "bem"
+    if fid in ("bem", "rft", "envelope"):
+        opts.pop("Fm", None)
+    return swimming_velocity(p, fid, progress=progress, **opts)
+
+
+def _finite(name, v):
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v}")
+
+
+def cmd_velocity(args) -> int:
+    out = _solve(vars(args), progress=not args.json and sys.stderr.isatty())
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    rows = [
+        ("U", out["U"], "λ/T  (+x = wave direction)"),
+        ("U_smooth", out["U_smooth"], "λ/T"),
+        ("U*", out["U_star"], "U/U_smooth"),
+        ("V", out["V"], "λ/T"),
+        ("Omega", out["Omega"], "rad/T"),
+        ("power", out["power"], "μλ²/T²"),
+        ("wall time", out["wall_time_s"], "s"),
+    ]
+    print(f"fidelity={out['fidelity']} mode={out['mode']} domain={out['domain']} A*={out['A']} L*={out['L']} "
+          f"H*={out['H']} Nm={out['Nm']}  (n/λ={out['n_per_wavelength']}, n/hair={out['n_per_hair']}, "
+          f"phases={out['phases']})")
+    for name, val, unit in rows:
+        print(f"  {name:<10s} {val: .6e}  {unit}")
+    return 0
+
+
+def _parse_vary(spec: str):
+    """NAME=a:b:n (n points from a to b) or NAME=v1,v2,..."""
+    if "=" not in spec:
+        raise CLIError(f"--vary {spec!r}: expected NAME=start:stop:count or NAME=v1,v2,...")
+    name, vals = spec.split("=", 1)
+    if name not in SWEEPABLE:
+        raise CLIError(f"--vary {name!r}: can sweep one of {sorted(SWEEPABLE)}")
+    cast = SWEEPABLE[name]
+    try:
+        if ":" in vals:
+            a, b, n = vals.split(":")
+            values = np.linspace(float(a), float(b), int(n))
+        else:
+            values = [float(v) for v in vals.split(",")]
+    except ValueError as exc:
+        raise CLIError(f"--vary {spec!r}: {exc}") from None
+    if cast is int:
+        if any(abs(v - round(v)) > 1e-12 for v in values):
+            raise CLIError(f"--vary {name}: values must be integers")
+        values = [int(round(v)) for v in values]
+    else:
+        values = [float(v) for v in values]
+    if not values:
+        raise CLIError(f"--vary {spec!r}: no values")
+    return name, values
+
+
+def cmd_sweep(args) -> int:
+    from tqdm import tqdm
+
+    if not 1 <= len(args.vary) <= 2:
+        raise CLIError("give --vary once or twice (one or two swept parameters)")
+    axes = [_parse_vary(v) for v in args.vary]
+    if len(axes) == 2 and axes[0][0] == axes[1][0]:
+        raise CLIError("the two --vary parameters must differ")
+    base = vars(args)
+    grid = list(itertools.product(*[vals for _, vals in axes]))
+    rows = []
+    for point in tqdm(grid, desc="sweep", disable=args.quiet):
+        ns = dict(base)
+        for (name, _), v in zip(axes, point):
+            ns[name] = v
+        rows.append(_solve(ns))
+    keys = list(rows[0].keys())
+    with open(args.csv, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    if not args.quiet:
+        print(f"wrote {len(rows)} rows to {args.csv}")
+    if args.plot:
+        _plot_sweep(rows, axes, args.plot, args.y)
+        if not args.quiet:
+            print(f"wrote {args.plot}")
+    return 0
+
+
+def _plot_sweep(rows, axes, path, ykey):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    x_name = axes[0][0]
+    if len(axes) == 1:
+        ax.plot([r[x_name] for r in rows], [r[ykey] for r in rows], "o-")
+    else:
+        z_name = axes[1][0]
+        for z in axes[1][1]:
+            sel = [r for r in rows if r[z_name] == z]
+            ax.plot([r[x_name] for r in sel], [r[ykey] for r in sel], "o-", label=f"{z_name}={z:g}")
+        ax.legend()
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel(x_name)
+    ax.set_ylabel(ykey)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="flagenv", description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    v = sub.add_parser("velocity", help="cycle-averaged swimming velocity of one swimmer")
+    _add_swimmer_args(v)
+    v.add_argument("--json", action="store_true", help="print one JSON object")
+    v.set_defaults(func=cmd_velocity)
+    s = sub.add_parser("sweep", help="grid over one or two parameters, written as CSV (and a plot)")
+    _add_swimmer_args(s)
+    s.add_argument("--vary", action="append", default=[], metavar="NAME=a:b:n|v1,v2",
+                   help=f"swept parameter, one of {sorted(SWEEPABLE)}; give once or twice")
+    s.add_argument("--csv", default="sweep.csv", help="output CSV path (default sweep.csv)")
+    s.add_argument("--plot", default=None, help="optional PNG path")
+    s.add_argument("--y", default="U", help="column to plot (default U)")
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(func=cmd_sweep)
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        return args.func(args)
+    except (CLIError, ValueError, NearContactError, SolverError) as exc:
+        print(f"flagenv: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("flagenv: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,153 @@
+"""Compiled single-layer assembly: the same rules as ``quadrature.py``
+(closed-form touching integrals, composite Gauss for near pairs, N_FAR-point
+Gauss for far pairs), fused with the scatter into G so that no (T × M × q)
+temporaries are made.  ``tests/physics/test_quadrature.py`` checks it against
+the numpy reference to round-off; ``scripts/bench_core.py`` measures both.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+_INV_4PI = 1.0 / (4.0 * math.pi)
+
+
+@nb.njit(cache=True, inline="always")
+def _kernel(dx, dy, period, kper, regular_only):
+    """4πμ G at (dx, dy); period <= 0 means free space (see kernels.py)."""
+    gxx = 0.0
+    gxy = 0.0
+    gyy = 0.0
+    if period <= 0.0 or regular_only:
+        r2 = dx * dx + dy * dy
+        lr = 0.5 * math.log(r2)
+        gxx = -lr + dx * dx / r2
+        gxy = dx * dy / r2
+        gyy = -lr + dy * dy / r2
+        if period <= 0.0:
+            return gxx, gxy, gyy
+    ay = abs(kper * dy)
+    q = math.exp(-ay)
+    omq = -math.expm1(-ay)
+    sh = math.sin(0.5 * kper * dx)
+    den = omq * omq + 4.0 * q * sh * sh
+    phi = 0.5 * ay + 0.5 * math.log(den)
+    phx = kper * q * math.sin(kper * dx) / den
+    sgn = 1.0 if dy > 0 else (-1.0 if dy < 0 else 0.0)
+    phy = 0.5 * kper * sgn * (1.0 - q * q) / den
+    kxx = -phi - dy * phy + 1.0
+    kxy = dy * phx
+    kyy = -phi + dy * phy
+    if regular_only:
+        return kxx - gxx, kxy - gxy, kyy - gyy
+    return kxx, kxy, kyy
+
+
+@nb.njit(cache=True, inline="always")
+def _gauss_sum(tx, ty, ax, ay, bx, by, le, xs, ws, panels, period, kper, regular_only, out):
+    """Add ∫ K N_a L_e dξ and ∫ K N_b L_e dξ (composite rule) into out[0:6]."""
+    nq = xs.size
+    ex = bx - ax
+    ey = by - ay
+    for m in range(panels):
+        for qi in range(nq):
+            xi = (m + xs[qi]) / panels
+            w = ws[qi] / panels * le
+            kxx, kxy, kyy = _kernel(tx - ax - xi * ex, ty - ay - xi * ey, period, kper, regular_only)
+            wa = w * (1.0 - xi)
+            wb = w * xi
+            out[0] += wa * kxx
+            out[1] += wa * kxy
+            out[2] += wa * kyy
+            out[3] += wb * kxx
+            out[4] += wb * kxy
+            out[5] += wb * kyy
+
+
+@nb.njit(cache=True, parallel=True)
+def assemble_numba(targets, target_nodes, a, b, elems, n_nodes, period,
+                   x_far, w_far, x_near, w_near, x_touch, w_touch,
+                   far_ratio, panel_ratio, min_ratio):
+    """Dense G (2T × 2N) and the smallest distance ratio of any near pair
+    (or the offending pair when it falls below min_ratio: returned as
+    (ratio, i, e) for the caller to raise)."""
+    T = targets.shape[0]
+    M = a.shape[0]
+    G = np.zeros((2 * T, 2 * n_nodes))
+    kper = 2.0 * math.pi / period if period > 0 else 0.0
+    worst = np.full(T, np.inf)
+    worst_e = np.full(T, -1)
+    counts = np.zeros((T, 3), dtype=np.int64)
+    for i in nb.prange(T):
+        buf = np.zeros(6)
+        for e in range(M):
+            ax = a[e, 0]
+            ay = a[e, 1]
+            bx = b[e, 0]
+            by = b[e, 1]
+            ex = bx - ax
+            ey = by - ay
+            le = math.sqrt(ex * ex + ey * ey)
+            tx = targets[i, 0]
+            ty = targets[i, 1]
+            if period > 0:
+                mid = 0.5 * (ax + bx)
+                d = tx - mid
+                tx = mid + d - period * np.round(d / period)
+            na = elems[e, 0]
+            nbn = elems[e, 1]
+            tn = target_nodes[i]
+            for c in range(6):
+                buf[c] = 0.0
+            if tn == na or tn == nbn:
+                counts[i, 0] += 1
+                lg = math.log(le)
+                near_int = le * (-0.5 * lg + 0.75)
+                far_int = le * (-0.5 * lg + 0.25)
+                la = near_int if tn == na else far_int
+                lb = far_int if tn == na else near_int
+                tx_ = ex / le
+                ty_ = ey / le
+                half = 0.5 * le
+                buf[0] = la + half * tx_ * tx_
+                buf[1] = half * tx_ * ty_
+                buf[2] = la + half * ty_ * ty_
+                buf[3] = lb + half * tx_ * tx_
+                buf[4] = half * tx_ * ty_
+                buf[5] = lb + half * ty_ * ty_
+                if period > 0:
+                    _gauss_sum(tx, ty, ax, ay, bx, by, le, x_touch, w_touch, 1, period, kper, True, buf)
+            else:
+                l2 = le * le
+                tau = ((tx - ax) * ex + (ty - ay) * ey) / l2
+                tau = min(1.0, max(0.0, tau))
+                qx = tx - ax - tau * ex
+                qy = ty - ay - tau * ey
+                ratio = math.sqrt(qx * qx + qy * qy) / le
+                if ratio >= far_ratio:
+                    counts[i, 2] += 1
+                    _gauss_sum(tx, ty, ax, ay, bx, by, le, x_far, w_far, 1, period, kper, False, buf)
+                else:
+                    counts[i, 1] += 1
+                    if ratio < worst[i]:
+                        worst[i] = ratio
+                        worst_e[i] = e
+                    if ratio < min_ratio:
+                        continue
+                    panels = 1
+                    if ratio < panel_ratio:
+                        panels = 1 << int(math.ceil(math.log2(panel_ratio / ratio)))
+                    _gauss_sum(tx, ty, ax, ay, bx, by, le, x_near, w_near, panels, period, kper, False, buf)
+            r0 = 2 * i
+            G[r0, 2 * na] += buf[0]
+            G[r0, 2 * na + 1] += buf[1]
+            G[r0 + 1, 2 * na] += buf[1]
+            G[r0 + 1, 2 * na + 1] += buf[2]
+            G[r0, 2 * nbn] += buf[3]
+            G[r0, 2 * nbn + 1] += buf[4]
+            G[r0 + 1, 2 * nbn] += buf[4]
+            G[r0 + 1, 2 * nbn + 1] += buf[5]
+    G *= _INV_4PI
+    return G, worst, worst_e, counts

@@ -1,0 +1,264 @@
+"""2D Euler–Bernoulli beam elements for the mastigonemes (paper Appendix,
+Eqs. (A1)–(A8)), in a corotational form of the updated-Lagrangian method.
+
+Units: lengths [λ], forces per unit depth [μλ/T], bending rigidity EI per unit
+depth [μλ³/T], axial rigidity EA = E h per unit depth [μλ/T].
+
+Element
+-------
+Each element joins two nodes with degrees of freedom d_e = (x1, y1, θ1, x2,
+y2, θ2): node positions [λ] and the absolute angle of the beam's tangent at
+the node [rad].  The paper writes the element in the frame of its deformed
+configuration (updated Lagrangian, Eq. (A7): "the domain of integration was
+chosen to be the deformed configuration") with the axial displacement u
+interpolated linearly and the transverse displacement v by cubic Hermite
+polynomials (Eq. (A6)), and the Lagrange strain of Eq. (A2),
+
+    ε = du/dx + ½ (dv/dx)² ,       κ = d²v/dx² .
+
+We take that local frame to be the element's current chord (angle β, length
+l; reference length l0).  In the chord frame the transverse nodal
+displacements vanish, v1 = v2 = 0, and the only local unknowns are
+
+    u   = l - l0                          (axial stretch, linear field)
+    φ_i = θ_i - θ_i⁰ - (β - β⁰)           (nodal rotations relative to the chord)
+
+With the Hermite field v(x) = l0 (φ1 H₂(ξ) + φ2 H₄(ξ)) the strain measures of
+Eq. (A2) integrate in closed form:
+
+    ε  = u/l0 + (1/l0)∫ ½ v'² dx = u/l0 + (2φ1² - φ1φ2 + 2φ2²)/30
+    ∫ EI κ² dx = (EI/l0) (4φ1² + 4φ1φ2 + 4φ2²)
+
+so that the element energy is Π = ½ EA l0 ε² + ½ (EI/l0) φᵀ[[4,2],[2,4]]φ.
+Differentiating once gives the internal force of Eq. (A7),
+f_int = ∫(P Buᵀ + M Cvᵀ) dx with P = EA ε, and twice the tangent of Eq. (A7),
+
+    K_e = ∫(Eh BuᵀBu + EI CvᵀCv + P BvᵀBv) dx ,
+
+in local coordinates: Eh BuᵀBu → EA l0 g gᵀ with g = ∂ε/∂q, EI CvᵀCv →
+(EI/l0)[[4,2],[2,4]], and the geometric stiffness P∫BvᵀBv dx restricted to the
+rotation dofs → (P l0/30)[[4,-1],[-1,4]], which is exactly the rotational
+block of the standard cubic-Hermite geometric stiffness (P/30l)·[[36, 3l, …]].
+Its transverse-translation block (P/l)[[1,-1],[-1,1]] (the "string" term)
+and the coupling terms come from the rotation of the chord frame itself,
+the second derivatives of u and β with respect to d_e below.  This is the
+corotational (Crisfield's "shallow-arch") element: the updated-Lagrangian
+element of Eq. (A7) re-based on the current chord at every Newton iteration
+instead of at every time step, so the two coincide as the rotation within an
+increment → 0, while the corotational form stays exact for arbitrarily large
+rigid rotations of the element (needed at Fm → 0, where a hair turns rigidly
+by up to ±arctan(kA) each beat).  ``tests/physics/test_beam.py`` checks the
+tangent against finite differences of the internal force, the linear limit
+against PL³/(3EI), and large deflections against the elastica.
+
+Chain
+-----
+A mastigoneme is a chain of n elements with node 0 clamped (position and
+tangent angle prescribed by the root frame).  ``BeamChain`` assembles the
+internal force F_int and the tangent K_t of Eq. (A8) for the 3n free dofs
+(x_i, y_i, θ_i), i = 1..n.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def wrap_angle(a):
+    """Map angles [rad] to (-π, π]."""
+    return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
+
+
+def element_state(p1, p2, th1, th2, l0, beta0, th10, th20, EA, EI):
+    """Internal force and consistent tangent of corotational beam elements.
+
+    All arguments broadcast over a leading element axis (shape (m,) or (m, 2)
+    for positions).
+
+    Args:
+        p1, p2: (m, 2) current end-node positions [λ].
+        th1, th2: (m,) current nodal tangent angles [rad].
+        l0: (m,) reference length [λ]; beta0: (m,) reference chord angle [rad];
+        th10, th20: (m,) reference nodal angles [rad] (= beta0 for a beam that
+            is straight when unloaded).
+        EA: axial rigidity E h per unit depth [μλ/T]; EI: bending rigidity per
+            unit depth [μλ³/T] (scalars or (m,)).
+
+    Returns:
+        f: (m, 6) internal nodal forces [μλ/T] and moments [μλ²/T] on the
+            dofs (x1, y1, θ1, x2, y2, θ2) (the f_int of Eq. (A7)).
+        K: (m, 6, 6) tangent ∂f/∂d_e (the K_e of Eq. (A7)).
+        P: (m,) axial force EA ε [μλ/T]; M1, M2: (m,) end moments [μλ²/T].
+    """
+    p1 = np.asarray(p1, dtype=float)
+    p2 = np.asarray(p2, dtype=float)
+    dx = p2[:, 0] - p1[:, 0]
+    dy = p2[:, 1] - p1[:, 1]
+    l = np.hypot(dx, dy)
+    if np.any(~(l > 0)):
+        raise ValueError("a beam element has collapsed to zero length")
+    c, s = dx / l, dy / l
+    beta = np.arctan2(dy, dx)
+    rot = wrap_angle(beta - beta0)
+    ph1 = wrap_angle(th1 - th10 - rot)
+    ph2 = wrap_angle(th2 - th20 - rot)
+    u = l - l0
+
+    # local generalised coordinates q = (u, φ1, φ2)
+    eps = u / l0 + (2.0 * ph1 * ph1 - ph1 * ph2 + 2.0 * ph2 * ph2) / 30.0
+    P = EA * eps
+    g = np.stack([1.0 / l0, (4.0 * ph1 - ph2) / 30.0, (4.0 * ph2 - ph1) / 30.0], axis=1)  # ∂ε/∂q
+    kb = EI / l0
+    M1 = kb * (4.0 * ph1 + 2.0 * ph2)
+    M2 = kb * (2.0 * ph1 + 4.0 * ph2)
+    fq = np.stack([P, P * l0 * g[:, 1] + M1, P * l0 * g[:, 2] + M2], axis=1)
+
+    m = l.size
+    Kq = np.broadcast_to(EA * l0, (m,))[:, None, None] * g[:, :, None] * g[:, None, :]
+    geo = P * l0 / 30.0  # geometric stiffness P ∫Bvᵀ Bv dx, rotation block
+    Kq[:, 1, 1] += 4.0 * kb + 4.0 * geo
+    Kq[:, 1, 2] += 2.0 * kb - geo
+    Kq[:, 2, 1] += 2.0 * kb - geo
+    Kq[:, 2, 2] += 4.0 * kb + 4.0 * geo
+
+    zero = np.zeros(m)
+    one = np.ones(m)
+    r = np.stack([-c, -s, zero, c, s, zero], axis=1)  # ∂u/∂d = ∂l/∂d
+    z = np.stack([s, -c, zero, -s, c, zero], axis=1)  # l ∂β/∂d
+    e3 = np.stack([zero, zero, one, zero, zero, zero], axis=1)
+    e6 = np.stack([zero, zero, zero, zero, zero, one], axis=1)
+    zl = z / l[:, None]
+    B = np.stack([r, e3 - zl, e6 - zl], axis=1)  # (m, 3, 6) = ∂q/∂d
+
+    f = np.einsum("mij,mi->mj", B, fq)
+    K = np.einsum("mai,mab,mbj->mij", B, Kq, B)
+    # second derivatives of q: ∂²u/∂d² = z zᵀ/l, ∂²φ_i/∂d² = -∂²β/∂d² = -(r zᵀ + z rᵀ)/l²
+    zz = z[:, :, None] * z[:, None, :]
+    rz = r[:, :, None] * z[:, None, :]
+    rz = rz + np.swapaxes(rz, 1, 2)
+    K += (fq[:, 0] / l)[:, None, None] * zz
+    K -= ((fq[:, 1] + fq[:, 2]) / (l * l))[:, None, None] * rz
+    return f, K, P, M1, M2
+
+
+def assemble(f, K, dofs, ndof):
+    """Scatter element forces (m, 6) and tangents (m, 6, 6) into a global
+    vector (ndof,) and dense matrix (ndof, ndof).  ``dofs`` (m, 6) holds the
+    global index of each element dof, or -1 for a prescribed (clamped) dof,
+    whose rows and columns are dropped."""
+    F = np.zeros(ndof + 1)
+    Kg = np.zeros((ndof + 1, ndof + 1))
+    idx = np.where(dofs < 0, ndof, dofs)
+    np.add.at(F, idx, f)
+    np.add.at(Kg, (idx[:, :, None], idx[:, None, :]), K)
+    return F[:ndof], Kg[:ndof, :ndof]
+
+
+@dataclass
+class BeamChain:
+    """A chain of ``n`` beam elements, node 0 clamped, nodes 1..n free.
+
+    Attributes:
+        l0: (n,) reference element lengths [λ].
+        EA: axial rigidity E h per unit depth [μλ/T].
+        EI: bending rigidity per unit depth [μλ³/T].
+    The chain is straight when unloaded (reference nodal angles equal the
+    reference chord angle); the root's clamp angle is given with each call.
+    """
+
+    l0: np.ndarray
+    EA: float
+    EI: float
+
+    def __post_init__(self):
+        self.l0 = np.asarray(self.l0, dtype=float)
+        for name in ("EA", "EI"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float, np.floating)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}={v!r} must be a positive finite number")
+        if self.l0.ndim != 1 or self.l0.size < 1 or np.any(~(self.l0 > 0)) or not np.all(np.isfinite(self.l0)):
+            raise ValueError("l0 must be a non-empty array of positive finite lengths")
+
+    @property
+    def n(self) -> int:
+        return int(self.l0.size)
+
+    @property
+    def ndof(self) -> int:
+        return 3 * self.n
+
+    def forces(self, root_xy, root_theta, xy, theta):
+        """Internal force F_int (3n,) and tangent K_t (3n, 3n) of Eq. (A8) on
+        the free dofs, ordered (x1, y1, θ1, x2, ...).
+
+        Args:
+            root_xy: (2,) clamped root position [λ]; root_theta: clamp angle [rad].
+            xy: (n, 2) free-node positions [λ]; theta: (n,) nodal angles [rad].
+
+        The reference state is straight: each element's reference chord
+        angle and nodal angles are taken equal (only differences enter), so
+        the reference angle is immaterial and set to 0.
+        """
+        n = self.n
+        P_all = np.vstack([np.asarray(root_xy, dtype=float)[None, :], np.asarray(xy, dtype=float)])
+        T_all = np.concatenate([[float(root_theta)], np.asarray(theta, dtype=float)])
+        zero = np.zeros(n)
+        # reference chord angle 0 and nodal angles 0: then φ_i = θ_i - β, as
+        # for a beam that is straight when unloaded.
+        f, K, P, M1, M2 = element_state(P_all[:-1], P_all[1:], T_all[:-1], T_all[1:], self.l0, zero, zero, zero, self.EA, self.EI)
+        dofs = np.arange(3 * n + 3).reshape(-1, 3) - 3  # node 0 -> -3..-1 (clamped)
+        dofs = np.concatenate([dofs[:-1], dofs[1:]], axis=1)
+        F, Kg = assemble(f, K, dofs, 3 * n)
+        self.last_axial_force = P
+        self.last_moments = (M1, M2)
+        return F, Kg
+
+
+def cantilever_static(L, EI, EA, n_el, tip_force=(0.0, 0.0), line_load=(0.0, 0.0), load_steps=10, tol=1e-10, max_iter=30):
+    """Static large-deflection solve of a cantilever clamped at the origin
+    along +x, under a dead tip force [μλ/T] and/or a dead uniform line load
+    [μλ/T per λ] (both fixed in direction), by Newton iterations with load
+    stepping.
+
+    The line load enters as the FSI's fluid load does (paper Eq. (A11)): a
+    linearly interpolated traction t weighted by the consistent matrix
+    M = ∫N Nᵀ ds on the translational dofs only (the matrix A of Eq. (A13)
+    drops the rotations), i.e. no consistent nodal moments.
+
+    Returns (xy (n_el+1, 2), theta (n_el+1,), newton_iterations_total).
+    Raises RuntimeError if a load step does not converge.
+    """
+    chain = BeamChain(np.full(n_el, L / n_el), EA, EI)
+    xs = np.linspace(0.0, L, n_el + 1)
+    xy = np.stack([xs[1:], np.zeros(n_el)], axis=1)
+    th = np.zeros(n_el)
+    le = L / n_el
+    # M t for uniform t: each interior node gets le·t, the tip le/2·t (based on
+    # the reference length; dead load per unit reference length)
+    w = np.full(n_el, le)
+    w[-1] = 0.5 * le
+    Fext_full = np.zeros(3 * n_el)
+    Fext_full[0::3] = w * line_load[0]
+    Fext_full[1::3] = w * line_load[1]
+    Fext_full[-3] += tip_force[0]
+    Fext_full[-2] += tip_force[1]
+    scale = max(np.abs(Fext_full).max(), EI / L**2)
+    total_it = 0
+    for k in range(1, load_steps + 1):
+        Fext = Fext_full * k / load_steps
+        for it in range(max_iter):
+            F, K = chain.forces((0.0, 0.0), 0.0, xy, th)
+            R = F - Fext
+            dd = np.linalg.solve(K, -R)
+            xy = xy + dd.reshape(-1, 3)[:, :2]
+            th = th + dd.reshape(-1, 3)[:, 2]
+            total_it += 1
+            if np.linalg.norm(R) < tol * scale * math.sqrt(R.size) and np.abs(dd).max() < 1e-9 * L:
+                break
+        else:
+            raise RuntimeError(f"cantilever Newton did not converge at load step {k}/{load_steps}: |R|={np.linalg.norm(R):.3g}")
+    xy_all = np.vstack([[0.0, 0.0], xy])
+    th_all = np.concatenate([[0.0], th])
+    return xy_all, th_all, total_it

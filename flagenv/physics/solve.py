@@ -1,0 +1,89 @@
+"""One interface over every fidelity: ``make_solver(params, fidelity)`` returns
+an object with ``cycle() -> CycleResult``; ``swimming_velocity`` adds U*.
+
+Fidelity rungs (cheapest last):
+
+* ``fsi``       flexible hairs, beams coupled implicitly to the Stokeslet fluid
+* ``bem``       rigid hairs, full hydrodynamic interactions
+* ``rft``       resistive-force theory, no interactions
+* ``envelope``  envelope theory, paper Eqs. (7)-(9)
+"""
+from __future__ import annotations
+
+import importlib
+import time
+
+from .params import SwimmerParams
+
+FIDELITIES = ("fsi", "bem", "rft", "envelope")
+
+# fidelity -> (module, class); imported lazily so that a rung's own
+# dependencies are paid for only when it is used.
+_REGISTRY = {
+    "bem": ("flagenv.physics.bem", "RigidBEM"),
+    "fsi": ("flagenv.physics.fsi", "FlexibleFSI"),
+    "rft": ("flagenv.physics.rft", "RFTSolver"),
+    "envelope": ("flagenv.physics.envelope", "EnvelopeModel"),
+}
+
+
+def resolve_fidelity(fidelity: str | None, Fm: float | None) -> str:
+    """``None`` means fsi when a non-zero Fm is given, else bem.  Fm = 0
+    means rigid hairs."""
+    if fidelity is None:
+        return "fsi" if (Fm is not None and Fm > 0) else "bem"
+    if fidelity not in FIDELITIES:
+        raise ValueError(f"fidelity={fidelity!r} is not one of {FIDELITIES}")
+    return fidelity
+
+
+def make_solver(params: SwimmerParams, fidelity: str = "bem", **options):
+    fidelity = resolve_fidelity(fidelity, options.get("Fm"))
+    module, cls = _REGISTRY[fidelity]
+    try:
+        mod = importlib.import_module(module)
+    except ImportError as exc:  # a rung not built in this version
+        raise ValueError(f"fidelity={fidelity!r} is not available in this installation ({exc})") from exc
+    if fidelity == "fsi":
+        return getattr(mod, cls)(params, **options)
+    options.pop("Fm", None)
+    return getattr(mod, cls)(params, **options)
+
+
+def swimming_velocity(params: SwimmerParams, fidelity: str | None = None, *, progress: bool = False, **options) -> dict:
+    """Cycle-averaged swimming of ``params`` and U* = U / U_smooth, where
+    U_smooth is the smooth flagellum at the same A*, L*, mode, domain and
+    resolution (always with the same fidelity's rigid model, so that U*
+    compares like with like).
+
+    Returns a flat dict: U, V, Omega [λ/T, rad/T], U_smooth, U_star, power
+    [μλ²/T²], wall_time_s, fidelity, counters and every parameter.
+    """
+    fidelity = resolve_fidelity(fidelity, options.get("Fm"))
+    t0 = time.perf_counter()
+    res = make_solver(params, fidelity, **options).cycle(progress=progress)
+    if params.has_hairs:
+        # A smooth flagellum has no hairs to bend: its FSI answer is the rigid one.
+        smooth_fid, smooth_opts = ("bem", {}) if fidelity == "fsi" else (fidelity, options)
+        U_smooth = make_solver(params.smooth(), smooth_fid, **smooth_opts).cycle().U
+    else:
+        U_smooth = res.U
+    if U_smooth == 0:
+        raise ValueError("the smooth flagellum does not swim at these parameters; U* is undefined")
+    wall = time.perf_counter() - t0
+    out = {
+        "U": res.U,
+        "V": res.V,
+        "Omega": res.Omega,
+        "U_smooth": U_smooth,
+        "U_star": res.U / U_smooth,
+        "power": res.power,
+        "wall_time_s": wall,
+        "fidelity": fidelity,
+        **params.as_dict(),
+        **{k: v for k, v in res.counters.items()},
+    }
+    for extra in ("Fm", "cycles", "converged", "newton_iterations_max", "steps_per_cycle"):
+        if hasattr(res, extra):
+            out[extra] = getattr(res, extra)
+    return out
