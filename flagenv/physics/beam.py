@@ -134,12 +134,13 @@ def element_state(p1, p2, th1, th2, l0, beta0, th10, th20, EA, EI):
 
     f = np.einsum("mij,mi->mj", B, fq)
     K = np.einsum("mai,mab,mbj->mij", B, Kq, B)
-    # second derivatives of q: ∂²u/∂d² = z zᵀ/l, ∂²φ_i/∂d² = -∂²β/∂d² = -(r zᵀ + z rᵀ)/l²
+    # second derivatives of q: ∂²u/∂d² = z zᵀ/l, ∂²β/∂d² = -(r zᵀ + z rᵀ)/l²,
+    # so ∂²φ_i/∂d² = +(r zᵀ + z rᵀ)/l²
     zz = z[:, :, None] * z[:, None, :]
     rz = r[:, :, None] * z[:, None, :]
     rz = rz + np.swapaxes(rz, 1, 2)
     K += (fq[:, 0] / l)[:, None, None] * zz
-    K -= ((fq[:, 1] + fq[:, 2]) / (l * l))[:, None, None] * rz
+    K += ((fq[:, 1] + fq[:, 2]) / (l * l))[:, None, None] * rz
     return f, K, P, M1, M2
 
 
@@ -216,7 +217,7 @@ class BeamChain:
         return F, Kg
 
 
-def cantilever_static(L, EI, EA, n_el, tip_force=(0.0, 0.0), line_load=(0.0, 0.0), load_steps=10, tol=1e-10, max_iter=30):
+def cantilever_static(L, EI, EA, n_el, tip_force=(0.0, 0.0), line_load=(0.0, 0.0), load_steps=10, tol=1e-11, max_iter=30):
     """Static large-deflection solve of a cantilever clamped at the origin
     along +x, under a dead tip force [μλ/T] and/or a dead uniform line load
     [μλ/T per λ] (both fixed in direction), by Newton iterations with load
@@ -244,7 +245,6 @@ def cantilever_static(L, EI, EA, n_el, tip_force=(0.0, 0.0), line_load=(0.0, 0.0
     Fext_full[1::3] = w * line_load[1]
     Fext_full[-3] += tip_force[0]
     Fext_full[-2] += tip_force[1]
-    scale = max(np.abs(Fext_full).max(), EI / L**2)
     total_it = 0
     for k in range(1, load_steps + 1):
         Fext = Fext_full * k / load_steps
@@ -255,7 +255,11 @@ def cantilever_static(L, EI, EA, n_el, tip_force=(0.0, 0.0), line_load=(0.0, 0.0
             xy = xy + dd.reshape(-1, 3)[:, :2]
             th = th + dd.reshape(-1, 3)[:, 2]
             total_it += 1
-            if np.linalg.norm(R) < tol * scale * math.sqrt(R.size) and np.abs(dd).max() < 1e-9 * L:
+            # quadratic convergence: the update after a converged iterate is
+            # the square of the previous one, so test the update, in units of
+            # L for positions and rad for angles.
+            ddr = dd.reshape(-1, 3)
+            if max(np.abs(ddr[:, :2]).max() / L, np.abs(ddr[:, 2]).max()) < tol:
                 break
         else:
             raise RuntimeError(f"cantilever Newton did not converge at load step {k}/{load_steps}: |R|={np.linalg.norm(R):.3g}")

@@ -1,0 +1,59 @@
+"""Analytic references and the tolerances of the flexible-mastigoneme tests
+(tests/physics/test_beam.py, tests/physics/test_fsi.py), kept in one place.
+
+Every tolerance below is a bound the solver must meet, not a fitted value;
+the comment beside each says where it comes from.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+# --- beam statics ---------------------------------------------------------
+TOL_LINEAR_TIP = 1e-6  # nodal exactness of cubic Hermite elements for a tip load (small-load limit)
+LINEAR_LOAD = 1e-5  # P L²/EI of the "small" load: geometric nonlinearity ~ (PL²/EI)² ≪ TOL_LINEAR_TIP
+TOL_TANGENT_FD = 1e-6  # relative error of the tangent vs central differences (step 1e-6)
+ORDER_MIN_UNIFORM = 1.9  # observed order for uniform load with the paper's load vector (expected 2)
+ORDER_MIN_ELASTICA = 1.9  # observed order of the large-deflection tip position (≥ 2 expected)
+TOL_ELASTICA_FINE = 1e-5  # finest mesh vs the elastica (relative, tip deflection)
+TOL_BISSHOPP_DRUCKER = 2e-5  # published table value has 5 digits
+ELASTICA_TOL_IVP = 1e-12  # rtol/atol of the shooting integration
+
+# --- FSI ------------------------------------------------------------------
+TOL_RIGID_LIMIT = 0.01  # issue 3: FSI at Fm = 1e-3 within 1 % of the rigid BEM
+ORDER_DT_MIN, ORDER_DT_MAX = 0.7, 1.4  # backward Euler: observed Δt order ≈ 1
+ISOLATED_RATIO_MAX = 0.25  # isolated hair deforms "far less": below a quarter of the beating-flagellum value
+
+
+def elastica_tip(load: float, L: float = 1.0, EI: float = 1.0):
+    """Tip position (x, y) [λ] of an inextensible cantilever clamped at the
+    origin along +x under a dead tip force ``load`` [μλ/T] in +y.
+
+    Euler's elastica: with θ(s) the tangent angle, the bending moment
+    EI θ' = P (x_tip - x(s)) gives θ'' = -(P/EI) cos θ, θ(0) = 0 (clamped)
+    and θ'(L) = 0 (no tip moment).  Shooting on θ'(0) with scipy's solve_ivp
+    and brentq.
+    """
+    a = load / EI
+
+    def rhs(s, y):
+        th, k, x, yy = y
+        return [k, -a * math.cos(th), math.cos(th), math.sin(th)]
+
+    def end(k0):
+        sol = solve_ivp(rhs, (0.0, L), [0.0, k0, 0.0, 0.0], rtol=ELASTICA_TOL_IVP, atol=ELASTICA_TOL_IVP, method="DOP853")
+        return sol.y[:, -1]
+
+    # θ'(0) = moment at the root / EI = a·x_tip ∈ (0, a L]
+    k0 = brentq(lambda k: end(k)[1], 1e-12 * a, a * L, xtol=1e-14, rtol=1e-14)
+    y = end(k0)
+    return float(y[2]), float(y[3])
+
+
+def observed_orders(hs, errs):
+    """log2-ratio orders between successive refinements."""
+    hs, errs = np.asarray(hs, float), np.abs(np.asarray(errs, float))
+    return np.log(errs[:-1] / errs[1:]) / np.log(hs[:-1] / hs[1:])
