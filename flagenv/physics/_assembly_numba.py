@@ -151,3 +151,30 @@ def assemble_numba(targets, target_nodes, a, b, elems, n_nodes, period,
             G[r0 + 1, 2 * nbn + 1] += buf[5]
     G *= _INV_4PI
     return G, worst, worst_e, counts
+
+
+@nb.njit(cache=True)
+def first_crossing_numba(a, b, elems, period):
+    """Compiled twin of ``geometry.find_crossing``: (i, j) of the first two
+    elements that share no node and intersect, or (-1, -1)."""
+    M = a.shape[0]
+    for i in range(M):
+        px, py = a[i, 0], a[i, 1]
+        rx, ry = b[i, 0] - px, b[i, 1] - py
+        for j in range(i + 1, M):
+            if (elems[i, 0] == elems[j, 0] or elems[i, 0] == elems[j, 1]
+                    or elems[i, 1] == elems[j, 0] or elems[i, 1] == elems[j, 1]):
+                continue
+            sh = 0.0
+            if period > 0:
+                sh = period * np.round((0.5 * (a[i, 0] + b[i, 0]) - 0.5 * (a[j, 0] + b[j, 0])) / period)
+            qx, qy = a[j, 0] + sh, a[j, 1]
+            sx, sy = b[j, 0] - a[j, 0], b[j, 1] - a[j, 1]
+            den = rx * sy - ry * sx
+            if den == 0.0:
+                continue
+            t = ((qx - px) * sy - (qy - py) * sx) / den
+            u = ((qx - px) * ry - (qy - py) * rx) / den
+            if 0.0 <= t <= 1.0 and 0.0 <= u <= 1.0:
+                return i, j
+    return -1, -1

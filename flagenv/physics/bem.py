@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from .errors import SolverError
-from .geometry import body_state, build_topology, element_endpoints, mass_matrix
+from .errors import NearContactError, SolverError
+from .geometry import body_state, build_topology, element_endpoints, find_crossing, mass_matrix
 from .kernels import make_kernel
 from .params import SwimmerParams
 from .quadrature import single_layer_matrix
@@ -167,6 +167,14 @@ class RigidBEM:
     def solve_phase(self, t: float) -> PhaseResult:
         """Solve at phase t [T] (rigid hairs, prescribed kinematics)."""
         pos, vel = body_state(self.params, self.topo, t)
+        if self.params.has_hairs:
+            hit = find_crossing(self.topo, pos)
+            if hit is not None:
+                raise NearContactError(
+                    f"elements {hit[0]} and {hit[1]} intersect at t={t:.4g}: rigid mastigonemes cross each other "
+                    f"or the flagellum (H={self.params.H}, Nm={self.params.Nm}, A={self.params.A}); "
+                    "lower H, Nm or A"
+                )
         return self.solve_state(t, pos, vel)
 
     def cycle(self, progress: bool = False) -> CycleResult:

@@ -206,3 +206,42 @@ def mass_matrix(topo: Topology, pos: np.ndarray):
     cols = np.concatenate([i, j, j, i])
     vals = np.concatenate([le / 3, le / 3, le / 6, le / 6])
     return sp.csr_matrix((vals, (rows, cols)), shape=(topo.n_nodes, topo.n_nodes))
+
+
+def find_crossing(topo: Topology, pos: np.ndarray, backend: str = "numba"):
+    """First pair of elements that share no node but intersect, or None.
+
+    Rigid hairs tilted by the wave can sweep through their neighbours when
+    they are tall and dense (large H*·Nm·kA); such a shape is not a body.
+    """
+    a, b = element_endpoints(topo, pos)
+    e = topo.elems
+    if backend == "numba":
+        from ._assembly_numba import first_crossing_numba
+
+        i, j = first_crossing_numba(a, b, e.astype(np.int64), -1.0 if topo.period is None else topo.period)
+        return None if i < 0 else (int(i), int(j))
+    M = e.shape[0]
+    i, j = np.triu_indices(M, k=1)
+    share = (e[i, 0] == e[j, 0]) | (e[i, 0] == e[j, 1]) | (e[i, 1] == e[j, 0]) | (e[i, 1] == e[j, 1])
+    i, j = i[~share], j[~share]
+    if topo.period is not None:
+        # compare against the nearest periodic image of element j
+        mid_i = 0.5 * (a[i, 0] + b[i, 0])
+        mid_j = 0.5 * (a[j, 0] + b[j, 0])
+        sh = topo.period * np.round((mid_i - mid_j) / topo.period)
+    else:
+        sh = 0.0
+    p, r = a[i], b[i] - a[i]
+    q = a[j] + np.stack([sh + 0 * a[j, 0], 0 * a[j, 1]], axis=1)
+    s = b[j] - a[j]
+    den = r[:, 0] * s[:, 1] - r[:, 1] * s[:, 0]
+    qp = q - p
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (qp[:, 0] * s[:, 1] - qp[:, 1] * s[:, 0]) / den
+        u = (qp[:, 0] * r[:, 1] - qp[:, 1] * r[:, 0]) / den
+    hit = (np.abs(den) > 0) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+    if not hit.any():
+        return None
+    k = int(np.argmax(hit))
+    return int(i[k]), int(j[k])

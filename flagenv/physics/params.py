@@ -17,14 +17,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass
 
 MODES = ("paper", "free")
+H_MIN = 1e-4  # [λ] shortest mastigoneme resolved (hair elements must have length)
 DOMAINS = ("finite", "periodic")
 
 
 def _check_finite(name: str, value: float) -> None:
-    if not isinstance(value, (int, float)) or isinstance(value, bool):
+    if not isinstance(value, numbers.Real) or isinstance(value, bool):
         raise ValueError(f"{name} must be a real number, got {value!r}")
     if not math.isfinite(value):
         raise ValueError(f"{name} must be finite, got {value!r}")
@@ -39,7 +41,7 @@ def _check_range(name: str, value: float, lo: float, hi: float, *, lo_open: bool
 
 
 def _check_int(name: str, value: int, lo: int, hi: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         if isinstance(value, float) and value.is_integer():
             raise ValueError(f"{name} must be an integer, got float {value!r}")
         raise ValueError(f"{name} must be an integer, got {value!r}")
@@ -91,6 +93,12 @@ class SwimmerParams:
         _check_int("n_per_wavelength", self.n_per_wavelength, 4, 4096)
         _check_int("n_per_hair", self.n_per_hair, 1, 256)
         _check_int("phases", self.phases, 1, 100000)
+        # store plain Python scalars so that parameters compare, hash and
+        # serialise (JSON) the same whatever numpy type they came in as
+        for name in ("A", "L", "H"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+        for name in ("Nm", "n_per_wavelength", "n_per_hair", "phases"):
+            object.__setattr__(self, name, int(getattr(self, name)))
         if self.domain == "periodic" and abs(self.L - round(self.L)) > 1e-12:
             raise ValueError(f"L={self.L!r}: the periodic domain needs a whole number of wavelengths")
         # A chord of the wave must resolve its curvature: the sagitta error of a
@@ -105,6 +113,8 @@ class SwimmerParams:
                 f"n_per_wavelength={self.n_per_wavelength} is too coarse for A={self.A}: "
                 f"need n_per_wavelength >= {n_min} (element length below a quarter of the crest's radius of curvature)"
             )
+        if 0.0 < self.H < H_MIN:
+            raise ValueError(f"H={self.H!r} must be 0 (smooth) or at least {H_MIN} λ")
         if self.has_hairs:
             n_hairs = self.Nm * self.L
             if self.domain == "periodic" and abs(n_hairs - round(n_hairs)) > 1e-9:

@@ -1,0 +1,574 @@
+"""Flexible mastigonemes: Euler–Bernoulli beams coupled implicitly to the
+Stokeslet fluid (paper Appendix, Eqs. (A1)–(A14)).
+
+Units: lengths [λ], times [T], μ = 1; velocities [λ/T], tractions (force per
+length on the fluid) [μλ/T / λ], bending rigidity EI per unit depth [μλ³/T].
+
+Model
+-----
+The flagellum's shape is prescribed in the body frame (``geometry.body_state``)
+and the body frame moves with the rigid velocity ξ (paper mode: ξ = U; free
+mode: ξ = (U, V, Ω), or (U, V) in the periodic domain) exactly as in
+``RigidBEM``.  Each mastigoneme (each side of each hair pair) is a chain of
+``params.n_per_hair`` corotational Euler–Bernoulli elements
+(``flagenv.physics.beam``), clamped at its root: the root node is the
+flagellum node, and the clamp angle is the local tangent angle θ + 90° (upper
+hair) or θ − 90° (lower hair).  Hairs are straight when unloaded.
+
+Rigidity.  From the flexibility number (paper, "Dimensional analysis")
+
+    Fm = 12 μ k A ω H³ / (E h³) = μ k A ω H³ / EI     ⇒   EI = k A ω H³ / Fm
+
+with k = 2π/λ, ω = 2π/T and μ = 1.  The axial rigidity needs a thickness:
+EA = E h = 12 EI / h² with h = ``thickness_ratio`` · H (default 1/50, so the
+hairs are practically inextensible: EA H²/EI = 12/0.02² = 3·10⁴).
+
+Time step (monolithic backward Euler, paper Eqs. (A11)–(A14)).  From t_n to
+t_{n+1} = t_n + Δt the unknowns are the hair dofs d = (x_i, y_i, θ_i) of every
+non-root hair node at t_{n+1}, the nodal tractions t on the fluid at every
+node, and ξ.  The equations are
+
+    G t − R ξ = (X_{n+1} − X_n)/Δt           no-slip at every node (A10, A13)
+    F_int(d) + Aᵀ (M ⊗ I) t = 0             beam equilibrium (A8, A11–A12)
+    Rᵀ (M ⊗ I) t = 0                        zero net force (and torque)
+
+where X are node positions (body frame: the flagellum's are prescribed, the
+hairs' are in d), A picks the translational dofs out of d (the paper's A in
+Eq. (A13)), M = ∫N Nᵀ ds is the consistent matrix of the linear traction
+interpolation and R the rigid modes.  Eliminating t = G⁻¹(u + Rξ) gives the
+paper's form (K_t + K_D) Δd = −F_int with the drag stiffness
+
+    K_D = Aᵀ (M ⊗ I) G⁻¹ A / Δt              (paper Eq. (A13))
+
+plus the swimming unknowns and their force balance, and this condensed system
+is what each Newton iteration solves.
+
+Fluid geometry.  G, M and R depend on the configuration.  They are built
+ONCE PER STEP, at a predicted configuration X*: the flagellum at t_{n+1}
+(prescribed, so exact) and each hair carried rigidly from its shape at t_n by
+its root's translation and rotation from t_n to t_{n+1}.  The paper evaluates
+K_D at the start-of-step configuration ("K_D^t", Eq. (A13)); the predictor is
+the same cost and is exact for rigid hairs (Fm → 0), so the rigid limit
+reproduces ``RigidBEM`` on the same geometry, and for flexible hairs it
+leaves only the O(Δt) lag of the hair's own deformation in the fluid geometry,
+the same order as backward Euler itself.  Why not per Newton iteration: the
+G assembly is the dominant cost (O(N²) element integrals, ~20 ms at the
+reference mesh, against ~1 ms for the condensed solve), and with G frozen the
+fluid part of the residual is linear, so Newton with the consistent beam
+tangent is exactly quadratic.  ``fluid_geometry="implicit"`` instead rebuilds
+G at the converged configuration and repeats the Newton solve until the
+configuration stops changing (a fully implicit backward Euler, a few times
+dearer); the tests use it to bound the predictor's error.
+
+Newton.  Converged when the largest update is below ``newton_tol`` (hair
+positions measured in H, angles in rad) and the beam residual is below
+``newton_tol`` times the step's force scale.  Failing that within
+``newton_max_iter`` iterations raises ``ConvergenceError`` with the step,
+time, update and residual history.  Every solve is checked for non-finite
+numbers (``SolverError``); ``NearContactError`` from the quadrature passes
+through with the step's time added to its message.
+
+Cycles.  From straight hairs at t = 0, whole beat cycles of
+``steps_per_cycle`` steps are run until the cycle-averaged U changes by at
+most max(cycle_rtol·|U|, cycle_atol) between successive cycles (at least
+``min_cycles``, at most ``max_cycles``; not converging raises
+``ConvergenceError`` unless ``strict=False``, which returns the result with
+``converged=False``).  The cycle average is the mean over the cycle's steps
+of the values at t_{n+1}.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from .beam import assemble as beam_assemble
+from .beam import element_state
+from .bem import CycleResult, RigidBEM, rigid_modes
+from .errors import ConvergenceError, NearContactError, SolverError
+from .geometry import K_WAVE, OMEGA, body_state, mass_matrix, root_frames
+from .params import SwimmerParams
+
+FM_MIN, FM_MAX = 1e-8, 1e6
+FLUID_GEOMETRIES = ("predictor", "implicit")
+
+
+def bending_rigidity(params: SwimmerParams, Fm: float) -> float:
+    """EI per unit depth [μλ³/T] from the flexibility number:
+    Fm = 12 μ k A ω H³ / (E h³) = μ k A ω H³ / EI (μ = 1)."""
+    return K_WAVE * params.A * OMEGA * params.H**3 / Fm
+
+
+@dataclass
+class FSICycleResult(CycleResult):
+    """``CycleResult`` of the flexible solver, plus its convergence record.
+
+    Fm: flexibility number; cycles: beat cycles run; converged: whether the
+    cycle-to-cycle change met its tolerance; cycle_change: the final
+    |ΔU| [λ/T]; U_cycles: cycle-averaged U of every cycle [λ/T];
+    newton_iterations_max / newton_iterations_mean: per step, over all steps;
+    steps_per_cycle; dt [T]; EI [μλ³/T], EA [μλ/T]; tip_deflection_max:
+    the largest distance [λ] of a hair tip from where a rigid hair's tip would
+    be, over the last cycle (0 for rigid hairs); snapshots: node positions
+    (steps_per_cycle, N, 2) [λ] over the last cycle if ``keep_snapshots``.
+    """
+
+    Fm: float = float("nan")
+    cycles: int = 0
+    converged: bool = False
+    cycle_change: float = float("nan")
+    U_cycles: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    newton_iterations_max: int = 0
+    newton_iterations_mean: float = 0.0
+    steps_per_cycle: int = 0
+    dt: float = float("nan")
+    EI: float = float("nan")
+    EA: float = float("nan")
+    tip_deflection_max: float = 0.0
+    snapshots: np.ndarray | None = None
+
+    def as_dict(self) -> dict:
+        return {
+            "U": self.U,
+            "V": self.V,
+            "Omega": self.Omega,
+            "power": self.power,
+            "Fm": self.Fm,
+            "cycles": self.cycles,
+            "converged": self.converged,
+            "cycle_change": self.cycle_change,
+            "newton_iterations_max": self.newton_iterations_max,
+            "steps_per_cycle": self.steps_per_cycle,
+            "wall_time_s": self.wall_time_s,
+        }
+
+
+@dataclass
+class StepResult:
+    """One backward-Euler step: the state at t [T]."""
+
+    t: float
+    U: float
+    V: float
+    Omega: float
+    power: float
+    newton_iterations: int
+    traction: np.ndarray
+    pos: np.ndarray
+
+
+def _check_number(name, v, lo, hi):
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+        raise ValueError(f"{name} must be a real number, got {v!r}")
+    v = float(v)
+    if not math.isfinite(v) or v < lo or v > hi:
+        raise ValueError(f"{name}={v!r} must be finite and in [{lo}, {hi}]")
+    return v
+
+
+def _check_int(name, v, lo, hi):
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer, got {v!r}")
+    if v < lo or v > hi:
+        raise ValueError(f"{name}={v!r} must be in [{lo}, {hi}]")
+    return int(v)
+
+
+class FlexibleFSI:
+    """Flagellum with flexible mastigonemes: implicit beam–Stokeslet FSI.
+
+    Args:
+        params: the swimmer (must have hairs: H > 0, Nm > 0).
+        Fm: flexibility number, 12 μ k A ω H³/(E h³) (> 0; Fm → 0 is rigid,
+            use ``RigidBEM`` for exactly rigid hairs).
+        steps_per_cycle: backward-Euler steps per beat, Δt = T/steps_per_cycle.
+        thickness_ratio: h/H, sets the axial rigidity EA = 12 EI/h².
+        newton_tol, newton_max_iter: Newton tolerance and cap (per step).
+        cycle_rtol, cycle_atol [λ/T], min_cycles, max_cycles: the
+            cycle-to-cycle stopping rule for U.
+        fluid_geometry: "predictor" (G once per step, default) or "implicit".
+        strict: raise ``ConvergenceError`` if the cycles do not converge.
+
+    Counters (scipy-style): ``nassemble`` G assemblies, ``nlu`` LU
+    factorisations, ``nsteps`` steps, ``nnewton`` Newton iterations.
+    """
+
+    def __init__(
+        self,
+        params: SwimmerParams,
+        Fm: float,
+        steps_per_cycle: int = 64,
+        *,
+        thickness_ratio: float = 0.02,
+        newton_tol: float = 1e-9,
+        newton_max_iter: int = 25,
+        cycle_rtol: float = 1e-3,
+        cycle_atol: float = 1e-5,
+        min_cycles: int = 2,
+        max_cycles: int = 30,
+        fluid_geometry: str = "predictor",
+        implicit_max_iter: int = 20,
+        strict: bool = True,
+    ):
+        if not isinstance(params, SwimmerParams):
+            raise ValueError(f"params must be a SwimmerParams, got {type(params).__name__}")
+        if not params.has_hairs:
+            raise ValueError(
+                f"FlexibleFSI needs mastigonemes (H > 0 and Nm > 0), got H={params.H}, Nm={params.Nm}; "
+                "use RigidBEM for a smooth flagellum"
+            )
+        self.Fm = _check_number("Fm", Fm, FM_MIN, FM_MAX)
+        self.steps_per_cycle = _check_int("steps_per_cycle", steps_per_cycle, 2, 100000)
+        self.thickness_ratio = _check_number("thickness_ratio", thickness_ratio, 1e-4, 0.5)
+        self.newton_tol = _check_number("newton_tol", newton_tol, 1e-14, 1e-2)
+        self.newton_max_iter = _check_int("newton_max_iter", newton_max_iter, 1, 1000)
+        self.cycle_rtol = _check_number("cycle_rtol", cycle_rtol, 0.0, 1.0)
+        self.cycle_atol = _check_number("cycle_atol", cycle_atol, 0.0, 1.0)
+        if self.cycle_rtol == 0.0 and self.cycle_atol == 0.0:
+            raise ValueError("cycle_rtol and cycle_atol cannot both be 0")
+        self.min_cycles = _check_int("min_cycles", min_cycles, 1, 10000)
+        self.max_cycles = _check_int("max_cycles", max_cycles, self.min_cycles, 10000)
+        if fluid_geometry not in FLUID_GEOMETRIES:
+            raise ValueError(f"fluid_geometry={fluid_geometry!r} is not one of {FLUID_GEOMETRIES}")
+        self.fluid_geometry = fluid_geometry
+        self.implicit_max_iter = _check_int("implicit_max_iter", implicit_max_iter, 1, 1000)
+        self.strict = bool(strict)
+
+        self.params = params
+        self.bem = RigidBEM(params)
+        self.topo = topo = self.bem.topo
+        self.periodic = self.bem.periodic
+        self.dt = 1.0 / self.steps_per_cycle  # [T]
+        self.EI = bending_rigidity(params, self.Fm)  # [μλ³/T]
+        h = self.thickness_ratio * params.H
+        self.EA = 12.0 * self.EI / h**2  # [μλ/T]
+
+        nf = topo.n_flag
+        self.n_hn = topo.n_nodes - nf  # free hair nodes
+        self.ndof = 3 * self.n_hn
+        # hair elements: every element with a hair node at its far end
+        hn = topo.hair_nodes  # (n_hairs, 2, nh+1)
+        nh = params.n_per_hair
+        a = hn[:, :, :-1].reshape(-1)
+        b = hn[:, :, 1:].reshape(-1)
+        self.he_a, self.he_b = a, b
+        self.he_first = np.tile(np.arange(nh) == 0, hn.shape[0] * 2)  # element touches the root
+        self.he_side = np.repeat(np.tile(np.array([0, 1]), hn.shape[0]), nh)
+        self.he_hair = np.repeat(np.arange(hn.shape[0]), 2 * nh)
+        self.l0 = np.full(a.size, params.H / nh)  # [λ]
+        dof_a = np.where(self.he_first[:, None], -1, 3 * (a - nf)[:, None] + np.arange(3)[None, :])
+        dof_b = 3 * (b - nf)[:, None] + np.arange(3)[None, :]
+        self.he_dofs = np.concatenate([dof_a, dof_b], axis=1)
+        # translational dofs of the hair nodes in the interleaved 2N vector
+        self.hpos_idx = (2 * np.arange(nf, topo.n_nodes)[:, None] + np.arange(2)[None, :]).ravel()
+        self.dof_pos = (3 * np.arange(self.n_hn)[:, None] + np.arange(2)[None, :]).ravel()
+        self.dof_rot = 3 * np.arange(self.n_hn) + 2
+        self.tips = hn[:, :, -1].reshape(-1)
+
+        eps = np.finfo(float).eps
+        self._res_floor = 16.0 * eps * (self.EA + self.EI / self.l0.min() ** 2)  # [μλ/T]
+        self.nassemble = 0
+        self.nlu = 0
+        self.nsteps = 0
+        self.nnewton = 0
+        self.reset()
+
+    # -- state -------------------------------------------------------------
+    def reset(self, t: float = 0.0):
+        """Straight (rigid-shaped) hairs at time t [T]."""
+        self.t = float(t)
+        self.pos, _ = body_state(self.params, self.topo, self.t)
+        self.theta = self._rigid_angles(self.t)
+
+    def _clamp_angles(self, t):
+        """(n_hairs, 2) clamp angles [rad]: θ + 90° (upper), θ − 90° (lower)."""
+        _, _, th, _ = root_frames(self.params, self.topo, t)
+        return np.stack([th + 0.5 * np.pi, th - 0.5 * np.pi], axis=1)
+
+    def _rigid_angles(self, t):
+        clamp = self._clamp_angles(t)
+        nh = self.params.n_per_hair
+        return np.repeat(clamp.reshape(-1), nh)  # hair nodes are ordered (hair, side, i)
+
+    def rigid_positions(self, t):
+        return body_state(self.params, self.topo, t)[0]
+
+    # -- beam --------------------------------------------------------------
+    def _beam(self, pos, theta, clamp):
+        nf = self.topo.n_flag
+        a, b = self.he_a, self.he_b
+        th_b = theta[b - nf]
+        th_a = np.where(self.he_first, clamp[self.he_hair, self.he_side], theta[np.maximum(a - nf, 0)])
+        z = np.zeros(a.size)
+        f, K, *_ = element_state(pos[a], pos[b], th_a, th_b, self.l0, z, z, z, self.EA, self.EI)
+        return beam_assemble(f, K, self.he_dofs, self.ndof)
+
+    # -- one step ------------------------------------------------------------
+    def _predict(self, t_new):
+        """Flagellum at t_new; hairs carried rigidly by their roots."""
+        p, topo = self.params, self.topo
+        pos_new = np.array(self.pos)
+        flag_new, _ = body_state(p, topo, t_new)
+        pos_new[topo.flag_nodes] = flag_new[topo.flag_nodes]
+        r0, _, th0, _ = root_frames(p, topo, self.t)
+        r1, _, th1, _ = root_frames(p, topo, t_new)
+        dth = th1 - th0
+        c, s = np.cos(dth), np.sin(dth)
+        hn = topo.hair_nodes[:, :, 1:]  # (n_hairs, 2, nh)
+        rel = self.pos[hn] - r0[:, None, None, :]
+        cc, ss = c[:, None, None], s[:, None, None]
+        pos_new[hn, 0] = r1[:, None, None, 0] + cc * rel[..., 0] - ss * rel[..., 1]
+        pos_new[hn, 1] = r1[:, None, None, 1] + ss * rel[..., 0] + cc * rel[..., 1]
+        theta_new = self.theta + np.repeat(np.repeat(dth, 2), p.n_per_hair)
+        return pos_new, theta_new
+
+    def _fluid(self, pos_geo, context):
+        """G, M, R at the fluid geometry; G's LU."""
+        try:
+            G = self.bem.single_layer(pos_geo)
+        except NearContactError as exc:
+            raise NearContactError(f"FSI step to t={context:.6g} T: {exc}") from exc
+        self.nassemble += 1
+        R = rigid_modes(pos_geo, self.params.mode, self.periodic, self.bem.center(pos_geo))
+        Mb = mass_matrix(self.topo, pos_geo)
+        try:
+            lu = sla.lu_factor(G, check_finite=True)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            raise SolverError(f"LU of G failed at t={context}: {exc}", t=context) from exc
+        self.nlu += 1
+        return lu, R, Mb
+
+    @staticmethod
+    def _mkron(Mb, X):
+        """(M ⊗ I) X for interleaved vectors/columns."""
+        out = np.empty_like(X)
+        out[0::2] = Mb @ X[0::2]
+        out[1::2] = Mb @ X[1::2]
+        return out
+
+    def step(self) -> StepResult:
+        """Advance by one Δt (monolithic backward Euler, Newton on the beams)."""
+        t_new = self.t + self.dt
+        pos_pred, theta_pred = self._predict(t_new)
+        pos_geo = pos_pred
+        pos, theta = pos_pred, theta_pred
+        its_total = 0
+        outer = 1 if self.fluid_geometry == "predictor" else self.implicit_max_iter
+        for k_outer in range(outer):
+            pos, theta, trac, xi, its = self._solve_step(t_new, pos_geo, pos, theta)
+            its_total += its
+            if self.fluid_geometry == "predictor":
+                break
+            change = np.abs(pos - pos_geo).max() / self.params.H
+            pos_geo = pos
+            if change < 1e3 * self.newton_tol:
+                break
+        else:
+            raise ConvergenceError(
+                f"implicit fluid geometry did not settle in {outer} rebuilds at t={t_new:.6g} T "
+                f"(last change {change:.3g} H)",
+                t=t_new,
+                change=change,
+                Fm=self.Fm,
+                params=self.params,
+            )
+        lu_trac, xi = trac, xi
+        # power and lab-frame velocity
+        u = ((pos - self.pos) / self.dt).ravel()
+        R = rigid_modes(pos_geo, self.params.mode, self.periodic, self.bem.center(pos_geo))
+        Mb = mass_matrix(self.topo, pos_geo)
+        u_lab = u + R @ xi
+        power = float(lu_trac @ self._mkron(Mb, u_lab))
+        self.pos, self.theta, self.t = pos, theta, t_new
+        self.nsteps += 1
+        U = float(xi[0])
+        V = float(xi[1]) if xi.size > 1 else 0.0
+        Om = float(xi[2]) if xi.size > 2 else 0.0
+        return StepResult(t=t_new, U=U, V=V, Omega=Om, power=power, newton_iterations=its, traction=trac.reshape(-1, 2), pos=pos)
+
+    def _solve_step(self, t_new, pos_geo, pos0, theta0):
+        """Newton solve of the step with the fluid geometry frozen at pos_geo.
+        Returns (pos, theta, traction (2N,), ξ, iterations)."""
+        topo, dt = self.topo, self.dt
+        lu, R, Mb = self._fluid(pos_geo, t_new)
+        nr = R.shape[1]
+        clamp = self._clamp_angles(t_new)
+        # velocity u = u0 + P_h x_h / Δt, with u0 holding the prescribed
+        # flagellum velocities and −x_h^n/Δt on the hair rows
+        u0 = ((pos0 - self.pos) / dt).ravel()  # correct flagellum rows
+        hp = self.hpos_idx
+        u0[hp] = -self.pos.ravel()[hp] / dt
+        # columns: G⁻¹ [P_h, R, u0]
+        X = np.zeros((u0.size, hp.size + nr + 1))
+        X[hp, np.arange(hp.size)] = 1.0
+        X[:, hp.size : hp.size + nr] = R
+        X[:, -1] = u0
+        W = sla.lu_solve(lu, X)
+        MW = self._mkron(Mb, W)
+        # fluid force rows: hair translational dofs (Aᵀ (M⊗I) t) and Rᵀ (M⊗I) t
+        Fh = MW[hp]  # (2n_hn, 2n_hn + nr + 1)
+        Fr = R.T @ MW  # (nr, ...)
+        S_hh, S_hr, s_h = Fh[:, : hp.size] / dt, Fh[:, hp.size : hp.size + nr], Fh[:, -1]
+        S_rh, S_rr, s_r = Fr[:, : hp.size] / dt, Fr[:, hp.size : hp.size + nr], Fr[:, -1]
+        nd = self.ndof
+        dpos, drot = self.dof_pos, self.dof_rot
+        J = np.zeros((nd + nr, nd + nr))
+        J[np.ix_(dpos, dpos)] = S_hh  # K_D (paper Eq. (A13))
+        J[np.ix_(dpos, nd + np.arange(nr))] = S_hr
+        J[np.ix_(nd + np.arange(nr), dpos)] = S_rh
+        J[nd:, nd:] = S_rr
+        Jfluid = J.copy()
+
+        pos = np.array(pos0)
+        theta = np.array(theta0)
+        xh = pos[topo.n_flag :].ravel()
+        # ξ consistent with the predictor (solve the force balance for ξ alone)
+        xi = np.linalg.solve(S_rr, -(s_r + S_rh @ xh))
+        H = self.params.H
+        hist_upd, hist_res = [], []
+        converged = False
+        for it in range(1, self.newton_max_iter + 1):
+            Fint, Kt = self._beam(pos, theta, clamp)
+            fluid_h = S_hh @ xh + S_hr @ xi + s_h
+            res = np.empty(nd + nr)
+            res[:nd] = Fint
+            res[dpos] += fluid_h
+            res[nd:] = s_r + S_rh @ xh + S_rr @ xi
+            # residual tolerance: relative to the fluid load, plus the
+            # round-off floor of the internal force (an axial force EA·ε
+            # carries an absolute error ~ EA·eps from the chord length)
+            fscale = max(np.abs(fluid_h).max(), np.abs(res[nd:]).max(), 1e-300)
+            rabs = np.abs(res).max()
+            rnorm = rabs / fscale
+            hist_res.append(rnorm)
+            J = Jfluid.copy()
+            J[:nd, :nd] += Kt
+            if not (np.all(np.isfinite(res)) and np.all(np.isfinite(J))):
+                raise SolverError(f"non-finite FSI residual or Jacobian at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
+            if it > 1 and hist_upd[-1] < self.newton_tol and rabs <= self.newton_tol * fscale + self._res_floor:
+                converged = True
+                break
+            try:
+                lu_j = sla.lu_factor(J, check_finite=False)
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                raise SolverError(f"FSI Jacobian LU failed at t={t_new:.6g} T: {exc}", t=t_new, Fm=self.Fm) from exc
+            self.nlu += 1
+            dw = sla.lu_solve(lu_j, -res)
+            if not np.all(np.isfinite(dw)):
+                raise SolverError(f"non-finite Newton update at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
+            self.nnewton += 1
+            dd = dw[:nd].reshape(-1, 3)
+            xh = xh + dw[dpos]
+            theta = theta + dd[:, 2]
+            xi = xi + dw[nd:]
+            pos = np.array(pos)
+            pos[topo.n_flag :] = xh.reshape(-1, 2)
+            hist_upd.append(max(np.abs(dd[:, :2]).max() / H, np.abs(dd[:, 2]).max()))
+        if not converged:
+            raise ConvergenceError(
+                f"Newton did not converge in {self.newton_max_iter} iterations at t={t_new:.6g} T "
+                f"(Fm={self.Fm}, steps_per_cycle={self.steps_per_cycle}): last update {hist_upd[-1]:.3g}, "
+                f"relative residual {hist_res[-1]:.3g}, tolerance {self.newton_tol}",
+                t=t_new,
+                Fm=self.Fm,
+                updates=hist_upd,
+                residuals=hist_res,
+                params=self.params,
+            )
+        # the iteration that confirmed convergence did not solve: count solves
+        its = len(hist_upd)
+        w = np.zeros(X.shape[1])
+        w[: hp.size] = xh / dt
+        w[hp.size : hp.size + nr] = xi
+        w[-1] = 1.0
+        trac = W @ w
+        if not (np.all(np.isfinite(trac)) and np.all(np.isfinite(pos)) and np.all(np.isfinite(theta))):
+            raise SolverError(f"non-finite FSI state at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
+        return pos, theta, trac, xi, its
+
+    # -- cycles --------------------------------------------------------------
+    def tip_deflection(self) -> float:
+        """Largest distance [λ] of a hair tip from the rigid hair's tip now."""
+        rig = self.rigid_positions(self.t)
+        return float(np.hypot(*(self.pos[self.tips] - rig[self.tips]).T).max())
+
+    def cycle(self, progress: bool = False, keep_snapshots: bool = False) -> FSICycleResult:
+        """Run beat cycles from straight hairs at t = 0 until the
+        cycle-averaged U settles; returns the last cycle's averages."""
+        p = self.params
+        t0 = time.perf_counter()
+        self.reset(0.0)
+        S = self.steps_per_cycle
+        U_cycles = []
+        its_all = []
+        converged = False
+        change = float("nan")
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=self.max_cycles * S, desc=f"FSI Fm={self.Fm:g}", leave=False)
+        for c in range(self.max_cycles):
+            rec = np.zeros((4, S))
+            snaps = np.zeros((S,) + self.pos.shape) if keep_snapshots else None
+            defl = 0.0
+            for k in range(S):
+                r = self.step()
+                rec[:, k] = (r.U, r.V, r.Omega, r.power)
+                its_all.append(r.newton_iterations)
+                if keep_snapshots:
+                    snaps[k] = self.pos
+                defl = max(defl, self.tip_deflection())
+                if bar is not None:
+                    bar.update(1)
+            # land exactly on whole cycles (no drift of t by round-off)
+            self.t = float(c + 1)
+            U_cycles.append(float(rec[0].mean()))
+            if c >= 1:
+                change = abs(U_cycles[-1] - U_cycles[-2])
+                if c + 1 >= self.min_cycles and change <= max(self.cycle_rtol * abs(U_cycles[-1]), self.cycle_atol):
+                    converged = True
+                    break
+        if bar is not None:
+            bar.close()
+        wall = time.perf_counter() - t0
+        its_all = np.array(its_all)
+        res = FSICycleResult(
+            params=p,
+            U=float(rec[0].mean()),
+            V=float(rec[1].mean()),
+            Omega=float(rec[2].mean()),
+            power=float(rec[3].mean()),
+            U_t=rec[0].copy(),
+            V_t=rec[1].copy(),
+            Omega_t=rec[2].copy(),
+            power_t=rec[3].copy(),
+            wall_time_s=wall,
+            counters={"nassemble": self.nassemble, "nlu": self.nlu, "nsteps": self.nsteps, "nnewton": self.nnewton},
+            Fm=self.Fm,
+            cycles=len(U_cycles),
+            converged=converged,
+            cycle_change=change,
+            U_cycles=np.array(U_cycles),
+            newton_iterations_max=int(its_all.max()),
+            newton_iterations_mean=float(its_all.mean()),
+            steps_per_cycle=S,
+            dt=self.dt,
+            EI=self.EI,
+            EA=self.EA,
+            tip_deflection_max=defl,
+            snapshots=snaps,
+        )
+        if not converged and self.strict:
+            raise ConvergenceError(
+                f"cycle-averaged U did not settle in {self.max_cycles} cycles (Fm={self.Fm}, {p}): "
+                f"last change {change:.3g} λ/T, U per cycle {np.round(U_cycles, 7).tolist()}",
+                result=res,
+                U_cycles=U_cycles,
+                Fm=self.Fm,
+                params=p,
+            )
+        return res

@@ -1,0 +1,58 @@
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from flagenv.cli import main
+
+
+def run(args):
+    return subprocess.run([sys.executable, "-m", "flagenv.cli", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_velocity_json_has_the_documented_keys(capsys):
+    rc = main(["velocity", "--A", "0.05", "--L", "1", "--H", "0.125", "--Nm", "8", "--phases", "4",
+               "--n-per-wavelength", "32", "--n-per-hair", "2", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("U", "U_star", "power", "wall_time_s", "A", "L", "H", "Nm", "mode", "domain", "phases",
+                "n_per_wavelength", "n_per_hair", "fidelity"):
+        assert key in out
+    assert out["U_star"] == pytest.approx(out["U"] / out["U_smooth"])
+    assert out["power"] > 0 and out["wall_time_s"] > 0
+
+
+def test_smooth_velocity_is_negative_and_U_star_one(capsys):
+    assert main(["velocity", "--phases", "2", "--n-per-wavelength", "32", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["U"] < 0 and out["U_star"] == 1.0
+
+
+@pytest.mark.parametrize("args, word", [
+    (["velocity", "--A", "-1"], "A"),
+    (["velocity", "--mode", "swim"], "mode"),
+    (["velocity", "--domain", "box"], "domain"),
+    (["velocity", "--phases", "0"], "phases"),
+    (["velocity", "--A", "nan"], "A"),
+    (["velocity", "--fidelity", "magic"], "fidelity"),
+    (["sweep", "--vary", "Q=1,2"], "vary"),
+])
+def test_bad_input_is_one_line_and_exit_2(args, word):
+    r = run(args)
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and word in lines[0]
+
+
+def test_sweep_writes_csv_and_plot(tmp_path):
+    out, png = tmp_path / "s.csv", tmp_path / "s.png"
+    rc = main(["sweep", "--vary", "H=0:0.125:3", "--phases", "2", "--n-per-wavelength", "32", "--n-per-hair", "2",
+               "--csv", str(out), "--plot", str(png), "--quiet"])
+    assert rc == 0
+    rows = list(csv.DictReader(open(out)))
+    assert [float(r["H"]) for r in rows] == [0.0, 0.0625, 0.125]
+    assert float(rows[0]["U"]) < 0 < float(rows[2]["U"])
+    assert png.stat().st_size > 1000
