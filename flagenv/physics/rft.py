@@ -85,6 +85,7 @@ import time
 
 import numpy as np
 
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .bem import CycleResult, PhaseResult, rigid_modes
@@ -265,31 +266,34 @@ class RFTSolver:
         """Rotation centre: the flagellum's node centroid (as in RigidBEM)."""
         return pos[self.topo.flag_nodes].mean(axis=0)
 
-    def resistance(self, pos: np.ndarray) -> np.ndarray:
-        """Dense (2N × 2N) symmetric resistance matrix K with
-        uᵀ K u = ∫ f·u ds for nodal velocities u interpolated linearly along
-        each straight element, f = (Ct t tᵀ + Cn n nᵀ) u.  K u gives the
-        nodal force weights ∫ N_a f ds [μ λ/T]."""
+    def resistance(self, pos: np.ndarray):
+        """Sparse symmetric (2N × 2N) resistance matrix K (scipy CSR, nodal
+        dofs interleaved x, y) with uᵀ K u = ∫ f·u ds for nodal velocities u
+        interpolated linearly along each straight element, f = (Ct t tᵀ +
+        Cn n nᵀ) u.  K u gives the nodal force weights ∫ N_a f ds [μ λ/T]."""
         topo = self.topo
         a, b = element_endpoints(topo, pos)
         d = b - a
         le = np.linalg.norm(d, axis=1)
         if np.any(le <= 0.0) or not np.all(np.isfinite(le)):
-            raise ValueError("degenerate element (zero or non-finite length) in the RFT mesh")
+            raise SolverError(f"degenerate element (zero or non-finite length) in the RFT mesh for {self.params}")
         t = d / le[:, None]
         Ct = np.where(self.elem_is_hair, self.Ct_m, self.Ct_f)
         Cn = np.where(self.elem_is_hair, self.Cn_m, self.Cn_f)
         # C_e = Ct t tᵀ + Cn n nᵀ = Cn I + (Ct - Cn) t tᵀ
         C = Cn[:, None, None] * np.eye(2)[None] + (Ct - Cn)[:, None, None] * t[:, :, None] * t[:, None, :]
-        n = topo.n_nodes
-        K = np.zeros((2 * n, 2 * n))
         i, j = topo.elems[:, 0], topo.elems[:, 1]
+        rows, cols, vals = [], [], []
         # consistent mass weights ∫N_a N_b ds: l/3 on the diagonal, l/6 off it
-        for (ra, rb, w) in ((i, i, 1 / 3), (j, j, 1 / 3), (i, j, 1 / 6), (j, i, 1 / 6)):
+        for ra, rb, w in ((i, i, 1 / 3), (j, j, 1 / 3), (i, j, 1 / 6), (j, i, 1 / 6)):
             blk = (w * le)[:, None, None] * C
             for p in range(2):
                 for q in range(2):
-                    np.add.at(K, (2 * ra + p, 2 * rb + q), blk[:, p, q])
+                    rows.append(2 * ra + p)
+                    cols.append(2 * rb + q)
+                    vals.append(blk[:, p, q])
+        n2 = 2 * topo.n_nodes
+        K = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n2, n2))
         self.nassemble += 1
         return K
 
@@ -299,8 +303,8 @@ class RFTSolver:
         K = self.resistance(pos)
         R = rigid_modes(pos, self.params.mode, self.periodic, self.center(pos))
         us = vel_shape.ravel()
-        RK = R.T @ K
-        xi = np.linalg.solve(RK @ R, -RK @ us)
+        KR = K @ R  # K is symmetric, so (KR)ᵀ = Rᵀ K
+        xi = np.linalg.solve(R.T @ KR, -(KR.T @ us))
         self.nsolve += 1
         if not np.all(np.isfinite(xi)):
             raise SolverError(f"RFT produced a non-finite rigid-body velocity at t={t} for {self.params}", t=t, params=self.params)
