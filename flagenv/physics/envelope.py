@@ -51,7 +51,10 @@ For the smooth sheet (At = 0) this is 2μω²kA², twice Taylor's (1951)
 two-sided swimming sheet.  With hairs it is the dissipation of the
 impermeable tip envelope, which leaves out the work done on the fluid inside
 the hair layer; it is an envelope-level estimate, not a bound, and is
-reported per swimmer as P = L* · (P/L).
+reported per swimmer as P = L* · (P/L).  Against ``RigidBEM`` (A* = 0.05,
+L* = 1, Nm = 16, default resolution) it is within 2 % for the smooth
+flagellum but low by ×1.9 at H* = 1/8 and ×4.9 at H* = 3/16: do not use it
+as a power cost for tall hairs.
 """
 from __future__ import annotations
 

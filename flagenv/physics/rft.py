@@ -69,14 +69,26 @@ Cn_m, Ct_m; this choice is ours.  Change it with ``hair_Cn_over_Ct`` and
 Where RFT fails
 ---------------
 No hydrodynamic interactions: each element feels only its own velocity, so a
-hair does not shield its neighbours or the flagellum.  At small amplitude the
-hairs then act only through the group H*·Nm (paper Eq. (6)), whereas the BEM
-(and the paper's simulations) show saturation with Nm by Nm ≈ 16: RFT
-over-predicts the hairs' effect for tall or dense hairs.  A rigid hair's own
-rotation about its root contributes nothing to the net force in RFT (the
-velocity it adds is odd in s ∈ [-H, H] and the drag is linear), so the
-"cilium-like" sweeping that the paper invokes in its envelope argument is
-absent; the hairs enter only as anisotropic drag at their roots.
+hair neither shields its neighbours or the flagellum nor sweeps fluid
+collectively with them.  Consequences, measured against ``RigidBEM``
+(A* = 0.05, L* = 1, paper mode, default resolution):
+
+* At small amplitude the hairs act only through the group H*·Nm (paper
+  Eq. (6)); the time-resolved solver inherits this.  The BEM does not: at
+  H*·Nm = 1/4 it gives U* = 0.33, 0.64, 0.81 for Nm = 4, 8, 16 where RFT
+  gives 0.27 for all three.  Short dense hairs are over-weighted (RFT
+  reverses at H*·Nm = 1/2, i.e. H* = 1/32 for Nm = 16; BEM near 0.06).
+* A rigid hair's rotation about its root contributes nothing to the net
+  force (the velocity it adds is odd in s ∈ [-H, H] and the drag is linear),
+  so the cilium-like sweeping of the paper's envelope argument is absent and
+  the hairs enter only as anisotropic drag at their roots.  As H*·Nm → ∞,
+  Eq. (6) tends to -(Cn_m - Ct_m)/Cn_m (= -1/2 by default) from above: RFT can
+  reverse the swimmer but never give |U*| > 1/2, whereas the BEM reaches
+  U* ≈ -1.3 at H* = 1/8 and ≈ -2.6 at H* = 3/16 (Nm = 16).  Tall hairs are
+  badly under-weighted.
+* No finite-length effect on U beyond the kinematics: for whole wavelengths
+  the smooth RFT speed is the sheet's at any L*, while the BEM's smooth
+  L* = 1 flagellum swims at ≈ 70 % of the periodic sheet.
 """
 from __future__ import annotations
 
