@@ -78,6 +78,11 @@ def test_rft_tends_to_eq5_as_amplitude_vanishes(H, Nm):
     # the O(A²) part shrinks by ~4 per halving until the mesh floor (~3e-4 at 256/λ)
     assert errs[0] / errs[1] > 3.0, errs
     assert errs[-1] < 1e-3, errs
+    # and U* = U/U_smooth of the time-resolved solver tends to Eq. (6)
+    A = 0.0025
+    p = SwimmerParams(A=A, L=1.0, H=H, Nm=Nm, n_per_wavelength=256, n_per_hair=2, phases=8)
+    U_star = RFTSolver(p).cycle().U / RFTSolver(p.smooth()).cycle().U
+    assert U_star == pytest.approx(rft_small_amplitude(A, H, Nm)["U_star"], rel=1e-3, abs=1e-4)
 
 
 def test_rft_mesh_convergence_is_second_order():
