@@ -62,10 +62,9 @@ def _solve(ns: dict, progress: bool = False) -> dict:
             raise ValueError(f"Fm={ns['Fm']} must be >= 0 (0 means rigid)")
         opts["Fm"] = ns["Fm"]
     fid = ns.get("fidelity")
-    if fid is None and ns.get("Fm") == 0:
-        fid = "bem"
-    if fid in ("bem", "rft", "envelope"):
-        opts.pop("Fm", None)
+    if ns.get("Fm") == 0:  # Fm = 0 means rigid hairs
+        opts.pop("Fm")
+        fid = fid or "bem"
     return swimming_velocity(p, fid, progress=progress, **opts)
 
 

@@ -171,7 +171,9 @@ def first_crossing_numba(a, b, elems, period):
             qx, qy = a[j, 0] + sh, a[j, 1]
             sx, sy = b[j, 0] - a[j, 0], b[j, 1] - a[j, 1]
             den = rx * sy - ry * sx
-            if den == 0.0:
+            # (nearly) parallel segments, e.g. two elements of one straight
+            # hair, are never counted as crossing
+            if abs(den) <= 1e-9 * math.sqrt((rx * rx + ry * ry) * (sx * sx + sy * sy)):
                 continue
             t = ((qx - px) * sy - (qy - py) * sx) / den
             u = ((qx - px) * ry - (qy - py) * rx) / den

@@ -89,10 +89,12 @@ from .beam import assemble as beam_assemble
 from .beam import element_state
 from .bem import CycleResult, RigidBEM, rigid_modes
 from .errors import ConvergenceError, NearContactError, SolverError
-from .geometry import K_WAVE, OMEGA, body_state, mass_matrix, root_frames
+from .geometry import K_WAVE, OMEGA, Topology, body_state, mass_matrix, root_frames
+from .kernels import make_kernel
 from .params import SwimmerParams
 
 FM_MIN, FM_MAX = 1e-8, 1e6
+_EPS = float(np.finfo(float).eps)
 FLUID_GEOMETRIES = ("predictor", "implicit")
 
 
@@ -177,6 +179,29 @@ def _check_int(name, v, lo, hi):
     return int(v)
 
 
+def _isolated_pair_topology(topo: Topology, j: int) -> Topology:
+    """The node graph of mastigoneme pair j alone: node 0 is its root (a
+    one-node "flagellum" carrying no element), then the upper and the lower
+    hair's nodes."""
+    nh = topo.hair_nodes.shape[2] - 1
+    ids = np.zeros((1, 2, nh + 1), dtype=int)
+    ids[0, 0, 1:] = np.arange(1, nh + 1)
+    ids[0, 1, 1:] = np.arange(nh + 1, 2 * nh + 1)
+    elems = np.concatenate([np.stack([ids[0, s, :-1], ids[0, s, 1:]], axis=1) for s in range(2)])
+    return Topology(
+        X=np.array([topo.hair_X[j]]),
+        flag_nodes=np.array([0]),
+        hair_roots=np.array([0]),
+        hair_X=np.array([topo.hair_X[j]]),
+        hair_nodes=ids,
+        hair_s=topo.hair_s.copy(),
+        elems=elems,
+        elem_shift=np.zeros((elems.shape[0], 2)),
+        period=None,
+        n_nodes=2 * nh + 1,
+    )
+
+
 class FlexibleFSI:
     """Flagellum with flexible mastigonemes: implicit beam–Stokeslet FSI.
 
@@ -191,6 +216,13 @@ class FlexibleFSI:
             cycle-to-cycle stopping rule for U.
         fluid_geometry: "predictor" (G once per step, default) or "implicit".
         strict: raise ``ConvergenceError`` if the cycles do not converge.
+        isolate_hair: None (default), or the index j of one mastigoneme pair
+            to simulate ALONE: the fluid sees only that pair's two hairs, whose
+            root follows exactly the displacement and basal angle it has on
+            the beating flagellum (``root_frames``), prescribed in the lab
+            frame (no swimming unknowns).  This is the paper's control
+            experiment (discussion of Fig. 6b): an isolated hair under the
+            same basal oscillation barely deforms.
 
     Counters (scipy-style): ``nassemble`` G assemblies, ``nlu`` LU
     factorisations, ``nsteps`` steps, ``nnewton`` Newton iterations.
@@ -212,6 +244,7 @@ class FlexibleFSI:
         fluid_geometry: str = "predictor",
         implicit_max_iter: int = 20,
         strict: bool = True,
+        isolate_hair: int | None = None,
     ):
         if not isinstance(params, SwimmerParams):
             raise ValueError(f"params must be a SwimmerParams, got {type(params).__name__}")
@@ -239,6 +272,15 @@ class FlexibleFSI:
 
         self.params = params
         self.bem = RigidBEM(params)
+        self.swimming = True
+        if isolate_hair is not None:
+            n_h = self.bem.topo.hair_nodes.shape[0]
+            j = _check_int("isolate_hair", isolate_hair, 0, n_h - 1)
+            self.bem.topo = _isolated_pair_topology(self.bem.topo, j)
+            self.bem.kernel = make_kernel(None)
+            self.bem.periodic = False
+            self.swimming = False
+        self.isolate_hair = isolate_hair
         self.topo = topo = self.bem.topo
         self.periodic = self.bem.periodic
         self.dt = 1.0 / self.steps_per_cycle  # [T]
@@ -332,7 +374,7 @@ class FlexibleFSI:
         except NearContactError as exc:
             raise NearContactError(f"FSI step to t={context:.6g} T: {exc}") from exc
         self.nassemble += 1
-        R = rigid_modes(pos_geo, self.params.mode, self.periodic, self.bem.center(pos_geo))
+        R = self._modes(pos_geo)
         Mb = mass_matrix(self.topo, pos_geo)
         try:
             lu = sla.lu_factor(G, check_finite=True)
@@ -340,6 +382,12 @@ class FlexibleFSI:
             raise SolverError(f"LU of G failed at t={context}: {exc}", t=context) from exc
         self.nlu += 1
         return lu, R, Mb
+
+    def _modes(self, pos):
+        """Rigid modes of the swimming unknowns (none for an isolated hair)."""
+        if not self.swimming:
+            return np.zeros((2 * pos.shape[0], 0))
+        return rigid_modes(pos, self.params.mode, self.periodic, self.bem.center(pos))
 
     @staticmethod
     def _mkron(Mb, X):
@@ -378,7 +426,7 @@ class FlexibleFSI:
         lu_trac, xi = trac, xi
         # power and lab-frame velocity
         u = ((pos - self.pos) / self.dt).ravel()
-        R = rigid_modes(pos_geo, self.params.mode, self.periodic, self.bem.center(pos_geo))
+        R = self._modes(pos_geo)
         Mb = mass_matrix(self.topo, pos_geo)
         u_lab = u + R @ xi
         power = float(lu_trac @ self._mkron(Mb, u_lab))
@@ -396,11 +444,14 @@ class FlexibleFSI:
         lu, R, Mb = self._fluid(pos_geo, t_new)
         nr = R.shape[1]
         clamp = self._clamp_angles(t_new)
-        # velocity u = u0 + P_h x_h / Δt, with u0 holding the prescribed
-        # flagellum velocities and −x_h^n/Δt on the hair rows
-        u0 = ((pos0 - self.pos) / dt).ravel()  # correct flagellum rows
+        # velocity u = u0 + P_h Δx_h / Δt with Δx_h = x_h − x_h^n: u0 holds
+        # the prescribed flagellum velocities and zero on the hair rows.
+        # (Increments rather than positions keep the fluid force free of the
+        # cancellation S_hh x_h − S_hh x_h^n.)
         hp = self.hpos_idx
-        u0[hp] = -self.pos.ravel()[hp] / dt
+        xh_old = self.pos.ravel()[hp]
+        u0 = ((pos0 - self.pos) / dt).ravel()
+        u0[hp] = 0.0
         # columns: G⁻¹ [P_h, R, u0]
         X = np.zeros((u0.size, hp.size + nr + 1))
         X[hp, np.arange(hp.size)] = 1.0
@@ -421,26 +472,28 @@ class FlexibleFSI:
         J[np.ix_(nd + np.arange(nr), dpos)] = S_rh
         J[nd:, nd:] = S_rr
         Jfluid = J.copy()
+        absS = (np.abs(S_hh).sum(axis=1).max(), np.abs(S_hr).max(initial=0.0), np.abs(s_h).max())
 
         pos = np.array(pos0)
         theta = np.array(theta0)
-        xh = pos[topo.n_flag :].ravel()
+        dxh = pos[topo.n_flag :].ravel() - xh_old
         # ξ consistent with the predictor (solve the force balance for ξ alone)
-        xi = np.linalg.solve(S_rr, -(s_r + S_rh @ xh))
+        xi = np.linalg.solve(S_rr, -(s_r + S_rh @ dxh)) if nr else np.zeros(0)
         H = self.params.H
         hist_upd, hist_res = [], []
         converged = False
         for it in range(1, self.newton_max_iter + 1):
             Fint, Kt = self._beam(pos, theta, clamp)
-            fluid_h = S_hh @ xh + S_hr @ xi + s_h
+            fluid_h = S_hh @ dxh + S_hr @ xi + s_h
             res = np.empty(nd + nr)
             res[:nd] = Fint
             res[dpos] += fluid_h
-            res[nd:] = s_r + S_rh @ xh + S_rr @ xi
+            res[nd:] = s_r + S_rh @ dxh + S_rr @ xi
             # residual tolerance: relative to the fluid load, plus the
             # round-off floor of the internal force (an axial force EA·ε
             # carries an absolute error ~ EA·eps from the chord length)
-            fscale = max(np.abs(fluid_h).max(), np.abs(res[nd:]).max(), 1e-300)
+            fscale = max(np.abs(fluid_h).max(), np.abs(res[nd:]).max(initial=0.0), 1e-300)
+            floor = self._res_floor + 16.0 * _EPS * (absS[0] * np.abs(dxh).max() + absS[1] * np.abs(xi).max(initial=0.0) + absS[2])
             rabs = np.abs(res).max()
             rnorm = rabs / fscale
             hist_res.append(rnorm)
@@ -448,7 +501,7 @@ class FlexibleFSI:
             J[:nd, :nd] += Kt
             if not (np.all(np.isfinite(res)) and np.all(np.isfinite(J))):
                 raise SolverError(f"non-finite FSI residual or Jacobian at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
-            if it > 1 and hist_upd[-1] < self.newton_tol and rabs <= self.newton_tol * fscale + self._res_floor:
+            if it > 1 and hist_upd[-1] < self.newton_tol and rabs <= self.newton_tol * fscale + floor:
                 converged = True
                 break
             try:
@@ -461,11 +514,11 @@ class FlexibleFSI:
                 raise SolverError(f"non-finite Newton update at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
             self.nnewton += 1
             dd = dw[:nd].reshape(-1, 3)
-            xh = xh + dw[dpos]
+            dxh = dxh + dw[dpos]
             theta = theta + dd[:, 2]
             xi = xi + dw[nd:]
             pos = np.array(pos)
-            pos[topo.n_flag :] = xh.reshape(-1, 2)
+            pos[topo.n_flag :] = (xh_old + dxh).reshape(-1, 2)
             hist_upd.append(max(np.abs(dd[:, :2]).max() / H, np.abs(dd[:, 2]).max()))
         if not converged:
             raise ConvergenceError(
@@ -481,7 +534,7 @@ class FlexibleFSI:
         # the iteration that confirmed convergence did not solve: count solves
         its = len(hist_upd)
         w = np.zeros(X.shape[1])
-        w[: hp.size] = xh / dt
+        w[: hp.size] = dxh / dt
         w[hp.size : hp.size + nr] = xi
         w[-1] = 1.0
         trac = W @ w

@@ -240,7 +240,8 @@ def find_crossing(topo: Topology, pos: np.ndarray, backend: str = "numba"):
     with np.errstate(divide="ignore", invalid="ignore"):
         t = (qp[:, 0] * s[:, 1] - qp[:, 1] * s[:, 0]) / den
         u = (qp[:, 0] * r[:, 1] - qp[:, 1] * r[:, 0]) / den
-    hit = (np.abs(den) > 0) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+    par = np.abs(den) <= 1e-9 * np.linalg.norm(r, axis=1) * np.linalg.norm(s, axis=1)
+    hit = ~par & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
     if not hit.any():
         return None
     k = int(np.argmax(hit))

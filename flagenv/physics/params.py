@@ -69,6 +69,18 @@ class SwimmerParams:
         n_per_wavelength: flagellum elements per wavelength.
         n_per_hair: elements along each hair (each side).
         phases: phases per beat cycle used for cycle averages.
+
+    Fluid:
+        log_length: the length ℓ [λ] inside the Stokeslet's logarithm,
+            -ln(R/ℓ), in the finite domain: the distance at which a net force
+            leaves the fluid at rest (2D Stokes paradox).  With zero net force
+            (free mode) it drops out.  In paper mode the y-force is not
+            balanced and U depends on ℓ weakly (H* = 1/8, L* = 1: U changes
+            by 4 % from ℓ = λ to 10 λ and by 1 % from 10 λ to 100 λ).  ℓ = λ
+            would put a flagellum of L* ≈ 4 on the single layer's degenerate
+            scale (logarithmic capacity = ℓ, L*/4 for a segment), where the
+            system is singular; the default 10 λ keeps every allowed body
+            well clear of it.
     """
 
     A: float = 0.05
@@ -80,10 +92,11 @@ class SwimmerParams:
     n_per_wavelength: int = 64
     n_per_hair: int = 4
     phases: int = 32
+    log_length: float = 10.0
 
     def __post_init__(self) -> None:
         _check_range("A", self.A, 0.0, 0.25, lo_open=True)
-        _check_range("L", self.L, 0.0, 50.0, lo_open=True)
+        _check_range("L", self.L, 0.0, 20.0, lo_open=True)
         _check_range("H", self.H, 0.0, 1.0)
         _check_int("Nm", self.Nm, 0, 256)
         if self.mode not in MODES:
@@ -95,10 +108,17 @@ class SwimmerParams:
         _check_int("phases", self.phases, 1, 100000)
         # store plain Python scalars so that parameters compare, hash and
         # serialise (JSON) the same whatever numpy type they came in as
-        for name in ("A", "L", "H"):
+        for name in ("A", "L", "H", "log_length"):
             object.__setattr__(self, name, float(getattr(self, name)))
         for name in ("Nm", "n_per_wavelength", "n_per_hair", "phases"):
             object.__setattr__(self, name, int(getattr(self, name)))
+        _check_range("log_length", self.log_length, 0.0, 1e6, lo_open=True)
+        extent = self.L + 2.0 * self.H + 2.0 * self.A
+        if self.domain == "finite" and self.log_length < extent / 2.0:
+            raise ValueError(
+                f"log_length={self.log_length!r} must be at least half the body's extent ({extent / 2:.3g} λ) "
+                "to stay clear of the single layer's degenerate scale"
+            )
         if self.domain == "periodic" and abs(self.L - round(self.L)) > 1e-12:
             raise ValueError(f"L={self.L!r}: the periodic domain needs a whole number of wavelengths")
         # A chord of the wave must resolve its curvature: the sagitta error of a

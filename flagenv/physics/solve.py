@@ -44,9 +44,10 @@ def make_solver(params: SwimmerParams, fidelity: str = "bem", **options):
         mod = importlib.import_module(module)
     except ImportError as exc:  # a rung not built in this version
         raise ValueError(f"fidelity={fidelity!r} is not available in this installation ({exc})") from exc
-    if fidelity == "fsi":
-        return getattr(mod, cls)(params, **options)
-    options.pop("Fm", None)
+    if fidelity == "bem":
+        Fm = options.pop("Fm", None)
+        if Fm:  # a rigid-hair solver asked for flexible hairs
+            raise ValueError(f"Fm={Fm}: fidelity 'bem' has rigid hairs (Fm = 0); use fidelity 'fsi'")
     return getattr(mod, cls)(params, **options)
 
 

@@ -135,3 +135,20 @@ def test_field_velocity_matches_no_slip_near_the_body():
     phf = sf.solve_phase(0.0)
     far = [np.abs(sf.field_velocity(phf, np.array([[0.5, y]]))).max() for y in (10.0, 20.0)]
     assert far[1] < 0.6 * far[0] and far[0] < 0.01 * np.abs(phf.vel).max()
+
+
+def test_no_degenerate_scale_near_L_4():
+    # With -ln(R/λ), a flagellum of L* ≈ 4 sits on the single layer's
+    # degenerate scale (capacity L/4 = 1) and U jumps; the default
+    # log_length keeps U(L) smooth and monotone.
+    Ls = [3.0, 3.5, 4.0, 4.5, 5.0]
+    us = [RigidBEM(SwimmerParams(A=0.05, L=L, phases=8, n_per_wavelength=32)).cycle().U for L in Ls]
+    assert np.all(np.diff(us) < 0)
+    assert np.all(np.abs(np.diff(us, 2)) < 0.5 * np.abs(np.diff(us)).max())
+
+
+def test_free_mode_does_not_depend_on_log_length():
+    base = SwimmerParams(A=0.08, L=1.0, H=0.1, Nm=8, mode="free", n_per_wavelength=32, n_per_hair=2, phases=2)
+    u1 = RigidBEM(base).cycle().U
+    u2 = RigidBEM(base.replace(log_length=100.0)).cycle().U
+    assert u2 == pytest.approx(u1, rel=1e-9)

@@ -26,6 +26,7 @@ from flagenv.physics.geometry import body_state, build_topology, find_crossing
         ({"phases": 0}, "phases"),
         ({"n_per_wavelength": 2}, "n_per_wavelength"),
         ({"n_per_hair": 0}, "n_per_hair"),
+        ({"log_length": 0.4}, "log_length"),
         ({"A": 0.2, "n_per_wavelength": 16}, "n_per_wavelength"),  # too coarse for the amplitude
         ({"domain": "periodic", "L": 1.5}, "L"),
         ({"H": 0.1, "Nm": 1, "L": 0.5}, "Nm"),
