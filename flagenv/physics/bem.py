@@ -97,6 +97,7 @@ class RigidBEM:
     """
 
     def __init__(self, params: SwimmerParams, *, backend: str | None = None):
+        params.check_hair_resolution()
         self.params = params
         self.backend = backend
         self.topo = build_topology(params)
@@ -172,6 +173,14 @@ class RigidBEM:
         xi = z[n2:]
         vel_lab = vel_shape + (R @ xi).reshape(-1, 2)
         power = float(trac[:, 0] @ (Mb @ vel_lab[:, 0]) + trac[:, 1] @ (Mb @ vel_lab[:, 1]))
+        if not power > 0.0:
+            # Stokes flow dissipates; a non-positive value means the discrete
+            # problem is under-resolved, so no number is returned.
+            raise SolverError(
+                f"non-positive dissipated power {power:.3g} at t={t:.4g} for {self.params}: the mesh is too coarse "
+                "for this geometry (raise n_per_wavelength / n_per_hair)",
+                t=t, params=self.params, power=power,
+            )
         U = float(xi[0])
         V = float(xi[1]) if xi.size > 1 else 0.0
         Om = float(xi[2]) if xi.size > 2 else 0.0

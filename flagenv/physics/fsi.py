@@ -114,7 +114,10 @@ class FSICycleResult(CycleResult):
     newton_iterations_max / newton_iterations_mean: per step, over all steps;
     steps_per_cycle; dt [T]; EI [μλ³/T], EA [μλ/T]; tip_deflection_max:
     the largest distance [λ] of a hair tip from where a rigid hair's tip would
-    be, over the last cycle (0 for rigid hairs); snapshots: node positions
+    be, over the last cycle (0 for rigid hairs); tip_deflection_mean: the
+    largest magnitude [λ] of a tip's cycle-mean displacement in its root's
+    frame (the persistent "deformed configuration" of paper Fig. 6b, as
+    opposed to the oscillation about it); snapshots: node positions
     (steps_per_cycle, N, 2) [λ] over the last cycle if ``keep_snapshots``.
     """
 
@@ -130,6 +133,7 @@ class FSICycleResult(CycleResult):
     EI: float = float("nan")
     EA: float = float("nan")
     tip_deflection_max: float = 0.0
+    tip_deflection_mean: float = 0.0
     snapshots: np.ndarray | None = None
 
     def as_dict(self) -> dict:
@@ -432,7 +436,7 @@ class FlexibleFSI:
         power = float(lu_trac @ self._mkron(Mb, u_lab))
         self.pos, self.theta, self.t = pos, theta, t_new
         self.nsteps += 1
-        U = float(xi[0])
+        U = float(xi[0]) if xi.size > 0 else 0.0
         V = float(xi[1]) if xi.size > 1 else 0.0
         Om = float(xi[2]) if xi.size > 2 else 0.0
         return StepResult(t=t_new, U=U, V=V, Omega=Om, power=power, newton_iterations=its, traction=trac.reshape(-1, 2), pos=pos)
@@ -543,10 +547,20 @@ class FlexibleFSI:
         return pos, theta, trac, xi, its
 
     # -- cycles --------------------------------------------------------------
+    def tip_displacement(self) -> np.ndarray:
+        """(n_hairs·2, 2) displacement [λ] of each hair tip from where the
+        rigid hair's tip would be now, in the root's frame (components along
+        the local flagellum tangent and normal), ordered (hair, side)."""
+        rig = self.rigid_positions(self.t)
+        d = self.pos[self.tips] - rig[self.tips]
+        _, _, th, _ = root_frames(self.params, self.topo, self.t)
+        th = np.repeat(th, 2)
+        c, s = np.cos(th), np.sin(th)
+        return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
+
     def tip_deflection(self) -> float:
         """Largest distance [λ] of a hair tip from the rigid hair's tip now."""
-        rig = self.rigid_positions(self.t)
-        return float(np.hypot(*(self.pos[self.tips] - rig[self.tips]).T).max())
+        return float(np.hypot(*self.tip_displacement().T).max())
 
     def cycle(self, progress: bool = False, keep_snapshots: bool = False) -> FSICycleResult:
         """Run beat cycles from straight hairs at t = 0 until the
@@ -568,13 +582,16 @@ class FlexibleFSI:
             rec = np.zeros((4, S))
             snaps = np.zeros((S,) + self.pos.shape) if keep_snapshots else None
             defl = 0.0
+            dsum = np.zeros((self.tips.size, 2))
             for k in range(S):
                 r = self.step()
                 rec[:, k] = (r.U, r.V, r.Omega, r.power)
                 its_all.append(r.newton_iterations)
                 if keep_snapshots:
                     snaps[k] = self.pos
-                defl = max(defl, self.tip_deflection())
+                dtip = self.tip_displacement()
+                dsum += dtip
+                defl = max(defl, float(np.hypot(*dtip.T).max()))
                 if bar is not None:
                     bar.update(1)
             # land exactly on whole cycles (no drift of t by round-off)
@@ -613,6 +630,7 @@ class FlexibleFSI:
             EI=self.EI,
             EA=self.EA,
             tip_deflection_max=defl,
+            tip_deflection_mean=float(np.hypot(*(dsum / S).T).max()),
             snapshots=snaps,
         )
         if not converged and self.strict:

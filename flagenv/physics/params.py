@@ -152,6 +152,23 @@ class SwimmerParams:
     def n_hairs(self) -> int:
         return int(math.floor(self.Nm * self.L + 1e-9)) if self.has_hairs else 0
 
+    def check_hair_resolution(self) -> None:
+        """Raise ValueError if hair elements are longer than the hair spacing.
+
+        A hair element longer than the gap to the next hair cannot resolve
+        the traction between them: the discrete single layer then loses
+        positivity (negative dissipation).  Needed by the solvers with
+        hydrodynamic interactions (bem, fsi), not by RFT.
+        """
+        if not self.has_hairs:
+            return
+        need = math.ceil(self.H * self.Nm - 1e-9)
+        if self.n_per_hair < need:
+            raise ValueError(
+                f"n_per_hair={self.n_per_hair} is too coarse for H={self.H}, Nm={self.Nm}: hair elements must not "
+                f"be longer than the hair spacing λ/Nm; need n_per_hair >= {need}"
+            )
+
     def smooth(self) -> "SwimmerParams":
         """The same swimmer with the mastigonemes removed (for U* = U/U_smooth)."""
         return dataclasses.replace(self, H=0.0, Nm=0)

@@ -37,13 +37,19 @@ def test_bad_input_names_the_parameter(kwargs, name):
         SwimmerParams(**kwargs)
 
 
+def test_hair_resolution_is_checked_by_the_interacting_solver():
+    p = SwimmerParams(H=0.3, Nm=16, n_per_hair=4)
+    with pytest.raises(ValueError, match="n_per_hair"):
+        RigidBEM(p)
+
+
 def test_numpy_scalars_are_accepted_and_normalised():
     p = SwimmerParams(A=np.float32(0.05), Nm=np.int64(8), H=np.float64(0.1))
     assert type(p.Nm) is int and type(p.A) is float
 
 
 def test_crossing_hairs_are_refused():
-    p = SwimmerParams(A=0.2, L=1, H=0.3, Nm=32, n_per_wavelength=64, phases=2)
+    p = SwimmerParams(A=0.2, L=1, H=0.3, Nm=32, n_per_wavelength=64, n_per_hair=10, phases=2)
     topo = build_topology(p)
     pos, _ = body_state(p, topo, 0.0)
     assert find_crossing(topo, pos) == find_crossing(topo, pos, backend="numpy") is not None
@@ -73,7 +79,8 @@ def test_valid_box_gives_finite_results_or_a_clear_error(A, L, H, Nm, mode, doma
     if domain == "periodic":
         L = round(L) or 1.0
     n = max(32, 2 * Nm, math.ceil(4 * A * (2 * math.pi) ** 2))
-    p = SwimmerParams(A=A, L=L, H=H, Nm=Nm, mode=mode, domain=domain, n_per_wavelength=n, n_per_hair=2, phases=2)
+    nh = max(2, math.ceil(H * Nm))
+    p = SwimmerParams(A=A, L=L, H=H, Nm=Nm, mode=mode, domain=domain, n_per_wavelength=n, n_per_hair=nh, phases=2)
     try:
         res = RigidBEM(p).cycle()
     except NearContactError as exc:
