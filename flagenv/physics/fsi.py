@@ -314,6 +314,16 @@ class FlexibleFSI:
         self.dof_rot = 3 * np.arange(self.n_hn) + 2
         self.tips = hn[:, :, -1].reshape(-1)
 
+        # candidate pairs for the crossing check: every hair element against
+        # every element that shares no node with it
+        E = topo.elems
+        n_fe = E.shape[0] - a.size  # flagellum elements come first
+        hi = np.arange(n_fe, E.shape[0])
+        I, Jx = np.meshgrid(hi, np.arange(E.shape[0]), indexing="ij")
+        I, Jx = I.ravel(), Jx.ravel()
+        keep = (Jx < n_fe) | (Jx > I)
+        share = (E[I, 0] == E[Jx, 0]) | (E[I, 0] == E[Jx, 1]) | (E[I, 1] == E[Jx, 0]) | (E[I, 1] == E[Jx, 1])
+        self._pairs = (I[keep & ~share], Jx[keep & ~share])
         eps = np.finfo(float).eps
         self._res_floor = 16.0 * eps * (self.EA + self.EI / self.l0.min() ** 2)  # [μλ/T]
         self.nassemble = 0
@@ -387,6 +397,33 @@ class FlexibleFSI:
         self.nlu += 1
         return lu, R, Mb
 
+    def find_crossing(self, pos):
+        """First (hair element, element) pair that properly cross at node
+        positions ``pos``, or None.  Orientation tests with strict signs, so
+        collinear neighbours (the upper and lower hair of a rigid pair) and
+        touching ends are not crossings; those are near-contacts, which the
+        quadrature refuses on its own."""
+        I, J = self._pairs
+        P = pos[self.topo.elems[:, 0]]
+        Q = pos[self.topo.elems[:, 1]] + self.topo.elem_shift
+        p, r = P[I], Q[I] - P[I]
+        q, s = P[J], Q[J] - P[J]
+        if self.periodic:
+            per = self.topo.period
+            mid = 0.5 * (p[:, 0] + Q[I][:, 0]) - 0.5 * (q[:, 0] + Q[J][:, 0])
+            q = q + np.stack([per * np.round(mid / per), np.zeros(mid.size)], axis=1)
+
+        def cross(u, v):
+            return u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+
+        o1, o2 = cross(r, q - p), cross(r, q + s - p)
+        o3, o4 = cross(s, p - q), cross(s, p + r - q)
+        hit = (o1 * o2 < 0) & (o3 * o4 < 0)
+        if not hit.any():
+            return None
+        k = int(np.argmax(hit))
+        return int(I[k]), int(J[k])
+
     def _modes(self, pos):
         """Rigid modes of the swimming unknowns (none for an isolated hair)."""
         if not self.swimming:
@@ -426,6 +463,13 @@ class FlexibleFSI:
                 change=change,
                 Fm=self.Fm,
                 params=self.params,
+            )
+        hit = self.find_crossing(pos)
+        if hit is not None:
+            raise NearContactError(
+                f"FSI step to t={t_new:.6g} T: hair element {hit[0]} crosses element {hit[1]} "
+                f"(Fm={self.Fm}, {self.params}); the deformed mastigonemes passed through each other "
+                "or the flagellum within one step: reduce the time step or Fm"
             )
         lu_trac, xi = trac, xi
         # power and lab-frame velocity

@@ -1,0 +1,182 @@
+"""Flexible mastigonemes: implicit beam–Stokeslet FSI (flagenv.physics.fsi).
+
+Reference scene of the paper's Fig. 6: Nm = 8, A* = 0.1, L* = 1, H* = 1/8.
+Sign convention: +x is the wave direction; a smooth flagellum swims with
+U < 0, so U > 0 means the mastigonemes reversed the swimming direction.
+"""
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import flex_reference as ref  # noqa: E402
+
+from flagenv.physics import SwimmerParams  # noqa: E402
+from flagenv.physics.bem import RigidBEM  # noqa: E402
+from flagenv.physics.errors import ConvergenceError, NearContactError  # noqa: E402
+from flagenv.physics.fsi import FlexibleFSI, bending_rigidity  # noqa: E402
+from flagenv.physics.geometry import body_state  # noqa: E402
+
+REF = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8)
+# a coarser mesh for the tests that only need the qualitative answer
+COARSE = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8, n_per_wavelength=32, n_per_hair=3)
+
+
+def rigid_U(p, phases=64):
+    """Cycle-averaged U of rigid hairs [λ/T] from RigidBEM.solve_state on the
+    prescribed rigid shape.  (RigidBEM.cycle() is not used: its crossing
+    guard currently rejects the collinear upper/lower hairs of a pair at some
+    phases of this scene; see the final report of issue 3.)"""
+    b = RigidBEM(p)
+    ts = np.arange(phases) / phases
+    return float(np.mean([b.solve_state(float(t), *body_state(p, b.topo, float(t))).U for t in ts]))
+
+
+# --- input validation -------------------------------------------------------
+
+
+@pytest.mark.parametrize("Fm", [0.0, -1.0, float("nan"), float("inf"), True, "1", None, 1e9])
+def test_bad_Fm_raises(Fm):
+    with pytest.raises(ValueError, match="Fm"):
+        FlexibleFSI(COARSE, Fm)
+
+
+@pytest.mark.parametrize("S", [0, 1, 2.5, 64.0, True, -8])
+def test_bad_steps_per_cycle_raises(S):
+    with pytest.raises(ValueError, match="steps_per_cycle"):
+        FlexibleFSI(COARSE, 1.0, steps_per_cycle=S)
+
+
+def test_bad_options_raise():
+    with pytest.raises(ValueError, match="H > 0"):
+        FlexibleFSI(COARSE.smooth(), 1.0)
+    with pytest.raises(ValueError, match="fluid_geometry"):
+        FlexibleFSI(COARSE, 1.0, fluid_geometry="explicit")
+    with pytest.raises(ValueError, match="thickness_ratio"):
+        FlexibleFSI(COARSE, 1.0, thickness_ratio=0.0)
+    with pytest.raises(ValueError, match="isolate_hair"):
+        FlexibleFSI(COARSE, 1.0, isolate_hair=COARSE.n_hairs)
+    with pytest.raises(ValueError, match="params"):
+        FlexibleFSI({"A": 0.1}, 1.0)
+
+
+def test_rigidity_from_Fm():
+    """Fm = 12 μ k A ω H³/(E h³) with EI = E h³/12, μ = 1, k = ω = 2π."""
+    f = FlexibleFSI(COARSE, 0.5, thickness_ratio=0.05)
+    k = w = 2 * math.pi
+    assert f.EI == pytest.approx(k * COARSE.A * w * COARSE.H**3 / 0.5, rel=1e-14)
+    h = 0.05 * COARSE.H
+    E = 12 * f.EI / h**3
+    assert 12 * k * COARSE.A * w * COARSE.H**3 / (E * h**3) == pytest.approx(0.5, rel=1e-12)
+    assert f.EA == pytest.approx(E * h, rel=1e-12)
+    assert bending_rigidity(COARSE, 2.0) == pytest.approx(f.EI / 4, rel=1e-14)
+
+
+# --- failure modes are loud ---------------------------------------------------
+
+
+def test_newton_cap_raises_with_diagnostics():
+    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16, newton_max_iter=1)
+    with pytest.raises(ConvergenceError) as exc:
+        f.step()
+    st = exc.value.state
+    assert st["t"] == pytest.approx(1 / 16) and len(st["updates"]) == 1 and st["Fm"] == 1.0
+
+
+def test_cycle_nonconvergence_raises_or_is_flagged():
+    kw = dict(steps_per_cycle=16, min_cycles=2, max_cycles=2, cycle_rtol=0.0, cycle_atol=1e-14)
+    with pytest.raises(ConvergenceError) as exc:
+        FlexibleFSI(COARSE, 1.0, **kw).cycle()
+    res = exc.value.state["result"]
+    assert not res.converged and res.cycles == 2 and np.isfinite(res.U)
+    res = FlexibleFSI(COARSE, 1.0, strict=False, **kw).cycle()
+    assert not res.converged and np.isfinite(res.cycle_change)
+
+
+def test_near_contact_is_refused():
+    """A hair tip pushed onto the flagellum: the step refuses (the quadrature
+    cannot integrate a node 1e-6 λ from an element) instead of returning
+    numbers."""
+    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16)
+    tip = f.topo.hair_nodes[0, 1, -1]
+    a, b = f.topo.elems[3]
+    f.pos[tip] = 0.5 * (f.pos[a] + f.pos[b]) + np.array([0.0, 1e-6])
+    with pytest.raises(NearContactError, match="FSI step"):
+        f.step()
+
+
+def test_crossing_is_detected():
+    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16)
+    for t in np.linspace(0, 1, 9):
+        assert f.find_crossing(f.rigid_positions(t)) is None  # collinear pairs are not crossings
+    pos = f.rigid_positions(0.0)
+    hn = f.topo.hair_nodes
+    pos[hn[0, 0, -1]] = pos[hn[1, 0, 1]] + 0.5 * (pos[hn[1, 0, 2]] - pos[hn[1, 0, 1]]) + np.array([0.02, 0.0])
+    assert f.find_crossing(pos) is not None
+
+
+# --- physics -------------------------------------------------------------------
+
+
+def test_rigid_limit_matches_rigid_bem():
+    """Fm = 1e-3 (paper: 'rigid'): the FSI cycle-averaged U equals the rigid
+    BEM's within 1 % (issue 3), at the default steps per cycle."""
+    U_rigid = rigid_U(REF)
+    res = FlexibleFSI(REF, 1e-3).cycle()
+    assert res.converged and res.Fm == 1e-3 and res.steps_per_cycle == 64
+    assert abs(res.U / U_rigid - 1) < ref.TOL_RIGID_LIMIT, (res.U, U_rigid)
+    assert res.tip_deflection_max < 0.01 * REF.H  # the hairs stay straight
+    assert np.all(np.isfinite(res.U_t)) and res.power > 0
+
+
+def test_rigid_hairs_reverse_at_H_one_eighth():
+    """Fm = 0.1 (rigid-like): U > 0, reversed (paper Fig. 6a)."""
+    res = FlexibleFSI(REF, 0.1, steps_per_cycle=32).cycle()
+    assert res.converged and res.U > 0, res.U_cycles
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("Fm", [0.01, 0.1])
+def test_rigid_like_reverse_default_resolution(Fm):
+    res = FlexibleFSI(REF, Fm).cycle()
+    assert res.converged and res.U > 0, res.U_cycles
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("Fm", [2.0, 10.0])
+def test_floppy_hairs_do_not_reverse(Fm):
+    """Fm ≥ 2 (floppy): U < 0, the swimmer goes the smooth flagellum's way
+    (paper Fig. 6a, 'floppy mastigonemes Fm > 2 can not reverse')."""
+    res = FlexibleFSI(REF, Fm).cycle()
+    assert res.converged and res.U < 0, res.U_cycles
+    assert res.tip_deflection_mean > 0.05 * REF.H  # and they are visibly deformed
+
+
+@pytest.mark.slow
+def test_isolated_hair_deforms_far_less():
+    """Paper, Fig. 6 discussion: one mastigoneme pair alone in still fluid,
+    driven by the same root displacement and basal angle, deforms far less
+    than the hairs on the beating flagellum.  'Deformation' is the cycle-mean
+    tip displacement from the rigid shape in the root's frame (the persistent
+    deformed configuration of Fig. 6b), largest over the hairs."""
+    Fm = 2.0
+    on = FlexibleFSI(REF, Fm).cycle()
+    iso = FlexibleFSI(REF, Fm, isolate_hair=REF.n_hairs // 2).cycle()
+    assert iso.converged and on.converged
+    assert iso.tip_deflection_mean < ref.ISOLATED_RATIO_MAX * on.tip_deflection_mean, (
+        iso.tip_deflection_mean,
+        on.tip_deflection_mean,
+    )
+
+
+@pytest.mark.slow
+def test_time_step_convergence_first_order():
+    """Backward Euler: the error of the cycle-averaged U falls like Δt.
+    Observed order from three step sizes p = log2(|U₁−U₂| / |U₂−U₄|)."""
+    Fm = 1.0
+    Us = [FlexibleFSI(COARSE, Fm, steps_per_cycle=S, cycle_atol=1e-6).cycle().U for S in (32, 64, 128)]
+    order = math.log2(abs(Us[0] - Us[1]) / abs(Us[1] - Us[2]))
+    assert ref.ORDER_DT_MIN < order < ref.ORDER_DT_MAX, (Us, order)
