@@ -18,7 +18,7 @@ import sys
 import numpy as np
 
 from .physics.errors import NearContactError, SolverError
-from .physics.params import DOMAINS, MODES, SwimmerParams
+from .physics.params import DOMAINS, MODES, SwimmerParams, default_n_per_hair
 from .physics.solve import FIDELITIES, swimming_velocity
 
 SWEEPABLE = {"A": float, "L": float, "H": float, "Nm": int, "Fm": float, "n_per_wavelength": int,
@@ -42,14 +42,16 @@ def _add_swimmer_args(ap: argparse.ArgumentParser) -> None:
     r = ap.add_argument_group("resolution")
     r.add_argument("--phases", type=int, default=32, help="phases per beat cycle (default 32)")
     r.add_argument("--n-per-wavelength", type=int, default=64, help="flagellum elements per wavelength (default 64)")
-    r.add_argument("--n-per-hair", type=int, default=4, help="elements per mastigoneme side (default 4)")
+    r.add_argument("--n-per-hair", type=int, default=None,
+                   help="elements per mastigoneme side (default 4, or more where the hair spacing needs it)")
 
 
 def _params_from(ns: dict) -> SwimmerParams:
     H = ns["H"]
     Nm = ns["Nm"] if H > 0 else 0
+    n_hair = ns["n_per_hair"] if ns["n_per_hair"] is not None else default_n_per_hair(H, Nm)
     return SwimmerParams(A=ns["A"], L=ns["L"], H=H, Nm=Nm, mode=ns["mode"], domain=ns["domain"],
-                         n_per_wavelength=ns["n_per_wavelength"], n_per_hair=ns["n_per_hair"],
+                         n_per_wavelength=ns["n_per_wavelength"], n_per_hair=n_hair,
                          phases=ns["phases"])
 
 

@@ -49,7 +49,7 @@ def test_bad_input_is_one_line_and_exit_2(args, word):
 
 def test_sweep_writes_csv_and_plot(tmp_path):
     out, png = tmp_path / "s.csv", tmp_path / "s.png"
-    rc = main(["sweep", "--vary", "H=0:0.125:3", "--phases", "2", "--n-per-wavelength", "32", "--n-per-hair", "2",
+    rc = main(["sweep", "--vary", "H=0:0.125:3", "--phases", "2", "--n-per-wavelength", "32", "--n-per-hair", "3",
                "--csv", str(out), "--plot", str(png), "--quiet"])
     assert rc == 0
     rows = list(csv.DictReader(open(out)))

@@ -227,6 +227,9 @@ class FlexibleFSI:
             frame (no swimming unknowns).  This is the paper's control
             experiment (discussion of Fig. 6b): an isolated hair under the
             same basal oscillation barely deforms.
+        extrapolate: predict each hair's shape (in its root frame) linearly
+            from the last two steps (default) instead of carrying the last
+            shape rigidly; see "Fluid geometry" above.
 
     Counters (scipy-style): ``nassemble`` G assemblies, ``nlu`` LU
     factorisations, ``nsteps`` steps, ``nnewton`` Newton iterations.
@@ -249,6 +252,7 @@ class FlexibleFSI:
         implicit_max_iter: int = 20,
         strict: bool = True,
         isolate_hair: int | None = None,
+        extrapolate: bool = True,
     ):
         if not isinstance(params, SwimmerParams):
             raise ValueError(f"params must be a SwimmerParams, got {type(params).__name__}")
@@ -273,6 +277,7 @@ class FlexibleFSI:
         self.fluid_geometry = fluid_geometry
         self.implicit_max_iter = _check_int("implicit_max_iter", implicit_max_iter, 1, 1000)
         self.strict = bool(strict)
+        self.extrapolate = bool(extrapolate)
 
         self.params = params
         self.bem = RigidBEM(params)
@@ -338,6 +343,7 @@ class FlexibleFSI:
         self.t = float(t)
         self.pos, _ = body_state(self.params, self.topo, self.t)
         self.theta = self._rigid_angles(self.t)
+        self._prev = None  # the previous step's hair shape in the root frames
 
     def _clamp_angles(self, t):
         """(n_hairs, 2) clamp angles [rad]: θ + 90° (upper), θ − 90° (lower)."""
@@ -363,22 +369,38 @@ class FlexibleFSI:
         return beam_assemble(f, K, self.he_dofs, self.ndof)
 
     # -- one step ------------------------------------------------------------
+    def _root_relative(self, pos, theta, t):
+        """Hair nodes in their root's frame: (rel (n_hairs, 2, nh, 2) [λ],
+        angle relative to the root tangent (n_hairs, 2, nh) [rad])."""
+        p, topo = self.params, self.topo
+        r, _, th, _ = root_frames(p, topo, t)
+        hn = topo.hair_nodes[:, :, 1:]
+        d = pos[hn] - r[:, None, None, :]
+        c, s = np.cos(th)[:, None, None], np.sin(th)[:, None, None]
+        rel = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+        ang = theta.reshape(hn.shape) - th[:, None, None]
+        return rel, ang
+
     def _predict(self, t_new):
-        """Flagellum at t_new; hairs carried rigidly by their roots."""
+        """Predicted configuration at t_new: the flagellum exactly (it is
+        prescribed); each hair's shape in its root's frame extrapolated
+        linearly from the last two steps (a rigid carry on the first step),
+        then placed on the root frame at t_new.  Exact for rigid hairs;
+        O(Δt²) in the hair's own deformation otherwise."""
         p, topo = self.params, self.topo
         pos_new = np.array(self.pos)
         flag_new, _ = body_state(p, topo, t_new)
         pos_new[topo.flag_nodes] = flag_new[topo.flag_nodes]
-        r0, _, th0, _ = root_frames(p, topo, self.t)
+        rel, ang = self._root_relative(self.pos, self.theta, self.t)
+        if self._prev is not None and self.extrapolate:
+            rel_p, ang_p = self._prev
+            rel, ang = 2.0 * rel - rel_p, 2.0 * ang - ang_p
         r1, _, th1, _ = root_frames(p, topo, t_new)
-        dth = th1 - th0
-        c, s = np.cos(dth), np.sin(dth)
-        hn = topo.hair_nodes[:, :, 1:]  # (n_hairs, 2, nh)
-        rel = self.pos[hn] - r0[:, None, None, :]
-        cc, ss = c[:, None, None], s[:, None, None]
-        pos_new[hn, 0] = r1[:, None, None, 0] + cc * rel[..., 0] - ss * rel[..., 1]
-        pos_new[hn, 1] = r1[:, None, None, 1] + ss * rel[..., 0] + cc * rel[..., 1]
-        theta_new = self.theta + np.repeat(np.repeat(dth, 2), p.n_per_hair)
+        hn = topo.hair_nodes[:, :, 1:]
+        c, s = np.cos(th1)[:, None, None], np.sin(th1)[:, None, None]
+        pos_new[hn, 0] = r1[:, None, None, 0] + c * rel[..., 0] - s * rel[..., 1]
+        pos_new[hn, 1] = r1[:, None, None, 1] + s * rel[..., 0] + c * rel[..., 1]
+        theta_new = (ang + th1[:, None, None]).reshape(-1)
         return pos_new, theta_new
 
     def _fluid(self, pos_geo, context):
@@ -478,6 +500,7 @@ class FlexibleFSI:
         Mb = mass_matrix(self.topo, pos_geo)
         u_lab = u + R @ xi
         power = float(lu_trac @ self._mkron(Mb, u_lab))
+        self._prev = self._root_relative(self.pos, self.theta, self.t)
         self.pos, self.theta, self.t = pos, theta, t_new
         self.nsteps += 1
         U = float(xi[0]) if xi.size > 0 else 0.0

@@ -37,7 +37,8 @@ class Topology:
         hair_roots: (n_hairs,) flagellum node id of each hair root.
         hair_nodes: (n_hairs, 2, n_per_hair+1) node ids along each hair,
             side 0 = upper (s > 0), side 1 = lower (s < 0); index 0 is the root.
-        hair_s: (n_per_hair+1,) distance from the root of each hair node [λ].
+        hair_s: (n_per_hair+1,) distance from the root of each hair node [λ]
+            (graded towards the tip, see ``hair_node_distances``).
         elems: (M, 2) node ids of every element.
         elem_shift: (M, 2) offset [λ] added to the second node's position
             (non-zero only for the element that wraps round a periodic cell).
@@ -76,6 +77,18 @@ def hair_root_positions(p: SwimmerParams) -> np.ndarray:
     ds = 1.0 / p.Nm
     x0 = 0.5 * (p.L - (n - 1) * ds)
     return x0 + ds * np.arange(n)
+
+
+def hair_node_distances(H: float, n: int) -> np.ndarray:
+    """Distances [λ] of the n+1 nodes along a hair from its root, graded
+    towards the free tip: s_i = H sin(π i / 2n).
+
+    The traction on a thin plate has an inverse-square-root singularity at a
+    free edge; uniform linear elements then converge like h^(1/2) (measured:
+    U changes by 1e-3 λ/T per halving at n/λ = 128).  With this grading the
+    reference scene's U converges at observed order ~2 (scripts/validation.py).
+    """
+    return H * np.sin(0.5 * np.pi * np.arange(n + 1) / n)
 
 
 def build_topology(p: SwimmerParams) -> Topology:
@@ -124,7 +137,7 @@ def build_topology(p: SwimmerParams) -> Topology:
         hair_roots=hair_roots,
         hair_X=roots_X,
         hair_nodes=hair_nodes,
-        hair_s=np.linspace(0.0, p.H, nh + 1),
+        hair_s=hair_node_distances(p.H, nh),
         elems=np.concatenate(elems, axis=0).astype(int),
         elem_shift=np.concatenate(shifts, axis=0),
         period=float(p.L) if periodic else None,

@@ -25,6 +25,22 @@ H_MIN = 1e-4  # [λ] shortest mastigoneme resolved (hair elements must have leng
 DOMAINS = ("finite", "periodic")
 
 
+def required_n_per_hair(H: float, Nm: int) -> int:
+    """Fewest elements per hair side whose longest element (the one at the
+    root, length H sin(π/2n) with the tip-graded spacing of
+    ``geometry.hair_node_distances``) is no longer than the hair spacing λ/Nm."""
+    if H <= 0 or Nm <= 0:
+        return 1
+    ratio = min(1.0, (1.0 / Nm) / H)
+    return max(1, math.ceil(0.5 * math.pi / math.asin(ratio) - 1e-9))
+
+
+def default_n_per_hair(H: float, Nm: int) -> int:
+    """The default resolution along a hair: 4 elements, or more where the
+    hair spacing demands it."""
+    return max(4, required_n_per_hair(H, Nm))
+
+
 def _check_finite(name: str, value: float) -> None:
     if not isinstance(value, numbers.Real) or isinstance(value, bool):
         raise ValueError(f"{name} must be a real number, got {value!r}")
@@ -162,7 +178,7 @@ class SwimmerParams:
         """
         if not self.has_hairs:
             return
-        need = math.ceil(self.H * self.Nm - 1e-9)
+        need = required_n_per_hair(self.H, self.Nm)
         if self.n_per_hair < need:
             raise ValueError(
                 f"n_per_hair={self.n_per_hair} is too coarse for H={self.H}, Nm={self.Nm}: hair elements must not "

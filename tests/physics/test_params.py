@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 
 from flagenv.physics import NearContactError, RigidBEM, SwimmerParams
 from flagenv.physics.geometry import body_state, build_topology, find_crossing
+from flagenv.physics.params import required_n_per_hair
 
 
 @pytest.mark.parametrize(
@@ -49,7 +50,7 @@ def test_numpy_scalars_are_accepted_and_normalised():
 
 
 def test_crossing_hairs_are_refused():
-    p = SwimmerParams(A=0.2, L=1, H=0.3, Nm=32, n_per_wavelength=64, n_per_hair=10, phases=2)
+    p = SwimmerParams(A=0.2, L=1, H=0.3, Nm=32, n_per_wavelength=64, n_per_hair=16, phases=2)
     topo = build_topology(p)
     pos, _ = body_state(p, topo, 0.0)
     assert find_crossing(topo, pos) == find_crossing(topo, pos, backend="numpy") is not None
@@ -79,7 +80,7 @@ def test_valid_box_gives_finite_results_or_a_clear_error(A, L, H, Nm, mode, doma
     if domain == "periodic":
         L = round(L) or 1.0
     n = max(32, 2 * Nm, math.ceil(4 * A * (2 * math.pi) ** 2))
-    nh = max(2, math.ceil(H * Nm))
+    nh = max(2, required_n_per_hair(H, Nm))
     p = SwimmerParams(A=A, L=L, H=H, Nm=Nm, mode=mode, domain=domain, n_per_wavelength=n, n_per_hair=nh, phases=2)
     try:
         res = RigidBEM(p).cycle()

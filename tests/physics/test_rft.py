@@ -292,7 +292,7 @@ def test_rft_and_bem_both_reverse_for_tall_dense_hairs():
     (U* > -1/2, see above): RFT misses the hairs' collective sweeping."""
     res = {}
     for H in (0.0, 3 / 16):
-        p = SwimmerParams(A=0.05, L=1.0, H=H, Nm=16 if H else 0, n_per_wavelength=32, n_per_hair=3, phases=8)
+        p = SwimmerParams(A=0.05, L=1.0, H=H, Nm=16 if H else 0, n_per_wavelength=32, n_per_hair=5, phases=8)
         res[H] = (RFTSolver(p).cycle().U, RigidBEM(p).cycle().U)
     (rft0, bem0), (rft1, bem1) = res[0.0], res[3 / 16]
     assert rft0 < 0 and bem0 < 0

@@ -7,13 +7,15 @@ import numpy as np
 import pytest
 
 from flagenv.physics import RigidBEM, SwimmerParams
+from flagenv.physics.params import default_n_per_hair
 
 from .tolerances import NM_SATURATION_RTOL, QUADRATIC_SLOPE_TOL, U_STAR_A_REL_SPREAD
 
 
 @functools.lru_cache(maxsize=None)
 def U(A=0.05, L=1.0, H=0.0, Nm=16, domain="finite"):
-    p = SwimmerParams(A=A, L=L, H=H, Nm=Nm if H > 0 else 0, domain=domain, phases=16)
+    p = SwimmerParams(A=A, L=L, H=H, Nm=Nm if H > 0 else 0, domain=domain, phases=16,
+                      n_per_hair=default_n_per_hair(H, Nm))
     return RigidBEM(p).cycle().U
 
 

@@ -1,0 +1,17 @@
+"""Gymnasium environments: steer the swimmer along a channel by switching its
+mastigonemes.  Importing this package needs gymnasium; ``import flagenv``
+registers the ids below when gymnasium is installed.
+
+| id | task | action space | observation |
+|---|---|---|---|
+| ``flagenv/Reach-v0`` | reach a station and hold | ``Discrete(5)`` | ``Box(5,)`` |
+| ``flagenv/ReachContinuous-v0`` | reach a station and hold | ``Box(-1, 1, (1,))`` | ``Box(5,)`` |
+| ``flagenv/Shuttle-v0`` | carry cargo A → B | ``Discrete(5)`` | ``Box(5,)`` |
+| ``flagenv/ShuttleContinuous-v0`` | carry cargo A → B | ``Box(-1, 1, (1,))`` | ``Box(5,)`` |
+"""
+from .base import EnvSolverError, SwimmerChannelEnv
+from .reach import ReachEnv
+from .registration import ENV_IDS, register_envs
+from .shuttle import ShuttleEnv
+
+__all__ = ["SwimmerChannelEnv", "ReachEnv", "ShuttleEnv", "EnvSolverError", "ENV_IDS", "register_envs"]

@@ -1,0 +1,190 @@
+"""The one solver interface the environments use.
+
+A backend answers one question: with the hair state held at H [λ] over the
+phase interval [t0, t0 + dt] of the beat (t in beat periods T), what are the
+mean swimming velocity U [λ/T] and the mean dissipated power P [μλ²/T²]?
+
+    U, P = backend.rates(H, t0_phase, dt)
+
+With rigid hairs and a steady gait the swimmer's shape repeats every beat, so
+each backend needs only the per-phase velocity U_t and power P_t over one
+beat at each hair state; the mean over a fraction of a beat is the mean of
+their trigonometric interpolant (``flagenv.surrogate.phase_weights``), and
+over whole beats it is exactly the solver's cycle average.
+
+* ``SurrogateBackend`` -- the shipped table (``flagenv.surrogate``), linear
+  in H; microseconds per call, and batched over many envs (``rates_batch``).
+* ``SolverBackend`` -- any rung of ``flagenv.physics.solve.make_solver``
+  (``bem``, ``rft``, ``fsi``).  One full cycle per distinct hair state, cached
+  for the life of the env: a steady rigid gait repeats every cycle.  The hair
+  height is rounded to ``hair_quantum`` [λ] before solving so that a
+  continuous transient visits finitely many states; ``info["solver"]``
+  reports the height actually solved.
+
+The quasi-static approximation: the hair height H(t) changes slowly
+(``switch_time`` is a beat or more), and at each instant the swimmer moves
+as a swimmer with fixed hairs of height H(t) would.  The extension rate of
+the hairs is not a boundary velocity here.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..physics.errors import NearContactError, SolverError
+from ..surrogate import CycleSurrogate, OutOfGridError, load_default, phase_weights
+
+_KEY_DIGITS = 9  # phases are rounded to 1e-9 T to share weight vectors
+
+
+def phase_key(t0: float, dt: float) -> tuple:
+    """Cache key of a phase interval: (start phase mod 1, duration), rounded."""
+    return (round(t0 % 1.0, _KEY_DIGITS) % 1.0, round(dt, _KEY_DIGITS))
+
+
+class SurrogateBackend:
+    """Rates from the tabulated cycle map (default fidelity)."""
+
+    fidelity = "surrogate"
+
+    def __init__(self, table: CycleSurrogate | None = None, *, Fm: float = 0.0):
+        self.table = table if table is not None else load_default()
+        if list(self.table.axes) != ["H"]:
+            raise ValueError(f"the environments need a table over H only; this one has axes {list(self.table.axes)}")
+        if Fm:
+            raise OutOfGridError(
+                f"Fm={Fm}: the shipped surrogate is built from rigid hairs (source "
+                f"{self.table.provenance.get('source_fidelity')!r}) and has no Fm axis; flexible hairs need an "
+                "FSI-derived table (scripts/build_surrogate.py over Fm) or fidelity='fsi'",
+                point={"Fm": Fm}, axes={"H": self.table.bounds("H")},
+            )
+        self.phases = self.table.phases
+        self.H_range = self.table.bounds("H")
+        self.fixed = dict(self.table.fixed)
+        self._tables: dict = {}
+        self.nlookup = 0
+
+    def tables(self, key: tuple):
+        """(U table, P table) for the phase interval ``key`` (see phase_key)."""
+        tb = self._tables.get(key)
+        if tb is None:
+            w = phase_weights(self.phases, key[0], key[1])
+            tb = (self.table.projected_1d("U_t", w), self.table.projected_1d("power_t", w))
+            if len(self._tables) > 4096:  # an irrational step length would grow it forever
+                self._tables.clear()
+            self._tables[key] = tb
+        return tb
+
+    def rates(self, H: float, key: tuple):
+        tU, tP = self.tables(key)
+        self.nlookup += 1
+        return tU(H), tP(H)
+
+    def rates_batch(self, H: np.ndarray, key: tuple):
+        tU, tP = self.tables(key)
+        self.nlookup += H.size
+        return tU.batch(H), tP.batch(H)
+
+    def cycle_average(self, H: float):
+        """Cycle-averaged (U [λ/T], power [μλ²/T²]) at height H."""
+        return self.rates(H, (0.0, 1.0))
+
+    def diagnostics(self) -> dict:
+        return {"backend": "surrogate", "lookups": self.nlookup,
+                "source_fidelity": self.table.provenance.get("source_fidelity"),
+                "table_version": self.table.provenance.get("package_version")}
+
+
+class SolverBackend:
+    """Rates from a full solver rung, one cycle per distinct hair state."""
+
+    def __init__(self, fidelity: str, fixed: dict, *, Fm: float = 0.0, hair_quantum: float = 0.0025,
+                 H_range: tuple = (0.0, 0.25)):
+        from ..physics.solve import FIDELITIES
+
+        if fidelity not in FIDELITIES or fidelity == "envelope":
+            raise ValueError(f"fidelity={fidelity!r}: the environments take 'surrogate', 'rft', 'bem' or 'fsi'")
+        if fidelity == "fsi" and not Fm > 0:
+            raise ValueError("fidelity='fsi' needs flexible hairs, Fm > 0 (Fm = 0 is rigid: use 'bem')")
+        if fidelity != "fsi" and Fm:
+            raise ValueError(f"Fm={Fm}: fidelity {fidelity!r} has rigid hairs; flexible hairs need fidelity='fsi'")
+        if not hair_quantum > 0:
+            raise ValueError(f"hair_quantum={hair_quantum!r} must be > 0 [λ]")
+        self.fidelity = fidelity
+        self.fixed = dict(fixed)
+        self.Fm = float(Fm)
+        self.hair_quantum = float(hair_quantum)
+        self.phases = int(self.fixed["phases"])
+        self.H_range = tuple(H_range)
+        self._cycles: dict = {}  # quantised H index -> (U_t, P_t)
+        self._weights: dict = {}
+        self.hits = 0
+        self.misses = 0
+        self.solve_wall_s = 0.0
+        self.last_H_solved = None
+
+    def params_at(self, H: float):
+        from ..physics.params import SwimmerParams
+
+        kw = dict(self.fixed, H=float(H))
+        if H == 0.0:
+            kw["Nm"] = 0
+        return SwimmerParams(**kw)
+
+    def cycle_arrays(self, H: float):
+        """(U_t, P_t) per phase at the quantised height nearest H."""
+        q = int(round(H / self.hair_quantum))
+        got = self._cycles.get(q)
+        Hq = q * self.hair_quantum
+        self.last_H_solved = Hq
+        if got is not None:
+            self.hits += 1
+            return got
+        from ..physics.solve import make_solver
+
+        opts = {"Fm": self.Fm} if self.fidelity == "fsi" else {}
+        t0 = time.perf_counter()
+        res = make_solver(self.params_at(Hq), self.fidelity, **opts).cycle()
+        self.solve_wall_s += time.perf_counter() - t0
+        U_t = np.asarray(res.U_t, dtype=float)
+        P_t = np.asarray(res.power_t, dtype=float)
+        if U_t.shape != (self.phases,) or not (np.all(np.isfinite(U_t)) and np.all(np.isfinite(P_t))):
+            raise SolverError(f"{self.fidelity} returned a bad cycle at H={Hq}", H=Hq, fidelity=self.fidelity)
+        self.misses += 1
+        self._cycles[q] = (U_t, P_t)
+        return U_t, P_t
+
+    def _w(self, key):
+        w = self._weights.get(key)
+        if w is None:
+            w = phase_weights(self.phases, key[0], key[1])
+            self._weights[key] = w
+        return w
+
+    def rates(self, H: float, key: tuple):
+        U_t, P_t = self.cycle_arrays(H)
+        w = self._w(key)
+        return float(w @ U_t), float(w @ P_t)
+
+    def cycle_average(self, H: float):
+        U_t, P_t = self.cycle_arrays(H)
+        return float(U_t.mean()), float(P_t.mean())
+
+    def diagnostics(self) -> dict:
+        return {"backend": self.fidelity, "cache_hits": self.hits, "cache_misses": self.misses,
+                "cached_states": len(self._cycles), "solve_wall_s": self.solve_wall_s,
+                "H_solved": self.last_H_solved, "hair_quantum": self.hair_quantum}
+
+
+PHYSICS_ERRORS = (SolverError, NearContactError, OutOfGridError, ValueError, FloatingPointError)
+
+
+def make_backend(fidelity: str, *, Fm: float = 0.0, hair_quantum: float = 0.0025, surrogate_path=None):
+    """The backend for ``fidelity``; the solver rungs use the surrogate's
+    reference swimmer and resolution so that every fidelity steers the same
+    swimmer."""
+    table = CycleSurrogate.load(surrogate_path) if surrogate_path is not None else load_default()
+    if fidelity == "surrogate":
+        return SurrogateBackend(table, Fm=Fm)
+    return SolverBackend(fidelity, table.fixed, Fm=Fm, hair_quantum=hair_quantum, H_range=table.bounds("H"))

@@ -1,0 +1,26 @@
+"""Registration of the flagenv ids with Gymnasium (called on ``import flagenv``)."""
+from __future__ import annotations
+
+import gymnasium as gym
+
+# id -> (entry point, vector entry point, fixed kwargs, max_episode_steps)
+_SPECS = {
+    "flagenv/Reach-v0": ("flagenv.envs.reach:ReachEnv", "flagenv.envs.vector:make_reach_vector",
+                         {"action_type": "discrete"}, 300),
+    "flagenv/ReachContinuous-v0": ("flagenv.envs.reach:ReachEnv", "flagenv.envs.vector:make_reach_vector",
+                                   {"action_type": "continuous"}, 300),
+    "flagenv/Shuttle-v0": ("flagenv.envs.shuttle:ShuttleEnv", "flagenv.envs.vector:make_shuttle_vector",
+                           {"action_type": "discrete"}, 1000),
+    "flagenv/ShuttleContinuous-v0": ("flagenv.envs.shuttle:ShuttleEnv", "flagenv.envs.vector:make_shuttle_vector",
+                                     {"action_type": "continuous"}, 1000),
+}
+ENV_IDS = tuple(_SPECS)
+
+
+def register_envs() -> None:
+    """Register every id once (idempotent)."""
+    for env_id, (entry, vec_entry, kwargs, max_steps) in _SPECS.items():
+        if env_id in gym.registry:
+            continue
+        gym.register(id=env_id, entry_point=entry, vector_entry_point=vec_entry, kwargs=dict(kwargs),
+                     max_episode_steps=max_steps)

@@ -1,0 +1,273 @@
+"""Batched numpy implementation of the tasks at surrogate fidelity, for
+
+    gymnasium.make_vec("flagenv/Reach-v0", num_envs=1024, vectorization_mode="vector_entry_point")
+
+It steps all envs at once with the same arithmetic as the single env
+(``base.SwimmerChannelEnv._advance``), and gives the same trajectories as
+``num_envs`` single envs seeded ``seed, seed + 1, ...`` (the
+``SyncVectorEnv`` convention).  Autoreset follows Gymnasium's default
+``NEXT_STEP`` mode: the step after an episode ends resets that env, ignores
+its action and returns its first observation with reward 0.  The time limit
+(``max_episode_steps``) is applied inside, as ``TimeLimit`` would.
+
+``info`` holds one array per key (reward terms, x, target, velocity, U,
+power, energy, H, H_cmd), each of length num_envs.
+
+Only ``fidelity="surrogate"`` is batched; the solver rungs run one cycle per
+hair state and gain nothing from batching -- use
+``vectorization_mode="sync"`` or ``"async"`` for them.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .backends import phase_key
+from .base import V_OBS_MAX, V_REF, EnvSolverError
+from .reach import ReachEnv, draw_start
+from .shuttle import ShuttleEnv
+
+TASKS = {"reach": ReachEnv, "shuttle": ShuttleEnv}
+
+
+class SwimmerChannelVectorEnv(VectorEnv):
+    """``num_envs`` copies of a task (``"reach"`` or ``"shuttle"``), batched."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": [], "render_fps": 15}
+
+    def __init__(self, task: str, num_envs: int, max_episode_steps: int | None = None, **kwargs):
+        if task not in TASKS:
+            raise ValueError(f"task={task!r} is not one of {sorted(TASKS)}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
+        if kwargs.get("fidelity", "surrogate") != "surrogate":
+            raise ValueError(f"the vector entry point batches fidelity 'surrogate' only (got "
+                             f"{kwargs['fidelity']!r}); use vectorization_mode='sync' or 'async' for the solver rungs")
+        if kwargs.get("render_mode") is not None:
+            raise ValueError("the batched vector env does not render; use vectorization_mode='sync' to render")
+        self.task = task
+        self.num_envs = int(num_envs)
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.template = TASKS[task](**kwargs)  # validates the arguments, builds spaces and stations
+        t = self.template
+        self.config = t.config
+        self.backend = t.backend
+        self.single_observation_space = t.observation_space
+        self.single_action_space = t.action_space
+        self.observation_space = batch_space(t.observation_space, self.num_envs)
+        self.action_space = batch_space(t.action_space, self.num_envs)
+        self.spec = None
+        self.render_mode = None
+        self.closed = False
+        n = self.num_envs
+        self._rngs = [None] * n
+        self.x = np.zeros(n)
+        self.target = np.zeros(n)
+        self.H = np.zeros(n)
+        self.H_cmd = np.zeros(n)
+        self.v_last = np.zeros(n)
+        self.n_steps = np.zeros(n, dtype=np.int64)
+        self.drift_phase = np.zeros(n)
+        self.hold = np.zeros(n, dtype=np.int64)
+        self.carrying = np.zeros(n, dtype=bool)
+        self.deliveries = np.zeros(n, dtype=np.int64)
+        self._needs_reset = np.ones(n, dtype=bool)
+        self._whole_beats = abs(t.step_beats - round(t.step_beats)) < 1e-12
+        self._keys = [phase_key(j * t.dt, t.dt) for j in range(t.n_substeps)]
+        if t.config["action_type"] == "discrete":
+            self._levels = np.asarray(t._levels)
+
+    # -- reset ---------------------------------------------------------------
+    def _reset_one(self, i: int) -> None:
+        t = self.template
+        rng = self._rngs[i]
+        if rng is None:
+            rng, _ = seeding.np_random()
+            self._rngs[i] = rng
+        self.n_steps[i] = 0
+        self.v_last[i] = 0.0
+        self.H[i] = self.H_cmd[i] = 0.0
+        self.drift_phase[i] = float(rng.uniform(0.0, 2.0 * math.pi)) if self.config["drift_speed"] else 0.0
+        tol = self.config["tolerance"]
+        if self.task == "reach":
+            self.target[i] = float(t.stations[int(rng.integers(t.n_stations))])
+            self.hold[i] = 0
+        else:
+            self.target[i] = t.station_A
+            self.carrying[i] = False
+            self.deliveries[i] = 0
+        self.x[i] = draw_start(rng, t.x_lo, t.x_hi, float(self.target[i]), 2.0 * tol)
+        self._needs_reset[i] = False
+
+    def reset(self, *, seed=None, options=None):
+        n = self.num_envs
+        if seed is None:
+            seeds = [None] * n
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"reset got {len(seeds)} seeds for {n} envs")
+        for i, s in enumerate(seeds):
+            if s is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(s)
+            self._reset_one(i)
+        return self._obs(), {"x": self.x.copy(), "target": self.target.copy()}
+
+    # -- step ----------------------------------------------------------------
+    def _decode(self, actions) -> np.ndarray:
+        a = np.asarray(actions)
+        n = self.num_envs
+        if self.config["action_type"] == "discrete":
+            if a.shape != (n,) or a.dtype.kind not in "iu":
+                raise ValueError(f"actions must be an integer array of shape ({n},), got {a.dtype} {a.shape}")
+            if np.any(a < 0) or np.any(a >= self._levels.size):
+                raise ValueError(f"actions outside {self.single_action_space}: {a[(a < 0) | (a >= self._levels.size)]}")
+            return self._levels[a]
+        a = np.asarray(a, dtype=np.float64)
+        if a.shape != (n, 1):
+            raise ValueError(f"actions must have shape ({n}, 1), got {a.shape}")
+        if not np.all((a >= -1.0) & (a <= 1.0)):
+            raise ValueError(f"actions outside {self.single_action_space} (values must lie in [-1, 1])")
+        return 0.5 * (a[:, 0] + 1.0) * self.template.H_max
+
+    def _drift_mean(self, t0, dt):
+        s = self.config["drift_speed"]
+        if s == 0.0:
+            return 0.0
+        om = 2.0 * math.pi / self.config["drift_period"]
+        ph = self.drift_phase
+        return s * (np.cos(om * t0 + ph) - np.cos(om * (t0 + dt) + ph)) / (om * dt)
+
+    def step(self, actions):
+        t = self.template
+        c = self.config
+        n = self.num_envs
+        H_cmd = self._decode(actions)
+        resetting = self._needs_reset.copy()
+        H_cmd = np.where(resetting, 0.0, H_cmd)
+        x0 = self.x.copy()
+        H = self.H.copy()
+        dt = t.dt
+        T_step = t.step_beats
+        t0 = self.n_steps * T_step
+        x = x0.copy()
+        E = np.zeros(n)
+        swim = np.zeros(n)
+        drift = np.zeros(n)
+        wall = np.zeros(n, dtype=bool)
+        lag = c["switch_model"] == "lag"
+        for j in range(t.n_substeps):
+            if lag:
+                H1 = H_cmd + (H - H_cmd) * t._lag_decay
+            else:
+                d = H_cmd - H
+                r = t._rate_dH
+                H1 = np.where(np.abs(d) <= r, H_cmd, H + np.copysign(r, d))
+            Hm = 0.5 * (H + H1)
+            if self._whole_beats:
+                U, P = self.backend.rates_batch(Hm, self._keys[j])
+            else:
+                U = np.empty(n)
+                P = np.empty(n)
+                keys = [phase_key(float(tt), dt) for tt in (t0 + j * dt)]
+                for key in set(keys):
+                    m = np.fromiter((k == key for k in keys), dtype=bool, count=n)
+                    U[m], P[m] = self.backend.rates_batch(Hm[m], key)
+            ud = self._drift_mean(t0 + j * dt, dt)
+            H = H1
+            x = x + (U + ud) * dt
+            swim += U * dt
+            drift += ud * dt
+            E += P * dt
+            lo = x < t.x_lo
+            hi = x > t.x_hi
+            wall |= lo | hi
+            x = np.where(lo, t.x_lo, np.where(hi, t.x_hi, x))
+        vel = (x - x0) / T_step
+        bad = ~(np.isfinite(x) & np.isfinite(E)) | (np.abs(vel) > V_OBS_MAX)
+        if np.any(bad & ~resetting):
+            i = int(np.argmax(bad & ~resetting))
+            raise EnvSolverError("surrogate gave an unphysical step", {
+                "env_index": i, "x": float(x0[i]), "H": float(self.H[i]), "H_cmd": float(H_cmd[i]),
+                "n_steps": int(self.n_steps[i]), "kwargs": dict(t._ezpickle_kwargs)})
+        live = ~resetting
+        target_prev = self.target.copy()
+        H_cmd_prev = self.H_cmd.copy()
+        self.x = np.where(live, x, self.x)
+        self.H = np.where(live, H, self.H)
+        self.H_cmd = np.where(live, H_cmd, self.H_cmd)
+        self.v_last = np.where(live, vel, self.v_last)
+        self.n_steps = self.n_steps + live
+        tol = c["tolerance"]
+        zero = np.zeros(n)
+        if self.task == "reach":
+            inzone = np.abs(self.x - self.target) <= tol
+            self.hold = np.where(live, np.where(inzone, self.hold + 1, 0), self.hold)
+            success = live & (self.hold >= t.hold_steps)
+            bonus = np.where(live & (self.hold > 0), t.hold_bonus, 0.0) + np.where(success, t.success_bonus, 0.0)
+            terminated = success
+        else:
+            arrived = live & (np.abs(self.x - self.target) <= tol)
+            deliver = arrived & self.carrying
+            pickup = arrived & ~self.carrying
+            self.deliveries = self.deliveries + deliver
+            self.carrying = self.carrying ^ arrived
+            self.target = np.where(self.carrying, t.station_B, t.station_A)
+            bonus = np.where(deliver, t.delivery_bonus, 0.0) + np.where(pickup, t.pickup_bonus, 0.0)
+            terminated = np.zeros(n, dtype=bool)
+        terms = {
+            "reward_progress": np.where(live, c["w_progress"] * (np.abs(target_prev - x0) - np.abs(target_prev - x)),
+                                        zero),
+            "reward_power": np.where(live, -c["w_power"] * E / t._P_ref, zero),
+            "reward_switch": np.where(live, -c["w_switch"] * np.abs(H_cmd - H_cmd_prev) / t.H_max, zero),
+            "reward_bonus": np.where(live, bonus, zero),
+        }
+        reward = terms["reward_progress"] + terms["reward_power"] + terms["reward_switch"] + terms["reward_bonus"]
+        if self.max_episode_steps is not None:
+            truncated = live & (self.n_steps >= self.max_episode_steps)
+        else:
+            truncated = np.zeros(n, dtype=bool)
+        for i in np.flatnonzero(resetting):
+            self._reset_one(int(i))
+        self._needs_reset = terminated | truncated
+        info = {"x": self.x.copy(), "target": self.target.copy(), "velocity": np.where(live, vel, 0.0),
+                "U": np.where(live, swim / T_step, 0.0), "drift": np.where(live, drift / T_step, 0.0),
+                "power": np.where(live, E / T_step, 0.0), "energy": np.where(live, E, 0.0), "H": self.H.copy(),
+                "H_cmd": self.H_cmd.copy(), "wall_contact": wall & live, **terms}
+        return self._obs(), reward, terminated, truncated, info
+
+    def _obs(self) -> np.ndarray:
+        t = self.template
+        c = self.config
+        cols = [(self.target - self.x) / c["channel_length"], self.v_last / V_REF, self.H / t.H_max,
+                self.H_cmd / t.H_max]
+        if t.observe_phase:
+            ph = 2.0 * math.pi * ((self.n_steps * t.step_beats) % 1.0)
+            cols += [np.cos(ph), np.sin(ph)]
+        if c["observe_drift"]:
+            cols.append(self._drift_mean(self.n_steps * t.step_beats, 1e-9) / V_REF + np.zeros(self.num_envs))
+        if self.task == "reach":
+            cols.append(np.minimum(1.0, self.hold / t.hold_steps))
+        else:
+            cols.append(self.carrying.astype(np.float64))
+        return np.stack(cols, axis=1).astype(np.float32)
+
+    def close_extras(self, **kwargs):
+        self.template.close()
+
+
+def make_reach_vector(num_envs: int = 1, **kwargs) -> SwimmerChannelVectorEnv:
+    return SwimmerChannelVectorEnv("reach", num_envs, **kwargs)
+
+
+def make_shuttle_vector(num_envs: int = 1, **kwargs) -> SwimmerChannelVectorEnv:
+    return SwimmerChannelVectorEnv("shuttle", num_envs, **kwargs)
+
+
+__all__ = ["SwimmerChannelVectorEnv", "make_reach_vector", "make_shuttle_vector"]

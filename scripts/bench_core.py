@@ -1,0 +1,63 @@
+"""Benchmark one rigid-hair BEM phase (assemble + factorise + solve) on the
+reference scene, against a bare LU of the same matrix.
+
+    python scripts/bench_core.py [--repeats 200]
+
+Reference scene (issue 2): L* = 1, Nm = 16, H* = 1/8, A* = 0.05, paper mode,
+finite domain, default resolution.  Prints medians (these machines are noisy)
+and the ratio phase / bare LU.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+import numpy as np
+import scipy.linalg as sla
+
+from _common import ROOT  # noqa: F401  (puts the repo on sys.path)
+from flagenv.physics import RigidBEM, SwimmerParams
+from flagenv.physics.geometry import body_state
+
+
+def median_time(fn, repeats):
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts), np.percentile(ts, 10), np.percentile(ts, 90)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=200)
+    args = ap.parse_args()
+    rows = []
+    for domain in ("finite", "periodic"):
+        p = SwimmerParams(A=0.05, L=1.0, H=0.125, Nm=16, domain=domain)
+        s = RigidBEM(p)
+        s.solve_phase(0.1)  # compile / warm up
+        ts = iter(np.linspace(0, 1, args.repeats * 4))
+        pos, _ = body_state(p, s.topo, 0.1)
+        S, _, _ = s.system(pos)
+        t_phase = median_time(lambda: s.solve_phase(float(next(ts))), args.repeats)
+        t_asm = median_time(lambda: s.single_layer(pos), args.repeats)
+        t_lu = median_time(lambda: sla.lu_factor(S, check_finite=False), args.repeats)
+        s_np = RigidBEM(p, backend="numpy")
+        t_np = median_time(lambda: s_np.single_layer(pos), max(5, args.repeats // 20))
+        rows.append((domain, S.shape[0], t_phase, t_asm, t_np, t_lu))
+    print(f"reference scene: L*=1, Nm=16, H*=1/8, A*=0.05, n/λ=64, n/hair=4  "
+          f"(cores: {os.cpu_count()}, NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS', 'default')})")
+    print("| domain | unknowns | phase (ms) | assembly, numba (ms) | assembly, numpy (ms) | bare LU (ms) | phase / LU |")
+    print("|---|---|---|---|---|---|---|")
+    for d, n, tp, ta, tn, tl in rows:
+        print(f"| {d} | {n} | {tp[0]*1e3:.2f} [{tp[1]*1e3:.2f}–{tp[2]*1e3:.2f}] | {ta[0]*1e3:.2f} | {tn[0]*1e3:.1f} | "
+              f"{tl[0]*1e3:.2f} | {tp[0]/tl[0]:.1f} |")
+    print("medians; [10th–90th percentile]")
+
+
+if __name__ == "__main__":
+    main()
