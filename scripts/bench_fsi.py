@@ -1,0 +1,100 @@
+"""Benchmark: one FSI time step against one rigid phase solve at the same mesh,
+and one converged periodic cycle (issue 3, "Speed").
+
+    python scripts/bench_fsi.py                  # reference scene, Fm = 1
+    python scripts/bench_fsi.py --Fm 10 --repeat 30
+
+Reference scene: L* = 1, Nm = 8, H* = 1/8, A* = 0.1 at the default
+resolution (SwimmerParams defaults: 64 elements per wavelength, 4 per hair).
+Both timings are taken in the same process, medians over ``--repeat`` calls,
+after a warm-up (numba compilation, first-touch allocations).
+
+* rigid phase solve: ``RigidBEM.solve_state`` at the rigid shape of a phase
+  (G assembly + saddle-point LU + solve), the work of one phase of
+  ``RigidBEM.cycle``.
+* FSI step: ``FlexibleFSI.step`` after one beat cycle of spin-up (G assembly
+  at the predicted configuration, G's LU, the condensed drag stiffness and
+  the Newton iterations on the beams).
+* converged cycle: ``FlexibleFSI.cycle()`` from straight hairs until the
+  cycle-averaged U settles; reported as the wall time of the whole run and
+  per beat cycle.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from flagenv.physics import SwimmerParams
+from flagenv.physics.bem import RigidBEM
+from flagenv.physics.fsi import FlexibleFSI
+from flagenv.physics.geometry import body_state
+
+
+def median_time(fn, repeat):
+    ts = []
+    for i in range(repeat):
+        t0 = time.perf_counter()
+        fn(i)
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts), min(ts)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--Fm", type=float, default=1.0)
+    ap.add_argument("--H", type=float, default=0.125)
+    ap.add_argument("--Nm", type=int, default=8)
+    ap.add_argument("--A", type=float, default=0.1)
+    ap.add_argument("--steps-per-cycle", type=int, default=64)
+    ap.add_argument("--repeat", type=int, default=20)
+    ap.add_argument("--no-cycle", action="store_true", help="skip the converged-cycle timing")
+    args = ap.parse_args(argv)
+
+    p = SwimmerParams(A=args.A, L=1.0, H=args.H, Nm=args.Nm)
+    S = args.steps_per_cycle
+    bem = RigidBEM(p)
+    states = [body_state(p, bem.topo, k / S) for k in range(S)]
+    bem.solve_state(0.0, *states[0])  # warm-up
+    t_rigid, t_rigid_min = median_time(lambda i: bem.solve_state(i / S, *states[i % S]), args.repeat)
+
+    fsi = FlexibleFSI(p, args.Fm, steps_per_cycle=S)
+    for _ in range(S):  # one cycle of spin-up
+        fsi.step()
+    its = []
+
+    def one_step(i):
+        its.append(fsi.step().newton_iterations)
+
+    t_step, t_step_min = median_time(one_step, args.repeat)
+
+    rows = [
+        ("mesh nodes N", f"{bem.topo.n_nodes}"),
+        ("hair dofs", f"{fsi.ndof}"),
+        ("rigid phase solve, median [ms]", f"{1e3 * t_rigid:.2f} (min {1e3 * t_rigid_min:.2f})"),
+        (f"FSI step Fm={args.Fm:g}, median [ms]", f"{1e3 * t_step:.2f} (min {1e3 * t_step_min:.2f})"),
+        ("FSI step / rigid phase", f"{t_step / t_rigid:.2f}  (target <= 3)"),
+        ("Newton iterations per step", f"{np.mean(its):.2f} mean, {max(its)} max"),
+    ]
+    if not args.no_cycle:
+        fsi2 = FlexibleFSI(p, args.Fm, steps_per_cycle=S)
+        t0 = time.perf_counter()
+        res = fsi2.cycle()
+        wall = time.perf_counter() - t0
+        rows += [
+            ("converged run: cycles", f"{res.cycles} (converged={res.converged}, final |dU|={res.cycle_change:.2g})"),
+            ("converged run: wall [s]", f"{wall:.2f}"),
+            ("one beat cycle [s]", f"{wall / res.cycles:.2f}  (target <= 2)"),
+            ("U [lambda/T]", f"{res.U:.6g}"),
+        ]
+    w = max(len(r[0]) for r in rows)
+    print(f"bench_fsi: A={p.A} L={p.L} H={p.H} Nm={p.Nm} n_per_wavelength={p.n_per_wavelength} "
+          f"n_per_hair={p.n_per_hair} steps_per_cycle={S}")
+    for k, v in rows:
+        print(f"  {k:<{w}}  {v}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,178 @@
+"""Paper Fig. 6 with flexible mastigonemes (issue 3).
+
+(a) U* = U/U_smooth against H* for Fm ∈ {0.01, 0.1, 1, 2, 10}, Nm = 8,
+    A* = 0.1, L* = 1; inset: U* against Fm at H* = 1/8.
+(b) a snapshot of the deformed hairs on the beating flagellum, rigid-like
+    against floppy, with the rigid shape for reference.
+
+    python scripts/fig6_flexible.py             # coarse defaults, a few minutes
+    python scripts/fig6_flexible.py --fine      # default solver resolution
+
+Writes docs/figures/fig6a_flexible.png, docs/figures/fig6b_flexible.png and
+docs/figures/fig6_flexible.json (all numbers, with each run's cycles and
+convergence), and prints the Fm at which the reversal at H* = 1/8 is lost
+(U* crossing 0, interpolated in log Fm).
+
+U > 0 is reversed swimming (+x is the wave direction; the smooth flagellum
+has U < 0), i.e. U* < 0.  A run that stops with a clear error (hairs that
+cross or touch, Newton or cycle non-convergence) is recorded as NaN with its
+reason, never as a number.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from flagenv.physics import SwimmerParams
+from flagenv.physics.bem import RigidBEM
+from flagenv.physics.errors import NearContactError, SolverError
+from flagenv.physics.fsi import FlexibleFSI
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "docs" / "figures"
+
+
+def run(p, Fm, S, keep=False):
+    t0 = time.perf_counter()
+    try:
+        r = FlexibleFSI(p, Fm, steps_per_cycle=S).cycle(keep_snapshots=keep)
+    except (NearContactError, SolverError) as exc:
+        return {"U": float("nan"), "error": f"{type(exc).__name__}: {str(exc)[:300]}"}, None
+    return {
+        "U": r.U,
+        "cycles": r.cycles,
+        "converged": r.converged,
+        "cycle_change": r.cycle_change,
+        "newton_iterations_max": r.newton_iterations_max,
+        "tip_deflection_mean": r.tip_deflection_mean,
+        "tip_deflection_max": r.tip_deflection_max,
+        "wall_s": time.perf_counter() - t0,
+    }, r
+
+
+def zero_crossing_log(xs, ys):
+    """First x where y changes sign, linear in log x; None if none."""
+    for (x0, y0), (x1, y1) in zip(zip(xs, ys), zip(xs[1:], ys[1:])):
+        if np.isfinite(y0) and np.isfinite(y1) and y0 < 0 <= y1:
+            l0, l1 = math.log(x0), math.log(x1)
+            return math.exp(l0 + (0 - y0) * (l1 - l0) / (y1 - y0))
+    return None
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--Fm", type=str, default="0.01,0.1,1,2,10")
+    ap.add_argument("--H", type=str, default="0.03,0.0625,0.09,0.125,0.16,0.2")
+    ap.add_argument("--inset-Fm", type=str, default="0.01,0.03,0.1,0.3,1,2,3,10")
+    ap.add_argument("--steps-per-cycle", type=int, default=32)
+    ap.add_argument("--fine", action="store_true", help="solver default mesh (64/λ, 4 per hair) and 64 steps")
+    ap.add_argument("--out", type=Path, default=OUT)
+    args = ap.parse_args(argv)
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    mesh = {} if args.fine else {"n_per_wavelength": 32, "n_per_hair": 3}
+    S = 64 if args.fine else args.steps_per_cycle
+    base = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8, **mesh)
+    U_smooth = RigidBEM(base.smooth()).cycle().U
+    Fms = [float(x) for x in args.Fm.split(",")]
+    Hs = [float(x) for x in args.H.split(",")]
+    inset_Fm = [float(x) for x in args.inset_Fm.split(",")]
+    print(f"U_smooth = {U_smooth:.6g} λ/T  (mesh {mesh or 'default'}, steps_per_cycle={S})", flush=True)
+
+    data = {"U_smooth": U_smooth, "steps_per_cycle": S, "mesh": mesh or "default", "sweep": {}, "inset": {}}
+    for Fm in Fms:
+        rows = []
+        for H in Hs:
+            rec, _ = run(base.replace(H=H), Fm, S)
+            rec["H"] = H
+            rec["Ustar"] = rec["U"] / U_smooth
+            rows.append(rec)
+            print(f"Fm={Fm:<6g} H*={H:<7g} U*={rec['Ustar']:+.4f} {rec.get('error', '')}", flush=True)
+        data["sweep"][str(Fm)] = rows
+    snaps = {}
+    for Fm in inset_Fm:
+        key = str(Fm)
+        if key in data["sweep"] and 0.125 in Hs:
+            rec = dict(next(r for r in data["sweep"][key] if r["H"] == 0.125))
+            rec_full = None
+        else:
+            rec, rec_full = run(base, Fm, S)
+            rec["Ustar"] = rec["U"] / U_smooth
+        data["inset"][key] = rec
+        print(f"inset Fm={Fm:<6g} U*={rec['Ustar']:+.4f} {rec.get('error', '')}", flush=True)
+    Fm_lost = zero_crossing_log(inset_Fm, [data["inset"][str(f)]["Ustar"] for f in inset_Fm])
+    data["Fm_reversal_lost"] = Fm_lost
+    print(f"reversal at H*=1/8 lost at Fm ≈ {Fm_lost}", flush=True)
+
+    # (b): snapshots, rigid-like vs floppy
+    for Fm in (0.1, 10.0):
+        _, r = run(base, Fm, S, keep=True)
+        snaps[Fm] = r
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    for Fm in Fms:
+        rows = data["sweep"][str(Fm)]
+        Hx = [0.0] + [r["H"] for r in rows]
+        Uy = [1.0] + [r["Ustar"] for r in rows]
+        ax.plot(Hx, Uy, "o-", label=f"Fm = {Fm:g}")
+    ax.axhline(0, color="k", lw=0.6)
+    ax.set_xlabel("H* = H/λ")
+    ax.set_ylabel("U* = U / U_smooth")
+    ax.set_title("Flexible mastigonemes, Nm = 8, A* = 0.1, L* = 1")
+    ax.legend(loc="lower left", fontsize=8)
+    ins = ax.inset_axes([0.6, 0.58, 0.36, 0.36])
+    ins.semilogx(inset_Fm, [data["inset"][str(f)]["Ustar"] for f in inset_Fm], "ks-", ms=3)
+    ins.axhline(0, color="k", lw=0.5)
+    ins.set_xlabel("Fm", fontsize=7)
+    ins.set_ylabel("U* (H* = 1/8)", fontsize=7)
+    ins.tick_params(labelsize=6)
+    fig.tight_layout()
+    fig.savefig(args.out / "fig6a_flexible.png", dpi=150)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(2, 1, figsize=(7.0, 5.0), sharex=True)
+    for axb, Fm in zip(axes, (0.1, 10.0)):
+        r = snaps[Fm]
+        axb.set_aspect("equal")
+        axb.set_title(f"Fm = {Fm:g}" + ("" if r is not None else " (failed)"), fontsize=9)
+        if r is None:
+            continue
+        k = 0  # phase t = 0 of the last cycle (snapshots store t_{n+1}; index S-1 is t = 1)
+        pos = r.snapshots[-1]
+        f = FlexibleFSI(base, Fm, steps_per_cycle=S)
+        rig = f.rigid_positions(0.0)
+        topo = f.topo
+        fl = topo.flag_nodes
+        axb.plot(pos[fl, 0], pos[fl, 1], "k-", lw=2)
+        for j in range(topo.hair_nodes.shape[0]):
+            for side in range(2):
+                ids = topo.hair_nodes[j, side]
+                axb.plot(rig[ids, 0], rig[ids, 1], ":", color="0.6", lw=1)
+                axb.plot(pos[ids, 0], pos[ids, 1], "-", color="C0" if Fm < 1 else "C3", lw=1.5)
+        axb.annotate("", xy=(0.05 if r.U < 0 else 0.25, 0.3), xytext=(0.15, 0.3),
+                     arrowprops=dict(arrowstyle="->"))
+        axb.text(0.3, 0.28, f"U* = {r.U / U_smooth:+.2f}", fontsize=8)
+        del k
+    axes[-1].set_xlabel("x/λ (body frame), t = 0; dotted: rigid hairs")
+    fig.tight_layout()
+    fig.savefig(args.out / "fig6b_flexible.png", dpi=150)
+    plt.close(fig)
+
+    with open(args.out / "fig6_flexible.json", "w") as fh:
+        json.dump(data, fh, indent=1, default=float)
+    print(f"wrote {os.path.relpath(args.out / 'fig6a_flexible.png', ROOT)}, fig6b_flexible.png, fig6_flexible.json")
+
+
+if __name__ == "__main__":
+    main()
