@@ -44,30 +44,27 @@ def taylor_table():
 
 
 def mesh_table():
-    ns = [32, 64, 128, 256]
+    ns = [32, 64, 128, 256, 512]
     us = [cycle_U(H=0.125, n_per_wavelength=n, n_per_hair=max(3, n // 16), phases=8) for n in ns]
     us_s = [cycle_U(H=0.0, n_per_wavelength=n, phases=8) for n in ns]
-    lines = ["| n/λ | n/hair | U (H*=1/8) | ΔU | U (smooth) | ΔU |", "|---|---|---|---|---|---|"]
+    ref, ref_s = us[-1], us_s[-1]
+    lines = ["| n/λ | n/hair | U (H*=1/8) | error vs finest | U (smooth) | error vs finest |", "|---|---|---|---|---|---|"]
     for i, n in enumerate(ns):
-        d = "" if i == 0 else f"{us[i]-us[i-1]:.2e}"
-        ds = "" if i == 0 else f"{us_s[i]-us_s[i-1]:.2e}"
-        lines.append(f"| {n} | {max(3, n//16)} | {us[i]:.6f} | {d} | {us_s[i]:.6f} | {ds} |")
-
-    def order(u):
-        d = np.abs(np.diff(u))
-        return np.log2(d[:-1] / d[1:])
-
-    o, os_ = order(us), order(us_s)
-    # Richardson estimate of the converged value from the last two differences
-    p = max(o[-1], 0.3)
-    u_inf = us[-1] + (us[-1] - us[-2]) / (2**p - 1)
-    err_default = abs(us[1] - u_inf) / abs(u_inf)
+        e = "(reference)" if i == len(ns) - 1 else f"{abs(us[i]/ref - 1):.1e}"
+        es = "(reference)" if i == len(ns) - 1 else f"{abs(us_s[i]/ref_s - 1):.1e}"
+        lines.append(f"| {n} | {max(3, n//16)} | {us[i]:.7f} | {e} | {us_s[i]:.7f} | {es} |")
+    errs = np.abs(np.array(us[:-1]) / ref - 1)
+    orders = np.log2(errs[1:-1] / errs[2:])  # from n = 64 on (n = 32 uses 3 elements per hair, not 2)
+    err_default = errs[1]
+    errs_s = np.abs(np.array(us_s[:-1]) / ref_s - 1)
+    order_s = -np.polyfit(np.log(ns[:-1]), np.log(errs_s), 1)[0]
     lines.append("")
-    lines.append(f"Observed order (successive differences), H*=1/8: {', '.join(f'{x:.2f}' for x in o)}; "
-                 f"smooth: {', '.join(f'{x:.2f}' for x in os_)}.")
-    lines.append(f"Default resolution (n/λ = 64, n/hair = 4): relative error in U ≈ {err_default*100:.2f} % "
-                 f"(against the Richardson extrapolate {u_inf:.6f}).")
-    return "\n".join(lines), o, err_default
+    lines.append(f"Observed order of the error (H*=1/8, n/λ 64→128→256): {', '.join(f'{x:.2f}' for x in orders)}. "
+                 f"Smooth flagellum: fitted order {order_s:.2f} (the traction is singular at the free ends), "
+                 f"error at most {errs_s.max():.1e}.")
+    lines.append(f"Default resolution (n/λ = 64, n/hair = 4): relative error in U = {err_default*100:.2f} % "
+                 "against n/λ = 512.")
+    return "\n".join(lines), orders, err_default
 
 
 def phase_table():
