@@ -212,15 +212,24 @@ class CycleSurrogate:
             return self.solve_source(**point)
         return {"U": float(U_t.mean()), "power": float(P_t.mean()), "U_t": U_t, "power_t": P_t, "source": "table"}
 
-    def source_params(self, **point):
-        """The ``SwimmerParams`` the source solver uses at ``point``."""
-        from .physics.params import SwimmerParams
+    @staticmethod
+    def params_for(fixed: dict, **point):
+        """``SwimmerParams`` at ``point`` over the fixed parameters: H = 0 is
+        the smooth flagellum (Nm = 0), and the hair resolution, unless fixed,
+        is the package default for (H, Nm) (``default_n_per_hair``)."""
+        from .physics.params import SwimmerParams, default_n_per_hair
 
-        kw = {k: v for k, v in self.fixed.items()}
+        kw = {k: v for k, v in fixed.items()}
         kw.update({k: float(v) for k, v in point.items() if k != "Fm"})
         if kw.get("H", 0.0) == 0.0:
             kw["Nm"] = 0
+        if "n_per_hair" not in kw:
+            kw["n_per_hair"] = default_n_per_hair(kw.get("H", 0.0), kw.get("Nm", 0))
         return SwimmerParams(**kw)
+
+    def source_params(self, **point):
+        """The ``SwimmerParams`` the source solver uses at ``point``."""
+        return self.params_for(self.fixed, **point)
 
     def solve_source(self, **point) -> dict:
         """Run the source solver at ``point`` (what the table was built from)."""

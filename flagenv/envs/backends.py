@@ -16,10 +16,11 @@ over whole beats it is exactly the solver's cycle average.
   in H; microseconds per call, and batched over many envs (``rates_batch``).
 * ``SolverBackend`` -- any rung of ``flagenv.physics.solve.make_solver``
   (``bem``, ``rft``, ``fsi``).  One full cycle per distinct hair state, cached
-  for the life of the env: a steady rigid gait repeats every cycle.  The hair
-  height is rounded to ``hair_quantum`` [λ] before solving so that a
-  continuous transient visits finitely many states; ``info["solver"]``
-  reports the height actually solved.
+  for the life of the env: a steady rigid gait repeats every cycle.  The
+  solver runs only at the nodes H = q · ``hair_quantum`` [λ] (the env picks
+  the quantum so that its discrete levels are nodes); between nodes, during
+  a switching transient, the two neighbouring cycles are mixed linearly.
+  ``info["solver"]["H_solved"]`` reports the node(s) used.
 
 The quasi-static approximation: the hair height H(t) changes slowly
 (``switch_time`` is a beat or more), and at each instant the swimmer moves
@@ -28,6 +29,7 @@ the hairs is not a boundary velocity here.
 """
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -91,7 +93,9 @@ class SurrogateBackend:
         return self.rates(H, (0.0, 1.0))
 
     def diagnostics(self) -> dict:
-        return {"backend": "surrogate", "lookups": self.nlookup,
+        """Per-step diagnostics (counters since the last call)."""
+        n, self.nlookup = self.nlookup, 0
+        return {"backend": "surrogate", "lookups": n,
                 "source_fidelity": self.table.provenance.get("source_fidelity"),
                 "table_version": self.table.provenance.get("package_version")}
 
@@ -99,7 +103,7 @@ class SurrogateBackend:
 class SolverBackend:
     """Rates from a full solver rung, one cycle per distinct hair state."""
 
-    def __init__(self, fidelity: str, fixed: dict, *, Fm: float = 0.0, hair_quantum: float = 0.0025,
+    def __init__(self, fidelity: str, fixed: dict, *, Fm: float = 0.0, hair_quantum: float = 0.003125,
                  H_range: tuple = (0.0, 0.25)):
         from ..physics.solve import FIDELITIES
 
@@ -123,26 +127,21 @@ class SolverBackend:
         self.misses = 0
         self.solve_wall_s = 0.0
         self.last_H_solved = None
+        self._seen = (0, 0, 0.0)
 
     def params_at(self, H: float):
-        from ..physics.params import SwimmerParams
+        """The swimmer at height H [λ], with the surrogate's resolution rule."""
+        return CycleSurrogate.params_for(self.fixed, H=float(H))
 
-        kw = dict(self.fixed, H=float(H))
-        if H == 0.0:
-            kw["Nm"] = 0
-        return SwimmerParams(**kw)
-
-    def cycle_arrays(self, H: float):
-        """(U_t, P_t) per phase at the quantised height nearest H."""
-        q = int(round(H / self.hair_quantum))
+    def node_arrays(self, q: int):
+        """(U_t, P_t) per phase at the node H = q · hair_quantum, solved once."""
         got = self._cycles.get(q)
-        Hq = q * self.hair_quantum
-        self.last_H_solved = Hq
         if got is not None:
             self.hits += 1
             return got
         from ..physics.solve import make_solver
 
+        Hq = q * self.hair_quantum
         opts = {"Fm": self.Fm} if self.fidelity == "fsi" else {}
         t0 = time.perf_counter()
         res = make_solver(self.params_at(Hq), self.fidelity, **opts).cycle()
@@ -154,6 +153,20 @@ class SolverBackend:
         self.misses += 1
         self._cycles[q] = (U_t, P_t)
         return U_t, P_t
+
+    def cycle_arrays(self, H: float):
+        """(U_t, P_t) at height H [λ]: the solver's own cycle when H is a node
+        of the hair_quantum grid, else linear between the two nodes around it."""
+        u = H / self.hair_quantum
+        q = int(math.floor(u + 1e-9))
+        f = u - q
+        if f <= 1e-9:
+            self.last_H_solved = (q * self.hair_quantum,)
+            return self.node_arrays(q)
+        self.last_H_solved = (q * self.hair_quantum, (q + 1) * self.hair_quantum)
+        U0, P0 = self.node_arrays(q)
+        U1, P1 = self.node_arrays(q + 1)
+        return U0 + f * (U1 - U0), P0 + f * (P1 - P0)
 
     def _w(self, key):
         w = self._weights.get(key)
@@ -172,15 +185,21 @@ class SolverBackend:
         return float(U_t.mean()), float(P_t.mean())
 
     def diagnostics(self) -> dict:
-        return {"backend": self.fidelity, "cache_hits": self.hits, "cache_misses": self.misses,
-                "cached_states": len(self._cycles), "solve_wall_s": self.solve_wall_s,
-                "H_solved": self.last_H_solved, "hair_quantum": self.hair_quantum}
+        """Per-step diagnostics: cache hits, misses (cycles solved) and solver
+        wall time since the last call; cached_states and the totals are
+        cumulative over the env's life."""
+        d = {"backend": self.fidelity, "cache_hits": self.hits - self._seen[0],
+             "cache_misses": self.misses - self._seen[1], "solve_wall_s": self.solve_wall_s - self._seen[2],
+             "cached_states": len(self._cycles), "total_cycles_solved": self.misses,
+             "H_solved": self.last_H_solved, "hair_quantum": self.hair_quantum}
+        self._seen = (self.hits, self.misses, self.solve_wall_s)
+        return d
 
 
 PHYSICS_ERRORS = (SolverError, NearContactError, OutOfGridError, ValueError, FloatingPointError)
 
 
-def make_backend(fidelity: str, *, Fm: float = 0.0, hair_quantum: float = 0.0025, surrogate_path=None):
+def make_backend(fidelity: str, *, Fm: float = 0.0, hair_quantum: float = 0.003125, surrogate_path=None):
     """The backend for ``fidelity``; the solver rungs use the surrogate's
     reference swimmer and resolution so that every fidelity steers the same
     swimmer."""

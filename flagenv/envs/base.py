@@ -96,7 +96,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         drift_period: float = 50.0,
         observe_drift: bool = False,
         walls: str = "none",
-        hair_quantum: float = 0.0025,
+        hair_quantum: float | None = None,
         surrogate_path: str | None = None,
         render_mode: str | None = None,
     ):
@@ -165,9 +165,8 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             lo += [-1.0, -1.0]
             hi += [1.0, 1.0]
         if self.config["observe_drift"]:
-            d = self.config["drift_speed"] / V_REF
-            lo += [-d]
-            hi += [d]
+            lo += [-V_OBS_MAX / V_REF]
+            hi += [V_OBS_MAX / V_REF]
         tlo, thi = self._task_obs_bounds()
         return lo + tlo, hi + thi
 
@@ -234,6 +233,13 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         ph = self._drift_phase
         return s * (math.cos(om * t0 + ph) - math.cos(om * (t0 + dt) + ph)) / (om * dt)
 
+    def drift_at(self, t: float) -> float:
+        """Drift velocity [λ/T] at time t [T] (what ``observe_drift`` shows)."""
+        s = self.config["drift_speed"]
+        if s == 0.0:
+            return 0.0
+        return s * math.sin(2.0 * math.pi * t / self.config["drift_period"] + self._drift_phase)
+
     def _substep_keys(self, n_step: int):
         """Phase keys of the substeps of control step ``n_step`` (cached when
         the control step is a whole number of beats)."""
@@ -275,6 +281,22 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         return {"x0": x0, "x": x, "H": H, "H_cmd": H_cmd, "energy": E, "power": E / T_step,
                 "velocity": (x - x0) / T_step, "U_swim": swim / T_step, "drift": drift / T_step, "wall": wall,
                 "dt": T_step}
+
+    # -- pickling: EzPickle re-creates the env from its arguments; the dynamic
+    # state (position, hairs, clocks, task, random generator) rides along so
+    # that a pickled env continues its trajectory exactly.
+    _DYNAMIC = ("x", "target", "H", "H_cmd", "n_steps", "v_last", "_drift_phase", "_last", "_np_random",
+                "_np_random_seed")
+    _TASK_DYNAMIC: tuple = ()
+
+    def __getstate__(self):
+        keys = self._DYNAMIC + self._TASK_DYNAMIC
+        return {"ezpickle": EzPickle.__getstate__(self),
+                "dynamic": {k: self.__dict__[k] for k in keys if k in self.__dict__}}
+
+    def __setstate__(self, d):
+        EzPickle.__setstate__(self, d["ezpickle"])
+        self.__dict__.update(d["dynamic"])
 
     def _state(self) -> dict:
         return {"kwargs": dict(self._ezpickle_kwargs), "x": self.x, "t": self.n_steps * self.step_beats,
@@ -336,7 +358,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             ph = 2.0 * math.pi * ((self.n_steps * self.step_beats) % 1.0)
             o += [math.cos(ph), math.sin(ph)]
         if self.config["observe_drift"]:
-            o.append(self.drift_mean(self.n_steps * self.step_beats, 1e-9) / V_REF)
+            o.append(self.drift_at(self.n_steps * self.step_beats) / V_REF)
         o += self._task_obs()
         return np.array(o, dtype=np.float32)
 
@@ -398,6 +420,10 @@ def configure(**kw) -> dict:
         c[w] = _check_real(w, c[w], 0.0)
     c["drift_speed"] = _check_real("drift_speed", c["drift_speed"], 0.0, 0.5)
     c["drift_period"] = _check_real("drift_period", c["drift_period"], 0.0, None, lo_open=True)
+    if c["hair_quantum"] is None:
+        # solver nodes every tenth of a discrete level (levels are nodes), or H_max/40
+        steps = 10 * (c["n_levels"] - 1) if c["action_type"] == "discrete" else 40
+        c["hair_quantum"] = c["H_max"] / steps
     c["hair_quantum"] = _check_real("hair_quantum", c["hair_quantum"], 0.0, 0.05, lo_open=True)
     c["observe_drift"] = bool(c["observe_drift"])
     n_sub = max(1, math.ceil(c["beats_per_step"] / c["solver_dt"] - 1e-9))

@@ -121,7 +121,7 @@ class ReachEnv(SwimmerChannelEnv):
     | `drift_period` | 50 [T] | its period |
     | `observe_drift` | False | add the drift to the observation (hidden by default) |
     | `walls` | `"none"` | hydrodynamic channel walls (not modelled yet; end walls are hard stops) |
-    | `hair_quantum` | 0.0025 [λ] | height rounding for the cached solver rungs (`rft`, `bem`, `fsi`) |
+    | `hair_quantum` | None [λ] | spacing of the heights the solver rungs (`rft`, `bem`, `fsi`) solve and cache, linear in between; None: H_max / (10 (n_levels − 1)) so that the levels are solved exactly (H_max/40 for continuous actions) |
     | `render_mode` | None | `"rgb_array"` or `"human"` |
 
     ## Version History
@@ -148,6 +148,8 @@ class ReachEnv(SwimmerChannelEnv):
             if self.n_stations > 1 else np.array([0.5 * (self.x_lo + self.x_hi)])
         self.hold_count = 0
         self.success = False
+
+    _TASK_DYNAMIC = ("hold_count", "success")
 
     def _task_kwargs(self) -> dict:
         return {"n_stations": self.n_stations, "hold_beats": self.hold_beats, "hold_bonus": self.hold_bonus,

@@ -108,6 +108,8 @@ class ShuttleEnv(SwimmerChannelEnv):
         self.deliveries = 0
         self._event = None
 
+    _TASK_DYNAMIC = ("carrying", "deliveries", "_event")
+
     def _task_kwargs(self) -> dict:
         return {"station_margin": self.station_margin, "delivery_bonus": self.delivery_bonus,
                 "pickup_bonus": self.pickup_bonus}

@@ -13,6 +13,11 @@ its action and returns its first observation with reward 0.  The time limit
 ``info`` holds one array per key (reward terms, x, target, velocity, U,
 power, energy, H, H_cmd), each of length num_envs.
 
+Worker processes (``AsyncVectorEnv``, stable-baselines3's ``SubprocVecEnv``)
+need the ids registered in each worker: give the id as
+``"flagenv:flagenv/Reach-v0"`` so that Gymnasium imports flagenv there, e.g.
+``make_vec_env("flagenv:flagenv/Reach-v0", n_envs=8, vec_env_cls=SubprocVecEnv)``.
+
 Only ``fidelity="surrogate"`` is batched; the solver rungs run one cycle per
 hair state and gain nothing from batching -- use
 ``vectorization_mode="sync"`` or ``"async"`` for them.
@@ -251,7 +256,8 @@ class SwimmerChannelVectorEnv(VectorEnv):
             ph = 2.0 * math.pi * ((self.n_steps * t.step_beats) % 1.0)
             cols += [np.cos(ph), np.sin(ph)]
         if c["observe_drift"]:
-            cols.append(self._drift_mean(self.n_steps * t.step_beats, 1e-9) / V_REF + np.zeros(self.num_envs))
+            tt = self.n_steps * t.step_beats
+            cols.append(c["drift_speed"] * np.sin(2.0 * math.pi * tt / c["drift_period"] + self.drift_phase) / V_REF)
         if self.task == "reach":
             cols.append(np.minimum(1.0, self.hold / t.hold_steps))
         else:

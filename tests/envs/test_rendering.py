@@ -1,0 +1,54 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+
+
+@pytest.mark.parametrize("env_id", ["flagenv/Reach-v0", "flagenv/Shuttle-v0"])
+def test_rgb_array_frames(env_id):
+    env = gym.make(env_id, render_mode="rgb_array")
+    assert env.metadata["render_fps"] > 0
+    env.reset(seed=0)
+    f0 = env.render()
+    for _ in range(3):
+        env.step(env.action_space.n - 1)
+    f1 = env.render()
+    assert f0.dtype == np.uint8 and f0.ndim == 3 and f0.shape[2] == 3
+    assert f0.shape == f1.shape
+    assert not np.array_equal(f0, f1)  # the swimmer moved and its hairs grew
+    env.close()
+
+
+def test_render_without_mode_warns():
+    env = gym.make("flagenv/Reach-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert env.render() is None
+
+
+def test_record_video_wrapper(tmp_path):
+    pytest.importorskip("moviepy")
+    env = gym.wrappers.RecordVideo(gym.make("flagenv/Reach-v0", render_mode="rgb_array"), str(tmp_path))
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(4)
+    env.close()
+    assert list(tmp_path.glob("*.mp4"))
+
+
+def test_cli_render_writes_gif(tmp_path):
+    from flagenv.cli import main
+
+    out = tmp_path / "roll.gif"
+    assert main(["render", "--id", "flagenv/Shuttle-v0", "--steps", "4", "--seed", "1", "--policy", "bang-bang",
+                 "--out", str(out)]) == 0
+    import imageio.v3 as iio
+
+    frames = iio.imread(out)
+    assert frames.shape[0] == 5 and frames.dtype == np.uint8
+
+
+def test_cli_render_bad_id(capsys):
+    from flagenv.cli import main
+
+    assert main(["render", "--id", "flagenv/Nope-v0", "--steps", "2", "--out", "x.gif"]) == 2
+    assert "flagenv: error" in capsys.readouterr().err
