@@ -3,7 +3,6 @@
     flagenv velocity --A 0.05 --L 1 --H 0.125 --Nm 16 --mode paper --domain finite --phases 32 --json
     flagenv sweep --vary H=0:0.25:11 [--vary A=0.025,0.05,0.1] --csv out.csv --plot out.png
     flagenv render --id flagenv/Shuttle-v0 --steps 200 --policy bang-bang --out rollout.gif
-    flagenv render --id flagenv/Shuttle-v0 --steps 200 --policy bang-bang --out rollout.gif
 
 Bad input gives a one-line message on stderr and exit code 2, never a
 traceback.
@@ -240,61 +239,6 @@ def cmd_render(args) -> int:
     return 0
 
 
-POLICIES = ("bang-bang", "random", "hold-max", "hold-min")
-
-
-def _policy_action(name, env, obs):
-    """A hand-written action for the render command (not a trained agent)."""
-    space = env.action_space
-    hi = space.n - 1 if hasattr(space, "n") else np.ones(space.shape, np.float32)
-    lo = 0 if hasattr(space, "n") else -np.ones(space.shape, np.float32)
-    if name == "random":
-        return space.sample()
-    if name == "hold-max":
-        return hi
-    if name == "hold-min":
-        return lo
-    # bang-bang toward the target: extend (swim +x) when it lies ahead, retract otherwise
-    return hi if obs[0] > 0 else lo
-
-
-def cmd_render(args) -> int:
-    import gymnasium as gym
-    import imageio.v2 as imageio
-
-    import flagenv  # noqa: F401  (registers the ids)
-
-    if args.steps < 1:
-        raise CLIError(f"--steps {args.steps}: need at least 1")
-    if args.fps <= 0:
-        raise CLIError(f"--fps {args.fps}: must be > 0")
-    kwargs = {"render_mode": "rgb_array"}
-    if args.fidelity is not None:
-        kwargs["fidelity"] = args.fidelity
-    if args.beats_per_step is not None:
-        kwargs["beats_per_step"] = args.beats_per_step
-    try:
-        env = gym.make(args.id, **kwargs)
-    except gym.error.Error as exc:
-        raise CLIError(f"--id {args.id!r}: {exc}") from None
-    env.action_space.seed(args.seed)
-    obs, _ = env.reset(seed=args.seed)
-    frames = [env.render()]
-    for _ in range(args.steps):
-        obs, _, term, trunc, _ = env.step(_policy_action(args.policy, env, obs))
-        frames.append(env.render())
-        if term or trunc:
-            break
-    env.close()
-    if args.out.lower().endswith(".gif"):
-        imageio.mimsave(args.out, frames, duration=1.0 / args.fps, loop=0)
-    else:
-        imageio.mimsave(args.out, frames, fps=args.fps)
-    if not args.quiet:
-        print(f"wrote {len(frames)} frames to {args.out}")
-    return 0
-
-
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="flagenv", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -311,18 +255,6 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--y", default="U", help="column to plot (default U)")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_sweep)
-    r = sub.add_parser("render", help="roll out an environment and write a GIF (or MP4) of it")
-    r.add_argument("--id", default="flagenv/Reach-v0", help="environment id (default flagenv/Reach-v0)")
-    r.add_argument("--steps", type=int, default=150, help="control steps (default 150)")
-    r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--policy", choices=POLICIES, default="bang-bang",
-                   help="hand-written policy: bang-bang toward the target (default), random, hold-max, hold-min")
-    r.add_argument("--fidelity", default=None, help="env fidelity: surrogate (default), rft, bem")
-    r.add_argument("--beats-per-step", type=float, default=None, help="control step in beats [T]")
-    r.add_argument("--fps", type=float, default=15.0, help="frames per second of the output (default 15)")
-    r.add_argument("--out", default="rollout.gif", help="output path, .gif or .mp4 (default rollout.gif)")
-    r.add_argument("--quiet", action="store_true")
-    r.set_defaults(func=cmd_render)
     r = sub.add_parser("render", help="roll out an environment and write a GIF (or MP4) of it")
     r.add_argument("--id", default="flagenv/Reach-v0", help="environment id (default flagenv/Reach-v0)")
     r.add_argument("--steps", type=int, default=150, help="control steps (default 150)")
