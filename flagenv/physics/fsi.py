@@ -20,8 +20,12 @@ Rigidity.  From the flexibility number (paper, "Dimensional analysis")
     Fm = 12 μ k A ω H³ / (E h³) = μ k A ω H³ / EI     ⇒   EI = k A ω H³ / Fm
 
 with k = 2π/λ, ω = 2π/T and μ = 1.  The axial rigidity needs a thickness:
-EA = E h = 12 EI / h² with h = ``thickness_ratio`` · H (default 1/50, so the
-hairs are practically inextensible: EA H²/EI = 12/0.02² = 3·10⁴).
+EA = E h = 12 EI / h² with h = ``thickness_ratio`` · H.  Default h/H = 0.1:
+EA H²/EI = 12/0.1² = 1200, axial strains stay below ~1e-3 (the hairs are
+practically inextensible), and Newton converges in ~4 iterations; thinner
+hairs (0.02, EA H²/EI = 3·10⁴) give the same U to ~1e-3 but stiffer,
+slower Newton solves (the axial stiffness makes the Newton model of a large
+rotation poor).
 
 Time step (monolithic backward Euler, paper Eqs. (A11)–(A14)).  From t_n to
 t_{n+1} = t_n + Δt the unknowns are the hair dofs d = (x_i, y_i, θ_i) of every
@@ -45,28 +49,37 @@ is what each Newton iteration solves.
 
 Fluid geometry.  G, M and R depend on the configuration.  They are built
 ONCE PER STEP, at a predicted configuration X*: the flagellum at t_{n+1}
-(prescribed, so exact) and each hair carried rigidly from its shape at t_n by
-its root's translation and rotation from t_n to t_{n+1}.  The paper evaluates
-K_D at the start-of-step configuration ("K_D^t", Eq. (A13)); the predictor is
-the same cost and is exact for rigid hairs (Fm → 0), so the rigid limit
-reproduces ``RigidBEM`` on the same geometry, and for flexible hairs it
-leaves only the O(Δt) lag of the hair's own deformation in the fluid geometry,
-the same order as backward Euler itself.  Why not per Newton iteration: the
-G assembly is the dominant cost (O(N²) element integrals, ~20 ms at the
-reference mesh, against ~1 ms for the condensed solve), and with G frozen the
-fluid part of the residual is linear, so Newton with the consistent beam
-tangent is exactly quadratic.  ``fluid_geometry="implicit"`` instead rebuilds
-G at the converged configuration and repeats the Newton solve until the
-configuration stops changing (a fully implicit backward Euler, a few times
-dearer); the tests use it to bound the predictor's error.
+(prescribed, so exact) and each hair's shape, written in its root's frame,
+extrapolated linearly from t_{n-1} and t_n and placed on the root's frame at
+t_{n+1}.  The paper evaluates K_D at the start-of-step configuration ("K_D^t",
+Eq. (A13)); the predictor costs the same, is exact for rigid hairs (Fm → 0),
+so the rigid limit reproduces ``RigidBEM`` on the same geometry, and for
+flexible hairs leaves an O(Δt²) geometry error, below backward Euler's own
+O(Δt).  (Carrying the last shape rigidly, ``extrapolate=False``, leaves O(Δt)
+and at 32 steps per cycle lets floppy hairs (Fm = 2) fold over onto the
+flagellum within ~10 cycles, which neither 64 steps nor the implicit geometry
+do: a lag instability, not physics.)  Why not per Newton iteration: the G
+assembly and its LU are the dominant cost, and with G frozen the fluid part
+of the residual is linear, so Newton with the consistent beam tangent is
+exact.  ``fluid_geometry="implicit"`` instead rebuilds G at the converged
+configuration and repeats the Newton solve until the configuration stops
+changing (a fully implicit backward Euler, several times dearer).
 
-Newton.  Converged when the largest update is below ``newton_tol`` (hair
-positions measured in H, angles in rad) and the beam residual is below
-``newton_tol`` times the step's force scale.  Failing that within
-``newton_max_iter`` iterations raises ``ConvergenceError`` with the step,
-time, update and residual history.  Every solve is checked for non-finite
-numbers (``SolverError``); ``NearContactError`` from the quadrature passes
-through with the step's time added to its message.
+Newton.  Each iteration solves the condensed system with the consistent
+tangent, then backtracks (halving, Armijo on the residual 2-norm with
+moments divided by H) because the axial stiffness makes the Newton model of
+a large rotation poor.  Converged when the largest update is below
+``newton_tol`` (hair positions measured in H, angles in rad) and the residual
+is below ``newton_tol`` times the step's fluid force plus the round-off floor
+of the internal forces (~16 eps (EA + EI/l0²)); an update at machine
+precision (< 1e-13) with a relative residual below 1e-6 also counts
+(round-off limited, met at Fm ≲ 1e-3).  A step that fails within
+``newton_max_iter`` iterations is retried as two half steps, recursively up
+to ``max_substep_depth`` times; failing that it raises ``ConvergenceError``
+with the step, time, update and residual history.  Every solve is checked
+for non-finite numbers (``SolverError``); ``NearContactError`` from the
+quadrature passes through with the step's time added, and a step after which
+a hair element properly crosses another element raises ``NearContactError``.
 
 Cycles.  From straight hairs at t = 0, whole beat cycles of
 ``steps_per_cycle`` steps are run until the cycle-averaged U changes by at
@@ -95,6 +108,9 @@ from .params import SwimmerParams
 
 FM_MIN, FM_MAX = 1e-8, 1e6
 _EPS = float(np.finfo(float).eps)
+ROUNDOFF_UPDATE = 1e-13  # a Newton update this small (in H / rad) is round-off
+ROUNDOFF_RESIDUAL = 1e-6  # ... and then a relative residual below this is accepted
+NEWTON_MAX_HALVINGS = 8  # line-search step halvings per Newton iteration
 FLUID_GEOMETRIES = ("predictor", "implicit")
 
 
@@ -216,6 +232,7 @@ class FlexibleFSI:
         steps_per_cycle: backward-Euler steps per beat, Δt = T/steps_per_cycle.
         thickness_ratio: h/H, sets the axial rigidity EA = 12 EI/h².
         newton_tol, newton_max_iter: Newton tolerance and cap (per step).
+        max_substep_depth: halvings of a step whose Newton solve fails.
         cycle_rtol, cycle_atol [λ/T], min_cycles, max_cycles: the
             cycle-to-cycle stopping rule for U.
         fluid_geometry: "predictor" (G once per step, default) or "implicit".
@@ -241,7 +258,7 @@ class FlexibleFSI:
         Fm: float,
         steps_per_cycle: int = 64,
         *,
-        thickness_ratio: float = 0.02,
+        thickness_ratio: float = 0.1,
         newton_tol: float = 1e-9,
         newton_max_iter: int = 25,
         cycle_rtol: float = 1e-3,
@@ -253,6 +270,7 @@ class FlexibleFSI:
         strict: bool = True,
         isolate_hair: int | None = None,
         extrapolate: bool = True,
+        max_substep_depth: int = 3,
     ):
         if not isinstance(params, SwimmerParams):
             raise ValueError(f"params must be a SwimmerParams, got {type(params).__name__}")
@@ -278,6 +296,7 @@ class FlexibleFSI:
         self.implicit_max_iter = _check_int("implicit_max_iter", implicit_max_iter, 1, 1000)
         self.strict = bool(strict)
         self.extrapolate = bool(extrapolate)
+        self.max_substep_depth = _check_int("max_substep_depth", max_substep_depth, 0, 10)
 
         self.params = params
         self.bem = RigidBEM(params)
@@ -309,7 +328,9 @@ class FlexibleFSI:
         self.he_first = np.tile(np.arange(nh) == 0, hn.shape[0] * 2)  # element touches the root
         self.he_side = np.repeat(np.tile(np.array([0, 1]), hn.shape[0]), nh)
         self.he_hair = np.repeat(np.arange(hn.shape[0]), 2 * nh)
-        self.l0 = np.full(a.size, params.H / nh)  # [λ]
+        # reference element lengths [λ] from the node distances (the hair mesh
+        # may be graded towards the tip)
+        self.l0 = np.tile(np.diff(topo.hair_s), hn.shape[0] * 2)
         dof_a = np.where(self.he_first[:, None], -1, 3 * (a - nf)[:, None] + np.arange(3)[None, :])
         dof_b = 3 * (b - nf)[:, None] + np.arange(3)[None, :]
         self.he_dofs = np.concatenate([dof_a, dof_b], axis=1)
@@ -334,6 +355,7 @@ class FlexibleFSI:
         self.nassemble = 0
         self.nlu = 0
         self.nsteps = 0
+        self.nsubsteps = 0
         self.nnewton = 0
         self.reset()
 
@@ -344,6 +366,8 @@ class FlexibleFSI:
         self.pos, _ = body_state(self.params, self.topo, self.t)
         self.theta = self._rigid_angles(self.t)
         self._prev = None  # the previous step's hair shape in the root frames
+        self._prev_dt = self.dt
+        self._nsince = 0  # steps since the reset (the first step is a jump from straight hairs)
 
     def _clamp_angles(self, t):
         """(n_hairs, 2) clamp angles [rad]: θ + 90° (upper), θ − 90° (lower)."""
@@ -392,9 +416,10 @@ class FlexibleFSI:
         flag_new, _ = body_state(p, topo, t_new)
         pos_new[topo.flag_nodes] = flag_new[topo.flag_nodes]
         rel, ang = self._root_relative(self.pos, self.theta, self.t)
-        if self._prev is not None and self.extrapolate:
+        if self._prev is not None and self.extrapolate and self._nsince >= 2:
             rel_p, ang_p = self._prev
-            rel, ang = 2.0 * rel - rel_p, 2.0 * ang - ang_p
+            w = (t_new - self.t) / self._prev_dt
+            rel, ang = rel + w * (rel - rel_p), ang + w * (ang - ang_p)
         r1, _, th1, _ = root_frames(p, topo, t_new)
         hn = topo.hair_nodes[:, :, 1:]
         c, s = np.cos(th1)[:, None, None], np.sin(th1)[:, None, None]
@@ -461,15 +486,34 @@ class FlexibleFSI:
         return out
 
     def step(self) -> StepResult:
-        """Advance by one Δt (monolithic backward Euler, Newton on the beams)."""
-        t_new = self.t + self.dt
+        """Advance by one Δt (monolithic backward Euler, Newton on the beams).
+
+        If Newton fails, the step is retried as two backward-Euler half
+        steps, recursively up to ``max_substep_depth`` times (counted in
+        ``nsubsteps``); only then does the ``ConvergenceError`` propagate."""
+        return self._step_adaptive(self.dt, 0)
+
+    def _step_adaptive(self, dt, depth):
+        try:
+            return self._advance(dt)
+        except ConvergenceError:
+            if depth >= self.max_substep_depth:
+                raise
+        self.nsubsteps += 1
+        r1 = self._step_adaptive(0.5 * dt, depth + 1)
+        r2 = self._step_adaptive(0.5 * dt, depth + 1)
+        r2.newton_iterations += r1.newton_iterations
+        return r2
+
+    def _advance(self, dt) -> StepResult:
+        t_new = self.t + dt
         pos_pred, theta_pred = self._predict(t_new)
         pos_geo = pos_pred
         pos, theta = pos_pred, theta_pred
         its_total = 0
         outer = 1 if self.fluid_geometry == "predictor" else self.implicit_max_iter
         for k_outer in range(outer):
-            pos, theta, trac, xi, its = self._solve_step(t_new, pos_geo, pos, theta)
+            pos, theta, trac, xi, its = self._solve_step(t_new, dt, pos_geo, pos, theta)
             its_total += its
             if self.fluid_geometry == "predictor":
                 break
@@ -495,23 +539,25 @@ class FlexibleFSI:
             )
         lu_trac, xi = trac, xi
         # power and lab-frame velocity
-        u = ((pos - self.pos) / self.dt).ravel()
+        u = ((pos - self.pos) / dt).ravel()
         R = self._modes(pos_geo)
         Mb = mass_matrix(self.topo, pos_geo)
         u_lab = u + R @ xi
         power = float(lu_trac @ self._mkron(Mb, u_lab))
         self._prev = self._root_relative(self.pos, self.theta, self.t)
+        self._prev_dt = dt
+        self._nsince += 1
         self.pos, self.theta, self.t = pos, theta, t_new
         self.nsteps += 1
         U = float(xi[0]) if xi.size > 0 else 0.0
         V = float(xi[1]) if xi.size > 1 else 0.0
         Om = float(xi[2]) if xi.size > 2 else 0.0
-        return StepResult(t=t_new, U=U, V=V, Omega=Om, power=power, newton_iterations=its, traction=trac.reshape(-1, 2), pos=pos)
+        return StepResult(t=t_new, U=U, V=V, Omega=Om, power=power, newton_iterations=its_total, traction=trac.reshape(-1, 2), pos=pos)
 
-    def _solve_step(self, t_new, pos_geo, pos0, theta0):
-        """Newton solve of the step with the fluid geometry frozen at pos_geo.
-        Returns (pos, theta, traction (2N,), ξ, iterations)."""
-        topo, dt = self.topo, self.dt
+    def _solve_step(self, t_new, dt, pos_geo, pos0, theta0):
+        """Newton solve of the step to t_new = t + dt with the fluid geometry
+        frozen at pos_geo.  Returns (pos, theta, traction (2N,), ξ, iterations)."""
+        topo = self.topo
         lu, R, Mb = self._fluid(pos_geo, t_new)
         nr = R.shape[1]
         clamp = self._clamp_angles(t_new)
@@ -553,28 +599,47 @@ class FlexibleFSI:
         H = self.params.H
         hist_upd, hist_res = [], []
         converged = False
-        for it in range(1, self.newton_max_iter + 1):
+        def evaluate(dxh, theta, xi):
+            pos = np.array(pos0)
+            pos[topo.n_flag :] = (xh_old + dxh).reshape(-1, 2)
             Fint, Kt = self._beam(pos, theta, clamp)
             fluid_h = S_hh @ dxh + S_hr @ xi + s_h
             res = np.empty(nd + nr)
             res[:nd] = Fint
             res[dpos] += fluid_h
             res[nd:] = s_r + S_rh @ dxh + S_rr @ xi
+            if not np.all(np.isfinite(res)):
+                raise SolverError(f"non-finite FSI residual at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
+            return pos, res, Kt, fluid_h
+
+        def merit(res):
+            # forces [μλ/T] and moments/H, in one 2-norm
+            r = res.copy()
+            r[drot] /= H
+            return float(np.linalg.norm(r))
+
+        pos, res, Kt, fluid_h = evaluate(dxh, theta, xi)
+        for it in range(1, self.newton_max_iter + 1):
             # residual tolerance: relative to the fluid load, plus the
             # round-off floor of the internal force (an axial force EA·ε
             # carries an absolute error ~ EA·eps from the chord length)
             fscale = max(np.abs(fluid_h).max(), np.abs(res[nd:]).max(initial=0.0), 1e-300)
             floor = self._res_floor + 16.0 * _EPS * (absS[0] * np.abs(dxh).max() + absS[1] * np.abs(xi).max(initial=0.0) + absS[2])
             rabs = np.abs(res).max()
-            rnorm = rabs / fscale
-            hist_res.append(rnorm)
+            hist_res.append(rabs / fscale)
+            if it > 1 and hist_upd[-1] < self.newton_tol:
+                if rabs <= self.newton_tol * fscale + floor:
+                    converged = True
+                    break
+                # round-off limited: the update is at machine precision and
+                # the residual, though above the floor estimate, is small
+                if hist_upd[-1] < ROUNDOFF_UPDATE and rabs <= ROUNDOFF_RESIDUAL * fscale:
+                    converged = True
+                    break
             J = Jfluid.copy()
             J[:nd, :nd] += Kt
-            if not (np.all(np.isfinite(res)) and np.all(np.isfinite(J))):
-                raise SolverError(f"non-finite FSI residual or Jacobian at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
-            if it > 1 and hist_upd[-1] < self.newton_tol and rabs <= self.newton_tol * fscale + floor:
-                converged = True
-                break
+            if not np.all(np.isfinite(J)):
+                raise SolverError(f"non-finite FSI Jacobian at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
             try:
                 lu_j = sla.lu_factor(J, check_finite=False)
             except (ValueError, np.linalg.LinAlgError) as exc:
@@ -584,12 +649,21 @@ class FlexibleFSI:
             if not np.all(np.isfinite(dw)):
                 raise SolverError(f"non-finite Newton update at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
             self.nnewton += 1
-            dd = dw[:nd].reshape(-1, 3)
-            dxh = dxh + dw[dpos]
-            theta = theta + dd[:, 2]
-            xi = xi + dw[nd:]
-            pos = np.array(pos)
-            pos[topo.n_flag :] = (xh_old + dxh).reshape(-1, 2)
+            # globalisation: backtracking on the residual norm (Armijo).  The
+            # axial stiffness makes the Newton model of a large rotation
+            # poor (a rotated node stretches its element to second order),
+            # so a full step can overshoot far from the solution.
+            m0 = merit(res)
+            alpha = 1.0
+            for _ls in range(NEWTON_MAX_HALVINGS + 1):
+                trial = (dxh + alpha * dw[dpos], theta + alpha * dw[drot], xi + alpha * dw[nd:])
+                out = evaluate(*trial)
+                if merit(out[1]) <= (1.0 - 1e-4 * alpha) * m0 or _ls == NEWTON_MAX_HALVINGS:
+                    break
+                alpha *= 0.5
+            dxh, theta, xi = trial
+            pos, res, Kt, fluid_h = out
+            dd = alpha * dw[:nd].reshape(-1, 3)
             hist_upd.append(max(np.abs(dd[:, :2]).max() / H, np.abs(dd[:, 2]).max()))
         if not converged:
             raise ConvergenceError(
@@ -684,7 +758,7 @@ class FlexibleFSI:
             Omega_t=rec[2].copy(),
             power_t=rec[3].copy(),
             wall_time_s=wall,
-            counters={"nassemble": self.nassemble, "nlu": self.nlu, "nsteps": self.nsteps, "nnewton": self.nnewton},
+            counters={"nassemble": self.nassemble, "nlu": self.nlu, "nsteps": self.nsteps, "nsubsteps": self.nsubsteps, "nnewton": self.nnewton},
             Fm=self.Fm,
             cycles=len(U_cycles),
             converged=converged,

@@ -79,11 +79,20 @@ def test_rigidity_from_Fm():
 
 
 def test_newton_cap_raises_with_diagnostics():
-    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16, newton_max_iter=1)
+    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16, newton_max_iter=1, max_substep_depth=0)
     with pytest.raises(ConvergenceError) as exc:
         f.step()
     st = exc.value.state
     assert st["t"] == pytest.approx(1 / 16) and len(st["updates"]) == 1 and st["Fm"] == 1.0
+
+
+def test_failed_newton_is_retried_with_substeps():
+    """A Newton cap the full steps cannot meet (7 iterations; 8 are needed at
+    Fm = 1, 16 steps) is met by halved steps; the step still lands on t_{n+1}."""
+    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16, newton_max_iter=7, max_substep_depth=4)
+    r1, r2 = f.step(), f.step()
+    assert f.nsubsteps > 0 and r2.t == pytest.approx(2 / 16) and np.isfinite(r2.U)
+    assert f.t == pytest.approx(2 / 16)
 
 
 def test_cycle_nonconvergence_raises_or_is_flagged():
@@ -97,13 +106,17 @@ def test_cycle_nonconvergence_raises_or_is_flagged():
 
 
 def test_near_contact_is_refused():
-    """A hair tip pushed onto the flagellum: the step refuses (the quadrature
-    cannot integrate a node 1e-6 λ from an element) instead of returning
-    numbers."""
+    """A hair tip 1e-6 λ from an element of another hair: the step refuses
+    (the quadrature cannot integrate it) instead of returning numbers.  Both
+    hairs belong to one root, so the predictor carries them together and
+    keeps the gap."""
     f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16)
-    tip = f.topo.hair_nodes[0, 1, -1]
-    a, b = f.topo.elems[3]
-    f.pos[tip] = 0.5 * (f.pos[a] + f.pos[b]) + np.array([0.0, 1e-6])
+    hn = f.topo.hair_nodes
+    tip = hn[0, 1, -1]
+    a, b = hn[0, 0, 1], hn[0, 0, 2]
+    mid = 0.5 * (f.pos[a] + f.pos[b])
+    normal = np.array([-(f.pos[b] - f.pos[a])[1], (f.pos[b] - f.pos[a])[0]])
+    f.pos[tip] = mid + 1e-6 * normal / np.linalg.norm(normal)
     with pytest.raises(NearContactError, match="FSI step"):
         f.step()
 
