@@ -221,7 +221,7 @@ def mass_matrix(topo: Topology, pos: np.ndarray):
     return sp.csr_matrix((vals, (rows, cols)), shape=(topo.n_nodes, topo.n_nodes))
 
 
-def find_crossing(topo: Topology, pos: np.ndarray, backend: str = "numba"):
+def find_crossing(topo: Topology, pos: np.ndarray, backend: str | None = None):
     """First pair of elements that share no node but intersect, or None.
 
     Rigid hairs tilted by the wave can sweep through their neighbours when
@@ -229,6 +229,8 @@ def find_crossing(topo: Topology, pos: np.ndarray, backend: str = "numba"):
     """
     a, b = element_endpoints(topo, pos)
     e = topo.elems
+    if backend is None:
+        from .quadrature import BACKEND as backend
     if backend == "numba":
         from ._assembly_numba import first_crossing_numba
 
