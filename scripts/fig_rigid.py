@@ -55,7 +55,7 @@ def fig4a(plt, quick):
     ax.set_ylabel("U [λ/T]")
     ax.set_title("Fig. 4a: U vs A* (L*=1, Nm=16)")
     ax.legend(fontsize=7, loc="lower left")
-    ins = ax.inset_axes([0.58, 0.58, 0.4, 0.38])
+    ins = ax.inset_axes([0.1, 0.6, 0.38, 0.36])
     Hgrid = np.linspace(0, 0.125, 6)
     for A, L, m in [(0.025, 1.0, "o"), (0.05, 1.0, "s"), (0.1, 1.0, "^"), (0.05, 3.0, "x")]:
         if quick and L > 1:

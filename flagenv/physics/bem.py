@@ -96,10 +96,17 @@ class RigidBEM:
     factorisations, ``nsolve`` triangular solves.
     """
 
-    def __init__(self, params: SwimmerParams, *, backend: str | None = None):
+    def __init__(self, params: SwimmerParams, *, backend: str | None = None, cache_phases: bool = True,
+                 cache_bytes: float = 512e6):
         params.check_hair_resolution()
         self.params = params
         self.backend = backend
+        # A rigid gait has the same shape at the same phase of every cycle, so
+        # the LU factors of the phase's system can be kept and a repeated
+        # cycle costs triangular solves only (scene-driven caching).
+        self.cache_phases = cache_phases
+        self.cache_bytes = cache_bytes
+        self._phase_cache: dict = {}
         self.topo = build_topology(params)
         self.kernel = make_kernel(self.topo.period)
         self.periodic = self.topo.period is not None
@@ -154,18 +161,24 @@ class RigidBEM:
         S[n2:, :n2] = MR.T
         return S, R, Mb
 
-    def solve_state(self, t: float, pos: np.ndarray, vel_shape: np.ndarray) -> PhaseResult:
-        """Solve at given node positions and shape velocities (body frame)."""
+    def _factorise(self, t: float, pos: np.ndarray):
         S, R, Mb = self.system(pos)
-        n2 = 2 * pos.shape[0]
-        rhs = np.zeros(S.shape[0])
-        rhs[:n2] = vel_shape.ravel()
         try:
             lu = sla.lu_factor(S, check_finite=True)
         except (ValueError, np.linalg.LinAlgError) as exc:
             raise SolverError(f"LU factorisation failed at t={t}: {exc}", t=t, params=self.params) from exc
         self.nlu += 1
-        z = sla.lu_solve(lu, rhs)
+        return lu, R, Mb
+
+    def solve_state(self, t: float, pos: np.ndarray, vel_shape: np.ndarray, *, factors=None) -> PhaseResult:
+        """Solve at given node positions and shape velocities (body frame).
+        ``factors`` = (lu, R, Mb) from an earlier factorisation of the same
+        geometry skips the assembly and the LU."""
+        lu, R, Mb = factors if factors is not None else self._factorise(t, pos)
+        n2 = 2 * pos.shape[0]
+        rhs = np.zeros(n2 + R.shape[1])
+        rhs[:n2] = vel_shape.ravel()
+        z = sla.lu_solve(lu, rhs, check_finite=False)
         self.nsolve += 1
         if not np.all(np.isfinite(z)):
             raise SolverError(f"non-finite solution at t={t} for {self.params}", t=t, params=self.params)
@@ -190,6 +203,10 @@ class RigidBEM:
     def solve_phase(self, t: float) -> PhaseResult:
         """Solve at phase t [T] (rigid hairs, prescribed kinematics)."""
         pos, vel = body_state(self.params, self.topo, t)
+        key = round(float(t) % 1.0, 12)
+        cached = self._phase_cache.get(key) if self.cache_phases else None
+        if cached is not None:
+            return self.solve_state(t, pos, vel, factors=cached)
         if self.params.has_hairs:
             hit = find_crossing(self.topo, pos)
             if hit is not None:
@@ -198,7 +215,10 @@ class RigidBEM:
                     f"or the flagellum (H={self.params.H}, Nm={self.params.Nm}, A={self.params.A}); "
                     "lower H, Nm or A"
                 )
-        return self.solve_state(t, pos, vel)
+        factors = self._factorise(t, pos)
+        if self.cache_phases and (len(self._phase_cache) + 1) * factors[0][0].nbytes <= self.cache_bytes:
+            self._phase_cache[key] = factors
+        return self.solve_state(t, pos, vel, factors=factors)
 
     def cycle(self, progress: bool = False) -> CycleResult:
         """Cycle-averaged U, V, Ω and power over ``params.phases`` phases."""

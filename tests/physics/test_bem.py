@@ -152,3 +152,16 @@ def test_free_mode_does_not_depend_on_log_length():
     u1 = RigidBEM(base).cycle().U
     u2 = RigidBEM(base.replace(log_length=100.0)).cycle().U
     assert u2 == pytest.approx(u1, rel=1e-9)
+
+
+def test_phase_cache_repeats_a_cycle_with_solves_only():
+    p = SwimmerParams(A=0.05, H=0.125, Nm=8, n_per_wavelength=32, n_per_hair=3, phases=4)
+    s = RigidBEM(p)
+    first = s.cycle()
+    second = s.cycle()
+    assert second.U == first.U and second.power == first.power
+    assert second.counters["nlu"] == first.counters["nlu"] == 4
+    assert second.counters["nsolve"] == 8
+    uncached = RigidBEM(p, cache_phases=False)
+    uncached.cycle()
+    assert uncached.cycle().counters["nlu"] == 8
