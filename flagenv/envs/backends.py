@@ -65,7 +65,6 @@ class SurrogateBackend:
         self.H_range = self.table.bounds("H")
         self.fixed = dict(self.table.fixed)
         self._tables: dict = {}
-        self.nlookup = 0
 
     def tables(self, key: tuple):
         """(U table, P table) for the phase interval ``key`` (see phase_key)."""
@@ -79,23 +78,44 @@ class SurrogateBackend:
         return tb
 
     def rates(self, H: float, key: tuple):
+        return self.rate_fn(key)(H)
+
+    def rate_fn(self, key: tuple):
+        """A function H -> (U, P) for the phase interval ``key``: the scalar
+        hot path, the same arithmetic as ``rates_batch``."""
         tU, tP = self.tables(key)
-        self.nlookup += 1
-        return tU(H), tP(H)
+        vU, sU, vP, sP = tU._vals, tU._slope, tP._vals, tP._slope
+        x0, dx, last = tU.x0, tU.dx, tU._n - 1
+
+        def rate(H):
+            u = (H - x0) / dx
+            if not (0.0 <= u <= last):  # also catches NaN
+                tU(H)  # raises OutOfGridError naming the value
+            i = int(u)
+            if i == last:
+                i -= 1
+            f = u - i
+            return vU[i] + f * sU[i], vP[i] + f * sP[i]
+
+        return rate
 
     def rates_batch(self, H: np.ndarray, key: tuple):
+        """Batched ``rates`` (one index computation for both fields)."""
         tU, tP = self.tables(key)
-        self.nlookup += H.size
-        return tU.batch(H), tP.batch(H)
+        u = (H - tU.x0) / tU.dx
+        if not (u.min() >= 0.0 and u.max() <= tU._n - 1):  # also catches NaN
+            tU.batch(H)  # raises OutOfGridError naming the offending value
+        i = u.astype(np.int64)
+        np.minimum(i, tU._n - 2, out=i)
+        f = u - i
+        return tU._vals_arr[i] + f * tU._slope_arr[i], tP._vals_arr[i] + f * tP._slope_arr[i]
 
     def cycle_average(self, H: float):
         """Cycle-averaged (U [λ/T], power [μλ²/T²]) at height H."""
         return self.rates(H, (0.0, 1.0))
 
     def diagnostics(self) -> dict:
-        """Per-step diagnostics (counters since the last call)."""
-        n, self.nlookup = self.nlookup, 0
-        return {"backend": "surrogate", "lookups": n,
+        return {"backend": "surrogate",
                 "source_fidelity": self.table.provenance.get("source_fidelity"),
                 "table_version": self.table.provenance.get("package_version")}
 
@@ -104,7 +124,7 @@ class SolverBackend:
     """Rates from a full solver rung, one cycle per distinct hair state."""
 
     def __init__(self, fidelity: str, fixed: dict, *, Fm: float = 0.0, hair_quantum: float = 0.003125,
-                 H_range: tuple = (0.0, 0.25)):
+                 H_range: tuple = (0.0, 0.25), fsi_steps_per_cycle: int = 64):
         from ..physics.solve import FIDELITIES
 
         if fidelity not in FIDELITIES or fidelity == "envelope":
@@ -119,7 +139,10 @@ class SolverBackend:
         self.fixed = dict(fixed)
         self.Fm = float(Fm)
         self.hair_quantum = float(hair_quantum)
-        self.phases = int(self.fixed["phases"])
+        # FSI records one sample per time step; its smooth (H = 0) node is
+        # solved by RigidBEM at the same number of phases
+        self.phases = int(fsi_steps_per_cycle) if fidelity == "fsi" else int(self.fixed["phases"])
+        self.fixed["phases"] = self.phases
         self.H_range = tuple(H_range)
         self._cycles: dict = {}  # quantised H index -> (U_t, P_t)
         self._weights: dict = {}
@@ -142,12 +165,20 @@ class SolverBackend:
         from ..physics.solve import make_solver
 
         Hq = q * self.hair_quantum
-        opts = {"Fm": self.Fm} if self.fidelity == "fsi" else {}
+        fid, opts = self.fidelity, {}
+        if fid == "fsi":
+            if Hq == 0.0:
+                fid = "bem"  # a smooth flagellum has no hairs to bend
+            else:
+                opts = {"Fm": self.Fm, "steps_per_cycle": self.phases}
         t0 = time.perf_counter()
-        res = make_solver(self.params_at(Hq), self.fidelity, **opts).cycle()
+        res = make_solver(self.params_at(Hq), fid, **opts).cycle()
         self.solve_wall_s += time.perf_counter() - t0
         U_t = np.asarray(res.U_t, dtype=float)
         P_t = np.asarray(res.power_t, dtype=float)
+        if fid == "fsi":
+            # FlexibleFSI records step k at its end, t = (k+1)/S; align with t_j = j/S
+            U_t, P_t = np.roll(U_t, 1), np.roll(P_t, 1)
         if U_t.shape != (self.phases,) or not (np.all(np.isfinite(U_t)) and np.all(np.isfinite(P_t))):
             raise SolverError(f"{self.fidelity} returned a bad cycle at H={Hq}", H=Hq, fidelity=self.fidelity)
         self.misses += 1
@@ -179,6 +210,9 @@ class SolverBackend:
         U_t, P_t = self.cycle_arrays(H)
         w = self._w(key)
         return float(w @ U_t), float(w @ P_t)
+
+    def rate_fn(self, key: tuple):
+        return lambda H: self.rates(H, key)
 
     def cycle_average(self, H: float):
         U_t, P_t = self.cycle_arrays(H)

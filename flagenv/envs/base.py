@@ -136,7 +136,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         self._lag_decay = math.exp(-self.dt / c["switch_time"])
         self._rate_dH = self.H_max * self.dt / c["switch_time"]  # [λ] per substep
         self._P_ref = self.backend.cycle_average(0.0)[1]  # [μλ²/T²] smooth flagellum
-        self._keys = None
+        self._fns = None
 
         if c["action_type"] == "discrete":
             self.action_space = spaces.Discrete(c["n_levels"])
@@ -240,16 +240,17 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             return 0.0
         return s * math.sin(2.0 * math.pi * t / self.config["drift_period"] + self._drift_phase)
 
-    def _substep_keys(self, n_step: int):
-        """Phase keys of the substeps of control step ``n_step`` (cached when
-        the control step is a whole number of beats)."""
-        if self._keys is not None:
-            return self._keys
+    def _substep_fns(self, n_step: int):
+        """The backend's rate functions H -> (U, P) for the substeps of
+        control step ``n_step`` (cached when a control step is a whole number
+        of beats, so that every step sees the same phases)."""
+        if self._fns is not None:
+            return self._fns
         t0 = n_step * self.step_beats
-        keys = [phase_key(t0 + j * self.dt, self.dt) for j in range(self.n_substeps)]
+        fns = [self.backend.rate_fn(phase_key(t0 + j * self.dt, self.dt)) for j in range(self.n_substeps)]
         if abs(self.step_beats - round(self.step_beats)) < 1e-12:
-            self._keys = keys
-        return keys
+            self._fns = fns
+        return fns
 
     def _advance(self, H_cmd: float) -> dict:
         """Advance one control step; returns the step record."""
@@ -257,26 +258,32 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         H = self.H
         dt = self.dt
         t0 = self.n_steps * self.step_beats
-        keys = self._substep_keys(self.n_steps)
+        fns = self._substep_fns(self.n_steps)
         x = x0
         E = 0.0  # [μλ²/T] energy dissipated over the step
         swim = 0.0  # [λ] displacement by swimming
         drift = 0.0  # [λ] displacement by the drift
         wall = False
-        rates = self.backend.rates
+        lag = self.config["switch_model"] == "lag"
+        decay = self._lag_decay
+        has_drift = self.config["drift_speed"] != 0.0
+        x_lo, x_hi = self.x_lo, self.x_hi
         for j in range(self.n_substeps):
-            H1 = self._hair_step(H, H_cmd)
-            U, P = rates(0.5 * (H + H1), keys[j])
-            ud = self.drift_mean(t0 + j * dt, dt)
+            H1 = H_cmd + (H - H_cmd) * decay if lag else self._hair_step(H, H_cmd)
+            U, P = fns[j](0.5 * (H + H1))
             H = H1
-            x += (U + ud) * dt
+            if has_drift:
+                ud = self.drift_mean(t0 + j * dt, dt)
+                x += (U + ud) * dt
+                drift += ud * dt
+            else:
+                x += U * dt
             swim += U * dt
-            drift += ud * dt
             E += P * dt
-            if x < self.x_lo:
-                x, wall = self.x_lo, True
-            elif x > self.x_hi:
-                x, wall = self.x_hi, True
+            if x < x_lo:
+                x, wall = x_lo, True
+            elif x > x_hi:
+                x, wall = x_hi, True
         T_step = self.step_beats
         return {"x0": x0, "x": x, "H": H, "H_cmd": H_cmd, "energy": E, "power": E / T_step,
                 "velocity": (x - x0) / T_step, "U_swim": swim / T_step, "drift": drift / T_step, "wall": wall,
@@ -344,7 +351,8 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             "x": self.x, "target": self.target, "t": self.n_steps * self.step_beats, "velocity": st["velocity"],
             "U": st["U_swim"], "drift": st["drift"], "power": st["power"], "energy": st["energy"], "H": self.H,
             "H_cmd": self.H_cmd, "wall_contact": st["wall"], "fidelity": self.fidelity,
-            "solver": self.backend.diagnostics(), **terms, **self._info(st),
+            "solver": {**self.backend.diagnostics(), "substeps": self.n_substeps, "dt": self.dt},
+            **terms, **self._info(st),
         }
         self._last = st
         if self.render_mode == "human":

@@ -167,6 +167,7 @@ class SwimmerChannelVectorEnv(VectorEnv):
         drift = np.zeros(n)
         wall = np.zeros(n, dtype=bool)
         lag = c["switch_model"] == "lag"
+        has_drift = c["drift_speed"] != 0.0
         for j in range(t.n_substeps):
             if lag:
                 H1 = H_cmd + (H - H_cmd) * t._lag_decay
@@ -184,16 +185,19 @@ class SwimmerChannelVectorEnv(VectorEnv):
                 for key in set(keys):
                     m = np.fromiter((k == key for k in keys), dtype=bool, count=n)
                     U[m], P[m] = self.backend.rates_batch(Hm[m], key)
-            ud = self._drift_mean(t0 + j * dt, dt)
             H = H1
-            x = x + (U + ud) * dt
+            if has_drift:
+                ud = self._drift_mean(t0 + j * dt, dt)
+                x += (U + ud) * dt
+                drift += ud * dt
+            else:
+                x += U * dt
             swim += U * dt
-            drift += ud * dt
             E += P * dt
-            lo = x < t.x_lo
-            hi = x > t.x_hi
-            wall |= lo | hi
-            x = np.where(lo, t.x_lo, np.where(hi, t.x_hi, x))
+            if x.min() < t.x_lo or x.max() > t.x_hi:
+                out = (x < t.x_lo) | (x > t.x_hi)
+                wall |= out
+                np.clip(x, t.x_lo, t.x_hi, out=x)
         vel = (x - x0) / T_step
         bad = ~(np.isfinite(x) & np.isfinite(E)) | (np.abs(vel) > V_OBS_MAX)
         if np.any(bad & ~resetting):

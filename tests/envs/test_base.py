@@ -181,21 +181,27 @@ def test_bad_arguments_raise(kwargs, match):
 
 
 def test_solver_failure_raises_with_state(monkeypatch):
-    env = gym.make("flagenv/Shuttle-v0").unwrapped
+    """A solver rung that fails inside step raises EnvSolverError carrying
+    what is needed to reproduce the failure."""
+    import flagenv.physics.solve as solve
+
+    env = gym.make("flagenv/Shuttle-v0", fidelity="rft").unwrapped
     env.reset(seed=7)
-    env.step(1)
+    env.step(0)
 
-    def broken(H, key):
-        raise SolverError("LU factorisation failed", t=0.0)
+    class Broken:
+        def cycle(self):
+            raise SolverError("LU factorisation failed", t=0.25)
 
-    monkeypatch.setattr(env.backend, "rates", broken)
+    monkeypatch.setattr(solve, "make_solver", lambda params, fidelity, **kw: Broken())
     with pytest.raises(EnvSolverError) as ei:
         env.step(3)
     s = ei.value.state
     assert s["n_steps"] == 1 and s["H_cmd_new"] == env._levels[3]
     assert s["x"] == env.x and "LU factorisation" in s["error"]
-    assert s["kwargs"]["action_type"] == "discrete"
+    assert s["kwargs"]["fidelity"] == "rft" and s["kwargs"]["action_type"] == "discrete"
     assert isinstance(ei.value.__cause__, SolverError)
     # the state recreates the env
+    monkeypatch.undo()
     again = type(env)(**s["kwargs"])
     assert again.config == env.config
