@@ -42,6 +42,37 @@ def median_time(fn, repeat):
     return statistics.median(ts), min(ts)
 
 
+def stability_table(max_cycles=3):
+    """Each extreme case of issue 3 either finishes with finite numbers or
+    stops with a specific error (the same cases as
+    tests/physics/test_fsi.py::test_stability_extremes_finite_or_clear_error,
+    on the tests' coarse mesh: 32 elements per wavelength, 3 per hair)."""
+    from flagenv.physics.errors import NearContactError, SolverError
+
+    base = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8, n_per_wavelength=32, n_per_hair=3)
+    cases = [
+        ("Fm=1e-4", base, 1e-4, 32),
+        ("Fm=1e3", base, 1e3, 32),
+        ("steps=8", base, 1.0, 8),
+        ("steps=400", base, 1.0, 400),
+        ("H*=0.3", base.replace(H=0.3), 1.0, 32),
+        ("Nm=32", base.replace(Nm=32), 1.0, 32),
+        ("A*=0.2", base.replace(A=0.2), 1.0, 32),
+    ]
+    print(f"| case | outcome | U [λ/T] | cycles | Newton max | substeps | wall [s] |")
+    print("|---|---|---|---|---|---|---|")
+    for label, p, Fm, S in cases:
+        t0 = time.perf_counter()
+        try:
+            f = FlexibleFSI(p, Fm, steps_per_cycle=S, max_cycles=max_cycles, strict=False)
+            r = f.cycle()
+            out = "finite" + ("" if r.converged else f" (not settled in {max_cycles} cycles)")
+            row = (out, f"{r.U:.5g}", f"{r.cycles}", f"{r.newton_iterations_max}", f"{r.counters['nsubsteps']}")
+        except (NearContactError, SolverError) as exc:
+            row = (f"{type(exc).__name__}: {str(exc)[:110]}", "-", "-", "-", "-")
+        print(f"| {label} | " + " | ".join(row) + f" | {time.perf_counter() - t0:.1f} |", flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--Fm", type=float, default=1.0)
@@ -51,7 +82,10 @@ def main(argv=None):
     ap.add_argument("--steps-per-cycle", type=int, default=64)
     ap.add_argument("--repeat", type=int, default=20)
     ap.add_argument("--no-cycle", action="store_true", help="skip the converged-cycle timing")
+    ap.add_argument("--stability", action="store_true", help="print the stability table at the extremes instead")
     args = ap.parse_args(argv)
+    if args.stability:
+        return stability_table()
 
     p = SwimmerParams(A=args.A, L=1.0, H=args.H, Nm=args.Nm)
     S = args.steps_per_cycle

@@ -18,21 +18,16 @@ from flagenv.physics import SwimmerParams  # noqa: E402
 from flagenv.physics.bem import RigidBEM  # noqa: E402
 from flagenv.physics.errors import ConvergenceError, NearContactError  # noqa: E402
 from flagenv.physics.fsi import FlexibleFSI, bending_rigidity  # noqa: E402
-from flagenv.physics.geometry import body_state  # noqa: E402
 
 REF = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8)
 # a coarser mesh for the tests that only need the qualitative answer
 COARSE = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8, n_per_wavelength=32, n_per_hair=3)
 
 
-def rigid_U(p, phases=64):
-    """Cycle-averaged U of rigid hairs [λ/T] from RigidBEM.solve_state on the
-    prescribed rigid shape.  (RigidBEM.cycle() is not used: its crossing
-    guard currently rejects the collinear upper/lower hairs of a pair at some
-    phases of this scene; see the final report of issue 3.)"""
-    b = RigidBEM(p)
-    ts = np.arange(phases) / phases
-    return float(np.mean([b.solve_state(float(t), *body_state(p, b.topo, float(t))).U for t in ts]))
+def rigid_U(p):
+    """Cycle-averaged U of rigid hairs [λ/T]: RigidBEM.cycle() (params.phases
+    phases, the trapezoid rule on a periodic function)."""
+    return RigidBEM(p).cycle().U
 
 
 # --- input validation -------------------------------------------------------
@@ -193,3 +188,43 @@ def test_time_step_convergence_first_order():
     Us = [FlexibleFSI(COARSE, Fm, steps_per_cycle=S, cycle_atol=1e-6).cycle().U for S in (32, 64, 128)]
     order = math.log2(abs(Us[0] - Us[1]) / abs(Us[1] - Us[2]))
     assert ref.ORDER_DT_MIN < order < ref.ORDER_DT_MAX, (Us, order)
+
+
+# --- stability at the extremes (issue 3) ------------------------------------------
+
+STABILITY_CASES = [
+    # (label, params, Fm, steps_per_cycle)
+    ("Fm=1e-4", COARSE, 1e-4, 32),
+    ("Fm=1e3", COARSE, 1e3, 32),
+    ("S=8", COARSE, 1.0, 8),
+    ("S=400", COARSE, 1.0, 400),
+    ("H*=0.3", COARSE.replace(H=0.3), 1.0, 32),
+    ("Nm=32", COARSE.replace(Nm=32), 1.0, 32),
+    ("A*=0.2", COARSE.replace(A=0.2), 1.0, 32),
+]
+
+
+def stability_outcome(p, Fm, S, max_cycles=3):
+    """Run up to ``max_cycles`` cycles: ('ok', result) with every number
+    finite, or ('error', exception) for a clear, specific refusal."""
+    from flagenv.physics.errors import SolverError
+
+    try:
+        res = FlexibleFSI(p, Fm, steps_per_cycle=S, max_cycles=max_cycles, strict=False).cycle()
+    except (NearContactError, SolverError) as exc:  # ConvergenceError is a SolverError
+        return "error", exc
+    return "ok", res
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("label,p,Fm,S", STABILITY_CASES, ids=[c[0] for c in STABILITY_CASES])
+def test_stability_extremes_finite_or_clear_error(label, p, Fm, S):
+    kind, out = stability_outcome(p, Fm, S)
+    if kind == "ok":
+        for name in ("U", "V", "Omega", "power", "cycle_change"):
+            assert np.isfinite(getattr(out, name)), (label, name)
+        assert np.all(np.isfinite(out.U_t)) and np.all(np.isfinite(out.power_t))
+        assert out.power > 0
+    else:
+        msg = str(out)
+        assert len(msg) > 20 and ("t=" in msg or "T" in msg), msg
