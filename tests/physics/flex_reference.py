@@ -24,7 +24,11 @@ ELASTICA_TOL_IVP = 1e-12  # rtol/atol of the shooting integration
 
 # --- FSI ------------------------------------------------------------------
 TOL_RIGID_LIMIT = 0.01  # issue 3: FSI at Fm = 1e-3 within 1 % of the rigid BEM
-ORDER_DT_MIN, ORDER_DT_MAX = 0.7, 1.4  # backward Euler: observed Δt order ≈ 1
+# backward Euler: Δt order 1 asymptotically; at 64-256 steps per cycle the
+# observed order is ~1.5 (a second-order part is still visible), so the band
+# admits 0.8-1.8 and rejects both a non-converging (≤ 0.8) and a second-order
+# (≥ 1.8, e.g. the hair dynamics frozen out) result
+ORDER_DT_MIN, ORDER_DT_MAX = 0.8, 1.8
 ISOLATED_RATIO_MAX = 0.25  # isolated hair deforms "far less": below a quarter of the beating-flagellum value
 
 

@@ -146,6 +146,28 @@ def test_rigid_hairs_reverse_at_H_one_eighth():
     assert res.converged and res.U > 0, res.U_cycles
 
 
+@pytest.mark.parametrize(
+    "kw",
+    [dict(mode="free"), dict(domain="periodic"), dict(mode="free", domain="periodic")],
+    ids=["free", "periodic", "free-periodic"],
+)
+def test_rigid_limit_other_modes_and_domains(kw):
+    """Free mode (U, V, Ω force- and torque-free) and the periodic domain,
+    rigid limit on the coarse mesh: the cycle averages match RigidBEM's.
+    (At 32 steps the backward-Euler error of the rigid limit is ~1 %, see
+    test_rigid_limit_matches_rigid_bem; the bound here is 2 %.)"""
+    p = COARSE.replace(**kw)
+    rig = RigidBEM(p).cycle()
+    res = FlexibleFSI(p, 1e-3, steps_per_cycle=32).cycle()
+    assert res.converged
+    assert abs(res.U / rig.U - 1) < 2 * ref.TOL_RIGID_LIMIT, (res.U, rig.U)
+    scale = abs(rig.U)
+    assert abs(res.V - rig.V) < 0.02 * scale + 1e-6, (res.V, rig.V)
+    if p.mode == "free" and p.domain == "finite":
+        assert abs(res.Omega - rig.Omega) < 0.02 * abs(rig.Omega_t).max() + 1e-6, (res.Omega, rig.Omega)
+    assert res.power == pytest.approx(rig.power, rel=2 * ref.TOL_RIGID_LIMIT)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("Fm", [0.01, 0.1])
 def test_rigid_like_reverse_default_resolution(Fm):
@@ -183,11 +205,16 @@ def test_isolated_hair_deforms_far_less():
 @pytest.mark.slow
 def test_time_step_convergence_first_order():
     """Backward Euler: the error of the cycle-averaged U falls like Δt.
-    Observed order from three step sizes p = log2(|U₁−U₂| / |U₂−U₄|)."""
+    Observed order from three step sizes, p = log2(|U₁−U₂| / |U₂−U₄|).
+    Measured (coarse mesh, Fm = 1): U = 0.010918, 0.011924, 0.012242,
+    0.012358 at 32, 64, 128, 256 steps, orders 1.66 then 1.45: first order
+    asymptotically, with a large second-order part still visible (the rigid
+    limit, where the hair's own dynamics drop out, is second order)."""
     Fm = 1.0
-    Us = [FlexibleFSI(COARSE, Fm, steps_per_cycle=S, cycle_atol=1e-6).cycle().U for S in (32, 64, 128)]
+    Us = [FlexibleFSI(COARSE, Fm, steps_per_cycle=S, cycle_atol=1e-6).cycle().U for S in (64, 128, 256)]
     order = math.log2(abs(Us[0] - Us[1]) / abs(Us[1] - Us[2]))
     assert ref.ORDER_DT_MIN < order < ref.ORDER_DT_MAX, (Us, order)
+    assert abs(Us[2] - Us[1]) < abs(Us[1] - Us[0])
 
 
 # --- stability at the extremes (issue 3) ------------------------------------------
