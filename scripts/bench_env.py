@@ -86,7 +86,7 @@ def warm_cache(env):
     for a in list(range(env.action_space.n)) * 2:
         for _ in range(40):
             env.step(a)
-    misses = u.backend.misses
+    misses = u.solver_stats()["cycles_solved"]
     return (time.perf_counter() - t0) / max(misses, 1), misses
 
 

@@ -114,8 +114,11 @@ class SurrogateBackend:
         """Cycle-averaged (U [λ/T], power [μλ²/T²]) at height H."""
         return self.rates(H, (0.0, 1.0))
 
+    def stats(self) -> dict:
+        return {"tables": len(self._tables)}
+
     def diagnostics(self) -> dict:
-        return {"backend": "surrogate",
+        return {"backend": "surrogate", "phases": self.phases,
                 "source_fidelity": self.table.provenance.get("source_fidelity"),
                 "table_version": self.table.provenance.get("package_version")}
 
@@ -150,7 +153,6 @@ class SolverBackend:
         self.misses = 0
         self.solve_wall_s = 0.0
         self.last_H_solved = None
-        self._seen = (0, 0, 0.0)
 
     def params_at(self, H: float):
         """The swimmer at height H [λ], with the surrogate's resolution rule."""
@@ -219,15 +221,16 @@ class SolverBackend:
         return float(U_t.mean()), float(P_t.mean())
 
     def diagnostics(self) -> dict:
-        """Per-step diagnostics: cache hits, misses (cycles solved) and solver
-        wall time since the last call; cached_states and the totals are
-        cumulative over the env's life."""
-        d = {"backend": self.fidelity, "cache_hits": self.hits - self._seen[0],
-             "cache_misses": self.misses - self._seen[1], "solve_wall_s": self.solve_wall_s - self._seen[2],
-             "cached_states": len(self._cycles), "total_cycles_solved": self.misses,
-             "H_solved": self.last_H_solved, "hair_quantum": self.hair_quantum}
-        self._seen = (self.hits, self.misses, self.solve_wall_s)
-        return d
+        """Diagnostics of the last call that depend only on the trajectory
+        (so that ``info`` is reproducible): the node height(s) solved."""
+        return {"backend": self.fidelity, "H_solved": self.last_H_solved, "hair_quantum": self.hair_quantum,
+                "phases": self.phases}
+
+    def stats(self) -> dict:
+        """Work counters over the env's life (they depend on what the cache
+        already held, so they are kept out of ``info``)."""
+        return {"cache_hits": self.hits, "cycles_solved": self.misses, "cached_states": len(self._cycles),
+                "solve_wall_s": self.solve_wall_s}
 
 
 PHYSICS_ERRORS = (SolverError, NearContactError, OutOfGridError, ValueError, FloatingPointError)

@@ -305,6 +305,12 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         EzPickle.__setstate__(self, d["ezpickle"])
         self.__dict__.update(d["dynamic"])
 
+    def solver_stats(self) -> dict:
+        """The backend's work counters over the env's life (cycles solved,
+        cache hits, solver wall time); not in ``info`` because they depend on
+        what the cache already held."""
+        return self.backend.stats()
+
     def _state(self) -> dict:
         return {"kwargs": dict(self._ezpickle_kwargs), "x": self.x, "t": self.n_steps * self.step_beats,
                 "H": self.H, "H_cmd": self.H_cmd, "n_steps": self.n_steps, "target": self.target}

@@ -44,7 +44,9 @@ def test_bem_fidelity_caches_cycles_and_matches_solver():
     assert d["backend"] == "bem" and d["H_solved"] == pytest.approx((env.H_max,))
     # a rate limit of H_max per 0.05 T reaches the command inside the first substep:
     # cycles solved at H = 0 (the reference power), at the first substep's mean height H_max/2 and at H_max
-    assert d["total_cycles_solved"] <= 3 and d["cache_misses"] == 0 and d["cache_hits"] == env.n_substeps == 4
+    stats = env.solver_stats()
+    assert stats["cycles_solved"] <= 3 and stats["cached_states"] == stats["cycles_solved"]
+    assert stats["cache_hits"] >= 6 * env.n_substeps - stats["cycles_solved"]  # every other lookup was cached
 
 
 def test_rft_fidelity_reverses_too():

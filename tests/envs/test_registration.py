@@ -49,3 +49,14 @@ def test_sb3_check_env_no_warnings(env_id):
         warnings.simplefilter("error")
         sb3_check_env(env, warn=True)
     env.close()
+
+
+@pytest.mark.parametrize("fidelity", ["rft", pytest.param("bem", marks=pytest.mark.slow)])
+def test_check_env_on_solver_rungs(fidelity):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make("flagenv/ReachContinuous-v0", fidelity=fidelity)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym_check_env(env.unwrapped, skip_render_check=True)
+        sb3_check_env(env, warn=True)

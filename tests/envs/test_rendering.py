@@ -52,3 +52,15 @@ def test_cli_render_bad_id(capsys):
 
     assert main(["render", "--id", "flagenv/Nope-v0", "--steps", "2", "--out", "x.gif"]) == 2
     assert "flagenv: error" in capsys.readouterr().err
+
+
+def test_human_mode_runs_headless(monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    env = gym.make("flagenv/Reach-v0", render_mode="human")
+    env.reset(seed=0)
+    for _ in range(2):
+        env.step(4)
+    assert env.render() is None
+    env.close()
