@@ -1,0 +1,154 @@
+"""Hand-written controllers for the flagenv tasks.
+
+Every controller has the same small interface as the trained agents and the
+oracle (``agents.evaluate`` runs them all through one loop):
+
+    ctrl.reset(seed)            # at the start of an episode
+    action = ctrl.act(env, obs) # env is the (wrapped) gymnasium env
+
+They read only the observation, except where documented.  Observation
+entry 0 is (target − x) / channel_length, so its sign says on which side the
+target lies; +x is the wave direction, reached with the hairs extended.
+
+* ``BangBang`` -- extend the hairs fully when the target lies in +x beyond
+  the dead band, retract them fully when it lies in −x beyond it; inside the
+  dead band command the hover level (the command whose steady swimming speed
+  is closest to zero), and keep it until the error leaves a wider release band
+  (hysteresis, so the command does not chatter at the band edge).
+* ``FixedGait`` -- a constant command (``level``), or a periodic gait cycling
+  through a list of commands (``pattern``, one entry per control step).
+* ``RandomPolicy`` -- uniform samples of the action space, seeded.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def _unwrap(env):
+    return env.unwrapped if hasattr(env, "unwrapped") else env
+
+
+def command_to_action(env, H_cmd: float):
+    """The action commanding the height closest to ``H_cmd`` [λ]."""
+    u = _unwrap(env)
+    space = u.action_space
+    if hasattr(space, "n"):
+        levels = np.asarray(u._levels if hasattr(u, "_levels") else
+                            [u.H_max * i / (space.n - 1) for i in range(space.n)])
+        return int(np.argmin(np.abs(levels - H_cmd)))
+    v = 2.0 * float(np.clip(H_cmd / u.H_max, 0.0, 1.0)) - 1.0
+    return np.array([v], dtype=np.float32)
+
+
+def hover_command(env) -> float:
+    """The available command [λ] whose cycle-averaged velocity is closest to zero
+    (for continuous actions: the zero of U(H) on the backend, by bisection)."""
+    u = _unwrap(env)
+    space = u.action_space
+    b = u.backend
+    if hasattr(space, "n"):
+        levels = [u.H_max * i / (space.n - 1) for i in range(space.n)]
+        return float(min(levels, key=lambda h: abs(b.cycle_average(h)[0])))
+    lo, hi = 0.0, u.H_max
+    if b.cycle_average(lo)[0] * b.cycle_average(hi)[0] > 0:
+        return float(min((lo, hi), key=lambda h: abs(b.cycle_average(h)[0])))
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if (b.cycle_average(mid)[0] > 0) == (b.cycle_average(hi)[0] > 0):
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
+class BangBang:
+    """Bang-bang with a dead band and hysteresis (see the module doc).
+
+    ``dead_band`` and ``release`` are distances [λ] from the target; the
+    defaults are the env's tolerance scaled by 0.5 and 1.0.  ``hover=False``
+    keeps the last full command inside the dead band instead (pure relay
+    with hysteresis)."""
+
+    name = "bang-bang"
+
+    def __init__(self, env, dead_band: float | None = None, release: float | None = None, hover: bool = True):
+        u = _unwrap(env)
+        tol = u.config["tolerance"]
+        self.dead_band = 0.5 * tol if dead_band is None else float(dead_band)
+        self.release = max(self.dead_band, tol if release is None else float(release))
+        self.L = u.config["channel_length"]
+        self.hover = bool(hover)
+        self.H_hover = hover_command(env)
+        self.H_max = u.H_max
+        self.reset()
+
+    def reset(self, seed=None):
+        self.mode = None  # "extend", "retract" or "hold"
+
+    def act(self, env, obs):
+        err = float(obs[0]) * self.L  # target − x [λ]
+        if self.mode == "hold":
+            if abs(err) > self.release:
+                self.mode = "extend" if err > 0 else "retract"
+        elif abs(err) <= self.dead_band and self.hover:
+            self.mode = "hold"
+        elif err > self.dead_band:
+            self.mode = "extend"
+        elif err < -self.dead_band:
+            self.mode = "retract"
+        elif self.mode is None:
+            self.mode = "extend" if err > 0 else "retract"
+        H = {"extend": self.H_max, "retract": 0.0, "hold": self.H_hover}[self.mode]
+        return command_to_action(env, H)
+
+
+class FixedGait:
+    """A constant command ``level`` [λ], or a periodic ``pattern`` of commands."""
+
+    def __init__(self, env, level: float | None = None, pattern=None, name: str | None = None):
+        if (level is None) == (pattern is None):
+            raise ValueError("give exactly one of level= or pattern=")
+        self.pattern = [float(level)] if level is not None else [float(h) for h in pattern]
+        if not self.pattern:
+            raise ValueError("pattern= must not be empty")
+        self.name = name or ("fixed-H%.4g" % self.pattern[0] if len(self.pattern) == 1 else "gait")
+        self.reset()
+
+    def reset(self, seed=None):
+        self.k = 0
+
+    def act(self, env, obs):
+        H = self.pattern[self.k % len(self.pattern)]
+        self.k += 1
+        return command_to_action(env, H)
+
+
+class RandomPolicy:
+    """Uniform random actions from a generator seeded per episode."""
+
+    name = "random"
+
+    def __init__(self, env):
+        self.space = _unwrap(env).action_space
+        self.reset(0)
+
+    def reset(self, seed=None):
+        self.space.seed(None if seed is None else int(seed) + 7919)
+
+    def act(self, env, obs):
+        return self.space.sample()
+
+
+def default_baselines(env) -> dict:
+    """The baselines ``agents.evaluate`` compares against, by name."""
+    u = _unwrap(env)
+    return {
+        "bang-bang": BangBang(env),
+        "retracted": FixedGait(env, level=0.0, name="retracted"),
+        "extended": FixedGait(env, level=u.H_max, name="extended"),
+        "hover": FixedGait(env, level=hover_command(env), name="hover"),
+        "random": RandomPolicy(env),
+    }
+
+
+__all__ = ["BangBang", "FixedGait", "RandomPolicy", "default_baselines", "hover_command", "command_to_action"]

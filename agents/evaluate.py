@@ -1,0 +1,289 @@
+"""Evaluation of controllers on the flagenv tasks, at any fidelity, on shared seeds.
+
+    flagenv evaluate --model runs/ppo_reach --fidelity bem --episodes 50
+
+Every controller (the trained model, the baselines of ``agents.baselines``
+and, for Reach, the dynamic-programming oracle of ``agents.oracle``) runs the
+same episodes: episode i of every controller is reset with seed
+``seed0 + i``, so targets and start positions match.  The baselines and the
+oracle are designed on the surrogate (the oracle plans on it) and are then
+run, unchanged, on the fidelity under test -- exactly as the trained agent,
+which was trained on the surrogate.  At fidelities other than the
+surrogate the oracle is therefore the surrogate's plan in closed loop, no
+longer a proven optimum.
+
+Metrics per controller (mean ± 95% confidence half-width over episodes):
+
+* ``return`` -- undiscounted episode return (Student t interval);
+* ``success`` -- success rate (Wilson score interval);
+* ``time_to_target`` -- beats [T] until success, over the successful
+  episodes only;
+* ``energy_per_distance`` -- energy dissipated in the fluid over the episode
+  divided by the start distance to the target, in units of the smooth
+  flagellum's beat energy P_ref·T per λ;
+* ``score`` -- normalised score (R − R_random) / (R_oracle − R_random) of the
+  mean returns, with a paired bootstrap interval over episodes.
+
+One env per fidelity is built and reused for all controllers and episodes,
+so that the solver rungs (``rft``, ``bem``, ``fsi``) solve each hair state's
+cycle once.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+EVAL_SEED0 = 100_000  # held-out: training uses seeds 0.., EvalCallback 10_000..
+
+
+# -- rollouts ----------------------------------------------------------------
+def make_env(env_id: str, fidelity: str = "surrogate", env_kwargs: dict | None = None, **extra):
+    import gymnasium as gym
+
+    import flagenv  # noqa: F401
+
+    kw = dict(env_kwargs or {})
+    kw.update(extra)
+    kw["fidelity"] = fidelity
+    return gym.make(env_id, **kw)
+
+
+def rollout(env, ctrl, seed: int, record: bool = False) -> dict:
+    """One episode of ``ctrl`` in ``env`` reset with ``seed``."""
+    obs, info = env.reset(seed=int(seed))
+    ctrl.reset(seed)
+    u = env.unwrapped
+    x0, target = float(info["x"]), float(info["target"])
+    R = E = 0.0
+    n = 0
+    rec = {"t": [0.0], "x": [x0], "H": [float(info["H"])], "H_cmd": [0.0], "reward": []} if record else None
+    t_succ = None
+    while True:
+        obs, r, term, trunc, info = env.step(ctrl.act(env, obs))
+        R += float(r)
+        E += float(info["energy"])
+        n += 1
+        if record:
+            rec["t"].append(float(info["t"]))
+            rec["x"].append(float(info["x"]))
+            rec["H"].append(float(info["H"]))
+            rec["H_cmd"].append(float(info["H_cmd"]))
+            rec["reward"].append(float(r))
+        if info.get("is_success") and t_succ is None:
+            t_succ = float(info["t"])
+        if term or trunc:
+            break
+    d0 = abs(target - x0)
+    ep = {"seed": int(seed), "return": R, "success": bool(info.get("is_success", False)), "steps": n,
+          "time_to_target": t_succ if t_succ is not None else float("nan"), "energy": E,
+          "energy_per_distance": E / (u._P_ref * d0) if d0 > 0 else float("nan"),
+          "x0": x0, "target": target, "x_final": float(info["x"])}
+    if record:
+        ep["trajectory"] = rec
+    return ep
+
+
+def run_controller(env, ctrl, seeds, record: int = 0, progress=None) -> list:
+    eps = []
+    for i, s in enumerate(seeds):
+        eps.append(rollout(env, ctrl, s, record=i < record))
+        if progress is not None:
+            progress.update(1)
+    return eps
+
+
+# -- statistics ------------------------------------------------------------
+def mean_ci(values, level: float = 0.95) -> dict:
+    """Mean and Student-t confidence half-width (NaNs dropped)."""
+    from scipy import stats
+
+    v = np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=float)
+    n = len(v)
+    if n == 0:
+        return {"mean": float("nan"), "ci": float("nan"), "n": 0}
+    if n == 1:
+        return {"mean": float(v[0]), "ci": float("nan"), "n": 1}
+    half = float(stats.t.ppf(0.5 + level / 2, n - 1) * v.std(ddof=1) / math.sqrt(n))
+    return {"mean": float(v.mean()), "ci": half, "n": n}
+
+
+def wilson(successes: int, n: int, z: float = 1.959964) -> dict:
+    """Success rate with the Wilson score interval (as mean ± half-width, and its bounds)."""
+    if n == 0:
+        return {"mean": float("nan"), "ci": float("nan"), "n": 0, "lo": float("nan"), "hi": float("nan")}
+    p = successes / n
+    den = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / den
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return {"mean": p, "ci": h, "n": n, "lo": c - h, "hi": c + h}
+
+
+def summarize(eps: list) -> dict:
+    return {
+        "return": mean_ci([e["return"] for e in eps]),
+        "success": wilson(sum(e["success"] for e in eps), len(eps)),
+        "time_to_target": mean_ci([e["time_to_target"] for e in eps]),
+        "energy_per_distance": mean_ci([e["energy_per_distance"] for e in eps]),
+        "steps": mean_ci([e["steps"] for e in eps]),
+    }
+
+
+def normalised_score(R, R_random, R_oracle):
+    den = R_oracle - R_random
+    return float("nan") if den == 0 else (R - R_random) / den
+
+
+def score_with_ci(eps, eps_random, eps_oracle, n_boot: int = 2000, seed: int = 0) -> dict:
+    """Normalised score of the mean returns with a paired bootstrap 95% interval."""
+    R = np.array([e["return"] for e in eps])
+    Rr = np.array([e["return"] for e in eps_random])
+    Ro = np.array([e["return"] for e in eps_oracle])
+    s = normalised_score(R.mean(), Rr.mean(), Ro.mean())
+    if len(R) < 2:
+        return {"mean": s, "ci": float("nan"), "lo": float("nan"), "hi": float("nan")}
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(R), size=(n_boot, len(R)))
+    den = Ro[idx].mean(1) - Rr[idx].mean(1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        b = (R[idx].mean(1) - Rr[idx].mean(1)) / den
+    b = b[np.isfinite(b)]
+    lo, hi = np.percentile(b, [2.5, 97.5])
+    return {"mean": s, "ci": float(0.5 * (hi - lo)), "lo": float(lo), "hi": float(hi)}
+
+
+# -- comparison ----------------------------------------------------------------
+def controllers_for(env_id: str, env_kwargs: dict, model=None, oracle: bool = True, oracle_kwargs=None) -> dict:
+    """name -> controller, all designed on the surrogate."""
+    from .baselines import default_baselines
+
+    design = make_env(env_id, "surrogate", env_kwargs)
+    ctrls = {}
+    if model is not None:
+        ctrls[model.name] = model
+    if oracle and type(design.unwrapped).__name__ == "ReachEnv":
+        from .oracle import ReachOracle
+
+        ctrls["oracle"] = ReachOracle(design, **(oracle_kwargs or {}))
+    ctrls.update(default_baselines(design))
+    return ctrls
+
+
+def compare(env_id: str, controllers: dict, fidelity: str = "surrogate", episodes: int = 50,
+            env_kwargs: dict | None = None, seed0: int = EVAL_SEED0, record: int = 3, fsi_Fm: float | None = None,
+            progress: bool = True) -> dict:
+    """Run every controller on the same ``episodes`` seeds at ``fidelity``."""
+    from tqdm import tqdm
+
+    extra = {"Fm": fsi_Fm} if fidelity == "fsi" else {}
+    env = make_env(env_id, fidelity, env_kwargs, **extra)
+    seeds = [seed0 + i for i in range(episodes)]
+    out = {"env_id": env_id, "fidelity": fidelity, "episodes": episodes, "seeds": [seeds[0], seeds[-1]],
+           "env_kwargs": dict(env_kwargs or {}), "controllers": {}, "wall_s": {}}
+    if extra:
+        out["Fm"] = fsi_Fm
+    bar = tqdm(total=episodes * len(controllers), desc=f"evaluate@{fidelity}", disable=not progress,
+               mininterval=1.0)
+    raw = {}
+    for name, ctrl in controllers.items():
+        t0 = time.time()
+        raw[name] = run_controller(env, ctrl, seeds, record=record, progress=bar)
+        out["wall_s"][name] = time.time() - t0
+    bar.close()
+    for name, eps in raw.items():
+        out["controllers"][name] = summarize(eps)
+    if "random" in raw and "oracle" in raw:
+        for name, eps in raw.items():
+            out["controllers"][name]["score"] = score_with_ci(eps, raw["random"], raw["oracle"])
+    diag = env.unwrapped.backend.diagnostics()
+    out["solver"] = {k: v for k, v in diag.items() if isinstance(v, (int, float, str, type(None)))}
+    env.close()
+    out["episodes_raw"] = raw
+    return out
+
+
+# -- reporting -----------------------------------------------------------------
+def _fmt(m, digits=3, pct=False):
+    if m is None or m.get("n", 1) == 0 or m["mean"] != m["mean"]:
+        return "–"
+    mu, ci = m["mean"], m["ci"]
+    if pct:
+        return f"{100 * mu:.0f}% ± {100 * ci:.0f}" if ci == ci else f"{100 * mu:.0f}%"
+    return f"{mu:.{digits}f} ± {ci:.{digits}f}" if ci == ci else f"{mu:.{digits}f}"
+
+
+def markdown_table(result: dict) -> str:
+    lines = [f"**{result['env_id']}** at fidelity `{result['fidelity']}`"
+             + (f" (Fm = {result['Fm']})" if "Fm" in result else "")
+             + f", {result['episodes']} episodes, seeds {result['seeds'][0]}–{result['seeds'][1]} "
+             f"(the same for every controller); mean ± 95% CI.", "",
+             "| controller | return | normalised score | success | time to target [T] | energy / distance [P_ref·T/λ] |",
+             "|---|---|---|---|---|---|"]
+    for name, s in result["controllers"].items():
+        lines.append(f"| {name} | {_fmt(s['return'])} | {_fmt(s.get('score'))} | {_fmt(s['success'], pct=True)} "
+                     f"| {_fmt(s['time_to_target'], 1)} | {_fmt(s['energy_per_distance'], 1)} |")
+    return "\n".join(lines)
+
+
+def transfer_table(results: dict, agent: str) -> str:
+    """Score of ``agent`` per fidelity, and its gap to the surrogate score."""
+    base = results.get("surrogate", {}).get("controllers", {}).get(agent, {}).get("score", {}).get("mean")
+    lines = [f"| fidelity | {agent} return | {agent} normalised score | gap to surrogate | success |",
+             "|---|---|---|---|---|"]
+    for fid, r in results.items():
+        s = r["controllers"].get(agent)
+        if s is None:
+            continue
+        sc = s.get("score", {}).get("mean")
+        gap = (sc - base) if (sc is not None and base is not None) else None
+        lines.append(f"| {fid}{' (Fm=%g)' % r['Fm'] if 'Fm' in r else ''} | {_fmt(s['return'])} | "
+                     f"{_fmt(s.get('score'))} | {'–' if gap is None else f'{gap:+.3f}'} | "
+                     f"{_fmt(s['success'], pct=True)} |")
+    return "\n".join(lines)
+
+
+def strip_raw(result: dict, keep_traj: bool = False) -> dict:
+    r = {k: v for k, v in result.items() if k != "episodes_raw"}
+    if keep_traj:
+        r["episodes"] = {n: [{k: v for k, v in e.items() if k != "trajectory"} for e in eps]
+                         for n, eps in result["episodes_raw"].items()}
+    return r
+
+
+def evaluate_model(model_path, fidelities=("surrogate",), episodes: int = 50, out: str | None = None,
+                   baselines: bool = True, oracle: bool = True, fsi_Fm: float = 0.05, fsi_episodes: int = 2,
+                   progress: bool = True, env_kwargs: dict | None = None) -> dict:
+    """Evaluate a trained run against the baselines and the oracle at each fidelity;
+    writes ``evaluation.json`` and ``evaluation.md`` into ``out`` (default: the run)."""
+    from .train import TrainedAgent
+
+    agent = TrainedAgent(model_path)
+    env_id = agent.env_id
+    kw = dict(agent.env_kwargs)
+    if env_kwargs:
+        kw.update(env_kwargs)
+    if baselines:
+        ctrls = controllers_for(env_id, kw, model=agent, oracle=oracle)
+    else:
+        ctrls = {agent.name: agent}
+    results = {}
+    for fid in fidelities:
+        n = fsi_episodes if fid == "fsi" else episodes
+        results[fid] = compare(env_id, ctrls, fid, n, kw, fsi_Fm=fsi_Fm, progress=progress)
+    report = "\n\n".join(markdown_table(r) for r in results.values())
+    if len(results) > 1:
+        report += "\n\nTransfer (trained on the surrogate):\n\n" + transfer_table(results, agent.name)
+    p = Path(model_path)
+    out = Path(out) if out is not None else (p if p.is_dir() else p.parent)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "evaluation.json").write_text(json.dumps({f: strip_raw(r, True) for f, r in results.items()},
+                                                    indent=1, default=float))
+    (out / "evaluation.md").write_text(report + "\n")
+    return {"results": results, "markdown": report}
+
+
+__all__ = ["rollout", "compare", "summarize", "mean_ci", "wilson", "normalised_score", "score_with_ci",
+           "controllers_for", "evaluate_model", "markdown_table", "transfer_table", "make_env"]

@@ -1,0 +1,36 @@
+# SAC hyper-parameters per env id (continuous actions), laid out like
+# rl-baselines3-zoo's hyperparams/sac.yml.  hold_bonus is off for Reach for
+# the reason given in ppo.yml (the per-step hold bonus is farmable).
+flagenv/ReachContinuous-v0:
+  n_timesteps: 50000
+  policy: MlpPolicy
+  n_envs: 1
+  normalize: false
+  env_kwargs: "dict(hold_bonus=0.0)"
+  policy_kwargs: "dict(net_arch=[64, 64])"
+  learning_rate: 0.0003
+  buffer_size: 100000
+  learning_starts: 1000
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.99
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: auto
+
+flagenv/ShuttleContinuous-v0:
+  n_timesteps: 100000
+  policy: MlpPolicy
+  n_envs: 1
+  normalize: false
+  env_kwargs: "dict()"
+  policy_kwargs: "dict(net_arch=[64, 64])"
+  learning_rate: 0.0003
+  buffer_size: 200000
+  learning_starts: 1000
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.995
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: auto

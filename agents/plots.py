@@ -1,0 +1,154 @@
+"""Figures of training and evaluation (matplotlib, Agg backend; no display).
+
+* ``learning_curve`` -- training-episode returns from the Monitor logs
+  (raw and a moving mean) against timesteps, with the EvalCallback means
+  (± std) and, optionally, horizontal lines for the oracle, bang-bang and
+  random returns;
+* ``trajectories`` -- x(t) of a few episodes per controller, with the hair
+  height H/H_max shaded as a background band under each trajectory and the
+  tolerance band around the target;
+* ``return_bars`` -- mean return ± 95% CI per controller (one group per
+  fidelity when several are given);
+* ``rollout_gif`` -- one episode rendered through the env's ``rgb_array``
+  mode.
+"""
+from __future__ import annotations
+
+import glob
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def read_monitor(run_dir) -> tuple[np.ndarray, np.ndarray]:
+    """(cumulative timesteps at episode end, episode return) over all
+    Monitor files of a run, ordered by wall time."""
+    rows = []
+    for f in glob.glob(str(Path(run_dir) / "monitor" / "*.monitor.csv")):
+        with open(f) as fh:
+            lines = fh.read().splitlines()[2:]  # the JSON header and the column names
+        for ln in lines:
+            r, l, t = ln.split(",")[:3]
+            rows.append((float(t), float(r), int(l)))
+    if not rows:
+        return np.zeros(0), np.zeros(0)
+    rows.sort()
+    t, r, l = map(np.asarray, zip(*rows))
+    return np.cumsum(l), r
+
+
+def learning_curve(run_dir, path, reference: dict | None = None, window: int = 50):
+    plt = _plt()
+    steps, R = read_monitor(run_dir)
+    fig, ax = plt.subplots(figsize=(6, 3.8))
+    if len(R):
+        ax.plot(steps, R, ".", ms=2, alpha=0.25, color="C0", label="training episodes")
+        w = min(window, len(R))
+        mov = np.convolve(R, np.ones(w) / w, mode="valid")
+        ax.plot(steps[w - 1:], mov, color="C0", lw=1.5, label=f"moving mean ({w})")
+    ev = Path(run_dir) / "eval" / "evaluations.npz"
+    if ev.exists():
+        d = np.load(ev)
+        m, s = d["results"].mean(1), d["results"].std(1)
+        ax.errorbar(d["timesteps"], m, yerr=s, fmt="o-", color="C1", ms=3, capsize=2, label="EvalCallback (±std)")
+    for i, (name, val) in enumerate((reference or {}).items()):
+        ax.axhline(val, ls="--", lw=1, color=f"C{i + 2}", label=name)
+    ax.set_xlabel("timesteps")
+    ax.set_ylabel("episode return")
+    ax.legend(fontsize=7, loc="lower right")
+    ax.set_title("learning curve")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def trajectories(episodes: dict, path, H_max: float = 0.125, tolerance: float = 0.05, n: int = 3):
+    """``episodes``: controller name -> list of episodes with a ``trajectory``
+    (from ``agents.evaluate.rollout(..., record=True)``)."""
+    plt = _plt()
+    names = [k for k, v in episodes.items() if any("trajectory" in e for e in v)]
+    fig, axes = plt.subplots(len(names), 1, figsize=(7, 1.9 * len(names) + 0.6), sharex=True, squeeze=False)
+    cmap = plt.get_cmap("Greens")
+    for ax, name in zip(axes[:, 0], names):
+        eps = [e for e in episodes[name] if "trajectory" in e][:n]
+        for j, e in enumerate(eps):
+            tr = e["trajectory"]
+            t, x, H = (np.asarray(tr[k]) for k in ("t", "x", "H"))
+            c = f"C{j}"
+            # hair state: a strip under the trajectory coloured by H/H_max
+            lo = x - 0.04
+            for k in range(len(t) - 1):
+                ax.fill_between(t[k:k + 2], lo[k:k + 2], x[k:k + 2], color=cmap(0.15 + 0.85 * H[k + 1] / H_max),
+                                lw=0, alpha=0.8)
+            ax.plot(t, x, color=c, lw=1.3)
+            ax.axhspan(e["target"] - tolerance, e["target"] + tolerance, color=c, alpha=0.12, lw=0)
+            ax.axhline(e["target"], color=c, lw=0.6, ls=":")
+        ax.set_ylabel("x [λ]")
+        ax.set_title(name, fontsize=9, loc="left")
+    axes[-1, 0].set_xlabel("t [T]")
+    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, 1))
+    fig.colorbar(sm, ax=axes[:, 0].tolist(), label="hair height H / H_max", fraction=0.03, pad=0.02)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def return_bars(results: dict, path):
+    """``results``: fidelity -> comparison dict (``agents.evaluate.compare``)."""
+    plt = _plt()
+    fids = list(results)
+    names = list(results[fids[0]]["controllers"])
+    fig, ax = plt.subplots(figsize=(1.1 * len(names) * max(1, len(fids)) * 0.6 + 2, 3.6))
+    w = 0.8 / len(fids)
+    for i, fid in enumerate(fids):
+        c = results[fid]["controllers"]
+        mu = [c[n]["return"]["mean"] if n in c else np.nan for n in names]
+        ci = [c[n]["return"]["ci"] if n in c else np.nan for n in names]
+        ax.bar(np.arange(len(names)) + (i - (len(fids) - 1) / 2) * w, mu, w, yerr=ci, capsize=2, label=fid)
+    ax.set_xticks(np.arange(len(names)), names, rotation=30, ha="right")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_ylabel("episode return (mean ± 95% CI)")
+    ax.legend(fontsize=8, title="fidelity", title_fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def rollout_gif(env_id: str, ctrl, path, seed: int = 0, env_kwargs: dict | None = None, fps: float = 15.0,
+                max_frames: int = 150):
+    """One episode rendered with the env's rgb_array mode; returns the path,
+    or None when the env cannot render."""
+    import imageio.v2 as imageio
+
+    from .evaluate import make_env
+
+    env = make_env(env_id, "surrogate", env_kwargs, render_mode="rgb_array")
+    obs, _ = env.reset(seed=int(seed))
+    ctrl.reset(seed)
+    frame = env.render()
+    if frame is None:
+        env.close()
+        return None
+    frames = [frame]
+    for _ in range(max_frames - 1):
+        obs, r, term, trunc, info = env.step(ctrl.act(env, obs))
+        frames.append(env.render())
+        if term or trunc:
+            break
+    env.close()
+    imageio.mimsave(str(path), frames, duration=1.0 / fps, loop=0)
+    return path
+
+
+__all__ = ["learning_curve", "trajectories", "return_bars", "rollout_gif", "read_monitor"]
