@@ -17,7 +17,7 @@ class ReachEnv(SwimmerChannelEnv):
     (A* = 0.05, L* = 1, 16 mastigoneme pairs per wavelength) always beats: a
     travelling wave runs in +x.  A smooth flagellum swims against the wave
     (−x, U ≈ −0.031 λ/T); tall rigid mastigonemes reverse it (+x; the
-    reversal height is H* ≈ 0.061; U ≈ +0.037 λ/T at H* = 1/8).  The only
+    reversal height is H* ≈ 0.062; U ≈ +0.037 λ/T at H* = 1/8).  The only
     control is the height of the mastigonemes.  The agent must bring the
     swimmer's centre to a randomly drawn target station and hold it within
     `tolerance` λ for `hold_beats` beats, which needs a hair height near the
