@@ -39,7 +39,10 @@ def _add_swimmer_args(ap: argparse.ArgumentParser) -> None:
     g.add_argument("--mode", default="paper", help=f"kinematics, one of {MODES}")
     g.add_argument("--domain", default="finite", help=f"one of {DOMAINS}")
     g.add_argument("--Fm", type=float, default=None, help="flexibility number; > 0 selects the FSI solver")
-    g.add_argument("--fidelity", default=None, help=f"one of {FIDELITIES} (default: fsi if Fm > 0 else bem)")
+    g.add_argument("--fidelity", default=None,
+                   help=f"one of {FIDELITIES} or auto (default: fsi if Fm > 0 else bem)")
+    g.add_argument("--tolerance", type=float, default=None,
+                   help="with --fidelity auto: the relative error in U you accept (default 0.05)")
     r = ap.add_argument_group("resolution")
     r.add_argument("--phases", type=int, default=32, help="phases per beat cycle (default 32)")
     r.add_argument("--n-per-wavelength", type=int, default=64, help="flagellum elements per wavelength (default 64)")
@@ -65,6 +68,10 @@ def _solve(ns: dict, progress: bool = False) -> dict:
             raise ValueError(f"Fm={ns['Fm']} must be >= 0 (0 means rigid)")
         opts["Fm"] = ns["Fm"]
     fid = ns.get("fidelity")
+    if ns.get("tolerance") is not None:
+        if fid != "auto":
+            raise CLIError("--tolerance goes with --fidelity auto")
+        opts["tolerance"] = ns["tolerance"]
     if ns.get("Fm") == 0:  # Fm = 0 means rigid hairs
         opts.pop("Fm")
         fid = fid or "bem"
@@ -239,6 +246,27 @@ def cmd_render(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    import os
+
+    from .bench import markdown, pareto_plot, run_bench
+
+    if args.workers is not None and args.workers < 1:
+        raise CLIError(f"--workers {args.workers}: need at least 1")
+    rows, wall = run_bench(quick=args.quick, workers=args.workers, dask_address=args.dask, progress=not args.quiet)
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "bench.json"), "w") as fh:
+        json.dump({"rows": rows, "wall_s": wall, "quick": args.quick}, fh, indent=1)
+    table = markdown(rows)
+    with open(os.path.join(args.out, "bench.md"), "w") as fh:
+        fh.write(table + "\n")
+    pareto_plot(rows, os.path.join(args.out, "pareto.png"))
+    if not args.quiet:
+        print(table)
+        print(f"wrote {args.out}/bench.json, bench.md, pareto.png ({wall:.0f} s)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="flagenv", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -255,6 +283,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--y", default="U", help="column to plot (default U)")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_sweep)
+    b = sub.add_parser("bench", help="measure the speed/accuracy trade of every fidelity rung over a scene suite")
+    b.add_argument("--out", default="runs/bench", help="output folder: bench.json, bench.md, pareto.png")
+    b.add_argument("--quick", action="store_true", help="4 scenes instead of 12")
+    b.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    b.add_argument("--dask", default=None, metavar="ADDRESS", help="run on a Dask cluster at this scheduler address")
+    b.add_argument("--quiet", action="store_true")
+    b.set_defaults(func=cmd_bench)
     r = sub.add_parser("render", help="roll out an environment and write a GIF (or MP4) of it")
     r.add_argument("--id", default="flagenv/Reach-v0", help="environment id (default flagenv/Reach-v0)")
     r.add_argument("--steps", type=int, default=150, help="control steps (default 150)")

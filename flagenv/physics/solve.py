@@ -7,6 +7,7 @@ Fidelity rungs (cheapest last):
 * ``bem``       rigid hairs, full hydrodynamic interactions
 * ``rft``       resistive-force theory, no interactions
 * ``envelope``  envelope theory, paper Eqs. (7)-(9)
+* ``surrogate`` the cycle map tabulated from bem (or fsi), interpolated
 """
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import time
 
 from .params import SwimmerParams
 
-FIDELITIES = ("fsi", "bem", "rft", "envelope")
+FIDELITIES = ("fsi", "bem", "rft", "envelope", "surrogate")
 
 # fidelity -> (module, class); imported lazily so that a rung's own
 # dependencies are paid for only when it is used.
@@ -24,7 +25,36 @@ _REGISTRY = {
     "fsi": ("flagenv.physics.fsi", "FlexibleFSI"),
     "rft": ("flagenv.physics.rft", "RFTSolver"),
     "envelope": ("flagenv.physics.envelope", "EnvelopeModel"),
+    "surrogate": ("flagenv.physics.surrogate_solver", "SurrogateSolver"),
 }
+
+
+def choose_auto(params: SwimmerParams, options: dict):
+    """``fidelity="auto"``: the cheapest rung whose error on the nearest
+    benchmark scene is within ``options["tolerance"]`` (default 5 %), with
+    that rung's benchmarked resolution.  Returns (fidelity, params, options,
+    choice)."""
+    from ..bench import choose_fidelity
+
+    options = dict(options)
+    tol = options.pop("tolerance", 0.05)
+    Fm = options.get("Fm") or 0.0
+    choice = choose_fidelity(params, Fm=Fm, tolerance=tol)
+    res = choice.resolution
+    changes = {}
+    if "n_per_wavelength" in res:
+        changes["n_per_wavelength"] = res["n_per_wavelength"]
+    if "n_per_hair" in res and params.has_hairs:
+        changes["n_per_hair"] = res["n_per_hair"]
+    if changes:
+        params = params.replace(**changes)
+    if choice.fidelity == "fsi":
+        options["steps_per_cycle"] = res.get("steps", 64)
+    else:
+        # a rigid rung chosen for a flexible scene: its benchmarked error
+        # already includes treating the hairs as rigid
+        options.pop("Fm", None)
+    return choice.fidelity, params, options, choice
 
 
 def resolve_fidelity(fidelity: str | None, Fm: float | None) -> str:
@@ -32,8 +62,8 @@ def resolve_fidelity(fidelity: str | None, Fm: float | None) -> str:
     means rigid hairs."""
     if fidelity is None:
         return "fsi" if (Fm is not None and Fm > 0) else "bem"
-    if fidelity not in FIDELITIES:
-        raise ValueError(f"fidelity={fidelity!r} is not one of {FIDELITIES}")
+    if fidelity not in FIDELITIES + ("auto",):
+        raise ValueError(f"fidelity={fidelity!r} is not one of {FIDELITIES + ('auto',)}")
     return fidelity
 
 
@@ -62,6 +92,9 @@ def swimming_velocity(params: SwimmerParams, fidelity: str | None = None, *, pro
     """
     fidelity = resolve_fidelity(fidelity, options.get("Fm"))
     t0 = time.perf_counter()
+    choice = None
+    if fidelity == "auto":
+        fidelity, params, options, choice = choose_auto(params, options)
     res = make_solver(params, fidelity, **options).cycle(progress=progress)
     if params.has_hairs:
         # A smooth flagellum has no hairs to bend: its FSI answer is the rigid one.
@@ -84,6 +117,9 @@ def swimming_velocity(params: SwimmerParams, fidelity: str | None = None, *, pro
         **params.as_dict(),
         **{k: v for k, v in res.counters.items()},
     }
+    if choice is not None:
+        out["auto_choice"] = {"fidelity": choice.fidelity, "resolution": choice.resolution, "scene": choice.scene,
+                              "rel_err": choice.rel_err, "reason": choice.reason}
     for extra in ("Fm", "cycles", "converged", "newton_iterations_max", "steps_per_cycle"):
         if hasattr(res, extra):
             out[extra] = getattr(res, extra)

@@ -1,0 +1,280 @@
+"""The speed/accuracy trade of the fidelity ladder, measured.
+
+``flagenv bench`` (and ``scripts/bench_fidelity.py``) runs every rung at two
+or three resolutions over a fixed suite of scenes, compares each cycle-
+averaged U with a reference (the finest rigid BEM, or the finest FSI for
+flexible hairs), and writes JSON, a Markdown table and a log-log Pareto plot
+(error against cost).
+
+Work is spread over a local process pool with a progress bar, or over a Dask
+cluster when given a scheduler address (``--dask tcp://host:8786``); the
+cases are plain picklable dicts, so nothing else changes.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import statistics
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# --------------------------------------------------------------------------
+# the suite
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str
+    A: float = 0.05
+    L: float = 1.0
+    H: float = 0.0
+    Nm: int = 16
+    Fm: float = 0.0
+
+    def physical(self) -> dict:
+        return {"A": self.A, "L": self.L, "H": self.H, "Nm": self.Nm if self.H > 0 else 0, "Fm": self.Fm}
+
+
+SCENES = (
+    Scene("smooth"),
+    Scene("smooth, A*=0.1", A=0.1),
+    Scene("smooth, L*=3", L=3.0),
+    Scene("H*=1/16", H=1 / 16),
+    Scene("H*=1/8", H=1 / 8),
+    Scene("H*=3/16", H=3 / 16),
+    Scene("H*=1/8, Nm=4", H=1 / 8, Nm=4),
+    Scene("H*=1/8, L*=3", H=1 / 8, L=3.0),
+    Scene("H*=1/8, A*=0.1", H=1 / 8, A=0.1),
+    Scene("Fm=0.1", H=1 / 8, Nm=8, A=0.1, Fm=0.1),
+    Scene("Fm=2", H=1 / 8, Nm=8, A=0.1, Fm=2.0),
+    Scene("Fm=10", H=1 / 8, Nm=8, A=0.1, Fm=10.0),
+)
+
+# rung -> list of (label, resolution options).  Rigid rungs take
+# n_per_wavelength and a hair-resolution multiplier; fsi also steps per cycle.
+RUNGS = {
+    "bem": [("coarse", {"n": 32, "hair_x": 1}), ("default", {"n": 64, "hair_x": 1}), ("fine", {"n": 128, "hair_x": 2})],
+    "rft": [("coarse", {"n": 32, "hair_x": 1}), ("default", {"n": 64, "hair_x": 1}), ("fine", {"n": 128, "hair_x": 2})],
+    "envelope": [("-", {})],
+    "surrogate": [("-", {})],
+    "fsi": [("coarse", {"n": 32, "hair_x": 1, "steps": 32}), ("default", {"n": 64, "hair_x": 1, "steps": 64})],
+}
+REFERENCE = {"rigid": ("bem", {"n": 256, "hair_x": 4}), "flexible": ("fsi", {"n": 64, "hair_x": 2, "steps": 128})}
+QUICK_SCENES = ("smooth", "H*=1/8", "H*=1/8, Nm=4", "Fm=2")
+
+
+def _params(scene: dict, res: dict):
+    from .physics.params import SwimmerParams, default_n_per_hair
+
+    H, Nm = scene["H"], scene["Nm"]
+    n = int(res.get("n", 64))
+    if scene["L"] > 2 and n > 128:  # keep the long-body reference affordable (documented in docs/fidelity.md)
+        n = 128
+    n_hair = default_n_per_hair(H, Nm) * int(res.get("hair_x", 1))
+    return SwimmerParams(A=scene["A"], L=scene["L"], H=H, Nm=Nm, n_per_wavelength=n, n_per_hair=n_hair, phases=16)
+
+
+def make_cases(scenes=SCENES, rungs=RUNGS):
+    """Every (scene, rung, resolution) that the rung can answer, plus the
+    references.  A case is a plain dict (picklable for pools and Dask)."""
+    cases = []
+    for sc in scenes:
+        flexible = sc.Fm > 0
+        ref_rung, ref_res = REFERENCE["flexible" if flexible else "rigid"]
+        cases.append({"scene": sc.name, **sc.physical(), "rung": ref_rung, "label": "reference", "res": ref_res})
+        for rung, levels in rungs.items():
+            if rung == "fsi" and not flexible:
+                continue  # rigid scenes: the FSI rung is the BEM with extra work
+            if rung == "surrogate" and (flexible or (sc.A, sc.L, sc.Nm) != (0.05, 1.0, 16)):
+                continue  # outside the shipped table: it refuses rather than extrapolates
+            for label, res in levels:
+                cases.append({"scene": sc.name, **sc.physical(), "rung": rung, "label": label, "res": res})
+    return cases
+
+
+def run_case(case: dict) -> dict:
+    """Solve one case; time it (median over repeats for the cheap rungs)."""
+    from .physics.solve import make_solver
+
+    rung, res = case["rung"], case["res"]
+    p = _params(case, res)
+    # The rigid rungs (bem, rft, envelope) answer a flexible scene with rigid
+    # hairs: that is what choosing them costs, and the error column shows it.
+    opts = {"Fm": case["Fm"], "steps_per_cycle": int(res.get("steps", 64))} if rung == "fsi" else {}
+    out = {k: case[k] for k in ("scene", "A", "L", "H", "Nm", "Fm", "rung", "label")}
+    out["resolution"] = {"n_per_wavelength": p.n_per_wavelength, "n_per_hair": p.n_per_hair, **{
+        k: v for k, v in res.items() if k == "steps"}}
+    try:
+        times = []
+        budget = 0.3  # [s] repeat cheap rungs until this much time is spent, for a median
+        while True:
+            t0 = time.perf_counter()
+            r = make_solver(p, rung, **opts).cycle()
+            times.append(time.perf_counter() - t0)
+            if rung in ("bem", "fsi") or sum(times) > budget or len(times) >= 2000:
+                break
+        out.update(U=float(r.U), power=float(r.power), wall_per_cycle_s=statistics.median(times), repeats=len(times),
+                   error=None)
+        if rung == "fsi":
+            out["cycles"] = int(getattr(r, "cycles", 1))
+            out["wall_per_cycle_s"] = out["wall_per_cycle_s"] / max(1, out["cycles"])
+    except Exception as exc:  # recorded, never hidden: the table shows the failure
+        out.update(U=None, power=None, wall_per_cycle_s=None, repeats=0, error=f"{type(exc).__name__}: {exc}")
+    return out
+
+
+def execute(cases, *, workers: int | None = None, dask_address: str | None = None, progress: bool = True):
+    """Run cases on a local process pool (default) or a Dask cluster."""
+    from tqdm import tqdm
+
+    if dask_address is not None:
+        from dask.distributed import Client, as_completed
+
+        client = Client(dask_address) if isinstance(dask_address, str) else dask_address
+        futs = client.map(run_case, cases, pure=False)
+        results = [f.result() for f in tqdm(as_completed(futs), total=len(futs), disable=not progress, desc="bench")]
+        if isinstance(dask_address, str):
+            client.close()
+        return results
+    workers = workers or os.cpu_count() or 1
+    if workers == 1:
+        return [run_case(c) for c in tqdm(cases, disable=not progress, desc="bench")]
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    with ProcessPoolExecutor(max_workers=workers) as ex:
+        futs = [ex.submit(run_case, c) for c in cases]
+        return [f.result() for f in tqdm(as_completed(futs), total=len(futs), disable=not progress, desc="bench")]
+
+
+def summarise(results):
+    """Attach the reference, errors and speed-ups to every row."""
+    refs = {r["scene"]: r for r in results if r["label"] == "reference"}
+    rows = []
+    for r in results:
+        ref = refs.get(r["scene"])
+        row = dict(r)
+        if ref is None or ref["U"] is None or r["U"] is None:
+            row.update(U_ref=None if ref is None else ref["U"], abs_err=None, rel_err=None, sign_error=None,
+                       speedup=None)
+        else:
+            row["U_ref"] = ref["U"]
+            row["abs_err"] = abs(r["U"] - ref["U"])
+            row["rel_err"] = row["abs_err"] / abs(ref["U"])
+            row["sign_error"] = bool(np.sign(r["U"]) != np.sign(ref["U"]))
+            row["speedup"] = ref["wall_per_cycle_s"] / r["wall_per_cycle_s"] if r["wall_per_cycle_s"] else None
+        rows.append(row)
+    order = {s.name: i for i, s in enumerate(SCENES)}
+    rung_order = {k: i for i, k in enumerate(("reference", "fsi", "bem", "rft", "envelope", "surrogate"))}
+    rows.sort(key=lambda x: (order.get(x["scene"], 99), rung_order.get("reference" if x["label"] == "reference"
+                                                                        else x["rung"], 9), x["label"]))
+    return rows
+
+
+def markdown(rows) -> str:
+    lines = ["| scene | rung | resolution | U [λ/T] | U_ref | abs err | rel err | sign | time/cycle [s] | speed-up |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        rung = "**reference** " + r["rung"] if r["label"] == "reference" else r["rung"]
+        res = r["label"]
+        if r["U"] is None:
+            lines.append(f"| {r['scene']} | {rung} | {res} | failed: {r['error'][:60]} | | | | | | |")
+            continue
+        fmt = lambda v, f: "" if v is None else format(v, f)  # noqa: E731
+        sign = "" if r.get("sign_error") is None else ("**WRONG**" if r["sign_error"] else "ok")
+        lines.append(f"| {r['scene']} | {rung} | {res} | {r['U']:.5f} | {fmt(r.get('U_ref'), '.5f')} | "
+                     f"{fmt(r.get('abs_err'), '.1e')} | {fmt(r.get('rel_err'), '.1%')} | {sign} | "
+                     f"{r['wall_per_cycle_s']:.2e} | {fmt(r.get('speedup'), '.3g')} |")
+    return "\n".join(lines)
+
+
+def pareto_plot(rows, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    colors = {"fsi": "C3", "bem": "C0", "rft": "C1", "envelope": "C2", "surrogate": "C4"}
+    for rung, c in colors.items():
+        sel = [r for r in rows if r["rung"] == rung and r["label"] != "reference" and r.get("rel_err") is not None]
+        if not sel:
+            continue
+        x = [r["wall_per_cycle_s"] for r in sel]
+        y = [max(r["rel_err"], 1e-6) for r in sel]
+        ax.scatter(x, y, c=c, label=rung, s=22, alpha=0.8)
+        wrong = [(xx, yy) for xx, yy, r in zip(x, y, sel) if r["sign_error"]]
+        if wrong:
+            ax.scatter(*zip(*wrong), facecolors="none", edgecolors="k", s=70, lw=0.8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("wall time per cycle [s]")
+    ax.set_ylabel("relative error in U (vs reference)")
+    ax.set_title("fidelity ladder: error vs cost (circled: wrong sign)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run_bench(*, quick: bool = False, workers=None, dask_address=None, progress=True):
+    scenes = tuple(s for s in SCENES if s.name in QUICK_SCENES) if quick else SCENES
+    t0 = time.perf_counter()
+    rows = summarise(execute(make_cases(scenes), workers=workers, dask_address=dask_address, progress=progress))
+    return rows, time.perf_counter() - t0
+
+
+# --------------------------------------------------------------------------
+# fidelity="auto": the cheapest rung whose measured error is within tolerance
+# --------------------------------------------------------------------------
+
+BENCH_DATA = os.path.join(os.path.dirname(__file__), "data", "fidelity_bench.json")
+
+
+@dataclass
+class AutoChoice:
+    fidelity: str
+    resolution: dict
+    scene: str
+    rel_err: float | None
+    wall_per_cycle_s: float | None
+    reason: str
+    candidates: list = field(default_factory=list)
+
+
+def choose_fidelity(params, Fm: float = 0.0, tolerance: float = 0.05, bench_path: str | None = None) -> AutoChoice:
+    """Pick the cheapest rung whose measured relative error in U, on the
+    nearest benchmark scene, is within ``tolerance``.  The distance between
+    scenes is measured in (H*/0.125, log2 Nm, A*/0.05, L*, log10 Fm)."""
+    if not (tolerance > 0 and math.isfinite(tolerance)):
+        raise ValueError(f"tolerance={tolerance!r} must be a positive finite relative error")
+    with open(bench_path or BENCH_DATA) as fh:
+        rows = json.load(fh)["rows"]
+
+    def key(d):
+        nm = d["Nm"] if d["H"] > 0 else 0
+        return np.array([d["H"] / 0.125, math.log2(nm + 1), d["A"] / 0.05, d["L"],
+                         math.log10(d["Fm"]) if d["Fm"] > 0 else -3.0])
+
+    me = key({"H": params.H, "Nm": params.Nm, "A": params.A, "L": params.L, "Fm": Fm})
+    scenes = {}
+    for r in rows:
+        scenes.setdefault(r["scene"], r)
+    nearest = min(scenes, key=lambda s: float(np.linalg.norm(key(scenes[s]) - me)))
+    cands = [r for r in rows if r["scene"] == nearest and r["label"] != "reference" and r.get("rel_err") is not None
+             and not r.get("sign_error")]
+    ok = [r for r in cands if r["rel_err"] <= tolerance]
+    if ok:
+        best = min(ok, key=lambda r: r["wall_per_cycle_s"])
+        reason = (f"nearest benchmark scene '{nearest}': {best['rung']} ({best['label']}) is the cheapest rung with "
+                  f"relative error {best['rel_err']:.2%} <= {tolerance:.2%}")
+        return AutoChoice(best["rung"], best["resolution"], nearest, best["rel_err"], best["wall_per_cycle_s"], reason,
+                          [(r["rung"], r["label"], r["rel_err"]) for r in cands])
+    ref = next(r for r in rows if r["scene"] == nearest and r["label"] == "reference")
+    reason = (f"nearest benchmark scene '{nearest}': no rung is within {tolerance:.2%}; using the reference "
+              f"{ref['rung']} at its resolution")
+    return AutoChoice(ref["rung"], ref["resolution"], nearest, 0.0, ref["wall_per_cycle_s"], reason,
+                      [(r["rung"], r["label"], r["rel_err"]) for r in cands])

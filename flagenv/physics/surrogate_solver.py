@@ -1,0 +1,72 @@
+"""The ``surrogate`` rung of the fidelity ladder: the cycle map tabulated
+from a full solver (``flagenv.surrogate``), behind the same ``cycle()``
+interface as the solvers.
+
+It answers only for swimmers the table was built for: the table's fixed
+physical parameters (A*, L*, Nm, mode, domain, log_length) must match, and
+the point (H*, and Fm where the table has that axis) must lie inside the
+grid.  Anything else raises ``OutOfGridError``, or with ``fallback=True``
+runs the source solver.  It never extrapolates.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .bem import CycleResult
+from .params import SwimmerParams
+
+PHYSICAL_KEYS = ("A", "L", "Nm", "mode", "domain", "log_length")
+
+
+class SurrogateSolver:
+    """Cycle averages from the shipped (or a given) surrogate table."""
+
+    def __init__(self, params: SwimmerParams, *, Fm: float | None = None, fallback: bool = False, table=None):
+        from ..surrogate import OutOfGridError, load_default
+
+        self.params = params
+        self.table = table if table is not None else load_default()
+        self.fallback = fallback
+        fixed = self.table.fixed
+        for key in PHYSICAL_KEYS:
+            if key not in fixed:
+                continue
+            want, have = fixed[key], getattr(params, key)
+            if key == "Nm" and not params.has_hairs:
+                continue  # the smooth flagellum is the table's H = 0 row
+            same = want == have if isinstance(want, str) else abs(float(want) - float(have)) <= 1e-12
+            if not same:
+                if fallback:
+                    self._mismatch = f"{key}={have!r}"
+                    break
+                raise OutOfGridError(
+                    f"the surrogate was built for {key}={want!r}, not {key}={have!r} (fixed: {fixed}); "
+                    "build a table for this swimmer (scripts/build_surrogate.py) or use a solver fidelity",
+                    point={key: have}, axes={a: self.table.bounds(a) for a in self.table.axes},
+                )
+        else:
+            self._mismatch = None
+        self.point = {"H": params.H}
+        if Fm:
+            self.point["Fm"] = float(Fm)
+        self.counters = {"table_lookups": 0}
+
+    def cycle(self, progress: bool = False) -> CycleResult:
+        t0 = time.perf_counter()
+        if self._mismatch is not None:  # not this table's swimmer: fall back to the source solver
+            from .solve import make_solver
+
+            fid = "fsi" if self.point.get("Fm") else self.table.provenance["source_fidelity"]
+            opts = {"Fm": self.point["Fm"]} if "Fm" in self.point else {}
+            return make_solver(self.params, fid, **opts).cycle(progress=progress)
+        out = self.table.cycle(fallback=self.fallback, **self.point)
+        self.counters["table_lookups"] += 1
+        U_t, P_t = np.asarray(out["U_t"]), np.asarray(out["power_t"])
+        zeros = np.zeros_like(U_t)
+        return CycleResult(
+            params=self.params, U=out["U"], V=0.0, Omega=0.0, power=out["power"], U_t=U_t, V_t=zeros,
+            Omega_t=zeros, power_t=P_t, wall_time_s=time.perf_counter() - t0,
+            counters={**self.counters, "source": out.get("source", "table")},
+        )
