@@ -1,0 +1,77 @@
+import json
+
+import pytest
+
+from flagenv.bench import SCENES, choose_fidelity, execute, make_cases, markdown, run_case, summarise
+from flagenv.physics import SwimmerParams
+
+
+def test_suite_covers_every_rung_and_has_one_reference_per_scene():
+    cases = make_cases()
+    assert len(SCENES) == 12
+    refs = [c for c in cases if c["label"] == "reference"]
+    assert len(refs) == len(SCENES)
+    rungs = {c["rung"] for c in cases}
+    assert rungs == {"fsi", "bem", "rft", "envelope", "surrogate"}
+    # the surrogate only where its table holds (A*=0.05, L*=1, Nm=16, rigid)
+    for c in cases:
+        if c["rung"] == "surrogate":
+            assert (c["A"], c["L"], c["Fm"]) == (0.05, 1.0, 0.0) and c["Nm"] in (0, 16)
+
+
+def _cheap_cases():
+    scene = {"scene": "H*=1/8", "A": 0.05, "L": 1.0, "H": 0.125, "Nm": 16, "Fm": 0.0}
+    return [
+        {**scene, "rung": "bem", "label": "reference", "res": {"n": 32, "hair_x": 1}},
+        {**scene, "rung": "rft", "label": "coarse", "res": {"n": 32, "hair_x": 1}},
+        {**scene, "rung": "envelope", "label": "-", "res": {}},
+        {**scene, "rung": "surrogate", "label": "-", "res": {}},
+    ]
+
+
+def test_rows_carry_errors_speedups_and_sign_flags():
+    rows = summarise([run_case(c) for c in _cheap_cases()])
+    by = {r["rung"] if r["label"] != "reference" else "ref": r for r in rows}
+    assert by["ref"]["rel_err"] == 0.0
+    for k in ("rft", "envelope", "surrogate"):
+        r = by[k]
+        assert r["error"] is None and r["U"] > 0  # all three reverse at H* = 1/8
+        assert r["rel_err"] == pytest.approx(abs(r["U"] - by["ref"]["U"]) / abs(by["ref"]["U"]))
+        assert r["sign_error"] is False
+        assert r["speedup"] > 1  # every reduced rung is cheaper than the BEM reference
+    # the surrogate answers in well under a millisecond per cycle
+    assert by["surrogate"]["wall_per_cycle_s"] < 1e-3
+    assert "H*=1/8" in markdown(rows)
+
+
+def test_a_failing_case_is_recorded_not_hidden():
+    bad = {"scene": "x", "A": 0.05, "L": 1.0, "H": 0.3, "Nm": 16, "Fm": 0.0, "rung": "surrogate", "label": "-",
+           "res": {}}
+    r = run_case(bad)
+    assert r["U"] is None and "OutOfGridError" in r["error"]
+
+
+def test_auto_picks_the_cheapest_rung_within_tolerance(tmp_path):
+    rows = summarise([run_case(c) for c in _cheap_cases()])
+    path = tmp_path / "bench.json"
+    path.write_text(json.dumps({"rows": rows}))
+    p = SwimmerParams(H=0.12, Nm=16)
+    loose = choose_fidelity(p, tolerance=10.0, bench_path=str(path))
+    assert loose.fidelity == min((r for r in rows if r["label"] != "reference"),
+                                 key=lambda r: r["wall_per_cycle_s"])["rung"]
+    tight = choose_fidelity(p, tolerance=1e-9, bench_path=str(path))
+    assert tight.fidelity == "bem" and "no rung" in tight.reason
+    with pytest.raises(ValueError, match="tolerance"):
+        choose_fidelity(p, tolerance=-1, bench_path=str(path))
+
+
+def test_dask_local_cluster_gives_the_same_rows():
+    import distributed
+    cases = _cheap_cases()[1:3]
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cl:
+        with distributed.Client(cl) as client:
+            got = execute(cases, dask_address=client, progress=False)
+    local = execute(cases, workers=1, progress=False)
+    key = lambda r: r["rung"]  # noqa: E731
+    for a, b in zip(sorted(got, key=key), sorted(local, key=key)):
+        assert a["U"] == b["U"]
