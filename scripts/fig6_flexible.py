@@ -65,6 +65,32 @@ def zero_crossing_log(xs, ys):
     return None
 
 
+def sweep(base, Fms, Hs, inset_Fm, U_smooth, S, mesh):
+    """Fig. 6a data: U* over H* for each Fm, and U* over Fm at H* = 1/8."""
+    data = {"U_smooth": U_smooth, "steps_per_cycle": S, "mesh": mesh or "default", "sweep": {}, "inset": {}}
+    for Fm in Fms:
+        rows = []
+        for H in Hs:
+            rec, _ = run(base.replace(H=H), Fm, S)
+            rec["H"] = H
+            rec["Ustar"] = rec["U"] / U_smooth
+            rows.append(rec)
+            print(f"Fm={Fm:<6g} H*={H:<7g} U*={rec['Ustar']:+.4f} {rec.get('error', '')}", flush=True)
+        data["sweep"][str(Fm)] = rows
+    for Fm in inset_Fm:
+        key = str(Fm)
+        if key in data["sweep"] and 0.125 in Hs:
+            rec = dict(next(r for r in data["sweep"][key] if r["H"] == 0.125))
+        else:
+            rec, _ = run(base, Fm, S)
+            rec["Ustar"] = rec["U"] / U_smooth
+        data["inset"][key] = rec
+        print(f"inset Fm={Fm:<6g} U*={rec['Ustar']:+.4f} {rec.get('error', '')}", flush=True)
+    Fm_lost = zero_crossing_log(inset_Fm, [data["inset"][str(f)]["Ustar"] for f in inset_Fm])
+    data["Fm_reversal_lost"] = Fm_lost
+    return data
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--Fm", type=str, default="0.01,0.1,1,2,10")
@@ -73,6 +99,8 @@ def main(argv=None):
     ap.add_argument("--steps-per-cycle", type=int, default=32)
     ap.add_argument("--fine", action="store_true", help="solver default mesh (64/λ, 4 per hair) and 64 steps")
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--snapshot-Fm", type=str, default="0.1,2", help="rigid-like and floppy Fm of panel (b)")
+    ap.add_argument("--from-json", type=Path, default=None, help="re-plot the sweep from a JSON this script wrote; only (b) is recomputed")
     args = ap.parse_args(argv)
 
     import matplotlib
@@ -89,33 +117,21 @@ def main(argv=None):
     inset_Fm = [float(x) for x in args.inset_Fm.split(",")]
     print(f"U_smooth = {U_smooth:.6g} λ/T  (mesh {mesh or 'default'}, steps_per_cycle={S})", flush=True)
 
-    data = {"U_smooth": U_smooth, "steps_per_cycle": S, "mesh": mesh or "default", "sweep": {}, "inset": {}}
-    for Fm in Fms:
-        rows = []
-        for H in Hs:
-            rec, _ = run(base.replace(H=H), Fm, S)
-            rec["H"] = H
-            rec["Ustar"] = rec["U"] / U_smooth
-            rows.append(rec)
-            print(f"Fm={Fm:<6g} H*={H:<7g} U*={rec['Ustar']:+.4f} {rec.get('error', '')}", flush=True)
-        data["sweep"][str(Fm)] = rows
-    snaps = {}
-    for Fm in inset_Fm:
-        key = str(Fm)
-        if key in data["sweep"] and 0.125 in Hs:
-            rec = dict(next(r for r in data["sweep"][key] if r["H"] == 0.125))
-            rec_full = None
-        else:
-            rec, rec_full = run(base, Fm, S)
-            rec["Ustar"] = rec["U"] / U_smooth
-        data["inset"][key] = rec
-        print(f"inset Fm={Fm:<6g} U*={rec['Ustar']:+.4f} {rec.get('error', '')}", flush=True)
-    Fm_lost = zero_crossing_log(inset_Fm, [data["inset"][str(f)]["Ustar"] for f in inset_Fm])
-    data["Fm_reversal_lost"] = Fm_lost
+    if args.from_json is not None:
+        data = json.loads(args.from_json.read_text())
+        Fms = [float(k) for k in data["sweep"]]
+        Hs = [r["H"] for r in next(iter(data["sweep"].values()))]
+        inset_Fm = [float(k) for k in data["inset"]]
+        U_smooth = data["U_smooth"]
+    else:
+        data = sweep(base, Fms, Hs, inset_Fm, U_smooth, S, mesh)
+    Fm_lost = data["Fm_reversal_lost"]
     print(f"reversal at H*=1/8 lost at Fm ≈ {Fm_lost}", flush=True)
 
     # (b): snapshots, rigid-like vs floppy
-    for Fm in (0.1, 10.0):
+    snap_Fm = [float(x) for x in args.snapshot_Fm.split(",")]
+    snaps = {}
+    for Fm in snap_Fm:
         _, r = run(base, Fm, S, keep=True)
         snaps[Fm] = r
 
@@ -142,7 +158,7 @@ def main(argv=None):
     plt.close(fig)
 
     fig, axes = plt.subplots(2, 1, figsize=(7.0, 5.0), sharex=True)
-    for axb, Fm in zip(axes, (0.1, 10.0)):
+    for axb, Fm in zip(axes, snap_Fm):
         r = snaps[Fm]
         axb.set_aspect("equal")
         axb.set_title(f"Fm = {Fm:g}" + ("" if r is not None else " (failed)"), fontsize=9)
