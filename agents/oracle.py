@@ -24,8 +24,8 @@ exceeds the longest useful episode (checked to ``converge_tol``), so only the
 distinct V_m are stored.
 
 The controller acts greedily on the exact model: at the env's actual state it
-evaluates each action's reward exactly and adds the interpolated V_{m-1} of
-the exact next state (``lookahead=2`` searches two steps exactly).  It is the
+searches every action sequence over the next ``lookahead`` steps exactly on
+the model (default 3) and adds the interpolated V of where each ends.  It is the
 optimum of the env's undiscounted return up to the grid's interpolation
 error, which the tests bound against brute-force enumeration of all action
 sequences on small cases.  It is therefore the upper bound used for the
@@ -269,7 +269,7 @@ class ReachOracle:
     name = "oracle"
 
     def __init__(self, env, *, nx: int = 401, nh: int = 41, nb: int = 41, n_actions: int = 17,
-                 lookahead: int = 1, converge_tol: float = 1e-7, horizon: int | None = None):
+                 lookahead: int = 3, converge_tol: float = 1e-7, horizon: int | None = None):
         u = _unwrap(env)
         self.model = SurrogateModel(env, n_actions=n_actions)
         if horizon is None:
@@ -280,8 +280,8 @@ class ReachOracle:
         self.horizon = int(horizon)
         self.grid = dict(nx=nx, nh=nh, nb=nb, converge_tol=converge_tol)
         self.lookahead = int(lookahead)
-        if self.lookahead not in (1, 2):
-            raise ValueError("lookahead must be 1 or 2")
+        if not 1 <= self.lookahead <= 4:
+            raise ValueError("lookahead must be 1..4 (the exact search grows as n_actions**lookahead)")
         self.plans: dict = {}
 
     def plan(self, target: float) -> _TargetPlan:
@@ -299,23 +299,32 @@ class ReachOracle:
         return int(np.argmin(np.abs(self.model.levels - H_cmd)))
 
     def q_values(self, target, x, H, H_cmd, hold, steps_left):
-        """Exact one- (or two-) step rewards plus interpolated values, per action."""
+        """Per first action: the exact rewards of the best continuation over the
+        next ``lookahead`` steps (all action sequences enumerated) plus the
+        interpolated value of where it ends."""
         m = self.model
         p = self.plan(target)
         na = len(m.levels)
-        lv = m.levels
-        x1, H1, r1, k1, d1 = m.step(target, np.full(na, x), np.full(na, H), H_cmd, np.full(na, hold), lv)
-        if self.lookahead == 1 or steps_left <= 1:
-            v = p.value(steps_left - 1, x1, H1, np.arange(na), k1)
-            return r1 + np.where(d1, 0.0, v)
-        # two steps: all na*na pairs
-        a1 = np.repeat(np.arange(na), na)
-        a2 = np.tile(np.arange(na), na)
-        x2, H2, r2, k2, d2 = m.step(target, x1[a1], H1[a1], lv[a1], k1[a1], lv[a2])
-        v2 = p.value(steps_left - 2, x2, H2, a2, k2)
-        q2 = r2 + np.where(d2, 0.0, v2)
-        best2 = q2.reshape(na, na).max(axis=1)
-        return r1 + np.where(d1, 0.0, best2)
+        L = max(1, min(self.lookahead, steps_left))
+        n = na ** L
+        seq = np.array(np.unravel_index(np.arange(n), (na,) * L)).T  # (n, L), first action varies slowest
+        xs, Hs = np.full(n, float(x)), np.full(n, float(H))
+        cs, ks = np.full(n, float(H_cmd)), np.full(n, int(hold))
+        ci = np.zeros(n, dtype=np.int64)
+        done = np.zeros(n, dtype=bool)
+        R = np.zeros(n)
+        for t in range(L):
+            cmd = m.levels[seq[:, t]]
+            x1, H1, r, k1, d = m.step(target, xs, Hs, cs, ks, cmd)
+            live = ~done
+            R += np.where(live, r, 0.0)
+            xs, Hs = np.where(live, x1, xs), np.where(live, H1, Hs)
+            cs, ks = np.where(live, cmd, cs), np.where(live, k1, ks)
+            ci = np.where(live, seq[:, t], ci)
+            done |= d
+        v = p.value(steps_left - L, xs, Hs, ci, ks)
+        q = R + np.where(done, 0.0, v)
+        return q.reshape(na, -1).max(axis=1)
 
     def act(self, env, obs=None):
         u = _unwrap(env)

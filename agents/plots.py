@@ -4,9 +4,9 @@
   (raw and a moving mean) against timesteps, with the EvalCallback means
   (± std) and, optionally, horizontal lines for the oracle, bang-bang and
   random returns;
-* ``trajectories`` -- x(t) of a few episodes per controller, with the hair
-  height H/H_max shaded as a background band under each trajectory and the
-  tolerance band around the target;
+* ``trajectories`` -- x(t) of a few episodes per controller, each line
+  shaded by the hair height H/H_max, with the tolerance band around the
+  target;
 * ``return_bars`` -- mean return ± 95% CI per controller (one group per
   fidelity when several are given);
 * ``rollout_gif`` -- one episode rendered through the env's ``rgb_array``
@@ -74,29 +74,33 @@ def learning_curve(run_dir, path, reference: dict | None = None, window: int = 5
 
 def trajectories(episodes: dict, path, H_max: float = 0.125, tolerance: float = 0.05, n: int = 3):
     """``episodes``: controller name -> list of episodes with a ``trajectory``
-    (from ``agents.evaluate.rollout(..., record=True)``)."""
+    (from ``agents.evaluate.rollout(..., record=True)``).  One panel per
+    controller; each x(t) line is coloured by the hair height H/H_max at that
+    step (blue retracted: swims −x; red extended: swims +x), and the band
+    around each target is the tolerance."""
     plt = _plt()
+    from matplotlib.collections import LineCollection
+
     names = [k for k, v in episodes.items() if any("trajectory" in e for e in v)]
     fig, axes = plt.subplots(len(names), 1, figsize=(7, 1.9 * len(names) + 0.6), sharex=True, squeeze=False)
-    cmap = plt.get_cmap("Greens")
+    cmap = plt.get_cmap("coolwarm")
+    norm = plt.Normalize(0, 1)
     for ax, name in zip(axes[:, 0], names):
         eps = [e for e in episodes[name] if "trajectory" in e][:n]
         for j, e in enumerate(eps):
             tr = e["trajectory"]
             t, x, H = (np.asarray(tr[k]) for k in ("t", "x", "H"))
-            c = f"C{j}"
-            # hair state: a strip under the trajectory coloured by H/H_max
-            lo = x - 0.04
-            for k in range(len(t) - 1):
-                ax.fill_between(t[k:k + 2], lo[k:k + 2], x[k:k + 2], color=cmap(0.15 + 0.85 * H[k + 1] / H_max),
-                                lw=0, alpha=0.8)
-            ax.plot(t, x, color=c, lw=1.3)
-            ax.axhspan(e["target"] - tolerance, e["target"] + tolerance, color=c, alpha=0.12, lw=0)
-            ax.axhline(e["target"], color=c, lw=0.6, ls=":")
+            seg = np.stack([np.column_stack([t[:-1], x[:-1]]), np.column_stack([t[1:], x[1:]])], axis=1)
+            lc = LineCollection(seg, cmap=cmap, norm=norm, linewidths=2.4, linestyles=("-", "--", ":")[j % 3])
+            lc.set_array(np.clip(H[1:] / H_max, 0, 1))
+            ax.add_collection(lc)
+            ax.axhspan(e["target"] - tolerance, e["target"] + tolerance, color="0.5", alpha=0.18, lw=0)
+            ax.plot(t[-1], x[-1], "o" if e.get("success") else "x", color="k", ms=4)
+        ax.autoscale_view()
         ax.set_ylabel("x [λ]")
-        ax.set_title(name, fontsize=9, loc="left")
+        ax.set_title(f"{name}  (grey: target ± tolerance; o success, x not)", fontsize=8, loc="left")
     axes[-1, 0].set_xlabel("t [T]")
-    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, 1))
+    sm = plt.cm.ScalarMappable(cmap=cmap, norm=norm)
     fig.colorbar(sm, ax=axes[:, 0].tolist(), label="hair height H / H_max", fraction=0.03, pad=0.02)
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -126,7 +130,7 @@ def return_bars(results: dict, path):
 
 
 def rollout_gif(env_id: str, ctrl, path, seed: int = 0, env_kwargs: dict | None = None, fps: float = 15.0,
-                max_frames: int = 150):
+                max_frames: int = 60):
     """One episode rendered with the env's rgb_array mode; returns the path,
     or None when the env cannot render."""
     import imageio.v2 as imageio
