@@ -99,6 +99,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         hair_quantum: float | None = None,
         surrogate_path: str | None = None,
         render_mode: str | None = None,
+        render_flow: bool = False,
     ):
         EzPickle.__init__(
             self, action_mode=action_mode, action_type=action_type, n_levels=n_levels, H_max=H_max,
@@ -106,7 +107,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             solver_dt=solver_dt, switch_time=switch_time, switch_model=switch_model, tolerance=tolerance,
             w_progress=w_progress, w_power=w_power, w_switch=w_switch, drift_speed=drift_speed,
             drift_period=drift_period, observe_drift=observe_drift, walls=walls, hair_quantum=hair_quantum,
-            surrogate_path=surrogate_path, render_mode=render_mode, **self._task_kwargs(),
+            surrogate_path=surrogate_path, render_mode=render_mode, render_flow=render_flow, **self._task_kwargs(),
         )
         self.config = configure(
             action_mode=action_mode, action_type=action_type, n_levels=n_levels, H_max=H_max, fidelity=fidelity,
@@ -120,6 +121,10 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             raise ValueError(f"render_mode={render_mode!r} is not one of {self.metadata['render_modes']}")
         self.render_mode = render_mode
         self.fidelity = c["fidelity"]
+        if render_flow and c["fidelity"] != "bem":
+            raise ValueError(f"render_flow=True draws the flow from the boundary-element tractions and needs "
+                             f"fidelity='bem' (got {c['fidelity']!r})")
+        self.render_flow = bool(render_flow)
         self.backend = make_backend(c["fidelity"], Fm=c["Fm"], hair_quantum=c["hair_quantum"],
                                     surrogate_path=surrogate_path)
         self.body_length = float(self.backend.fixed["L"])  # [λ]

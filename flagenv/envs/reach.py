@@ -123,6 +123,7 @@ class ReachEnv(SwimmerChannelEnv):
     | `walls` | `"none"` | hydrodynamic channel walls (not modelled yet; end walls are hard stops) |
     | `hair_quantum` | None [λ] | spacing of the heights the solver rungs (`rft`, `bem`, `fsi`) solve and cache, linear in between; None: H_max / (10 (n_levels − 1)) so that the levels are solved exactly (H_max/40 for continuous actions) |
     | `render_mode` | None | `"rgb_array"` or `"human"` |
+    | `render_flow` | False | draw the instantaneous flow field (fidelity `"bem"` only; one solve per frame) |
 
     ## Version History
 

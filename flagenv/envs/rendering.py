@@ -30,6 +30,7 @@ class ChannelRenderer:
         self.canvas = FigureCanvasAgg(self.fig)
         self.ax = self.fig.add_axes([0.02, 0.14, 0.96, 0.74])
         self._geom = {}
+        self._flow_solvers = {}
         self._window = None
 
     def _shape(self, H: float, t: float):
@@ -85,6 +86,8 @@ class ChannelRenderer:
             from matplotlib.collections import LineCollection
 
             ax.add_collection(LineCollection(segs, colors="#c0504d", linewidths=1.0, zorder=2))
+        if env.render_flow:
+            self._draw_flow(ax, x0, t)
         # velocity arrow (length 10 T of travel at the last step's velocity)
         v = env.v_last
         if v != 0.0:
@@ -105,6 +108,33 @@ class ChannelRenderer:
         self.canvas.draw()
         buf = np.asarray(self.canvas.buffer_rgba())
         return np.ascontiguousarray(buf[..., :3], dtype=np.uint8)
+
+    def _draw_flow(self, ax, x0: float, t: float) -> None:
+        """Fluid velocity around the swimmer at this instant (fidelity bem):
+        the single-layer flow of the RigidBEM tractions at the node height
+        nearest H, plus the drift.  Lab frame, fluid at rest far away."""
+        from ..physics.bem import RigidBEM
+
+        env = self.env
+        q = env.config["hair_quantum"]
+        Hq = round(env.H / q) * q
+        solver = self._flow_solvers.get(Hq)
+        if solver is None:
+            solver = RigidBEM(CycleSurrogate.params_for(env.backend.fixed, H=Hq))
+            if len(self._flow_solvers) > 64:
+                self._flow_solvers.clear()
+            self._flow_solvers[Hq] = solver
+        ph = solver.solve_phase(t % 1.0)
+        L = env.body_length
+        gx, gy = np.meshgrid(np.linspace(-0.4, L + 0.4, 26), np.linspace(-0.8 * CHANNEL_HALF_WIDTH,
+                                                                         0.8 * CHANNEL_HALF_WIDTH, 9))
+        pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        d = np.min(np.linalg.norm(pts[:, None, :] - ph.pos[None, :, :], axis=2), axis=1)
+        pts = pts[d > 0.03]  # off the body: the field quadrature needs clearance
+        u = solver.field_velocity(ph, pts)
+        u[:, 0] += env.drift_at(t)
+        ax.quiver(pts[:, 0] + x0, pts[:, 1], u[:, 0], u[:, 1], color="#7a8ca8", alpha=0.8, width=0.002,
+                  scale=2.0, scale_units="xy", angles="xy", zorder=1.5)
 
     def show(self, frame: np.ndarray) -> None:
         import matplotlib.pyplot as plt

@@ -79,3 +79,23 @@ def test_flexible_hairs_need_fsi_table():
 
     with pytest.raises(OutOfGridError, match="Fm"):
         make_backend("surrogate", Fm=2.0)
+
+
+@pytest.mark.slow
+def test_surrogate_trajectory_matches_bem_through_transients():
+    """Train fast, check on the full solver: the same actions, with the hairs
+    switching through every height, give the same trajectory within 2 % of
+    the distance travelled."""
+    kw = dict(channel_length=40.0, switch_time=3.0)
+    sur = gym.make("flagenv/Reach-v0", **kw).unwrapped
+    bem = gym.make("flagenv/Reach-v0", fidelity="bem", **kw).unwrapped
+    sur.reset(seed=0)
+    bem.reset(seed=0)
+    path = 0.0
+    for k in range(60):
+        a = [4, 0, 2, 3, 1][(k // 6) % 5]
+        _, _, _, _, i1 = sur.step(a)
+        _, _, _, _, i2 = bem.step(a)
+        path += abs(i1["velocity"])
+        assert i2["power"] == pytest.approx(i1["power"], rel=0.02)
+    assert abs(sur.x - bem.x) < 0.02 * path

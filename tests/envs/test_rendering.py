@@ -64,3 +64,21 @@ def test_human_mode_runs_headless(monkeypatch):
         env.step(4)
     assert env.render() is None
     env.close()
+
+
+def test_render_flow_needs_bem():
+    with pytest.raises(ValueError, match="bem"):
+        gym.make("flagenv/Reach-v0", render_mode="rgb_array", render_flow=True)
+
+
+@pytest.mark.slow
+def test_render_flow_field_at_bem():
+    env = gym.make("flagenv/Reach-v0", fidelity="bem", render_mode="rgb_array", render_flow=True)
+    env.reset(seed=2)
+    env.step(4)
+    plain = gym.make("flagenv/Reach-v0", fidelity="bem", render_mode="rgb_array")
+    plain.reset(seed=2)
+    plain.step(4)
+    f, g = env.render(), plain.render()
+    assert f.shape == g.shape and f.dtype == np.uint8
+    assert not np.array_equal(f, g)  # the arrows of the flow are drawn
