@@ -34,7 +34,7 @@ import time
 
 import numpy as np
 
-from ..physics.errors import NearContactError, SolverError
+from ..physics.errors import SolverError
 from ..surrogate import CycleSurrogate, OutOfGridError, load_default, phase_weights
 
 _KEY_DIGITS = 9  # phases are rounded to 1e-9 T to share weight vectors
@@ -231,9 +231,6 @@ class SolverBackend:
         already held, so they are kept out of ``info``)."""
         return {"cache_hits": self.hits, "cycles_solved": self.misses, "cached_states": len(self._cycles),
                 "solve_wall_s": self.solve_wall_s}
-
-
-PHYSICS_ERRORS = (SolverError, NearContactError, OutOfGridError, ValueError, FloatingPointError)
 
 
 def make_backend(fidelity: str, *, Fm: float = 0.0, hair_quantum: float = 0.003125, surrogate_path=None):

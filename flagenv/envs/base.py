@@ -34,7 +34,7 @@ from gymnasium.utils import EzPickle
 
 from ..physics.errors import NearContactError, SolverError
 from ..surrogate import OutOfGridError
-from .backends import SolverBackend, make_backend, phase_key
+from .backends import make_backend, phase_key
 
 FIDELITIES = ("surrogate", "rft", "bem", "fsi")
 ACTION_MODES = ("height", "stiffness", "both")
@@ -452,4 +452,4 @@ def configure(**kw) -> dict:
     return c
 
 
-__all__ = ["SwimmerChannelEnv", "EnvSolverError", "configure", "V_REF", "SolverBackend"]
+__all__ = ["SwimmerChannelEnv", "EnvSolverError", "configure", "V_REF"]
