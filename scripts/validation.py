@@ -93,6 +93,35 @@ def circle_table():
     return "\n".join(lines)
 
 
+def trends_table():
+    """The paper's rigid-hair trends, as numbers (A*=0.05, L*=1, Nm=16, default mesh, 16 phases)."""
+    from fig_rigid import reversal_threshold
+
+    U0 = cycle_U()
+    lines = ["| paper's claim | flagenv |", "|---|---|"]
+    Hc = reversal_threshold()
+    lines.append(f"| reversal for H* above ≈ 0.06 (simulation), 0.066 (envelope Eq. 9) | H*_c = {Hc:.4f} |")
+    us = [cycle_U(A=a, H=0.125) / cycle_U(A=a) for a in (0.025, 0.05, 0.1)]
+    lines.append("| U* = U/U_f nearly independent of A* (Fig. 4a inset) | U*(H*=1/8) = "
+                 + ", ".join(f"{u:.3f}" for u in us) + " at A* = 0.025, 0.05, 0.1 |")
+    Hs = np.array([1 / 32, 1 / 16, 3 / 32, 1 / 8])
+    ust = np.array([cycle_U(H=h) / U0 for h in Hs])
+    slope, icpt = np.polyfit(Hs, ust, 1)
+    resid = np.max(np.abs(ust - (slope * Hs + icpt)))
+    lines.append(f"| U* linear in H* | U* = {icpt:.3f} {slope:+.2f} H* over H* ∈ [1/32, 1/8], max residual {resid:.3f} |")
+    for H in (0.0, 0.125):
+        sl = np.log(cycle_U(A=0.025, H=H) / cycle_U(A=0.0125, H=H)) / np.log(2)
+        lines.append(f"| U ∝ A² at small A* (H* = {H:g}) | d ln U / d ln A* = {sl:.3f} (A* = 0.0125 → 0.025) |")
+    un = [cycle_U(H=0.125, Nm=n) for n in (4, 8, 16, 24, 32)]
+    lines.append("| U saturates in Nm (by Nm ≈ 16) | U(H*=1/8) at Nm = 4, 8, 16, 24, 32: "
+                 + ", ".join(f"{u:.4f}" for u in un) + f" (16 vs 32: {abs(un[2]/un[4]-1):.1%}) |")
+    sheet = cycle_U(domain="periodic")
+    ul = [cycle_U(L=L) / sheet for L in (1.0, 2.0, 4.0, 6.0)]
+    lines.append("| smooth flagellum tends to the infinite sheet as L* grows | U/U_sheet at L* = 1, 2, 4, 6: "
+                 + ", ".join(f"{u:.3f}" for u in ul) + " |")
+    return "\n".join(lines)
+
+
 def main():
     t, c = taylor_table()
     m, o, e = mesh_table()
@@ -100,7 +129,9 @@ def main():
            "## Taylor's swimming sheet (periodic domain, n/λ = 128)", "", t, "",
            "## Mesh convergence (finite domain, A*=0.05, L*=1, Nm=16, 8 phases)", "", m, "",
            "## Phase convergence (default mesh)", "", phase_table(), "",
-           "## Rotating circle (a = 0.3, closed polygon)", "", circle_table(), ""]
+           "## Rotating circle (a = 0.3, closed polygon)", "", circle_table(), "",
+           "## The paper's rigid-hair trends (A*=0.05, L*=1, Nm=16 unless stated; default mesh, 16 phases)", "",
+           trends_table(), ""]
     text = "\n".join(out)
     print(text)
     (ROOT / "docs" / "validation.md").write_text(text)
