@@ -71,6 +71,14 @@ class CycleResult:
     wall_time_s: float
     counters: dict = field(default_factory=dict)
 
+    @classmethod
+    def from_phases(cls, params, U_t, V_t, Omega_t, power_t, wall_time_s, counters):
+        """Cycle averages as the means of per-phase values (all rungs)."""
+        U_t, V_t, Omega_t, power_t = (np.asarray(a, dtype=float) for a in (U_t, V_t, Omega_t, power_t))
+        return cls(params=params, U=float(U_t.mean()), V=float(V_t.mean()), Omega=float(Omega_t.mean()),
+                   power=float(power_t.mean()), U_t=U_t, V_t=V_t, Omega_t=Omega_t, power_t=power_t,
+                   wall_time_s=wall_time_s, counters=counters)
+
 
 def rigid_modes(pos: np.ndarray, mode: str, periodic: bool, center: np.ndarray):
     """(2N × n_r) matrix of rigid-body velocity modes at node positions."""
@@ -231,23 +239,9 @@ class RigidBEM:
 
             it = tqdm(ts, desc="phases", leave=False)
         res = [self.solve_phase(float(t)) for t in it]
-        U_t = np.array([r.U for r in res])
-        V_t = np.array([r.V for r in res])
-        O_t = np.array([r.Omega for r in res])
-        P_t = np.array([r.power for r in res])
-        wall = time.perf_counter() - t0
-        return CycleResult(
-            params=p,
-            U=float(U_t.mean()),
-            V=float(V_t.mean()),
-            Omega=float(O_t.mean()),
-            power=float(P_t.mean()),
-            U_t=U_t,
-            V_t=V_t,
-            Omega_t=O_t,
-            power_t=P_t,
-            wall_time_s=wall,
-            counters={"nassemble": self.nassemble, "nlu": self.nlu, "nsolve": self.nsolve},
+        return CycleResult.from_phases(
+            p, [r.U for r in res], [r.V for r in res], [r.Omega for r in res], [r.power for r in res],
+            time.perf_counter() - t0, {"nassemble": self.nassemble, "nlu": self.nlu, "nsolve": self.nsolve},
         )
 
     def field_velocity(self, phase: PhaseResult, points: np.ndarray) -> np.ndarray:

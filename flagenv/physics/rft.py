@@ -369,17 +369,5 @@ class RFTSolver:
             U_t[k] = xi[0]
             V_t[k] = xi[1] if xi.size > 1 else 0.0
             O_t[k] = xi[2] if xi.size > 2 else 0.0
-        wall = time.perf_counter() - t0
-        return CycleResult(
-            params=p,
-            U=float(U_t.mean()),
-            V=float(V_t.mean()),
-            Omega=float(O_t.mean()),
-            power=float(P_t.mean()),
-            U_t=U_t,
-            V_t=V_t,
-            Omega_t=O_t,
-            power_t=P_t,
-            wall_time_s=wall,
-            counters={"nassemble": self.nassemble, "nsolve": self.nsolve},
-        )
+        return CycleResult.from_phases(p, U_t, V_t, O_t, P_t, time.perf_counter() - t0,
+                                       {"nassemble": self.nassemble, "nsolve": self.nsolve})

@@ -63,10 +63,7 @@ class SurrogateSolver:
             return make_solver(self.params, fid, **opts).cycle(progress=progress)
         out = self.table.cycle(fallback=self.fallback, **self.point)
         self.counters["table_lookups"] += 1
-        U_t, P_t = np.asarray(out["U_t"]), np.asarray(out["power_t"])
-        zeros = np.zeros_like(U_t)
-        return CycleResult(
-            params=self.params, U=out["U"], V=0.0, Omega=0.0, power=out["power"], U_t=U_t, V_t=zeros,
-            Omega_t=zeros, power_t=P_t, wall_time_s=time.perf_counter() - t0,
-            counters={**self.counters, "source": out.get("source", "table")},
-        )
+        zeros = np.zeros_like(np.asarray(out["U_t"]))
+        return CycleResult.from_phases(self.params, out["U_t"], zeros, zeros, out["power_t"],
+                                       time.perf_counter() - t0,
+                                       {**self.counters, "source": out.get("source", "table")})
