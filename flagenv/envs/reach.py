@@ -79,7 +79,9 @@ class ReachEnv(SwimmerChannelEnv):
       (≈ 1.23 μλ²/T²), i.e. the cost in bare-flagellum beats;
     - `reward_switch` = −`w_switch` · |ΔH_cmd| / H_max;
     - `reward_bonus` = `hold_bonus` for every step ending inside the
-      tolerance, plus `success_bonus` on success.
+      tolerance, all of it taken back (−`hold_bonus` · steps held) when the
+      swimmer leaves before success (a potential, so that dithering at the
+      edge of the zone earns nothing), plus `success_bonus` on success.
 
     ## Starting State
 
@@ -148,9 +150,10 @@ class ReachEnv(SwimmerChannelEnv):
         self.stations = np.linspace(self.x_lo + margin, self.x_hi - margin, self.n_stations) \
             if self.n_stations > 1 else np.array([0.5 * (self.x_lo + self.x_hi)])
         self.hold_count = 0
+        self._hold_prev = 0
         self.success = False
 
-    _TASK_DYNAMIC = ("hold_count", "success")
+    _TASK_DYNAMIC = ("hold_count", "_hold_prev", "success")
 
     def _task_kwargs(self) -> dict:
         return {"n_stations": self.n_stations, "hold_beats": self.hold_beats, "hold_bonus": self.hold_bonus,
@@ -163,9 +166,11 @@ class ReachEnv(SwimmerChannelEnv):
         self.target = float(self.stations[int(rng.integers(self.n_stations))])
         self.x = draw_start(rng, self.x_lo, self.x_hi, self.target, 2.0 * self.config["tolerance"])
         self.hold_count = 0
+        self._hold_prev = 0
         self.success = False
 
     def _task_update(self, x_prev):
+        self._hold_prev = self.hold_count
         if abs(self.x - self.target) <= self.config["tolerance"]:
             self.hold_count += 1
         else:
@@ -178,7 +183,10 @@ class ReachEnv(SwimmerChannelEnv):
     def _reward(self, st):
         c = self.config
         tgt = st["target_prev"]
-        bonus = (self.hold_bonus if self.hold_count > 0 else 0.0) + (self.success_bonus if self.success else 0.0)
+        # hold bonus as a potential, hold_bonus · hold_count: paid per step held,
+        # taken back in full on leaving, so hovering in and out of the zone
+        # earns nothing and only success keeps it
+        bonus = self.hold_bonus * (self.hold_count - self._hold_prev) + (self.success_bonus if self.success else 0.0)
         return {
             "reward_progress": c["w_progress"] * (abs(tgt - st["x0"]) - abs(tgt - st["x"])),
             "reward_power": -c["w_power"] * st["energy"] / self._P_ref,

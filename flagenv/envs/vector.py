@@ -217,9 +217,10 @@ class SwimmerChannelVectorEnv(VectorEnv):
         zero = np.zeros(n)
         if self.task == "reach":
             inzone = np.abs(self.x - self.target) <= tol
+            hold_prev = self.hold
             self.hold = np.where(live, np.where(inzone, self.hold + 1, 0), self.hold)
             success = live & (self.hold >= t.hold_steps)
-            bonus = np.where(live & (self.hold > 0), t.hold_bonus, 0.0) + np.where(success, t.success_bonus, 0.0)
+            bonus = t.hold_bonus * (self.hold - hold_prev) + np.where(success, t.success_bonus, 0.0)
             terminated = success
         else:
             arrived = live & (np.abs(self.x - self.target) <= tol)

@@ -46,6 +46,23 @@ def test_reach_hold_counter_resets_when_leaving():
     assert env.hold_count == 0 and obs[-1] == 0
 
 
+def test_hold_bonus_is_taken_back_on_leaving():
+    """Dithering in and out of the zone earns no bonus (potential shaping)."""
+    env = gym.make("flagenv/Reach-v0", hold_beats=1000).unwrapped
+    obs, _ = env.reset(seed=5)
+    bonus = 0.0
+    held = False
+    for _ in range(300):
+        obs, r, term, trunc, info = env.step(hover_policy(obs))
+        bonus += info["reward_bonus"]
+        held = held or env.hold_count > 0
+    assert held and bonus == pytest.approx(env.hold_bonus * env.hold_count, abs=1e-12)
+    while env.hold_count > 0:
+        obs, r, term, trunc, info = env.step(4)
+        bonus += info["reward_bonus"]
+    assert bonus == pytest.approx(0.0, abs=1e-12)
+
+
 def test_reach_docstring_sections():
     from flagenv.envs import ReachEnv, ShuttleEnv
 
