@@ -15,7 +15,7 @@ longer a proven optimum.
 Metrics per controller (mean ± 95% confidence half-width over episodes):
 
 * ``return`` -- undiscounted episode return (Student t interval);
-* ``success`` -- success rate (Wilson score interval);
+* ``success`` -- success rate, with its Wilson score interval [lo, hi];
 * ``time_to_target`` -- beats [T] until success, over the successful
   episodes only;
 * ``energy_per_distance`` -- energy dissipated in the fluid over the episode
@@ -119,7 +119,8 @@ def wilson(successes: int, n: int, z: float = 1.959964) -> dict:
     den = 1 + z * z / n
     c = (p + z * z / (2 * n)) / den
     h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return {"mean": p, "ci": h, "n": n, "lo": c - h, "hi": c + h}
+    lo, hi = min(max(0.0, c - h), p), max(min(1.0, c + h), p)  # exact at p = 0, 1 despite rounding
+    return {"mean": p, "ci": h, "n": n, "lo": lo, "hi": hi}
 
 
 def summarize(eps: list) -> dict:
@@ -210,8 +211,8 @@ def _fmt(m, digits=3, pct=False):
     if m is None or m.get("n", 1) == 0 or m["mean"] != m["mean"]:
         return "–"
     mu, ci = m["mean"], m["ci"]
-    if pct:
-        return f"{100 * mu:.0f}% ± {100 * ci:.0f}" if ci == ci else f"{100 * mu:.0f}%"
+    if pct:  # the Wilson interval is asymmetric: show its bounds
+        return f"{100 * mu:.0f}% [{100 * m['lo']:.0f}, {100 * m['hi']:.0f}]" if "lo" in m else f"{100 * mu:.0f}%"
     return f"{mu:.{digits}f} ± {ci:.{digits}f}" if ci == ci else f"{mu:.{digits}f}"
 
 

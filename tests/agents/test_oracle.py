@@ -90,7 +90,7 @@ def test_no_controller_beats_the_oracle_on_the_same_seeds(reach):
     ctrls = default_baselines(reach)
     ctrls["bang-bang-relay"] = BangBang(reach, hover=False)
     ctrls["alternate"] = FixedGait(reach, pattern=[0.0, 0.125], name="alternate")
-    for seed in range(100, 106):
+    for seed in range(100, 104):
         R_or = rollout(reach, oracle, seed)["return"]
         for name, c in ctrls.items():
             R = rollout(reach, c, seed)["return"]

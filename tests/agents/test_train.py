@@ -45,6 +45,7 @@ def _actions(agent, env_id, kw, seeds=(0, 1)):
 def test_tiny_ppo_run_saves_loads_and_resumes(tmp_path):
     out = tmp_path / "ppo"
     cfg = train("flagenv/Reach-v0", "ppo", 256, out, n_envs=2, eval_freq=128, save_freq=128, progress=False,
+                n_eval_episodes=1,
                 overrides=TINY_PPO)
     assert cfg["num_timesteps"] == 256
     for f in ("model.zip", "vecnormalize.pkl", "config.json", "eval/evaluations.npz"):
@@ -58,6 +59,7 @@ def test_tiny_ppo_run_saves_loads_and_resumes(tmp_path):
     stats = TrainedAgent(out).obs_rms.mean.copy()
     # resume continues the step count from the newest checkpoint
     cfg2 = train("flagenv/Reach-v0", "ppo", 512, out, n_envs=2, eval_freq=128, save_freq=128, progress=False,
+                 n_eval_episodes=1,
                  overrides=TINY_PPO, resume=True)
     assert cfg2["resumed_from_steps"] == 256 and cfg2["num_timesteps"] == 512
     assert json.loads((out / "config.json").read_text())["num_timesteps"] == 512
@@ -73,6 +75,7 @@ def test_resume_without_a_checkpoint_fails(tmp_path):
 def test_tiny_sac_run_on_continuous_actions(tmp_path):
     out = tmp_path / "sac"
     cfg = train("flagenv/ReachContinuous-v0", None, 100, out, eval_freq=100, save_freq=50, progress=False,
+                n_eval_episodes=1,
                 overrides=TINY_SAC)
     assert cfg["algo"] == "sac" and cfg["num_timesteps"] == 100
     a1 = _actions(TrainedAgent(out), "flagenv/ReachContinuous-v0", cfg["env_kwargs"])
@@ -80,5 +83,6 @@ def test_tiny_sac_run_on_continuous_actions(tmp_path):
     np.testing.assert_array_equal(a1, a2)
     assert np.all(np.abs(a1) <= 1)
     cfg2 = train("flagenv/ReachContinuous-v0", "sac", 150, out, eval_freq=100, save_freq=50, progress=False,
+                 n_eval_episodes=1,
                  overrides=TINY_SAC, resume=True)
     assert cfg2["num_timesteps"] == 150 and cfg2["resumed_from_steps"] == 100
