@@ -141,13 +141,18 @@ def main(argv=None):
         rows = data["sweep"][str(Fm)]
         Hx = [0.0] + [r["H"] for r in rows]
         Uy = [1.0] + [r["Ustar"] for r in rows]
-        ax.plot(Hx, Uy, "o-", label=f"Fm = {Fm:g}")
+        failed = [r["H"] for r in rows if not np.isfinite(r["Ustar"])]
+        label = f"Fm = {Fm:g}"
+        if failed:
+            label += f" ({len(failed)}/{len(rows)} stopped: near contact)" if len(failed) < len(rows) else " (all stopped: near contact)"
+        (line,) = ax.plot(Hx, Uy, "o-", label=label)
+        ax.plot(failed, [0.0] * len(failed), "x", color=line.get_color(), ms=7)
     ax.axhline(0, color="k", lw=0.6)
     ax.set_xlabel("H* = H/λ")
     ax.set_ylabel("U* = U / U_smooth")
     ax.set_title("Flexible mastigonemes, Nm = 8, A* = 0.1, L* = 1")
-    ax.legend(loc="lower left", fontsize=8)
-    ins = ax.inset_axes([0.6, 0.58, 0.36, 0.36])
+    ax.legend(loc="upper right", fontsize=7, title="x on U* = 0: run stopped", title_fontsize=7)
+    ins = ax.inset_axes([0.1, 0.1, 0.34, 0.3])
     ins.semilogx(inset_Fm, [data["inset"][str(f)]["Ustar"] for f in inset_Fm], "ks-", ms=3)
     ins.axhline(0, color="k", lw=0.5)
     ins.set_xlabel("Fm", fontsize=7)
@@ -164,8 +169,7 @@ def main(argv=None):
         axb.set_title(f"Fm = {Fm:g}" + ("" if r is not None else " (failed)"), fontsize=9)
         if r is None:
             continue
-        k = 0  # phase t = 0 of the last cycle (snapshots store t_{n+1}; index S-1 is t = 1)
-        pos = r.snapshots[-1]
+        pos = r.snapshots[-1]  # t = 0 (mod 1) of the last cycle: snapshots hold t_{n+1}
         f = FlexibleFSI(base, Fm, steps_per_cycle=S)
         rig = f.rigid_positions(0.0)
         topo = f.topo
@@ -176,10 +180,10 @@ def main(argv=None):
                 ids = topo.hair_nodes[j, side]
                 axb.plot(rig[ids, 0], rig[ids, 1], ":", color="0.6", lw=1)
                 axb.plot(pos[ids, 0], pos[ids, 1], "-", color="C0" if Fm < 1 else "C3", lw=1.5)
-        axb.annotate("", xy=(0.05 if r.U < 0 else 0.25, 0.3), xytext=(0.15, 0.3),
-                     arrowprops=dict(arrowstyle="->"))
-        axb.text(0.3, 0.28, f"U* = {r.U / U_smooth:+.2f}", fontsize=8)
-        del k
+        axb.set_title(f"Fm = {Fm:g}:  U* = {r.U / U_smooth:+.2f}, swims {'-x (not reversed)' if r.U < 0 else '+x (reversed)'}", fontsize=9)
+        x0 = 0.12
+        axb.annotate("", xy=(x0 - 0.08 if r.U < 0 else x0 + 0.08, 0.9), xytext=(x0, 0.9), xycoords="axes fraction",
+                     arrowprops=dict(arrowstyle="->", lw=1.5))
     axes[-1].set_xlabel("x/λ (body frame), t = 0; dotted: rigid hairs")
     fig.tight_layout()
     fig.savefig(args.out / "fig6b_flexible.png", dpi=150)
