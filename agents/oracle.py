@@ -7,7 +7,8 @@ deterministic control problem over the state
     s = (x [λ], H [λ], H_cmd (the last commanded level), hold count k, steps left m)
 
 and the env's own per-step reward (progress + power + switch + bonus, see
-``flagenv.envs.reach.ReachEnv``).  ``SurrogateModel`` reproduces the env's
+``flagenv.envs.reach.ReachEnv``; the hold bonus is a potential on the hold
+count, taken back when the swimmer leaves the tolerance band).  ``SurrogateModel`` reproduces the env's
 step (``SwimmerChannelEnv._advance`` and ``ReachEnv._reward``) in vectorised
 numpy, bit for bit at the same inputs (tested against the env).
 
@@ -128,9 +129,11 @@ class SurrogateModel:
         x1, H1, E = self.advance(x, H, H_cmd)
         r = self.base_reward(target, x, x1, E, H_cmd_prev, H_cmd)
         inside = np.abs(x1 - target) <= self.tol
-        hold1 = np.where(inside, np.asarray(hold) + 1, 0)
+        hold = np.asarray(hold)
+        hold1 = np.where(inside, hold + 1, 0)
         done = hold1 >= self.hold_steps
-        r = r + np.where(hold1 > 0, self.hold_bonus, 0.0) + np.where(done, self.success_bonus, 0.0)
+        # the hold bonus is a potential, hold_bonus · hold count: paid per step held, taken back on leaving
+        r = r + self.hold_bonus * (hold1 - hold) + np.where(done, self.success_bonus, 0.0)
         return x1, H1, r, hold1, done
 
 
@@ -202,7 +205,7 @@ class _TargetPlan:
         m = self.model
         a = L["a"]
         k1 = k + 1
-        out_val = self._bilinear(V0[a], L["ih"], L["fh"], L["ixf"], L["fxf"])
+        out_val = self._bilinear(V0[a], L["ih"], L["fh"], L["ixf"], L["fxf"]) - m.hold_bonus * k
         if k1 >= self.K:
             in_val = np.full_like(out_val, m.hold_bonus + m.success_bonus)
         else:

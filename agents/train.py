@@ -41,7 +41,7 @@ from pathlib import Path
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 ALGOS = ("ppo", "sac")
-ZOO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "policy_kwargs", "env_kwargs", "hold_shaping")
+ZOO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "policy_kwargs", "env_kwargs")
 
 
 # -- hyper-parameters ------------------------------------------------------
@@ -112,48 +112,14 @@ def _normalize_kwargs(normalize) -> dict | None:
 
 
 # -- environments ------------------------------------------------------------
-class HoldShaping:
-    """Potential-based reward shaping on the Reach hold count (training only).
-
-    Adds F = γ Φ(s') − Φ(s) with Φ = ``coef`` · hold_count (Φ = 0 once the
-    episode has terminated), so that leaving the tolerance band costs at
-    once what the hold had built up, instead of only the far-off success
-    bonus.  Potential-based shaping leaves the optimal policies unchanged
-    (Ng, Harada & Russell 1999).  The Monitor inside it logs the env's own,
-    unshaped reward."""
-
-    def __new__(cls, env, coef: float, gamma: float):
-        import gymnasium as gym
-
-        class _Shaped(gym.Wrapper):
-            def reset(self, **kw):
-                obs, info = self.env.reset(**kw)
-                self._phi = 0.0
-                return obs, info
-
-            def step(self, action):
-                obs, r, term, trunc, info = self.env.step(action)
-                phi = 0.0 if term else coef * float(info.get("hold_steps", 0))
-                r = float(r) + gamma * phi - self._phi
-                self._phi = phi
-                return obs, r, term, trunc, info
-
-        return _Shaped(env)
-
-
-def make_vec(env_id: str, n_envs: int, seed: int, env_kwargs: dict, monitor_dir: str | None = None,
-             hold_shaping: float = 0.0, gamma: float = 0.99):
+def make_vec(env_id: str, n_envs: int, seed: int, env_kwargs: dict, monitor_dir: str | None = None):
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     import flagenv  # noqa: F401  (registers the ids)
 
-    wrapper = None
-    if hold_shaping:
-        def wrapper(env):
-            return HoldShaping(env, float(hold_shaping), float(gamma))
     return make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=dict(env_kwargs), monitor_dir=monitor_dir,
-                        vec_env_cls=DummyVecEnv, wrapper_class=wrapper)
+                        vec_env_cls=DummyVecEnv)
 
 
 def _algo_class(algo: str):
@@ -238,8 +204,7 @@ def train(env_id: str = "flagenv/Reach-v0", algo: str | None = None, timesteps: 
     norm = _normalize_kwargs(hp["normalize"])
     t_start = time.time()
 
-    venv = make_vec(env_id, hp["n_envs"], seed, hp["env_kwargs"], monitor_dir=str(out / "monitor"),
-                    hold_shaping=hp.get("hold_shaping", 0.0), gamma=hp.get("gamma", 0.99))
+    venv = make_vec(env_id, hp["n_envs"], seed, hp["env_kwargs"], monitor_dir=str(out / "monitor"))
     eval_env = make_vec(env_id, 1, seed + 10_000, hp["env_kwargs"])
     Algo = _algo_class(algo)
     ckpt = latest_checkpoint(out) if resume else None

@@ -1,12 +1,12 @@
 # SAC hyper-parameters per env id (continuous actions), laid out like
-# rl-baselines3-zoo's hyperparams/sac.yml.  hold_bonus is off for Reach for
-# the reason given in ppo.yml (the per-step hold bonus is farmable).
+# rl-baselines3-zoo's hyperparams/sac.yml.  Not tuned or measured beyond the
+# tiny test runs.
 flagenv/ReachContinuous-v0:
   n_timesteps: 50000
   policy: MlpPolicy
   n_envs: 1
-  normalize: false
-  env_kwargs: "dict(hold_bonus=0.0)"
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  env_kwargs: "dict()"
   policy_kwargs: "dict(net_arch=[64, 64])"
   learning_rate: 0.0003
   buffer_size: 100000

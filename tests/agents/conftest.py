@@ -3,8 +3,8 @@ import pytest
 
 import flagenv  # noqa: F401
 
-# the agents' Reach configuration (agents/hyperparams/ppo.yml): hold bonus off
-REACH_KW = {"hold_bonus": 0.0}
+# the agents' Reach configuration (agents/hyperparams/ppo.yml env_kwargs): the env's defaults
+REACH_KW = {}
 
 
 @pytest.fixture

@@ -97,13 +97,12 @@ def test_no_controller_beats_the_oracle_on_the_same_seeds(reach):
             assert R <= R_or + 1e-6, (name, seed, R, R_or)
 
 
-@pytest.mark.slow
-def test_oracle_with_the_default_hold_bonus_farms_it():
-    """The env's default reward pays hold_bonus every step inside the
-    tolerance; the return-optimal policy collects it until the time limit
-    instead of ending the episode early (documented in ppo.yml)."""
-    env = gym.make("flagenv/Reach-v0")
-    oracle = ReachOracle(env)
-    ep = rollout(env, oracle, 100)
-    assert ep["steps"] == 300 and ep["return"] > 25
-    assert rollout(env, BangBang(env), 100)["return"] < ep["return"] - 10
+@pytest.mark.parametrize("hold_bonus", [0.1, 0.5])
+def test_the_hold_bonus_cannot_be_farmed(hold_bonus):
+    """The env pays the hold bonus as a potential on the hold count; the
+    return-optimal policy therefore reaches and holds (an early success),
+    instead of dithering at the band's edge until the time limit."""
+    env = gym.make("flagenv/Reach-v0", hold_bonus=hold_bonus)
+    oracle = ReachOracle(env, nx=201, nh=21)
+    ep = rollout(env, oracle, 101)
+    assert ep["success"] and ep["steps"] < 100
