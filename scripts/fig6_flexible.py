@@ -20,10 +20,18 @@ reason, never as a number.
 """
 from __future__ import annotations
 
+import os
+
+# The matrices here are small (a few hundred rows): multithreaded BLAS only
+# adds synchronisation, and on a shared machine its spinning threads make a
+# 258×258 LU ~70× slower (measured: 1.2 ms on one thread, 86 ms on two under
+# load).  One thread unless the caller says otherwise; set before numpy loads.
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
 import argparse
 import json
 import math
-import os
 import time
 from pathlib import Path
 
