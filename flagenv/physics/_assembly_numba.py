@@ -3,6 +3,12 @@
 Gauss for far pairs), fused with the scatter into G so that no (T × M × q)
 temporaries are made.  ``tests/physics/test_quadrature.py`` checks it against
 the numpy reference to round-off; ``scripts/bench_core.py`` measures both.
+
+The loop is serial on purpose.  A parallel (prange) assembly followed by a
+multi-threaded LAPACK factorisation alternates two spinning thread pools on
+the same cores; on this 2-core machine that made one phase 3-10x slower than
+the serial assembly with a single-threaded LU (measured with
+NUMBA_NUM_THREADS / OPENBLAS_NUM_THREADS, see the README's speed section).
 """
 from __future__ import annotations
 
@@ -66,7 +72,7 @@ def _gauss_sum(tx, ty, ax, ay, bx, by, le, xs, ws, panels, period, kper, regular
             out[5] += wb * kyy
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def assemble_numba(targets, target_nodes, a, b, elems, n_nodes, period,
                    x_far, w_far, x_near, w_near, x_touch, w_touch,
                    far_ratio, panel_ratio, min_ratio):
@@ -80,7 +86,7 @@ def assemble_numba(targets, target_nodes, a, b, elems, n_nodes, period,
     worst = np.full(T, np.inf)
     worst_e = np.full(T, -1)
     counts = np.zeros((T, 3), dtype=np.int64)
-    for i in nb.prange(T):
+    for i in range(T):
         buf = np.zeros(6)
         for e in range(M):
             ax = a[e, 0]

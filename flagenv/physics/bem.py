@@ -80,6 +80,26 @@ class CycleResult:
                    wall_time_s=wall_time_s, counters=counters)
 
 
+_BLAS = None
+SMALL_SYSTEM = 2000  # unknowns below which one BLAS thread factorises faster than several
+
+
+def blas_threads(n: int):
+    """Context that runs LAPACK on one thread for systems of fewer than
+    ``SMALL_SYSTEM`` unknowns, where thread start-up and spinning cost more
+    than they save (threadpoolctl; ~0.05 ms per use)."""
+    global _BLAS
+    import contextlib
+
+    if n >= SMALL_SYSTEM:
+        return contextlib.nullcontext()
+    if _BLAS is None:
+        from threadpoolctl import ThreadpoolController
+
+        _BLAS = ThreadpoolController()
+    return _BLAS.limit(limits=1, user_api="blas")
+
+
 def rigid_modes(pos: np.ndarray, mode: str, periodic: bool, center: np.ndarray):
     """(2N × n_r) matrix of rigid-body velocity modes at node positions."""
     n = pos.shape[0]
@@ -172,7 +192,8 @@ class RigidBEM:
     def _factorise(self, t: float, pos: np.ndarray):
         S, R, Mb = self.system(pos)
         try:
-            lu = sla.lu_factor(S, check_finite=True)
+            with blas_threads(S.shape[0]):
+                lu = sla.lu_factor(S, check_finite=True)
         except (ValueError, np.linalg.LinAlgError) as exc:
             raise SolverError(f"LU factorisation failed at t={t}: {exc}", t=t, params=self.params) from exc
         self.nlu += 1
