@@ -123,6 +123,16 @@ def main(argv=None) -> int:
         s_bem = results["bem"]["controllers"]["ppo"]["score"]["mean"]
         checks[f"|score(bem) - score(surrogate)| <= {TARGET_GAP}"] = (abs(s_bem - s_sur) <= TARGET_GAP,
                                                                       f"{s_bem - s_sur:+.3f}")
+    # the oracle is the optimum at the surrogate: no controller may beat it on any episode
+    raw = sur["episodes_raw"]
+    if "oracle" in raw and fids[0] == "surrogate":
+        R_or = [e["return"] for e in raw["oracle"]]
+        beaten = [(n, e["seed"], e["return"] - R_or[i]) for n, eps in raw.items() if n != "oracle"
+                  for i, e in enumerate(eps) if e["return"] > R_or[i] + 1e-6]
+        worst = max((d for *_, d in beaten), default=0.0)
+        checks["no controller beats the oracle on any surrogate episode"] = (
+            not beaten, f"{len(beaten)} of {sum(len(v) for n, v in raw.items() if n != 'oracle')} episodes"
+            + (f" (by up to {worst:.4f})" if beaten else ""))
     stiff = stiffness_status()
     load1 = os.getloadavg()
 
