@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
+import stable_baselines3  # noqa: E402,F401  (the rl extra; CI installs it)
 
 from agents.evaluate import make_env  # noqa: E402
 from agents.train import TrainedAgent, latest_checkpoint, load_hyperparams, parse_value, train  # noqa: E402

@@ -26,7 +26,7 @@ def test_render_without_mode_warns():
 
 
 def test_record_video_wrapper(tmp_path):
-    pytest.importorskip("moviepy")
+    import moviepy  # noqa: F401  (RecordVideo's encoder; in the test extra)
     env = gym.wrappers.RecordVideo(gym.make("flagenv/Reach-v0", render_mode="rgb_array"), str(tmp_path))
     env.reset(seed=0)
     for _ in range(5):
