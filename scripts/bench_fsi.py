@@ -64,8 +64,8 @@ def stability_table(max_cycles=3):
         ("Fm=1e3", base, 1e3, 32),
         ("steps=8", base, 1.0, 8),
         ("steps=400", base, 1.0, 400),
-        ("H*=0.3", base.replace(H=0.3), 1.0, 32),
-        ("Nm=32", base.replace(Nm=32), 1.0, 32),
+        ("H*=0.3", base.replace(H=0.3, n_per_hair=4), 1.0, 32),
+        ("Nm=32", base.replace(Nm=32, n_per_hair=8), 1.0, 32),
         ("A*=0.2", base.replace(A=0.2), 1.0, 32),
     ]
     print(f"| case | outcome | U [λ/T] | cycles | Newton max | substeps | wall [s] |")

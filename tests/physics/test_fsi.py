@@ -187,30 +187,42 @@ def test_floppy_hairs_do_not_reverse(Fm):
 
 @pytest.mark.slow
 def test_very_floppy_hairs_do_not_reverse_or_report_contact():
-    """Fm = 10: the hairs fold towards the flagellum over several cycles.
-    Either the run settles with U < 0, or it stops with NearContactError once
-    a folded hair comes closer to an element than the quadrature can
-    integrate (known limitation: no contact/lubrication model below that
-    gap); it must never return a reversed or non-finite U."""
+    """Fm = 10: the hairs fold towards the flagellum and keep creeping for
+    tens of cycles (measured at the default resolution: U per cycle −0.038,
+    −0.018, −0.014, −0.018, … −0.040 after 10, still changing by 2e-4 λ/T per
+    cycle after 30), so the cycle-to-cycle rule is not met in a test's time.
+    Every cycle must be finite and not reversed, or the run stops with
+    NearContactError once a folded hair comes closer to an element than the
+    quadrature can integrate (known limitation: no contact/lubrication model
+    below that gap, seen on the coarse mesh at 32 steps per cycle)."""
     try:
-        res = FlexibleFSI(REF, 10.0).cycle()
+        res = FlexibleFSI(REF, 10.0, max_cycles=10, strict=False).cycle()
     except NearContactError as exc:
         assert "FSI step to t=" in str(exc)
         return
-    assert res.converged and np.isfinite(res.U) and res.U < 0, res.U_cycles
+    assert np.all(np.isfinite(res.U_cycles)) and np.all(res.U_cycles < 0), res.U_cycles
+    assert res.tip_deflection_mean > 0.5 * REF.H  # folded
 
 
 @pytest.mark.slow
 def test_isolated_hair_deforms_far_less():
     """Paper, Fig. 6 discussion: one mastigoneme pair alone in still fluid,
     driven by the same root displacement and basal angle, deforms far less
-    than the hairs on the beating flagellum.  'Deformation' is the cycle-mean
-    tip displacement from the rigid shape in the root's frame (the persistent
-    deformed configuration of Fig. 6b), largest over the hairs."""
-    Fm = 2.0
-    on = FlexibleFSI(REF, Fm).cycle()
-    iso = FlexibleFSI(REF, Fm, isolate_hair=REF.n_hairs // 2).cycle()
-    assert iso.converged and on.converged
+    than the floppy hairs on the beating flagellum of Fig. 6b.
+    'Deformation' is the cycle-mean tip displacement from the rigid shape in
+    the root's frame (the persistent deformed configuration of Fig. 6b),
+    largest over the hairs, after the same 6 cycles from straight hairs.
+
+    Measured (default resolution, 64 steps): Fm = 10: isolated 0.026 λ,
+    on the flagellum 0.122 λ (ratio 0.21).  The observation does NOT hold
+    at Fm = 2 (0.011 against 0.019, ratio 0.57), nor for the largest
+    instantaneous deflection (Fm = 10: 0.091 against 0.136); see the report
+    of issue 3."""
+    Fm = 10.0
+    kw = dict(min_cycles=6, max_cycles=6, strict=False)
+    on = FlexibleFSI(REF, Fm, **kw).cycle()
+    iso = FlexibleFSI(REF, Fm, isolate_hair=REF.n_hairs // 2, **kw).cycle()
+    assert np.isfinite(iso.tip_deflection_mean) and np.isfinite(on.tip_deflection_mean)
     assert iso.tip_deflection_mean < ref.ISOLATED_RATIO_MAX * on.tip_deflection_mean, (
         iso.tip_deflection_mean,
         on.tip_deflection_mean,
@@ -240,8 +252,9 @@ STABILITY_CASES = [
     ("Fm=1e3", COARSE, 1e3, 32),
     ("S=8", COARSE, 1.0, 8),
     ("S=400", COARSE, 1.0, 400),
-    ("H*=0.3", COARSE.replace(H=0.3), 1.0, 32),
-    ("Nm=32", COARSE.replace(Nm=32), 1.0, 32),
+    # (hair elements may not be longer than the hair spacing: params rule)
+    ("H*=0.3", COARSE.replace(H=0.3, n_per_hair=4), 1.0, 32),
+    ("Nm=32", COARSE.replace(Nm=32, n_per_hair=8), 1.0, 32),
     ("A*=0.2", COARSE.replace(A=0.2), 1.0, 32),
 ]
 
