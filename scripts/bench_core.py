@@ -19,6 +19,7 @@ import scipy.linalg as sla
 
 from _common import ROOT  # noqa: F401  (puts the repo on sys.path)
 from flagenv.physics import RigidBEM, SwimmerParams
+from flagenv.physics.bem import blas_threads
 from flagenv.physics.geometry import body_state
 
 
@@ -38,19 +39,23 @@ def main():
     rows = []
     for domain in ("finite", "periodic"):
         p = SwimmerParams(A=0.05, L=1.0, H=0.125, Nm=16, domain=domain)
-        s = RigidBEM(p)
+        s = RigidBEM(p, cache_phases=False)  # every timed phase assembles and factorises
         s.solve_phase(0.1)  # compile / warm up
-        ts = iter(np.linspace(0, 1, args.repeats * 4))
+        ts = iter(np.random.default_rng(0).uniform(0, 1, args.repeats * 4))
         pos, _ = body_state(p, s.topo, 0.1)
         S, _, _ = s.system(pos)
         t_phase = median_time(lambda: s.solve_phase(float(next(ts))), args.repeats)
         t_asm = median_time(lambda: s.single_layer(pos), args.repeats)
-        t_lu = median_time(lambda: sla.lu_factor(S, check_finite=False), args.repeats)
+        def lu():
+            with blas_threads(S.shape[0]):  # the same threading the solver uses
+                sla.lu_factor(S, check_finite=False)
+
+        t_lu = median_time(lu, args.repeats)
         s_np = RigidBEM(p, backend="numpy")
         t_np = median_time(lambda: s_np.single_layer(pos), max(5, args.repeats // 20))
         rows.append((domain, S.shape[0], t_phase, t_asm, t_np, t_lu))
     print(f"reference scene: L*=1, Nm=16, H*=1/8, A*=0.05, n/λ=64, n/hair=4  "
-          f"(cores: {os.cpu_count()}, NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS', 'default')})")
+          f"(cores: {os.cpu_count()}, load average {os.getloadavg()[0]:.2f})")
     print("| domain | unknowns | phase (ms) | assembly, numba (ms) | assembly, numpy (ms) | bare LU (ms) | phase / LU |")
     print("|---|---|---|---|---|---|---|")
     for d, n, tp, ta, tn, tl in rows:
