@@ -199,7 +199,10 @@ def compare(env_id: str, controllers: dict, fidelity: str = "surrogate", episode
     if "random" in raw and "oracle" in raw:
         for name, eps in raw.items():
             out["controllers"][name]["score"] = score_with_ci(eps, raw["random"], raw["oracle"])
-    diag = env.unwrapped.backend.diagnostics()
+    u = env.unwrapped
+    diag = dict(u.backend.diagnostics()) if hasattr(u.backend, "diagnostics") else {}
+    if hasattr(u, "solver_stats"):  # cycles solved, cache hits, solver wall time over the env's life
+        diag.update(u.solver_stats())
     out["solver"] = {k: v for k, v in diag.items() if isinstance(v, (int, float, str, type(None)))}
     env.close()
     out["episodes_raw"] = raw

@@ -112,7 +112,7 @@ def return_bars(results: dict, path):
     plt = _plt()
     fids = list(results)
     names = list(results[fids[0]]["controllers"])
-    fig, ax = plt.subplots(figsize=(1.1 * len(names) * max(1, len(fids)) * 0.6 + 2, 3.6))
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(names) + 2), 3.6))
     w = 0.8 / len(fids)
     for i, fid in enumerate(fids):
         c = results[fid]["controllers"]
