@@ -148,12 +148,13 @@ def assemble(f, K, dofs, ndof):
     """Scatter element forces (m, 6) and tangents (m, 6, 6) into a global
     vector (ndof,) and dense matrix (ndof, ndof).  ``dofs`` (m, 6) holds the
     global index of each element dof, or -1 for a prescribed (clamped) dof,
-    whose rows and columns are dropped."""
-    F = np.zeros(ndof + 1)
-    Kg = np.zeros((ndof + 1, ndof + 1))
+    whose rows and columns are dropped.  (np.bincount on flattened indices:
+    several times faster than np.add.at.)"""
+    n1 = ndof + 1
     idx = np.where(dofs < 0, ndof, dofs)
-    np.add.at(F, idx, f)
-    np.add.at(Kg, (idx[:, :, None], idx[:, None, :]), K)
+    F = np.bincount(idx.ravel(), weights=np.asarray(f).ravel(), minlength=n1)
+    flat = (idx[:, :, None] * n1 + idx[:, None, :]).ravel()
+    Kg = np.bincount(flat, weights=np.asarray(K).ravel(), minlength=n1 * n1).reshape(n1, n1)
     return F[:ndof], Kg[:ndof, :ndof]
 
 

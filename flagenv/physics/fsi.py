@@ -68,8 +68,10 @@ changing (a fully implicit backward Euler, several times dearer).
 Newton.  Each iteration solves the condensed system with the consistent
 tangent, then backtracks (halving, Armijo on the residual 2-norm with
 moments divided by H) because the axial stiffness makes the Newton model of
-a large rotation poor.  Converged when the largest update is below
-``newton_tol`` (hair positions measured in H, angles in rad) and the residual
+a large rotation poor.  Converged when the largest update, or the next one
+predicted from quadratic convergence (u_k³/u_{k-1}², after a full step), is
+below ``newton_tol`` (resp. a tenth of it) (hair positions measured in H,
+angles in rad) and the residual
 is below ``newton_tol`` times the step's fluid force plus the round-off floor
 of the internal forces (~16 eps (EA + EI/l0²)); an update at machine
 precision (< 1e-13) with a relative residual below 1e-6 also counts
@@ -349,7 +351,28 @@ class FlexibleFSI:
         I, Jx = I.ravel(), Jx.ravel()
         keep = (Jx < n_fe) | (Jx > I)
         share = (E[I, 0] == E[Jx, 0]) | (E[I, 0] == E[Jx, 1]) | (E[I, 1] == E[Jx, 0]) | (E[I, 1] == E[Jx, 1])
-        self._pairs = (I[keep & ~share], Jx[keep & ~share])
+        I, Jx = I[keep & ~share], Jx[keep & ~share]
+        # only pairs that can touch: in the body frame a flagellum point sits
+        # at x = X, and a hair point within H (1 + 5 % for stretch) of its
+        # root, so |Δx| between the two elements' reach must be ≤ their sum
+        Xn = np.zeros(topo.n_nodes)
+        Xn[topo.flag_nodes] = topo.X
+        reach = np.zeros(topo.n_nodes)
+        for jh in range(hn.shape[0]):
+            Xn[hn[jh, :, 1:]] = topo.hair_X[jh]
+            reach[hn[jh, :, 1:]] = 1.05 * params.H
+        Xa, Xb = Xn[E[:, 0]], Xn[E[:, 1]] + topo.elem_shift[:, 0]
+        lo = np.minimum(Xa, Xb) - np.maximum(reach[E[:, 0]], reach[E[:, 1]])
+        hi_ = np.maximum(Xa, Xb) + np.maximum(reach[E[:, 0]], reach[E[:, 1]])
+        gap = np.maximum(lo[I] - hi_[Jx], lo[Jx] - hi_[I])
+        if topo.period is not None:
+            per = topo.period
+            mi, mj = 0.5 * (lo[I] + hi_[I]), 0.5 * (lo[Jx] + hi_[Jx])
+            d = np.abs(mi - mj)
+            d = np.minimum(d, per - np.mod(d, per))
+            gap = d - 0.5 * (hi_[I] - lo[I]) - 0.5 * (hi_[Jx] - lo[Jx])
+        near = gap <= 1e-9
+        self._pairs = (I[near], Jx[near])
         eps = np.finfo(float).eps
         self._res_floor = 16.0 * eps * (self.EA + self.EI / self.l0.min() ** 2)  # [μλ/T]
         self.nassemble = 0
@@ -619,6 +642,7 @@ class FlexibleFSI:
             return float(np.linalg.norm(r))
 
         pos, res, Kt, fluid_h = evaluate(dxh, theta, xi)
+        last_alpha = 1.0
         for it in range(1, self.newton_max_iter + 1):
             # residual tolerance: relative to the fluid load, plus the
             # round-off floor of the internal force (an axial force EA·ε
@@ -627,13 +651,16 @@ class FlexibleFSI:
             floor = self._res_floor + 16.0 * _EPS * (absS[0] * np.abs(dxh).max() + absS[1] * np.abs(xi).max(initial=0.0) + absS[2])
             rabs = np.abs(res).max()
             hist_res.append(rabs / fscale)
-            if it > 1 and hist_upd[-1] < self.newton_tol:
+            # the next update, predicted from quadratic convergence
+            # (u_{k+1} ≈ C u_k², C ≈ u_k / u_{k-1}²), saves the confirming solve
+            pred = hist_upd[-1] ** 3 / hist_upd[-2] ** 2 if len(hist_upd) >= 2 and hist_upd[-2] > 0 and last_alpha == 1.0 else np.inf
+            if it > 1 and (hist_upd[-1] < self.newton_tol or pred < 0.1 * self.newton_tol):
                 if rabs <= self.newton_tol * fscale + floor:
                     converged = True
                     break
                 # round-off limited: the update is at machine precision and
                 # the residual, though above the floor estimate, is small
-                if hist_upd[-1] < ROUNDOFF_UPDATE and rabs <= ROUNDOFF_RESIDUAL * fscale:
+                if max(hist_upd[-1], pred if np.isfinite(pred) else 0.0) < ROUNDOFF_UPDATE and rabs <= ROUNDOFF_RESIDUAL * fscale:
                     converged = True
                     break
             J = Jfluid.copy()
@@ -663,6 +690,7 @@ class FlexibleFSI:
                 alpha *= 0.5
             dxh, theta, xi = trial
             pos, res, Kt, fluid_h = out
+            last_alpha = alpha
             dd = alpha * dw[:nd].reshape(-1, 3)
             hist_upd.append(max(np.abs(dd[:, :2]).max() / H, np.abs(dd[:, 2]).max()))
         if not converged:
