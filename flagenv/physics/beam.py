@@ -123,17 +123,20 @@ def element_state(p1, p2, th1, th2, l0, beta0, th10, th20, EA, EI):
     Kq[:, 2, 1] += 2.0 * kb - geo
     Kq[:, 2, 2] += 4.0 * kb + 4.0 * geo
 
-    zero = np.zeros(m)
-    one = np.ones(m)
-    r = np.stack([-c, -s, zero, c, s, zero], axis=1)  # ∂u/∂d = ∂l/∂d
-    z = np.stack([s, -c, zero, -s, c, zero], axis=1)  # l ∂β/∂d
-    e3 = np.stack([zero, zero, one, zero, zero, zero], axis=1)
-    e6 = np.stack([zero, zero, zero, zero, zero, one], axis=1)
+    r = np.zeros((m, 6))  # ∂u/∂d = ∂l/∂d
+    r[:, 0], r[:, 1], r[:, 3], r[:, 4] = -c, -s, c, s
+    z = np.zeros((m, 6))  # l ∂β/∂d
+    z[:, 0], z[:, 1], z[:, 3], z[:, 4] = s, -c, -s, c
     zl = z / l[:, None]
-    B = np.stack([r, e3 - zl, e6 - zl], axis=1)  # (m, 3, 6) = ∂q/∂d
-
-    f = np.einsum("mij,mi->mj", B, fq)
-    K = np.einsum("mai,mab,mbj->mij", B, Kq, B)
+    B = np.empty((m, 3, 6))  # ∂q/∂d
+    B[:, 0] = r
+    B[:, 1] = -zl
+    B[:, 2] = -zl
+    B[:, 1, 2] += 1.0
+    B[:, 2, 5] += 1.0
+    BT = np.swapaxes(B, 1, 2)
+    f = (BT @ fq[:, :, None])[:, :, 0]
+    K = BT @ Kq @ B
     # second derivatives of q: ∂²u/∂d² = z zᵀ/l, ∂²β/∂d² = -(r zᵀ + z rᵀ)/l²,
     # so ∂²φ_i/∂d² = +(r zᵀ + z rᵀ)/l²
     zz = z[:, :, None] * z[:, None, :]
