@@ -57,7 +57,8 @@ def cmd_evaluate(args) -> int:
     try:
         r = evaluate_model(args.model, fidelities=fids or ["surrogate"], episodes=args.episodes, out=args.out,
                            baselines=not args.no_baselines, oracle=not args.no_oracle, fsi_Fm=args.fsi_Fm,
-                           fsi_episodes=args.fsi_episodes, progress=not args.quiet, env_kwargs=kw or None)
+                           fsi_episodes=args.fsi_episodes, fsi_hair_quantum=args.fsi_hair_quantum,
+                           progress=not args.quiet, env_kwargs=kw or None)
     except FileNotFoundError as exc:
         raise ValueError(str(exc)) from None
     print(r["markdown"])
@@ -93,10 +94,14 @@ def register(sub) -> None:
     e = sub.add_parser("evaluate", help="evaluate a trained run against the baselines and the oracle")
     e.add_argument("--model", required=True, help="run directory (or its model.zip)")
     e.add_argument("--fidelity", action="append", default=[],
-                   help="surrogate (default), rft, bem, fsi; repeat or comma-separate for a transfer table")
+                   help="surrogate (default), rft, bem, fsi; repeat or comma-separate; the surrogate is always "
+                   "evaluated too, as the reference of the transfer gap")
     e.add_argument("--episodes", type=int, default=50, help="episodes per controller (default 50)")
     e.add_argument("--fsi-Fm", type=float, default=0.05, help="flexibility number at fidelity fsi (default 0.05)")
     e.add_argument("--fsi-episodes", type=int, default=2, help="episodes at fidelity fsi (default 2)")
+    e.add_argument("--fsi-hair-quantum", type=float, default=0.03125,
+                   help="at fsi, solve the flexible cycle only at multiples of this height [λ] (default 0.03125: "
+                        "the 5 discrete levels; one FSI cycle takes minutes)")
     e.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
                    help="override an env argument of the run (JSON value), repeatable")
     e.add_argument("--no-baselines", action="store_true", help="evaluate the model alone")

@@ -175,17 +175,22 @@ def controllers_for(env_id: str, env_kwargs: dict, model=None, oracle: bool = Tr
 
 def compare(env_id: str, controllers: dict, fidelity: str = "surrogate", episodes: int = 50,
             env_kwargs: dict | None = None, seed0: int = EVAL_SEED0, record: int = 3, fsi_Fm: float | None = None,
-            progress: bool = True) -> dict:
-    """Run every controller on the same ``episodes`` seeds at ``fidelity``."""
+            fsi_hair_quantum: float | None = None, progress: bool = True) -> dict:
+    """Run every controller on the same ``episodes`` seeds at ``fidelity``.
+    At ``fsi``, ``fsi_hair_quantum`` [λ] sets the spacing of the hair heights
+    whose flexible cycle is solved (each is a full FSI solve, minutes)."""
     from tqdm import tqdm
 
     extra = {"Fm": fsi_Fm} if fidelity == "fsi" else {}
+    if fidelity == "fsi" and fsi_hair_quantum is not None:
+        extra["hair_quantum"] = fsi_hair_quantum
     env = make_env(env_id, fidelity, env_kwargs, **extra)
     seeds = [seed0 + i for i in range(episodes)]
     out = {"env_id": env_id, "fidelity": fidelity, "episodes": episodes, "seeds": [seeds[0], seeds[-1]],
            "env_kwargs": dict(env_kwargs or {}), "controllers": {}, "wall_s": {}}
     if extra:
         out["Fm"] = fsi_Fm
+        out["fsi_env_kwargs"] = dict(extra)
     bar = tqdm(total=episodes * len(controllers), desc=f"evaluate@{fidelity}", disable=not progress,
                mininterval=1.0)
     raw = {}
@@ -233,19 +238,26 @@ def markdown_table(result: dict) -> str:
 
 
 def transfer_table(results: dict, agent: str) -> str:
-    """Score of ``agent`` per fidelity, and its gap to the surrogate score."""
-    base = results.get("surrogate", {}).get("controllers", {}).get(agent, {}).get("score", {}).get("mean")
-    lines = [f"| fidelity | {agent} return | {agent} normalised score | gap to surrogate | success |",
-             "|---|---|---|---|---|"]
+    """Score of ``agent`` per fidelity, and its gap to the surrogate score on
+    the same seeds (a fidelity run on fewer episodes, such as fsi, is compared
+    with the surrogate's first episodes)."""
+    sur = results.get("surrogate")
+    lines = [f"| fidelity | episodes | {agent} return | {agent} normalised score | surrogate score, same seeds "
+             f"| gap | success |", "|---|---|---|---|---|---|---|"]
     for fid, r in results.items():
         s = r["controllers"].get(agent)
         if s is None:
             continue
         sc = s.get("score", {}).get("mean")
+        base = None
+        if sur is not None and "episodes_raw" in sur and {agent, "random", "oracle"} <= set(sur["episodes_raw"]):
+            n = r["episodes"]
+            raw = sur["episodes_raw"]
+            base = score_with_ci(raw[agent][:n], raw["random"][:n], raw["oracle"][:n])["mean"]
         gap = (sc - base) if (sc is not None and base is not None) else None
-        lines.append(f"| {fid}{' (Fm=%g)' % r['Fm'] if 'Fm' in r else ''} | {_fmt(s['return'])} | "
-                     f"{_fmt(s.get('score'))} | {'–' if gap is None else f'{gap:+.3f}'} | "
-                     f"{_fmt(s['success'], pct=True)} |")
+        lines.append(f"| {fid}{' (Fm=%g)' % r['Fm'] if 'Fm' in r else ''} | {r['episodes']} | {_fmt(s['return'])} | "
+                     f"{_fmt(s.get('score'))} | {'–' if base is None else f'{base:.3f}'} | "
+                     f"{'–' if gap is None else f'{gap:+.3f}'} | {_fmt(s['success'], pct=True)} |")
     return "\n".join(lines)
 
 
@@ -259,8 +271,10 @@ def strip_raw(result: dict, keep_traj: bool = False) -> dict:
 
 def evaluate_model(model_path, fidelities=("surrogate",), episodes: int = 50, out: str | None = None,
                    baselines: bool = True, oracle: bool = True, fsi_Fm: float = 0.05, fsi_episodes: int = 2,
-                   progress: bool = True, env_kwargs: dict | None = None) -> dict:
-    """Evaluate a trained run against the baselines and the oracle at each fidelity;
+                   fsi_hair_quantum: float | None = 0.03125, progress: bool = True,
+                   env_kwargs: dict | None = None) -> dict:
+    """Evaluate a trained run against the baselines and the oracle at each fidelity
+    (the surrogate is always included: it is the reference of the transfer gap);
     writes ``evaluation.json`` and ``evaluation.md`` into ``out`` (default: the run)."""
     from .train import TrainedAgent
 
@@ -273,10 +287,14 @@ def evaluate_model(model_path, fidelities=("surrogate",), episodes: int = 50, ou
         ctrls = controllers_for(env_id, kw, model=agent, oracle=oracle)
     else:
         ctrls = {agent.name: agent}
+    fidelities = list(fidelities)
+    if fidelities and "surrogate" not in fidelities:
+        fidelities.insert(0, "surrogate")  # the reference of the transfer gap (trained on the surrogate)
     results = {}
     for fid in fidelities:
         n = fsi_episodes if fid == "fsi" else episodes
-        results[fid] = compare(env_id, ctrls, fid, n, kw, fsi_Fm=fsi_Fm, progress=progress)
+        results[fid] = compare(env_id, ctrls, fid, n, kw, fsi_Fm=fsi_Fm, fsi_hair_quantum=fsi_hair_quantum,
+                               progress=progress)
     report = "\n\n".join(markdown_table(r) for r in results.values())
     if len(results) > 1:
         report += "\n\nTransfer (trained on the surrogate):\n\n" + transfer_table(results, agent.name)

@@ -54,6 +54,8 @@ def main(argv=None) -> int:
     ap.add_argument("--fidelities", default="surrogate,rft,bem")
     ap.add_argument("--fsi-episodes", type=int, default=0, help="episodes at fidelity fsi (default 0: skipped)")
     ap.add_argument("--fsi-Fm", type=float, default=0.05)
+    ap.add_argument("--fsi-hair-quantum", type=float, default=0.03125,
+                    help="at fsi, heights [λ] whose flexible cycle is solved (default: the 5 levels)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--reuse", action="store_true", help="reuse the model in --out instead of training")
     ap.add_argument("--quiet", action="store_true")
@@ -96,7 +98,8 @@ def main(argv=None) -> int:
         t0 = time.time()
         n = a.fsi_episodes if fid == "fsi" else a.episodes
         log(f"evaluating {len(ctrls)} controllers x {n} episodes at {fid}")
-        results[fid] = compare(ENV_ID, ctrls, fid, n, kw, fsi_Fm=a.fsi_Fm, progress=not a.quiet)
+        results[fid] = compare(ENV_ID, ctrls, fid, n, kw, fsi_Fm=a.fsi_Fm, fsi_hair_quantum=a.fsi_hair_quantum,
+                               progress=not a.quiet)
         wall[f"evaluate_{fid}"] = time.time() - t0
 
     # 3. figures
@@ -149,8 +152,8 @@ def main(argv=None) -> int:
            "The oracle plans on the surrogate; at the other fidelities it is the surrogate's plan in closed loop, "
            "so their normalised scores use that plan as the reference.", ""]
     if "fsi" not in results:
-        md += ["fsi: not run by default (each hair state's flexible cycle is a full FSI solve; "
-               "`--fsi-episodes N --fsi-Fm 0.05` runs it).", ""]
+        md += ["fsi: not run by default (each hair height's flexible cycle is a full FSI solve, minutes each; "
+               "`--fsi-episodes 2 --fsi-Fm 0.05` runs it on the 5 levels' heights).", ""]
     md += ["## Targets", "", "| target | met | value |", "|---|---|---|"]
     md += [f"| {k} | {'yes' if ok else 'NO'} | {v} |" for k, (ok, v) in checks.items()]
     md += ["", f"Stiffness mode: {stiff}", "",

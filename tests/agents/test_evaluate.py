@@ -58,3 +58,5 @@ def test_compare_uses_the_same_seeds_for_every_controller():
     md = markdown_table(r)
     assert "| bang-bang |" in md and "surrogate" in md
     assert "+0.000" in transfer_table({"surrogate": r}, "bang-bang")
+    short = dict(r, episodes=2)
+    assert "| rft | 2 |" in transfer_table({"surrogate": r, "rft": short}, "bang-bang")
