@@ -281,6 +281,8 @@ class FlexibleFSI:
                 f"FlexibleFSI needs mastigonemes (H > 0 and Nm > 0), got H={params.H}, Nm={params.Nm}; "
                 "use RigidBEM for a smooth flagellum"
             )
+        if isinstance(Fm, (int, float, np.floating, np.integer)) and not isinstance(Fm, bool) and Fm == 0:
+            raise ValueError("Fm=0 means rigid mastigonemes: use RigidBEM (the FSI needs 0 < Fm <= 1e6)")
         self.Fm = _check_number("Fm", Fm, FM_MIN, FM_MAX)
         self.steps_per_cycle = _check_int("steps_per_cycle", steps_per_cycle, 2, 100000)
         self.thickness_ratio = _check_number("thickness_ratio", thickness_ratio, 1e-4, 0.5)
