@@ -538,7 +538,7 @@ class FlexibleFSI:
         its_total = 0
         outer = 1 if self.fluid_geometry == "predictor" else self.implicit_max_iter
         for k_outer in range(outer):
-            pos, theta, trac, xi, its = self._solve_step(t_new, dt, pos_geo, pos, theta)
+            pos, theta, trac, xi, its, R, Mb = self._solve_step(t_new, dt, pos_geo, pos, theta)
             its_total += its
             if self.fluid_geometry == "predictor":
                 break
@@ -565,9 +565,7 @@ class FlexibleFSI:
         lu_trac, xi = trac, xi
         # power and lab-frame velocity
         u = ((pos - self.pos) / dt).ravel()
-        R = self._modes(pos_geo)
-        Mb = mass_matrix(self.topo, pos_geo)
-        u_lab = u + R @ xi
+        u_lab = u + R @ xi  # R, M: at the fluid geometry of the last solve
         power = float(lu_trac @ self._mkron(Mb, u_lab))
         self._prev = self._root_relative(self.pos, self.theta, self.t)
         self._prev_dt = dt
@@ -581,7 +579,8 @@ class FlexibleFSI:
 
     def _solve_step(self, t_new, dt, pos_geo, pos0, theta0):
         """Newton solve of the step to t_new = t + dt with the fluid geometry
-        frozen at pos_geo.  Returns (pos, theta, traction (2N,), ξ, iterations)."""
+        frozen at pos_geo.  Returns (pos, theta, traction (2N,), ξ, iterations,
+        rigid modes R, mass matrix M at pos_geo)."""
         topo = self.topo
         lu, R, Mb = self._fluid(pos_geo, t_new)
         nr = R.shape[1]
@@ -715,7 +714,7 @@ class FlexibleFSI:
         trac = W @ w
         if not (np.all(np.isfinite(trac)) and np.all(np.isfinite(pos)) and np.all(np.isfinite(theta))):
             raise SolverError(f"non-finite FSI state at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
-        return pos, theta, trac, xi, its
+        return pos, theta, trac, xi, its, R, Mb
 
     # -- cycles --------------------------------------------------------------
     def tip_displacement(self) -> np.ndarray:
