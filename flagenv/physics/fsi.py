@@ -54,8 +54,12 @@ extrapolated linearly from t_{n-1} and t_n and placed on the root's frame at
 t_{n+1}.  The paper evaluates K_D at the start-of-step configuration ("K_D^t",
 Eq. (A13)); the predictor costs the same, is exact for rigid hairs (Fm → 0),
 so the rigid limit reproduces ``RigidBEM`` on the same geometry, and for
-flexible hairs leaves an O(Δt²) geometry error, below backward Euler's own
-O(Δt).  (Carrying the last shape rigidly, ``extrapolate=False``, leaves O(Δt)
+flexible hairs leaves an O(Δt²) geometry error.  Its constant is not small:
+measured at Fm = 1 (coarse mesh) the predictor's U differs from the fully
+implicit one by 9.0e-4, 2.2e-4, 5.3e-5 λ/T at 32, 64, 128 steps per cycle
+(order 2), while the implicit scheme's own increments are 3.2e-4, 1.5e-4
+(order 1), so at 32–128 steps the two errors are of the same size and the
+default scheme's observed Δt order lies between 1 and 2 (~1.5).  (Carrying the last shape rigidly, ``extrapolate=False``, leaves O(Δt)
 and at 32 steps per cycle lets floppy hairs (Fm = 2) fold over onto the
 flagellum within ~10 cycles, which neither 64 steps nor the implicit geometry
 do: a lag instability, not physics.)  Why not per Newton iteration: the G

@@ -283,3 +283,24 @@ def test_stability_extremes_finite_or_clear_error(label, p, Fm, S):
     else:
         msg = str(out)
         assert len(msg) > 20 and ("t=" in msg or "T" in msg), msg
+
+
+@pytest.mark.slow
+def test_predictor_geometry_error_is_second_order():
+    """G built once per step at the extrapolated configuration ("predictor")
+    against the fully implicit geometry (G rebuilt until the configuration
+    settles).  Their difference in U falls at second order in Δt, while the
+    implicit scheme itself converges at first order (backward Euler).
+    Measured (coarse mesh, Fm = 1), steps 32 / 64 / 128:
+    predictor 0.010918 / 0.011924 / 0.012242, implicit 0.011821 / 0.012141 /
+    0.012295: differences 9.0e-4, 2.2e-4, 5.3e-5 (ratio 4.1); implicit
+    increments 3.2e-4, 1.5e-4 (ratio 2.1)."""
+    Fm = 1.0
+    kw = dict(cycle_atol=1e-6)
+    pred = [FlexibleFSI(COARSE, Fm, steps_per_cycle=S, **kw).cycle().U for S in (32, 64)]
+    impl = [FlexibleFSI(COARSE, Fm, steps_per_cycle=S, fluid_geometry="implicit", **kw).cycle().U for S in (32, 64, 128)]
+    ratio_geo = abs(pred[0] - impl[0]) / abs(pred[1] - impl[1])
+    order_geo = math.log2(ratio_geo)
+    order_be = math.log2(abs(impl[0] - impl[1]) / abs(impl[1] - impl[2]))
+    assert order_geo > 1.7, (pred, impl, order_geo)
+    assert ref.ORDER_DT_MIN < order_be < 1.3, (impl, order_be)
