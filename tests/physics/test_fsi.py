@@ -70,6 +70,19 @@ def test_rigidity_from_Fm():
     assert bending_rigidity(COARSE, 2.0) == pytest.approx(f.EI / 4, rel=1e-14)
 
 
+def test_result_interface_and_snapshots():
+    """The CycleResult fields of RigidBEM plus the FSI's record (issue 3 JSON:
+    Fm, cycles, converged, newton_iterations_max, steps_per_cycle)."""
+    res = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16, max_cycles=2, strict=False).cycle(keep_snapshots=True)
+    d = res.as_dict()
+    for k in ("U", "V", "Omega", "power", "Fm", "cycles", "converged", "newton_iterations_max", "steps_per_cycle"):
+        assert k in d
+    assert d["Fm"] == 1.0 and d["steps_per_cycle"] == 16 and d["cycles"] == 2
+    assert res.U_t.shape == (16,) and res.U == pytest.approx(res.U_t.mean())
+    assert res.snapshots.shape == (16, res.params.n_hairs * 2 * res.params.n_per_hair + 33, 2)
+    assert np.all(np.isfinite(res.snapshots))
+
+
 # --- failure modes are loud ---------------------------------------------------
 
 
