@@ -106,7 +106,7 @@ import scipy.linalg as sla
 
 from .beam import assemble as beam_assemble
 from .beam import element_state
-from .bem import CycleResult, RigidBEM, rigid_modes
+from .bem import CycleResult, RigidBEM, blas_threads, rigid_modes
 from .errors import ConvergenceError, NearContactError, SolverError
 from .geometry import K_WAVE, OMEGA, Topology, body_state, mass_matrix, root_frames
 from .kernels import make_kernel
@@ -519,8 +519,12 @@ class FlexibleFSI:
 
         If Newton fails, the step is retried as two backward-Euler half
         steps, recursively up to ``max_substep_depth`` times (counted in
-        ``nsubsteps``); only then does the ``ConvergenceError`` propagate."""
-        return self._step_adaptive(self.dt, 0)
+        ``nsubsteps``); only then does the ``ConvergenceError`` propagate.
+        The dense solves (a few hundred unknowns) run on one BLAS thread
+        (``bem.blas_threads``): on a shared machine spinning BLAS threads made
+        each LU ~70× slower."""
+        with blas_threads(2 * self.topo.n_nodes + self.ndof):
+            return self._step_adaptive(self.dt, 0)
 
     def _step_adaptive(self, dt, depth):
         try:
