@@ -46,6 +46,8 @@ def _add_swimmer_args(ap: argparse.ArgumentParser) -> None:
     r = ap.add_argument_group("resolution")
     r.add_argument("--phases", type=int, default=32, help="phases per beat cycle (default 32)")
     r.add_argument("--n-per-wavelength", type=int, default=64, help="flagellum elements per wavelength (default 64)")
+    r.add_argument("--steps-per-cycle", type=int, default=None,
+                   help="backward-Euler steps per beat for the FSI solver (default 64)")
     r.add_argument("--n-per-hair", type=int, default=None,
                    help="elements per mastigoneme side (default 4, or more where the hair spacing needs it)")
 
@@ -67,6 +69,10 @@ def _solve(ns: dict, progress: bool = False) -> dict:
         if ns["Fm"] < 0:
             raise ValueError(f"Fm={ns['Fm']} must be >= 0 (0 means rigid)")
         opts["Fm"] = ns["Fm"]
+    if ns.get("steps_per_cycle") is not None:
+        if not (ns.get("Fm") or 0) > 0 and ns.get("fidelity") != "fsi":
+            raise CLIError("--steps-per-cycle needs the FSI solver (--Fm > 0)")
+        opts["steps_per_cycle"] = ns["steps_per_cycle"]
     fid = ns.get("fidelity")
     if ns.get("tolerance") is not None:
         if fid != "auto":

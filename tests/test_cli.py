@@ -56,3 +56,17 @@ def test_sweep_writes_csv_and_plot(tmp_path):
     assert [float(r["H"]) for r in rows] == [0.0, 0.0625, 0.125]
     assert float(rows[0]["U"]) < 0 < float(rows[2]["U"])
     assert png.stat().st_size > 1000
+
+
+def test_Fm_selects_the_fsi_solver_and_reports_its_diagnostics(capsys):
+    rc = main(["velocity", "--A", "0.1", "--H", "0.125", "--Nm", "8", "--Fm", "1", "--n-per-wavelength", "32",
+               "--n-per-hair", "3", "--steps-per-cycle", "16", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["fidelity"] == "fsi"
+    for key in ("Fm", "cycles", "converged", "newton_iterations_max", "steps_per_cycle"):
+        assert key in out
+    assert out["Fm"] == 1.0 and out["steps_per_cycle"] == 16 and out["converged"] is True
+    assert main(["velocity", "--H", "0.125", "--Nm", "8", "--Fm", "0", "--phases", "2", "--n-per-wavelength", "32",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["fidelity"] == "bem"  # Fm = 0 means rigid
