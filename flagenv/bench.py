@@ -63,7 +63,7 @@ RUNGS = {
     "surrogate": [("-", {})],
     "fsi": [("coarse", {"n": 32, "hair_x": 1, "steps": 32}), ("default", {"n": 64, "hair_x": 1, "steps": 64})],
 }
-REFERENCE = {"rigid": ("bem", {"n": 256, "hair_x": 4}), "flexible": ("fsi", {"n": 64, "hair_x": 2, "steps": 128})}
+REFERENCE = {"rigid": ("bem", {"n": 256, "hair_x": 4}), "flexible": ("fsi", {"n": 64, "hair_x": 1, "steps": 128})}
 QUICK_SCENES = ("smooth", "H*=1/8", "H*=1/8, Nm=4", "Fm=2")
 
 
