@@ -150,7 +150,9 @@ def main(argv=None) -> int:
         md += [markdown_table(r), ""]
     md += ["## Transfer (trained on the surrogate)", "", transfer_table(results, "ppo"), "",
            "The oracle plans on the surrogate; at the other fidelities it is the surrogate's plan in closed loop, "
-           "so their normalised scores use that plan as the reference.", ""]
+           "so their normalised scores use that plan as the reference.  The surrogate is a table of RigidBEM "
+           "cycles over H, so the bem gap measures the table's interpolation (by construction small), not a "
+           "change of model; rft (no hydrodynamic interactions) is a different model.", ""]
     if "fsi" not in results:
         md += ["fsi: not run by default (each hair height's flexible cycle is a full FSI solve, minutes each; "
                "`--fsi-episodes 2 --fsi-Fm 0.05` runs it on the 5 levels' heights).", ""]

@@ -8,7 +8,7 @@
 #
 # normalize norm_obs: the tolerance (0.05 λ) is 1.7% of observation 0's
 # range; standardising it lets the policy resolve it (without it, 200k steps
-# of PPO learned a 0/4 bang-bang that chatters across the band and never
+# of PPO (hold bonus off, before 6e8ac9b) learned a 0/4 bang-bang that chatters across the band and never
 # holds: 0% success).  ent_coef 0.01 keeps the hover level explored.
 flagenv/Reach-v0:
   n_timesteps: 200000
