@@ -4,11 +4,11 @@ Gauss for far pairs), fused with the scatter into G so that no (T × M × q)
 temporaries are made.  ``tests/physics/test_quadrature.py`` checks it against
 the numpy reference to round-off; ``scripts/bench_core.py`` measures both.
 
-The loop is serial on purpose.  A parallel (prange) assembly followed by a
-multi-threaded LAPACK factorisation alternates two spinning thread pools on
-the same cores; on this 2-core machine that made one phase 3-10x slower than
-the serial assembly with a single-threaded LU (measured with
-NUMBA_NUM_THREADS / OPENBLAS_NUM_THREADS, see the README's speed section).
+The loop runs in parallel over targets (each target owns its two rows of G,
+so there are no write races).  The factorisation that follows runs LAPACK on
+one thread (``bem.blas_threads``): two thread pools, numba's and OpenBLAS's,
+alternating on the same cores made one phase 3-10x slower on this 2-core
+machine (measured with NUMBA_NUM_THREADS / OPENBLAS_NUM_THREADS).
 """
 from __future__ import annotations
 
@@ -72,10 +72,10 @@ def _gauss_sum(tx, ty, ax, ay, bx, by, le, xs, ws, panels, period, kper, regular
             out[5] += wb * kyy
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def assemble_numba(targets, target_nodes, a, b, elems, n_nodes, period,
                    x_far, w_far, x_near, w_near, x_touch, w_touch,
-                   far_ratio, panel_ratio, min_ratio):
+                   far_ratio, panel_ratio, min_ratio, log_shift, w_nodes):
     """Dense G (2T × 2N) and the smallest distance ratio of any near pair
     (or the offending pair when it falls below min_ratio: returned as
     (ratio, i, e) for the caller to raise)."""
@@ -86,7 +86,7 @@ def assemble_numba(targets, target_nodes, a, b, elems, n_nodes, period,
     worst = np.full(T, np.inf)
     worst_e = np.full(T, -1)
     counts = np.zeros((T, 3), dtype=np.int64)
-    for i in range(T):
+    for i in nb.prange(T):
         buf = np.zeros(6)
         for e in range(M):
             ax = a[e, 0]
@@ -155,6 +155,10 @@ def assemble_numba(targets, target_nodes, a, b, elems, n_nodes, period,
             G[r0, 2 * nbn + 1] += buf[4]
             G[r0 + 1, 2 * nbn] += buf[4]
             G[r0 + 1, 2 * nbn + 1] += buf[5]
+        if log_shift != 0.0:  # -ln R -> -ln(R/ℓ): + ln(ℓ) ∫N_j ds on the diagonal blocks
+            for j in range(n_nodes):
+                G[2 * i, 2 * j] += log_shift * w_nodes[j]
+                G[2 * i + 1, 2 * j + 1] += log_shift * w_nodes[j]
     G *= _INV_4PI
     return G, worst, worst_e, counts
 

@@ -150,23 +150,9 @@ class RigidBEM:
         a, b = element_endpoints(topo, pos)
         G, self.quad_stats = single_layer_matrix(
             pos, np.arange(topo.n_nodes), a, b, topo.elems, topo.n_nodes, self.kernel,
-            backend=self.backend, context=f"{self.params}",
+            backend=self.backend, context=f"{self.params}", log_length=self.params.log_length,
         )
         self.nassemble += 1
-        return self._log_length_shift(G, a, b)
-
-    def _log_length_shift(self, G, a, b):
-        """-ln(R) -> -ln(R/ℓ): add ln(ℓ)/(4πμ) ∫N_j ds to every diagonal
-        block column (finite domain only; see SwimmerParams.log_length)."""
-        if self.periodic:
-            return G
-        le = np.linalg.norm(b - a, axis=1)
-        w = np.zeros(self.topo.n_nodes)
-        np.add.at(w, self.topo.elems[:, 0], 0.5 * le)
-        np.add.at(w, self.topo.elems[:, 1], 0.5 * le)
-        c = np.log(self.params.log_length) / (4.0 * np.pi)
-        G[0::2, 0::2] += c * w[None, :]
-        G[1::2, 1::2] += c * w[None, :]
         return G
 
     def center(self, pos: np.ndarray) -> np.ndarray:
@@ -274,7 +260,6 @@ class RigidBEM:
         a, b = element_endpoints(self.topo, phase.pos)
         Gf, _ = single_layer_matrix(
             points, -np.ones(points.shape[0], dtype=int), a, b, self.topo.elems, self.topo.n_nodes, self.kernel,
-            backend=self.backend, context="field point",
+            backend=self.backend, context="field point", log_length=self.params.log_length,
         )
-        Gf = self._log_length_shift(Gf, a, b)
         return (Gf @ phase.traction.ravel()).reshape(-1, 2)

@@ -25,6 +25,8 @@ sits at distance d from a panel of half-length h decays like ρ^(-2n) with
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -40,9 +42,18 @@ MIN_RATIO = 2e-3  # d / L_e below which near-singular quadrature is refused
 _INV_4PI = 1.0 / (4.0 * np.pi)
 
 
-def gauss01(n: int):
+@functools.lru_cache(maxsize=None)
+def _gauss01_cached(n: int):
     x, w = np.polynomial.legendre.leggauss(n)
-    return 0.5 * (x + 1.0), 0.5 * w
+    x, w = 0.5 * (x + 1.0), 0.5 * w
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
+
+
+def gauss01(n: int):
+    """n-point Gauss-Legendre nodes and weights on [0, 1] (cached, read-only)."""
+    return _gauss01_cached(int(n))
 
 
 def composite_gauss01(n: int, panels: int):
@@ -196,22 +207,33 @@ def _numba_available() -> bool:
 BACKEND = "numba" if _numba_available() else "numpy"
 
 
-def single_layer_matrix(targets, target_nodes, a, b, elems, n_nodes, kernel, *, backend=None, context="geometry"):
+def single_layer_matrix(targets, target_nodes, a, b, elems, n_nodes, kernel, *, backend=None, context="geometry",
+                        log_length: float = 1.0):
     """Dense single-layer matrix G (2T × 2N), u(x_i) = G t, by the rules in
     the module docstring.  ``backend`` is "numba" (compiled, fused scatter) or
     "numpy" (the vectorised reference); both give the same numbers.
 
+    ``log_length`` ℓ [λ] turns -ln R into -ln(R/ℓ): it adds ln(ℓ) ∫N_j ds to
+    the diagonal blocks of every column (free space only; see
+    ``SwimmerParams.log_length``).
+
     Returns (G, stats) with stats the counts of touching / near / far pairs.
     """
     backend = backend or BACKEND
+    le = np.hypot(*(b - a).T)
+    log_shift = 0.0 if kernel.period is not None or log_length == 1.0 else float(np.log(log_length))
+    w_nodes = 0.5 * (np.bincount(elems[:, 0], le, n_nodes) + np.bincount(elems[:, 1], le, n_nodes))
     if backend == "numpy":
         J, stats = element_integrals(targets, target_nodes, a, b, elems, kernel, context=context)
-        return assemble(J, elems, n_nodes), stats
+        G = assemble(J, elems, n_nodes)
+        if log_shift:
+            G[0::2, 0::2] += (log_shift * _INV_4PI) * w_nodes[None, :]
+            G[1::2, 1::2] += (log_shift * _INV_4PI) * w_nodes[None, :]
+        return G, stats
     if backend != "numba":
         raise ValueError(f"backend={backend!r} is not one of ('numba', 'numpy')")
     from ._assembly_numba import assemble_numba
 
-    le = np.hypot(*(b - a).T)
     if np.any(le <= 0):
         raise NearContactError(f"{context}: an element has zero length")
     xf, wf = gauss01(N_FAR)
@@ -227,7 +249,7 @@ def single_layer_matrix(targets, target_nodes, a, b, elems, n_nodes, kernel, *, 
         int(n_nodes),
         period,
         xf, wf, xn, wn, xt, wt,
-        FAR_RATIO, PANEL_RATIO, MIN_RATIO,
+        FAR_RATIO, PANEL_RATIO, MIN_RATIO, log_shift, w_nodes,
     )
     if worst.size and worst.min() < MIN_RATIO:
         i = int(np.argmin(worst))
