@@ -38,6 +38,7 @@ N_NEAR = 8  # points per panel of a near pair: ρ >= 2.4 at PANEL_RATIO, error ~
 PANEL_RATIO = 0.5
 N_TOUCH = 4  # points for the smooth regular part on touching elements
 MIN_RATIO = 2e-3  # d / L_e below which near-singular quadrature is refused
+PARALLEL_MIN_PAIRS = 25_000  # target-element pairs from which the compiled assembly runs on all threads
 
 _INV_4PI = 1.0 / (4.0 * np.pi)
 
@@ -232,8 +233,15 @@ def single_layer_matrix(targets, target_nodes, a, b, elems, n_nodes, kernel, *, 
         return G, stats
     if backend != "numba":
         raise ValueError(f"backend={backend!r} is not one of ('numba', 'numpy')")
+    import numba
+
     from ._assembly_numba import assemble_numba
 
+    # Threads pay off only for large matrices: below PARALLEL_MIN_PAIRS the
+    # spin-up and the spinning OpenMP workers cost more than they save (FSI
+    # scene, 129 nodes: 7.3 ms per step serial vs 9.7 ms parallel; reference
+    # scene, 193 nodes: 4.1 ms per phase parallel vs 5.3 ms serial).
+    numba.set_num_threads(1 if targets.shape[0] * a.shape[0] < PARALLEL_MIN_PAIRS else numba.config.NUMBA_NUM_THREADS)
     if np.any(le <= 0):
         raise NearContactError(f"{context}: an element has zero length")
     xf, wf = gauss01(N_FAR)
