@@ -62,6 +62,20 @@ def main():
         print(f"| {d} | {n} | {tp[0]*1e3:.2f} [{tp[1]*1e3:.2f}–{tp[2]*1e3:.2f}] | {ta[0]*1e3:.2f} | {tn[0]*1e3:.1f} | "
               f"{tl[0]*1e3:.2f} | {tp[0]/tl[0]:.1f} |")
     print("medians; [10th–90th percentile]")
+    # phase cache: a steady rigid gait has the same shape at the same phase of every cycle
+    p = SwimmerParams(A=0.05, L=1.0, H=0.125, Nm=16)
+    first, again = [], []
+    for _ in range(5):
+        s = RigidBEM(p)
+        t0 = time.perf_counter()
+        s.cycle()
+        first.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        s.cycle()
+        again.append(time.perf_counter() - t0)
+    f, a = statistics.median(first), statistics.median(again)
+    print(f"phase cache ({p.phases} phases): first cycle {f*1e3:.1f} ms, repeated cycle {a*1e3:.2f} ms "
+          f"(triangular solves only): {f/a:.0f}x")
 
 
 if __name__ == "__main__":
