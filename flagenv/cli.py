@@ -148,15 +148,22 @@ def cmd_sweep(args) -> int:
         raise CLIError("the two --vary parameters must differ")
     base = vars(args)
     grid = list(itertools.product(*[vals for _, vals in axes]))
-    rows = []
+    rows, failures = [], []
     for point in tqdm(grid, desc="sweep", disable=args.quiet):
         ns = dict(base)
         for (name, _), v in zip(axes, point):
             ns[name] = v
-        rows.append(_solve(ns))
-    keys = list(rows[0].keys())
+        try:
+            rows.append({**_solve(ns), "error": ""})
+        except (ValueError, NearContactError, SolverError) as exc:
+            # one failed point (a near-contact, a non-converged FSI run) is recorded, not dropped or faked
+            failures.append(exc)
+            rows.append({**{name: v for (name, _), v in zip(axes, point)}, "error": f"{type(exc).__name__}: {exc}"})
+    if len(failures) == len(rows):
+        raise failures[0]
+    keys = list(next(r for r in rows if not r["error"]).keys())
     with open(args.csv, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
+        w = csv.DictWriter(fh, fieldnames=keys, restval="")
         w.writeheader()
         w.writerows(rows)
     if not args.quiet:
@@ -164,10 +171,16 @@ def cmd_sweep(args) -> int:
         cols = names + ["U", "U_star", "power", "wall_time_s"]
         print(" ".join(f"{c:>12s}" for c in cols))
         for r in rows:
+            if r["error"]:
+                print(" ".join(f"{r[c]:>12.5g}" for c in names) + f"  failed: {r['error'][:80]}")
+                continue
             print(" ".join(f"{r[c]:>12.5g}" if isinstance(r[c], float) else f"{r[c]:>12}" for c in cols))
         print(f"wrote {len(rows)} rows to {args.csv}")
+    if failures:
+        print(f"flagenv: warning: {len(failures)} of {len(rows)} points failed (see the 'error' column of {args.csv})",
+              file=sys.stderr)
     if args.plot:
-        _plot_sweep(rows, axes, args.plot, args.y)
+        _plot_sweep([r for r in rows if not r["error"]], axes, args.plot, args.y)
         if not args.quiet:
             print(f"wrote {args.plot}")
     return 0

@@ -70,3 +70,14 @@ def test_Fm_selects_the_fsi_solver_and_reports_its_diagnostics(capsys):
     assert main(["velocity", "--H", "0.125", "--Nm", "8", "--Fm", "0", "--phases", "2", "--n-per-wavelength", "32",
                  "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["fidelity"] == "bem"  # Fm = 0 means rigid
+
+
+def test_sweep_records_a_failed_point_and_keeps_the_rest(tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    rc = main(["sweep", "--vary", "H=0.05,0.3", "--A", "0.2", "--Nm", "32", "--n-per-hair", "16", "--phases", "2",
+               "--csv", str(out), "--quiet"])
+    assert rc == 0
+    rows = list(csv.DictReader(open(out)))
+    assert rows[0]["error"] == "" and float(rows[0]["U"]) != 0.0
+    assert "NearContactError" in rows[1]["error"] and rows[1]["U"] == ""  # crossing hairs: refused, not faked
+    assert "1 of 2 points failed" in capsys.readouterr().err
