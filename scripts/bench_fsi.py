@@ -32,7 +32,9 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -58,16 +60,10 @@ def stability_table(max_cycles=3):
     on the tests' coarse mesh: 32 elements per wavelength, 3 per hair)."""
     from flagenv.physics.errors import NearContactError, SolverError
 
-    base = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8, n_per_wavelength=32, n_per_hair=3)
-    cases = [
-        ("Fm=1e-4", base, 1e-4, 32),
-        ("Fm=1e3", base, 1e3, 32),
-        ("steps=8", base, 1.0, 8),
-        ("steps=400", base, 1.0, 400),
-        ("H*=0.3", base.replace(H=0.3, n_per_hair=4), 1.0, 32),
-        ("Nm=32", base.replace(Nm=32, n_per_hair=8), 1.0, 32),
-        ("A*=0.2", base.replace(A=0.2), 1.0, 32),
-    ]
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "physics"))
+    from flex_reference import stability_cases
+
+    cases = stability_cases()
     print(f"| case | outcome | U [λ/T] | cycles | Newton max | substeps | wall [s] |")
     print("|---|---|---|---|---|---|---|")
     for label, p, Fm, S in cases:

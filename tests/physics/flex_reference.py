@@ -61,3 +61,22 @@ def observed_orders(hs, errs):
     """log2-ratio orders between successive refinements."""
     hs, errs = np.asarray(hs, float), np.abs(np.asarray(errs, float))
     return np.log(errs[:-1] / errs[1:]) / np.log(hs[:-1] / hs[1:])
+
+
+def stability_cases():
+    """The extreme cases of issue 3 on the coarse test mesh (32 elements per
+    wavelength, 3 per hair): (label, params, Fm, steps_per_cycle).  Shared by
+    tests/physics/test_fsi.py and scripts/bench_fsi.py --stability."""
+    from flagenv.physics import SwimmerParams
+
+    coarse = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8, n_per_wavelength=32, n_per_hair=3)
+    return [
+        ("Fm=1e-4", coarse, 1e-4, 32),
+        ("Fm=1e3", coarse, 1e3, 32),
+        ("S=8", coarse, 1.0, 8),
+        ("S=400", coarse, 1.0, 400),
+        # (hair elements may not be longer than the hair spacing: params rule)
+        ("H*=0.3", coarse.replace(H=0.3, n_per_hair=4), 1.0, 32),
+        ("Nm=32", coarse.replace(Nm=32, n_per_hair=8), 1.0, 32),
+        ("A*=0.2", coarse.replace(A=0.2), 1.0, 32),
+    ]

@@ -259,17 +259,7 @@ def test_time_step_convergence_first_order():
 
 # --- stability at the extremes (issue 3) ------------------------------------------
 
-STABILITY_CASES = [
-    # (label, params, Fm, steps_per_cycle)
-    ("Fm=1e-4", COARSE, 1e-4, 32),
-    ("Fm=1e3", COARSE, 1e3, 32),
-    ("S=8", COARSE, 1.0, 8),
-    ("S=400", COARSE, 1.0, 400),
-    # (hair elements may not be longer than the hair spacing: params rule)
-    ("H*=0.3", COARSE.replace(H=0.3, n_per_hair=4), 1.0, 32),
-    ("Nm=32", COARSE.replace(Nm=32, n_per_hair=8), 1.0, 32),
-    ("A*=0.2", COARSE.replace(A=0.2), 1.0, 32),
-]
+STABILITY_CASES = ref.stability_cases()
 
 
 def stability_outcome(p, Fm, S, max_cycles=3):
