@@ -100,6 +100,17 @@ def blas_threads(n: int):
     return _BLAS.limit(limits=1, user_api="blas")
 
 
+def phase_times(phases: int, progress: bool = False, desc: str = "phases"):
+    """The cycle's equally spaced phases t_k = k/phases [T], with a progress
+    bar when asked (shared by every rung's ``cycle``)."""
+    ts = np.arange(phases) / phases
+    if not progress:
+        return ts
+    from tqdm import tqdm
+
+    return tqdm(ts, desc=desc, leave=False)
+
+
 def rigid_modes(pos: np.ndarray, mode: str, periodic: bool, center: np.ndarray):
     """(2N × n_r) matrix of rigid-body velocity modes at node positions."""
     n = pos.shape[0]
@@ -239,13 +250,7 @@ class RigidBEM:
         """Cycle-averaged U, V, Ω and power over ``params.phases`` phases."""
         p = self.params
         t0 = time.perf_counter()
-        ts = np.arange(p.phases) / p.phases
-        it = ts
-        if progress:
-            from tqdm import tqdm
-
-            it = tqdm(ts, desc="phases", leave=False)
-        res = [self.solve_phase(float(t)) for t in it]
+        res = [self.solve_phase(float(t)) for t in phase_times(p.phases, progress)]
         return CycleResult.from_phases(
             p, [r.U for r in res], [r.V for r in res], [r.Omega for r in res], [r.power for r in res],
             time.perf_counter() - t0, {"nassemble": self.nassemble, "nlu": self.nlu, "nsolve": self.nsolve},

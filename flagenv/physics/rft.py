@@ -100,7 +100,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .bem import CycleResult, PhaseResult, rigid_modes
+from .bem import CycleResult, PhaseResult, phase_times, rigid_modes
 from .errors import SolverError
 from .geometry import K_WAVE, body_state, build_topology, element_endpoints, mass_matrix
 from .params import SwimmerParams
@@ -354,12 +354,7 @@ class RFTSolver:
         ``params.phases`` equally spaced phases."""
         p = self.params
         t0 = time.perf_counter()
-        ts = np.arange(p.phases) / p.phases
-        it = ts
-        if progress:
-            from tqdm import tqdm
-
-            it = tqdm(ts, desc="phases (rft)", leave=False)
+        it = phase_times(p.phases, progress, desc="phases (rft)")
         U_t = np.zeros(p.phases)
         V_t = np.zeros(p.phases)
         O_t = np.zeros(p.phases)
