@@ -30,6 +30,7 @@ class SurrogateSolver:
         self.table = table if table is not None else load_default()
         self.fallback = fallback
         fixed = self.table.fixed
+        self._mismatch = None  # set when the swimmer is not the table's and fallback is allowed
         for key in PHYSICAL_KEYS:
             if key not in fixed:
                 continue
@@ -46,8 +47,6 @@ class SurrogateSolver:
                     "build a table for this swimmer (scripts/build_surrogate.py) or use a solver fidelity",
                     point={key: have}, axes={a: self.table.bounds(a) for a in self.table.axes},
                 )
-        else:
-            self._mismatch = None
         self.point = {"H": params.H}
         if Fm:
             self.point["Fm"] = float(Fm)
