@@ -27,6 +27,18 @@ def envelope_threshold():
     return (-4 * np.pi + np.sqrt(16 * np.pi**2 + 16 * np.pi**2)) / (8 * np.pi**2)
 
 
+def _finish(plt, fig, ax, xlabel, title, name, legend_size=8, **legend_kw):
+    """The axes' zero line, labels and legend, then save docs/figures/NAME."""
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("U [λ/T]")
+    ax.set_title(title)
+    ax.legend(fontsize=legend_size, **legend_kw)
+    fig.tight_layout()
+    fig.savefig(FIG_DIR / name, dpi=120)
+    plt.close(fig)
+
+
 def fig3(plt, quick):
     Nms = [0, 2, 4, 8, 16, 24, 32] if not quick else [0, 4, 16]
     cases = [(0.05, 1 / 16), (0.05, 1 / 8), (0.1, 1 / 16), (0.1, 1 / 8)]
@@ -34,14 +46,7 @@ def fig3(plt, quick):
     for A, H in tqdm(cases, desc="fig3"):
         U = [cycle_U(A=A, H=H if n else 0.0, Nm=n) for n in Nms]
         ax.plot(Nms, U, "o-", label=f"A*={A:g}, H*={H:g}")
-    ax.axhline(0, color="k", lw=0.5)
-    ax.set_xlabel("Nm (mastigonemes per wavelength)")
-    ax.set_ylabel("U [λ/T]")
-    ax.set_title("Fig. 3: U vs Nm (L*=1, rigid)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(FIG_DIR / "fig3.png", dpi=120)
-    plt.close(fig)
+    _finish(plt, fig, ax, "Nm (mastigonemes per wavelength)", "Fig. 3: U vs Nm (L*=1, rigid)", "fig3.png")
 
 
 def fig4a(plt, quick):
@@ -81,14 +86,7 @@ def fig4b(plt, quick):
         ax.plot(Ls, [cycle_U(L=L, H=H) for L in Ls], "o-", label=f"H*={H:.4g}")
     sheet = cycle_U(domain="periodic")
     ax.axhline(sheet, color="C0", ls=":", label="periodic sheet (H*=0)")
-    ax.axhline(0, color="k", lw=0.5)
-    ax.set_xlabel("L*")
-    ax.set_ylabel("U [λ/T]")
-    ax.set_title("Fig. 4b: U vs L* (A*=0.05, Nm=16)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(FIG_DIR / "fig4b.png", dpi=120)
-    plt.close(fig)
+    _finish(plt, fig, ax, "L*", "Fig. 4b: U vs L* (A*=0.05, Nm=16)", "fig4b.png")
 
 
 def main():
