@@ -20,7 +20,7 @@ import numpy as np
 
 from .physics.errors import NearContactError, SolverError
 from .physics.params import DOMAINS, MODES, SwimmerParams, default_n_per_hair
-from .physics.solve import FIDELITIES, swimming_velocity
+from .fidelity.solve import FIDELITIES, swimming_velocity
 
 SWEEPABLE = {"A": float, "L": float, "H": float, "Nm": int, "Fm": float, "n_per_wavelength": int,
              "n_per_hair": int, "phases": int}
@@ -268,7 +268,7 @@ def cmd_render(args) -> int:
 def cmd_bench(args) -> int:
     import os
 
-    from .bench import markdown, pareto_plot, run_bench
+    from .fidelity.bench import markdown, pareto_plot, run_bench
 
     if args.workers is not None and args.workers < 1:
         raise CLIError(f"--workers {args.workers}: need at least 1")

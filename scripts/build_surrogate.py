@@ -1,7 +1,7 @@
 """Build the cycle surrogate shipped with flagenv.
 
     python scripts/build_surrogate.py                      # default: H* in [0, 0.25], 101 nodes
-    python scripts/build_surrogate.py --H 0:0.25:101 --out flagenv/data/surrogate_rigid_H.json
+    python scripts/build_surrogate.py --H 0:0.25:101 --out flagenv/fidelity/data/surrogate_rigid_H.json
 
 Source: ``RigidBEM`` (fidelity "bem", rigid hairs) at its default spatial
 resolution (64 elements per wavelength; per hair side the default
@@ -37,7 +37,7 @@ sys.path.insert(0, str(ROOT))
 import flagenv  # noqa: E402
 from flagenv.physics import RigidBEM, SwimmerParams  # noqa: E402
 from flagenv.physics.params import default_n_per_hair  # noqa: E402
-from flagenv.surrogate import DEFAULT_TABLE, CycleSurrogate  # noqa: E402
+from flagenv.fidelity.surrogate import DEFAULT_TABLE, CycleSurrogate  # noqa: E402
 
 FIXED = dict(A=0.05, L=1.0, Nm=16, mode="paper", domain="finite", n_per_wavelength=64, phases=16, log_length=10.0)
 

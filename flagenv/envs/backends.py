@@ -9,12 +9,12 @@ mean swimming velocity U [λ/T] and the mean dissipated power P [μλ²/T²]?
 With rigid hairs and a steady gait the swimmer's shape repeats every beat, so
 each backend needs only the per-phase velocity U_t and power P_t over one
 beat at each hair state; the mean over a fraction of a beat is the mean of
-their trigonometric interpolant (``flagenv.surrogate.phase_weights``), and
+their trigonometric interpolant (``flagenv.fidelity.surrogate.phase_weights``), and
 over whole beats it is exactly the solver's cycle average.
 
-* ``SurrogateBackend`` -- the shipped table (``flagenv.surrogate``), linear
+* ``SurrogateBackend`` -- the shipped table (``flagenv.fidelity.surrogate``), linear
   in H; microseconds per call, and batched over many envs (``rates_batch``).
-* ``SolverBackend`` -- any rung of ``flagenv.physics.solve.make_solver``
+* ``SolverBackend`` -- any rung of ``flagenv.fidelity.solve.make_solver``
   (``bem``, ``rft``, ``fsi``).  One full cycle per distinct hair state, cached
   for the life of the env: a steady rigid gait repeats every cycle.  The
   solver runs only at the nodes H = q · ``hair_quantum`` [λ] (the env picks
@@ -35,7 +35,7 @@ import time
 import numpy as np
 
 from ..physics.errors import SolverError
-from ..surrogate import CycleSurrogate, OutOfGridError, load_default, phase_weights
+from ..fidelity.surrogate import CycleSurrogate, OutOfGridError, load_default, phase_weights
 
 _KEY_DIGITS = 9  # phases are rounded to 1e-9 T to share weight vectors
 
@@ -128,7 +128,7 @@ class SolverBackend:
 
     def __init__(self, fidelity: str, fixed: dict, *, Fm: float = 0.0, hair_quantum: float = 0.003125,
                  H_range: tuple = (0.0, 0.25), fsi_steps_per_cycle: int = 64):
-        from ..physics.solve import FIDELITIES
+        from ..fidelity.solve import FIDELITIES
 
         if fidelity not in FIDELITIES or fidelity == "envelope":
             raise ValueError(f"fidelity={fidelity!r}: the environments take 'surrogate', 'rft', 'bem' or 'fsi'")
@@ -164,7 +164,7 @@ class SolverBackend:
         if got is not None:
             self.hits += 1
             return got
-        from ..physics.solve import make_solver
+        from ..fidelity.solve import make_solver
 
         Hq = q * self.hair_quantum
         fid, opts = self.fidelity, {}

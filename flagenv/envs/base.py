@@ -33,7 +33,7 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
 from ..physics.errors import NearContactError, SolverError
-from ..surrogate import OutOfGridError
+from ..fidelity.surrogate import OutOfGridError
 from .backends import make_backend, phase_key
 
 FIDELITIES = ("surrogate", "rft", "bem", "fsi")

@@ -28,7 +28,7 @@ class ReachEnv(SwimmerChannelEnv):
 
     The physics comes from `fidelity`: `"surrogate"` (default; a cycle map
     tabulated from the rigid-hair boundary-element solver, see
-    `flagenv.surrogate`), `"rft"` (resistive-force theory), `"bem"` (the
+    `flagenv.fidelity.surrogate`), `"rft"` (resistive-force theory), `"bem"` (the
     boundary-element solver itself, one cycle per hair state, cached), or
     `"fsi"` (flexible hairs, `Fm > 0`, when the FSI solver is installed).
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..physics.geometry import body_state, build_topology
 from ..physics.params import H_MIN
-from ..surrogate import CycleSurrogate
+from ..fidelity.surrogate import CycleSurrogate
 
 WIDTH_PX, HEIGHT_PX, DPI = 720, 270, 90
 CHANNEL_HALF_WIDTH = 0.45  # [λ] drawn only: the channel's side walls are not hydrodynamic yet

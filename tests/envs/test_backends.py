@@ -6,7 +6,7 @@ import pytest
 
 from flagenv.envs.backends import SolverBackend, SurrogateBackend, make_backend, phase_key
 from flagenv.physics import RigidBEM
-from flagenv.surrogate import load_default
+from flagenv.fidelity.surrogate import load_default
 
 
 def hold(env, action, n):
@@ -75,7 +75,7 @@ def test_solver_backend_rejects_bad_fidelity():
 
 
 def test_flexible_hairs_need_fsi_table():
-    from flagenv.surrogate import OutOfGridError
+    from flagenv.fidelity.surrogate import OutOfGridError
 
     with pytest.raises(OutOfGridError, match="Fm"):
         make_backend("surrogate", Fm=2.0)

@@ -183,7 +183,7 @@ def test_bad_arguments_raise(kwargs, match):
 def test_solver_failure_raises_with_state(monkeypatch):
     """A solver rung that fails inside step raises EnvSolverError carrying
     what is needed to reproduce the failure."""
-    import flagenv.physics.solve as solve
+    import flagenv.fidelity.solve as solve
 
     env = gym.make("flagenv/Shuttle-v0", fidelity="rft").unwrapped
     env.reset(seed=7)

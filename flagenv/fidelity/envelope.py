@@ -63,9 +63,9 @@ import time
 
 import numpy as np
 
-from .bem import CycleResult
-from .geometry import K_WAVE, OMEGA
-from .params import SwimmerParams
+from ..physics.bem import CycleResult
+from ..physics.geometry import K_WAVE, OMEGA
+from ..physics.params import SwimmerParams
 
 MU = 1.0  # viscosity μ
 

@@ -68,7 +68,7 @@ QUICK_SCENES = ("smooth", "H*=1/8", "H*=1/8, Nm=4", "Fm=2")
 
 
 def _params(scene: dict, res: dict):
-    from .physics.params import SwimmerParams, default_n_per_hair
+    from ..physics.params import SwimmerParams, default_n_per_hair
 
     H, Nm = scene["H"], scene["Nm"]
     n = int(res.get("n", 64))
@@ -98,7 +98,7 @@ def make_cases(scenes=SCENES, rungs=RUNGS):
 
 def run_case(case: dict) -> dict:
     """Solve one case; time it (median over repeats for the cheap rungs)."""
-    from .physics.solve import make_solver
+    from .solve import make_solver
 
     rung, res = case["rung"], case["res"]
     p = _params(case, res)
@@ -225,56 +225,3 @@ def run_bench(*, quick: bool = False, workers=None, dask_address=None, progress=
     t0 = time.perf_counter()
     rows = summarise(execute(make_cases(scenes), workers=workers, dask_address=dask_address, progress=progress))
     return rows, time.perf_counter() - t0
-
-
-# --------------------------------------------------------------------------
-# fidelity="auto": the cheapest rung whose measured error is within tolerance
-# --------------------------------------------------------------------------
-
-BENCH_DATA = os.path.join(os.path.dirname(__file__), "data", "fidelity_bench.json")
-
-
-@dataclass
-class AutoChoice:
-    fidelity: str
-    resolution: dict
-    scene: str
-    rel_err: float | None
-    wall_per_cycle_s: float | None
-    reason: str
-    candidates: list = field(default_factory=list)
-
-
-def choose_fidelity(params, Fm: float = 0.0, tolerance: float = 0.05, bench_path: str | None = None) -> AutoChoice:
-    """Pick the cheapest rung whose measured relative error in U, on the
-    nearest benchmark scene, is within ``tolerance``.  The distance between
-    scenes is measured in (H*/0.125, log2 Nm, A*/0.05, L*, log10 Fm)."""
-    if not (tolerance > 0 and math.isfinite(tolerance)):
-        raise ValueError(f"tolerance={tolerance!r} must be a positive finite relative error")
-    with open(bench_path or BENCH_DATA) as fh:
-        rows = json.load(fh)["rows"]
-
-    def key(d):
-        nm = d["Nm"] if d["H"] > 0 else 0
-        return np.array([d["H"] / 0.125, math.log2(nm + 1), d["A"] / 0.05, d["L"],
-                         math.log10(d["Fm"]) if d["Fm"] > 0 else -3.0])
-
-    me = key({"H": params.H, "Nm": params.Nm, "A": params.A, "L": params.L, "Fm": Fm})
-    scenes = {}
-    for r in rows:
-        scenes.setdefault(r["scene"], r)
-    nearest = min(scenes, key=lambda s: float(np.linalg.norm(key(scenes[s]) - me)))
-    cands = [r for r in rows if r["scene"] == nearest and r["label"] != "reference" and r.get("rel_err") is not None
-             and not r.get("sign_error")]
-    ok = [r for r in cands if r["rel_err"] <= tolerance]
-    if ok:
-        best = min(ok, key=lambda r: r["wall_per_cycle_s"])
-        reason = (f"nearest benchmark scene '{nearest}': {best['rung']} ({best['label']}) is the cheapest rung with "
-                  f"relative error {best['rel_err']:.2%} <= {tolerance:.2%}")
-        return AutoChoice(best["rung"], best["resolution"], nearest, best["rel_err"], best["wall_per_cycle_s"], reason,
-                          [(r["rung"], r["label"], r["rel_err"]) for r in cands])
-    ref = next(r for r in rows if r["scene"] == nearest and r["label"] == "reference")
-    reason = (f"nearest benchmark scene '{nearest}': no rung is within {tolerance:.2%}; using the reference "
-              f"{ref['rung']} at its resolution")
-    return AutoChoice(ref["rung"], ref["resolution"], nearest, 0.0, ref["wall_per_cycle_s"], reason,
-                      [(r["rung"], r["label"], r["rel_err"]) for r in cands])

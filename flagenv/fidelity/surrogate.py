@@ -12,7 +12,7 @@ for the batched environments.  Outside the grid it raises
 ``OutOfGridError`` (or, when asked, falls back to the source solver); it
 never extrapolates.
 
-The shipped table (``flagenv/data/surrogate_rigid_H.json``) is built by
+The shipped table (``flagenv/fidelity/data/surrogate_rigid_H.json``) is built by
 ``scripts/build_surrogate.py`` and records its provenance: source fidelity,
 resolution, grid, package version, build time and the measured
 interpolation error at every cell midpoint.
@@ -217,7 +217,7 @@ class CycleSurrogate:
         """``SwimmerParams`` at ``point`` over the fixed parameters: H = 0 is
         the smooth flagellum (Nm = 0), and the hair resolution, unless fixed,
         is the package default for (H, Nm) (``default_n_per_hair``)."""
-        from .physics.params import SwimmerParams, default_n_per_hair
+        from ..physics.params import SwimmerParams, default_n_per_hair
 
         kw = {k: v for k, v in fixed.items()}
         kw.update({k: float(v) for k, v in point.items() if k != "Fm"})
@@ -233,16 +233,11 @@ class CycleSurrogate:
 
     def solve_source(self, **point) -> dict:
         """Run the source solver at ``point`` (what the table was built from)."""
-        from .physics.solve import make_solver
-
-        opts = {}
         Fm = float(point.get("Fm", 0.0))
-        fid = self.provenance["source_fidelity"]
-        if Fm > 0:
-            fid, opts = "fsi", {"Fm": Fm}
-        res = make_solver(self.source_params(**point), fid, **opts).cycle()
+        solver = source_solver(self.source_params(**point), self.provenance["source_fidelity"], Fm)
+        res = solver.cycle()
         return {"U": res.U, "power": res.power, "U_t": np.asarray(res.U_t), "power_t": np.asarray(res.power_t),
-                "source": fid}
+                "source": "fsi" if Fm > 0 else self.provenance["source_fidelity"]}
 
     def projected_1d(self, field: str, weights: np.ndarray, axis: str = "H") -> Table1D:
         """``field`` contracted over phases with ``weights`` (e.g. the
@@ -295,3 +290,20 @@ def load_default() -> CycleSurrogate:
 _DEFAULT: CycleSurrogate | None = None
 
 __all__ = ["CycleSurrogate", "OutOfGridError", "Table1D", "phase_weights", "load_default", "DEFAULT_TABLE"]
+
+
+def source_solver(params, source_fidelity: str, Fm: float = 0.0):
+    """The full solver a table is built from: the rigid BEM, or the FSI when
+    the hairs are flexible (Fm > 0).  Taken from ``flagenv.physics``
+    directly, so that the surrogate sits below the rung registry
+    (``solve.py``) and never imports it."""
+    if Fm > 0:
+        from ..physics.fsi import FlexibleFSI
+
+        return FlexibleFSI(params, Fm=Fm)
+    if source_fidelity != "bem":
+        raise ValueError(f"source_fidelity={source_fidelity!r}: a surrogate table is built from 'bem' (or 'fsi' "
+                         "with Fm > 0)")
+    from ..physics.bem import RigidBEM
+
+    return RigidBEM(params)

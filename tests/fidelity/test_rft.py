@@ -11,7 +11,7 @@ import pytest
 from flagenv.physics import RigidBEM, SwimmerParams
 from flagenv.physics.bem import CycleResult
 from flagenv.physics.geometry import mass_matrix
-from flagenv.physics.rft import (
+from flagenv.fidelity.rft import (
     CN_FLAGELLUM,
     CT_FLAGELLUM,
     RFTSolver,

@@ -100,10 +100,10 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .bem import CycleResult, PhaseResult, phase_times, rigid_modes
-from .errors import SolverError
-from .geometry import K_WAVE, body_state, build_topology, element_endpoints, mass_matrix
-from .params import SwimmerParams
+from ..physics.bem import CycleResult, PhaseResult, phase_times, rigid_modes
+from ..physics.errors import SolverError
+from ..physics.geometry import K_WAVE, body_state, build_topology, element_endpoints, mass_matrix
+from ..physics.params import SwimmerParams
 
 MU = 1.0  # viscosity μ (unit of the package)
 

@@ -14,7 +14,8 @@ from __future__ import annotations
 import importlib
 import time
 
-from .params import SwimmerParams
+from ..physics.params import SwimmerParams
+from .auto import choose_auto
 
 FIDELITIES = ("fsi", "bem", "rft", "envelope", "surrogate")
 
@@ -23,38 +24,10 @@ FIDELITIES = ("fsi", "bem", "rft", "envelope", "surrogate")
 _REGISTRY = {
     "bem": ("flagenv.physics.bem", "RigidBEM"),
     "fsi": ("flagenv.physics.fsi", "FlexibleFSI"),
-    "rft": ("flagenv.physics.rft", "RFTSolver"),
-    "envelope": ("flagenv.physics.envelope", "EnvelopeModel"),
-    "surrogate": ("flagenv.physics.surrogate_solver", "SurrogateSolver"),
+    "rft": ("flagenv.fidelity.rft", "RFTSolver"),
+    "envelope": ("flagenv.fidelity.envelope", "EnvelopeModel"),
+    "surrogate": ("flagenv.fidelity.surrogate_solver", "SurrogateSolver"),
 }
-
-
-def choose_auto(params: SwimmerParams, options: dict):
-    """``fidelity="auto"``: the cheapest rung whose error on the nearest
-    benchmark scene is within ``options["tolerance"]`` (default 5 %), with
-    that rung's benchmarked resolution.  Returns (fidelity, params, options,
-    choice)."""
-    from ..bench import choose_fidelity
-
-    options = dict(options)
-    tol = options.pop("tolerance", 0.05)
-    Fm = options.get("Fm") or 0.0
-    choice = choose_fidelity(params, Fm=Fm, tolerance=tol)
-    res = choice.resolution
-    changes = {}
-    if "n_per_wavelength" in res:
-        changes["n_per_wavelength"] = res["n_per_wavelength"]
-    if "n_per_hair" in res and params.has_hairs:
-        changes["n_per_hair"] = res["n_per_hair"]
-    if changes:
-        params = params.replace(**changes)
-    if choice.fidelity == "fsi":
-        options["steps_per_cycle"] = res.get("steps", 64)
-    else:
-        # a rigid rung chosen for a flexible scene: its benchmarked error
-        # already includes treating the hairs as rigid
-        options.pop("Fm", None)
-    return choice.fidelity, params, options, choice
 
 
 def resolve_fidelity(fidelity: str | None, Fm: float | None) -> str:

@@ -1,5 +1,5 @@
 """The ``surrogate`` rung of the fidelity ladder: the cycle map tabulated
-from a full solver (``flagenv.surrogate``), behind the same ``cycle()``
+from a full solver (``flagenv.fidelity.surrogate``), behind the same ``cycle()``
 interface as the solvers.
 
 It answers only for swimmers the table was built for: the table's fixed
@@ -14,8 +14,8 @@ import time
 
 import numpy as np
 
-from .bem import CycleResult
-from .params import SwimmerParams
+from ..physics.bem import CycleResult
+from ..physics.params import SwimmerParams
 
 PHYSICAL_KEYS = ("A", "L", "Nm", "mode", "domain", "log_length")
 
@@ -24,7 +24,7 @@ class SurrogateSolver:
     """Cycle averages from the shipped (or a given) surrogate table."""
 
     def __init__(self, params: SwimmerParams, *, Fm: float | None = None, fallback: bool = False, table=None):
-        from ..surrogate import OutOfGridError, load_default
+        from .surrogate import OutOfGridError, load_default
 
         self.params = params
         self.table = table if table is not None else load_default()
@@ -55,11 +55,10 @@ class SurrogateSolver:
     def cycle(self, progress: bool = False) -> CycleResult:
         t0 = time.perf_counter()
         if self._mismatch is not None:  # not this table's swimmer: fall back to the source solver
-            from .solve import make_solver
+            from .surrogate import source_solver
 
-            fid = "fsi" if self.point.get("Fm") else self.table.provenance["source_fidelity"]
-            opts = {"Fm": self.point["Fm"]} if "Fm" in self.point else {}
-            return make_solver(self.params, fid, **opts).cycle(progress=progress)
+            solver = source_solver(self.params, self.table.provenance["source_fidelity"], self.point.get("Fm", 0.0))
+            return solver.cycle(progress=progress)
         out = self.table.cycle(fallback=self.fallback, **self.point)
         self.counters["table_lookups"] += 1
         zeros = np.zeros_like(np.asarray(out["U_t"]))

@@ -1,8 +1,8 @@
-"""The shipped cycle surrogate (flagenv/surrogate.py) against its source solver."""
+"""The shipped cycle surrogate (flagenv/fidelity/surrogate.py) against its source solver."""
 import numpy as np
 import pytest
 
-from flagenv import surrogate as S
+from flagenv.fidelity import surrogate as S
 from flagenv.physics import RigidBEM
 
 
@@ -115,7 +115,7 @@ def test_surrogate_imports_without_gymnasium():
             "    def find_spec(self, name, path=None, target=None):\n"
             "        if name.split('.')[0] == 'gymnasium': raise ImportError(name)\n"
             "sys.meta_path.insert(0, B())\n"
-            "import flagenv.surrogate as s\n"
+            "import flagenv.fidelity.surrogate as s\n"
             "print(s.load_default().cycle(H=0.1)['U'] > 0)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr

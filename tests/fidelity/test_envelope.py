@@ -11,7 +11,7 @@ from scipy.optimize import brentq
 
 from flagenv.physics import SwimmerParams
 from flagenv.physics.bem import CycleResult
-from flagenv.physics.envelope import (
+from flagenv.fidelity.envelope import (
     REVERSAL_H_STAR,
     EnvelopeModel,
     envelope_beta,
@@ -21,7 +21,7 @@ from flagenv.physics.envelope import (
     smooth_velocity,
     u_star,
 )
-from flagenv.physics.rft import RFTSolver
+from flagenv.fidelity.rft import RFTSolver
 
 K = OMEGA = 2.0 * math.pi
 
@@ -108,7 +108,7 @@ def test_power_smooth_matches_taylor_and_rft_calibration():
 
 
 def test_model_matches_the_paper_sign_convention_through_make_solver():
-    from flagenv.physics.solve import make_solver
+    from flagenv.fidelity.solve import make_solver
 
     s = make_solver(SwimmerParams(A=0.05, H=0.125, Nm=16), "envelope")
     assert isinstance(s, EnvelopeModel)
