@@ -321,7 +321,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default="rollout.gif", help="output path, .gif or .mp4 (default rollout.gif)")
     r.add_argument("--quiet", action="store_true")
     r.set_defaults(func=cmd_render)
-    __import__("agents.cli").cli.register(sub)  # flagenv train / evaluate (agents/; imports torch only when run)
+    from agents import cli as agents_cli  # flagenv train / evaluate (agents/; imports torch only when run)
+
+    agents_cli.register(sub)
     return ap
 
 
