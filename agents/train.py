@@ -3,11 +3,14 @@
     flagenv train --env flagenv/Reach-v0 --algo ppo --timesteps 200000 --out runs/ppo_reach [--resume]
 
 PPO for the discrete ids, SAC for the continuous ones.  Hyper-parameters come
-from ``agents/hyperparams/<algo>.yml``, keyed by env id in the
-rl-baselines3-zoo layout (``n_timesteps``, ``policy``, ``n_envs``,
-``normalize``, ``policy_kwargs``, ``env_kwargs`` and the algorithm's own
-arguments; string values such as ``"dict(net_arch=[64, 64])"`` are parsed
-as Python literals, without ``eval``).
+from ``agents/hyperparams/<algo>.yml``, keyed by env id in rl-baselines3-zoo's
+format (``n_timesteps``, ``policy``, ``n_envs``, ``normalize``,
+``policy_kwargs``, ``env_kwargs`` and the algorithm's own arguments; string
+values such as ``"dict(net_arch=[64, 64])"`` are parsed as Python literals,
+without ``eval``).  The zoo reads the same file::
+
+    python -m rl_zoo3.train --algo ppo --env flagenv/Reach-v0 --gym-packages flagenv \
+        --conf-file agents.hyperparams.ppo --num-threads 1
 
 A run directory holds:
 
@@ -23,7 +26,8 @@ A run directory holds:
   ``best_model.zip``;
 * ``config.json`` -- env id, algorithm, env kwargs, hyper-parameters, seed,
   the package versions and the wall-clock time;
-* ``tb/`` -- TensorBoard logs, only if tensorboard is installed.
+* ``tb/`` -- TensorBoard logs (``<algo>_<n>/events.out.tfevents.*``), if
+  tensorboard is installed; ``tensorboard=DIR`` logs to DIR instead.
 
 Seeds: the training envs are seeded ``seed, seed+1, ...``, the evaluation
 env ``seed + 10_000``, and the algorithm ``seed``.  Torch uses one thread
@@ -39,9 +43,14 @@ import re
 import time
 from pathlib import Path
 
-HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+from .hyperparams import HYPERPARAMS_DIR
+
 ALGOS = ("ppo", "sac")
+# the zoo's keys that this trainer reads itself; all others go to the algorithm
 ZOO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "policy_kwargs", "env_kwargs")
+# the zoo's keys that this trainer does not apply (refused rather than ignored)
+ZOO_ONLY_KEYS = ("env_wrapper", "vec_env_wrapper", "frame_stack", "callback", "monitor_kwargs",
+                 "replay_buffer_class", "replay_buffer_kwargs")
 
 
 # -- hyper-parameters ------------------------------------------------------
@@ -81,6 +90,9 @@ def load_hyperparams(algo: str, env_id: str, path: str | os.PathLike | None = No
     if env_id not in table:
         raise ValueError(f"{path} has no entry for {env_id!r} (it has {sorted(table)})")
     hp = {k: parse_value(v) for k, v in table[env_id].items()}
+    zoo_only = sorted(set(hp) & set(ZOO_ONLY_KEYS))
+    if zoo_only:
+        raise ValueError(f"{path}: {env_id} sets {zoo_only}, which only rl_zoo3.train applies")
     for k in ("n_timesteps", "policy", "n_envs"):
         if k not in hp:
             raise ValueError(f"{path}: {env_id} lacks {k!r}")
@@ -179,10 +191,12 @@ def train(env_id: str = "flagenv/Reach-v0", algo: str | None = None, timesteps: 
           out: str | os.PathLike = "runs/ppo_reach", *, seed: int = 0, resume: bool = False,
           hyperparams: str | os.PathLike | None = None, env_kwargs: dict | None = None, n_envs: int | None = None,
           eval_freq: int = 10_000, n_eval_episodes: int = 10, save_freq: int = 25_000, progress: bool = True,
-          verbose: int = 0, overrides: dict | None = None) -> dict:
+          verbose: int = 0, overrides: dict | None = None, tensorboard: str | os.PathLike | None = None) -> dict:
     """Train (or resume) an agent; returns the run's config dict (also written
     to ``out/config.json``).  ``timesteps`` is the total step count of the
-    run, resumed steps included (default: the YAML's n_timesteps)."""
+    run, resumed steps included (default: the YAML's n_timesteps).
+    ``tensorboard``: the TensorBoard log directory (default ``out/tb`` when
+    tensorboard is installed, else no logs)."""
     import numpy as np
     import stable_baselines3
     import torch
@@ -218,13 +232,16 @@ def train(env_id: str = "flagenv/Reach-v0", algo: str | None = None, timesteps: 
             venv = VecNormalize(venv, gamma=hp.get("gamma", 0.99), **norm)
         # the evaluation env shares the statistics (synced by EvalCallback) and never updates them
         eval_env = VecNormalize(eval_env, training=False, norm_obs=norm.get("norm_obs", True), norm_reward=False)
-    tb = None
     try:
         import tensorboard  # noqa: F401
 
         tb = str(out / "tb")
     except ImportError:
-        pass
+        if tensorboard is not None:
+            raise ImportError("tensorboard logs need the tensorboard package: pip install 'flagenv[rl]'") from None
+        tb = None
+    if tensorboard is not None:
+        tb = str(tensorboard)
     if ckpt is not None:
         model = Algo.load(str(ckpt[0]), env=venv, tensorboard_log=tb, device="cpu")
         rb = out / "checkpoints" / f"rl_model_replay_buffer_{ckpt[2]}_steps.pkl"

@@ -1,6 +1,13 @@
-# PPO hyper-parameters per env id, laid out like rl-baselines3-zoo
-# (hyperparams/ppo.yml there): n_timesteps, policy, n_envs, normalize,
-# policy_kwargs and env_kwargs, then the algorithm's own arguments.
+# PPO hyper-parameters per env id, in rl-baselines3-zoo's format (its
+# hyperparams/ppo.yml): n_timesteps, policy, n_envs, normalize,
+# policy_kwargs and env_kwargs, then the algorithm's own arguments.  One file
+# for both trainers:
+#   flagenv train --env flagenv/Reach-v0 --algo ppo            (agents/train.py)
+#   python -m rl_zoo3.train --algo ppo --env flagenv/Reach-v0 --gym-packages flagenv \
+#       --conf-file agents.hyperparams.ppo --num-threads 1    (the zoo)
+# Zoo rules: policy_kwargs and normalize may be Python strings (the zoo evals
+# them; agents/train.py parses them as literals), env_kwargs must be a YAML
+# mapping, and every other key must be an argument of the algorithm.
 #
 # flagenv/Reach-v0 uses the env's own reward (hold bonus as a potential on
 # the hold count since 6e8ac9b; before that the per-step hold bonus was
@@ -15,7 +22,7 @@ flagenv/Reach-v0:
   policy: MlpPolicy
   n_envs: 8
   normalize: "{'norm_obs': True, 'norm_reward': True}"
-  env_kwargs: "dict()"
+  env_kwargs: {}
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"
   n_steps: 256
   batch_size: 256
@@ -34,7 +41,7 @@ flagenv/Shuttle-v0:
   policy: MlpPolicy
   n_envs: 8
   normalize: "{'norm_obs': True, 'norm_reward': True}"
-  env_kwargs: "dict()"
+  env_kwargs: {}
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"
   n_steps: 512
   batch_size: 256

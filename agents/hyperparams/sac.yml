@@ -1,12 +1,13 @@
-# SAC hyper-parameters per env id (continuous actions), laid out like
-# rl-baselines3-zoo's hyperparams/sac.yml.  Not tuned or measured beyond the
-# tiny test runs.
+# SAC hyper-parameters per env id (continuous actions), in rl-baselines3-zoo's
+# format (its hyperparams/sac.yml; see ppo.yml for the rules).  The zoo reads
+# it with --algo sac --conf-file agents.hyperparams.sac.  Not tuned or
+# measured beyond the tiny test runs.
 flagenv/ReachContinuous-v0:
   n_timesteps: 50000
   policy: MlpPolicy
   n_envs: 1
   normalize: "{'norm_obs': True, 'norm_reward': False}"
-  env_kwargs: "dict()"
+  env_kwargs: {}
   policy_kwargs: "dict(net_arch=[64, 64])"
   learning_rate: 0.0003
   buffer_size: 100000
@@ -23,7 +24,7 @@ flagenv/ShuttleContinuous-v0:
   policy: MlpPolicy
   n_envs: 1
   normalize: false
-  env_kwargs: "dict()"
+  env_kwargs: {}
   policy_kwargs: "dict(net_arch=[64, 64])"
   learning_rate: 0.0003
   buffer_size: 200000

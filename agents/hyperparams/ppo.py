@@ -1,0 +1,4 @@
+"""rl-baselines3-zoo config module: ``--conf-file agents.hyperparams.ppo`` reads ppo.yml."""
+from agents.hyperparams import read
+
+hyperparams = read("ppo")
