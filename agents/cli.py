@@ -33,7 +33,8 @@ def cmd_train(args) -> int:
     try:
         cfg = train(args.env, args.algo, args.timesteps, args.out, seed=args.seed, resume=args.resume,
                     hyperparams=args.hyperparams, env_kwargs=kw or None, n_envs=args.n_envs,
-                    eval_freq=args.eval_freq, save_freq=args.save_freq, progress=not args.quiet)
+                    eval_freq=args.eval_freq, save_freq=args.save_freq, progress=not args.quiet,
+                    tensorboard=args.tensorboard)
     except FileNotFoundError as exc:
         raise ValueError(str(exc)) from None
     if not args.quiet:
@@ -89,6 +90,7 @@ def register(sub) -> None:
                    help="extra env argument (JSON value), repeatable")
     t.add_argument("--eval-freq", type=int, default=10_000, help="EvalCallback period in steps")
     t.add_argument("--save-freq", type=int, default=25_000, help="checkpoint period in steps")
+    t.add_argument("--tensorboard", default=None, metavar="DIR", help="TensorBoard log dir (default OUT/tb)")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_train)
     e = sub.add_parser("evaluate", help="evaluate a trained run against the baselines and the oracle")
