@@ -5,8 +5,8 @@
   (± std) and, optionally, horizontal lines for the oracle, bang-bang and
   random returns;
 * ``trajectories`` -- x(t) of a few episodes per controller, each line
-  shaded by the hair height H/H_max, with the tolerance band around the
-  target;
+  shaded by the hair height H/H_max and outlined in its episode's colour,
+  with the tolerance band around its target in the same colour;
 * ``return_bars`` -- mean return ± 95% CI per controller (one group per
   fidelity when several are given);
 * ``rollout_gif`` -- one episode rendered through the env's ``rgb_array``
@@ -72,12 +72,19 @@ def learning_curve(run_dir, path, reference: dict | None = None, window: int = 5
     return path
 
 
+# one colour per episode of a panel, for its target band, the outline of its
+# x(t) line and its end marker; none is blue or red, which the line's own
+# colour (the hair height, coolwarm) uses
+EPISODE_COLOURS = ("#1b9e77", "#e6ab02", "#333333", "#a6761d")
+
+
 def trajectories(episodes: dict, path, H_max: float = 0.125, tolerance: float = 0.05, n: int = 3):
     """``episodes``: controller name -> list of episodes with a ``trajectory``
     (from ``agents.evaluate.rollout(..., record=True)``).  One panel per
     controller; each x(t) line is coloured by the hair height H/H_max at that
-    step (blue retracted: swims −x; red extended: swims +x), and the band
-    around each target is the tolerance."""
+    step (blue retracted: swims −x; red extended: swims +x) and outlined in
+    its episode's colour; the band around that episode's target (± the
+    tolerance) and the end marker share that colour."""
     plt = _plt()
     from matplotlib.collections import LineCollection
 
@@ -88,17 +95,20 @@ def trajectories(episodes: dict, path, H_max: float = 0.125, tolerance: float = 
     for ax, name in zip(axes[:, 0], names):
         eps = [e for e in episodes[name] if "trajectory" in e][:n]
         for j, e in enumerate(eps):
+            col = EPISODE_COLOURS[j % len(EPISODE_COLOURS)]
             tr = e["trajectory"]
             t, x, H = (np.asarray(tr[k]) for k in ("t", "x", "H"))
+            ax.axhspan(e["target"] - tolerance, e["target"] + tolerance, color=col, alpha=0.28, lw=0)
+            ax.plot(t, x, color=col, lw=5.5, alpha=0.9, solid_capstyle="round", zorder=2)  # the outline
             seg = np.stack([np.column_stack([t[:-1], x[:-1]]), np.column_stack([t[1:], x[1:]])], axis=1)
-            lc = LineCollection(seg, cmap=cmap, norm=norm, linewidths=2.4, linestyles=("-", "--", ":")[j % 3])
+            lc = LineCollection(seg, cmap=cmap, norm=norm, linewidths=2.4, zorder=3)
             lc.set_array(np.clip(H[1:] / H_max, 0, 1))
             ax.add_collection(lc)
-            ax.axhspan(e["target"] - tolerance, e["target"] + tolerance, color="0.5", alpha=0.18, lw=0)
-            ax.plot(t[-1], x[-1], "o" if e.get("success") else "x", color="k", ms=4)
+            ax.plot(t[-1], x[-1], "o" if e.get("success") else "X", mfc=col, mec="k", mew=0.8, ms=7, zorder=4)
         ax.autoscale_view()
         ax.set_ylabel("x [λ]")
-        ax.set_title(f"{name}  (grey: target ± tolerance; o success, x not)", fontsize=8, loc="left")
+        ax.set_title(f"{name}  (band: target ± tolerance, same colour as its episode's outline; "
+                     "end: o success, X not)", fontsize=8, loc="left")
     axes[-1, 0].set_xlabel("t [T]")
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=norm)
     fig.colorbar(sm, ax=axes[:, 0].tolist(), label="hair height H / H_max", fraction=0.03, pad=0.02)

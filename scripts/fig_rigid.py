@@ -50,29 +50,31 @@ def fig3(plt, quick):
 
 
 def fig4a(plt, quick):
+    """U vs A* for five H*; the paper's inset (U normalised by the smooth
+    swimmer's, against H*, with Eq. 9) sits in a panel of its own on the right
+    so that it hides none of the curves."""
     As = np.array([0.0125, 0.025, 0.05, 0.075, 0.1]) if not quick else np.array([0.025, 0.05])
     Hs = [0.0, 1 / 32, 1 / 16, 3 / 32, 1 / 8]
-    fig, ax = plt.subplots(figsize=(5.2, 4))
+    fig, (ax, ins) = plt.subplots(1, 2, figsize=(9, 4), gridspec_kw={"width_ratios": [1.25, 1]})
     for H in tqdm(Hs, desc="fig4a"):
         ax.plot(As, [cycle_U(A=a, H=H) for a in As], "o-", label=f"H*={H:.4g}")
     ax.axhline(0, color="k", lw=0.5)
-    ax.set_xlabel("A*")
+    ax.set_xlabel("A* = A/λ")
     ax.set_ylabel("U [λ/T]")
-    ax.set_title("Fig. 4a: U vs A* (L*=1, Nm=16)")
-    ax.legend(fontsize=7, loc="lower left")
-    ins = ax.inset_axes([0.1, 0.6, 0.38, 0.36])
+    ax.set_title("Fig. 4a: U vs A* (L*=1, Nm=16)", fontsize=10)
+    ax.legend(fontsize=8, loc="lower left")
     Hgrid = np.linspace(0, 0.125, 6)
     for A, L, m in [(0.025, 1.0, "o"), (0.05, 1.0, "s"), (0.1, 1.0, "^"), (0.05, 3.0, "x")]:
         if quick and L > 1:
             continue
         us = [cycle_U(A=A, L=L, H=h) / cycle_U(A=A, L=L) for h in Hgrid]
-        ins.plot(Hgrid, us, m + "-", ms=3, lw=0.8, label=f"A*={A:g}, L*={L:g}")
-    ins.plot(Hgrid, -4 * np.pi**2 * Hgrid**2 - 4 * np.pi * Hgrid + 1, "k--", lw=0.8, label="Eq. (9)")
-    ins.axhline(0, color="k", lw=0.4)
-    ins.set_xlabel("H*", fontsize=7)
-    ins.set_ylabel("U*", fontsize=7)
-    ins.tick_params(labelsize=6)
-    ins.legend(fontsize=5)
+        ins.plot(Hgrid, us, m + "-", ms=5, lw=1, label=f"A*={A:g}, L*={L:g}")
+    ins.plot(Hgrid, -4 * np.pi**2 * Hgrid**2 - 4 * np.pi * Hgrid + 1, "k--", lw=1, label="Eq. (9)")
+    ins.axhline(0, color="k", lw=0.5)
+    ins.set_xlabel("H* = H/λ")
+    ins.set_ylabel("U* = U / U(H*=0)")
+    ins.set_title("Fig. 4a inset: normalised U vs H* (Nm=16)", fontsize=10)
+    ins.legend(fontsize=8, loc="lower left")
     fig.tight_layout()
     fig.savefig(FIG_DIR / "fig4a.png", dpi=120)
     plt.close(fig)
@@ -81,12 +83,14 @@ def fig4a(plt, quick):
 def fig4b(plt, quick):
     Ls = [0.5, 1, 2, 3, 4, 6] if not quick else [1, 2]
     Hs = [0.0, 1 / 16, 1 / 8]
-    fig, ax = plt.subplots(figsize=(5, 3.8))
+    fig, ax = plt.subplots(figsize=(6.6, 3.8))
     for H in tqdm(Hs, desc="fig4b"):
         ax.plot(Ls, [cycle_U(L=L, H=H) for L in Ls], "o-", label=f"H*={H:.4g}")
     sheet = cycle_U(domain="periodic")
     ax.axhline(sheet, color="C0", ls=":", label="periodic sheet (H*=0)")
-    _finish(plt, fig, ax, "L*", "Fig. 4b: U vs L* (A*=0.05, Nm=16)", "fig4b.png")
+    # the legend sits outside the axes, right of them: inside it hid H*=1/8 at L* > 4
+    _finish(plt, fig, ax, "L* = L/λ", "Fig. 4b: U vs L* (A*=0.05, Nm=16)", "fig4b.png",
+            loc="center left", bbox_to_anchor=(1.02, 0.5))
 
 
 def main():

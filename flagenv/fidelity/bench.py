@@ -192,13 +192,16 @@ def markdown(rows) -> str:
 
 
 def pareto_plot(rows, path) -> None:
+    """Log-log error against cost, one colour per rung.  Wrong-sign points are
+    circled and labelled with their scene, once per (scene, rung) group."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4.2))
+    fig, ax = plt.subplots(figsize=(7, 4.6))
     colors = {"fsi": "C3", "bem": "C0", "rft": "C1", "envelope": "C2", "surrogate": "C4"}
+    wrong = {}  # (scene, rung) -> [(x, y), ...]
     for rung, c in colors.items():
         sel = [r for r in rows if r["rung"] == rung and r["label"] != "reference" and r.get("rel_err") is not None]
         if not sel:
@@ -206,15 +209,23 @@ def pareto_plot(rows, path) -> None:
         x = [r["wall_per_cycle_s"] for r in sel]
         y = [max(r["rel_err"], 1e-6) for r in sel]
         ax.scatter(x, y, c=c, label=rung, s=22, alpha=0.8)
-        wrong = [(xx, yy) for xx, yy, r in zip(x, y, sel) if r["sign_error"]]
-        if wrong:
-            ax.scatter(*zip(*wrong), facecolors="none", edgecolors="k", s=70, lw=0.8)
+        for xx, yy, r in zip(x, y, sel):
+            if r["sign_error"]:
+                wrong.setdefault((r["scene"], rung), []).append((xx, yy))
+    for i, ((scene, rung), pts) in enumerate(wrong.items()):
+        xs, ys = zip(*pts)
+        ax.scatter(xs, ys, facecolors="none", edgecolors="k", s=70, lw=0.8,
+                   label="wrong sign" if i == 0 else None)
+        # the label sits right of the group's rightmost point, at the group's mean height
+        ax.annotate(scene, (max(xs), math.exp(statistics.fmean(map(math.log, ys)))), xytext=(7, 0),
+                    textcoords="offset points", va="center", fontsize=8, color=colors[rung],
+                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("wall time per cycle [s]")
     ax.set_ylabel("relative error in U (vs reference)")
-    ax.set_title("fidelity ladder: error vs cost (circled: wrong sign)")
-    ax.legend(fontsize=8)
+    ax.set_title("fidelity ladder: error vs cost (circled and labelled: wrong sign)", fontsize=10)
+    ax.legend(fontsize=8, loc="lower left")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -21,6 +21,24 @@ def test_trajectories_and_bars_are_written(tmp_path, result):
     assert p.stat().st_size > 5000
 
 
+def test_each_target_band_has_its_trajectory_colour(tmp_path, result, monkeypatch):
+    import matplotlib.colors as mcolors
+    import matplotlib.pyplot as plt
+
+    monkeypatch.setattr(plt, "close", lambda *a, **k: None)  # keep the figure to inspect it
+    plots.trajectories(result["episodes_raw"], tmp_path / "t.png")
+    fig = plt.gcf()
+    panels = [ax for ax in fig.axes if ax.get_ylabel() == "x [λ]"]
+    assert len(panels) == 2
+    for ax in panels:
+        bands = [mcolors.to_hex(p.get_facecolor()) for p in ax.patches]
+        outlines = [mcolors.to_hex(ln.get_color()) for ln in ax.lines if len(ln.get_xdata()) > 1]
+        ends = [mcolors.to_hex(ln.get_markerfacecolor()) for ln in ax.lines if len(ln.get_xdata()) == 1]
+        assert len(bands) == 2 and bands == outlines == ends  # band j, line j and end marker j share a colour
+        assert len(set(bands)) == len(bands)  # and the episodes of a panel differ
+    plt.close(fig)
+
+
 def test_learning_curve_from_monitor_files(tmp_path):
     mon = tmp_path / "monitor"
     mon.mkdir()

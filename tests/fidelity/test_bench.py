@@ -3,7 +3,7 @@ import json
 import pytest
 
 from flagenv.fidelity.auto import choose_fidelity
-from flagenv.fidelity.bench import SCENES, execute, make_cases, markdown, run_case, summarise
+from flagenv.fidelity.bench import SCENES, execute, make_cases, markdown, pareto_plot, run_case, summarise
 from flagenv.physics import SwimmerParams
 
 
@@ -76,3 +76,22 @@ def test_dask_local_cluster_gives_the_same_rows():
     key = lambda r: r["rung"]  # noqa: E731
     for a, b in zip(sorted(got, key=key), sorted(local, key=key)):
         assert a["U"] == b["U"]
+
+
+def test_pareto_plot_labels_each_wrong_sign_group_with_its_scene(tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    def row(scene, rung, label, err, wall, wrong):
+        return {"scene": scene, "rung": rung, "label": label, "rel_err": err, "wall_per_cycle_s": wall,
+                "sign_error": wrong}
+
+    rows = [row("Fm=2", "rft", "coarse", 7.0, 5e-3, True), row("Fm=2", "rft", "fine", 7.1, 6e-3, True),
+            row("Fm=2", "bem", "coarse", 20.0, 3e-2, True), row("H*=1/16", "envelope", "-", 6.0, 6e-6, True),
+            row("H*=1/8", "bem", "default", 1e-3, 5e-2, False), row("H*=1/8", "bem", "reference", 0.0, 1.0, False)]
+    monkeypatch.setattr(plt, "close", lambda *a, **k: None)  # keep the figure to inspect it
+    pareto_plot(rows, tmp_path / "p.png")
+    ax = plt.gcf().axes[0]
+    labels = sorted(t.get_text() for t in ax.texts)
+    assert labels == ["Fm=2", "Fm=2", "H*=1/16"]  # one per (scene, rung) with a wrong sign, none for right signs
+    assert (tmp_path / "p.png").stat().st_size > 5000
+    plt.close(plt.gcf())
