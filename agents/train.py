@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import ast
 import glob
+import importlib.util
 import json
 import os
 import re
@@ -232,16 +233,12 @@ def train(env_id: str = "flagenv/Reach-v0", algo: str | None = None, timesteps: 
             venv = VecNormalize(venv, gamma=hp.get("gamma", 0.99), **norm)
         # the evaluation env shares the statistics (synced by EvalCallback) and never updates them
         eval_env = VecNormalize(eval_env, training=False, norm_obs=norm.get("norm_obs", True), norm_reward=False)
-    try:
-        import tensorboard  # noqa: F401
-
-        tb = str(out / "tb")
-    except ImportError:
+    if importlib.util.find_spec("tensorboard") is None:
         if tensorboard is not None:
-            raise ImportError("tensorboard logs need the tensorboard package: pip install 'flagenv[rl]'") from None
+            raise ImportError("tensorboard logs need the tensorboard package: pip install 'flagenv[rl]'")
         tb = None
-    if tensorboard is not None:
-        tb = str(tensorboard)
+    else:
+        tb = str(tensorboard if tensorboard is not None else out / "tb")
     if ckpt is not None:
         model = Algo.load(str(ckpt[0]), env=venv, tensorboard_log=tb, device="cpu")
         rb = out / "checkpoints" / f"rl_model_replay_buffer_{ckpt[2]}_steps.pkl"

@@ -86,3 +86,28 @@ def test_tiny_sac_run_on_continuous_actions(tmp_path):
                  n_eval_episodes=1,
                  overrides=TINY_SAC, resume=True)
     assert cfg2["num_timesteps"] == 150 and cfg2["resumed_from_steps"] == 100
+
+
+def test_flagenv_train_tensorboard_writes_event_files(tmp_path):
+    """A short ``flagenv train --tensorboard DIR`` leaves TensorBoard event files with scalars in DIR."""
+    import yaml
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from agents.hyperparams import read
+    from flagenv.cli import main
+
+    table = {"flagenv/Reach-v0": {**read("ppo")["flagenv/Reach-v0"], "n_envs": 2, "n_steps": 32, "batch_size": 32,
+                                  "n_epochs": 1}}
+    hp = tmp_path / "tiny.yml"
+    hp.write_text(yaml.safe_dump(table))
+    tb = tmp_path / "tb"
+    assert main(["train", "--env", "flagenv/Reach-v0", "--algo", "ppo", "--timesteps", "192", "--out",
+                 str(tmp_path / "run"), "--hyperparams", str(hp), "--tensorboard", str(tb), "--eval-freq", "100000",
+                 "--save-freq", "100000", "--quiet"]) == 0
+    events = sorted(tb.glob("ppo_*/events.out.tfevents.*"))
+    assert events, sorted(str(p) for p in tb.rglob("*"))
+    acc = EventAccumulator(str(events[0].parent))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert {"time/fps", "train/entropy_loss"} <= tags, tags
+    assert not (tmp_path / "run" / "tb").exists()  # DIR replaces the default OUT/tb
