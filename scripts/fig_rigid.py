@@ -1,5 +1,6 @@
 """Reproduce the rigid-mastigoneme parts of Namdeo et al. (2011) Figs. 3, 4a
-(with inset) and 4b with the BEM solver, and find the reversal threshold H*_c.
+(its inset drawn as a second panel) and 4b with the BEM solver, and find the
+reversal threshold H*_c.
 
     python scripts/fig_rigid.py            # writes docs/figures/fig3.png, fig4a.png, fig4b.png
 

@@ -95,3 +95,16 @@ def test_pareto_plot_labels_each_wrong_sign_group_with_its_scene(tmp_path, monke
     assert labels == ["Fm=2", "Fm=2", "H*=1/16"]  # one per (scene, rung) with a wrong sign, none for right signs
     assert (tmp_path / "p.png").stat().st_size > 5000
     plt.close(plt.gcf())
+
+
+def test_plot_only_redraws_the_pareto_plot_from_the_shipped_rows(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    out = tmp_path / "pareto.png"
+    done = subprocess.run([sys.executable, str(root / "scripts" / "bench_fidelity.py"), "--plot-only", "--png",
+                           str(out)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "fidelity_bench.json" in done.stdout and out.stat().st_size > 5000
