@@ -111,3 +111,21 @@ def test_flagenv_train_tensorboard_writes_event_files(tmp_path):
     tags = set(acc.Tags()["scalars"])
     assert {"time/fps", "train/entropy_loss"} <= tags, tags
     assert not (tmp_path / "run" / "tb").exists()  # DIR replaces the default OUT/tb
+
+
+def test_bench_plain_sb3_smoke(tmp_path, capsys):
+    """scripts/bench_plain_sb3.py end to end at a tiny budget (no timing asserted)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "scripts" / "bench_plain_sb3.py"
+    spec = importlib.util.spec_from_file_location("bench_plain_sb3", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = tmp_path / "b.json"
+    assert bench.main(["--budgets", "2x128", "--seeds", "2", "--episodes", "2", "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    (row,) = r["rows"]
+    assert (row["n_envs"], row["timesteps"], len(row["success"])) == (2, 128, 2)
+    assert all(s in (0.0, 0.5, 1.0) for s in row["success"]) and len(r["loadavg_before"]) == 3
+    assert "| 2 | 128 |" in capsys.readouterr().out
