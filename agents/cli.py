@@ -4,13 +4,62 @@
     flagenv evaluate --model runs/ppo_reach --fidelity bem --episodes 50
 
 ``register(subparsers)`` is called by ``flagenv.cli.build_parser``.  This
-module imports only argparse at import time: stable-baselines3 and torch are
-imported when a subcommand runs, so ``flagenv velocity`` stays light.
+module imports only the standard library and ``flagenv.physics.params`` at
+import time: stable-baselines3 and torch are imported when a subcommand runs,
+after its input is checked, so ``flagenv velocity`` stays light and bad input
+is refused in well under a second.
 """
 from __future__ import annotations
 
 import json
+import math
+import os
 import sys
+
+from flagenv.physics.params import check_int, check_range
+
+# Input checks shared with ``flagenv.cli`` (which sits above this module).
+# Each raises ValueError with a one-line message naming the flag and what it
+# accepts; ``flagenv.cli.main`` prints it and exits 2.  They run before any
+# long work (and before torch is imported).
+
+
+def make_env_or_refuse(flag: str, env_id: str, **kwargs):
+    """``gym.make(env_id, **kwargs)``, with an unknown id or an argument the
+    environment refuses turned into a one-line ValueError.  Making a flagenv
+    environment takes milliseconds; the caller closes it."""
+    import gymnasium as gym
+
+    import flagenv  # noqa: F401  (registers the ids)
+
+    try:
+        return gym.make(env_id, **kwargs)
+    except gym.error.Error as exc:  # unknown id or version
+        ids = ", ".join(sorted(k for k in gym.registry if k.startswith("flagenv/")))
+        raise ValueError(f"{flag} {env_id!r}: {exc} (flagenv ids: {ids})") from None
+    except TypeError as exc:  # an argument the environment does not take
+        raise ValueError(f"{flag} {env_id!r}: {exc}") from None
+
+
+def check_output(flag: str, path, *, folder: bool = False) -> None:
+    """Refuse an output path that cannot be written, before the work that
+    would fill it: a file needs an existing, writable folder; a folder (made
+    with its parents where missing) needs its nearest existing ancestor to be
+    a writable folder."""
+    p = os.path.abspath(os.fspath(path))
+    if folder:
+        while not os.path.exists(p):
+            p = os.path.dirname(p)
+        where = p
+    elif os.path.isdir(p):
+        raise ValueError(f"{flag} {path}: is a folder; give a file path")
+    else:
+        where = os.path.dirname(p)
+    if not os.path.isdir(where):
+        what = "is a file, not a folder" if os.path.exists(where) else "does not exist"
+        raise ValueError(f"{flag} {path}: {where} {what} (the output needs an existing, writable folder)")
+    if not os.access(where, os.W_OK | os.X_OK):
+        raise ValueError(f"{flag} {path}: the folder {where} is not writable")
 
 
 def _kv(spec: str):
@@ -25,16 +74,26 @@ def _kv(spec: str):
 
 
 def cmd_train(args) -> int:
+    if args.timesteps is not None:
+        check_int("--timesteps", args.timesteps, 1, math.inf)
+    for flag, value in (("--n-envs", args.n_envs), ("--eval-freq", args.eval_freq), ("--save-freq", args.save_freq)):
+        if value is not None:
+            check_int(flag, value, 1, math.inf)
+    check_int("--seed", args.seed, 0, 2**32 - 1)
+    if args.hyperparams is not None and not os.path.isfile(args.hyperparams):
+        raise ValueError(f"--hyperparams {args.hyperparams}: no such YAML file")
+    check_output("--out", args.out, folder=True)
+    if args.resume and not os.path.isdir(args.out):
+        raise ValueError(f"--resume: no run directory {args.out} to resume")
+    kw = dict(_kv(s) for s in args.env_kwarg)
+    make_env_or_refuse("--env", args.env, **kw).close()
+
     from .train import train
 
-    if args.timesteps is not None and args.timesteps < 1:
-        raise ValueError(f"--timesteps {args.timesteps}: must be >= 1")
-    kw = dict(_kv(s) for s in args.env_kwarg)
     try:
         cfg = train(args.env, args.algo, args.timesteps, args.out, seed=args.seed, resume=args.resume,
                     hyperparams=args.hyperparams, env_kwargs=kw or None, n_envs=args.n_envs,
-                    eval_freq=args.eval_freq, save_freq=args.save_freq, progress=not args.quiet,
-                    tensorboard=args.tensorboard)
+                    eval_freq=args.eval_freq, save_freq=args.save_freq, progress=not args.quiet)
     except FileNotFoundError as exc:
         raise ValueError(str(exc)) from None
     if not args.quiet:
@@ -46,15 +105,25 @@ def cmd_train(args) -> int:
 def cmd_evaluate(args) -> int:
     from pathlib import Path
 
+    from flagenv.envs.base import FIDELITIES
+
+    check_int("--episodes", args.episodes, 1, math.inf)
+    check_int("--fsi-episodes", args.fsi_episodes, 1, math.inf)
+    check_range("--fsi-Fm", args.fsi_Fm, 0.0, math.inf, lo_open=True)
+    check_range("--fsi-hair-quantum", args.fsi_hair_quantum, 0.0, math.inf, lo_open=True)
+    fids = [f for spec in args.fidelity for f in spec.split(",") if f]
+    for f in fids:
+        if f not in FIDELITIES:
+            raise ValueError(f"--fidelity {f!r} is not one of {FIDELITIES}")
+    p = Path(args.model)
+    if not (p / "model.zip" if p.is_dir() else p).is_file():
+        raise ValueError(f"--model {args.model}: no such run directory (with a model.zip) or model file")
+    out = Path(args.out) if args.out else (p if p.is_dir() else p.parent)
+    check_output("--out", out, folder=True)
+    kw = dict(_kv(s) for s in args.env_kwarg)
+
     from .evaluate import evaluate_model
 
-    if args.episodes < 1:
-        raise ValueError(f"--episodes {args.episodes}: must be >= 1")
-    fids = [f for spec in args.fidelity for f in spec.split(",") if f]
-    p = Path(args.model)
-    if not p.exists():
-        raise ValueError(f"--model {args.model}: no such run directory or model file")
-    kw = dict(_kv(s) for s in args.env_kwarg)
     try:
         r = evaluate_model(args.model, fidelities=fids or ["surrogate"], episodes=args.episodes, out=args.out,
                            baselines=not args.no_baselines, oracle=not args.no_oracle, fsi_Fm=args.fsi_Fm,
@@ -66,7 +135,6 @@ def cmd_evaluate(args) -> int:
     if args.plots:
         from . import plots
 
-        out = Path(args.out) if args.out else (p if p.is_dir() else p.parent)
         plots.return_bars(r["results"], out / "returns.png")
         first = next(iter(r["results"].values()))
         plots.trajectories(first["episodes_raw"], out / "trajectories.png")

@@ -5,7 +5,9 @@
     flagenv render --id flagenv/Shuttle-v0 --steps 200 --policy bang-bang --out rollout.gif
 
 Bad input gives a one-line message on stderr and exit code 2, never a
-traceback.
+traceback, and is refused before any long work: parameters, every point of a
+sweep, output paths and formats, environment ids and fidelities are checked
+first.
 """
 from __future__ import annotations
 
@@ -14,16 +16,27 @@ import csv
 import itertools
 import json
 import math
+import os
 import sys
 
 import numpy as np
 
+from agents import cli as agents_cli  # flagenv train / evaluate, and the input checks shared with them
+from agents.cli import check_output, make_env_or_refuse
 from .physics.errors import NearContactError, SolverError
-from .physics.params import DOMAINS, MODES, SwimmerParams, default_n_per_hair
-from .fidelity.solve import FIDELITIES, swimming_velocity
+from .physics.params import DOMAINS, MODES, SwimmerParams, check_int, check_range, default_n_per_hair
+from .fidelity.solve import FIDELITIES, resolve_fidelity, swimming_velocity
 
 SWEEPABLE = {"A": float, "L": float, "H": float, "Nm": int, "Fm": float, "n_per_wavelength": int,
              "n_per_hair": int, "phases": int}
+# units of the result columns (velocity print-out, sweep plot); the columns --y can plot
+UNITS = {"U": "λ/T", "U_smooth": "λ/T", "U_star": "U/U_smooth", "V": "λ/T", "Omega": "rad/T", "power": "μλ²/T²",
+         "wall_time_s": "s"}
+# axis labels where "NAME [UNIT]" does not say it
+LABELS = {"U_star": "U* = U/U_smooth", "A": "A* = A/λ", "L": "L* = L/λ", "H": "H* = H/λ", "Nm": "Nm [hairs per λ]",
+          "Fm": "Fm (flexibility number)", "n_per_wavelength": "n_per_wavelength [elements per λ]",
+          "n_per_hair": "n_per_hair [elements per hair side]", "phases": "phases [per beat]"}
+VIDEO_SUFFIXES = (".gif", ".mp4")
 
 
 class CLIError(Exception):
@@ -53,21 +66,21 @@ def _add_swimmer_args(ap: argparse.ArgumentParser) -> None:
 
 
 def _params_from(ns: dict) -> SwimmerParams:
-    H = ns["H"]
-    Nm = ns["Nm"] if H > 0 else 0
+    """The swimmer of the arguments; every value is checked (a negative Nm
+    too where H = 0), then a smooth swimmer is reported with Nm = 0."""
+    H, Nm = ns["H"], ns["Nm"]
     n_hair = ns["n_per_hair"] if ns["n_per_hair"] is not None else default_n_per_hair(H, Nm)
-    return SwimmerParams(A=ns["A"], L=ns["L"], H=H, Nm=Nm, mode=ns["mode"], domain=ns["domain"],
-                         n_per_wavelength=ns["n_per_wavelength"], n_per_hair=n_hair,
-                         phases=ns["phases"])
+    p = SwimmerParams(A=ns["A"], L=ns["L"], H=H, Nm=Nm, mode=ns["mode"], domain=ns["domain"],
+                      n_per_wavelength=ns["n_per_wavelength"], n_per_hair=n_hair, phases=ns["phases"])
+    return p if p.has_hairs else p.smooth()
 
 
-def _solve(ns: dict, progress: bool = False) -> dict:
+def _prepare(ns: dict):
+    """Check the arguments of one solve without solving: (params, fidelity, options)."""
     p = _params_from(ns)
     opts = {}
     if ns.get("Fm") is not None:
-        _finite("Fm", ns["Fm"])
-        if ns["Fm"] < 0:
-            raise ValueError(f"Fm={ns['Fm']} must be >= 0 (0 means rigid)")
+        check_range("Fm", ns["Fm"], 0.0, math.inf)  # 0 means rigid
         opts["Fm"] = ns["Fm"]
     if ns.get("steps_per_cycle") is not None:
         if not (ns.get("Fm") or 0) > 0 and ns.get("fidelity") != "fsi":
@@ -81,33 +94,28 @@ def _solve(ns: dict, progress: bool = False) -> dict:
     if ns.get("Fm") == 0:  # Fm = 0 means rigid hairs
         opts.pop("Fm")
         fid = fid or "bem"
+    resolve_fidelity(fid, opts.get("Fm"))  # an unknown fidelity is refused here
+    return p, fid, opts
+
+
+def _solve(prepared, progress: bool = False) -> dict:
+    p, fid, opts = prepared
     return swimming_velocity(p, fid, progress=progress, **opts)
 
 
-def _finite(name, v):
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v}")
-
-
 def cmd_velocity(args) -> int:
-    out = _solve(vars(args), progress=not args.json and sys.stderr.isatty())
+    out = _solve(_prepare(vars(args)), progress=not args.json and sys.stderr.isatty())
     if args.json:
         print(json.dumps(out))
         return 0
-    rows = [
-        ("U", out["U"], "λ/T  (+x = wave direction)"),
-        ("U_smooth", out["U_smooth"], "λ/T"),
-        ("U*", out["U_star"], "U/U_smooth"),
-        ("V", out["V"], "λ/T"),
-        ("Omega", out["Omega"], "rad/T"),
-        ("power", out["power"], "μλ²/T²"),
-        ("wall time", out["wall_time_s"], "s"),
-    ]
+    used = {k: "-" if out[k] is None else f"{out[k]:g}" for k in ("n_per_wavelength_used", "n_per_hair_used", "phases_used")}
     print(f"fidelity={out['fidelity']} mode={out['mode']} domain={out['domain']} A*={out['A']} L*={out['L']} "
-          f"H*={out['H']} Nm={out['Nm']}  (n/λ={out['n_per_wavelength']}, n/hair={out['n_per_hair']}, "
-          f"phases={out['phases']})")
-    for name, val, unit in rows:
-        print(f"  {name:<10s} {val: .6e}  {unit}")
+          f"H*={out['H']} Nm={out['Nm']}  (resolution used: n/λ={used['n_per_wavelength_used']}, "
+          f"n/hair={used['n_per_hair_used']}, phases={used['phases_used']})")
+    for key, name in (("U", "U"), ("U_smooth", "U_smooth"), ("U_star", "U*"), ("V", "V"), ("Omega", "Omega"),
+                      ("power", "power"), ("wall_time_s", "wall time")):
+        note = "  (+x = wave direction)" if key == "U" else ""
+        print(f"  {name:<10s} {out[key]: .6e}  {UNITS[key]}{note}")
     return 0
 
 
@@ -122,11 +130,15 @@ def _parse_vary(spec: str):
     try:
         if ":" in vals:
             a, b, n = vals.split(":")
+            if int(n) < 1:
+                raise ValueError(f"count {n} must be at least 1")
             values = np.linspace(float(a), float(b), int(n))
         else:
             values = [float(v) for v in vals.split(",")]
     except ValueError as exc:
-        raise CLIError(f"--vary {spec!r}: {exc}") from None
+        raise CLIError(f"--vary {spec!r}: expected NAME=start:stop:count or NAME=v1,v2,... ({exc})") from None
+    if not all(math.isfinite(v) for v in values):
+        raise CLIError(f"--vary {spec!r}: values must be finite")
     if cast is int:
         if any(abs(v - round(v)) > 1e-12 for v in values):
             raise CLIError(f"--vary {name}: values must be integers")
@@ -138,6 +150,17 @@ def _parse_vary(spec: str):
     return name, values
 
 
+def _check_plot_path(path: str) -> None:
+    """An image path matplotlib can write (its format from the suffix)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    check_output("--plot", path)
+    formats = FigureCanvasBase.get_supported_filetypes()
+    suffix = os.path.splitext(path)[1].lower().lstrip(".")
+    if suffix not in formats:
+        raise CLIError(f"--plot {path}: give an image file ending in one of {', '.join('.' + f for f in sorted(formats))}")
+
+
 def cmd_sweep(args) -> int:
     from tqdm import tqdm
 
@@ -146,24 +169,30 @@ def cmd_sweep(args) -> int:
     axes = [_parse_vary(v) for v in args.vary]
     if len(axes) == 2 and axes[0][0] == axes[1][0]:
         raise CLIError("the two --vary parameters must differ")
+    if args.y not in UNITS:
+        raise CLIError(f"--y {args.y!r}: can plot one of {sorted(UNITS)}")
+    check_output("--csv", args.csv)
+    if args.plot:
+        _check_plot_path(args.plot)
     base = vars(args)
     grid = list(itertools.product(*[vals for _, vals in axes]))
+    # every point is checked before the first is solved
+    prepared = [_prepare({**base, **{name: v for (name, _), v in zip(axes, point)}}) for point in grid]
     rows, failures = [], []
-    for point in tqdm(grid, desc="sweep", disable=args.quiet):
-        ns = dict(base)
-        for (name, _), v in zip(axes, point):
-            ns[name] = v
+    for point, prep in zip(tqdm(grid, desc="sweep", disable=True if args.quiet else None), prepared):
+        swept = {name: v for (name, _), v in zip(axes, point)}
         try:
-            rows.append({**_solve(ns), "error": ""})
+            rows.append({**_solve(prep), **swept, "error": ""})
         except (ValueError, NearContactError, SolverError) as exc:
             # one failed point (a near-contact, a non-converged FSI run) is recorded, not dropped or faked
             failures.append(exc)
-            rows.append({**{name: v for (name, _), v in zip(axes, point)}, "error": f"{type(exc).__name__}: {exc}"})
+            rows.append({**swept, "error": f"{type(exc).__name__}: {exc}"})
     if len(failures) == len(rows):
         raise failures[0]
-    keys = list(next(r for r in rows if not r["error"]).keys())
+    # every column of every row (rungs add their own diagnostics), the solved rows' order first
+    keys = list(dict.fromkeys(k for r in sorted(rows, key=lambda r: bool(r["error"])) for k in r))
     with open(args.csv, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys, restval="")
+        w = csv.DictWriter(fh, fieldnames=keys, restval="", lineterminator="\n")
         w.writeheader()
         w.writerows(rows)
     if not args.quiet:
@@ -186,6 +215,11 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def _label(name: str) -> str:
+    """An axis label with its units: "U [λ/T]", "H* = H/λ", ..."""
+    return LABELS.get(name) or f"{name} [{UNITS[name]}]"
+
+
 def _plot_sweep(rows, axes, path, ykey):
     import matplotlib
 
@@ -203,8 +237,8 @@ def _plot_sweep(rows, axes, path, ykey):
             ax.plot([r[x_name] for r in sel], [r[ykey] for r in sel], "o-", label=f"{z_name}={z:g}")
         ax.legend()
     ax.axhline(0, color="k", lw=0.5)
-    ax.set_xlabel(x_name)
-    ax.set_ylabel(ykey)
+    ax.set_xlabel(_label(x_name))
+    ax.set_ylabel(_label(ykey))
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -228,25 +262,33 @@ def _policy_action(name, env, obs):
     return hi if obs[0] > 0 else lo
 
 
+def _check_video_path(path: str) -> None:
+    """A .gif, or an .mp4 where imageio-ffmpeg is installed."""
+    check_output("--out", path)
+    suffix = os.path.splitext(path)[1].lower()
+    if suffix not in VIDEO_SUFFIXES:
+        raise CLIError(f"--out {path}: unsupported format {suffix or '(no suffix)'!r}; write one of {VIDEO_SUFFIXES}")
+    if suffix == ".mp4":
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError:
+            raise CLIError(f"--out {path}: .mp4 needs the imageio-ffmpeg package (pip install imageio-ffmpeg); "
+                           "or write a .gif") from None
+
+
 def cmd_render(args) -> int:
-    import gymnasium as gym
     import imageio.v2 as imageio
 
-    import flagenv  # noqa: F401  (registers the ids)
-
-    if args.steps < 1:
-        raise CLIError(f"--steps {args.steps}: need at least 1")
-    if args.fps <= 0:
-        raise CLIError(f"--fps {args.fps}: must be > 0")
+    check_int("--steps", args.steps, 1, math.inf)
+    check_range("--fps", args.fps, 0.0, math.inf, lo_open=True)
+    check_int("--seed", args.seed, 0, 2**32 - 1)
+    _check_video_path(args.out)
     kwargs = {"render_mode": "rgb_array"}
     if args.fidelity is not None:
         kwargs["fidelity"] = args.fidelity
     if args.beats_per_step is not None:
         kwargs["beats_per_step"] = args.beats_per_step
-    try:
-        env = gym.make(args.id, **kwargs)
-    except gym.error.Error as exc:
-        raise CLIError(f"--id {args.id!r}: {exc}") from None
+    env = make_env_or_refuse("--id", args.id, **kwargs)
     env.action_space.seed(args.seed)
     obs, _ = env.reset(seed=args.seed)
     frames = [env.render()]
@@ -266,13 +308,27 @@ def cmd_render(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    import os
-
     from .fidelity.bench import markdown, pareto_plot, run_bench
 
-    if args.workers is not None and args.workers < 1:
-        raise CLIError(f"--workers {args.workers}: need at least 1")
-    rows, wall = run_bench(quick=args.quick, workers=args.workers, dask_address=args.dask, progress=not args.quiet)
+    if args.workers is not None:
+        check_int("--workers", args.workers, 1, math.inf)
+    check_output("--out", args.out, folder=True)
+    client = None
+    if args.dask is not None:
+        if args.workers is not None:
+            raise CLIError("--workers sets local processes; with --dask the cluster's workers run the bench")
+        from dask.distributed import Client
+
+        try:  # reach the scheduler before the bench starts
+            client = Client(args.dask, timeout="5s")
+        except (OSError, ValueError) as exc:
+            raise CLIError(f"--dask {args.dask}: no Dask scheduler there ({exc})") from None
+    try:
+        rows, wall = run_bench(quick=args.quick, workers=args.workers, dask_address=client,
+                               progress=not args.quiet)
+    finally:
+        if client is not None:
+            client.close()
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "bench.json"), "w") as fh:
         json.dump({"rows": rows, "wall_s": wall, "quick": args.quick}, fh, indent=1)
@@ -321,9 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default="rollout.gif", help="output path, .gif or .mp4 (default rollout.gif)")
     r.add_argument("--quiet", action="store_true")
     r.set_defaults(func=cmd_render)
-    from agents import cli as agents_cli  # flagenv train / evaluate (agents/; imports torch only when run)
-
-    agents_cli.register(sub)
+    agents_cli.register(sub)  # flagenv train / evaluate (agents/; imports torch only when run)
     return ap
 
 

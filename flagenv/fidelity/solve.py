@@ -14,6 +14,7 @@ from __future__ import annotations
 import importlib
 import time
 
+from ..physics.geometry import build_topology
 from ..physics.params import SwimmerParams
 from .auto import choose_auto
 
@@ -54,6 +55,28 @@ def make_solver(params: SwimmerParams, fidelity: str = "bem", **options):
     return getattr(mod, cls)(params, **options)
 
 
+def resolution_used(res, fidelity: str) -> dict:
+    """The resolution a cycle ran at, which can differ from the requested
+    ``n_per_wavelength``, ``n_per_hair`` and ``phases``:
+
+    * ``n_per_wavelength_used``: flagellum elements per wavelength.  The mesh
+      is cut at every hair root (``geometry.build_topology``), so a mesh
+      coarser than the hair spacing λ/Nm is refined.
+    * ``n_per_hair_used``: elements per hair side (None without hairs).
+    * ``phases_used``: samples of the cycle average (the FSI's time steps).
+
+    The surrogate reports its table's resolution (its result carries the
+    table's parameters); the envelope has no mesh (None).
+    """
+    p = res.params
+    out = {"n_per_wavelength_used": None, "n_per_hair_used": None, "phases_used": len(res.U_t)}
+    if fidelity != "envelope":
+        topo = build_topology(p)
+        out["n_per_wavelength_used"] = (topo.X.size - (0 if topo.period else 1)) / p.L
+        out["n_per_hair_used"] = p.n_per_hair if p.has_hairs else None
+    return out
+
+
 def swimming_velocity(params: SwimmerParams, fidelity: str | None = None, *, progress: bool = False, **options) -> dict:
     """Cycle-averaged swimming of ``params`` and U* = U / U_smooth, where
     U_smooth is the smooth flagellum at the same A*, L*, mode, domain and
@@ -61,7 +84,8 @@ def swimming_velocity(params: SwimmerParams, fidelity: str | None = None, *, pro
     compares like with like).
 
     Returns a flat dict: U, V, Omega [λ/T, rad/T], U_smooth, U_star, power
-    [μλ²/T²], wall_time_s, fidelity, counters and every parameter.
+    [μλ²/T²], wall_time_s, fidelity, counters, every parameter as requested,
+    and the resolution actually used (``resolution_used``).
     """
     fidelity = resolve_fidelity(fidelity, options.get("Fm"))
     t0 = time.perf_counter()
@@ -89,6 +113,7 @@ def swimming_velocity(params: SwimmerParams, fidelity: str | None = None, *, pro
         "fidelity": fidelity,
         **params.as_dict(),
         **{k: v for k, v in res.counters.items()},
+        **resolution_used(res, fidelity),
     }
     if choice is not None:
         out["auto_choice"] = {"fidelity": choice.fidelity, "resolution": choice.resolution, "scene": choice.scene,

@@ -51,6 +51,9 @@ class SurrogateSolver:
         if Fm:
             self.point["Fm"] = float(Fm)
         self.counters = {"table_lookups": 0}
+        # the swimmer the answer is for: the table's own (its resolution), or
+        # this one where the source solver runs it instead
+        self.used_params = params if self._mismatch is not None else self.table.source_params(H=params.H)
 
     def cycle(self, progress: bool = False) -> CycleResult:
         t0 = time.perf_counter()
@@ -62,6 +65,6 @@ class SurrogateSolver:
         out = self.table.cycle(fallback=self.fallback, **self.point)
         self.counters["table_lookups"] += 1
         zeros = np.zeros_like(np.asarray(out["U_t"]))
-        return CycleResult.from_phases(self.params, out["U_t"], zeros, zeros, out["power_t"],
+        return CycleResult.from_phases(self.used_params, out["U_t"], zeros, zeros, out["power_t"],
                                        time.perf_counter() - t0,
                                        {**self.counters, "source": out.get("source", "table")})

@@ -29,7 +29,7 @@ def required_n_per_hair(H: float, Nm: int) -> int:
     """Fewest elements per hair side whose longest element (the one at the
     root, length H sin(π/2n) with the tip-graded spacing of
     ``geometry.hair_node_distances``) is no longer than the hair spacing λ/Nm."""
-    if H <= 0 or Nm <= 0:
+    if not (0 < H < math.inf and Nm > 0):  # no hairs, or an H that SwimmerParams refuses
         return 1
     ratio = min(1.0, (1.0 / Nm) / H)
     return max(1, math.ceil(0.5 * math.pi / math.asin(ratio) - 1e-9))
@@ -41,22 +41,17 @@ def default_n_per_hair(H: float, Nm: int) -> int:
     return max(4, required_n_per_hair(H, Nm))
 
 
-def _check_finite(name: str, value: float) -> None:
+def check_range(name: str, value: float, lo: float, hi: float, *, lo_open: bool = False) -> None:
+    """A real number in [lo, hi] (or (lo, hi]); nan and ±inf never are."""
     if not isinstance(value, numbers.Real) or isinstance(value, bool):
         raise ValueError(f"{name} must be a real number, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-
-
-def _check_range(name: str, value: float, lo: float, hi: float, *, lo_open: bool = False) -> None:
-    _check_finite(name, value)
     bad_lo = value <= lo if lo_open else value < lo
-    if bad_lo or value > hi:
+    if not math.isfinite(value) or bad_lo or value > hi:
         lb = "(" if lo_open else "["
         raise ValueError(f"{name}={value!r} is outside the allowed range {lb}{lo}, {hi}]")
 
 
-def _check_int(name: str, value: int, lo: int, hi: int) -> None:
+def check_int(name: str, value: int, lo: int, hi: int) -> None:
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         if isinstance(value, float) and value.is_integer():
             raise ValueError(f"{name} must be an integer, got float {value!r}")
@@ -74,7 +69,9 @@ class SwimmerParams:
         L: flagellum length L* [λ].  In the periodic domain L is the period
            and must be a whole number of wavelengths.
         H: mastigoneme height H* [λ] on each side; 0 means a smooth flagellum.
-        Nm: mastigonemes per wavelength (per side pair); 0 means smooth.
+        Nm: mastigonemes per wavelength (per side pair), at least 1 when
+            H > 0 (H > 0 with Nm = 0 is refused, not read as smooth); with
+            H = 0 it is ignored.
         mode: "paper" (material points move in y only, free x-translation with
             the x-force balanced) or "free" (force- and torque-free rigid-body
             motion of the body-frame shape).
@@ -111,24 +108,24 @@ class SwimmerParams:
     log_length: float = 10.0
 
     def __post_init__(self) -> None:
-        _check_range("A", self.A, 0.0, 0.25, lo_open=True)
-        _check_range("L", self.L, 0.0, 20.0, lo_open=True)
-        _check_range("H", self.H, 0.0, 1.0)
-        _check_int("Nm", self.Nm, 0, 256)
+        check_range("A", self.A, 0.0, 0.25, lo_open=True)
+        check_range("L", self.L, 0.0, 20.0, lo_open=True)
+        check_range("H", self.H, 0.0, 1.0)
+        check_int("Nm", self.Nm, 0, 256)
         if self.mode not in MODES:
             raise ValueError(f"mode={self.mode!r} is not one of {MODES}")
         if self.domain not in DOMAINS:
             raise ValueError(f"domain={self.domain!r} is not one of {DOMAINS}")
-        _check_int("n_per_wavelength", self.n_per_wavelength, 4, 4096)
-        _check_int("n_per_hair", self.n_per_hair, 1, 256)
-        _check_int("phases", self.phases, 1, 100000)
+        check_int("n_per_wavelength", self.n_per_wavelength, 4, 4096)
+        check_int("n_per_hair", self.n_per_hair, 1, 256)
+        check_int("phases", self.phases, 1, 100000)
         # store plain Python scalars so that parameters compare, hash and
         # serialise (JSON) the same whatever numpy type they came in as
         for name in ("A", "L", "H", "log_length"):
             object.__setattr__(self, name, float(getattr(self, name)))
         for name in ("Nm", "n_per_wavelength", "n_per_hair", "phases"):
             object.__setattr__(self, name, int(getattr(self, name)))
-        _check_range("log_length", self.log_length, 0.0, 1e6, lo_open=True)
+        check_range("log_length", self.log_length, 0.0, 1e6, lo_open=True)
         extent = self.L + 2.0 * self.H + 2.0 * self.A
         if self.domain == "finite" and self.log_length < extent / 2.0:
             raise ValueError(
@@ -151,6 +148,11 @@ class SwimmerParams:
             )
         if 0.0 < self.H < H_MIN:
             raise ValueError(f"H={self.H!r} must be 0 (smooth) or at least {H_MIN} λ")
+        if self.H > 0.0 and self.Nm == 0:
+            raise ValueError(
+                f"H={self.H!r} with Nm=0: hairs of height H > 0 need Nm in [1, 256] per wavelength "
+                "(for the smooth flagellum give H=0)"
+            )
         if self.has_hairs:
             n_hairs = self.Nm * self.L
             if self.domain == "periodic" and abs(n_hairs - round(n_hairs)) > 1e-9:

@@ -38,6 +38,13 @@ def test_bad_input_names_the_parameter(kwargs, name):
         SwimmerParams(**kwargs)
 
 
+def test_hairs_without_a_density_are_refused_not_read_as_smooth():
+    with pytest.raises(ValueError, match=r"H=0\.125 with Nm=0.*Nm in \[1, 256\]"):
+        SwimmerParams(H=0.125)  # Nm defaults to 0
+    assert not SwimmerParams(H=0.0, Nm=16).has_hairs  # H = 0 is smooth whatever Nm
+    assert SwimmerParams(H=0.125, Nm=16).smooth().Nm == 0
+
+
 def test_hair_resolution_is_checked_by_the_interacting_solver():
     p = SwimmerParams(H=0.3, Nm=16, n_per_hair=4)
     with pytest.raises(ValueError, match="n_per_hair"):
