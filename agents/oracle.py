@@ -7,10 +7,10 @@ deterministic control problem over the state
     s = (x [λ], H [λ], H_cmd (the last commanded level), hold count k, steps left m)
 
 and the env's own per-step reward (progress + power + switch + bonus, see
-``flagenv.envs.reach.ReachEnv``; the hold bonus is a potential on the hold
-count, taken back when the swimmer leaves the tolerance band).  ``SurrogateModel`` reproduces the env's
-step (``SwimmerChannelEnv._advance`` and ``ReachEnv._reward``) in vectorised
-numpy, bit for bit at the same inputs (tested against the env).
+``flagenv.envs.reach.ReachEnv``; the hold bonus is the shaping γ Φ(s') − Φ(s)
+on the hold count, with the env's ``gamma``).  ``SurrogateModel`` reproduces
+the env's step (``SwimmerChannelEnv._advance`` and ``ReachEnv._reward``) in
+vectorised numpy, bit for bit at the same inputs (tested against the env).
 
 ``ReachOracle`` runs backward induction over the time to go m = 0, 1, ...,
 ``max_episode_steps``, with V_0 = 0 and
@@ -79,6 +79,7 @@ class SurrogateModel:
         self.tol = c["tolerance"]
         self.hold_steps = u.hold_steps
         self.hold_bonus = u.hold_bonus
+        self.gamma = u.gamma
         self.success_bonus = u.success_bonus
         self.stations = np.asarray(u.stations, dtype=float)
         self.discrete = c["action_type"] == "discrete"
@@ -124,6 +125,12 @@ class SurrogateModel:
                 - c["w_power"] * E / self.P_ref
                 - c["w_switch"] * np.abs(H_cmd - H_cmd_prev) / self.H_max)
 
+    def bonus(self, hold, hold1, done):
+        """The env's hold bonus γ Φ(s') − Φ(s) (Φ = hold_bonus · hold count, 0 at
+        success) plus the success bonus."""
+        hb = self.hold_bonus
+        return np.where(done, self.success_bonus, self.gamma * hb * hold1) - hb * hold
+
     def step(self, target, x, H, H_cmd_prev, hold, H_cmd):
         """Full step: returns (x', H', reward, hold', terminated)."""
         x1, H1, E = self.advance(x, H, H_cmd)
@@ -132,8 +139,7 @@ class SurrogateModel:
         hold = np.asarray(hold)
         hold1 = np.where(inside, hold + 1, 0)
         done = hold1 >= self.hold_steps
-        # the hold bonus is a potential, hold_bonus · hold count: paid per step held, taken back on leaving
-        r = r + self.hold_bonus * (hold1 - hold) + np.where(done, self.success_bonus, 0.0)
+        r = r + self.bonus(hold, hold1, done)
         return x1, H1, r, hold1, done
 
 
@@ -205,11 +211,11 @@ class _TargetPlan:
         m = self.model
         a = L["a"]
         k1 = k + 1
-        out_val = self._bilinear(V0[a], L["ih"], L["fh"], L["ixf"], L["fxf"]) - m.hold_bonus * k
+        out_val = m.bonus(k, 0, False) + self._bilinear(V0[a], L["ih"], L["fh"], L["ixf"], L["fxf"])
         if k1 >= self.K:
-            in_val = np.full_like(out_val, m.hold_bonus + m.success_bonus)
+            in_val = np.full_like(out_val, m.bonus(k, k1, True))
         else:
-            in_val = m.hold_bonus + self._bilinear(Vb[k1 - 1, a], L["ih"], L["fh"], L["ixb"], L["fxb"])
+            in_val = m.bonus(k, k1, False) + self._bilinear(Vb[k1 - 1, a], L["ih"], L["fh"], L["ixb"], L["fxb"])
         return np.where(L["inside"], in_val, out_val)
 
     def _backup(self, V0, Vb):

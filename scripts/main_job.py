@@ -63,7 +63,7 @@ def main(argv=None) -> int:
 
     from agents import plots
     from agents.evaluate import compare, controllers_for, markdown_table, strip_raw, transfer_table
-    from agents.train import TrainedAgent, train
+    from agents.train import TrainedAgent, load_hyperparams, train
 
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -81,8 +81,10 @@ def main(argv=None) -> int:
         log(f"reusing {out / 'model.zip'}")
     else:
         log(f"training PPO on {ENV_ID}")
+        # the env shapes its hold bonus with the learner's discount: give it PPO's gamma
+        gamma = load_hyperparams("ppo", ENV_ID).get("gamma", 0.99)
         train(ENV_ID, "ppo", a.timesteps, out, seed=a.seed, progress=not a.quiet, eval_freq=25_000,
-              save_freq=50_000)
+              save_freq=50_000, env_kwargs={"gamma": gamma})
     wall["train"] = time.time() - t0
     agent = TrainedAgent(out)
     kw = agent.env_kwargs

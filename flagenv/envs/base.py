@@ -44,6 +44,7 @@ WALLS = ("none",)
 V_REF = 0.05  # [λ/T] scale of the velocity observations
 V_OBS_MAX = 1.0  # [λ/T] bound of the observed velocity: the wave speed c = λ/T
 WAVE_SPEED = 1.0  # c = λ/T in the package's units
+GAMMA = 0.99  # default discount of shaping potentials: the PPO gamma of flagenv/Reach-v0 (agents/hyperparams/ppo.yml)
 
 
 class EnvSolverError(RuntimeError):
@@ -92,6 +93,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         w_progress: float = 10.0,
         w_power: float = 0.001,
         w_switch: float = 0.01,
+        gamma: float = GAMMA,
         drift_speed: float = 0.0,
         drift_period: float = 50.0,
         observe_drift: bool = False,
@@ -105,15 +107,16 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             self, action_mode=action_mode, action_type=action_type, n_levels=n_levels, H_max=H_max,
             fidelity=fidelity, Fm=Fm, channel_length=channel_length, beats_per_step=beats_per_step,
             solver_dt=solver_dt, switch_time=switch_time, switch_model=switch_model, tolerance=tolerance,
-            w_progress=w_progress, w_power=w_power, w_switch=w_switch, drift_speed=drift_speed,
-            drift_period=drift_period, observe_drift=observe_drift, walls=walls, hair_quantum=hair_quantum,
-            surrogate_path=surrogate_path, render_mode=render_mode, render_flow=render_flow, **self._task_kwargs(),
+            w_progress=w_progress, w_power=w_power, w_switch=w_switch, gamma=gamma,
+            drift_speed=drift_speed, drift_period=drift_period, observe_drift=observe_drift, walls=walls,
+            hair_quantum=hair_quantum, surrogate_path=surrogate_path, render_mode=render_mode,
+            render_flow=render_flow, **self._task_kwargs(),
         )
         self.config = configure(
             action_mode=action_mode, action_type=action_type, n_levels=n_levels, H_max=H_max, fidelity=fidelity,
             Fm=Fm, channel_length=channel_length, beats_per_step=beats_per_step, solver_dt=solver_dt,
             switch_time=switch_time, switch_model=switch_model, tolerance=tolerance, w_progress=w_progress,
-            w_power=w_power, w_switch=w_switch, drift_speed=drift_speed, drift_period=drift_period,
+            w_power=w_power, w_switch=w_switch, gamma=gamma, drift_speed=drift_speed, drift_period=drift_period,
             observe_drift=observe_drift, walls=walls, hair_quantum=hair_quantum, surrogate_path=surrogate_path,
         )
         c = self.config
@@ -134,6 +137,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             raise ValueError(f"channel_length={c['channel_length']} leaves no room to swim a body of "
                              f"L={self.body_length} λ")
         self.H_max = c["H_max"]
+        self.gamma = c["gamma"]  # the learner's discount, for potential-based shaping terms
         self.n_substeps = c["n_substeps"]
         self.dt = c["dt"]  # [T] solver step
         self.step_beats = c["beats_per_step"]  # [T] control step
@@ -437,6 +441,7 @@ def configure(**kw) -> dict:
     c["tolerance"] = _check_real("tolerance", c["tolerance"], 0.0, None, lo_open=True)
     for w in ("w_progress", "w_power", "w_switch"):
         c[w] = _check_real(w, c[w], 0.0)
+    c["gamma"] = _check_real("gamma", c["gamma"], 0.0, 1.0, lo_open=True)
     c["drift_speed"] = _check_real("drift_speed", c["drift_speed"], 0.0, 0.5)
     c["drift_period"] = _check_real("drift_period", c["drift_period"], 0.0, None, lo_open=True)
     if c["hair_quantum"] is None:

@@ -78,10 +78,14 @@ class ReachEnv(SwimmerChannelEnv):
       fluid over the step [μλ²/T] and P_ref the smooth flagellum's power
       (≈ 1.23 μλ²/T²), i.e. the cost in bare-flagellum beats;
     - `reward_switch` = −`w_switch` · |ΔH_cmd| / H_max;
-    - `reward_bonus` = `hold_bonus` for every step ending inside the
-      tolerance, all of it taken back (−`hold_bonus` · steps held) when the
-      swimmer leaves before success (a potential, so that dithering at the
-      edge of the zone earns nothing), plus `success_bonus` on success.
+    - `reward_bonus` = γ Φ(s′) − Φ(s), plus `success_bonus` on success:
+      potential-based shaping (Ng, Harada & Russell 1999) with the potential
+      Φ = `hold_bonus` · (steps held inside the tolerance), γ = `gamma` (the
+      learner's discount; pass the one you train with) and Φ = 0 at the
+      terminal state (success).  It pays about `hold_bonus` per step held and
+      takes Φ back on leaving and at success, so that no loop of entering,
+      holding and leaving the band has a positive discounted return, and the
+      optimal policies are those of the reward without it.
 
     ## Starting State
 
@@ -119,6 +123,7 @@ class ReachEnv(SwimmerChannelEnv):
     | `hold_beats` | 10 [T] | time to hold inside the tolerance |
     | `w_progress`, `w_power`, `w_switch` | 10, 0.001, 0.01 | reward weights |
     | `hold_bonus`, `success_bonus` | 0.1, 1.0 | bonuses |
+    | `gamma` | 0.99 | the learner's discount, used by the hold bonus's shaping (the default is the PPO γ of `agents/hyperparams/ppo.yml`) |
     | `drift_speed` | 0 [λ/T] | amplitude of a uniform background flow u = drift_speed · sin(2πt/drift_period + φ), φ random per episode |
     | `drift_period` | 50 [T] | its period |
     | `observe_drift` | False | add the drift to the observation (hidden by default) |
@@ -183,10 +188,11 @@ class ReachEnv(SwimmerChannelEnv):
     def _reward(self, st):
         c = self.config
         tgt = st["target_prev"]
-        # hold bonus as a potential, hold_bonus · hold_count: paid per step held,
-        # taken back in full on leaving, so hovering in and out of the zone
-        # earns nothing and only success keeps it
-        bonus = self.hold_bonus * (self.hold_count - self._hold_prev) + (self.success_bonus if self.success else 0.0)
+        # potential-based shaping (Ng et al. 1999): γ Φ(s') − Φ(s) with Φ = hold_bonus · hold count,
+        # γ the learner's discount, and Φ = 0 at the terminal state (success), so that no loop of
+        # entering, holding and leaving the band has a positive discounted return
+        phi_next = 0.0 if self.success else self.gamma * self.hold_bonus * self.hold_count
+        bonus = phi_next - self.hold_bonus * self._hold_prev + (self.success_bonus if self.success else 0.0)
         return {
             "reward_progress": c["w_progress"] * (abs(tgt - st["x0"]) - abs(tgt - st["x"])),
             "reward_power": -c["w_power"] * st["energy"] / self._P_ref,

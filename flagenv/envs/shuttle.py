@@ -77,7 +77,9 @@ class ShuttleEnv(SwimmerChannelEnv):
     ## Arguments
 
     Those of `ReachEnv` except `n_stations`, `hold_beats`, `hold_bonus`,
-    `success_bonus`, plus:
+    `success_bonus` (`gamma` is accepted, so that a trainer can pass its
+    discount to every task, but Shuttle has no shaping term that uses it),
+    plus:
 
     | Argument | Default | Meaning |
     |---|---|---|

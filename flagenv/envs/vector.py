@@ -10,8 +10,13 @@ It steps all envs at once with the same arithmetic as the single env
 its action and returns its first observation with reward 0.  The time limit
 (``max_episode_steps``) is applied inside, as ``TimeLimit`` would.
 
-``info`` holds one array per key (reward terms, x, target, velocity, U,
-power, energy, H, H_cmd), each of length num_envs.
+``info`` has the serial env's keys in Gymnasium's vector-info layout (as
+``SyncVectorEnv`` builds it with ``VectorEnv._add_info``): one array of
+length num_envs per key, a boolean mask ``_key`` beside it, and ``solver``
+as a nested dict of the same form.  An env reset in this step (autoreset)
+carries its reset info (x, target, H, fidelity) and has its step keys
+masked off (0, False or None under the mask).  Reach adds is_success,
+distance and hold_steps; Shuttle carrying, deliveries and event.
 
 Worker processes (``AsyncVectorEnv``, stable-baselines3's ``SubprocVecEnv``)
 need the ids registered in each worker: give the id as
@@ -122,7 +127,7 @@ class SwimmerChannelVectorEnv(VectorEnv):
             if s is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(s)
             self._reset_one(i)
-        return self._obs(), {"x": self.x.copy(), "target": self.target.copy()}
+        return self._obs(), self._reset_info()
 
     # -- step ----------------------------------------------------------------
     def _decode(self, actions) -> np.ndarray:
@@ -220,7 +225,9 @@ class SwimmerChannelVectorEnv(VectorEnv):
             hold_prev = self.hold
             self.hold = np.where(live, np.where(inzone, self.hold + 1, 0), self.hold)
             success = live & (self.hold >= t.hold_steps)
-            bonus = t.hold_bonus * (self.hold - hold_prev) + np.where(success, t.success_bonus, 0.0)
+            # γ Φ(s') − Φ(s), Φ = hold_bonus · hold count, Φ = 0 at success (ReachEnv._reward)
+            bonus = (np.where(success, 0.0, t.gamma * t.hold_bonus * self.hold) - t.hold_bonus * hold_prev
+                     + np.where(success, t.success_bonus, 0.0))
             terminated = success
         else:
             arrived = live & (np.abs(self.x - self.target) <= tol)
@@ -246,11 +253,41 @@ class SwimmerChannelVectorEnv(VectorEnv):
         for i in np.flatnonzero(resetting):
             self._reset_one(int(i))
         self._needs_reset = terminated | truncated
-        info = {"x": self.x.copy(), "target": self.target.copy(), "velocity": np.where(live, vel, 0.0),
-                "U": np.where(live, swim / T_step, 0.0), "drift": np.where(live, drift / T_step, 0.0),
-                "power": np.where(live, E / T_step, 0.0), "energy": np.where(live, E, 0.0), "H": self.H.copy(),
-                "H_cmd": self.H_cmd.copy(), "wall_contact": wall & live, **terms}
+        info = self._reset_info()
+        if live.any():  # the serial env's step keys, for the envs that stepped (the others were reset)
+            if self.task == "reach":
+                task = {"distance": np.where(live, np.abs(self.target - self.x), 0.0),
+                        "hold_steps": np.where(live, self.hold, 0), "is_success": success}
+            else:
+                event = np.full(n, None, dtype=object)
+                event[live] = ""
+                event[deliver] = "delivery"
+                event[pickup] = "pickup"
+                task = {"carrying": self.carrying & live, "deliveries": np.where(live, self.deliveries, 0),
+                        "event": event}
+            step = {"t": np.where(live, self.n_steps * T_step, 0.0), "velocity": np.where(live, vel, 0.0),
+                    "U": np.where(live, swim / T_step, 0.0), "drift": np.where(live, drift / T_step, 0.0),
+                    "power": np.where(live, E / T_step, 0.0), "energy": np.where(live, E, 0.0),
+                    "H_cmd": np.where(live, self.H_cmd, 0.0), "wall_contact": wall & live, **terms, **task}
+            for k, v in step.items():
+                info[k], info["_" + k] = v, live.copy()
+            solver = {**self.backend.diagnostics(), "substeps": t.n_substeps, "dt": t.dt}
+            info["solver"] = {}
+            for k, v in solver.items():
+                info["solver"][k], info["solver"]["_" + k] = _constant(v, live), live.copy()
+            info["_solver"] = live.copy()
         return self._obs(), reward, terminated, truncated, info
+
+    def _reset_info(self) -> dict:
+        """The serial env's reset info (x, target, H, fidelity), in Gymnasium's
+        vector-info layout: one array per key and a boolean mask ``_key``."""
+        n = self.num_envs
+        every = np.ones(n, dtype=bool)
+        info = {"x": self.x.copy(), "target": self.target.copy(), "H": self.H.copy(),
+                "fidelity": _constant(self.template.fidelity, every)}
+        for k in list(info):
+            info["_" + k] = every.copy()
+        return info
 
     def _obs(self) -> np.ndarray:
         t = self.template
@@ -271,6 +308,17 @@ class SwimmerChannelVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs):
         self.template.close()
+
+
+def _constant(value, mask: np.ndarray) -> np.ndarray:
+    """``value`` where ``mask``, else 0 (None for objects), in the array type
+    ``VectorEnv._add_info`` gives it."""
+    if type(value) in (int, float, bool) or isinstance(value, np.number):
+        out = np.zeros(mask.shape, dtype=type(value))
+    else:
+        out = np.full(mask.shape, None, dtype=object)
+    out[mask] = value
+    return out
 
 
 def make_reach_vector(num_envs: int = 1, **kwargs) -> SwimmerChannelVectorEnv:

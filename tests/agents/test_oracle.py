@@ -97,12 +97,15 @@ def test_no_controller_beats_the_oracle_on_the_same_seeds(reach):
             assert R <= R_or + 1e-6, (name, seed, R, R_or)
 
 
-@pytest.mark.parametrize("hold_bonus", [0.1, 0.5])
-def test_the_hold_bonus_cannot_be_farmed(hold_bonus):
-    """The env pays the hold bonus as a potential on the hold count; the
-    return-optimal policy therefore reaches and holds (an early success),
-    instead of dithering at the band's edge until the time limit."""
-    env = gym.make("flagenv/Reach-v0", hold_bonus=hold_bonus)
+@pytest.mark.parametrize("hold_bonus, success_bonus", [(0.1, 1.0), (0.05, 1.0), (0.5, 5.0)])
+def test_the_hold_bonus_cannot_be_farmed(hold_bonus, success_bonus):
+    """The env pays the hold bonus as the shaping gamma Phi(s') - Phi(s) on the
+    hold count; the return-optimal policy therefore reaches and holds (an early
+    success), instead of dithering at the band's edge until the time limit.
+    (Undiscounted, an episode cut by the time limit keeps gamma Phi of its last
+    state, up to gamma hold_bonus (hold_steps - 1): the oracle succeeds while
+    that stays below success_bonus.)"""
+    env = gym.make("flagenv/Reach-v0", hold_bonus=hold_bonus, success_bonus=success_bonus)
     oracle = ReachOracle(env, nx=201, nh=21)
     ep = rollout(env, oracle, 101)
     assert ep["success"] and ep["steps"] < 100

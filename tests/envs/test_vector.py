@@ -32,8 +32,9 @@ def vector_rollout(env_id, actions, seed, **kwargs):
     out_obs, out_r, out_term, out_trunc = [obs], [], [], []
     for a in actions:
         obs, r, te, tr, info = venv.step(a)
-        assert np.allclose(r, sum(info[k] for k in ("reward_progress", "reward_power", "reward_switch",
-                                                    "reward_bonus")), atol=1e-12)
+        if "reward_progress" in info:  # absent when every env was reset in this step (as in SyncVectorEnv)
+            assert np.allclose(r, sum(info[k] for k in ("reward_progress", "reward_power", "reward_switch",
+                                                        "reward_bonus")), atol=1e-12)
         out_obs.append(obs), out_r.append(r), out_term.append(te), out_trunc.append(tr)
     venv.close()
     return np.array(out_obs), np.array(out_r), np.array(out_term), np.array(out_trunc)
@@ -108,4 +109,61 @@ def test_sb3_subproc_vec_env():
     for _ in range(5):
         obs, r, done, info = venv.step(np.zeros((2, 1), np.float32))
     assert obs.shape == (2, 5) and np.all(np.isfinite(obs))
+    venv.close()
+
+
+def assert_same_info(vi, si, path=""):
+    """Two vector infos with the same keys, masks, dtypes and values."""
+    assert sorted(vi) == sorted(si), (path, sorted(set(vi) ^ set(si)))
+    for k, s in si.items():
+        v = vi[k]
+        if isinstance(s, dict):
+            assert isinstance(v, dict), path + k
+            assert_same_info(v, s, path + k + ".")
+            continue
+        assert isinstance(v, np.ndarray) and v.shape == s.shape and v.dtype == s.dtype, (path + k, v, s)
+        if s.dtype.kind == "f":
+            np.testing.assert_allclose(v, s, rtol=1e-9, atol=1e-12, err_msg=path + k)
+        else:
+            np.testing.assert_array_equal(v, s, err_msg=path + k)
+
+
+def steer(obs, k):
+    """Env 0 heads for its station and hovers there (successes, deliveries);
+    the others switch between the extremes (time limits, wall contacts)."""
+    a = np.where((k // 7 + np.arange(len(obs))) % 2, 4, 0)
+    d = obs[0, 0]
+    a[0] = 4 if d > 0.01 else 0 if d < -0.01 else 2
+    return a
+
+
+@pytest.mark.parametrize("env_id, kwargs", [
+    ("flagenv/Reach-v0", {"max_episode_steps": 40, "hold_beats": 3, "channel_length": 2.0}),
+    ("flagenv/Shuttle-v0", {"max_episode_steps": 60, "channel_length": 1.6, "station_margin": 0.1}),
+])
+def test_vector_info_has_the_serial_keys_in_the_vector_layout(env_id, kwargs):
+    """Step and reset info equal SyncVectorEnv's over the serial envs: the
+    same keys, `_key` masks (autoreset steps included), dtypes and values."""
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, **kwargs) for _ in range(N)])
+    venv = gym.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point", **kwargs)
+    so, si = sync.reset(seed=3)
+    vo, vi = venv.reset(seed=3)
+    assert_same_info(vi, si)
+    assert {"H", "_H", "fidelity", "_fidelity"} <= set(vi)
+    seen = {"autoreset": False, "event": False}
+    for k in range(150):
+        a = steer(so, k)
+        so, sr, ste, strc, si = sync.step(a)
+        vo, vr, vte, vtr, vi = venv.step(a)
+        np.testing.assert_allclose(vo, so, rtol=1e-6, atol=1e-6)
+        assert_same_info(vi, si)
+        if "_t" not in vi:  # every env was reset in this step: reset keys only, in both
+            assert not (vte | vtr).any() and "_x" in vi
+            seen["autoreset"] = True
+            continue
+        assert ("is_success" if "Reach" in env_id else "deliveries") in vi and "solver" in vi
+        seen["autoreset"] |= not vi["_t"].all()
+        seen["event"] |= bool(vi["is_success"].any()) if "Reach" in env_id else "delivery" in list(vi["event"])
+    assert seen["autoreset"] and seen["event"], seen
+    sync.close()
     venv.close()
