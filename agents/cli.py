@@ -116,8 +116,10 @@ def cmd_evaluate(args) -> int:
         if f not in FIDELITIES:
             raise ValueError(f"--fidelity {f!r} is not one of {FIDELITIES}")
     p = Path(args.model)
-    if not (p / "model.zip" if p.is_dir() else p).is_file():
-        raise ValueError(f"--model {args.model}: no such run directory (with a model.zip) or model file")
+    if p.is_dir() and not (p / "model.zip").is_file():
+        raise ValueError(f"--model {args.model}: no model.zip in this run directory (is the training finished?)")
+    if not p.exists():
+        raise ValueError(f"--model {args.model}: no such run directory or model file")
     out = Path(args.out) if args.out else (p if p.is_dir() else p.parent)
     check_output("--out", out, folder=True)
     kw = dict(_kv(s) for s in args.env_kwarg)

@@ -43,6 +43,14 @@ class CLIError(Exception):
     pass
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse whose usage errors (a bad int, a missing value) are one line
+    with exit code 2, like every other bad input."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def _add_swimmer_args(ap: argparse.ArgumentParser) -> None:
     g = ap.add_argument_group("swimmer (units: λ, T)")
     g.add_argument("--A", type=float, default=0.05, help="wave amplitude A* = A/λ (default 0.05)")
@@ -60,7 +68,7 @@ def _add_swimmer_args(ap: argparse.ArgumentParser) -> None:
     r.add_argument("--phases", type=int, default=32, help="phases per beat cycle (default 32)")
     r.add_argument("--n-per-wavelength", type=int, default=64, help="flagellum elements per wavelength (default 64)")
     r.add_argument("--steps-per-cycle", type=int, default=None,
-                   help="backward-Euler steps per beat for the FSI solver (default 64)")
+                   help="backward-Euler steps per beat for the FSI solver (default 64; unused at Fm = 0)")
     r.add_argument("--n-per-hair", type=int, default=None,
                    help="elements per mastigoneme side (default 4, or more where the hair spacing needs it)")
 
@@ -83,7 +91,7 @@ def _prepare(ns: dict):
         check_range("Fm", ns["Fm"], 0.0, math.inf)  # 0 means rigid
         opts["Fm"] = ns["Fm"]
     if ns.get("steps_per_cycle") is not None:
-        if not (ns.get("Fm") or 0) > 0 and ns.get("fidelity") != "fsi":
+        if ns.get("Fm") is None and ns.get("fidelity") != "fsi":
             raise CLIError("--steps-per-cycle needs the FSI solver (--Fm > 0)")
         opts["steps_per_cycle"] = ns["steps_per_cycle"]
     fid = ns.get("fidelity")
@@ -91,8 +99,9 @@ def _prepare(ns: dict):
         if fid != "auto":
             raise CLIError("--tolerance goes with --fidelity auto")
         opts["tolerance"] = ns["tolerance"]
-    if ns.get("Fm") == 0:  # Fm = 0 means rigid hairs
+    if ns.get("Fm") == 0:  # Fm = 0 means rigid hairs: no time steps (a sweep over Fm may start at 0)
         opts.pop("Fm")
+        opts.pop("steps_per_cycle", None)
         fid = fid or "bem"
     resolve_fidelity(fid, opts.get("Fm"))  # an unknown fidelity is refused here
     return p, fid, opts
@@ -343,7 +352,7 @@ def cmd_bench(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="flagenv", description=__doc__.split("\n\n")[0])
+    ap = _Parser(prog="flagenv", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
     v = sub.add_parser("velocity", help="cycle-averaged swimming velocity of one swimmer")
     _add_swimmer_args(v)
@@ -392,6 +401,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("flagenv: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader of our output left (flagenv velocity | head -1)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":  # pragma: no cover

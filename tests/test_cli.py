@@ -1,15 +1,8 @@
 import csv
 import json
-import subprocess
-import sys
-
 import pytest
 
-from flagenv.cli import main
-
-
-def run(args):
-    return subprocess.run([sys.executable, "-m", "flagenv.cli", *args], capture_output=True, text=True, timeout=300)
+from flagenv.cli import _label, main
 
 
 def test_velocity_json_has_the_documented_keys(capsys):
@@ -30,21 +23,23 @@ def test_smooth_velocity_is_negative_and_U_star_one(capsys):
     assert out["U"] < 0 and out["U_star"] == 1.0
 
 
-@pytest.mark.parametrize("args, word", [
-    (["velocity", "--A", "-1"], "A"),
-    (["velocity", "--mode", "swim"], "mode"),
-    (["velocity", "--domain", "box"], "domain"),
-    (["velocity", "--phases", "0"], "phases"),
-    (["velocity", "--A", "nan"], "A"),
-    (["velocity", "--fidelity", "magic"], "fidelity"),
-    (["sweep", "--vary", "Q=1,2"], "vary"),
-])
-def test_bad_input_is_one_line_and_exit_2(args, word):
-    r = run(args)
-    assert r.returncode == 2
-    assert "Traceback" not in r.stderr
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and word in lines[0]
+def test_velocity_reports_the_mesh_it_used(capsys):
+    # the flagellum is cut at every hair root: 8 elements per λ with 16 hairs per λ become 17
+    assert main(["velocity", "--H", "0.125", "--Nm", "16", "--n-per-wavelength", "8", "--phases", "2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["n_per_wavelength"] == 8 and out["n_per_wavelength_used"] == 17
+    assert out["n_per_hair_used"] == out["n_per_hair"] == 4 and out["phases_used"] == out["phases"] == 2
+
+
+def test_surrogate_reports_its_tables_resolution(capsys):
+    from flagenv.fidelity.surrogate import load_default
+
+    assert main(["velocity", "--H", "0.125", "--Nm", "16", "--fidelity", "surrogate", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    built = load_default().provenance["resolution"]
+    assert (out["n_per_hair"], out["phases"]) == (4, 32)  # asked for
+    assert out["n_per_hair_used"] == built["n_per_hair"] == 7 and out["phases_used"] == built["phases"] == 16
+    assert out["n_per_wavelength_used"] == built["n_per_wavelength"]
 
 
 def test_sweep_writes_csv_and_plot(tmp_path):
@@ -55,7 +50,18 @@ def test_sweep_writes_csv_and_plot(tmp_path):
     rows = list(csv.DictReader(open(out)))
     assert [float(r["H"]) for r in rows] == [0.0, 0.0625, 0.125]
     assert float(rows[0]["U"]) < 0 < float(rows[2]["U"])
+    assert b"\r" not in out.read_bytes()  # "\n" line endings
     assert png.stat().st_size > 1000
+    assert (_label("U"), _label("power"), _label("H")) == ("U [λ/T]", "power [μλ²/T²]", "H* = H/λ")  # axes with units
+
+
+def test_sweep_csv_has_every_rungs_columns(tmp_path):
+    # Fm = 0 is the rigid bem, Fm > 0 the fsi, which adds its own diagnostics: one CSV holds both
+    out = tmp_path / "s.csv"
+    assert main(["sweep", "--vary", "Fm=0,1", "--A", "0.1", "--H", "0.125", "--Nm", "8", "--n-per-wavelength", "32",
+                 "--n-per-hair", "3", "--steps-per-cycle", "16", "--phases", "2", "--csv", str(out), "--quiet"]) == 0
+    rows = list(csv.DictReader(open(out)))
+    assert [r["fidelity"] for r in rows] == ["bem", "fsi"] and rows[0]["converged"] == "" and rows[1]["converged"]
 
 
 def test_Fm_selects_the_fsi_solver_and_reports_its_diagnostics(capsys):

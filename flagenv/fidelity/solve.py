@@ -66,15 +66,16 @@ def resolution_used(res, fidelity: str) -> dict:
     * ``phases_used``: samples of the cycle average (the FSI's time steps).
 
     The surrogate reports its table's resolution (its result carries the
-    table's parameters); the envelope has no mesh (None).
+    table's parameters); the envelope is a closed form, with neither mesh nor
+    phases (all None).
     """
+    if fidelity == "envelope":
+        return {"n_per_wavelength_used": None, "n_per_hair_used": None, "phases_used": None}
     p = res.params
-    out = {"n_per_wavelength_used": None, "n_per_hair_used": None, "phases_used": len(res.U_t)}
-    if fidelity != "envelope":
-        topo = build_topology(p)
-        out["n_per_wavelength_used"] = (topo.X.size - (0 if topo.period else 1)) / p.L
-        out["n_per_hair_used"] = p.n_per_hair if p.has_hairs else None
-    return out
+    topo = build_topology(p)
+    return {"n_per_wavelength_used": (topo.X.size - (0 if topo.period else 1)) / p.L,
+            "n_per_hair_used": p.n_per_hair if p.has_hairs else None,
+            "phases_used": len(res.U_t)}
 
 
 def swimming_velocity(params: SwimmerParams, fidelity: str | None = None, *, progress: bool = False, **options) -> dict:

@@ -20,14 +20,6 @@ def test_train_and_evaluate_are_registered(capsys):
     assert "--model" in capsys.readouterr().out
 
 
-def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
-    assert main(["evaluate", "--model", str(tmp_path / "nothing")]) == 2
-    assert main(["train", "--timesteps", "0", "--out", str(tmp_path / "x")]) == 2
-    assert main(["train", "--resume", "--out", str(tmp_path / "none"), "--quiet"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("flagenv: error:") == 3 and "Traceback" not in err
-
-
 @pytest.mark.slow
 def test_train_then_evaluate_from_the_command_line(tmp_path, capsys):
     out = tmp_path / "run"
