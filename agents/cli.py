@@ -83,6 +83,8 @@ def cmd_train(args) -> int:
     if args.hyperparams is not None and not os.path.isfile(args.hyperparams):
         raise ValueError(f"--hyperparams {args.hyperparams}: no such YAML file")
     check_output("--out", args.out, folder=True)
+    if args.tensorboard is not None:
+        check_output("--tensorboard", args.tensorboard, folder=True)
     if args.resume and not os.path.isdir(args.out):
         raise ValueError(f"--resume: no run directory {args.out} to resume")
     kw = dict(_kv(s) for s in args.env_kwarg)
@@ -93,7 +95,8 @@ def cmd_train(args) -> int:
     try:
         cfg = train(args.env, args.algo, args.timesteps, args.out, seed=args.seed, resume=args.resume,
                     hyperparams=args.hyperparams, env_kwargs=kw or None, n_envs=args.n_envs,
-                    eval_freq=args.eval_freq, save_freq=args.save_freq, progress=not args.quiet)
+                    eval_freq=args.eval_freq, save_freq=args.save_freq, progress=not args.quiet,
+                    tensorboard=args.tensorboard)
     except FileNotFoundError as exc:
         raise ValueError(str(exc)) from None
     if not args.quiet:

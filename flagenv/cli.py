@@ -117,10 +117,10 @@ def cmd_velocity(args) -> int:
     if args.json:
         print(json.dumps(out))
         return 0
-    used = {k: "-" if out[k] is None else f"{out[k]:g}" for k in ("n_per_wavelength_used", "n_per_hair_used", "phases_used")}
+    n_wl, n_hair, phases = ("-" if out[k] is None else f"{out[k]:g}"
+                            for k in ("n_per_wavelength_used", "n_per_hair_used", "phases_used"))
     print(f"fidelity={out['fidelity']} mode={out['mode']} domain={out['domain']} A*={out['A']} L*={out['L']} "
-          f"H*={out['H']} Nm={out['Nm']}  (resolution used: n/λ={used['n_per_wavelength_used']}, "
-          f"n/hair={used['n_per_hair_used']}, phases={used['phases_used']})")
+          f"H*={out['H']} Nm={out['Nm']}  (resolution used: n/λ={n_wl}, n/hair={n_hair}, phases={phases})")
     for key, name in (("U", "U"), ("U_smooth", "U_smooth"), ("U_star", "U*"), ("V", "V"), ("Omega", "Omega"),
                       ("power", "power"), ("wall_time_s", "wall time")):
         note = "  (+x = wave direction)" if key == "U" else ""
@@ -167,7 +167,8 @@ def _check_plot_path(path: str) -> None:
     formats = FigureCanvasBase.get_supported_filetypes()
     suffix = os.path.splitext(path)[1].lower().lstrip(".")
     if suffix not in formats:
-        raise CLIError(f"--plot {path}: give an image file ending in one of {', '.join('.' + f for f in sorted(formats))}")
+        suffixes = ", ".join("." + f for f in sorted(formats))
+        raise CLIError(f"--plot {path}: give an image file ending in one of {suffixes}")
 
 
 def cmd_sweep(args) -> int:

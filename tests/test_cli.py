@@ -52,7 +52,8 @@ def test_sweep_writes_csv_and_plot(tmp_path):
     assert float(rows[0]["U"]) < 0 < float(rows[2]["U"])
     assert b"\r" not in out.read_bytes()  # "\n" line endings
     assert png.stat().st_size > 1000
-    assert (_label("U"), _label("power"), _label("H")) == ("U [λ/T]", "power [μλ²/T²]", "H* = H/λ")  # axes with units
+    # the axes carry units
+    assert (_label("U"), _label("power"), _label("H")) == ("U [λ/T]", "power [μλ²/T²]", "H* = H/λ")
 
 
 def test_sweep_csv_has_every_rungs_columns(tmp_path):

@@ -80,6 +80,7 @@ ROWS = [
     (TRAIN + ["--hyperparams", "{tmp}/none.yml"], "--hyperparams"),
     (["train", "--resume", "--out", "{tmp}/none", "--quiet"], "--resume"),
     (TRAIN[:1] + ["--out", "{tmp}/file/run"], "--out"),
+    (TRAIN + ["--tensorboard", "{tmp}/file/tb"], "--tensorboard"),
     (TRAIN + ["--algo", "dqn"], "--algo"),
     # evaluate
     (["evaluate", "--model", "no-such-run"], "--model"),
