@@ -87,13 +87,31 @@ for non-finite numbers (``SolverError``); ``NearContactError`` from the
 quadrature passes through with the step's time added, and a step after which
 a hair element properly crosses another element raises ``NearContactError``.
 
-Cycles.  From straight hairs at t = 0, whole beat cycles of
-``steps_per_cycle`` steps are run until the cycle-averaged U changes by at
-most max(cycle_rtol·|U|, cycle_atol) between successive cycles (at least
-``min_cycles``, at most ``max_cycles``; not converging raises
-``ConvergenceError`` unless ``strict=False``, which returns the result with
-``converged=False``).  The cycle average is the mean over the cycle's steps
-of the values at t_{n+1}.
+State and time.  The solver carries one state (``fsi_state.FSIState``:
+hair dofs, time, the predictor's previous shape, Fm, the swimmer and so H),
+which ``get_state`` copies out and ``set_state`` restores exactly (the same
+trajectory after a restore, bit for bit).  ``advance(span)`` moves it by any
+span of beat time on the global grid t_k = k/steps_per_cycle [T] (a span
+ending between grid points ends with a shortened step); ``set_Fm`` changes
+the rigidity from the next step on, acting on the current shape;
+``with_height`` gives a solver at another H with the state rescaled along
+each hair's length (``fsi_state.rescale_height``).  A step that fails leaves
+the state as it was.
+
+Cycles.  ``cycle()`` returns the periodic gait.  By default
+(``cycle_method="periodic"``) it solves for the fixed point of the one-beat
+map Φ (hair state at the start of a beat → one beat later) by Anderson
+acceleration (``flagenv.physics.periodic``), from straight hairs at t = 0:
+converged when the hair state after a beat equals the one before to
+``state_tol`` (positions in H, angles in rad), within ``max_cycles`` beats;
+it reports the beats used, the final state residual and the estimated
+leading eigenvalue of Φ (the slowest decay rate per beat).
+``cycle_method="march"`` marches beat after beat until the cycle-averaged U
+changes by at most max(cycle_rtol·|U|, cycle_atol) between successive beats
+(at least ``min_cycles``), the rule of issue 3, which a slow drift of the
+hair state passes.  Not converging raises ``ConvergenceError`` unless
+``strict=False``, which returns the result with ``converged=False``.  The
+cycle average is the mean over the beat's steps of the values at t_{n+1}.
 """
 from __future__ import annotations
 
@@ -108,6 +126,8 @@ from .beam import assemble as beam_assemble
 from .beam import element_state
 from .bem import CycleResult, RigidBEM, blas_threads, rigid_modes
 from .errors import ConvergenceError, NearContactError, SolverError
+from .fsi_state import FSIState, rescale_height, root_relative
+from .periodic import BeatMap, BeatRecord, FixedPointResult, anderson_fixed_point, state_from_vector, state_vector
 from .geometry import K_WAVE, OMEGA, Topology, body_state, mass_matrix, root_frames
 from .kernels import make_kernel
 from .params import SwimmerParams
@@ -118,6 +138,7 @@ ROUNDOFF_UPDATE = 1e-13  # a Newton update this small (in H / rad) is round-off
 ROUNDOFF_RESIDUAL = 1e-6  # ... and then a relative residual below this is accepted
 NEWTON_MAX_HALVINGS = 8  # line-search step halvings per Newton iteration
 FLUID_GEOMETRIES = ("predictor", "implicit")
+CYCLE_METHODS = ("periodic", "march")
 
 
 def bending_rigidity(params: SwimmerParams, Fm: float) -> float:
@@ -140,7 +161,14 @@ class FSICycleResult(CycleResult):
     largest magnitude [λ] of a tip's cycle-mean displacement in its root's
     frame (the persistent "deformed configuration" of paper Fig. 6b, as
     opposed to the oscillation about it); snapshots: node positions
-    (steps_per_cycle, N, 2) [λ] over the last cycle if ``keep_snapshots``.
+    (steps_per_cycle, N, 2) [λ] over the last cycle if ``keep_snapshots``;
+    state: the hair state at the start of the reported beat (t = 0, an
+    ``FSIState``: the periodic state when converged); state_residual:
+    ‖Φ(x) − x‖_∞ of that beat [H, rad]; leading_eigenvalue: the estimated
+    modulus of the beat map's leading eigenvalue; method: "periodic" or
+    "march".  ``counters`` holds these too (beats, state_residual,
+    leading_eigenvalue, settling_beats = −1/ln ρ), so the CLI's JSON reports
+    them.
     """
 
     Fm: float = float("nan")
@@ -157,6 +185,10 @@ class FSICycleResult(CycleResult):
     tip_deflection_max: float = 0.0
     tip_deflection_mean: float = 0.0
     snapshots: np.ndarray | None = None
+    state: FSIState | None = None
+    state_residual: float = float("nan")
+    leading_eigenvalue: float = float("nan")
+    method: str = ""
 
     def as_dict(self) -> dict:
         return {
@@ -171,12 +203,15 @@ class FSICycleResult(CycleResult):
             "newton_iterations_max": self.newton_iterations_max,
             "steps_per_cycle": self.steps_per_cycle,
             "wall_time_s": self.wall_time_s,
+            "state_residual": self.state_residual,
+            "leading_eigenvalue": self.leading_eigenvalue,
+            "method": self.method,
         }
 
 
 @dataclass
 class StepResult:
-    """One backward-Euler step: the state at t [T]."""
+    """One backward-Euler step: the state at t [T] (dt [T]: the step)."""
 
     t: float
     U: float
@@ -186,6 +221,53 @@ class StepResult:
     newton_iterations: int
     traction: np.ndarray
     pos: np.ndarray
+    dt: float = float("nan")
+
+
+@dataclass
+class AdvanceResult:
+    """The record of ``FlexibleFSI.advance``: per step, its end time t [T],
+    length dt [T], and the values at its end: U, V [λ/T], Ω [rad/T], power
+    [μλ²/T²], Newton iterations; node positions per step if asked."""
+
+    t: np.ndarray
+    dt: np.ndarray
+    U_t: np.ndarray
+    V_t: np.ndarray
+    Omega_t: np.ndarray
+    power_t: np.ndarray
+    newton_iterations: np.ndarray
+    snapshots: np.ndarray | None = None
+
+    def _mean(self, x):
+        return float(x @ self.dt / self.dt.sum()) if self.dt.size else float("nan")
+
+    @property
+    def span(self) -> float:
+        return float(self.dt.sum())
+
+    @property
+    def U(self) -> float:
+        """Time-weighted mean U over the span [λ/T] (the backward-Euler
+        rectangle rule with the end-of-step values)."""
+        return self._mean(self.U_t)
+
+    @property
+    def V(self) -> float:
+        return self._mean(self.V_t)
+
+    @property
+    def Omega(self) -> float:
+        return self._mean(self.Omega_t)
+
+    @property
+    def power(self) -> float:
+        return self._mean(self.power_t)
+
+    @property
+    def distance(self) -> float:
+        """∫ U dt over the span [λ] (body-frame x, rectangle rule)."""
+        return float(self.U_t @ self.dt)
 
 
 def _check_number(name, v, lo, hi):
@@ -239,7 +321,12 @@ class FlexibleFSI:
         thickness_ratio: h/H, sets the axial rigidity EA = 12 EI/h².
         newton_tol, newton_max_iter: Newton tolerance and cap (per step).
         max_substep_depth: halvings of a step whose Newton solve fails.
-        cycle_rtol, cycle_atol [λ/T], min_cycles, max_cycles: the
+        cycle_method: "periodic" (default: the fixed point of the beat map,
+            Anderson-accelerated) or "march" (beats until U settles).
+        state_tol: [H, rad] the state residual of a periodic gait.
+        anderson_depth: the Anderson mixing depth m.
+        max_cycles: the most beats ``cycle()`` runs (either method).
+        cycle_rtol, cycle_atol [λ/T], min_cycles: the march's
             cycle-to-cycle stopping rule for U.
         fluid_geometry: "predictor" (G once per step, default) or "implicit".
         strict: raise ``ConvergenceError`` if the cycles do not converge.
@@ -270,13 +357,16 @@ class FlexibleFSI:
         cycle_rtol: float = 1e-3,
         cycle_atol: float = 1e-5,
         min_cycles: int = 2,
-        max_cycles: int = 30,
+        max_cycles: int = 200,
         fluid_geometry: str = "predictor",
         implicit_max_iter: int = 20,
         strict: bool = True,
         isolate_hair: int | None = None,
         extrapolate: bool = True,
         max_substep_depth: int = 3,
+        cycle_method: str = "periodic",
+        state_tol: float = 1e-7,
+        anderson_depth: int = 8,
     ):
         if not isinstance(params, SwimmerParams):
             raise ValueError(f"params must be a SwimmerParams, got {type(params).__name__}")
@@ -305,6 +395,19 @@ class FlexibleFSI:
         self.strict = bool(strict)
         self.extrapolate = bool(extrapolate)
         self.max_substep_depth = _check_int("max_substep_depth", max_substep_depth, 0, 10)
+        if cycle_method not in CYCLE_METHODS:
+            raise ValueError(f"cycle_method={cycle_method!r} is not one of {CYCLE_METHODS}")
+        self.cycle_method = cycle_method
+        self.state_tol = _check_number("state_tol", state_tol, 1e-14, 1.0)
+        self.anderson_depth = _check_int("anderson_depth", anderson_depth, 1, 100)
+        self._options = dict(
+            cycle_method=self.cycle_method, state_tol=self.state_tol, anderson_depth=self.anderson_depth,
+            thickness_ratio=self.thickness_ratio, newton_tol=self.newton_tol, newton_max_iter=self.newton_max_iter,
+            cycle_rtol=self.cycle_rtol, cycle_atol=self.cycle_atol, min_cycles=self.min_cycles,
+            max_cycles=self.max_cycles, fluid_geometry=self.fluid_geometry, implicit_max_iter=self.implicit_max_iter,
+            strict=self.strict, isolate_hair=isolate_hair, extrapolate=self.extrapolate,
+            max_substep_depth=self.max_substep_depth,
+        )
 
         self.params = params
         self.bem = RigidBEM(params)
@@ -320,9 +423,6 @@ class FlexibleFSI:
         self.topo = topo = self.bem.topo
         self.periodic = self.bem.periodic
         self.dt = 1.0 / self.steps_per_cycle  # [T]
-        self.EI = bending_rigidity(params, self.Fm)  # [μλ³/T]
-        h = self.thickness_ratio * params.H
-        self.EA = 12.0 * self.EI / h**2  # [μλ/T]
 
         nf = topo.n_flag
         self.n_hn = topo.n_nodes - nf  # free hair nodes
@@ -379,8 +479,7 @@ class FlexibleFSI:
             gap = d - 0.5 * (hi_[I] - lo[I]) - 0.5 * (hi_[Jx] - lo[Jx])
         near = gap <= 1e-9
         self._pairs = (I[near], Jx[near])
-        eps = np.finfo(float).eps
-        self._res_floor = 16.0 * eps * (self.EA + self.EI / self.l0.min() ** 2)  # [μλ/T]
+        self._set_rigidity(self.Fm)
         self.nassemble = 0
         self.nlu = 0
         self.nsteps = 0
@@ -389,6 +488,22 @@ class FlexibleFSI:
         self.reset()
 
     # -- state -------------------------------------------------------------
+    def _set_rigidity(self, Fm: float):
+        """EI [μλ³/T] from Fm (paper, "Dimensional analysis"), EA = 12 EI/h²
+        [μλ/T] with h = thickness_ratio · H, and the round-off floor of the
+        internal forces that the Newton test allows [μλ/T]."""
+        self.Fm = float(Fm)
+        self.EI = bending_rigidity(self.params, self.Fm)  # [μλ³/T]
+        h = self.thickness_ratio * self.params.H
+        self.EA = 12.0 * self.EI / h**2  # [μλ/T]
+        self._res_floor = 16.0 * _EPS * (self.EA + self.EI / self.l0.min() ** 2)  # [μλ/T]
+
+    def set_Fm(self, Fm: float):
+        """Change the flexibility number now: the new rigidity acts on the
+        current shape from the next step on (the hairs are straight when
+        unloaded, so the shape itself is not touched)."""
+        self._set_rigidity(_check_number("Fm", Fm, FM_MIN, FM_MAX))
+
     def reset(self, t: float = 0.0):
         """Straight (rigid-shaped) hairs at time t [T]."""
         self.t = float(t)
@@ -397,6 +512,68 @@ class FlexibleFSI:
         self._prev = None  # the previous step's hair shape in the root frames
         self._prev_dt = self.dt
         self._nsince = 0  # steps since the reset (the first step is a jump from straight hairs)
+
+    def get_state(self) -> FSIState:
+        """A copy of the current state (``fsi_state.FSIState``): hair dofs,
+        time, the predictor's previous shape, Fm and the swimmer (H)."""
+        prev_rel, prev_ang = (None, None) if self._prev is None else (self._prev[0].copy(), self._prev[1].copy())
+        return FSIState(params=self.params, Fm=self.Fm, t=self.t, pos=self.pos.copy(), theta=self.theta.copy(),
+                        prev_rel=prev_rel, prev_ang=prev_ang, prev_dt=self._prev_dt, nsince=self._nsince)
+
+    @property
+    def state(self) -> FSIState:
+        return self.get_state()
+
+    def set_state(self, state: FSIState):
+        """Continue from ``state`` (copied in).  Its swimmer must be this
+        solver's; its Fm becomes the solver's.  Restoring a state saved by
+        ``get_state`` reproduces the trajectory bit for bit."""
+        if not isinstance(state, FSIState):
+            raise ValueError(f"state must be an FSIState, got {type(state).__name__}")
+        if state.params != self.params:
+            raise ValueError(
+                f"state is for {state.params}, this solver is for {self.params}; change H with with_height()"
+            )
+        nh = self.params.n_per_hair
+        shape = (self.topo.hair_nodes.shape[0], 2, nh)
+        if state.pos.shape != self.pos.shape or state.theta.shape != (self.n_hn,):
+            raise ValueError(f"state arrays have shapes {state.pos.shape}, {state.theta.shape}; expected {self.pos.shape}, {(self.n_hn,)}")
+        if (state.prev_rel is None) != (state.prev_ang is None):
+            raise ValueError("state.prev_rel and state.prev_ang must both be set or both be None")
+        if state.prev_rel is not None and (state.prev_rel.shape != shape + (2,) or state.prev_ang.shape != shape):
+            raise ValueError("state.prev_rel / prev_ang have the wrong shape")
+        arrays = [state.pos, state.theta] + ([] if state.prev_rel is None else [state.prev_rel, state.prev_ang])
+        if not all(np.all(np.isfinite(a)) for a in arrays) or not (math.isfinite(state.t) and state.prev_dt > 0):
+            raise ValueError("state holds non-finite numbers")
+        if state.Fm != self.Fm:
+            self.set_Fm(state.Fm)
+        self.t = float(state.t)
+        self.pos = np.array(state.pos, dtype=float)
+        self.theta = np.array(state.theta, dtype=float)
+        self._prev = None if state.prev_rel is None else (np.array(state.prev_rel, dtype=float), np.array(state.prev_ang, dtype=float))
+        self._prev_dt = float(state.prev_dt)
+        self._nsince = int(state.nsince)
+
+    def solver_options(self) -> dict:
+        """The keyword options this solver was built with (to build a twin)."""
+        return dict(self._options)
+
+    def with_height(self, H: float, *, keep: str = "Fm") -> "FlexibleFSI":
+        """A solver for the same swimmer with mastigoneme height H [λ],
+        carrying the current state over by ``fsi_state.rescale_height``
+        (each hair's shape stretched along its length in its root's frame).
+        ``keep="Fm"`` keeps the flexibility number; ``keep="EI"`` keeps the
+        hair's material and thickness-to-height ratio, so Fm scales as H³
+        (Fm = μ k A ω H³ / EI)."""
+        if keep not in ("Fm", "EI"):
+            raise ValueError(f"keep={keep!r} is not one of ('Fm', 'EI')")
+        p_new = self.params.replace(H=float(H))
+        Fm_new = self.Fm if keep == "Fm" else self.Fm * (p_new.H / self.params.H) ** 3
+        Fm_new = _check_number("Fm", Fm_new, FM_MIN, FM_MAX)
+        st = rescale_height(self.get_state(), p_new, Fm_new)
+        twin = FlexibleFSI(p_new, Fm_new, self.steps_per_cycle, **self._options)
+        twin.set_state(st)
+        return twin
 
     def _clamp_angles(self, t):
         """(n_hairs, 2) clamp angles [rad]: θ + 90° (upper), θ − 90° (lower)."""
@@ -425,14 +602,7 @@ class FlexibleFSI:
     def _root_relative(self, pos, theta, t):
         """Hair nodes in their root's frame: (rel (n_hairs, 2, nh, 2) [λ],
         angle relative to the root tangent (n_hairs, 2, nh) [rad])."""
-        p, topo = self.params, self.topo
-        r, _, th, _ = root_frames(p, topo, t)
-        hn = topo.hair_nodes[:, :, 1:]
-        d = pos[hn] - r[:, None, None, :]
-        c, s = np.cos(th)[:, None, None], np.sin(th)[:, None, None]
-        rel = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
-        ang = theta.reshape(hn.shape) - th[:, None, None]
-        return rel, ang
+        return root_relative(self.params, self.topo, pos, theta, t)
 
     def _predict(self, t_new):
         """Predicted configuration at t_new: the flagellum exactly (it is
@@ -514,8 +684,35 @@ class FlexibleFSI:
         out[1::2] = Mb @ X[1::2]
         return out
 
-    def step(self) -> StepResult:
-        """Advance by one Δt (monolithic backward Euler, Newton on the beams).
+    # -- time grid ------------------------------------------------------------
+    # Steps land on the global grid t_k = k Δt = k/S (k integer), except the
+    # last step of a span that ends between grid points, which is shortened;
+    # the next span then starts with the rest of that grid interval.  So
+    # splitting a span at grid points (e.g. two half beats) gives the same
+    # steps, bit for bit, as one call over the whole span.
+    _GRID_TOL = 1e-6  # [Δt] a time within this of a grid point is on it
+
+    def _grid_index(self, t: float) -> int:
+        """Index k of the last grid point t_k <= t (within _GRID_TOL)."""
+        return int(math.floor(t * self.steps_per_cycle + self._GRID_TOL))
+
+    def _snap(self, t: float) -> float:
+        """t, or the grid point k/S it lies within _GRID_TOL Δt of."""
+        k = round(t * self.steps_per_cycle)
+        return k / self.steps_per_cycle if abs(t * self.steps_per_cycle - k) < self._GRID_TOL else float(t)
+
+    def _next_time(self, t_end: float | None = None) -> float:
+        """The end of the next step from self.t: the next grid point, or
+        t_end if that comes first (or within _GRID_TOL Δt after it)."""
+        t_next = (self._grid_index(self.t) + 1) / self.steps_per_cycle
+        if t_end is not None and t_next >= t_end - self._GRID_TOL * self.dt:
+            return t_end
+        return t_next
+
+    def step(self, t_new: float | None = None) -> StepResult:
+        """Advance by one backward-Euler step (monolithic, Newton on the
+        beams) to the next grid point t_{k+1} = (k+1)Δt, or to ``t_new`` [T]
+        (a time after self.t) if given.
 
         If Newton fails, the step is retried as two backward-Euler half
         steps, recursively up to ``max_substep_depth`` times (counted in
@@ -523,23 +720,56 @@ class FlexibleFSI:
         The dense solves (a few hundred unknowns) run on one BLAS thread
         (``bem.blas_threads``): on a shared machine spinning BLAS threads made
         each LU ~70× slower."""
-        with blas_threads(2 * self.topo.n_nodes + self.ndof):
-            return self._step_adaptive(self.dt, 0)
-
-    def _step_adaptive(self, dt, depth):
+        t_new = self._next_time() if t_new is None else float(t_new)
+        if not (math.isfinite(t_new) and t_new > self.t):
+            raise ValueError(f"step: t_new={t_new!r} must be finite and after t={self.t!r}")
+        t_start = self.t
+        saved = self.get_state()
         try:
-            return self._advance(dt)
+            with blas_threads(2 * self.topo.n_nodes + self.ndof):
+                r = self._step_adaptive(t_new, 0)
+        except Exception:
+            self.set_state(saved)  # a failed step leaves the state where it was
+            raise
+        r.dt = t_new - t_start
+        return r
+
+    def advance(self, span: float, *, keep_snapshots: bool = False) -> "AdvanceResult":
+        """Advance the current state by ``span`` [T] of beat time (whole
+        beats or any fraction), on the time grid described above.  Returns
+        the per-step record (values at the end of each step) and its
+        time-weighted means."""
+        span = _check_number("span", span, 0.0, 1e7)
+        t_end = self._snap(self.t + span)
+        rec, snaps = [], []
+        while self.t < t_end - self._GRID_TOL * self.dt:
+            r = self.step(self._next_time(t_end))
+            rec.append((r.t, r.dt, r.U, r.V, r.Omega, r.power, r.newton_iterations))
+            if keep_snapshots:
+                snaps.append(self.pos.copy())
+        self.t = t_end if rec else self.t
+        a = np.array(rec, dtype=float).reshape(-1, 7)
+        return AdvanceResult(
+            t=a[:, 0], dt=a[:, 1], U_t=a[:, 2], V_t=a[:, 3], Omega_t=a[:, 4], power_t=a[:, 5],
+            newton_iterations=a[:, 6].astype(int),
+            snapshots=np.array(snaps) if keep_snapshots else None,
+        )
+
+    def _step_adaptive(self, t_new, depth):
+        try:
+            return self._advance(t_new)
         except ConvergenceError:
             if depth >= self.max_substep_depth:
                 raise
         self.nsubsteps += 1
-        r1 = self._step_adaptive(0.5 * dt, depth + 1)
-        r2 = self._step_adaptive(0.5 * dt, depth + 1)
+        t_mid = self.t + 0.5 * (t_new - self.t)
+        r1 = self._step_adaptive(t_mid, depth + 1)
+        r2 = self._step_adaptive(t_new, depth + 1)
         r2.newton_iterations += r1.newton_iterations
         return r2
 
-    def _advance(self, dt) -> StepResult:
-        t_new = self.t + dt
+    def _advance(self, t_new) -> StepResult:
+        dt = t_new - self.t
         pos_pred, theta_pred = self._predict(t_new)
         pos_geo = pos_pred
         pos, theta = pos_pred, theta_pred
@@ -740,84 +970,154 @@ class FlexibleFSI:
         """Largest distance [λ] of a hair tip from the rigid hair's tip now."""
         return float(np.hypot(*self.tip_displacement().T).max())
 
-    def cycle(self, progress: bool = False, keep_snapshots: bool = False) -> FSICycleResult:
-        """Run beat cycles from straight hairs at t = 0 until the
-        cycle-averaged U settles; returns the last cycle's averages."""
+    def run_beat(self, keep_snapshots: bool = False):
+        """Advance one whole beat of ``steps_per_cycle`` grid steps from the
+        current state (which must sit on a grid point) and return its
+        ``periodic.BeatRecord``: per-step U, V, Ω, power (values at the end
+        of each step), Newton iterations and the hair-tip statistics."""
+        S = self.steps_per_cycle
+        t_end = self._snap(self.t + 1.0)
+        rec = np.zeros((4, S))
+        its = np.zeros(S, dtype=int)
+        snaps = np.zeros((S,) + self.pos.shape) if keep_snapshots else None
+        defl = 0.0
+        dsum = np.zeros((self.tips.size, 2))
+        for k in range(S):
+            r = self.step(t_end if k == S - 1 else None)
+            rec[:, k] = (r.U, r.V, r.Omega, r.power)
+            its[k] = r.newton_iterations
+            if keep_snapshots:
+                snaps[k] = self.pos
+            dtip = self.tip_displacement()
+            dsum += dtip
+            defl = max(defl, float(np.hypot(*dtip.T).max()))
+        return BeatRecord(U_t=rec[0], V_t=rec[1], Omega_t=rec[2], power_t=rec[3], newton_iterations=its,
+                          tip_deflection_max=defl, tip_deflection_mean=float(np.hypot(*(dsum / S).T).max()),
+                          snapshots=snaps)
+
+    def cycle(self, progress: bool = False, keep_snapshots: bool = False, *, method: str | None = None,
+              state: FSIState | None = None) -> FSICycleResult:
+        """The periodic gait and its cycle averages.
+
+        ``method`` (default: the solver's ``cycle_method``):
+
+        * "periodic": the fixed point of the one-beat map, Anderson-accelerated
+          (``flagenv.physics.periodic``), from straight hairs at t = 0 or from
+          ``state``'s hair state; converged when the hair state after a beat
+          equals the one before to ``state_tol`` (positions in H, angles in
+          rad).  Reports the beats used, the final state residual and the
+          estimated leading eigenvalue of the beat map.
+        * "march": beat after beat from straight hairs (or ``state``) until
+          the cycle-averaged U settles (the cycle-to-cycle rule of
+          ``cycle_rtol`` / ``cycle_atol``); the state residual of the last
+          beat is reported too.
+        """
+        method = self.cycle_method if method is None else method
+        if method not in CYCLE_METHODS:
+            raise ValueError(f"method={method!r} is not one of {CYCLE_METHODS}")
         p = self.params
         t0 = time.perf_counter()
-        self.reset(0.0)
-        S = self.steps_per_cycle
-        U_cycles = []
-        its_all = []
-        converged = False
-        change = float("nan")
+        if state is None:
+            self.reset(0.0)
+        else:
+            self.set_state(state)
+            self.t = 0.0 if abs(state.t - round(state.t)) < 1e-12 else self.t
+            if self.t != 0.0:
+                raise ValueError(f"cycle(state=...) needs a state at a whole beat, got t={state.t}")
         bar = None
         if progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=self.max_cycles * S, desc=f"FSI Fm={self.Fm:g}", leave=False)
-        for c in range(self.max_cycles):
-            rec = np.zeros((4, S))
-            snaps = np.zeros((S,) + self.pos.shape) if keep_snapshots else None
-            defl = 0.0
-            dsum = np.zeros((self.tips.size, 2))
-            for k in range(S):
-                r = self.step()
-                rec[:, k] = (r.U, r.V, r.Omega, r.power)
-                its_all.append(r.newton_iterations)
-                if keep_snapshots:
-                    snaps[k] = self.pos
-                dtip = self.tip_displacement()
-                dsum += dtip
-                defl = max(defl, float(np.hypot(*dtip.T).max()))
-                if bar is not None:
-                    bar.update(1)
-            # land exactly on whole cycles (no drift of t by round-off)
-            self.t = float(c + 1)
-            U_cycles.append(float(rec[0].mean()))
-            if c >= 1:
-                change = abs(U_cycles[-1] - U_cycles[-2])
-                if c + 1 >= self.min_cycles and change <= max(self.cycle_rtol * abs(U_cycles[-1]), self.cycle_atol):
-                    converged = True
-                    break
-        if bar is not None:
-            bar.close()
-        wall = time.perf_counter() - t0
-        its_all = np.array(its_all)
+            bar = tqdm(total=self.max_cycles, desc=f"FSI Fm={self.Fm:g} beats", leave=False)
+        phi = BeatMap(self, keep_snapshots=keep_snapshots, progress=bar)
+        x0 = state_vector(self)
+        try:
+            if method == "periodic":
+                sol = anderson_fixed_point(phi, x0, tol=self.state_tol, max_beats=self.max_cycles,
+                                           depth=self.anderson_depth)
+                converged = sol.converged
+            else:
+                sol = self._march_U_rule(phi, x0)
+                converged = sol.converged
+        finally:
+            if bar is not None:
+                bar.close()
+        rec = sol.record
+        U_cycles = np.array(sol.U_beats)
+        finite = U_cycles[np.isfinite(U_cycles)]
+        change = float(abs(finite[-1] - finite[-2])) if finite.size >= 2 else float("nan")
+        its_all = np.concatenate([r.newton_iterations for r in phi.records])
+        lam = sol.leading_eigenvalue
+        rho = float(abs(lam))
+        counters = {
+            "nassemble": self.nassemble, "nlu": self.nlu, "nsteps": self.nsteps, "nsubsteps": self.nsubsteps,
+            "nnewton": self.nnewton, "beats": int(phi.beats), "state_residual": float(sol.residual),
+            "state_tol": self.state_tol, "leading_eigenvalue": rho,
+            "leading_eigenvalue_arg": float(np.angle(lam)) if np.isfinite(rho) else float("nan"),
+            "settling_beats": float(sol.settling_beats) if np.isfinite(rho) else float("nan"),
+            "cycle_method": method, "restarts": int(sol.restarts),
+        }
         res = FSICycleResult(
             params=p,
-            U=float(rec[0].mean()),
-            V=float(rec[1].mean()),
-            Omega=float(rec[2].mean()),
-            power=float(rec[3].mean()),
-            U_t=rec[0].copy(),
-            V_t=rec[1].copy(),
-            Omega_t=rec[2].copy(),
-            power_t=rec[3].copy(),
-            wall_time_s=wall,
-            counters={"nassemble": self.nassemble, "nlu": self.nlu, "nsteps": self.nsteps, "nsubsteps": self.nsubsteps, "nnewton": self.nnewton},
+            U=float(rec.U_t.mean()),
+            V=float(rec.V_t.mean()),
+            Omega=float(rec.Omega_t.mean()),
+            power=float(rec.power_t.mean()),
+            U_t=rec.U_t.copy(),
+            V_t=rec.V_t.copy(),
+            Omega_t=rec.Omega_t.copy(),
+            power_t=rec.power_t.copy(),
+            wall_time_s=time.perf_counter() - t0,
+            counters=counters,
             Fm=self.Fm,
-            cycles=len(U_cycles),
-            converged=converged,
+            cycles=int(phi.beats),
+            converged=bool(converged),
             cycle_change=change,
-            U_cycles=np.array(U_cycles),
+            U_cycles=U_cycles,
             newton_iterations_max=int(its_all.max()),
             newton_iterations_mean=float(its_all.mean()),
-            steps_per_cycle=S,
+            steps_per_cycle=self.steps_per_cycle,
             dt=self.dt,
             EI=self.EI,
             EA=self.EA,
-            tip_deflection_max=defl,
-            tip_deflection_mean=float(np.hypot(*(dsum / S).T).max()),
-            snapshots=snaps,
+            tip_deflection_max=rec.tip_deflection_max,
+            tip_deflection_mean=rec.tip_deflection_mean,
+            snapshots=rec.snapshots,
+            state=state_from_vector(self, sol.x, 0.0),
+            state_residual=float(sol.residual),
+            leading_eigenvalue=rho,
+            method=method,
         )
         if not converged and self.strict:
+            what = ("the hair state did not become periodic" if method == "periodic" else "cycle-averaged U did not settle")
             raise ConvergenceError(
-                f"cycle-averaged U did not settle in {self.max_cycles} cycles (Fm={self.Fm}, {p}): "
-                f"last change {change:.3g} λ/T, U per cycle {np.round(U_cycles, 7).tolist()}",
+                f"{what} in {phi.beats} beats (Fm={self.Fm}, {p}): state residual {sol.residual:.3g} "
+                f"(tol {self.state_tol:g}), last |dU| {change:.3g} λ/T, U per beat {np.round(U_cycles, 7).tolist()}",
                 result=res,
-                U_cycles=U_cycles,
+                U_cycles=U_cycles.tolist(),
                 Fm=self.Fm,
                 params=p,
             )
         return res
+
+    def _march_U_rule(self, phi, x0):
+        """March beat after beat until the cycle-averaged U changes by at most
+        max(cycle_rtol |U|, cycle_atol) between beats (at least min_cycles)."""
+        x = x0
+        Us, res = [], []
+        converged = False
+        while True:
+            fx, rec = phi(x)
+            Us.append(rec.U)
+            res.append(float(np.abs(fx - x).max()))
+            if len(Us) >= max(2, self.min_cycles) and abs(Us[-1] - Us[-2]) <= max(self.cycle_rtol * abs(Us[-1]), self.cycle_atol):
+                converged = True
+                break
+            if len(Us) >= self.max_cycles:
+                break
+            x = fx
+        ratios = [b / a for a, b in zip(res[:-1], res[1:]) if a > 0][-5:]
+        lam = complex(float(np.exp(np.mean(np.log(ratios))))) if ratios else complex("nan")
+        return FixedPointResult(x=x, fx=fx, residual=res[-1], residuals=res, beats=len(res), converged=converged,
+                                record=rec, method="march", leading_eigenvalue=lam,
+                                eigenvalue_source="ratio of successive residuals (last 5)", U_beats=Us)
