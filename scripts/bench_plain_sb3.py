@@ -11,8 +11,9 @@ What it runs, per budget (n_envs x total timesteps) and training seed:
     venv = make_vec_env("flagenv/Reach-v0", n_envs, seed=seed)
     PPO("MlpPolicy", venv, seed=seed, device="cpu").learn(timesteps)
 
-no VecNormalize, no wrappers, the default hyper-parameters, torch pinned
-to one thread.  Each model is then run deterministically on the same held-out
+no VecNormalize, no wrappers, the default hyper-parameters (n_steps=2048
+per env, so a budget runs whole rollouts: 4 x 20k runs 24,576 steps, shown
+in brackets), torch pinned to one thread.  Each model is then run deterministically on the same held-out
 episodes (reset seeds 1_000_000, 1_000_001, ...); an episode succeeds when
 its last ``info["is_success"]`` is true.  The table gives the success rate
 of every seed, their median, and the median training wall time.  The load
@@ -96,8 +97,9 @@ def measure(budgets, seeds: int = 3, episodes: int = 20, env_id: str = ENV_ID, l
             model, wall = train_plain(n_envs, steps, seed, env_id=env_id)
             rates.append(success_rate(model, episodes, env_id=env_id))
             walls.append(wall)
+            ran = int(model.num_timesteps)  # whole rollouts of n_steps=2048 per env: 4 x 20k runs 24,576
             log(f"  {n_envs} envs x {steps} steps, seed {seed}: success {rates[-1]:.2f}, {wall:.1f} s")
-        rows.append({"n_envs": n_envs, "timesteps": steps, "seeds": seeds, "episodes": episodes,
+        rows.append({"n_envs": n_envs, "timesteps": steps, "steps_run": ran, "seeds": seeds, "episodes": episodes,
                      "success": rates, "median_success": statistics.median(rates), "wall_s": walls,
                      "median_wall_s": statistics.median(walls)})
     return rows
@@ -112,11 +114,11 @@ def threads_compare(n_envs: int = 4, timesteps: int = 20_000, seed: int = 0, env
 
 
 def markdown(rows: list[dict]) -> str:
-    lines = ["| n_envs | timesteps | success per seed | median success | median train wall [s] |",
+    lines = ["| n_envs | timesteps (run) | success per seed | median success | median train wall [s] |",
              "|---:|---:|---|---:|---:|"]
     for r in rows:
         per = ", ".join(f"{s:.2f}" for s in r["success"])
-        lines.append(f"| {r['n_envs']} | {r['timesteps']:,} | {per} | {r['median_success']:.2f} | "
+        lines.append(f"| {r['n_envs']} | {r['timesteps']:,} ({r['steps_run']:,}) | {per} | {r['median_success']:.2f} | "
                      f"{r['median_wall_s']:.1f} |")
     return "\n".join(lines)
 

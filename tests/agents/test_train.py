@@ -123,9 +123,10 @@ def test_bench_plain_sb3_smoke(tmp_path, capsys):
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
     out = tmp_path / "b.json"
-    assert bench.main(["--budgets", "2x128", "--seeds", "2", "--episodes", "2", "--json", str(out)]) == 0
+    assert bench.main(["--budgets", "1x64", "--seeds", "2", "--episodes", "1", "--json", str(out)]) == 0
     r = json.loads(out.read_text())
     (row,) = r["rows"]
-    assert (row["n_envs"], row["timesteps"], len(row["success"])) == (2, 128, 2)
-    assert all(s in (0.0, 0.5, 1.0) for s in row["success"]) and len(r["loadavg_before"]) == 3
-    assert "| 2 | 128 |" in capsys.readouterr().out
+    assert (row["n_envs"], row["timesteps"], len(row["success"])) == (1, 64, 2)
+    assert all(s in (0.0, 1.0) for s in row["success"]) and len(r["loadavg_before"]) == 3
+    assert row["steps_run"] == 2048  # one whole default rollout
+    assert "| 1 | 64 (2,048) |" in capsys.readouterr().out
