@@ -22,7 +22,14 @@ Metrics per controller (mean ± 95% confidence half-width over episodes):
   divided by the start distance to the target, in units of the smooth
   flagellum's beat energy P_ref·T per λ;
 * ``score`` -- normalised score (R − R_random) / (R_oracle − R_random) of the
-  mean returns, with a paired bootstrap interval over episodes.
+  mean returns, with a paired bootstrap interval over episodes;
+* ``vs_oracle`` -- how far the oracle is from a strict upper bound: the
+  fraction of episodes whose return exceeds the oracle's on the same seed
+  (``beats_oracle``, by more than ``BEAT_TOL``), their count, and the largest
+  excess R − R_oracle over the episodes (``max_excess``; negative when the
+  controller stays below the oracle on every seed).  The oracle is the
+  realised return of a grid-interpolated plan with a short exact lookahead,
+  so it can be beaten by its interpolation error.
 
 One env per fidelity is built and reused for all controllers and episodes,
 so that the solver rungs (``rft``, ``bem``, ``fsi``) solve each hair state's
@@ -38,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 EVAL_SEED0 = 100_000  # held-out: training uses seeds 0.., EvalCallback 10_000..
+BEAT_TOL = 1e-9  # an episode beats the oracle when its return exceeds the oracle's by more (round-off)
 
 
 # -- rollouts ----------------------------------------------------------------
@@ -133,6 +141,33 @@ def summarize(eps: list) -> dict:
     }
 
 
+def vs_oracle(eps: list, eps_oracle: list, tol: float = BEAT_TOL) -> dict:
+    """Episodes (paired by seed) whose return exceeds the oracle's: fraction,
+    count and the largest excess R − R_oracle."""
+    by_seed = {e["seed"]: e["return"] for e in eps_oracle}
+    d = np.array([e["return"] - by_seed[e["seed"]] for e in eps if e["seed"] in by_seed])
+    if d.size == 0:
+        return {"beats_oracle": float("nan"), "n_beats": 0, "n": 0, "max_excess": float("nan")}
+    n = int(np.sum(d > tol))
+    return {"beats_oracle": n / d.size, "n_beats": n, "n": int(d.size), "max_excess": float(d.max())}
+
+
+def oracle_slack(result: dict) -> dict:
+    """Over every controller but the oracle: the episodes above the oracle
+    (count, fraction) and the largest excess, with the controller and seed."""
+    raw = result.get("episodes_raw", {})
+    if "oracle" not in raw:
+        return {}
+    by_seed = {e["seed"]: e["return"] for e in raw["oracle"]}
+    rows = [(e["return"] - by_seed[e["seed"]], name, e["seed"]) for name, eps in raw.items() if name != "oracle"
+            for e in eps if e["seed"] in by_seed]
+    worst = max(rows)
+    n = sum(d > BEAT_TOL for d, *_ in rows)
+    return {"n_beats": n, "n": len(rows), "beats_oracle": n / len(rows), "max_excess": worst[0],
+            "max_excess_controller": worst[1], "max_excess_seed": worst[2],
+            "beaten_by": sorted({name for d, name, _ in rows if d > BEAT_TOL})}
+
+
 def normalised_score(R, R_random, R_oracle):
     den = R_oracle - R_random
     return float("nan") if den == 0 else (R - R_random) / den
@@ -204,6 +239,11 @@ def compare(env_id: str, controllers: dict, fidelity: str = "surrogate", episode
     if "random" in raw and "oracle" in raw:
         for name, eps in raw.items():
             out["controllers"][name]["score"] = score_with_ci(eps, raw["random"], raw["oracle"])
+    if "oracle" in raw:
+        for name, eps in raw.items():
+            if name != "oracle":
+                out["controllers"][name]["vs_oracle"] = vs_oracle(eps, raw["oracle"])
+        out["oracle_slack"] = oracle_slack({"episodes_raw": raw})
     u = env.unwrapped
     diag = dict(u.backend.diagnostics()) if hasattr(u.backend, "diagnostics") else {}
     if hasattr(u, "solver_stats"):  # cycles solved, cache hits, solver wall time over the env's life
@@ -229,12 +269,29 @@ def markdown_table(result: dict) -> str:
              + (f" (Fm = {result['Fm']})" if "Fm" in result else "")
              + f", {result['episodes']} episodes, seeds {result['seeds'][0]}–{result['seeds'][1]} "
              f"(the same for every controller); mean ± 95% CI.", "",
-             "| controller | return | normalised score | success | time to target [T] | energy / distance [P_ref·T/λ] |",
-             "|---|---|---|---|---|---|"]
+             "| controller | return | normalised score | success | time to target [T] | energy / distance [P_ref·T/λ] "
+             "| above the oracle |",
+             "|---|---|---|---|---|---|---|"]
     for name, s in result["controllers"].items():
         lines.append(f"| {name} | {_fmt(s['return'])} | {_fmt(s.get('score'))} | {_fmt(s['success'], pct=True)} "
-                     f"| {_fmt(s['time_to_target'], 1)} | {_fmt(s['energy_per_distance'], 1)} |")
+                     f"| {_fmt(s['time_to_target'], 1)} | {_fmt(s['energy_per_distance'], 1)} "
+                     f"| {_fmt_vs(s.get('vs_oracle'))} |")
+    sl = result.get("oracle_slack")
+    if sl:
+        lines += ["", f"Oracle slack: {sl['n_beats']} of {sl['n']} controller episodes "
+                  f"({100 * sl['beats_oracle']:.1f}%) return more than the oracle on the same seed; the largest "
+                  f"excess R − R_oracle is {sl['max_excess']:+.4f} ({sl['max_excess_controller']}, seed "
+                  f"{sl['max_excess_seed']})."
+                  + ("" if result["fidelity"] == "surrogate" else
+                     "  (Here the oracle is the surrogate's plan in closed loop, not an optimum.)")]
     return "\n".join(lines)
+
+
+def _fmt_vs(v):
+    """Episodes above the oracle: count/n, and the largest excess when positive."""
+    if not v or v["n"] == 0:
+        return "–"
+    return f"{v['n_beats']}/{v['n']}" + (f" (max +{v['max_excess']:.4f})" if v["max_excess"] > BEAT_TOL else "")
 
 
 def transfer_table(results: dict, agent: str) -> str:
@@ -307,5 +364,5 @@ def evaluate_model(model_path, fidelities=("surrogate",), episodes: int = 50, ou
     return {"results": results, "markdown": report}
 
 
-__all__ = ["rollout", "compare", "summarize", "mean_ci", "wilson", "normalised_score", "score_with_ci",
-           "controllers_for", "evaluate_model", "markdown_table", "transfer_table", "make_env"]
+__all__ = ["rollout", "compare", "summarize", "mean_ci", "wilson", "normalised_score", "score_with_ci", "vs_oracle",
+           "oracle_slack", "controllers_for", "evaluate_model", "markdown_table", "transfer_table", "make_env"]

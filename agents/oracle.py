@@ -29,8 +29,19 @@ searches every action sequence over the next ``lookahead`` steps exactly on
 the model (default 3) and adds the interpolated V of where each ends.  It is the
 optimum of the env's undiscounted return up to the grid's interpolation
 error, which the tests bound against brute-force enumeration of all action
-sequences on small cases.  It is therefore the upper bound used for the
-normalised score; every controller is compared with it on the same seeds.
+sequences on small cases.  It is the reference of the normalised score;
+every controller is compared with it on the same seeds.
+
+It is not a strict upper bound: its return is the realised return of an
+interpolated plan, and a controller can beat it on a seed by the
+interpolation error.  ``agents.evaluate`` reports how often (``vs_oracle``).
+Measured on the 50 held-out seeds of the main job (Reach-v0 defaults, PPO of
+``scripts/main_job.py`` and the baselines): with the band grid at the former
+nb = 41, PPO beat it on 3/50 seeds by up to 0.0018; at the default nb = 121,
+on none.  A 2-4× finer oracle (nx = 801, nh = 161, nb = 241, lookahead 4),
+never beaten there, returns up to 0.010 more per episode (0.002 on average,
+on 25/50 seeds): that is the bound's measured slack, about 0.1% of the
+return range R_oracle − R_random.
 
 Scope: ``ReachEnv`` at ``fidelity="surrogate"``, a whole number of beats per
 control step, ``drift_speed=0`` (a drift with a random phase is not known in
@@ -277,7 +288,7 @@ class ReachOracle:
 
     name = "oracle"
 
-    def __init__(self, env, *, nx: int = 401, nh: int = 41, nb: int = 41, n_actions: int = 17,
+    def __init__(self, env, *, nx: int = 401, nh: int = 41, nb: int = 121, n_actions: int = 17,
                  lookahead: int = 3, converge_tol: float = 1e-7, horizon: int | None = None):
         u = _unwrap(env)
         self.model = SurrogateModel(env, n_actions=n_actions)

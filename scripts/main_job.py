@@ -28,8 +28,8 @@ from pathlib import Path
 ENV_ID = "flagenv/Reach-v0"
 TARGET_SCORE = 0.9
 TARGET_GAP = 0.05
-# the oracle is optimal up to the interpolation error of its value grid: about 1e-3 in return (measured: a
-# PPO episode 0.0013 above it, where the exact optimum of a 6-step case is matched to 0.02 in the tests)
+# the oracle is optimal up to the interpolation error of its value grid: a 2-4x finer oracle returns up to
+# 0.010 more per episode on the held-out seeds (agents/oracle.py), and no controller beat the default on them
 ORACLE_SLACK = 0.01
 
 
@@ -132,16 +132,12 @@ def main(argv=None) -> int:
         checks[f"|score(bem) - score(surrogate)| <= {TARGET_GAP}"] = (abs(s_bem - s_sur) <= TARGET_GAP,
                                                                       f"{s_bem - s_sur:+.3f}")
     # the oracle is the optimum at the surrogate: no controller may beat it on any episode
-    raw = sur["episodes_raw"]
-    if "oracle" in raw and fids[0] == "surrogate":
-        R_or = [e["return"] for e in raw["oracle"]]
-        beaten = [(n, e["seed"], e["return"] - R_or[i]) for n, eps in raw.items() if n != "oracle"
-                  for i, e in enumerate(eps) if e["return"] > R_or[i]]
-        worst = max((d for *_, d in beaten), default=0.0)
+    sl = sur.get("oracle_slack")
+    if sl and fids[0] == "surrogate":
         checks[f"no controller beats the oracle by more than {ORACLE_SLACK} on any surrogate episode"] = (
-            worst <= ORACLE_SLACK, f"{len(beaten)} of {sum(len(v) for n, v in raw.items() if n != 'oracle')} "
-            "episodes above the oracle" + (f", by up to {worst:.4f} ({', '.join(sorted({n for n, *_ in beaten}))})"
-                                           if beaten else ""))
+            sl["max_excess"] <= ORACLE_SLACK, f"{sl['n_beats']} of {sl['n']} episodes above the oracle"
+            + (f", by up to {sl['max_excess']:.4f} ({', '.join(sl['beaten_by'])})" if sl["n_beats"] else
+               f"; closest {sl['max_excess']:+.4f} ({sl['max_excess_controller']})"))
     stiff = stiffness_status()
     load1 = os.getloadavg()
 

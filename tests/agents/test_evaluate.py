@@ -60,3 +60,33 @@ def test_compare_uses_the_same_seeds_for_every_controller():
     assert "+0.000" in transfer_table({"surrogate": r}, "bang-bang")
     short = dict(r, episodes=2)
     assert "| rft | 2 |" in transfer_table({"surrogate": r, "rft": short}, "bang-bang")
+
+
+def test_vs_oracle_counts_the_episodes_above_the_oracle():
+    from agents.evaluate import oracle_slack, vs_oracle
+
+    orc = [{"seed": s, "return": 1.0} for s in range(4)]
+    eps = [{"seed": 0, "return": 1.0}, {"seed": 1, "return": 1.25}, {"seed": 2, "return": 0.5},
+           {"seed": 3, "return": 1.0 + 1e-12}]
+    v = vs_oracle(eps, orc)
+    assert v["n_beats"] == 1 and v["n"] == 4 and v["beats_oracle"] == 0.25  # a tie up to round-off is no win
+    assert v["max_excess"] == pytest.approx(0.25)
+    below = vs_oracle([{"seed": 0, "return": 0.75}], orc)
+    assert below["n_beats"] == 0 and below["max_excess"] == pytest.approx(-0.25)
+    sl = oracle_slack({"episodes_raw": {"oracle": orc, "a": eps, "b": [{"seed": 2, "return": 1.5}]}})
+    assert sl["n_beats"] == 2 and sl["n"] == 5 and sl["beats_oracle"] == 0.4
+    assert sl["max_excess"] == pytest.approx(0.5) and sl["max_excess_controller"] == "b"
+    assert sl["max_excess_seed"] == 2 and sl["beaten_by"] == ["a", "b"]
+
+
+def test_compare_reports_the_oracle_slack():
+    env = make_env("flagenv/Reach-v0", "surrogate", REACH_KW)
+    # a stand-in "oracle" that a real controller beats
+    ctrls = {"bang-bang": BangBang(env), "oracle": RandomPolicy(env)}
+    r = compare("flagenv/Reach-v0", ctrls, "surrogate", 3, REACH_KW, progress=False)
+    v = r["controllers"]["bang-bang"]["vs_oracle"]
+    assert v["n"] == 3 and v["n_beats"] == 3 and v["max_excess"] > 0
+    assert "vs_oracle" not in r["controllers"]["oracle"]
+    assert r["oracle_slack"]["n_beats"] == 3
+    md = markdown_table(r)
+    assert "| 3/3 (max +" in md and "Oracle slack: 3 of 3" in md
