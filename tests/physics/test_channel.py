@@ -1,0 +1,266 @@
+"""Channel walls (issue 12): the swimmer between two no-slip walls.
+
+The far field is ``closed`` (no net flux, a pressure drop across the
+swimmer) unless a test says otherwise.  References: Faxén's cylinder series,
+the sheet beside walls (small amplitude, spectral, lubrication), all in
+``analytical.py``; free space as W → ∞; the symmetries of the beat.
+"""
+import math
+import types
+
+import numpy as np
+import pytest
+
+from flagenv.physics import RigidBEM, SwimmerParams
+from flagenv.physics.channel import ChannelBEM, ChannelWalls, Walls, _interleave_mass, graded_wall_nodes
+from flagenv.physics.geometry import mass_matrix
+
+from .analytical import (faxen_cylinder_drag, sheet_speed_gap_spectral, sheet_speed_lubrication,
+                         sheet_speed_walls_small_amplitude)
+from .tolerances import (CHANNEL_CONSTANT_RTOL, CHANNEL_FLUX_RTOL, CHANNEL_PROXY_RTOL, CHANNEL_SYMMETRY_ATOL,
+                         FAXEN_RTOL, LUBRICATION_RTOL, SHEET_WALL_SPECTRAL_RTOL)
+
+HAIRY = SwimmerParams(A=0.05, L=1.0, H=0.125, Nm=8, n_per_hair=4, mode="free", n_per_wavelength=32, phases=4)
+SMOOTH = SwimmerParams(A=0.05, L=1.0, mode="free", n_per_wavelength=32, phases=8)
+
+
+# -- the far field and the kernel's constant -----------------------------------
+@pytest.mark.parametrize("method", ["direct", "proxy"])
+def test_answer_does_not_depend_on_the_kernel_constant(method):
+    # the constant in K_xx multiplies the net x-force of all densities, which
+    # the solver holds at zero (multiplier u0): U, V, Ω, Q, Δp are unchanged
+    out = []
+    for C in (0.0, 4.0, -30.0):
+        ph = ChannelBEM(HAIRY, W=2.0, y0=0.3, theta=0.1, method=method, kernel_constant=C).solve_phase(0.15)
+        out.append(np.array([ph.U, ph.V, ph.Omega, ph.dp]))
+    for o in out[1:]:
+        assert np.allclose(o, out[0], rtol=CHANNEL_CONSTANT_RTOL, atol=CHANNEL_CONSTANT_RTOL * np.abs(out[0]).max())
+
+
+def test_proxy_matches_the_direct_schur_complement():
+    for y0, theta in ((0.0, 0.0), (0.3, 0.2)):
+        d = ChannelBEM(HAIRY, W=2.0, y0=y0, theta=theta, method="direct").cycle()
+        p = ChannelBEM(HAIRY, W=2.0, y0=y0, theta=theta, method="proxy").cycle()
+        for a, b in ((d.U, p.U), (d.V, p.V), (d.Omega, p.Omega)):
+            assert abs(a - b) < CHANNEL_PROXY_RTOL * abs(d.U)
+
+
+def test_auto_falls_back_to_direct_near_a_wall():
+    s = ChannelBEM(SMOOTH, W=0.5, y0=0.1)  # gap 0.1 λ: the proxy would need too many points
+    assert s.method == "direct"
+    assert ChannelBEM(SMOOTH, W=2.0).method == "proxy"
+
+
+def _section_flux(s, ph, x, n=24):
+    """∫ u_x dy across the channel at abscissa x (Gauss-Legendre)."""
+    g, w = np.polynomial.legendre.leggauss(n)
+    y = s.y_c + 0.5 * s.W * g
+    u = s.field_velocity(ph, np.stack([np.full(n, x), y], axis=1))
+    return 0.5 * s.W * float(w @ u[:, 0])
+
+
+@pytest.mark.parametrize("far_field", ["closed", "periodic"])
+def test_flux_formula_matches_the_flow_through_a_section(far_field):
+    s = ChannelBEM(HAIRY, W=2.0, y0=0.3, method="direct", far_field=far_field)
+    ph = s.solve_phase(0.2)
+    x_lo, x_hi = s.envelope[:2]
+    for x in (x_hi + 0.3, x_lo - 0.5, x_hi + 0.5 * s.cell_length - 0.5 * (x_hi - x_lo)):
+        q = _section_flux(s, ph, x)
+        if far_field == "closed":
+            assert ph.Q == 0.0 or abs(ph.Q) < 1e-14
+            assert abs(q) < CHANNEL_FLUX_RTOL * abs(ph.power / ph.U)
+        else:
+            assert ph.dp == 0.0
+            assert q == pytest.approx(ph.Q, rel=CHANNEL_FLUX_RTOL)
+    assert abs(ph.u0) < 1e-6 * np.abs(ph.vel).max()  # the zero-net-force row costs nothing
+
+
+def test_open_ends_without_the_row_the_walls_carry_no_net_force():
+    # The ring channel (periodic far field): solved without the zero-net-force
+    # row, the walls' net x-force comes out ~0 by itself, and U is the same.
+    for cell in (7.0, 9.0):
+        a = ChannelBEM(HAIRY, W=2.0, y0=0.3, method="direct", far_field="periodic", cell_length=cell,
+                       net_force_row=False).solve_phase(0.1)
+        b = ChannelBEM(HAIRY, W=2.0, y0=0.3, method="direct", far_field="periodic", cell_length=cell).solve_phase(0.1)
+        per_wall = np.abs(a.wall_force[:, 0]).max()
+        assert abs(a.wall_force[:, 0].sum()) < 1e-3 * per_wall
+        assert b.U == pytest.approx(a.U, rel=1e-9)
+
+
+def test_open_channel_of_length_l_matches_the_ring_of_length_l():
+    # An open channel of length ℓ_ch between equal-pressure reservoirs, in a
+    # short cell with the outer Poiseuille resistance, is the bare periodic
+    # cell of length ℓ_ch: the far-field model, checked end to end.
+    long_cell = 13.0
+    ring = ChannelBEM(SMOOTH, W=2.0, y0=0.2, far_field="periodic", cell_length=long_cell).cycle()
+    opened = ChannelBEM(SMOOTH, W=2.0, y0=0.2, far_field="open", channel_length=long_cell).cycle()
+    assert opened.U == pytest.approx(ring.U, rel=1e-5)
+    assert opened.Q == pytest.approx(ring.Q, rel=1e-4)
+    closed = ChannelBEM(SMOOTH, W=2.0, y0=0.2).cycle()
+    assert abs(closed.Q) < 1e-14 and ring.Q != 0.0
+    # a long open channel tends to the closed one, its flux like 1/ℓ_ch
+    q = [ChannelBEM(SMOOTH, W=2.0, y0=0.2, far_field="open", channel_length=L).cycle().Q for L in (100.0, 200.0)]
+    assert q[1] / q[0] == pytest.approx(0.5, rel=0.05)
+
+
+# -- validation against classical results ---------------------------------------
+def cylinder_drag(s, n, l=1.0, far_field="closed"):
+    """F/(μU) per depth on a cylinder of radius a = s·l towed along the
+    centre line between walls y = ±l at rest (lab frame: the body moves)."""
+    a = s * l
+    W = 2 * l
+    cell = 2 * a + 6.0 * W
+    h_min = min(0.25 * (l - a), 4.0 / n)  # wall elements [λ]: finer than the gap
+    x = graded_wall_nodes(cell, -a - 0.5 * W, a + 0.5 * W, h_min, 0.25 * W, 1.2)
+    walls = ChannelWalls(Walls(ys=(-l, l), x=x, period=cell))
+    th = 2 * np.pi * np.arange(n) / n
+    pos = a * np.stack([np.cos(th), np.sin(th)], axis=1)
+    elems = np.stack([np.arange(n), (np.arange(n) + 1) % n], axis=1)
+    topo = types.SimpleNamespace(elems=elems, elem_shift=np.zeros((n, 2)), n_nodes=n)
+    M = mass_matrix(topo, pos)
+    S, _ = walls.schur(pos, topo, M)
+    # unknowns: tractions, the cell's pressure drop Δ, the closed curve's pressure multiplier
+    A = np.zeros((2 * n + 2, 2 * n + 2))
+    A[:2 * n, :2 * n] = S
+    w = 0.5 * (0.25 * W**2 - pos[:, 1] ** 2)
+    A[0:2 * n:2, 2 * n] = w / cell
+    if far_field == "closed":
+        A[2 * n, :2 * n], A[2 * n, 2 * n] = _interleave_mass(M, v_x=w) / cell, W**3 / (12 * cell)
+    else:
+        A[2 * n, 2 * n] = 1.0
+    nrm = pos / a
+    A[0:2 * n:2, 2 * n + 1], A[1:2 * n:2, 2 * n + 1] = nrm[:, 0], nrm[:, 1]
+    A[2 * n + 1, :2 * n] = _interleave_mass(M, v_x=nrm[:, 0], v_y=nrm[:, 1])
+    rhs = np.zeros(2 * n + 2)
+    rhs[0:2 * n:2] = 1.0  # the body moves at U = 1 along the channel; the walls are at rest
+    f = np.linalg.solve(A, rhs)[:2 * n].reshape(-1, 2)
+    return float(np.sum(M @ f[:, 0])), float(np.sum(M @ f[:, 1]))
+
+
+def test_cylinder_between_plates_matches_faxen():
+    for s in (0.05, 0.1, 0.2, 0.3):
+        errs = []
+        for n in (64, 128):
+            F, Fy = cylinder_drag(s, n)
+            errs.append(abs(F / faxen_cylinder_drag(s) - 1))
+            assert abs(Fy) < 1e-9 * F
+        # at s = 0.3 the series' own truncation (~1e-4) adds to the BEM's 2e-4
+        assert errs[1] < (FAXEN_RTOL if s < 0.3 else 2.5 * FAXEN_RTOL)
+        assert errs[1] < 0.6 * errs[0]  # converging to the series
+
+
+def test_faxen_small_gap_limit_and_its_far_field():
+    # s → 0: F/(μU) → 4π/(ln(l/a) - 0.9157): BEM at s = 0.02 fixes the constant
+    F, _ = cylinder_drag(0.02, 128)
+    const = math.log(1 / 0.02) - 4 * np.pi / F  # BEM's value of the constant (+ O(s²) terms)
+    assert const + 1.7244 * 0.02**2 == pytest.approx(0.9157, abs=2e-4)
+    # the series is the closed channel's: an open ring gives less drag
+    F_ring, _ = cylinder_drag(0.2, 64, far_field="periodic")
+    assert F_ring < 0.9 * faxen_cylinder_drag(0.2)
+
+
+def sheet_with_walls(eps, kh1, kh2=None, n=128, mode="paper"):
+    A = eps / (2 * np.pi)
+    p = SwimmerParams(A=A, L=1, domain="periodic", mode=mode, n_per_wavelength=n, phases=1)
+    ys = (-kh1 / (2 * np.pi),) if kh2 is None else (-kh1 / (2 * np.pi), kh2 / (2 * np.pi))
+    return ChannelBEM(p, walls_y=ys, far_field="periodic", wall_n_per_wavelength=n).cycle()
+
+
+def test_sheet_beside_one_wall_and_midway_matches_the_spectral_solution():
+    for eps, kh in ((0.2, 0.8), (0.1, 2.0)):
+        ref = sheet_speed_gap_spectral(eps, kh)
+        one, two = sheet_with_walls(eps, kh), sheet_with_walls(eps, kh, kh)
+        assert one.U == pytest.approx(ref, rel=SHEET_WALL_SPECTRAL_RTOL)
+        assert two.U == pytest.approx(ref, rel=SHEET_WALL_SPECTRAL_RTOL)
+        assert abs(one.U) > 0.5 * eps**2  # the walls speed the sheet up (Katz)
+
+
+@pytest.mark.parametrize("kh1, kh2", [(0.8, None), (2.0, None), (0.8, 0.8), (1.0, 2.5)])
+def test_sheet_beside_walls_tends_to_small_amplitude_theory(kh1, kh2):
+    # BEM / (Katz-type O(ε²) theory) → 1 as ε → 0, the gap falling like ε²
+    # (Taylor's -19/16 ε² and the gap's (A/h)² corrections)
+    ref = (lambda e: sheet_speed_walls_small_amplitude(e, kh1)) if kh2 is None else (
+        lambda e: sheet_speed_walls_small_amplitude(e, kh1, kh2))
+    gaps = [abs(sheet_with_walls(e, kh1, kh2, n=64).U / ref(e) - 1) for e in (0.08, 0.04)]
+    assert gaps[1] < 0.3 * gaps[0]
+    assert gaps[1] < 2 * (0.04**2 + (0.04 / kh1) ** 2)
+
+
+def test_unequal_gaps_differ_from_one_wall():
+    # the mean-shear balance between two unequal gaps matters
+    eps, kh1, kh2 = 0.05, 1.0, 2.5
+    U = sheet_with_walls(eps, kh1, kh2, n=64).U
+    assert abs(U - sheet_speed_walls_small_amplitude(eps, kh1)) > 0.05 * abs(U)
+
+
+def test_sheet_in_a_thin_gap_tends_to_lubrication():
+    beta = 0.5  # A/h: a finite amplitude relative to the gap
+    gaps = []
+    for kh in (0.4, 0.2):
+        h = kh / (2 * np.pi)
+        U = sheet_with_walls(2 * np.pi * beta * h, kh, kh, n=256).U
+        gaps.append(abs(U / sheet_speed_lubrication(beta) - 1))
+    assert gaps[1] < LUBRICATION_RTOL
+    assert gaps[1] < 0.4 * gaps[0]  # like (kh)²
+
+
+# -- limits, symmetry, convergence -------------------------------------------------
+def test_far_wall_limit_tends_to_free_space_like_W_minus_2():
+    free = RigidBEM(SMOOTH).cycle()
+    Ws = np.array([4.0, 8.0, 16.0])
+    errs = np.array([abs(ChannelBEM(SMOOTH, W=W, y0=0.1).cycle().U - free.U) for W in Ws])
+    slope = np.polyfit(np.log(Ws), np.log(errs), 1)[0]
+    assert -2.3 < slope < -1.7
+    assert errs[-1] < 0.02 * abs(free.U)
+
+
+def test_centre_line_symmetric_hairs_no_drift_no_turn():
+    r = ChannelBEM(HAIRY, W=2.0).cycle()
+    assert abs(r.V) < CHANNEL_SYMMETRY_ATOL and abs(r.Omega) < CHANNEL_SYMMETRY_ATOL
+    assert abs(r.U) > 1e-3
+
+
+def test_mirror_flips_V_and_Omega():
+    a = ChannelBEM(HAIRY, W=2.0, y0=0.25, theta=0.15).cycle()
+    b = ChannelBEM(HAIRY, W=2.0, y0=-0.25, theta=-0.15).cycle()
+    scale = abs(a.U)
+    assert abs(b.U - a.U) < 1e-9 * scale
+    assert abs(b.V + a.V) < 1e-9 * scale and abs(b.Omega + a.Omega) < 1e-9 * scale
+    assert abs(a.V) > 1e-4 and abs(a.Omega) > 1e-4  # something to flip
+    # at θ = 0 the beat's fore-aft mirror (x → -x with time reversal) cancels V
+    # off the centre line too; the swimmer turns instead
+    c = ChannelBEM(HAIRY, W=2.0, y0=0.25).cycle()
+    assert abs(c.V) < 1e-10 and abs(c.Omega) > 1e-3
+
+
+def test_paper_mode_runs_between_walls_without_a_log_length():
+    p = HAIRY.replace(mode="paper")
+    a = ChannelBEM(p, W=2.0, y0=0.2).cycle()
+    b = ChannelBEM(p.replace(log_length=100.0), W=2.0, y0=0.2).cycle()
+    assert a.U == b.U  # the walls take the y-force: no Stokes paradox, no ℓ
+    assert a.V == 0.0 and a.Omega == 0.0
+
+
+@pytest.mark.slow
+def test_convergence_in_wall_resolution_and_cell_length():
+    base = dict(W=2.0, y0=0.3)
+    us = [ChannelBEM(HAIRY, wall_n_per_wavelength=n, **base).cycle().U for n in (8, 16, 32, 64)]
+    d = np.abs(np.diff(us))
+    assert np.all(d[1:] < 0.5 * d[:-1])
+    assert d[-1] < 1e-4 * abs(us[-1])
+    x_ext = 1.0 + 2 * 0.125 + 0.1  # about the swimmer's x extent
+    cells = [x_ext + k * 2.0 for k in (1.0, 2.0, 3.0, 4.0)]
+    uc = [ChannelBEM(HAIRY, cell_length=c, **base).cycle().U for c in cells]
+    dc = np.abs(np.diff(uc))
+    assert dc[1] < 0.1 * dc[0]  # exponential in ℓ_cell/W ...
+    assert dc[1:].max() < 1e-4 * abs(uc[-1])  # ... down to the wall mesh's level (default: 3 W of pad)
+
+
+# -- bad input --------------------------------------------------------------------
+def test_refuses_a_swimmer_that_does_not_fit():
+    with pytest.raises(ValueError, match="not wider than the swimmer"):
+        ChannelBEM(HAIRY, W=0.3)
+    with pytest.raises(ValueError, match="crosses the wall"):
+        ChannelBEM(HAIRY, W=1.0, y0=0.35)  # hairs reach past the wall during the beat
+    with pytest.raises(ValueError, match="crosses the wall"):
+        ChannelBEM(SMOOTH.replace(L=2.0), W=1.2, y0=0.15, theta=0.5)  # turned, its end crosses
