@@ -7,6 +7,7 @@ The documented command is
 
 (the path form ``--conf-file agents/hyperparams/ppo.yml`` works from the repo root).
 """
+import importlib.util
 import inspect
 import os
 import subprocess
@@ -15,7 +16,11 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("rl_zoo3")  # the rl extra; CI installs it
+# the rl extra (CI installs it).  Never import rl_zoo3 here: importing it patches
+# gymnasium's TimeLimit for the whole process (rl_zoo3/gym_patches.py), which
+# changes the info of every env made afterwards; the zoo runs in a subprocess.
+if importlib.util.find_spec("rl_zoo3") is None:
+    pytest.skip("rl-zoo3 is not installed (pip install 'flagenv[rl]')", allow_module_level=True)
 import yaml  # noqa: E402
 from stable_baselines3 import PPO, SAC  # noqa: E402
 
@@ -49,6 +54,10 @@ def _zoo(args, cwd):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.run([sys.executable, "-m", "rl_zoo3.train", *args], cwd=cwd, env=env, capture_output=True,
                           text=True, timeout=300)
+
+
+def test_this_module_leaves_gymnasium_unpatched():
+    assert "rl_zoo3" not in sys.modules
 
 
 def test_zoo_trains_ppo_reach_with_the_project_hyperparams(tmp_path):
