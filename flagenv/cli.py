@@ -28,14 +28,16 @@ from .physics.params import DOMAINS, MODES, SwimmerParams, check_int, check_rang
 from .fidelity.solve import FIDELITIES, resolve_fidelity, swimming_velocity
 
 SWEEPABLE = {"A": float, "L": float, "H": float, "Nm": int, "Fm": float, "n_per_wavelength": int,
-             "n_per_hair": int, "phases": int}
+             "n_per_hair": int, "phases": int, "W": float, "y0": float, "theta": float}
 # units of the result columns (velocity print-out, sweep plot); the columns --y can plot
 UNITS = {"U": "λ/T", "U_smooth": "λ/T", "U_star": "U/U_smooth", "V": "λ/T", "Omega": "rad/T", "power": "μλ²/T²",
-         "wall_time_s": "s"}
+         "wall_time_s": "s", "Q": "λ²/T", "dp": "μ/T"}
 # axis labels where "NAME [UNIT]" does not say it
 LABELS = {"U_star": "U* = U/U_smooth", "A": "A* = A/λ", "L": "L* = L/λ", "H": "H* = H/λ", "Nm": "Nm [hairs per λ]",
           "Fm": "Fm (flexibility number)", "n_per_wavelength": "n_per_wavelength [elements per λ]",
-          "n_per_hair": "n_per_hair [elements per hair side]", "phases": "phases [per beat]"}
+          "n_per_hair": "n_per_hair [elements per hair side]", "phases": "phases [per beat]",
+          "W": "W* = W/λ (channel width)", "y0": "y0/λ (offset from the centre line)", "theta": "theta [rad]",
+          "Q": "Q, flux through the channel [λ²/T]", "dp": "Δp over the cell [μ/T]"}
 VIDEO_SUFFIXES = (".gif", ".mp4")
 
 
@@ -59,6 +61,13 @@ def _add_swimmer_args(ap: argparse.ArgumentParser) -> None:
     g.add_argument("--Nm", type=int, default=16, help="mastigonemes per wavelength (default 16)")
     g.add_argument("--mode", default="paper", help=f"kinematics, one of {MODES}")
     g.add_argument("--domain", default="finite", help=f"one of {DOMAINS}")
+    c = ap.add_argument_group("channel (with --domain channel; walls at rest, units λ and rad)")
+    c.add_argument("--W", type=float, default=None, help="channel width W* = W/λ, walls at y = ±W/2")
+    c.add_argument("--y0", type=float, default=None, help="lateral offset of the swimmer from the centre line (default 0)")
+    c.add_argument("--theta", type=float, default=None, help="angle of the body axis to the channel axis [rad] (default 0)")
+    c.add_argument("--channel-length", type=float, default=None,
+                   help="open ends: the channel's length [λ] between two reservoirs at equal pressure "
+                        "(default: closed ends, no net flux)")
     g.add_argument("--Fm", type=float, default=None, help="flexibility number; > 0 selects the FSI solver")
     g.add_argument("--fidelity", default=None,
                    help=f"one of {FIDELITIES} or auto (default: fsi if Fm > 0 else bem)")
@@ -78,8 +87,16 @@ def _params_from(ns: dict) -> SwimmerParams:
     too where H = 0), then a smooth swimmer is reported with Nm = 0."""
     H, Nm = ns["H"], ns["Nm"]
     n_hair = ns["n_per_hair"] if ns["n_per_hair"] is not None else default_n_per_hair(H, Nm)
+    walls = {k: ns[k] for k in ("W", "y0", "theta", "channel_length") if ns.get(k) is not None}
+    for k in ("y0", "theta"):
+        if ns.get(k) is not None and ns.get("domain") != "channel":  # even --y0 0: it asks for walls
+            raise CLIError(f"--{k} needs walls: give --domain channel (domain {ns.get('domain')!r} has none)")
     p = SwimmerParams(A=ns["A"], L=ns["L"], H=H, Nm=Nm, mode=ns["mode"], domain=ns["domain"],
-                      n_per_wavelength=ns["n_per_wavelength"], n_per_hair=n_hair, phases=ns["phases"])
+                      n_per_wavelength=ns["n_per_wavelength"], n_per_hair=n_hair, phases=ns["phases"], **walls)
+    if p.domain == "channel":
+        from .physics.channel import check_fit
+
+        check_fit(p)  # W wider than the swimmer, no wall crossed at any phase (hairs included)
     return p if p.has_hairs else p.smooth()
 
 
@@ -121,8 +138,13 @@ def cmd_velocity(args) -> int:
                             for k in ("n_per_wavelength_used", "n_per_hair_used", "phases_used"))
     print(f"fidelity={out['fidelity']} mode={out['mode']} domain={out['domain']} A*={out['A']} L*={out['L']} "
           f"H*={out['H']} Nm={out['Nm']}  (resolution used: n/λ={n_wl}, n/hair={n_hair}, phases={phases})")
+    if out.get("domain") == "channel":
+        ends = "closed ends" if out["channel_length"] is None else f"open ends, length {out['channel_length']:g} λ"
+        print(f"  channel: W={out['W']:g} λ, y0={out['y0']:g} λ, theta={out['theta']:g} rad, {ends}")
     for key, name in (("U", "U"), ("U_smooth", "U_smooth"), ("U_star", "U*"), ("V", "V"), ("Omega", "Omega"),
-                      ("power", "power"), ("wall_time_s", "wall time")):
+                      ("Q", "Q"), ("dp", "dp"), ("power", "power"), ("wall_time_s", "wall time")):
+        if key not in out:
+            continue
         note = "  (+x = wave direction)" if key == "U" else ""
         print(f"  {name:<10s} {out[key]: .6e}  {UNITS[key]}{note}")
     return 0

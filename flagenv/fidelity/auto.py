@@ -71,6 +71,14 @@ def choose_auto(params: SwimmerParams, options: dict):
     options = dict(options)
     tol = options.pop("tolerance", 0.05)
     Fm = options.get("Fm") or 0.0
+    if params.domain == "channel":
+        # Near a wall no free-space rung is trustworthy (U changes by 10-60 %
+        # between W = 1.5 and 4 λ, docs/walls.md): only bem models the walls.
+        if Fm:
+            raise ValueError(f"Fm={Fm}: no flexible-hair rung models channel walls yet; give Fm=0 (rigid hairs)")
+        choice = AutoChoice("bem", {}, "channel", None, None,
+                            "a scene with walls needs the one rung that models them (bem, domain='channel')")
+        return "bem", params, options, choice
     choice = choose_fidelity(params, Fm=Fm, tolerance=tol)
     res = choice.resolution
     changes = {}

@@ -41,9 +41,16 @@ def resolve_fidelity(fidelity: str | None, Fm: float | None) -> str:
     return fidelity
 
 
+WALL_FIDELITIES = ("bem",)  # the rungs that model channel walls (domain="channel")
+
+
 def make_solver(params: SwimmerParams, fidelity: str = "bem", **options):
     fidelity = resolve_fidelity(fidelity, options.get("Fm"))
+    if params.domain == "channel" and fidelity not in WALL_FIDELITIES:
+        raise ValueError(f"fidelity={fidelity!r} has no channel walls; domain='channel' runs with {WALL_FIDELITIES}")
     module, cls = _REGISTRY[fidelity]
+    if fidelity == "bem" and params.domain == "channel":
+        module, cls = "flagenv.physics.channel", "ChannelBEM"
     try:
         mod = importlib.import_module(module)
     except ImportError as exc:  # a rung not built in this version
@@ -119,7 +126,8 @@ def swimming_velocity(params: SwimmerParams, fidelity: str | None = None, *, pro
     if choice is not None:
         out["auto_choice"] = {"fidelity": choice.fidelity, "resolution": choice.resolution, "scene": choice.scene,
                               "rel_err": choice.rel_err, "reason": choice.reason}
-    for extra in ("Fm", "cycles", "converged", "newton_iterations_max", "steps_per_cycle"):
+    for extra in ("Fm", "cycles", "converged", "newton_iterations_max", "steps_per_cycle",
+                  "Q", "dp", "method", "cell_length", "n_wall_nodes"):
         if hasattr(res, extra):
             out[extra] = getattr(res, extra)
     return out

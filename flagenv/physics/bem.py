@@ -135,9 +135,14 @@ class RigidBEM:
     factorisations, ``nsolve`` triangular solves.
     """
 
+    supports_walls = False  # domain="channel" is ``channel.ChannelBEM``
+
     def __init__(self, params: SwimmerParams, *, backend: str | None = None, cache_phases: bool = True,
                  cache_bytes: float = 512e6):
         params.check_hair_resolution()
+        if params.domain == "channel" and not self.supports_walls:
+            raise ValueError("RigidBEM has no walls: domain='channel' is flagenv.physics.channel.ChannelBEM "
+                             "(make_solver picks it)")
         self.params = params
         self.backend = backend
         # A rigid gait has the same shape at the same phase of every cycle, so

@@ -209,6 +209,64 @@ def _shift_xx(G, w_cols, c):
         G[0::2, 0::2] += (c * _INV_4PI) * w_cols[None, :]
 
 
+# -- placing the swimmer ------------------------------------------------------
+def to_lab(params: SwimmerParams, pos_b: np.ndarray, vel_b: np.ndarray, y0: float, theta: float):
+    """Body frame to lab frame: turn by θ about the reference point (L/2, 0),
+    put it at (0, y₀).  The infinite sheet (periodic domain) is only lifted."""
+    if params.domain == "periodic":
+        pos = pos_b.copy()
+        pos[:, 1] += y0
+        return pos, vel_b.copy()
+    c, s = math.cos(theta), math.sin(theta)
+    Rm = np.array([[c, -s], [s, c]])
+    pos = (pos_b - np.array([0.5 * params.L, 0.0])) @ Rm.T
+    pos[:, 1] += y0
+    return pos, vel_b @ Rm.T
+
+
+def beat_positions(params: SwimmerParams, topo, y0: float, theta: float) -> np.ndarray:
+    """Every node's lab position at CLEARANCE_PHASES phases of the beat and
+    at the solver's own phases, stacked (n, 2) [λ]."""
+    ts = np.unique(np.concatenate([np.arange(CLEARANCE_PHASES) / CLEARANCE_PHASES,
+                                   np.arange(params.phases) / params.phases]))
+    return np.concatenate([to_lab(params, *body_state(params, topo, float(t)), y0, theta)[0] for t in ts])
+
+
+def clearance(env: np.ndarray, walls_y, y0: float, theta: float) -> float:
+    """The smallest gap [λ] between the swimmer's positions ``env`` (whole
+    beat, hairs included) and the walls; ValueError if the channel is not
+    wider than the swimmer or a wall is crossed."""
+    y_lo, y_hi = env[:, 1].min(), env[:, 1].max()
+    ext = y_hi - y_lo
+    if len(walls_y) == 2 and walls_y[1] - walls_y[0] <= ext:
+        raise ValueError(
+            f"W={walls_y[1] - walls_y[0]:g} is not wider than the swimmer: its lateral extent over the "
+            f"beat is {ext:.4g} λ (theta={theta:g}, hairs included)")
+    gaps = []
+    for yw in walls_y:
+        below, above = yw <= y_lo, yw >= y_hi
+        if not (below or above):
+            raise ValueError(
+                f"the swimmer crosses the wall y={yw:g} during the beat (it spans y in [{y_lo:.4g}, {y_hi:.4g}] λ; "
+                f"y0={y0:g}, theta={theta:g}, hairs included)")
+        gaps.append(y_lo - yw if below else yw - y_hi)
+    gap = float(min(gaps))
+    if gap <= 0.0:
+        raise ValueError(f"the swimmer touches a wall during the beat (gap {gap:.3g} λ)")
+    return gap
+
+
+def check_fit(params: SwimmerParams) -> float:
+    """For domain="channel": the swimmer fits between the walls over the
+    whole beat (ValueError otherwise); returns the smallest gap [λ]."""
+    from .geometry import build_topology
+
+    if params.domain != "channel":
+        raise ValueError(f"domain={params.domain!r} has no walls")
+    env = beat_positions(params, build_topology(params), params.y0, params.theta)
+    return clearance(env, (-0.5 * params.W, 0.5 * params.W), params.y0, params.theta)
+
+
 # -- Chebyshev proxy ------------------------------------------------------
 def _cheb_points(lo: float, hi: float, n: int) -> np.ndarray:
     """n Chebyshev points of the first kind on [lo, hi]."""
@@ -439,6 +497,8 @@ class ChannelBEM(RigidBEM):
     Counters: those of RigidBEM, and ``nschur`` Schur complements formed.
     """
 
+    supports_walls = True
+
     def __init__(self, params: SwimmerParams, *, W: float | None = None, y0: float | None = None,
                  theta: float | None = None, walls_y=None, far_field: str | None = None,
                  channel_length: float | None = None, cell_length: float | None = None,
@@ -535,46 +595,17 @@ class ChannelBEM(RigidBEM):
     # -- scene set-up ----------------------------------------------------
     def to_lab(self, pos_b: np.ndarray, vel_b: np.ndarray):
         """Body-frame node positions and shape velocities to the lab frame."""
-        if self.sheet:
-            pos = pos_b.copy()
-            pos[:, 1] += self.y0
-            return pos, vel_b.copy()
-        c, s = math.cos(self.theta), math.sin(self.theta)
-        Rm = np.array([[c, -s], [s, c]])
-        pos = (pos_b - np.array([0.5 * self.params.L, 0.0])) @ Rm.T
-        pos[:, 1] += self.y0
-        return pos, vel_b @ Rm.T
+        return to_lab(self.params, pos_b, vel_b, self.y0, self.theta)
 
     def lab_state(self, t: float):
         pos_b, vel_b = body_state(self.params, self.topo, t)
         return self.to_lab(pos_b, vel_b)
 
     def _sweep_positions(self) -> np.ndarray:
-        ts = np.unique(np.concatenate([np.arange(CLEARANCE_PHASES) / CLEARANCE_PHASES,
-                                       np.arange(self.params.phases) / self.params.phases]))
-        return np.concatenate([self.lab_state(float(t))[0] for t in ts])
+        return beat_positions(self.params, self.topo, self.y0, self.theta)
 
     def _check_clearance(self, env: np.ndarray) -> None:
-        """The swimmer (hairs included) stays strictly between the walls over
-        the whole beat; records the smallest gap [λ]."""
-        y_lo, y_hi = env[:, 1].min(), env[:, 1].max()
-        ext = y_hi - y_lo
-        if len(self.walls_y) == 2 and self.walls_y[1] - self.walls_y[0] <= ext:
-            raise ValueError(
-                f"W={self.walls_y[1] - self.walls_y[0]:g} is not wider than the swimmer: its lateral extent over the "
-                f"beat is {ext:.4g} λ (theta={self.theta:g}, hairs included)")
-        gaps = []
-        for yw in self.walls_y:
-            below = yw <= y_lo  # the wall lies below the swimmer
-            above = yw >= y_hi
-            if not (below or above):
-                raise ValueError(
-                    f"the swimmer crosses the wall y={yw:g} during the beat (it spans y in [{y_lo:.4g}, {y_hi:.4g}] λ; "
-                    f"y0={self.y0:g}, theta={self.theta:g}, hairs included)")
-            gaps.append(y_lo - yw if below else yw - y_hi)
-        self._gap_min = float(min(gaps))
-        if self._gap_min <= 0.0:
-            raise ValueError(f"the swimmer touches a wall during the beat (gap {self._gap_min:.3g} λ)")
+        self._gap_min = clearance(env, self.walls_y, self.y0, self.theta)
 
     # -- the swimmer's block ---------------------------------------------
     def _rigid_modes(self, pos):

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 
 MODES = ("paper", "free")
 H_MIN = 1e-4  # [λ] shortest mastigoneme resolved (hair elements must have length)
-DOMAINS = ("finite", "periodic")
+DOMAINS = ("finite", "periodic", "channel")
+CHANNEL_KEYS = ("W", "y0", "theta", "channel_length")  # only with domain="channel"
 
 
 def required_n_per_hair(H: float, Nm: int) -> int:
@@ -75,8 +76,22 @@ class SwimmerParams:
         mode: "paper" (material points move in y only, free x-translation with
             the x-force balanced) or "free" (force- and torque-free rigid-body
             motion of the body-frame shape).
-        domain: "finite" (free space) or "periodic" (infinite flagellum of
-            period L with the periodic Stokeslet).
+        domain: "finite" (free space), "periodic" (infinite flagellum of
+            period L with the periodic Stokeslet) or "channel" (between two
+            no-slip walls, ``flagenv.physics.channel``).
+
+    Channel (domain="channel" only; the walls are at rest in the lab frame):
+        W: channel width [λ], walls at y = ±W/2.
+        y0: lateral offset of the swimmer's reference point (X = L/2 on the
+            wave's axis) from the centre line [λ].
+        theta: angle of the body axis to the channel axis [rad], |θ| ≤ π.
+        channel_length: None (default) for closed ends: no net flux, the
+            swimmer holds a pressure drop (the long-channel limit); or the
+            length ℓ_ch [λ] of an open channel between two reservoirs at
+            equal pressure, through which the swimmer pumps a flux.
+        Whether the swimmer fits (W wider than it, no wall crossed at any
+        phase of the beat, hairs included) is checked by
+        ``channel.check_fit``, which needs the beat's geometry.
 
     Resolution:
         n_per_wavelength: flagellum elements per wavelength.
@@ -106,6 +121,10 @@ class SwimmerParams:
     n_per_hair: int = 4
     phases: int = 32
     log_length: float = 10.0
+    W: float | None = None
+    y0: float = 0.0
+    theta: float = 0.0
+    channel_length: float | None = None
 
     def __post_init__(self) -> None:
         check_range("A", self.A, 0.0, 0.25, lo_open=True)
@@ -126,6 +145,7 @@ class SwimmerParams:
         for name in ("Nm", "n_per_wavelength", "n_per_hair", "phases"):
             object.__setattr__(self, name, int(getattr(self, name)))
         check_range("log_length", self.log_length, 0.0, 1e6, lo_open=True)
+        self._check_channel()
         extent = self.L + 2.0 * self.H + 2.0 * self.A
         if self.domain == "finite" and self.log_length < extent / 2.0:
             raise ValueError(
@@ -161,6 +181,24 @@ class SwimmerParams:
                 )
             if math.floor(n_hairs + 1e-9) < 1:
                 raise ValueError(f"Nm*L={n_hairs!r} leaves no room for a mastigoneme (Nm={self.Nm}, L={self.L})")
+
+    def _check_channel(self) -> None:
+        if self.domain != "channel":
+            given = [k for k in CHANNEL_KEYS if getattr(self, k) not in (None, 0.0)]
+            if given:
+                raise ValueError(f"{', '.join(given)} given with domain={self.domain!r}, which has no walls "
+                                 "(use domain='channel')")
+            return
+        if self.W is None:
+            raise ValueError("domain='channel' needs the channel width W [λ]")
+        check_range("W", self.W, 0.0, 1e3, lo_open=True)
+        check_range("y0", self.y0, -0.5 * float(self.W), 0.5 * float(self.W))
+        check_range("theta", self.theta, -math.pi, math.pi)
+        for name in ("W", "y0", "theta"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+        if self.channel_length is not None:
+            check_range("channel_length", self.channel_length, 0.0, 1e9, lo_open=True)
+            object.__setattr__(self, "channel_length", float(self.channel_length))
 
     @property
     def has_hairs(self) -> bool:
