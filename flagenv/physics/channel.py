@@ -99,7 +99,7 @@ WALL_RATIO = 1.3  # growth of the wall elements away from the swimmer
 WALL_CORE_PAD_W = 0.5  # uniform fine wall mesh this far (· W) beyond the swimmer's shadow
 WALL_GAP_FRACTION = 0.5  # wall elements under the swimmer no longer than this fraction of the gap
 PROXY_TOL = 1e-7  # max relative interpolation error of the proxy kernel (checked per scene)
-PROXY_MAX = 24  # Chebyshev points per direction, at most
+PROXY_MAX = 32  # Chebyshev points per direction, at most (set-up ~ (2·PROXY_MAX²)² memory)
 CLEARANCE_PHASES = 64  # phases of the beat sampled for the clearance checks
 _INV_4PI = 1.0 / (4.0 * math.pi)
 

@@ -264,3 +264,29 @@ def test_refuses_a_swimmer_that_does_not_fit():
         ChannelBEM(HAIRY, W=1.0, y0=0.35)  # hairs reach past the wall during the beat
     with pytest.raises(ValueError, match="crosses the wall"):
         ChannelBEM(SMOOTH.replace(L=2.0), W=1.2, y0=0.15, theta=0.5)  # turned, its end crosses
+
+
+def test_phase_cache_at_fixed_position_repeats_a_cycle_with_solves_only():
+    for method in ("proxy", "direct"):
+        s = ChannelBEM(HAIRY, W=2.0, y0=0.2, theta=0.1, method=method)
+        first, second = s.cycle(), s.cycle()
+        assert second.U == first.U and second.Omega == first.Omega
+        assert second.counters["nschur"] == first.counters["nschur"] == HAIRY.phases
+        assert second.counters["nsolve"] == 2 * HAIRY.phases
+
+
+def test_channel_params_and_the_solver_interface():
+    from flagenv.fidelity.solve import make_solver
+
+    p = HAIRY.replace(domain="channel", W=2.0, y0=0.2, theta=0.1)
+    a = make_solver(p).cycle()
+    b = ChannelBEM(HAIRY, W=2.0, y0=0.2, theta=0.1).cycle()
+    assert (a.U, a.V, a.Omega) == (b.U, b.V, b.Omega)
+    with pytest.raises(ValueError, match="no walls"):
+        RigidBEM(p)  # the free-space solver refuses a channel rather than ignore its walls
+    with pytest.raises(ValueError, match="no walls"):
+        HAIRY.replace(theta=0.1)
+    with pytest.raises(ValueError, match="no channel walls"):
+        make_solver(p, "rft")
+    opened = make_solver(p.replace(channel_length=100.0)).cycle()
+    assert opened.Q != 0.0 and abs(a.Q) < 1e-14
