@@ -7,7 +7,7 @@ oracle (``agents.evaluate`` runs them all through one loop):
     action = ctrl.act(env, obs) # env is the (wrapped) gymnasium env
 
 They read only the observation, except where documented.  Observation
-entry 0 is (target − x) / channel_length, so its sign says on which side the
+entry 0 is (target − x) / D_REF (D_REF = 0.25 λ), so its sign says on which side the
 target lies; +x is the wave direction, reached with the hairs extended.
 
 * ``BangBang`` -- extend the hairs fully when the target lies in +x beyond
@@ -22,6 +22,8 @@ target lies; +x is the wave direction, reached with the hairs extended.
 from __future__ import annotations
 
 import numpy as np
+
+from flagenv.envs.base import D_REF
 
 
 def _unwrap(env):
@@ -76,7 +78,6 @@ class BangBang:
         tol = u.config["tolerance"]
         self.dead_band = 0.5 * tol if dead_band is None else float(dead_band)
         self.release = max(self.dead_band, tol if release is None else float(release))
-        self.L = u.config["channel_length"]
         self.hover = bool(hover)
         self.H_hover = hover_command(env)
         self.H_max = u.H_max
@@ -86,7 +87,7 @@ class BangBang:
         self.mode = None  # "extend", "retract" or "hold"
 
     def act(self, env, obs):
-        err = float(obs[0]) * self.L  # target − x [λ]
+        err = float(obs[0]) * D_REF  # target − x [λ]
         if self.mode == "hold":
             if abs(err) > self.release:
                 self.mode = "extend" if err > 0 else "retract"

@@ -211,6 +211,9 @@ def train(env_id: str = "flagenv/Reach-v0", algo: str | None = None, timesteps: 
         hp.update(overrides)
     if env_kwargs:
         hp["env_kwargs"] = {**hp["env_kwargs"], **env_kwargs}
+    if env_id.startswith("flagenv/"):
+        # the hold bonus is potential-based shaping with the env's gamma: it must be the learner's
+        hp["env_kwargs"].setdefault("gamma", hp.get("gamma", 0.99))
     if n_envs is not None:
         hp["n_envs"] = int(n_envs)
     total = int(timesteps if timesteps is not None else hp["n_timesteps"])

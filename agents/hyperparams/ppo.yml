@@ -9,20 +9,22 @@
 # them; agents/train.py parses them as literals), env_kwargs must be a YAML
 # mapping, and every other key must be an argument of the algorithm.
 #
-# flagenv/Reach-v0 uses the env's own reward (hold bonus as a potential on
-# the hold count since 6e8ac9b; before that the per-step hold bonus was
-# farmable: the oracle dithered in and out of the band until the time limit).
+# flagenv/Reach-v0 uses the env's own reward.  Its hold bonus is potential-
+# based shaping, gamma*Phi(s') - Phi(s), so env_kwargs passes the learner's
+# gamma to the env (agents/train.py also fills it in from `gamma` when it is
+# missing); a mismatched gamma makes the bonus farmable again.
 #
-# normalize norm_obs: the tolerance (0.05 λ) is 1.7% of observation 0's
-# range; standardising it lets the policy resolve it (without it, 200k steps
-# of PPO (hold bonus off, before 6e8ac9b) learned a 0/4 bang-bang that chatters across the band and never
-# holds: 0% success).  ent_coef 0.01 keeps the hover level explored.
+# normalize norm_obs: observation 0 is (target - x)/0.25 λ, so the tolerance
+# band (0.05 λ) is already 0.2 wide; standardising still helps the policy
+# resolve it (without normalisation and with the older distance/channel_length
+# scale, 200k steps of PPO learned a bang-bang that chattered across the band
+# and never held).  ent_coef 0.01 keeps the hover level explored.
 flagenv/Reach-v0:
   n_timesteps: 200000
   policy: MlpPolicy
   n_envs: 8
   normalize: "{'norm_obs': True, 'norm_reward': True}"
-  env_kwargs: {}
+  env_kwargs: {gamma: 0.99}
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"
   n_steps: 256
   batch_size: 256
@@ -41,7 +43,7 @@ flagenv/Shuttle-v0:
   policy: MlpPolicy
   n_envs: 8
   normalize: "{'norm_obs': True, 'norm_reward': True}"
-  env_kwargs: {}
+  env_kwargs: {gamma: 0.995}
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"
   n_steps: 512
   batch_size: 256

@@ -7,7 +7,7 @@ flagenv/ReachContinuous-v0:
   policy: MlpPolicy
   n_envs: 1
   normalize: "{'norm_obs': True, 'norm_reward': False}"
-  env_kwargs: {}
+  env_kwargs: {gamma: 0.99}
   policy_kwargs: "dict(net_arch=[64, 64])"
   learning_rate: 0.0003
   buffer_size: 100000
@@ -24,7 +24,7 @@ flagenv/ShuttleContinuous-v0:
   policy: MlpPolicy
   n_envs: 1
   normalize: false
-  env_kwargs: {}
+  env_kwargs: {gamma: 0.995}
   policy_kwargs: "dict(net_arch=[64, 64])"
   learning_rate: 0.0003
   buffer_size: 200000

@@ -42,6 +42,10 @@ ACTION_TYPES = ("discrete", "continuous")
 SWITCH_MODELS = ("lag", "rate")
 WALLS = ("none",)
 V_REF = 0.05  # [λ/T] scale of the velocity observations
+# [λ] scale of the distance observation: five tolerance bands (0.05 λ each), so that the band is
+# 0.2 in observation units and a plain MLP resolves it without VecNormalize (measured:
+# scripts/bench_plain_sb3.py learns in fewer steps than with distance / channel_length).
+D_REF = 0.25
 V_OBS_MAX = 1.0  # [λ/T] bound of the observed velocity: the wave speed c = λ/T
 WAVE_SPEED = 1.0  # c = λ/T in the package's units
 GAMMA = 0.99  # default discount of shaping potentials: the PPO gamma of flagenv/Reach-v0 (agents/hyperparams/ppo.yml)
@@ -168,8 +172,9 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         return {}
 
     def _obs_bounds(self):
-        lo = [-1.0, -V_OBS_MAX / V_REF, 0.0, 0.0]
-        hi = [1.0, V_OBS_MAX / V_REF, 1.0, 1.0]
+        d_max = self.config["channel_length"] / D_REF
+        lo = [-d_max, -V_OBS_MAX / V_REF, 0.0, 0.0]
+        hi = [d_max, V_OBS_MAX / V_REF, 1.0, 1.0]
         if self.observe_phase:
             lo += [-1.0, -1.0]
             hi += [1.0, 1.0]
@@ -375,7 +380,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         return self._obs(), reward, terminated, False, info
 
     def _obs(self) -> np.ndarray:
-        o = [(self.target - self.x) / self.config["channel_length"], self.v_last / V_REF,
+        o = [(self.target - self.x) / D_REF, self.v_last / V_REF,
              self.H / self.H_max, self.H_cmd / self.H_max]
         if self.observe_phase:
             ph = 2.0 * math.pi * ((self.n_steps * self.step_beats) % 1.0)
@@ -457,4 +462,4 @@ def configure(**kw) -> dict:
     return c
 
 
-__all__ = ["SwimmerChannelEnv", "EnvSolverError", "configure", "V_REF"]
+__all__ = ["SwimmerChannelEnv", "EnvSolverError", "configure", "V_REF", "D_REF"]

@@ -59,7 +59,7 @@ class ReachEnv(SwimmerChannelEnv):
 
     | Num | Observation | Min | Max | Unit |
     |-----|-------------|-----|-----|------|
-    | 0 | (target − x) / channel_length | −1 | 1 | – |
+    | 0 | (target − x) / D_REF, D_REF = 0.25 λ | −channel_length/D_REF | channel_length/D_REF | – |
     | 1 | velocity over the last step, Δx/Δt, divided by V_REF = 0.05 λ/T | −20 | 20 | – |
     | 2 | actual hair height H / H_max | 0 | 1 | – |
     | 3 | commanded hair height H_cmd / H_max | 0 | 1 | – |

@@ -41,7 +41,7 @@ class ShuttleEnv(SwimmerChannelEnv):
 
     | Num | Observation | Min | Max | Unit |
     |-----|-------------|-----|-----|------|
-    | 0 | (current station − x) / channel_length | −1 | 1 | – |
+    | 0 | (current station − x) / D_REF, D_REF = 0.25 λ | −channel_length/D_REF | channel_length/D_REF | – |
     | 1 | velocity over the last step Δx/Δt / V_REF (V_REF = 0.05 λ/T) | −20 | 20 | – |
     | 2 | actual hair height H / H_max | 0 | 1 | – |
     | 3 | commanded hair height H_cmd / H_max | 0 | 1 | – |

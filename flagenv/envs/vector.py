@@ -37,7 +37,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .backends import phase_key
-from .base import V_OBS_MAX, V_REF, EnvSolverError
+from .base import D_REF, V_OBS_MAX, V_REF, EnvSolverError
 from .reach import ReachEnv, draw_start
 from .shuttle import ShuttleEnv
 
@@ -292,7 +292,7 @@ class SwimmerChannelVectorEnv(VectorEnv):
     def _obs(self) -> np.ndarray:
         t = self.template
         c = self.config
-        cols = [(self.target - self.x) / c["channel_length"], self.v_last / V_REF, self.H / t.H_max,
+        cols = [(self.target - self.x) / D_REF, self.v_last / V_REF, self.H / t.H_max,
                 self.H_cmd / t.H_max]
         if t.observe_phase:
             ph = 2.0 * math.pi * ((self.n_steps * t.step_beats) % 1.0)

@@ -4,10 +4,10 @@ import pytest
 
 def hover_policy(obs):
     """Extend to swim +x, retract to swim -x, hover near the reversal height."""
-    d = obs[0]
-    if d > 0.01:
+    d = obs[0] * 0.25  # target − x [λ] (D_REF = 0.25 λ)
+    if d > 0.03:
         return 4
-    if d < -0.01:
+    if d < -0.03:
         return 0
     return 2
 
