@@ -87,6 +87,22 @@ for non-finite numbers (``SolverError``); ``NearContactError`` from the
 quadrature passes through with the step's time added, and a step after which
 a hair element properly crosses another element raises ``NearContactError``.
 
+Contact.  Floppy hairs fold onto the flagellum and onto each other.  A
+short-range barrier between non-neighbouring elements (``contact.py``: a
+clamped log barrier within a gap δ = 0.05 H, stiffness κ = k_c μωA/δ with
+k_c = 100) enters the beam equilibrium as an internal force with its
+(PSD-projected) tangent in the Newton matrix.  Newton's line search starts
+short of the first contact along the update (a continuous collision test),
+and a predicted configuration that passes through contact is replaced by the
+rigid carry of the last shape, or the step is halved (up to
+``max_substep_depth`` + 4 times), so no iterate ever crosses.  Why δ is not
+smaller: the linear-element collocation drag matrix M G⁻¹ loses positive
+definiteness (negative dissipation) once a hair lies closer to another
+element than a fraction of that element's length (measured at the default
+mesh: a tip at 0.07 flagellum elements is still positive, at 0.04 not; a
+hair folded flat at 0.6 elements is not), and the barrier keeps the gap
+near 0.4 δ ≈ 0.16 flagellum elements at H* = 1/8.
+
 State and time.  The solver carries one state (``fsi_state.FSIState``:
 hair dofs, time, the predictor's previous shape, Fm, the swimmer and so H),
 which ``get_state`` copies out and ``set_state`` restores exactly (the same
@@ -125,6 +141,7 @@ import scipy.linalg as sla
 from .beam import assemble as beam_assemble
 from .beam import element_state
 from .bem import CycleResult, RigidBEM, blas_threads, rigid_modes
+from .contact import STIFFNESS, ContactModel
 from .errors import ConvergenceError, NearContactError, SolverError
 from .fsi_state import FSIState, rescale_height, root_relative
 from .periodic import BeatMap, BeatRecord, FixedPointResult, anderson_fixed_point, state_from_vector, state_vector
@@ -139,6 +156,14 @@ ROUNDOFF_RESIDUAL = 1e-6  # ... and then a relative residual below this is accep
 NEWTON_MAX_HALVINGS = 8  # line-search step halvings per Newton iteration
 FLUID_GEOMETRIES = ("predictor", "implicit")
 CYCLE_METHODS = ("periodic", "march")
+
+
+CONTACT_EXTRA_DEPTH = 4  # further step halvings allowed when only the predictor meets contact
+
+
+class _PredictorContact(ConvergenceError):
+    """The predicted configuration of a step passes through contact (the
+    step is halved)."""
 
 
 def bending_rigidity(params: SwimmerParams, Fm: float) -> float:
@@ -341,6 +366,10 @@ class FlexibleFSI:
             from the last two steps (default) instead of carrying the last
             shape rigidly; see "Fluid geometry" above.
 
+        contact: the steric barrier between non-neighbouring elements
+            (default on; ``contact.py``); contact_delta: its range δ [λ]
+            (default 0.05 H); contact_stiffness: k_c (κ = k_c μωA/δ).
+
     Counters (scipy-style): ``nassemble`` G assemblies, ``nlu`` LU
     factorisations, ``nsteps`` steps, ``nnewton`` Newton iterations.
     """
@@ -367,6 +396,9 @@ class FlexibleFSI:
         cycle_method: str = "periodic",
         state_tol: float = 1e-7,
         anderson_depth: int = 8,
+        contact: bool = True,
+        contact_delta: float | None = None,
+        contact_stiffness: float = STIFFNESS,
     ):
         if not isinstance(params, SwimmerParams):
             raise ValueError(f"params must be a SwimmerParams, got {type(params).__name__}")
@@ -402,6 +434,7 @@ class FlexibleFSI:
         self.anderson_depth = _check_int("anderson_depth", anderson_depth, 1, 100)
         self._options = dict(
             cycle_method=self.cycle_method, state_tol=self.state_tol, anderson_depth=self.anderson_depth,
+            contact=bool(contact), contact_delta=contact_delta, contact_stiffness=contact_stiffness,
             thickness_ratio=self.thickness_ratio, newton_tol=self.newton_tol, newton_max_iter=self.newton_max_iter,
             cycle_rtol=self.cycle_rtol, cycle_atol=self.cycle_atol, min_cycles=self.min_cycles,
             max_cycles=self.max_cycles, fluid_geometry=self.fluid_geometry, implicit_max_iter=self.implicit_max_iter,
@@ -480,6 +513,17 @@ class FlexibleFSI:
         near = gap <= 1e-9
         self._pairs = (I[near], Jx[near])
         self._set_rigidity(self.Fm)
+        # steric repulsion between non-neighbouring elements (contact.py)
+        hair_dof = np.full(topo.n_nodes, -1)
+        hair_dof[nf:] = 3 * np.arange(self.n_hn)
+        self.contact = None
+        if contact:
+            if contact_delta is not None:
+                contact_delta = _check_number("contact_delta", contact_delta, 1e-8, 0.5 * params.H)
+            contact_stiffness = _check_number("contact_stiffness", contact_stiffness, 1e-6, 1e6)
+            self.contact = ContactModel(topo, params, hair_dof, delta=contact_delta, stiffness=contact_stiffness)
+        self.min_gap = float("inf")  # smallest contact-pair gap [λ] at the last converged step
+        self.ncontact_refused = 0  # predictions refused because they would pass through contact
         self.nassemble = 0
         self.nlu = 0
         self.nsteps = 0
@@ -596,7 +640,12 @@ class FlexibleFSI:
         th_a = np.where(self.he_first, clamp[self.he_hair, self.he_side], theta[np.maximum(a - nf, 0)])
         z = np.zeros(a.size)
         f, K, *_ = element_state(pos[a], pos[b], th_a, th_b, self.l0, z, z, z, self.EA, self.EI)
-        return beam_assemble(f, K, self.he_dofs, self.ndof)
+        F, Kt = beam_assemble(f, K, self.he_dofs, self.ndof)
+        if self.contact is not None:
+            Fc, Kc, _ = self.contact.forces(pos, self.ndof)
+            F += Fc
+            Kt += Kc
+        return F, Kt
 
     # -- one step ------------------------------------------------------------
     def _root_relative(self, pos, theta, t):
@@ -604,7 +653,7 @@ class FlexibleFSI:
         angle relative to the root tangent (n_hairs, 2, nh) [rad])."""
         return root_relative(self.params, self.topo, pos, theta, t)
 
-    def _predict(self, t_new):
+    def _predict(self, t_new, extrapolate=True):
         """Predicted configuration at t_new: the flagellum exactly (it is
         prescribed); each hair's shape in its root's frame extrapolated
         linearly from the last two steps (a rigid carry on the first step),
@@ -615,7 +664,7 @@ class FlexibleFSI:
         flag_new, _ = body_state(p, topo, t_new)
         pos_new[topo.flag_nodes] = flag_new[topo.flag_nodes]
         rel, ang = self._root_relative(self.pos, self.theta, self.t)
-        if self._prev is not None and self.extrapolate and self._nsince >= 2:
+        if extrapolate and self._prev is not None and self.extrapolate and self._nsince >= 2:
             rel_p, ang_p = self._prev
             w = (t_new - self.t) / self._prev_dt
             rel, ang = rel + w * (rel - rel_p), ang + w * (ang - ang_p)
@@ -758,6 +807,9 @@ class FlexibleFSI:
     def _step_adaptive(self, t_new, depth):
         try:
             return self._advance(t_new)
+        except _PredictorContact:
+            if depth >= self.max_substep_depth + CONTACT_EXTRA_DEPTH:
+                raise
         except ConvergenceError:
             if depth >= self.max_substep_depth:
                 raise
@@ -771,6 +823,15 @@ class FlexibleFSI:
     def _advance(self, t_new) -> StepResult:
         dt = t_new - self.t
         pos_pred, theta_pred = self._predict(t_new)
+        if self.contact is not None and self.contact.first_contact(self.pos, pos_pred - self.pos) <= 1.0:
+            # the predicted shape cannot be reached without contact: carry the
+            # last shape rigidly on the root frames instead, or halve the step
+            self.ncontact_refused += 1
+            pos_pred, theta_pred = self._predict(t_new, extrapolate=False)
+            if self.contact.first_contact(self.pos, pos_pred - self.pos) <= 1.0:
+                raise _PredictorContact(
+                    f"FSI step to t={t_new:.6g} T: the predicted configuration passes through contact",
+                    t=t_new, Fm=self.Fm, params=self.params)
         pos_geo = pos_pred
         pos, theta = pos_pred, theta_pred
         its_total = 0
@@ -805,6 +866,8 @@ class FlexibleFSI:
         u = ((pos - self.pos) / dt).ravel()
         u_lab = u + R @ xi  # R, M: at the fluid geometry of the last solve
         power = float(lu_trac @ self._mkron(Mb, u_lab))
+        if self.contact is not None:
+            self.min_gap = float(self.contact.distances(pos).min()) if self.contact.n_pairs else float("inf")
         self._prev = self._root_relative(self.pos, self.theta, self.t)
         self._prev_dt = dt
         self._nsince += 1
@@ -921,12 +984,27 @@ class FlexibleFSI:
             # so a full step can overshoot far from the solution.
             m0 = merit(res)
             alpha = 1.0
+            if self.contact is not None:
+                # start the line search short of the first contact on the path
+                dpos_n = np.zeros_like(pos)
+                dpos_n[topo.n_flag :] = dw[: nd].reshape(-1, 3)[:, :2]
+                alpha = self.contact.safe_step(pos, dpos_n)
+                if not alpha > 0.0:
+                    raise ConvergenceError(f"Newton update at t={t_new:.6g} T runs straight into contact",
+                                           t=t_new, Fm=self.Fm, params=self.params)
             for _ls in range(NEWTON_MAX_HALVINGS + 1):
                 trial = (dxh + alpha * dw[dpos], theta + alpha * dw[drot], xi + alpha * dw[nd:])
-                out = evaluate(*trial)
-                if merit(out[1]) <= (1.0 - 1e-4 * alpha) * m0 or _ls == NEWTON_MAX_HALVINGS:
+                try:
+                    out = evaluate(*trial)
+                    m1 = merit(out[1])
+                except FloatingPointError:  # a closed gap (cannot happen inside the safe step)
+                    out, m1 = None, np.inf
+                if m1 <= (1.0 - 1e-4 * alpha) * m0 or (_ls == NEWTON_MAX_HALVINGS and out is not None):
                     break
                 alpha *= 0.5
+            if out is None:
+                raise ConvergenceError(f"Newton line search at t={t_new:.6g} T found no update clear of contact",
+                                       t=t_new, Fm=self.Fm, params=self.params)
             dxh, theta, xi = trial
             pos, res, Kt, fluid_h = out
             last_alpha = alpha

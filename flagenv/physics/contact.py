@@ -1,0 +1,339 @@
+"""Short-range steric repulsion between elements that are not neighbours
+(hair–hair and hair–flagellum), for the implicit FSI (issue 10, section 1).
+
+Units: lengths [λ], times [T], μ = 1; forces per unit depth [μλ/T], energies
+per unit depth [μλ²/T].
+
+Why
+---
+Floppy mastigonemes (Fm ≳ 2) are folded by the flow onto the flagellum and
+onto each other (paper, discussion of Fig. 6a: "the deformed mastigonemes
+start interacting with each other (or with the base flagellum) ...
+hydrodynamic (lubrication) interactions prevent them from coming any closer").
+A linear-element Stokeslet discretisation cannot resolve the lubrication
+film once the gap is a small fraction of an element, so without a contact
+model the hairs drift into each other and through the flagellum.  This
+module adds the minimal physics that keeps the gap open: a barrier acting
+only within a gap δ, which stands in for the unresolved lubrication layer.
+
+Potential
+---------
+Between two straight segments in the plane that do not cross, the smallest
+distance is attained at an end point of one of them, so node–segment pairs
+cover segment–segment contact exactly.  For a node p and a segment [a, b]
+with distance d (closest point q = a + τ(b − a), τ ∈ [0, 1]) the energy is
+the smoothly clamped log barrier of Incremental Potential Contact (Li et
+al., ACM Trans. Graph. 39, 49 (2020)),
+
+    E = w_p κ b(d),   b(d) = −(d − δ)² ln(d/δ)  for d < δ,  0 otherwise,
+
+C² at d = δ and → ∞ as d → 0, so no converged state can have d ≤ 0: the
+hairs cannot cross.  w_p [λ] is the node's tributary length (half its
+elements' reference lengths), so κ b'(d) is a force per unit length, and
+
+    κ = k_c · μ ω A / δ            [μ/(T λ)],
+
+so that at d = δ/2 the barrier's pressure |κ b'(d)| ≈ 1.2 k_c μ ω A, the
+scale of the flagellum's viscous traction μ·(ωA)/λ.  Defaults: δ = 0.02 H
+(``DELTA_PER_H``) and k_c = 1 (``STIFFNESS``).
+
+Pairs: every hair node against every element that does not contain it and
+is not on the node's own hair side (self-contact of one Euler–Bernoulli hair
+needs a fold sharper than its elements allow), and every flagellum node
+against every hair element not on a hair rooted at that node.  Only pairs
+whose body-frame x-ranges (with the hairs' reach H) overlap can ever touch
+and are kept.  The flagellum is prescribed: forces on its nodes are taken up
+by the actuation and drop out; forces on hair nodes enter the beam
+equilibrium with their tangent (``forces``): each pair's exact Hessian
+projected onto its positive semi-definite part, as IPC does, because the
+repulsion times the curvature of the distance is a negative tangential
+stiffness at a corner contact (large as the gap closes) that makes the
+Newton matrix indefinite; where no pair is active (or its Hessian is PSD)
+Newton stays exact.
+
+Safe steps
+----------
+``first_contact`` is a continuous collision test on a linear update
+pos + α Δpos: for each node–segment pair, the first α at which the node
+reaches the segment (the root of a quadratic).  The FSI's Newton line search
+starts from ``safe_step`` (a fraction of that α), and a predicted
+configuration that cannot be reached from the last one without contact is
+refused (the step is halved), so every iterate stays uncrossed and the
+barrier is always evaluated on the physical side.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+DELTA_PER_H = 0.05  # δ / H: the barrier's range as a fraction of the hair height
+STIFFNESS = 100.0  # k_c: barrier pressure at d = δ/2 is ~1.2 k_c μ ω A
+SAFE_FRACTION = 0.8  # a line search starts at this fraction of the first contact along the update
+
+
+def barrier(d, delta):
+    """b(d) = −(d − δ)² ln(d/δ) for 0 < d < δ (0 beyond), and b', b''."""
+    d = np.asarray(d, dtype=float)
+    act = d < delta
+    x = np.where(act, np.maximum(d, 1e-300), delta)  # (d <= 0 is refused by the callers)
+    lg = np.log(x / delta)
+    u = x - delta
+    b = -u * u * lg
+    b1 = -2.0 * u * lg - u * u / x
+    b2 = -2.0 * lg - 4.0 * u / x + u * u / (x * x)
+    z = np.zeros_like(x)
+    return np.where(act, b, z), np.where(act, b1, z), np.where(act, b2, z)
+
+
+def point_segment(p, a, b):
+    """Distance from points p to segments [a, b] (all (m, 2)), its gradient
+    (m, 6) with respect to (p, a, b) and Hessian (m, 6, 6).
+
+    Interior projection: D = |r|² − (r·e)²/(e·e) with r = p − a, e = b − a;
+    end projection: D = |p − a|² (or |p − b|²); then d = √D,
+    ∇d = ∇D/(2d), ∇²d = ∇²D/(2d) − ∇D ∇Dᵀ/(4d³)."""
+    p, a, b = (np.asarray(v, dtype=float) for v in (p, a, b))
+    m = p.shape[0]
+    r = p - a
+    e = b - a
+    c = np.einsum("ij,ij->i", e, e)
+    s = np.einsum("ij,ij->i", r, e)
+    tau = s / c
+    gD = np.zeros((m, 6))
+    hD = np.zeros((m, 6, 6))
+    I2 = np.eye(2)
+    # chain matrices from (r, e) to z = (p, a, b): r = p − a, e = b − a
+    Tr = np.zeros((2, 6))
+    Tr[:, 0:2], Tr[:, 2:4] = I2, -I2
+    Te = np.zeros((2, 6))
+    Te[:, 4:6], Te[:, 2:4] = I2, -I2
+    T = np.vstack([Tr, Te])  # (4, 6)
+    interior = (tau > 0.0) & (tau < 1.0)
+    D = np.empty(m)
+    if interior.any():
+        ri, ei, ci, si = r[interior], e[interior], c[interior], s[interior]
+        D[interior] = np.einsum("ij,ij->i", ri, ri) - si * si / ci
+        dr = 2.0 * ri - 2.0 * (si / ci)[:, None] * ei
+        de = -2.0 * (si / ci)[:, None] * ri + 2.0 * (si * si / (ci * ci))[:, None] * ei
+        g4 = np.concatenate([dr, de], axis=1)
+        Hrr = 2.0 * I2[None] - 2.0 * ei[:, :, None] * ei[:, None, :] / ci[:, None, None]
+        Hre = (-2.0 * (si / ci)[:, None, None] * I2[None] - 2.0 * ei[:, :, None] * ri[:, None, :] / ci[:, None, None]
+               + 4.0 * (si / ci**2)[:, None, None] * ei[:, :, None] * ei[:, None, :])
+        Hee = (-2.0 * ri[:, :, None] * ri[:, None, :] / ci[:, None, None]
+               + 4.0 * (si / ci**2)[:, None, None] * (ri[:, :, None] * ei[:, None, :] + ei[:, :, None] * ri[:, None, :])
+               + 2.0 * (si * si / ci**2)[:, None, None] * I2[None]
+               - 8.0 * (si * si / ci**3)[:, None, None] * ei[:, :, None] * ei[:, None, :])
+        H4 = np.zeros((ri.shape[0], 4, 4))
+        H4[:, :2, :2] = Hrr
+        H4[:, :2, 2:] = Hre
+        H4[:, 2:, :2] = np.swapaxes(Hre, 1, 2)
+        H4[:, 2:, 2:] = Hee
+        gD[interior] = g4 @ T
+        hD[interior] = T.T[None] @ H4 @ T[None]
+    for end, sel in ((0, ~interior & (tau <= 0.0)), (1, ~interior & (tau > 0.0))):
+        if not sel.any():
+            continue
+        w = p[sel] - (a[sel] if end == 0 else b[sel])
+        D[sel] = np.einsum("ij,ij->i", w, w)
+        k = 2 if end == 0 else 4  # columns of the end node
+        gD[sel, 0:2] = 2.0 * w
+        gD[sel, k:k + 2] = -2.0 * w
+        h = np.zeros((6, 6))
+        h[0:2, 0:2] = 2.0 * I2
+        h[k:k + 2, k:k + 2] = 2.0 * I2
+        h[0:2, k:k + 2] = -2.0 * I2
+        h[k:k + 2, 0:2] = -2.0 * I2
+        hD[sel] = h
+    d = np.sqrt(np.maximum(D, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = gD / (2.0 * d[:, None])
+        H = hD / (2.0 * d[:, None, None]) - gD[:, :, None] * gD[:, None, :] / (4.0 * d[:, None, None] ** 3)
+    return d, g, H
+
+
+class ContactModel:
+    """The barrier of the module docstring on one FSI mesh.
+
+    Args:
+        topo: the ``geometry.Topology``; params: the ``SwimmerParams``.
+        hair_dof: (n_nodes,) index of each node's first translational dof in
+            the hair dof vector (3 per free hair node), or −1 for a
+            prescribed (flagellum) node.
+        delta: the barrier's range δ [λ] (default DELTA_PER_H · H).
+        stiffness: k_c (dimensionless, default STIFFNESS).
+        psd: project each pair's tangent onto its positive semi-definite
+            part (default; ``forces``), else the exact tangent.
+    """
+
+    def __init__(self, topo, params, hair_dof, *, delta=None, stiffness=STIFFNESS, psd=True):
+        self.psd = bool(psd)
+        self.delta = float(DELTA_PER_H * params.H if delta is None else delta)  # [λ]
+        if not (self.delta > 0 and np.isfinite(self.delta)):
+            raise ValueError(f"contact delta={delta!r} must be positive and finite")
+        self.stiffness = float(stiffness)
+        if not (self.stiffness > 0 and np.isfinite(self.stiffness)):
+            raise ValueError(f"contact stiffness={stiffness!r} must be positive and finite")
+        omega = 2.0 * np.pi
+        self.kappa = self.stiffness * omega * params.A / self.delta  # [μ/(T λ)]
+        self.topo = topo
+        self.hair_dof = np.asarray(hair_dof)
+        E = topo.elems
+        n_flag = topo.n_flag
+        hn = topo.hair_nodes
+        n_h, _, nh1 = hn.shape
+        # chain (hair, side) of every hair element and node; -1 for the flagellum
+        n_fe = E.shape[0] - n_h * 2 * (nh1 - 1)
+        elem_chain = np.full(E.shape[0], -1)
+        elem_chain[n_fe:] = np.repeat(np.arange(n_h * 2), nh1 - 1)
+        elem_root = np.full(E.shape[0], -1)
+        elem_root[n_fe:] = np.repeat(topo.hair_roots, 2 * (nh1 - 1))
+        node_chain = np.full(topo.n_nodes, -1)
+        node_chain[hn[:, :, 1:].reshape(-1)] = np.repeat(np.arange(n_h * 2), nh1 - 1)
+        # tributary length of every node [λ] (reference lengths: the rigid shape)
+        from .geometry import body_state, element_endpoints
+
+        pos0, _ = body_state(params, topo, 0.0)
+        ea, eb = element_endpoints(topo, pos0)
+        le = np.hypot(*(eb - ea).T)
+        self.w = 0.5 * (np.bincount(E[:, 0], le, topo.n_nodes) + np.bincount(E[:, 1], le, topo.n_nodes))
+        # static reach in body-frame x
+        Xn = np.zeros(topo.n_nodes)
+        Xn[topo.flag_nodes] = topo.X
+        reach = np.zeros(topo.n_nodes)
+        for j in range(n_h):
+            Xn[hn[j, :, 1:]] = topo.hair_X[j]
+            reach[hn[j, :, 1:]] = 1.05 * params.H
+        Xa, Xb = Xn[E[:, 0]], Xn[E[:, 1]] + topo.elem_shift[:, 0]
+        e_lo = np.minimum(Xa - reach[E[:, 0]], Xb - reach[E[:, 1]])
+        e_hi = np.maximum(Xa + reach[E[:, 0]], Xb + reach[E[:, 1]])
+        P, Q = np.meshgrid(np.arange(topo.n_nodes), np.arange(E.shape[0]), indexing="ij")
+        P, Q = P.ravel(), Q.ravel()
+        is_hair_node = node_chain[P] >= 0
+        is_hair_elem = elem_chain[Q] >= 0
+        keep = (E[Q, 0] != P) & (E[Q, 1] != P)
+        keep &= is_hair_node | is_hair_elem  # flagellum against flagellum: prescribed, never
+        keep &= ~(is_hair_node & (node_chain[P] == elem_chain[Q]))  # own hair side
+        keep &= ~(~is_hair_node & is_hair_elem & (elem_root[Q] == P))  # a root against its own hairs
+        shift = np.zeros(P.size)
+        n_lo, n_hi = Xn[P] - reach[P], Xn[P] + reach[P]
+        if topo.period is not None:
+            per = topo.period
+            mid_n, mid_e = 0.5 * (n_lo + n_hi), 0.5 * (e_lo[Q] + e_hi[Q])
+            shift = per * np.round((mid_n - mid_e) / per)
+        gap = np.maximum(n_lo - (e_hi[Q] + shift), (e_lo[Q] + shift) - n_hi)
+        keep &= gap <= self.delta
+        self.P, self.A, self.B = P[keep], E[Q[keep], 0], E[Q[keep], 1]
+        self.Bshift = topo.elem_shift[Q[keep]].copy()
+        self.Bshift[:, 0] += shift[keep]
+        self.Ashift = np.zeros_like(self.Bshift)
+        self.Ashift[:, 0] = shift[keep]
+        self.elem = Q[keep]
+        # dof indices of (p, a, b) translational components, −1 where prescribed
+        def dofs(nodes):
+            base = self.hair_dof[nodes]
+            return np.where(base[:, None] >= 0, base[:, None] + np.arange(2)[None, :], -1)
+
+        self.dofs = np.concatenate([dofs(self.P), dofs(self.A), dofs(self.B)], axis=1)  # (m, 6)
+        self.n_pairs = self.P.size
+
+    def distances(self, pos):
+        """Distance [λ] of every candidate pair at node positions ``pos``."""
+        p, a, b = pos[self.P], pos[self.A] + self.Ashift, pos[self.B] + self.Bshift
+        e = b - a
+        tau = np.clip(np.einsum("ij,ij->i", p - a, e) / np.einsum("ij,ij->i", e, e), 0.0, 1.0)
+        return np.hypot(*(p - a - tau[:, None] * e).T)
+
+    def energy(self, pos) -> float:
+        """Barrier energy per unit depth [μλ²/T] (inf if a gap is closed)."""
+        d = self.distances(pos)
+        if np.any(d <= 0):
+            return float("inf")
+        b, _, _ = barrier(d, self.delta)
+        return float(self.kappa * (self.w[self.P] * b).sum())
+
+    def forces(self, pos, ndof):
+        """The barrier's generalised force ∂E/∂d on the hair dofs (ndof,)
+        [μλ/T] (added to F_int: it is an internal force of the swimmer) and
+        its tangent (ndof, ndof), plus the smallest gap [λ]."""
+        F = np.zeros(ndof)
+        K = np.zeros((ndof, ndof))
+        d_all = self.distances(pos)
+        dmin = float(d_all.min()) if d_all.size else float("inf")
+        act = np.nonzero(d_all < self.delta)[0]
+        if act.size == 0:
+            return F, K, dmin
+        if dmin <= 0.0:
+            raise FloatingPointError("contact: a gap has closed (d <= 0)")
+        p = pos[self.P[act]]
+        a = pos[self.A[act]] + self.Ashift[act]
+        b = pos[self.B[act]] + self.Bshift[act]
+        d, g, H = point_segment(p, a, b)
+        _, b1, b2 = barrier(d, self.delta)
+        wk = self.kappa * self.w[self.P[act]]
+        f = (wk * b1)[:, None] * g  # (m, 6)
+        Kp = (wk * b2)[:, None, None] * g[:, :, None] * g[:, None, :] + (wk * b1)[:, None, None] * H
+        if self.psd:
+            # each pair's Hessian projected onto its positive semi-definite
+            # part (as in IPC): the repulsion b' < 0 times the curvature of
+            # the distance, -|b'| (I - n nᵀ)/d at a corner, is a negative
+            # tangential stiffness that makes the Newton matrix indefinite
+            lam, V = np.linalg.eigh(Kp)
+            Kp = (V * np.maximum(lam, 0.0)[:, None, :]) @ np.swapaxes(V, 1, 2)
+        dof = self.dofs[act]
+        n1 = ndof + 1
+        idx = np.where(dof < 0, ndof, dof)
+        F += np.bincount(idx.ravel(), weights=f.ravel(), minlength=n1)[:ndof]
+        flat = (idx[:, :, None] * n1 + idx[:, None, :]).ravel()
+        K += np.bincount(flat, weights=Kp.ravel(), minlength=n1 * n1).reshape(n1, n1)[:ndof, :ndof]
+        return F, K, dmin
+
+    def first_contact(self, pos, dpos) -> float:
+        """Continuous collision test on the linear path pos + α dpos, α ∈
+        [0, 1] (dpos (n_nodes, 2) [λ]): the smallest α at which a node
+        reaches a segment of its pairs, or inf if none does.  For a node p and
+        segment [a, b] the contact condition (p − a) × (b − a) = 0 is a
+        quadratic in α; a root counts if the projection τ lies in [0, 1]
+        there.  Exact for the node–segment pairs, hence for segment–segment
+        contact in 2D (module docstring)."""
+        if self.n_pairs == 0:
+            return float("inf")
+        p0, a0, b0 = pos[self.P], pos[self.A] + self.Ashift, pos[self.B] + self.Bshift
+        dp, da, db = dpos[self.P], dpos[self.A], dpos[self.B]
+        r0, e0 = p0 - a0, b0 - a0
+        dr, de = dp - da, db - da
+
+        def cross(u, v):
+            return u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+
+        c0 = cross(r0, e0)
+        c1 = cross(r0, de) + cross(dr, e0)
+        c2 = cross(dr, de)
+        best = np.full(c0.size, np.inf)
+        disc = c1 * c1 - 4.0 * c2 * c0
+        scale = np.abs(c0) + np.abs(c1) + np.abs(c2) + 1e-300
+        quad = np.abs(c2) > 1e-12 * scale
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sq = np.sqrt(np.maximum(disc, 0.0))
+            # numerically stable roots
+            qq = -0.5 * (c1 + np.copysign(sq, c1))
+            roots = [np.where(quad, qq / c2, -c0 / c1), np.where(quad, c0 / qq, np.inf)]
+        ok_disc = ~quad | (disc >= 0)
+        for al in roots:
+            al = np.where(ok_disc & np.isfinite(al), al, np.inf)
+            cand = (al >= 0.0) & (al <= 1.0)
+            if not cand.any():
+                continue
+            alc = np.where(cand, al, 0.0)
+            r = r0 + alc[:, None] * dr
+            e = e0 + alc[:, None] * de
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tau = np.einsum("ij,ij->i", r, e) / np.einsum("ij,ij->i", e, e)
+            hit = cand & (tau >= 0.0) & (tau <= 1.0)
+            best = np.where(hit, np.minimum(best, al), best)
+        # a pair already in contact (d = 0 at α = 0) also counts
+        return float(best.min())
+
+    def safe_step(self, pos, dpos) -> float:
+        """The largest step fraction α ≤ 1 along pos + α dpos that stays
+        clear of contact: SAFE_FRACTION of the first contact, or 1."""
+        ac = self.first_contact(pos, dpos)
+        return 1.0 if not np.isfinite(ac) or ac > 1.0 else SAFE_FRACTION * ac
