@@ -290,3 +290,13 @@ def test_channel_params_and_the_solver_interface():
         make_solver(p, "rft")
     opened = make_solver(p.replace(channel_length=100.0)).cycle()
     assert opened.Q != 0.0 and abs(a.Q) < 1e-14
+
+
+def test_auto_fidelity_takes_the_walls():
+    from flagenv.fidelity.auto import choose_auto
+
+    p = HAIRY.replace(domain="channel", W=2.0)
+    fid, p2, _, choice = choose_auto(p, {})
+    assert fid == "bem" and p2 == p and "walls" in choice.reason
+    with pytest.raises(ValueError, match="channel walls"):
+        choose_auto(p, {"Fm": 1.0})
