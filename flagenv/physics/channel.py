@@ -101,6 +101,7 @@ WALL_GAP_FRACTION = 0.5  # wall elements under the swimmer no longer than this f
 PROXY_TOL = 1e-7  # max relative interpolation error of the proxy kernel (checked per scene)
 PROXY_MAX = 32  # Chebyshev points per direction, at most (set-up ~ (2·PROXY_MAX²)² memory)
 CLEARANCE_PHASES = 64  # phases of the beat sampled for the clearance checks
+MAX_WALL_NODES = 4000  # a wall mesh finer than this (a near-touching swimmer) is refused
 _INV_4PI = 1.0 / (4.0 * math.pi)
 
 
@@ -584,6 +585,10 @@ class ChannelBEM(RigidBEM):
             hi = min(x_hi + core_pad, x_m + 0.45 * cell)
             h_max = max(h_min, 0.25 * span)
             xw = graded_wall_nodes(cell, lo, hi, h_min, h_max, wall_ratio)
+        if xw.size * len(walls_y) > MAX_WALL_NODES:
+            raise ValueError(
+                f"the swimmer comes within {self._gap_min:.3g} λ of a wall: the wall mesh would need "
+                f"{xw.size * len(walls_y)} nodes (> {MAX_WALL_NODES}); keep the gap above ~0.01 λ")
         self.walls = Walls(ys=walls_y, x=xw, period=cell)
         self.scene = ChannelWalls(self.walls, kernel_constant=self.kernel_constant, backend=backend,
                                   context=f"channel {params}", net_force_row=net_force_row)

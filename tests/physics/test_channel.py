@@ -264,6 +264,8 @@ def test_refuses_a_swimmer_that_does_not_fit():
         ChannelBEM(HAIRY, W=1.0, y0=0.35)  # hairs reach past the wall during the beat
     with pytest.raises(ValueError, match="crosses the wall"):
         ChannelBEM(SMOOTH.replace(L=2.0), W=1.2, y0=0.15, theta=0.5)  # turned, its end crosses
+    with pytest.raises(ValueError, match="keep the gap above"):
+        ChannelBEM(SMOOTH, W=0.2, y0=0.0499)  # 1e-4 λ from the wall: refused, not meshed
 
 
 def test_phase_cache_at_fixed_position_repeats_a_cycle_with_solves_only():
