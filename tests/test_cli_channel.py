@@ -33,7 +33,7 @@ def test_velocity_json_has_the_channel_keys(capsys):
     (CH + ["--W", "2", "--y0", "5"], "y0"),
     (CH + ["--W", "2", "--theta", "4"], "theta"),
     (CH + ["--W", "2", "--fidelity", "rft"], "no channel walls"),
-    (CH + ["--W", "2", "--Fm", "1", "--H", "0.1"], "no channel walls"),
+    (CH + ["--W", "2", "--theta", "0.1", "--Fm", "1", "--H", "0.1"], "theta = 0 only"),
     (CH + ["--W", "2", "--channel-length", "3"], "channel_length"),  # shorter than the computational cell
 ])
 def test_channel_bad_input_is_one_line_exit_2(args, word, capsys):

@@ -72,12 +72,16 @@ def choose_auto(params: SwimmerParams, options: dict):
     tol = options.pop("tolerance", 0.05)
     Fm = options.get("Fm") or 0.0
     if params.domain == "channel":
-        # Near a wall no free-space rung is trustworthy (U changes by 10-60 %
-        # between W = 1.5 and 4 λ, docs/walls.md): only bem models the walls.
+        # Near a wall no free-space rung is trustworthy (U changes by 14-25 % on
+        # the centre line of W = 2-1.5 λ and up to 8x near a wall, docs/walls.md):
+        # only bem (rigid hairs) and fsi (flexible) model the walls.
         if Fm:
-            raise ValueError(f"Fm={Fm}: no flexible-hair rung models channel walls yet; give Fm=0 (rigid hairs)")
+            options.setdefault("steps_per_cycle", 64)
+            choice = AutoChoice("fsi", {}, "channel", None, None,
+                                "flexible hairs between walls: fsi with the walls (domain='channel')")
+            return "fsi", params, options, choice
         choice = AutoChoice("bem", {}, "channel", None, None,
-                            "a scene with walls needs the one rung that models them (bem, domain='channel')")
+                            "a scene with walls needs a rung that models them: bem (domain='channel')")
         return "bem", params, options, choice
     choice = choose_fidelity(params, Fm=Fm, tolerance=tol)
     res = choice.resolution

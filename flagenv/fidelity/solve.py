@@ -41,7 +41,7 @@ def resolve_fidelity(fidelity: str | None, Fm: float | None) -> str:
     return fidelity
 
 
-WALL_FIDELITIES = ("bem",)  # the rungs that model channel walls (domain="channel")
+WALL_FIDELITIES = ("bem", "fsi")  # the rungs that model channel walls (domain="channel")
 
 
 def make_solver(params: SwimmerParams, fidelity: str = "bem", **options):

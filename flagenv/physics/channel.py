@@ -225,12 +225,13 @@ def to_lab(params: SwimmerParams, pos_b: np.ndarray, vel_b: np.ndarray, y0: floa
     return pos, vel_b @ Rm.T
 
 
-def beat_positions(params: SwimmerParams, topo, y0: float, theta: float) -> np.ndarray:
-    """Every node's lab position at CLEARANCE_PHASES phases of the beat and
-    at the solver's own phases, stacked (n, 2) [λ]."""
+def beat_positions(params: SwimmerParams, topo, y0: float, theta: float, nodes=None) -> np.ndarray:
+    """Every node's (or ``nodes``') lab position at CLEARANCE_PHASES phases
+    of the beat and at the solver's own phases, stacked (n, 2) [λ]."""
     ts = np.unique(np.concatenate([np.arange(CLEARANCE_PHASES) / CLEARANCE_PHASES,
                                    np.arange(params.phases) / params.phases]))
-    return np.concatenate([to_lab(params, *body_state(params, topo, float(t)), y0, theta)[0] for t in ts])
+    sel = slice(None) if nodes is None else nodes
+    return np.concatenate([to_lab(params, *body_state(params, topo, float(t)), y0, theta)[0][sel] for t in ts])
 
 
 def clearance(env: np.ndarray, walls_y, y0: float, theta: float) -> float:
@@ -494,6 +495,9 @@ class ChannelBEM(RigidBEM):
             the answer must not depend on it).
         net_force_row: False drops u₀ and the zero-net-force row (testing
             only, ``ChannelWalls``).
+        flexible: the hairs bend (the FSI uses ``single_layer``): the
+            clearance is checked with every hair's reach H round its root,
+            and only θ = 0 (the FSI reports body-frame velocities).
 
     Counters: those of RigidBEM, and ``nschur`` Schur complements formed.
     """
@@ -506,7 +510,7 @@ class ChannelBEM(RigidBEM):
                  wall_n_per_wavelength: int = WALL_N_PER_WAVELENGTH, wall_ratio: float = WALL_RATIO,
                  method: str = "auto", kernel_constant: float = 0.0, backend: str | None = None,
                  cache_phases: bool = True, cache_bytes: float = 512e6, proxy_tol: float = PROXY_TOL,
-                 net_force_row: bool = True):
+                 net_force_row: bool = True, flexible: bool = False):
         super().__init__(params, backend=backend, cache_phases=cache_phases, cache_bytes=cache_bytes)
         self.sheet = params.domain == "periodic"
         W = getattr(params, "W", None) if W is None else W
@@ -521,6 +525,10 @@ class ChannelBEM(RigidBEM):
         if method not in METHODS:
             raise ValueError(f"method={method!r} is not one of {METHODS}")
         self.y0, self.theta = float(y0), float(theta)
+        self.flexible = bool(flexible)
+        if self.flexible and self.theta != 0.0:
+            raise ValueError(f"theta={self.theta:g}: flexible hairs run in the channel at theta = 0 only "
+                             "(the FSI reports body-frame velocities)")
         if self.sheet and self.theta != 0.0:
             raise ValueError("an infinite sheet lies along the walls: theta must be 0")
         if walls_y is None:
@@ -607,7 +615,13 @@ class ChannelBEM(RigidBEM):
         return self.to_lab(pos_b, vel_b)
 
     def _sweep_positions(self) -> np.ndarray:
-        return beat_positions(self.params, self.topo, self.y0, self.theta)
+        env = beat_positions(self.params, self.topo, self.y0, self.theta)
+        if self.flexible and self.params.has_hairs:
+            # a bending hair stays within H of its root: pad the flagellum's sweep
+            flag = beat_positions(self.params, self.topo, self.y0, self.theta, nodes=self.topo.flag_nodes)
+            H = self.params.H
+            env = np.concatenate([env] + [flag + d for d in ((H, 0), (-H, 0), (0, H), (0, -H))])
+        return env
 
     def _check_clearance(self, env: np.ndarray) -> None:
         self._gap_min = clearance(env, self.walls_y, self.y0, self.theta)
@@ -684,7 +698,7 @@ class ChannelBEM(RigidBEM):
 
     # -- proxy -----------------------------------------------------------
     def _choose_method(self, method: str) -> str:
-        if method == "direct" or self.sheet:
+        if method == "direct" or self.sheet or self.flexible:
             return "direct"
         ok, err = self._build_proxy()
         self.proxy_error = err
@@ -805,6 +819,31 @@ class ChannelBEM(RigidBEM):
             _, C_ws = self.scene.coupling(pos, self.topo, mass_matrix(self.topo, pos))
             X = sla.lu_solve(self.scene.B_lu, C_ws, check_finite=False)
         return self.scene.wall_unknowns(X, f_s)
+
+    def single_layer(self, pos_body: np.ndarray) -> np.ndarray:
+        """The fluid operator with the walls (and the far-field unknown Δ)
+        eliminated, in the BODY frame, (2N × 2N): u_body = S f_body at the
+        nodes.  A drop-in for ``RigidBEM.single_layer`` (the FSI's G), exact
+        (direct Schur complement, any node positions: flexible hairs need no
+        box).  With Δ eliminated: closed, Δ = -q·f/q_G; open,
+        Δ = -R_out q·f/(R_out q_G + 1); so S_eff = S - c g qᵀ."""
+        pos, _ = self.to_lab(pos_body, np.zeros_like(pos_body))
+        ns = pos.shape[0]
+        with blas_threads(2 * ns):
+            S, _ = self.scene.schur(pos, self.topo, mass_matrix(self.topo, pos))
+            if self.has_G:
+                yy = pos[:, 1] - self.y_c
+                g = np.zeros(2 * ns)
+                g[0::2] = 0.5 * (0.25 * self.W**2 - yy * yy) / self.cell_length
+                qG = self.W**3 / (12.0 * self.cell_length)
+                c = 1.0 / qG if self.far_field == "closed" else self.R_out / (self.R_out * qG + 1.0)
+                S -= c * np.outer(g, self._flux_weights(pos))
+        self.nassemble += 1
+        if self.theta != 0.0 and not self.sheet:
+            cs, sn = math.cos(self.theta), math.sin(self.theta)
+            Rm = np.array([[cs, -sn], [sn, cs]])  # u_lab = Rm u_body per node
+            S = np.einsum("ai,jakb,bl->jikl", Rm, S.reshape(ns, 2, ns, 2), Rm).reshape(2 * ns, 2 * ns)
+        return S
 
     def field_velocity(self, phase, points):
         """Fluid velocity [λ/T] at field points (M, 2) [λ] in the lab frame

@@ -89,7 +89,7 @@ a hair element properly crosses another element raises ``NearContactError``.
 
 Contact.  Floppy hairs fold onto the flagellum and onto each other.  A
 short-range barrier between non-neighbouring elements (``contact.py``: a
-clamped log barrier within a gap δ = 0.05 H, stiffness κ = k_c μωA/δ with
+clamped log barrier within a gap δ = max(0.05 H, 0.4 flagellum elements), stiffness κ = k_c μωA/δ with
 k_c = 100) enters the beam equilibrium as an internal force with its
 (PSD-projected) tangent in the Newton matrix.  Newton's line search starts
 short of the first contact along the update (a continuous collision test),
@@ -368,7 +368,7 @@ class FlexibleFSI:
 
         contact: the steric barrier between non-neighbouring elements
             (default on; ``contact.py``); contact_delta: its range δ [λ]
-            (default 0.05 H); contact_stiffness: k_c (κ = k_c μωA/δ).
+            (default max(0.05 H, 0.4/n_per_wavelength)); contact_stiffness: k_c (κ = k_c μωA/δ).
 
     Counters (scipy-style): ``nassemble`` G assemblies, ``nlu`` LU
     factorisations, ``nsteps`` steps, ``nnewton`` Newton iterations.
@@ -443,7 +443,12 @@ class FlexibleFSI:
         )
 
         self.params = params
-        self.bem = RigidBEM(params)
+        if params.domain == "channel":  # walls: their fluid operator with the walls eliminated (issue 12)
+            from .channel import ChannelBEM
+
+            self.bem = ChannelBEM(params, flexible=True)
+        else:
+            self.bem = RigidBEM(params)
         self.swimming = True
         if isolate_hair is not None:
             n_h = self.bem.topo.hair_nodes.shape[0]

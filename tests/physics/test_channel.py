@@ -300,5 +300,22 @@ def test_auto_fidelity_takes_the_walls():
     p = HAIRY.replace(domain="channel", W=2.0)
     fid, p2, _, choice = choose_auto(p, {})
     assert fid == "bem" and p2 == p and "walls" in choice.reason
-    with pytest.raises(ValueError, match="channel walls"):
-        choose_auto(p, {"Fm": 1.0})
+    assert choose_auto(p, {"Fm": 1.0})[0] == "fsi"
+
+
+@pytest.mark.slow
+def test_flexible_hairs_run_in_the_channel_and_tend_to_the_rigid_answer():
+    # FSI with the walls (ChannelBEM.single_layer in the body frame): at small
+    # Fm it tends to the rigid channel answer as the time step falls (first
+    # order, backward Euler), and V, which the beat's mirror symmetry cancels
+    # for rigid hairs, falls with it
+    from flagenv.physics import FlexibleFSI
+
+    p = HAIRY.replace(domain="channel", W=2.0, y0=0.3, phases=16)
+    rigid = ChannelBEM(p).cycle()
+    runs = [FlexibleFSI(p, 0.01, steps_per_cycle=n).cycle() for n in (32, 64)]
+    dU = [abs(r.U - rigid.U) for r in runs]
+    assert dU[1] < 0.6 * dU[0] and dU[1] < 0.01 * abs(rigid.U)
+    assert abs(runs[1].V) < 0.6 * abs(runs[0].V)
+    with pytest.raises(ValueError, match="theta = 0 only"):
+        FlexibleFSI(p.replace(theta=0.1), 0.01)
