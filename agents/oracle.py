@@ -52,7 +52,6 @@ applied in closed loop to the other solver's states.
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 

@@ -100,6 +100,17 @@ def blas_threads(n: int):
     return _BLAS.limit(limits=1, user_api="blas")
 
 
+def lu_factorise(S: np.ndarray, t: float, params) -> tuple:
+    """LU factors of the phase system ``S`` on as many BLAS threads as its size
+    merits (``blas_threads``); a failed factorisation raises ``SolverError``
+    with the time ``t`` [T] and the swimmer's parameters."""
+    try:
+        with blas_threads(S.shape[0]):
+            return sla.lu_factor(S, check_finite=True)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise SolverError(f"LU factorisation failed at t={t}: {exc}", t=t, params=params) from exc
+
+
 def phase_times(phases: int, progress: bool = False, desc: str = "phases"):
     """The cycle's equally spaced phases t_k = k/phases [T], with a progress
     bar when asked (shared by every rung's ``cycle``)."""
@@ -193,11 +204,7 @@ class RigidBEM:
 
     def _factorise(self, t: float, pos: np.ndarray):
         S, R, Mb = self.system(pos)
-        try:
-            with blas_threads(S.shape[0]):
-                lu = sla.lu_factor(S, check_finite=True)
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            raise SolverError(f"LU factorisation failed at t={t}: {exc}", t=t, params=self.params) from exc
+        lu = lu_factorise(S, t, self.params)
         self.nlu += 1
         return lu, R, Mb
 

@@ -79,12 +79,12 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
 
-from .bem import CycleResult, PhaseResult, RigidBEM, blas_threads, phase_times
+from .bem import CycleResult, PhaseResult, RigidBEM, blas_threads, lu_factorise, phase_times
 from .errors import NearContactError, SolverError
 from .geometry import body_state, element_endpoints, find_crossing, mass_matrix
 from .kernels import FreeSpaceKernel, PeriodicKernel, free_space
@@ -804,11 +804,7 @@ class ChannelBEM(RigidBEM):
 
     def _factorise(self, t, pos):
         A, R, Ms, q, X = self.system(pos)
-        try:
-            with blas_threads(A.shape[0]):
-                lu = sla.lu_factor(A, check_finite=True)
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            raise SolverError(f"LU factorisation failed at t={t}: {exc}", t=t, params=self.params) from exc
+        lu = lu_factorise(A, t, self.params)
         self.nlu += 1
         return lu, R, Ms, q, X
 
