@@ -33,9 +33,21 @@ elements' reference lengths), so κ b'(d) is a force per unit length, and
 
     κ = k_c · μ ω A / δ            [μ/(T λ)],
 
-so that at d = δ/2 the barrier's pressure |κ b'(d)| ≈ 1.2 k_c μ ω A, the
-scale of the flagellum's viscous traction μ·(ωA)/λ.  Defaults: δ = 0.02 H
-(``DELTA_PER_H``) and k_c = 1 (``STIFFNESS``).
+so that at d = δ/2 the barrier's pressure |κ b'(d)| ≈ 1.2 k_c μ ω A, with
+μ·(ωA)/λ the scale of the flagellum's viscous traction.  Defaults: k_c = 100
+(``STIFFNESS``: under the loads of folded hairs at Fm = 10 the gap then
+stays near 0.4 δ; with k_c = 1 it closed to 0.01 δ) and
+
+    δ = max(0.05 H, 0.4 / n_per_wavelength)  [λ]   (``default_delta``),
+
+1/160 λ at H* = 1/8 on the default mesh.  Why not smaller: the collocation
+drag matrix M G⁻¹ of linear elements loses positive definiteness (negative
+dissipation, and then Newton fails) once a hair comes closer to an element
+than a fraction of that element's length; measured at the default mesh, a
+hair tip 0.07 flagellum elements from the flagellum still gives a positive
+drag matrix, 0.04 does not (a hair folded flat needs about 1 element), and
+on a coarse mesh (32 elements per λ) δ = 0.05 H let floppy hairs reach
+that regime, hence the floor in elements.
 
 Pairs: every hair node against every element that does not contain it and
 is not on the node's own hair side (self-contact of one Euler–Bernoulli hair
@@ -66,8 +78,15 @@ from __future__ import annotations
 import numpy as np
 
 DELTA_PER_H = 0.05  # δ / H: the barrier's range as a fraction of the hair height
+DELTA_PER_ELEMENT = 0.4  # ... and at least this many flagellum elements (1/n_per_wavelength)
 STIFFNESS = 100.0  # k_c: barrier pressure at d = δ/2 is ~1.2 k_c μ ω A
 SAFE_FRACTION = 0.8  # a line search starts at this fraction of the first contact along the update
+
+
+def default_delta(params) -> float:
+    """The default barrier range δ [λ]: max(DELTA_PER_H · H, DELTA_PER_ELEMENT
+    flagellum elements); both are 1/160 λ at H* = 1/8 on the default mesh."""
+    return max(DELTA_PER_H * params.H, DELTA_PER_ELEMENT / params.n_per_wavelength)
 
 
 def barrier(d, delta):
@@ -166,7 +185,7 @@ class ContactModel:
 
     def __init__(self, topo, params, hair_dof, *, delta=None, stiffness=STIFFNESS, psd=True):
         self.psd = bool(psd)
-        self.delta = float(DELTA_PER_H * params.H if delta is None else delta)  # [λ]
+        self.delta = float(default_delta(params) if delta is None else delta)  # [λ]
         if not (self.delta > 0 and np.isfinite(self.delta)):
             raise ValueError(f"contact delta={delta!r} must be positive and finite")
         self.stiffness = float(stiffness)

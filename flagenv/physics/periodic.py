@@ -36,8 +36,9 @@ unphysical): the least-squares problem is solved by QR, dropping the oldest
 differences while its condition number exceeds ``cond_max``; an iterate
 whose residual grows past ``restart_growth`` times the best one so far, or
 whose beat fails (``SolverError``, ``NearContactError``), is discarded, the
-history is cleared and the iteration continues from the plain step Φ(x_best)
-(a physical state: one beat marched from the best iterate).  Each beat costs
+history is cleared and the iteration continues with the plain step Φ(x) from
+the current iterate (from the best one if the current residual exceeds twice
+the best): a physical state, one beat marched.  Each beat costs
 one FSI beat; ``beats`` counts them all.
 
 The leading eigenvalue
@@ -255,13 +256,24 @@ def anderson_fixed_point(phi, x0, tol=DEFAULT_TOL, max_beats=200, depth=DEFAULT_
         except (SolverError, NearContactError):
             bad = True
         if bad and len(res) < max_beats:
-            # safeguard: forget the history, take the plain step from the best iterate
+            # safeguard: forget the history and take the plain step Φ(x) from
+            # the current iterate (or from the best one, if the current one has
+            # itself drifted far above it): a beat marched from a physical state
             restarts += 1
             dX.clear(), dG.clear()
             res.append(float("nan"))
             Us.append(float("nan"))
-            x_new = best[2]
-            fx_new, rec_new = phi(x_new)  # a beat marched from a physical state
+            starts = [fx, best[2]] if np.linalg.norm(g) <= 2.0 * best[0] else [best[2]]
+            for k, x_new in enumerate(starts):
+                try:
+                    fx_new, rec_new = phi(x_new)
+                    break
+                except (SolverError, NearContactError):
+                    if k == len(starts) - 1 or len(res) >= max_beats - 1:
+                        raise
+                    restarts += 1
+                    res.append(float("nan"))
+                    Us.append(float("nan"))
             g_new = fx_new - x_new
         elif bad:
             break

@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import quad
 
 from flagenv.physics import SwimmerParams
-from flagenv.physics.contact import DELTA_PER_H, ContactModel, barrier, point_segment
+from flagenv.physics.contact import DELTA_PER_H, ContactModel, barrier, default_delta, point_segment
 from flagenv.physics.fsi import FlexibleFSI
 from flagenv.physics.kernels import FreeSpaceKernel
 from flagenv.physics.quadrature import element_integrals
@@ -115,7 +115,8 @@ def test_pairs_exclude_neighbours_and_own_hair():
     assert np.all((E[c.elem, 0] != c.P) & (E[c.elem, 1] != c.P))
     nf = f.topo.n_flag
     assert np.all((c.P >= nf) | (c.elem >= E.shape[0] - f.he_a.size))  # flagellum vs flagellum never
-    assert c.delta == pytest.approx(DELTA_PER_H * COARSE.H)
+    assert c.delta == pytest.approx(max(DELTA_PER_H * COARSE.H, 0.4 / 32)) == default_delta(COARSE)
+    assert default_delta(COARSE.replace(n_per_wavelength=64)) == pytest.approx(DELTA_PER_H * COARSE.H)
     # straight hairs at every phase: no pair is active
     for t in np.linspace(0, 1, 9):
         assert c.distances(f.rigid_positions(t)).min() > c.delta

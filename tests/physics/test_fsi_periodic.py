@@ -1,0 +1,149 @@
+"""The periodic gait as a fixed point of the one-beat map (issue 10, section
+2): Anderson acceleration with safeguards, the leading-eigenvalue estimate,
+and the FSI's periodic solve against marching."""
+import numpy as np
+import pytest
+
+from flagenv.physics import SwimmerParams
+from flagenv.physics.errors import ConvergenceError, SolverError
+from flagenv.physics.fsi import FlexibleFSI
+from flagenv.physics.periodic import (
+    BeatRecord,
+    BeatMap,
+    anderson_fixed_point,
+    march_fixed_point,
+    ritz_leading_eigenvalue,
+    state_from_vector,
+    state_vector,
+)
+
+COARSE = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8, n_per_wavelength=32, n_per_hair=3)
+S = 16
+
+
+def _rec():
+    z = np.zeros(2)
+    return BeatRecord(U_t=z, V_t=z, Omega_t=z, power_t=z, newton_iterations=np.zeros(2, int),
+                      tip_deflection_max=0.0, tip_deflection_mean=0.0)
+
+
+def _linear_map(n=40, rho=0.97, seed=0, nonlinear=0.0):
+    """x -> x* + J (x - x*) (+ a small quadratic term), J with spectral radius rho."""
+    rng = np.random.default_rng(seed)
+    Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    lam = np.concatenate([[rho], rng.uniform(-0.6, 0.8, n - 1)])
+    J = Q @ np.diag(lam) @ Q.T
+    xs = rng.normal(size=n)
+    calls = []
+
+    def phi(x):
+        calls.append(1)
+        dx = x - xs
+        return xs + J @ dx + nonlinear * dx * dx, _rec()
+
+    return phi, xs, calls
+
+
+def test_anderson_beats_marching_on_a_slow_contraction_and_finds_rho():
+    phi, xs, calls = _linear_map(rho=0.97)
+    x0 = np.zeros_like(xs)
+    a = anderson_fixed_point(phi, x0, tol=1e-10, max_beats=500)
+    na = len(calls)
+    assert a.converged and np.abs(a.x - xs).max() < 1e-8 and a.beats == na
+    calls.clear()
+    m = march_fixed_point(phi, x0, tol=1e-10, max_beats=2000)
+    assert m.converged and m.beats == len(calls)
+    assert a.beats < m.beats / 5, (a.beats, m.beats)
+    assert m.spectral_radius == pytest.approx(0.97, abs=2e-3)
+    assert a.spectral_radius == pytest.approx(0.97, abs=0.02)
+    assert a.settling_beats == pytest.approx(-1 / np.log(a.spectral_radius))
+
+
+def test_anderson_converges_on_a_mildly_nonlinear_map():
+    phi, xs, calls = _linear_map(rho=0.95, nonlinear=0.05, seed=2)
+    a = anderson_fixed_point(phi, xs + 0.3, tol=1e-10, max_beats=300)
+    assert a.converged and np.abs(a.x - xs).max() < 1e-8
+
+
+def test_anderson_safeguard_restarts_after_a_failed_beat():
+    phi0, xs, calls = _linear_map(rho=0.9, seed=4)
+    state = {"n": 0}
+
+    def phi(x):
+        state["n"] += 1
+        if state["n"] == 4:  # one extrapolated state the solver refuses
+            raise SolverError("refused")
+        return phi0(x)
+
+    a = anderson_fixed_point(phi, np.zeros_like(xs), tol=1e-10, max_beats=300)
+    assert a.converged and a.restarts == 1 and np.isnan(a.residuals[3])
+
+
+def test_ritz_estimate_of_a_known_operator():
+    rng = np.random.default_rng(5)
+    J = np.diag([0.9, 0.5, 0.2, -0.3])
+    dX = [rng.normal(size=4) for _ in range(4)]
+    assert ritz_leading_eigenvalue(dX, [J @ v for v in dX]) == pytest.approx(0.9, abs=1e-12)
+
+
+def test_state_vector_round_trip():
+    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=S)
+    f.advance(1.0)
+    x = state_vector(f)
+    st = state_from_vector(f, x, 0.0)
+    g = FlexibleFSI(COARSE, 1.0, steps_per_cycle=S)
+    g.set_state(st)
+    assert np.allclose(state_vector(g), x, atol=1e-14)
+    # positions differ from the solver's only by the round-off of t = 1 vs 0
+    assert np.abs(g.pos - f.pos).max() < 1e-13
+
+
+def test_periodic_solve_agrees_with_marching_and_is_periodic():
+    """Fm = 1 (coarse, 16 steps): the Anderson fixed point and marching until
+    the state is periodic give the same U; the periodic state really repeats."""
+    res = FlexibleFSI(COARSE, 1.0, steps_per_cycle=S).cycle()
+    assert res.converged and res.method == "periodic" and res.state_residual < 1e-7
+    c = res.counters
+    for k in ("beats", "state_residual", "leading_eigenvalue", "settling_beats"):
+        assert k in c and np.isfinite(c[k])
+    assert c["beats"] == res.cycles and 0 < c["leading_eigenvalue"] < 1
+    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=S)
+    f.reset(0.0)
+    m = march_fixed_point(BeatMap(f), state_vector(f), tol=1e-7, max_beats=200)
+    assert m.converged and abs(m.record.U - res.U) < 1e-6
+    assert res.cycles <= m.beats
+    # one beat from the periodic state returns to it
+    g = FlexibleFSI(COARSE, 1.0, steps_per_cycle=S)
+    g.set_state(res.state)
+    x0 = state_vector(g)
+    assert g.advance(1.0).U == pytest.approx(res.U, abs=1e-9)
+    assert np.abs(state_vector(g) - x0).max() < 1e-6
+
+
+def test_march_method_reports_its_state_residual():
+    res = FlexibleFSI(COARSE, 1.0, steps_per_cycle=S, cycle_method="march").cycle()
+    assert res.method == "march" and res.converged and res.state_residual > 0
+    assert res.counters["cycle_method"] == "march"
+
+
+def test_periodic_nonconvergence_raises_with_the_result():
+    with pytest.raises(ConvergenceError, match="periodic") as exc:
+        FlexibleFSI(COARSE, 1.0, steps_per_cycle=S, max_cycles=2).cycle()
+    res = exc.value.state["result"]
+    assert not res.converged and res.cycles == 2 and res.state_residual > 1e-7 and np.isfinite(res.U)
+
+
+@pytest.mark.slow
+def test_floppy_periodic_gait_with_contact():
+    """Fm = 10 (coarse mesh, 32 steps per beat): the hairs fold and touch
+    the flagellum, the periodic solve converges (no contact failure) and
+    U < 0 (no reversal).  Measured: 26 beats (marching to the same state
+    residual: 44, ρ = 0.625 from its residual ratios; the Anderson estimate
+    0.67), U = −0.05848 λ/T, the smallest gap 0.50 δ."""
+    f = FlexibleFSI(COARSE, 10.0, steps_per_cycle=32)
+    res = f.cycle()
+    assert res.converged and res.U < 0 and res.state_residual < 1e-7
+    assert res.cycles <= 40
+    assert 0.4 < res.leading_eigenvalue < 0.9
+    assert 0 < f.min_gap < f.contact.delta  # in contact, and not crossed
+    assert f.find_crossing(f.pos) is None
