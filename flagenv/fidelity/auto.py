@@ -31,18 +31,36 @@ class AutoChoice:
 def choose_fidelity(params, Fm: float = 0.0, tolerance: float = 0.05, bench_path: str | None = None) -> AutoChoice:
     """Pick the cheapest rung whose measured relative error in U, on the
     nearest benchmark scene, is within ``tolerance``.  The distance between
-    scenes is measured in (H*/0.125, log2 Nm, A*/0.05, L*, log10 Fm)."""
+    scenes is measured in (H*/0.125, log2 Nm, A*/0.05, L*, log10 Fm).
+
+    A free-space swimmer is matched only to free-space scenes.  A channel
+    swimmer (``domain="channel"``) is matched only to the bench's channel
+    scenes, by also (y0/W)/0.1 and θ/0.1, and only to the rows that model the
+    walls: a wall-less rung's row there (label "free space") measures the
+    error of ignoring the walls and is never a candidate."""
     if not (tolerance > 0 and math.isfinite(tolerance)):
         raise ValueError(f"tolerance={tolerance!r} must be a positive finite relative error")
     with open(bench_path or BENCH_DATA) as fh:
         rows = json.load(fh)["rows"]
+    channel = getattr(params, "domain", "finite") == "channel"
+    if channel:
+        rows = [r for r in rows if r.get("W") is not None and r.get("walls", True)]
+        if not rows:
+            raise ValueError("the bench results hold no channel scene; fidelity='auto' between walls takes bem")
+    else:
+        rows = [r for r in rows if r.get("W") is None]
 
     def key(d):
         nm = d["Nm"] if d["H"] > 0 else 0
-        return np.array([d["H"] / 0.125, math.log2(nm + 1), d["A"] / 0.05, d["L"],
-                         math.log10(d["Fm"]) if d["Fm"] > 0 else -3.0])
+        k = [d["H"] / 0.125, math.log2(nm + 1), d["A"] / 0.05, d["L"], math.log10(d["Fm"]) if d["Fm"] > 0 else -3.0]
+        if channel:
+            k += [d["y0"] / d["W"] / 0.1, d["theta"] / 0.1]
+        return np.array(k)
 
-    me = key({"H": params.H, "Nm": params.Nm, "A": params.A, "L": params.L, "Fm": Fm})
+    me = {"H": params.H, "Nm": params.Nm, "A": params.A, "L": params.L, "Fm": Fm}
+    if channel:
+        me.update(W=params.W, y0=params.y0, theta=params.theta)
+    me = key(me)
     scenes = {}
     for r in rows:
         scenes.setdefault(r["scene"], r)

@@ -9,7 +9,7 @@ from flagenv.physics import SwimmerParams
 
 def test_suite_covers_every_rung_and_has_one_reference_per_scene():
     cases = make_cases()
-    assert len(SCENES) == 12
+    assert len([s for s in SCENES if not s.channel]) == 12 and len([s for s in SCENES if s.channel]) >= 4
     refs = [c for c in cases if c["label"] == "reference"]
     assert len(refs) == len(SCENES)
     rungs = {c["rung"] for c in cases}
@@ -18,6 +18,63 @@ def test_suite_covers_every_rung_and_has_one_reference_per_scene():
     for c in cases:
         if c["rung"] == "surrogate":
             assert (c["A"], c["L"], c["Fm"]) == (0.05, 1.0, 0.0) and c["Nm"] in (0, 16)
+            assert c.get("W") is None  # the surrogate has no walls
+
+
+def test_channel_scenes_run_bem_with_walls_and_wall_less_rungs_in_free_space():
+    from flagenv.fidelity.bench import FREE_LABEL, _params
+
+    chan = [c for c in make_cases() if c.get("W") is not None]
+    assert {c["scene"] for c in chan} == {s.name for s in SCENES if s.channel}
+    for c in chan:
+        walls = c.get("walls", True)
+        p = _params(c, c["res"], walls=walls)
+        assert p.mode == "free"
+        if walls:
+            assert c["rung"] == "bem" and p.domain == "channel" and (p.W, p.y0, p.theta) == (c["W"], c["y0"], c["theta"])
+        else:  # the same swimmer without the walls
+            assert c["label"] == FREE_LABEL and p.domain == "finite" and c["rung"] in ("bem", "rft")
+    # a near-wall scene is in the suite
+    assert any(s.channel and s.W / 2 - abs(s.y0) < 0.5 for s in SCENES)
+
+
+def _channel_cases(y0=0.6):
+    scene = {"scene": "near wall", "A": 0.05, "L": 1.0, "H": 0.125, "Nm": 16, "Fm": 0.0, "mode": "free", "W": 2.0,
+             "y0": y0, "theta": 0.0}
+    return [{**scene, "rung": "bem", "label": "reference", "res": {"n": 32, "hair_x": 1}},
+            {**scene, "rung": "bem", "label": "free space", "res": {"n": 32, "hair_x": 1}, "walls": False},
+            {**scene, "rung": "rft", "label": "free space", "res": {"n": 32, "hair_x": 1}, "walls": False}]
+
+
+def test_channel_rows_measure_the_error_of_ignoring_the_walls():
+    rows = summarise([run_case(c) for c in _channel_cases()])
+    ref = next(r for r in rows if r["label"] == "reference")
+    free = next(r for r in rows if r["label"] == "free space" and r["rung"] == "bem")
+    assert ref["walls"] is True and free["walls"] is False and ref["error"] is None and free["error"] is None
+    # near the wall the swimmer turns (Ω != 0); in free space it cannot (symmetry)
+    assert abs(ref["Omega"]) > 1e-3 and abs(free["Omega"]) < 1e-12
+    assert free["rel_err"] == pytest.approx(abs(free["U"] - ref["U"]) / abs(ref["U"]))
+    assert free["rel_err"] > 0.02  # the walls matter at a gap of 0.2 λ
+    md = markdown(rows)
+    assert "Channel scenes" in md and "**no**" in md
+
+
+def test_auto_never_takes_a_wall_less_row_for_a_channel_scene(tmp_path):
+    from flagenv.fidelity.auto import choose_auto
+
+    rows = summarise([run_case(c) for c in _channel_cases()] + [run_case(c) for c in _cheap_cases()])
+    for r in rows:  # make the wall-less rows look perfect and free: they must still never be chosen
+        if r.get("walls") is False:
+            r.update(rel_err=0.0, sign_error=False, wall_per_cycle_s=1e-9)
+    path = tmp_path / "bench.json"
+    path.write_text(json.dumps({"rows": rows}))
+    near = SwimmerParams(H=0.125, Nm=16, mode="free", domain="channel", W=2.0, y0=0.55)
+    pick = choose_fidelity(near, tolerance=10.0, bench_path=str(path))
+    assert pick.fidelity == "bem" and pick.scene == "near wall"
+    assert all(c[1] != "free space" for c in pick.candidates)
+    assert choose_auto(near, {})[0] == "bem"
+    # and a free-space swimmer is matched to free-space scenes only
+    assert choose_fidelity(SwimmerParams(H=0.125, Nm=16), tolerance=10.0, bench_path=str(path)).scene == "H*=1/8"
 
 
 def _cheap_cases():
