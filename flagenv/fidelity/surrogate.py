@@ -103,7 +103,13 @@ class CycleSurrogate:
         phases: number of phases per beat in ``U_t`` / ``power_t``.
         data: dict field -> array of shape (len(ax) for ax in axes) + (phases,).
         provenance: dict (source fidelity, resolution, package version, ...).
+
+    A subclass may hold other per-phase fields or file format by setting the
+    class attributes ``FIELDS`` and ``FORMAT`` (``channel_map.ChannelMap``).
     """
+
+    FIELDS = FIELDS
+    FORMAT = FORMAT
 
     def __init__(self, axes: dict, fixed: dict, phases: int, data: dict, provenance: dict):
         self.axes = {k: np.asarray(v, dtype=float) for k, v in axes.items()}
@@ -114,7 +120,7 @@ class CycleSurrogate:
         self.phases = int(phases)
         shape = tuple(v.size for v in self.axes.values()) + (self.phases,)
         self.data = {}
-        for f in FIELDS:
+        for f in self.FIELDS:
             arr = np.asarray(data[f], dtype=float)
             if arr.shape != shape:
                 raise ValueError(f"surrogate field {f!r} has shape {arr.shape}, expected {shape}")
@@ -129,18 +135,18 @@ class CycleSurrogate:
         path = Path(path) if path is not None else DEFAULT_TABLE
         with open(path) as fh:
             d = json.load(fh)
-        if d.get("format") != FORMAT:
-            raise ValueError(f"{path}: not a {FORMAT} file (format={d.get('format')!r})")
+        if d.get("format") != cls.FORMAT:
+            raise ValueError(f"{path}: not a {cls.FORMAT} file (format={d.get('format')!r})")
         return cls(d["axes"], d["fixed"], d["phases"], d["fields"], d["provenance"])
 
     def save(self, path: str | Path) -> None:
         d = {
-            "format": FORMAT,
+            "format": self.FORMAT,
             "provenance": self.provenance,
             "fixed": self.fixed,
             "phases": self.phases,
             "axes": {k: v.tolist() for k, v in self.axes.items()},
-            "fields": {f: self.data[f].tolist() for f in FIELDS},
+            "fields": {f: self.data[f].tolist() for f in self.FIELDS},
         }
         with open(path, "w") as fh:
             json.dump(d, fh, indent=None, separators=(",", ":"))

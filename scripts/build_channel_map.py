@@ -1,0 +1,76 @@
+"""Build the channel map shipped with flagenv: the environments' swimmer
+(A* = 0.05, L* = 1, Nm = 16, free mode, rigid hairs) between walls at
+y = ±W/2, its per-phase U, V, Ω and power tabulated over (H, y0/W, θ) from
+``ChannelBEM`` (flagenv/fidelity/channel_map.py).
+
+    python scripts/build_channel_map.py                       # LocalCluster, default grid, W = 2
+    python scripts/build_channel_map.py --dask tcp://scheduler:8786
+    python scripts/build_channel_map.py --H 0:0.125:5 --y0=-0.24:0.24:7 --theta=-0.3:0.3:7 --W 2 --held-out 8
+
+Only the mirror half y0 >= 0 is solved ((y0, θ) -> (−y0, −θ) fills the rest).
+Finished points go to a JSON-lines store (default runs/channel_map/points_W<W>.jsonl)
+as they arrive: rerun the same command after an interrupt and only the
+missing points are solved.  ``--held-out N`` solves N cell centres after the
+grid and records the interpolation error in the provenance.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from flagenv.fidelity.channel_map import DEFAULT_FIXED, DEFAULT_GRID, DEFAULT_MAP, build_channel_map  # noqa: E402
+
+
+def parse_axis(spec: str):
+    a, b, n = spec.split(":")
+    return (float(a), float(b), int(n))
+
+
+def _fmt(g):
+    return f"{g[0]:g}:{g[1]:g}:{g[2]}"
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--H", default=_fmt(DEFAULT_GRID["H"]), help="H* [λ] as start:stop:count")
+    ap.add_argument("--y0", default=_fmt(DEFAULT_GRID["y0_over_W"]), help="y0/W as start:stop:count (symmetric)")
+    ap.add_argument("--theta", default=_fmt(DEFAULT_GRID["theta"]), help="θ [rad] as start:stop:count (symmetric)")
+    ap.add_argument("--W", type=float, default=DEFAULT_FIXED["W"], help="channel width [λ] (default 2)")
+    ap.add_argument("--n", type=int, default=DEFAULT_FIXED["n_per_wavelength"], help="flagellum elements per λ")
+    ap.add_argument("--phases", type=int, default=DEFAULT_FIXED["phases"], help="phases per beat (even)")
+    ap.add_argument("--held-out", type=int, default=8, help="cell centres solved to measure the error (0: none)")
+    ap.add_argument("--dask", default=None, metavar="ADDRESS", help="Dask scheduler (default: a LocalCluster)")
+    ap.add_argument("--store", default=None, help="JSON-lines point store (resume file)")
+    ap.add_argument("--out", default=None, help="output JSON (default: the shipped map for W = 2, else runs/)")
+    args = ap.parse_args(argv)
+    if args.phases % 2:
+        ap.error("--phases must be even (the mirror fill shifts by half a beat)")
+    grid = {"H": parse_axis(args.H), "y0_over_W": parse_axis(args.y0), "theta": parse_axis(args.theta)}
+    fixed = {**DEFAULT_FIXED, "W": args.W, "n_per_wavelength": args.n, "phases": args.phases}
+    tag = f"W{args.W:g}"
+    store = Path(args.store or ROOT / "runs" / "channel_map" / f"points_{tag}.jsonl")
+    out = Path(args.out) if args.out else (DEFAULT_MAP if args.W == 2.0 else ROOT / "runs" / "channel_map" /
+                                           f"channel_map_{tag}.json")
+    t0 = time.perf_counter()
+    table, stats = build_channel_map(grid=grid, fixed=fixed, store=store, client=args.dask, held_out=args.held_out,
+                                     build_command="python scripts/build_channel_map.py " + " ".join(argv))
+    print(f"points: {stats['reused']} from {store}, {stats['computed']} solved ({stats['half_points']} in the half)")
+    if "validation" in table.provenance:
+        v = {k: x for k, x in table.provenance["validation"].items() if k != "per_point"}
+        print(json.dumps(v, indent=1))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    table.save(out)
+    print(f"wrote {out} ({out.stat().st_size / 1024:.1f} KiB, {table.provenance['table_points']} nodes, "
+          f"{time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
