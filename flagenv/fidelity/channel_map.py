@@ -396,6 +396,8 @@ def build_channel_map(*, grid: dict | None = None, fixed: dict | None = None, st
         "build_command": build_command,
         "built_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "build_wall_s": round(stats["wall_s"], 1),
+        "build_points": {"solved_this_run": stats["computed"], "reused_from_store": stats["reused"],
+                         "note": "build_wall_s is this run's; solver_wall_s_total sums every point's solve"},
         "solver_wall_s_total": round(float(np.sum(walls)), 1),
         "median_point_wall_s": float(np.median(walls)),
         "methods": sorted({str(r.get("method")) for r in results.values()}),
