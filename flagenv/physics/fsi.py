@@ -21,11 +21,20 @@ Rigidity.  From the flexibility number (paper, "Dimensional analysis")
 
 with k = 2π/λ, ω = 2π/T and μ = 1.  The axial rigidity needs a thickness:
 EA = E h = 12 EI / h² with h = ``thickness_ratio`` · H.  Default h/H = 0.1:
-EA H²/EI = 12/0.1² = 1200, axial strains stay below ~1e-3 (the hairs are
-practically inextensible), and Newton converges in ~4 iterations; thinner
+EA H²/EI = 12/0.1² = 1200, and Newton converges in ~4 iterations; thinner
 hairs (0.02, EA H²/EI = 3·10⁴) give the same U to ~1e-3 but stiffer,
 slower Newton solves (the axial stiffness makes the Newton model of a large
-rotation poor).
+rotation poor).  At fixed h/H a floppier hair is a softer material, E ∝ 1/Fm,
+so EA falls with Fm too, and the hairs stretch: measured at Fm = 100
+(default mesh) the largest axial strain ε = P/EA was 10 % (at Fm = 10,
+1.5 %).  Mastigonemes are meant to be inextensible, so EA has a floor,
+
+    EA = max(12 EI / h², axial_floor · μ ω A H)        [μλ/T],
+
+with axial_floor = 5000 by default: it acts from Fm ≈ 1.5 up (at H* = 1/8,
+A* = 0.1) and keeps ε near 2e-3 at Fm = 100 (tensions reach ~0.8 μλ/T, ten
+times μ ω A H, where the folded hairs touch), with ~4 Newton iterations per
+step; Fm ≤ 1.5 is unchanged (``axial_strain_max`` in the cycle result reports the largest strain).
 
 Time step (monolithic backward Euler, paper Eqs. (A11)–(A14)).  From t_n to
 t_{n+1} = t_n + Δt the unknowns are the hair dofs d = (x_i, y_i, θ_i) of every
@@ -210,6 +219,7 @@ class FSICycleResult(CycleResult):
     tip_deflection_max: float = 0.0
     tip_deflection_mean: float = 0.0
     snapshots: np.ndarray | None = None
+    axial_strain_max: float = 0.0
     state: FSIState | None = None
     state_residual: float = float("nan")
     leading_eigenvalue: float = float("nan")
@@ -344,6 +354,8 @@ class FlexibleFSI:
             use ``RigidBEM`` for exactly rigid hairs).
         steps_per_cycle: backward-Euler steps per beat, Δt = T/steps_per_cycle.
         thickness_ratio: h/H, sets the axial rigidity EA = 12 EI/h².
+        axial_floor: EA ≥ axial_floor · μ ω A H (inextensible hairs at
+            large Fm; module docstring, "Rigidity").
         newton_tol, newton_max_iter: Newton tolerance and cap (per step).
         max_substep_depth: halvings of a step whose Newton solve fails.
         cycle_method: "periodic" (default: the fixed point of the beat map,
@@ -381,6 +393,7 @@ class FlexibleFSI:
         steps_per_cycle: int = 64,
         *,
         thickness_ratio: float = 0.1,
+        axial_floor: float = 5000.0,
         newton_tol: float = 1e-9,
         newton_max_iter: int = 25,
         cycle_rtol: float = 1e-3,
@@ -412,6 +425,7 @@ class FlexibleFSI:
         self.Fm = _check_number("Fm", Fm, FM_MIN, FM_MAX)
         self.steps_per_cycle = _check_int("steps_per_cycle", steps_per_cycle, 2, 100000)
         self.thickness_ratio = _check_number("thickness_ratio", thickness_ratio, 1e-4, 0.5)
+        self.axial_floor = _check_number("axial_floor", axial_floor, 0.0, 1e9)
         self.newton_tol = _check_number("newton_tol", newton_tol, 1e-14, 1e-2)
         self.newton_max_iter = _check_int("newton_max_iter", newton_max_iter, 1, 1000)
         self.cycle_rtol = _check_number("cycle_rtol", cycle_rtol, 0.0, 1.0)
@@ -435,7 +449,7 @@ class FlexibleFSI:
         self._options = dict(
             cycle_method=self.cycle_method, state_tol=self.state_tol, anderson_depth=self.anderson_depth,
             contact=bool(contact), contact_delta=contact_delta, contact_stiffness=contact_stiffness,
-            thickness_ratio=self.thickness_ratio, newton_tol=self.newton_tol, newton_max_iter=self.newton_max_iter,
+            thickness_ratio=self.thickness_ratio, axial_floor=self.axial_floor, newton_tol=self.newton_tol, newton_max_iter=self.newton_max_iter,
             cycle_rtol=self.cycle_rtol, cycle_atol=self.cycle_atol, min_cycles=self.min_cycles,
             max_cycles=self.max_cycles, fluid_geometry=self.fluid_geometry, implicit_max_iter=self.implicit_max_iter,
             strict=self.strict, isolate_hair=isolate_hair, extrapolate=self.extrapolate,
@@ -544,7 +558,8 @@ class FlexibleFSI:
         self.Fm = float(Fm)
         self.EI = bending_rigidity(self.params, self.Fm)  # [μλ³/T]
         h = self.thickness_ratio * self.params.H
-        self.EA = 12.0 * self.EI / h**2  # [μλ/T]
+        # [μλ/T], with the inextensibility floor (module docstring, "Rigidity")
+        self.EA = max(12.0 * self.EI / h**2, self.axial_floor * OMEGA * self.params.A * self.params.H)
         self._res_floor = 16.0 * _EPS * (self.EA + self.EI / self.l0.min() ** 2)  # [μλ/T]
 
     def set_Fm(self, Fm: float):
@@ -1064,9 +1079,11 @@ class FlexibleFSI:
         its = np.zeros(S, dtype=int)
         snaps = np.zeros((S,) + self.pos.shape) if keep_snapshots else None
         defl = 0.0
+        strain = 0.0
         dsum = np.zeros((self.tips.size, 2))
         for k in range(S):
             r = self.step(t_end if k == S - 1 else None)
+            strain = max(strain, self.axial_strain())
             rec[:, k] = (r.U, r.V, r.Omega, r.power)
             its[k] = r.newton_iterations
             if keep_snapshots:
@@ -1076,7 +1093,22 @@ class FlexibleFSI:
             defl = max(defl, float(np.hypot(*dtip.T).max()))
         return BeatRecord(U_t=rec[0], V_t=rec[1], Omega_t=rec[2], power_t=rec[3], newton_iterations=its,
                           tip_deflection_max=defl, tip_deflection_mean=float(np.hypot(*(dsum / S).T).max()),
-                          snapshots=snaps)
+                          snapshots=snaps, axial_strain_max=strain)
+
+    def axial_strain(self, pos=None, theta=None, t=None) -> float:
+        """Largest axial (Lagrange) strain |ε| = |P|/EA of any hair element,
+        paper Eq. (A2) with the corotational element (``beam.py``), at the
+        current state or at given node positions, angles and time."""
+        pos = self.pos if pos is None else pos
+        theta = self.theta if theta is None else theta
+        t = self.t if t is None else t
+        nf = self.topo.n_flag
+        a, b = self.he_a, self.he_b
+        clamp = self._clamp_angles(t)
+        th_a = np.where(self.he_first, clamp[self.he_hair, self.he_side], theta[np.maximum(a - nf, 0)])
+        z = np.zeros(a.size)
+        _, _, P, _, _ = element_state(pos[a], pos[b], th_a, theta[b - nf], self.l0, z, z, z, self.EA, self.EI)
+        return float(np.abs(P).max() / self.EA)
 
     def cycle(self, progress: bool = False, keep_snapshots: bool = False, *, method: str | None = None,
               state: FSIState | None = None) -> FSICycleResult:
@@ -1117,7 +1149,7 @@ class FlexibleFSI:
         try:
             if method == "periodic":
                 sol = anderson_fixed_point(phi, x0, tol=self.state_tol, max_beats=self.max_cycles,
-                                           depth=self.anderson_depth)
+                                           depth=self.anderson_depth, feasible=phi.feasible)
                 converged = sol.converged
             else:
                 sol = self._march_U_rule(phi, x0)
@@ -1138,7 +1170,9 @@ class FlexibleFSI:
             "state_tol": self.state_tol, "leading_eigenvalue": rho,
             "leading_eigenvalue_arg": float(np.angle(lam)) if np.isfinite(rho) else float("nan"),
             "settling_beats": float(sol.settling_beats) if np.isfinite(rho) else float("nan"),
-            "cycle_method": method, "restarts": int(sol.restarts),
+            "cycle_method": method, "restarts": int(sol.restarts), "pulled_back": int(sol.pulled_back),
+            "axial_strain_max": float(rec.axial_strain_max),
+            **({"min_gap": float(self.min_gap)} if math.isfinite(self.min_gap) else {}),
         }
         res = FSICycleResult(
             params=p,
@@ -1166,6 +1200,7 @@ class FlexibleFSI:
             tip_deflection_max=rec.tip_deflection_max,
             tip_deflection_mean=rec.tip_deflection_mean,
             snapshots=rec.snapshots,
+            axial_strain_max=rec.axial_strain_max,
             state=state_from_vector(self, sol.x, 0.0),
             state_residual=float(sol.residual),
             leading_eigenvalue=rho,

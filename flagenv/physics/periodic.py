@@ -38,7 +38,11 @@ whose residual grows past ``restart_growth`` times the best one so far, or
 whose beat fails (``SolverError``, ``NearContactError``), is discarded, the
 history is cleared and the iteration continues with the plain step Φ(x) from
 the current iterate (from the best one if the current residual exceeds twice
-the best): a physical state, one beat marched.  Each beat costs
+the best): a physical state, one beat marched.  Before a beat is spent on
+an extrapolated state, ``BeatMap.feasible`` checks (at no cost in beats)
+that it is a body: no element's axial strain above 2 %, no crossing, no
+contact gap below 0.1 δ; if not, the extrapolation is halved towards Φ(x)
+(down to the plain step).  Each beat costs
 one FSI beat; ``beats`` counts them all.
 
 The leading eigenvalue
@@ -66,6 +70,8 @@ DEFAULT_TOL = 1e-7  # [H, rad] state residual of a converged periodic gait
 DEFAULT_DEPTH = 8  # Anderson depth m
 COND_MAX = 1e10  # largest condition number of the Anderson least-squares matrix kept
 RESTART_GROWTH = 10.0  # a residual this many times the best so far restarts the mixing
+MAX_STRAIN = 0.02  # an extrapolated state may strain a hair element axially by at most this (ε of Eq. (A2))
+MIN_GAP_FRACTION = 0.1  # ... and bring no contact pair closer than this fraction of δ
 
 
 def state_vector(fsi, state: FSIState | None = None) -> np.ndarray:
@@ -117,6 +123,7 @@ class BeatRecord:
     tip_deflection_max: float
     tip_deflection_mean: float
     snapshots: np.ndarray | None = None
+    axial_strain_max: float = 0.0  # largest axial strain |ε| of a hair element over the beat
 
     @property
     def U(self) -> float:
@@ -133,6 +140,25 @@ class BeatMap:
         self.progress = progress
         self.beats = 0
         self.records: list[BeatRecord] = []
+
+    def feasible(self, x: np.ndarray) -> bool:
+        """Whether x is an admissible hair state at t = 0 (no beat is run):
+        finite, no element's axial strain above MAX_STRAIN, no
+        two elements crossing, and every contact gap above MIN_GAP_FRACTION
+        of the barrier range (``contact.py``)."""
+        fsi = self.fsi
+        if not np.all(np.isfinite(x)):
+            return False
+        st = state_from_vector(fsi, x, 0.0)
+        pos = st.pos
+        if fsi.axial_strain(pos, st.theta, 0.0) > MAX_STRAIN:
+            return False
+        if fsi.find_crossing(pos) is not None:
+            return False
+        if fsi.contact is not None and fsi.contact.n_pairs:
+            if fsi.contact.distances(pos).min() < MIN_GAP_FRACTION * fsi.contact.delta:
+                return False
+        return True
 
     def __call__(self, x: np.ndarray):
         fsi = self.fsi
@@ -165,6 +191,7 @@ class FixedPointResult:
     eigenvalue_source: str = ""
     restarts: int = 0
     U_beats: list = field(default_factory=list)
+    pulled_back: int = 0
 
     @property
     def spectral_radius(self) -> float:
@@ -218,9 +245,10 @@ def march_fixed_point(phi, x0, tol=DEFAULT_TOL, max_beats=200) -> FixedPointResu
 
 
 def anderson_fixed_point(phi, x0, tol=DEFAULT_TOL, max_beats=200, depth=DEFAULT_DEPTH, cond_max=COND_MAX,
-                         restart_growth=RESTART_GROWTH, eig_pairs=None) -> FixedPointResult:
+                         restart_growth=RESTART_GROWTH, eig_pairs=None, feasible=None) -> FixedPointResult:
     """Anderson-accelerated fixed point of Φ (module docstring).  ``phi(x)``
-    returns (Φ(x), BeatRecord)."""
+    returns (Φ(x), BeatRecord); ``feasible(x)`` (optional, costs no beat)
+    says whether an extrapolated x is an admissible hair state."""
     eig_pairs = eig_pairs or 2 * depth
     x = np.asarray(x0, dtype=float)
     fx, rec = phi(x)
@@ -231,6 +259,7 @@ def anderson_fixed_point(phi, x0, tol=DEFAULT_TOL, max_beats=200, depth=DEFAULT_
     dX, dG = collections.deque(maxlen=depth), collections.deque(maxlen=depth)
     eX, eF = collections.deque(maxlen=eig_pairs), collections.deque(maxlen=eig_pairs)
     restarts = 0
+    pulled_back = 0
     while res[-1] >= tol and len(res) < max_beats:
         # the next iterate from the current (x, g) and the history
         if dG:
@@ -244,7 +273,19 @@ def anderson_fixed_point(phi, x0, tol=DEFAULT_TOL, max_beats=200, depth=DEFAULT_
                 A, B = A[:, 1:], B[:, 1:]  # drop the oldest difference
             if np.abs(np.diag(R)).min() > 0:
                 gamma = np.linalg.solve(R, Q.T @ g)
-                x_new = fx - B @ gamma
+                step = B @ gamma
+                x_new = fx - step
+                # an extrapolated hair state that is not a body (hairs in
+                # contact or crossed, stretched elements) is pulled back
+                # towards the plain step Φ(x) before any beat is spent on it
+                theta = 1.0
+                while feasible is not None and not feasible(x_new):
+                    theta *= 0.5
+                    if theta < 0.1:
+                        x_new = fx
+                        pulled_back += 1
+                        break
+                    x_new = fx - theta * step
             else:
                 x_new = fx
         else:
@@ -290,4 +331,4 @@ def anderson_fixed_point(phi, x0, tol=DEFAULT_TOL, max_beats=200, depth=DEFAULT_
     return FixedPointResult(x=x, fx=fx, residual=res[-1], residuals=res, beats=len(res), converged=res[-1] < tol,
                             record=rec, method="anderson", leading_eigenvalue=lam,
                             eigenvalue_source=f"Rayleigh-Ritz on the last {len(eX)} Anderson secant pairs",
-                            restarts=restarts, U_beats=Us)
+                            restarts=restarts, U_beats=Us, pulled_back=pulled_back)
