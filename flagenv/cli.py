@@ -392,7 +392,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_sweep)
     b = sub.add_parser("bench", help="measure the speed/accuracy trade of every fidelity rung over a scene suite")
     b.add_argument("--out", default="runs/bench", help="output folder: bench.json, bench.md, pareto.png")
-    b.add_argument("--quick", action="store_true", help="4 scenes instead of 12")
+    b.add_argument("--quick", action="store_true", help="the 5 quick scenes (bench.QUICK_SCENES) instead of all 17")
     b.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
     b.add_argument("--dask", default=None, metavar="ADDRESS", help="run on a Dask cluster at this scheduler address")
     b.add_argument("--quiet", action="store_true")
