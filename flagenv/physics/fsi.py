@@ -31,10 +31,12 @@ so EA falls with Fm too, and the hairs stretch: measured at Fm = 100
 
     EA = max(12 EI / h², axial_floor · μ ω A H)        [μλ/T],
 
-with axial_floor = 5000 by default: it acts from Fm ≈ 1.5 up (at H* = 1/8,
-A* = 0.1) and keeps ε near 2e-3 at Fm = 100 (tensions reach ~0.8 μλ/T, ten
-times μ ω A H, where the folded hairs touch), with ~4 Newton iterations per
-step; Fm ≤ 1.5 is unchanged (``axial_strain_max`` in the cycle result reports the largest strain).
+with axial_floor = 1000 by default: it acts from Fm ≈ 7.5 up (at H* = 1/8,
+A* = 0.1) and keeps ε near 1 % from Fm = 10 to 1e3 (tensions reach
+~0.8 μλ/T where the folded hairs touch, ten times μ ω A H).  A stiffer
+floor (5000: ε ≈ 2e-3 at Fm = 100) made Newton fail in the first beat at
+Fm = 1e3, where EA/EI then exceeds 10⁷ (the Newton model of a large
+rotation is poor, see below); Fm ≤ 7.5 is unchanged (``axial_strain_max`` in the cycle result reports the largest strain).
 
 Time step (monolithic backward Euler, paper Eqs. (A11)–(A14)).  From t_n to
 t_{n+1} = t_n + Δt the unknowns are the hair dofs d = (x_i, y_i, θ_i) of every
@@ -393,7 +395,7 @@ class FlexibleFSI:
         steps_per_cycle: int = 64,
         *,
         thickness_ratio: float = 0.1,
-        axial_floor: float = 5000.0,
+        axial_floor: float = 1000.0,
         newton_tol: float = 1e-9,
         newton_max_iter: int = 25,
         cycle_rtol: float = 1e-3,
