@@ -66,16 +66,17 @@ def stability_table(max_cycles=3):
     cases = stability_cases()
     print(f"| case | outcome | U [λ/T] | cycles | Newton max | substeps | wall [s] |")
     print("|---|---|---|---|---|---|---|")
-    for label, p, Fm, S in cases:
+    for label, p, Fm, S, beats, in_box in cases:
         t0 = time.perf_counter()
         try:
-            f = FlexibleFSI(p, Fm, steps_per_cycle=S, max_cycles=max_cycles, strict=False)
-            r = f.cycle()
-            out = "finite" + ("" if r.converged else f" (not settled in {max_cycles} cycles)")
+            f = FlexibleFSI(p, Fm, steps_per_cycle=S, min_cycles=1, max_cycles=beats, strict=False)
+            r = f.cycle(method="march")
+            out = "finite" + ("" if r.converged else f" (not settled in {beats} beats)")
+            out += f", min gap {f.min_gap / f.contact.delta:.2f} δ, strain {r.axial_strain_max:.1e}"
             row = (out, f"{r.U:.5g}", f"{r.cycles}", f"{r.newton_iterations_max}", f"{r.counters['nsubsteps']}")
         except (NearContactError, SolverError) as exc:
             row = (f"{type(exc).__name__}: {str(exc)[:110]}", "-", "-", "-", "-")
-        print(f"| {label} | " + " | ".join(row) + f" | {time.perf_counter() - t0:.1f} |", flush=True)
+        print(f"| {label}{'' if in_box else ' (outside the box)'} | " + " | ".join(row) + f" | {time.perf_counter() - t0:.1f} |", flush=True)
 
 
 def main(argv=None):

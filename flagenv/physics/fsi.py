@@ -170,6 +170,7 @@ CYCLE_METHODS = ("periodic", "march")
 
 
 CONTACT_EXTRA_DEPTH = 4  # further step halvings allowed when only the predictor meets contact
+PREDICTOR_MIN_GAP = 0.05  # [δ] a predicted fluid geometry may not bring a contact pair closer
 
 
 class _PredictorContact(ConvergenceError):
@@ -675,6 +676,15 @@ class FlexibleFSI:
         angle relative to the root tangent (n_hairs, 2, nh) [rad])."""
         return root_relative(self.params, self.topo, pos, theta, t)
 
+    def _admissible_prediction(self, pos_pred) -> bool:
+        """A predicted configuration is used only if the straight path to it
+        from the current one meets no contact and it keeps every contact gap
+        above PREDICTOR_MIN_GAP δ (the fluid geometry is built there)."""
+        c = self.contact
+        if c.first_contact(self.pos, pos_pred - self.pos) <= 1.0:
+            return False
+        return not c.n_pairs or c.distances(pos_pred).min() >= PREDICTOR_MIN_GAP * c.delta
+
     def _predict(self, t_new, extrapolate=True):
         """Predicted configuration at t_new: the flagellum exactly (it is
         prescribed); each hair's shape in its root's frame extrapolated
@@ -699,10 +709,15 @@ class FlexibleFSI:
         return pos_new, theta_new
 
     def _fluid(self, pos_geo, context):
-        """G, M, R at the fluid geometry; G's LU."""
+        """G, M, R at the fluid geometry; G's LU.  With contact on, a fluid
+        geometry the quadrature refuses is a poor prediction: the step is
+        halved (``_PredictorContact``) before the error is passed on."""
         try:
             G = self.bem.single_layer(pos_geo)
         except NearContactError as exc:
+            if self.contact is not None:
+                raise _PredictorContact(f"FSI step to t={context:.6g} T: {exc}", t=context, Fm=self.Fm,
+                                        params=self.params) from exc
             raise NearContactError(f"FSI step to t={context:.6g} T: {exc}") from exc
         self.nassemble += 1
         R = self._modes(pos_geo)
@@ -829,9 +844,9 @@ class FlexibleFSI:
     def _step_adaptive(self, t_new, depth):
         try:
             return self._advance(t_new)
-        except _PredictorContact:
+        except _PredictorContact as exc:
             if depth >= self.max_substep_depth + CONTACT_EXTRA_DEPTH:
-                raise
+                raise NearContactError(f"{exc} (after {depth} step halvings)") from exc
         except ConvergenceError:
             if depth >= self.max_substep_depth:
                 raise
@@ -845,12 +860,13 @@ class FlexibleFSI:
     def _advance(self, t_new) -> StepResult:
         dt = t_new - self.t
         pos_pred, theta_pred = self._predict(t_new)
-        if self.contact is not None and self.contact.first_contact(self.pos, pos_pred - self.pos) <= 1.0:
-            # the predicted shape cannot be reached without contact: carry the
-            # last shape rigidly on the root frames instead, or halve the step
+        if self.contact is not None and not self._admissible_prediction(pos_pred):
+            # the predicted shape cannot be reached without contact, or comes
+            # closer than PREDICTOR_MIN_GAP δ: carry the last shape rigidly on
+            # the root frames instead, or halve the step
             self.ncontact_refused += 1
             pos_pred, theta_pred = self._predict(t_new, extrapolate=False)
-            if self.contact.first_contact(self.pos, pos_pred - self.pos) <= 1.0:
+            if not self._admissible_prediction(pos_pred):
                 raise _PredictorContact(
                     f"FSI step to t={t_new:.6g} T: the predicted configuration passes through contact",
                     t=t_new, Fm=self.Fm, params=self.params)

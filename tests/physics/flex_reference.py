@@ -64,19 +64,34 @@ def observed_orders(hs, errs):
 
 
 def stability_cases():
-    """The extreme cases of issue 3 on the coarse test mesh (32 elements per
-    wavelength, 3 per hair): (label, params, Fm, steps_per_cycle).  Shared by
+    """The extreme cases of issues 3 and 10 on the coarse test mesh (32
+    elements per wavelength, 3 per hair or as many as the hair spacing
+    needs): (label, params, Fm, steps_per_cycle, beats, in_box), in_box
+    meaning inside issue 10's box (Fm 1e-4..1e3, H* <= 0.25, Nm <= 16,
+    A* <= 0.2), where no contact failure is allowed.  Shared by
     tests/physics/test_fsi.py and scripts/bench_fsi.py --stability."""
     from flagenv.physics import SwimmerParams
 
     coarse = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8, n_per_wavelength=32, n_per_hair=3)
     return [
-        ("Fm=1e-4", coarse, 1e-4, 32),
-        ("Fm=1e3", coarse, 1e3, 32),
-        ("S=8", coarse, 1.0, 8),
-        ("S=400", coarse, 1.0, 400),
+        ("Fm=1e-4", coarse, 1e-4, 32, 3, True),
+        ("Fm=1e3", coarse, 1e3, 32, 3, True),
+        ("S=8", coarse, 1.0, 8, 3, True),
+        ("S=400", coarse, 1.0, 400, 3, True),
+        ("Fm=10 H*=0.25", coarse.replace(H=0.25, n_per_hair=4), 10.0, 32, 3, True),
+        ("Fm=1e3 H*=0.25 Nm=16", coarse.replace(H=0.25, Nm=16, n_per_hair=7), 1e3, 32, 1, True),
+        ("Fm=1e-4 H*=0.25 Nm=16", coarse.replace(H=0.25, Nm=16, n_per_hair=7), 1e-4, 32, 1, True),
         # (hair elements may not be longer than the hair spacing: params rule)
-        ("H*=0.3", coarse.replace(H=0.3, n_per_hair=4), 1.0, 32),
-        ("Nm=32", coarse.replace(Nm=32, n_per_hair=8), 1.0, 32),
-        ("A*=0.2", coarse.replace(A=0.2), 1.0, 32),
+        ("H*=0.3", coarse.replace(H=0.3, n_per_hair=4), 1.0, 32, 3, False),
+        ("Nm=32", coarse.replace(Nm=32, n_per_hair=8), 1.0, 32, 1, False),
+        ("A*=0.2", coarse.replace(A=0.2), 1.0, 32, 3, True),
+        ("Fm=1e3 A*=0.2 Nm=16", coarse.replace(A=0.2, Nm=16, n_per_hair=3), 1e3, 32, 1, True),
+        ("Fm=1e-4 A*=0.2 H*=0.25 Nm=16", coarse.replace(A=0.2, H=0.25, Nm=16, n_per_hair=7), 1e-4, 32, 1, True),
     ]
+
+
+# Box corners that still fail (issue 10, open): straight hairs perpendicular to
+# the flagellum cross each other at every phase when H exceeds the crest's
+# radius of curvature 1/(A k²) (0.127 λ at A* = 0.2), so a start from straight
+# hairs is not a body there.
+KNOWN_BOX_FAILURES = {"Fm=1e-4 A*=0.2 H*=0.25 Nm=16": "straight hairs cross at every phase (H > 1/(A k²))"}

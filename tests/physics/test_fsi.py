@@ -104,7 +104,9 @@ def test_failed_newton_is_retried_with_substeps():
 
 
 def test_cycle_nonconvergence_raises_or_is_flagged():
-    kw = dict(steps_per_cycle=16, min_cycles=2, max_cycles=2, cycle_rtol=0.0, cycle_atol=1e-14)
+    """The march's U rule (cycle_method="march"); the periodic solve's own
+    failure is tested in test_fsi_periodic.py."""
+    kw = dict(steps_per_cycle=16, min_cycles=2, max_cycles=2, cycle_rtol=0.0, cycle_atol=1e-14, cycle_method="march")
     with pytest.raises(ConvergenceError) as exc:
         FlexibleFSI(COARSE, 1.0, **kw).cycle()
     res = exc.value.state["result"]
@@ -199,22 +201,20 @@ def test_floppy_hairs_do_not_reverse(Fm):
 
 
 @pytest.mark.slow
-def test_very_floppy_hairs_do_not_reverse_or_report_contact():
-    """Fm = 10: the hairs fold towards the flagellum and keep creeping for
-    tens of cycles (measured at the default resolution: U per cycle −0.038,
-    −0.018, −0.014, −0.018, … −0.040 after 10, still changing by 2e-4 λ/T per
-    cycle after 30), so the cycle-to-cycle rule is not met in a test's time.
-    Every cycle must be finite and not reversed, or the run stops with
-    NearContactError once a folded hair comes closer to an element than the
-    quadrature can integrate (known limitation: no contact/lubrication model
-    below that gap, seen on the coarse mesh at 32 steps per cycle)."""
-    try:
-        res = FlexibleFSI(REF, 10.0, max_cycles=10, strict=False).cycle()
-    except NearContactError as exc:
-        assert "FSI step to t=" in str(exc)
-        return
+def test_very_floppy_hairs_fold_into_contact_without_crossing():
+    """Fm = 10: the hairs fold towards the flagellum and touch it (issue 10:
+    this stopped with NearContactError before the contact barrier).  Ten
+    beats marched from straight hairs at the default resolution: every beat
+    finite and not reversed, the hairs folded, in contact (gap below δ) and
+    never crossed, the axial strain small (the EA floor)."""
+    f = FlexibleFSI(REF, 10.0, max_cycles=10, strict=False, cycle_method="march", cycle_atol=1e-12, cycle_rtol=0.0)
+    res = f.cycle()
+    assert res.cycles == 10
     assert np.all(np.isfinite(res.U_cycles)) and np.all(res.U_cycles < 0), res.U_cycles
     assert res.tip_deflection_mean > 0.5 * REF.H  # folded
+    assert f.find_crossing(f.pos) is None and 0 < f.min_gap
+    assert res.axial_strain_max < 0.03
+    assert np.all(res.power_t > 0)
 
 
 @pytest.mark.slow
@@ -268,19 +268,25 @@ def stability_outcome(p, Fm, S, max_cycles=3):
     from flagenv.physics.errors import SolverError
 
     try:
-        res = FlexibleFSI(p, Fm, steps_per_cycle=S, max_cycles=max_cycles, strict=False).cycle()
+        res = FlexibleFSI(p, Fm, steps_per_cycle=S, min_cycles=1, max_cycles=max_cycles, strict=False).cycle(method="march")
     except (NearContactError, SolverError) as exc:  # ConvergenceError is a SolverError
         return "error", exc
     return "ok", res
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("label,p,Fm,S", STABILITY_CASES, ids=[c[0] for c in STABILITY_CASES])
-def test_stability_extremes_finite_or_clear_error(label, p, Fm, S):
-    kind, out = stability_outcome(p, Fm, S)
+@pytest.mark.parametrize("label,p,Fm,S,max_cycles,in_box", STABILITY_CASES, ids=[c[0] for c in STABILITY_CASES])
+def test_stability_extremes_finite_or_clear_error(label, p, Fm, S, max_cycles, in_box):
+    if label in ref.KNOWN_BOX_FAILURES:
+        pytest.xfail(ref.KNOWN_BOX_FAILURES[label])
+    kind, out = stability_outcome(p, Fm, S, max_cycles=max_cycles)
+    if in_box:
+        # inside the issue-10 box hairs never cross and never stop on contact
+        assert not isinstance(out, NearContactError), (label, str(out))
     if kind == "ok":
-        for name in ("U", "V", "Omega", "power", "cycle_change"):
+        for name in ("U", "V", "Omega", "power") + (("cycle_change",) if out.cycles > 1 else ()):
             assert np.isfinite(getattr(out, name)), (label, name)
+        assert out.counters.get("min_gap", 1.0) > 0
         assert np.all(np.isfinite(out.U_t)) and np.all(np.isfinite(out.power_t))
         assert out.power > 0
     else:
