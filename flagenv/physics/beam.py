@@ -221,7 +221,8 @@ class BeamChain:
         return F, Kg
 
 
-def cantilever_static(L, EI, EA, n_el, tip_force=(0.0, 0.0), line_load=(0.0, 0.0), load_steps=10, tol=1e-11, max_iter=30):
+def cantilever_static(L, EI, EA, n_el, tip_force=(0.0, 0.0), line_load=(0.0, 0.0), load_steps=10, tol=1e-11, max_iter=30,
+                      nodes=None):
     """Static large-deflection solve of a cantilever clamped at the origin
     along +x, under a dead tip force [μλ/T] and/or a dead uniform line load
     [μλ/T per λ] (both fixed in direction), by Newton iterations with load
@@ -232,18 +233,23 @@ def cantilever_static(L, EI, EA, n_el, tip_force=(0.0, 0.0), line_load=(0.0, 0.0
     M = ∫N Nᵀ ds on the translational dofs only (the matrix A of Eq. (A13)
     drops the rotations), i.e. no consistent nodal moments.
 
+    ``nodes`` (n_el+1,) [λ]: the node distances from the root (default
+    uniform; ``geometry.hair_node_distances`` gives the FSI's tip-graded
+    hair mesh).
+
     Returns (xy (n_el+1, 2), theta (n_el+1,), newton_iterations_total).
     Raises RuntimeError if a load step does not converge.
     """
-    chain = BeamChain(np.full(n_el, L / n_el), EA, EI)
-    xs = np.linspace(0.0, L, n_el + 1)
+    xs = np.linspace(0.0, L, n_el + 1) if nodes is None else np.asarray(nodes, dtype=float)
+    if xs.shape != (n_el + 1,) or xs[0] != 0.0 or np.any(np.diff(xs) <= 0) or abs(xs[-1] - L) > 1e-12 * L:
+        raise ValueError("nodes must increase from 0 to L with n_el + 1 entries")
+    l0 = np.diff(xs)
+    chain = BeamChain(l0, EA, EI)
     xy = np.stack([xs[1:], np.zeros(n_el)], axis=1)
     th = np.zeros(n_el)
-    le = L / n_el
-    # M t for uniform t: each interior node gets le·t, the tip le/2·t (based on
-    # the reference length; dead load per unit reference length)
-    w = np.full(n_el, le)
-    w[-1] = 0.5 * le
+    # M t for uniform t: node i gets half of each adjacent element's length
+    # (based on the reference length; dead load per unit reference length)
+    w = 0.5 * (l0 + np.append(l0[1:], 0.0))
     Fext_full = np.zeros(3 * n_el)
     Fext_full[0::3] = w * line_load[0]
     Fext_full[1::3] = w * line_load[1]

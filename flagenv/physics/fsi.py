@@ -411,7 +411,7 @@ class FlexibleFSI:
         max_substep_depth: int = 3,
         cycle_method: str = "periodic",
         state_tol: float = 1e-7,
-        anderson_depth: int = 8,
+        anderson_depth: int = 4,
         contact: bool = True,
         contact_delta: float | None = None,
         contact_stiffness: float = STIFFNESS,
@@ -899,11 +899,20 @@ class FlexibleFSI:
                 f"(Fm={self.Fm}, {self.params}); the deformed mastigonemes passed through each other "
                 "or the flagellum within one step: reduce the time step or Fm"
             )
-        lu_trac, xi = trac, xi
-        # power and lab-frame velocity
+        # Dissipated power P = ∫ f·u ds = tᵀ (M ⊗ I) u_lab.  Consistent by
+        # construction: the tractions solve G t = u_lab on the fluid geometry
+        # of the step (G, M, R all at pos_geo), with u_lab the step's own
+        # velocities (X_{n+1} − X_n)/Δt + R ξ, so P = u_labᵀ G⁻ᵀ M u_lab is the
+        # discrete dissipation of that geometry, which Stokes flow makes > 0.
         u = ((pos - self.pos) / dt).ravel()
-        u_lab = u + R @ xi  # R, M: at the fluid geometry of the last solve
-        power = float(lu_trac @ self._mkron(Mb, u_lab))
+        u_lab = u + R @ xi
+        power = float(trac @ self._mkron(Mb, u_lab))
+        if not power > 0.0:
+            raise SolverError(
+                f"non-positive dissipated power {power:.3g} at t={t_new:.6g} T (Fm={self.Fm}, {self.params}): the "
+                "discrete drag lost positivity (hairs closer to an element than the mesh resolves); raise "
+                "n_per_wavelength / n_per_hair or contact_delta",
+                t=t_new, Fm=self.Fm, params=self.params, power=power)
         if self.contact is not None:
             self.min_gap = float(self.contact.distances(pos).min()) if self.contact.n_pairs else float("inf")
         self._prev = self._root_relative(self.pos, self.theta, self.t)

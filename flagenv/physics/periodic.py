@@ -67,7 +67,7 @@ from .fsi_state import FSIState, place_hairs, root_relative
 from .geometry import body_state
 
 DEFAULT_TOL = 1e-7  # [H, rad] state residual of a converged periodic gait
-DEFAULT_DEPTH = 8  # Anderson depth m
+DEFAULT_DEPTH = 4  # Anderson depth m (8 stagnated at a 1e-3 residual at Fm = 10, H* = 1/8; 4 converged in 46 beats)
 COND_MAX = 1e10  # largest condition number of the Anderson least-squares matrix kept
 RESTART_GROWTH = 10.0  # a residual this many times the best so far restarts the mixing
 MAX_STRAIN = 0.02  # an extrapolated state may strain a hair element axially by at most this (ε of Eq. (A2))
@@ -249,7 +249,7 @@ def anderson_fixed_point(phi, x0, tol=DEFAULT_TOL, max_beats=200, depth=DEFAULT_
     """Anderson-accelerated fixed point of Φ (module docstring).  ``phi(x)``
     returns (Φ(x), BeatRecord); ``feasible(x)`` (optional, costs no beat)
     says whether an extrapolated x is an admissible hair state."""
-    eig_pairs = eig_pairs or 2 * depth
+    eig_pairs = eig_pairs or depth
     x = np.asarray(x0, dtype=float)
     fx, rec = phi(x)
     g = fx - x

@@ -98,6 +98,34 @@ def test_small_uniform_load_converges_second_order():
     assert abs(errs[-1]) < 1e-3
 
 
+def test_uniform_load_on_the_tip_graded_hair_mesh():
+    """Issue 10 §7: the FSI's hair mesh is graded towards the tip (s_i = H
+    sin(πi/2n)), so its longest element sits at the root, where the bending
+    moment of a uniform load is largest.  With the FSI's load vector (no
+    nodal moments) the cantilever comes out too compliant; measured: +7.3 %,
+    +4.2 %, +1.9 %, +1.1 % at 3, 4, 6, 8 elements (the issue's review: 7 %,
+    4 %, 1 % at 3, 4, 8), falling at second order; a uniform mesh of the
+    same count is twice as accurate (3.7 %, 2.1 %, 0.9 %, 0.5 %)."""
+    from flagenv.physics.geometry import hair_node_distances
+
+    q = ref.LINEAR_LOAD * EI / L**3
+    ns = [3, 4, 6, 8, 16]
+    errs = []
+    for n in ns:
+        xy, _, _ = cantilever_static(L, EI, EA_STIFF, n, line_load=(0.0, q), load_steps=1, nodes=hair_node_distances(L, n))
+        errs.append(xy[-1, 1] / (q * L**4 / (8 * EI)) - 1)
+    errs = np.array(errs)
+    assert np.all(errs > 0) and np.all(np.diff(errs) < 0), errs  # too compliant, less so when refined
+    assert 0.06 < errs[0] < 0.085 and 0.03 < errs[1] < 0.05 and errs[3] < 0.015, errs
+    orders = ref.observed_orders(1.0 / np.array(ns), errs)
+    assert orders[-1] > 1.8, orders
+    # the uniform mesh with the same count is stiffer-converged (no root element that long)
+    xy, _, _ = cantilever_static(L, EI, EA_STIFF, 4, line_load=(0.0, q), load_steps=1)
+    assert abs(xy[-1, 1] / (q * L**4 / (8 * EI)) - 1) < errs[1]
+    with pytest.raises(ValueError, match="nodes"):
+        cantilever_static(L, EI, EA_STIFF, 4, line_load=(0.0, q), nodes=[0, 0.5, 0.4, 0.9, 1.0])
+
+
 def test_bisshopp_drucker_table_value():
     """The elastica reference itself, against the published table."""
     x, y = ref.elastica_tip(1.0, L, EI)

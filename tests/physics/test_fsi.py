@@ -313,3 +313,24 @@ def test_predictor_geometry_error_is_second_order():
     order_be = math.log2(abs(impl[0] - impl[1]) / abs(impl[1] - impl[2]))
     assert order_geo > 1.7, (pred, impl, order_geo)
     assert ref.ORDER_DT_MIN < order_be < 1.3, (impl, order_be)
+
+
+def test_step_power_is_the_consistent_dissipation():
+    """Issue 10 §7: the step's power is tᵀ (M⊗I) u_lab on the fluid geometry
+    of the step, where G t = u_lab holds for the step's own velocities; it is
+    positive at every step (and a non-positive one raises SolverError)."""
+    f = FlexibleFSI(COARSE, 2.0, steps_per_cycle=16)
+    f.advance(1.0)
+    old = f.pos.copy()
+    r = f.step()
+    u_lab = ((r.pos - old) / r.dt).ravel()
+    u_lab[0::2] += r.U  # paper mode: ξ = U along x
+    assert r.power > 0
+    # the tractions reproduce the no-slip velocities: ∫ f·u ds recomputed from them
+    from flagenv.physics.geometry import mass_matrix
+
+    t = r.traction.ravel()
+    # M at the solved geometry differs from the fluid geometry's by O(Δt²) only
+    Mb = mass_matrix(f.topo, r.pos)
+    P = t[0::2] @ (Mb @ u_lab[0::2]) + t[1::2] @ (Mb @ u_lab[1::2])
+    assert P == pytest.approx(r.power, rel=1e-2)
