@@ -16,8 +16,8 @@ after a warm-up (numba compilation, first-touch allocations).
   at the predicted configuration, G's LU, the condensed drag stiffness and
   the Newton iterations on the beams).
 * converged cycle: ``FlexibleFSI.cycle()`` from straight hairs until the
-  cycle-averaged U settles; reported as the wall time of the whole run and
-  per beat cycle.
+  hair state is periodic (the Anderson fixed point of the beat map, issue
+  10); reported as the wall time of the whole run and per beat.
 """
 from __future__ import annotations
 
@@ -54,8 +54,9 @@ def median_time(fn, repeat):
 
 
 def stability_table(max_cycles=3):
-    """Each extreme case of issue 3 either finishes with finite numbers or
-    stops with a specific error (the same cases as
+    """Each extreme case of issues 3 and 10 either finishes with finite
+    numbers or stops with a specific error, never on contact inside issue
+    10's box (the same cases as
     tests/physics/test_fsi.py::test_stability_extremes_finite_or_clear_error,
     on the tests' coarse mesh: 32 elements per wavelength, 3 per hair)."""
     from flagenv.physics.errors import NearContactError, SolverError
@@ -124,7 +125,8 @@ def main(argv=None):
         res = fsi2.cycle()
         wall = time.perf_counter() - t0
         rows += [
-            ("converged run: cycles", f"{res.cycles} (converged={res.converged}, final |dU|={res.cycle_change:.2g})"),
+            ("converged run: beats", f"{res.cycles} (converged={res.converged}, state residual "
+                                     f"{res.state_residual:.2g}, leading eigenvalue {res.leading_eigenvalue:.3f})"),
             ("converged run: wall [s]", f"{wall:.2f}"),
             ("one beat cycle [s]", f"{wall / res.cycles:.2f}  (target <= 2)"),
             ("U [lambda/T]", f"{res.U:.6g}"),
