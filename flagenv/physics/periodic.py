@@ -38,7 +38,10 @@ whose residual grows past ``restart_growth`` times the best one so far, or
 whose beat fails (``SolverError``, ``NearContactError``), is discarded, the
 history is cleared and the iteration continues with the plain step Φ(x) from
 the current iterate (from the best one if the current residual exceeds twice
-the best): a physical state, one beat marched.  Before a beat is spent on
+the best): a physical state, one beat marched.  If the best residual has not fallen
+by a factor 1.5 within 2m + 2 beats (stagnation, seen with m = 8 at Fm = 10
+and with 3 elements per hair), the history is cleared and m plain beats are
+marched from the best iterate before mixing resumes.  Before a beat is spent on
 an extrapolated state, ``BeatMap.feasible`` checks (at no cost in beats)
 that it is a body: no element's axial strain above 2 %, no crossing, no
 contact gap below 0.1 δ; if not, the extrapolation is halved towards Φ(x)
@@ -70,6 +73,7 @@ DEFAULT_TOL = 1e-7  # [H, rad] state residual of a converged periodic gait
 DEFAULT_DEPTH = 4  # Anderson depth m (8 stagnated at a 1e-3 residual at Fm = 10, H* = 1/8; 4 converged in 46 beats)
 COND_MAX = 1e10  # largest condition number of the Anderson least-squares matrix kept
 RESTART_GROWTH = 10.0  # a residual this many times the best so far restarts the mixing
+STALL_GAIN = 1.5  # the best residual must fall by this factor within ``stall`` beats (default 2 m + 2) ...
 MAX_STRAIN = 0.02  # an extrapolated state may strain a hair element axially by at most this (ε of Eq. (A2))
 MIN_GAP_FRACTION = 0.1  # ... and bring no contact pair closer than this fraction of δ
 
@@ -245,7 +249,7 @@ def march_fixed_point(phi, x0, tol=DEFAULT_TOL, max_beats=200) -> FixedPointResu
 
 
 def anderson_fixed_point(phi, x0, tol=DEFAULT_TOL, max_beats=200, depth=DEFAULT_DEPTH, cond_max=COND_MAX,
-                         restart_growth=RESTART_GROWTH, eig_pairs=None, feasible=None) -> FixedPointResult:
+                         restart_growth=RESTART_GROWTH, eig_pairs=None, feasible=None, stall=None) -> FixedPointResult:
     """Anderson-accelerated fixed point of Φ (module docstring).  ``phi(x)``
     returns (Φ(x), BeatRecord); ``feasible(x)`` (optional, costs no beat)
     says whether an extrapolated x is an admissible hair state."""
@@ -259,10 +263,26 @@ def anderson_fixed_point(phi, x0, tol=DEFAULT_TOL, max_beats=200, depth=DEFAULT_
     dX, dG = collections.deque(maxlen=depth), collections.deque(maxlen=depth)
     eX, eF = collections.deque(maxlen=eig_pairs), collections.deque(maxlen=eig_pairs)
     restarts = 0
+    stalls = 0
     pulled_back = 0
+    stall_limit = stall if stall is not None else 2 * depth + 2
+    since_best = 0  # beats since the best residual last fell by STALL_GAIN
+    plain_left = 0  # plain (marching) beats still to take after a stall
     while res[-1] >= tol and len(res) < max_beats:
         # the next iterate from the current (x, g) and the history
-        if dG:
+        if since_best >= stall_limit:
+            # stagnation: forget the history and march a few beats from the
+            # best iterate (progress at least at the marching rate), then mix again
+            restarts += 1
+            stalls += 1
+            dX.clear(), dG.clear()
+            since_best = 0
+            plain_left = depth
+            x, fx, g, rec = best[1], best[2], best[2] - best[1], best[3]
+        if plain_left > 0:
+            plain_left -= 1
+            x_new = fx
+        elif dG:
             A = np.stack(dG, axis=1)
             B = np.stack(dX, axis=1) + A
             while True:
@@ -325,7 +345,10 @@ def anderson_fixed_point(phi, x0, tol=DEFAULT_TOL, max_beats=200, depth=DEFAULT_
         res.append(float(np.abs(g).max()))
         Us.append(rec.U)
         nrm = float(np.linalg.norm(g))
+        since_best += 1
         if nrm < best[0]:
+            if nrm < best[0] / STALL_GAIN:
+                since_best = 0
             best = (nrm, x, fx, rec)
     lam = ritz_leading_eigenvalue(list(eX), list(eF))
     return FixedPointResult(x=x, fx=fx, residual=res[-1], residuals=res, beats=len(res), converged=res[-1] < tol,

@@ -232,7 +232,7 @@ def test_isolated_hair_deforms_far_less():
     instantaneous deflection (Fm = 10: 0.091 against 0.136); see the report
     of issue 3."""
     Fm = 10.0
-    kw = dict(min_cycles=6, max_cycles=6, strict=False)
+    kw = dict(min_cycles=6, max_cycles=6, strict=False, cycle_method="march")
     on = FlexibleFSI(REF, Fm, **kw).cycle()
     iso = FlexibleFSI(REF, Fm, isolate_hair=REF.n_hairs // 2, **kw).cycle()
     assert np.isfinite(iso.tip_deflection_mean) and np.isfinite(on.tip_deflection_mean)
