@@ -29,12 +29,13 @@ Importable without gymnasium (and without dask, until a build runs).
 """
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
+from . import _build
+from ._build import point_key
 from .surrogate import DATA_DIR, CycleSurrogate, OutOfGridError
 
 DEFAULT_MAP = DATA_DIR / "channel_map_W2.json"
@@ -157,7 +158,7 @@ def make_axes(grid: dict) -> dict:
 
 
 def _key(point: dict) -> tuple:
-    return tuple(round(float(point[k]), 10) for k in AXES)
+    return point_key(point, AXES)
 
 
 def half_points(axes: dict) -> list[dict]:
@@ -187,32 +188,11 @@ def mirror(result: dict, phases: int) -> dict:
 # --------------------------------------------------------------------------
 
 
-def _store_header(fixed: dict) -> dict:
-    return {"format": STORE_FORMAT, "fixed": fixed}
-
-
 def read_store(path: Path, fixed: dict) -> dict:
     """Finished points in the store: key -> result.  A store made for other
-    fixed parameters is refused (it would mix two swimmers)."""
-    path = Path(path)
-    done = {}
-    if not path.exists():
-        return done
-    with open(path) as fh:
-        lines = [ln for ln in fh if ln.strip()]
-    if not lines:
-        return done
-    head = json.loads(lines[0])
-    if head.get("format") != STORE_FORMAT or head.get("fixed") != json.loads(json.dumps(fixed)):
-        raise ValueError(f"{path}: a point store for other parameters ({head.get('fixed')}), not {fixed}; "
-                         "use another --store")
-    for ln in lines[1:]:
-        try:
-            r = json.loads(ln)
-        except json.JSONDecodeError:  # a line cut by an interrupt: that point is solved again
-            continue
-        done[_key(r["point"])] = r
-    return done
+    fixed parameters is refused (it would mix two swimmers); see
+    ``_build.read_store``."""
+    return _build.read_store(path, fixed, STORE_FORMAT, AXES)
 
 
 def solve_points(points, fixed: dict, *, client=None, store=None, progress: bool = True, desc: str = "channel map",
@@ -221,57 +201,12 @@ def solve_points(points, fixed: dict, *, client=None, store=None, progress: bool
     client (None: a LocalCluster with one single-threaded worker per core).
     With ``store`` (a path), finished points are read from it and skipped,
     and each new one is appended as it arrives.  ``max_points`` stops after
-    that many new solves (an interrupted build, for tests).
+    that many new solves (an interrupted build, for tests); the machinery is
+    ``_build.solve_points``.
 
     Returns (key -> result, stats {"reused", "computed", "wall_s"})."""
-    from tqdm import tqdm
-
-    t0 = time.perf_counter()
-    fixed = json.loads(json.dumps(fixed))
-    done = read_store(store, fixed) if store is not None else {}
-    wanted = {_key(p): p for p in points}
-    have = {k: done[k] for k in wanted if k in done}
-    pending = [p for k, p in wanted.items() if k not in done]
-    if max_points is not None:
-        pending = pending[:max_points]
-    stats = {"reused": len(have), "computed": 0}
-    if store is not None:
-        Path(store).parent.mkdir(parents=True, exist_ok=True)
-        if not Path(store).exists() or Path(store).stat().st_size == 0:
-            with open(store, "w") as fh:
-                fh.write(json.dumps(_store_header(fixed)) + "\n")
-    if pending:
-        own = client is None or isinstance(client, str)
-        cluster = None
-        from dask.distributed import Client, LocalCluster, as_completed
-
-        if client is None:
-            import os
-
-            cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, dashboard_address=None)
-            client = Client(cluster)
-        elif isinstance(client, str):
-            client = Client(client)
-        try:
-            futs = client.map(solve_point, [fixed] * len(pending), pending, pure=False)
-            bar = tqdm(total=len(wanted), initial=len(have), disable=not progress, desc=desc)
-            for fut in as_completed(futs):
-                r = fut.result()
-                have[_key(r["point"])] = r
-                stats["computed"] += 1
-                if store is not None:
-                    with open(store, "a") as fh:
-                        fh.write(json.dumps(r) + "\n")
-                        fh.flush()
-                bar.update(1)
-            bar.close()
-        finally:
-            if own:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
-    stats["wall_s"] = time.perf_counter() - t0
-    return have, stats
+    return _build.solve_points(points, fixed, solve_point, axes=AXES, store_format=STORE_FORMAT, client=client,
+                               store=store, progress=progress, desc=desc, max_points=max_points)
 
 
 def assemble(axes: dict, fixed: dict, results: dict, provenance: dict) -> ChannelMap:
@@ -351,7 +286,6 @@ def build_channel_map(*, grid: dict | None = None, fixed: dict | None = None, st
     point is left to solve).  Returns (ChannelMap, or None when
     ``max_points`` stopped the build early; stats)."""
     import datetime as _dt
-    import subprocess
 
     import flagenv
     from ..physics.params import default_n_per_hair
@@ -370,11 +304,7 @@ def build_channel_map(*, grid: dict | None = None, fixed: dict | None = None, st
     if len(results) < len(pts):
         return None, stats
     walls = [r["wall_s"] for r in results.values()]
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parents[2],
-                                capture_output=True, text=True, check=True).stdout.strip()
-    except Exception:
-        commit = "unknown"
+    commit = _build.git_commit()
     provenance = {
         "source_fidelity": "bem",
         "source_solver": "flagenv.physics.channel.ChannelBEM",
