@@ -1,12 +1,18 @@
-"""Paper Fig. 6 with flexible mastigonemes (issue 3).
+"""Paper Fig. 6 with flexible mastigonemes (issues 3 and 10).
 
-(a) U* = U/U_smooth against H* for Fm ∈ {0.01, 0.1, 1, 2, 10}, Nm = 8,
-    A* = 0.1, L* = 1; inset: U* against Fm at H* = 1/8.
-(b) a snapshot of the deformed hairs on the beating flagellum, rigid-like
-    against floppy, with the rigid shape for reference.
+(a) U* = U/U_smooth against H* ∈ [0, 0.25] for Fm ∈ {0.01, 0.1, 1, 2, 10,
+    100}, Nm = 8, A* = 0.1, L* = 1; inset: U* against Fm at H* = 1/8.
+(b) a snapshot of the deformed hairs on the beating flagellum at t = 0 of
+    the settled beat, rigid-like (Fm = 0.01) against floppy (Fm = 10), with
+    the rigid shape for reference.
 
-    python scripts/fig6_flexible.py             # coarse defaults, a few minutes
-    python scripts/fig6_flexible.py --fine      # default solver resolution
+Every point is the periodic gait (``FlexibleFSI.cycle()``: the fixed point
+of the beat map, converged on the hair state).  The points run on Dask (a
+LocalCluster, or ``--dask ADDRESS``) and each finished one is appended to a
+JSON-lines store (runs/fig6/), so a rerun resumes.
+
+    python scripts/fig6_flexible.py             # coarse mesh (32/λ, 3 per hair), 32 steps per beat
+    python scripts/fig6_flexible.py --fine      # the solver's default resolution and 64 steps (the committed figures)
 
 Writes docs/figures/fig6a_flexible.png, docs/figures/fig6b_flexible.png and
 docs/figures/fig6_flexible.json (all numbers, with each run's cycles and
@@ -46,22 +52,78 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "figures"
 
 
-def run(p, Fm, S, keep=False):
+def run(p, Fm, S):
+    """One periodic gait (``FlexibleFSI.cycle``, the fixed point of the beat
+    map): a JSON-ready record, with the node positions at t = 0 of the
+    settled beat for panel (b).  A clear solver error is recorded as NaN
+    with its reason."""
     t0 = time.perf_counter()
     try:
-        r = FlexibleFSI(p, Fm, steps_per_cycle=S).cycle(keep_snapshots=keep)
+        r = FlexibleFSI(p, Fm, steps_per_cycle=S).cycle()
     except (NearContactError, SolverError) as exc:
-        return {"U": float("nan"), "error": f"{type(exc).__name__}: {str(exc)[:300]}"}, None
+        return {"U": float("nan"), "error": f"{type(exc).__name__}: {str(exc)[:300]}", "wall_s": time.perf_counter() - t0}
+    c = r.counters
     return {
         "U": r.U,
-        "cycles": r.cycles,
+        "power": r.power,
+        "beats": c.get("beats"),
+        "state_residual": c.get("state_residual"),
+        "leading_eigenvalue": c.get("leading_eigenvalue"),
         "converged": r.converged,
-        "cycle_change": r.cycle_change,
         "newton_iterations_max": r.newton_iterations_max,
         "tip_deflection_mean": r.tip_deflection_mean,
         "tip_deflection_max": r.tip_deflection_max,
+        "pos_t0": r.state.pos.tolist(),
         "wall_s": time.perf_counter() - t0,
-    }, r
+    }
+
+
+def _point(args):
+    params_dict, Fm, S = args
+    return {"H": params_dict["H"], "Fm": Fm, **run(SwimmerParams(**params_dict), Fm, S)}
+
+
+def run_points(points, base, S, store: Path, dask_address=None):
+    """Solve (Fm, H) points on Dask (a LocalCluster unless an address is
+    given), resuming from / appending to the JSON-lines ``store``."""
+    from tqdm import tqdm
+
+    header = {"format": "flagenv-fig6-points/1", "base": base.as_dict(), "steps_per_cycle": S}
+    done = {}
+    if store.exists() and store.stat().st_size:
+        lines = [ln for ln in store.read_text().splitlines() if ln.strip()]
+        if json.loads(lines[0]) != json.loads(json.dumps(header)):
+            raise SystemExit(f"{store}: a store for another swimmer or resolution")
+        for ln in lines[1:]:
+            try:
+                r = json.loads(ln)
+            except json.JSONDecodeError:
+                continue
+            done[(r["Fm"], r["H"])] = r
+    else:
+        store.parent.mkdir(parents=True, exist_ok=True)
+        store.write_text(json.dumps(header) + "\n")
+    pending = [pt for pt in dict.fromkeys(points) if pt not in done]
+    if pending:
+        from dask.distributed import Client, LocalCluster, as_completed
+
+        cluster = None if dask_address else LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1,
+                                                           dashboard_address=None)
+        client = Client(dask_address or cluster)
+        try:
+            # the slow floppy points first, so the last worker is not left with one
+            order = sorted(pending, key=lambda pt: -pt[0])
+            futs = client.map(_point, [(base.replace(H=H).as_dict(), Fm, S) for Fm, H in order], pure=False)
+            for fut in tqdm(as_completed(futs), total=len(futs), desc="Fig. 6 points"):
+                r = fut.result()
+                done[(r["Fm"], r["H"])] = r
+                with open(store, "a") as fh:
+                    fh.write(json.dumps(r) + "\n")
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    return done
 
 
 def zero_crossing_log(xs, ys):
@@ -73,41 +135,38 @@ def zero_crossing_log(xs, ys):
     return None
 
 
-def sweep(base, Fms, Hs, inset_Fm, U_smooth, S, mesh):
+def sweep(results, Fms, Hs, inset_Fm, U_smooth, S, mesh):
     """Fig. 6a data: U* over H* for each Fm, and U* over Fm at H* = 1/8."""
     data = {"U_smooth": U_smooth, "steps_per_cycle": S, "mesh": mesh or "default", "sweep": {}, "inset": {}}
+
+    def rec(Fm, H):
+        r = {k: v for k, v in results[(Fm, H)].items() if k != "pos_t0"}
+        r["Ustar"] = r["U"] / U_smooth
+        return r
+
     for Fm in Fms:
-        rows = []
-        for H in Hs:
-            rec, _ = run(base.replace(H=H), Fm, S)
-            rec["H"] = H
-            rec["Ustar"] = rec["U"] / U_smooth
-            rows.append(rec)
-            print(f"Fm={Fm:<6g} H*={H:<7g} U*={rec['Ustar']:+.4f} {rec.get('error', '')}", flush=True)
-        data["sweep"][str(Fm)] = rows
+        data["sweep"][str(Fm)] = [rec(Fm, H) for H in Hs]
+        for r in data["sweep"][str(Fm)]:
+            print(f"Fm={Fm:<6g} H*={r['H']:<7g} U*={r['Ustar']:+.4f} beats={r.get('beats')} {r.get('error', '')}")
     for Fm in inset_Fm:
-        key = str(Fm)
-        if key in data["sweep"] and 0.125 in Hs:
-            rec = dict(next(r for r in data["sweep"][key] if r["H"] == 0.125))
-        else:
-            rec, _ = run(base, Fm, S)
-            rec["Ustar"] = rec["U"] / U_smooth
-        data["inset"][key] = rec
-        print(f"inset Fm={Fm:<6g} U*={rec['Ustar']:+.4f} {rec.get('error', '')}", flush=True)
-    Fm_lost = zero_crossing_log(inset_Fm, [data["inset"][str(f)]["Ustar"] for f in inset_Fm])
-    data["Fm_reversal_lost"] = Fm_lost
+        data["inset"][str(Fm)] = rec(Fm, 0.125)
+        r = data["inset"][str(Fm)]
+        print(f"inset Fm={Fm:<6g} U*={r['Ustar']:+.4f} beats={r.get('beats')} {r.get('error', '')}")
+    data["Fm_reversal_lost"] = zero_crossing_log(inset_Fm, [data["inset"][str(f)]["Ustar"] for f in inset_Fm])
     return data
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--Fm", type=str, default="0.01,0.1,1,2,10")
-    ap.add_argument("--H", type=str, default="0.03,0.0625,0.09,0.125,0.16,0.2")
-    ap.add_argument("--inset-Fm", type=str, default="0.01,0.03,0.1,0.3,1,2,3,10")
+    ap.add_argument("--Fm", type=str, default="0.01,0.1,1,2,10,100")
+    ap.add_argument("--H", type=str, default="0.03,0.0625,0.09,0.125,0.16,0.2,0.25")
+    ap.add_argument("--inset-Fm", type=str, default="0.01,0.03,0.1,0.3,1,2,3,10,30,100")
+    ap.add_argument("--dask", default=None, metavar="ADDRESS", help="Dask scheduler (default: a LocalCluster)")
+    ap.add_argument("--store", type=Path, default=None, help="JSON-lines store of finished points (resume file)")
     ap.add_argument("--steps-per-cycle", type=int, default=32)
     ap.add_argument("--fine", action="store_true", help="solver default mesh (64/λ, 4 per hair) and 64 steps")
     ap.add_argument("--out", type=Path, default=OUT)
-    ap.add_argument("--snapshot-Fm", type=str, default="0.1,2", help="rigid-like and floppy Fm of panel (b)")
+    ap.add_argument("--snapshot-Fm", type=str, default="0.01,10", help="rigid-like and floppy Fm of panel (b)")
     ap.add_argument("--from-json", type=Path, default=None, help="re-plot the sweep from a JSON this script wrote; only (b) is recomputed")
     args = ap.parse_args(argv)
 
@@ -125,23 +184,23 @@ def main(argv=None):
     inset_Fm = [float(x) for x in args.inset_Fm.split(",")]
     print(f"U_smooth = {U_smooth:.6g} λ/T  (mesh {mesh or 'default'}, steps_per_cycle={S})", flush=True)
 
+    snap_Fm = [float(x) for x in args.snapshot_Fm.split(",")]
     if args.from_json is not None:
         data = json.loads(args.from_json.read_text())
         Fms = [float(k) for k in data["sweep"]]
         Hs = [r["H"] for r in next(iter(data["sweep"].values()))]
         inset_Fm = [float(k) for k in data["inset"]]
         U_smooth = data["U_smooth"]
-    else:
-        data = sweep(base, Fms, Hs, inset_Fm, U_smooth, S, mesh)
+    points = [(Fm, H) for Fm in Fms for H in Hs] + [(Fm, 0.125) for Fm in inset_Fm + snap_Fm]
+    store = args.store or ROOT / "runs" / "fig6" / f"points_{'fine' if args.fine else 'coarse'}_S{S}.jsonl"
+    if args.from_json is not None:  # only panel (b) is solved
+        points = [(Fm, 0.125) for Fm in snap_Fm]
+    results = run_points(points, base, S, store, args.dask)
+    if args.from_json is None:
+        data = sweep(results, Fms, Hs, inset_Fm, U_smooth, S, mesh)
     Fm_lost = data["Fm_reversal_lost"]
     print(f"reversal at H*=1/8 lost at Fm ≈ {Fm_lost}", flush=True)
-
-    # (b): snapshots, rigid-like vs floppy
-    snap_Fm = [float(x) for x in args.snapshot_Fm.split(",")]
-    snaps = {}
-    for Fm in snap_Fm:
-        _, r = run(base, Fm, S, keep=True)
-        snaps[Fm] = r
+    snaps = {Fm: results[(Fm, 0.125)] for Fm in snap_Fm}
 
     args.out.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
@@ -152,14 +211,15 @@ def main(argv=None):
         failed = [r["H"] for r in rows if not np.isfinite(r["Ustar"])]
         label = f"Fm = {Fm:g}"
         if failed:
-            label += f" ({len(failed)}/{len(rows)} stopped: near contact)" if len(failed) < len(rows) else " (all stopped: near contact)"
+            label += f" ({len(failed)}/{len(rows)} stopped)"
         (line,) = ax.plot(Hx, Uy, "o-", label=label)
         ax.plot(failed, [0.0] * len(failed), "x", color=line.get_color(), ms=7)
     ax.axhline(0, color="k", lw=0.6)
     ax.set_xlabel("H* = H/λ")
     ax.set_ylabel("U* = U / U_smooth")
     ax.set_title("Flexible mastigonemes, Nm = 8, A* = 0.1, L* = 1")
-    ax.legend(loc="upper right", fontsize=7, title="x on U* = 0: run stopped", title_fontsize=7)
+    ax.legend(loc="upper right", fontsize=7, title="x on U* = 0: run stopped with an error" if any(
+        not np.isfinite(r["Ustar"]) for rows in data["sweep"].values() for r in rows) else None, title_fontsize=7)
     ins = ax.inset_axes([0.1, 0.1, 0.34, 0.3])
     ins.semilogx(inset_Fm, [data["inset"][str(f)]["Ustar"] for f in inset_Fm], "ks-", ms=3)
     ins.axhline(0, color="k", lw=0.5)
@@ -174,10 +234,10 @@ def main(argv=None):
     for axb, Fm in zip(axes, snap_Fm):
         r = snaps[Fm]
         axb.set_aspect("equal")
-        axb.set_title(f"Fm = {Fm:g}" + ("" if r is not None else " (failed)"), fontsize=9)
-        if r is None:
+        if "pos_t0" not in r:
+            axb.set_title(f"Fm = {Fm:g} (failed: {r.get('error', '')[:60]})", fontsize=9)
             continue
-        pos = r.snapshots[-1]  # t = 0 (mod 1) of the last cycle: snapshots hold t_{n+1}
+        pos = np.asarray(r["pos_t0"])  # the settled state at t = 0 (mod 1)
         f = FlexibleFSI(base, Fm, steps_per_cycle=S)
         rig = f.rigid_positions(0.0)
         topo = f.topo
@@ -188,9 +248,10 @@ def main(argv=None):
                 ids = topo.hair_nodes[j, side]
                 axb.plot(rig[ids, 0], rig[ids, 1], ":", color="0.6", lw=1)
                 axb.plot(pos[ids, 0], pos[ids, 1], "-", color="C0" if Fm < 1 else "C3", lw=1.5)
-        axb.set_title(f"Fm = {Fm:g}:  U* = {r.U / U_smooth:+.2f}, swims {'-x (not reversed)' if r.U < 0 else '+x (reversed)'}", fontsize=9)
+        U = r["U"]
+        axb.set_title(f"Fm = {Fm:g}:  U* = {U / U_smooth:+.2f}, swims {'-x (not reversed)' if U < 0 else '+x (reversed)'}", fontsize=9)
         x0 = 0.12
-        axb.annotate("", xy=(x0 - 0.08 if r.U < 0 else x0 + 0.08, 0.9), xytext=(x0, 0.9), xycoords="axes fraction",
+        axb.annotate("", xy=(x0 - 0.08 if U < 0 else x0 + 0.08, 0.9), xytext=(x0, 0.9), xycoords="axes fraction",
                      arrowprops=dict(arrowstyle="->", lw=1.5))
     axes[-1].set_xlabel("x/λ (body frame), t = 0; dotted: rigid hairs")
     fig.tight_layout()

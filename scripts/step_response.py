@@ -1,0 +1,229 @@
+"""Step responses of the flexible hairs (issue 10, section 4): start from the
+settled gait at (H_a, Fm_a), switch to (H_b, Fm_b), record U per beat (and
+per step over the first beats) until the hair state settles, and tabulate
+the settle times (``flagenv/fidelity/step_response.py`` says what each
+column means).
+
+    python scripts/step_response.py                 # the shipped table + figure (LocalCluster)
+    python scripts/step_response.py --dask tcp://scheduler:8786
+    python scripts/step_response.py --plot-only     # redraw the figure from the shipped table
+    python scripts/step_response.py --quick         # a coarse mesh, two switches (a smoke run)
+
+Writes flagenv/fidelity/data/step_response.json (with provenance) and
+docs/figures/step_response.png.  The switches run on Dask; each finished
+one is appended to a JSON-lines store (runs/step_response/points.jsonl) as
+it arrives, so a rerun after an interrupt only solves what is missing.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+from flagenv.fidelity import step_response as sr  # noqa: E402
+from flagenv.fidelity.surrogate import DATA_DIR  # noqa: E402
+
+OUT = DATA_DIR / "step_response.json"
+FIG = ROOT / "docs" / "figures" / "step_response.png"
+
+
+def _settle(args):
+    swimmer, H, Fm, spc, opts, cache_dir = args
+    from flagenv.physics.fsi_cache import settled_state
+
+    _, info = settled_state(sr._params(swimmer, H), Fm, spc, cache_dir=cache_dir, **opts)
+    return info
+
+
+def _solve(args):
+    swimmer, row, spc, opts, cache_dir = args
+    row = dict(row)
+    max_beats = int(row.pop("max_beats", sr.MAX_BEATS))
+    return sr.run_step(swimmer, row, steps_per_cycle=spc, max_beats=max_beats, cache_dir=cache_dir, **opts)
+
+
+def run_rows(rows, swimmer, spc, opts, store: Path, dask_address=None, progress=True):
+    from tqdm import tqdm
+
+    header = {"format": "flagenv-step-response-points/1", "swimmer": swimmer, "steps_per_cycle": spc, "options": opts}
+    done = {}
+    if store.exists() and store.stat().st_size:
+        lines = [ln for ln in store.read_text().splitlines() if ln.strip()]
+        if json.loads(lines[0]) != json.loads(json.dumps(header)):
+            raise SystemExit(f"{store}: a store for another swimmer or resolution; use --store")
+        for ln in lines[1:]:
+            try:
+                r = json.loads(ln)
+            except json.JSONDecodeError:
+                continue
+            done[sr.row_key(r)] = r
+    else:
+        store.parent.mkdir(parents=True, exist_ok=True)
+        store.write_text(json.dumps(header) + "\n")
+    pending = [r for r in rows if sr.row_key(r) not in done]
+    if pending:
+        from dask.distributed import Client, LocalCluster, as_completed
+
+        cluster = None
+        if dask_address:
+            client = Client(dask_address)
+        else:
+            cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, dashboard_address=None)
+            client = Client(cluster)
+        try:
+            # the settled states at every end point first (into the shared disk cache), so that two
+            # switches never solve the same one twice
+            ends = sorted({(r[h], r[f]) for r in pending for h, f in (("H_a", "Fm_a"), ("H_b", "Fm_b"))})
+            cache_dir = str(store.parent / "settled")
+            futs = client.map(_settle, [(swimmer, H, Fm, spc, opts, cache_dir) for H, Fm in ends], pure=False)
+            for fut in tqdm(as_completed(futs), total=len(futs), disable=not progress, desc="settled states"):
+                fut.result()
+            futs = client.map(_solve, [(swimmer, r, spc, opts, cache_dir) for r in pending], pure=False)
+            bar = tqdm(total=len(rows), initial=len(rows) - len(pending), disable=not progress, desc="step responses")
+            for fut in as_completed(futs):
+                r = fut.result()
+                done[sr.row_key(r)] = r
+                with open(store, "a") as fh:
+                    fh.write(json.dumps(r) + "\n")
+                bar.update(1)
+                bar.set_postfix_str(f"{r['kind']} {r['Fm_a']:g}->{r['Fm_b']:g}: {r['beats']} beats, {r['wall_s']:.0f} s")
+            bar.close()
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    return [done[sr.row_key(r)] for r in rows]
+
+
+def git_commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              check=True).stdout.strip()
+    except Exception:
+        return "unknown"
+
+
+def table_text(rows) -> str:
+    lines = ["| switch | H_a→H_b [λ] | Fm_a→Fm_b | U_a [λ/T] | U_b [λ/T] | beats to 90 % | ρ (state) | τ [beats] | ρ_b (periodic solve) | beats run | settled |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(
+            f"| {r['kind']} {r['direction']} | {r['H_a']:.4g}→{r['H_b']:.4g} | {r['Fm_a']:g}→{r['Fm_b']:.4g} | "
+            f"{r['U_a']:+.5f} | {r['U_b']:+.5f} | {r['beats_to_90']:g} | {r['rate']:.3f} | {r['tau_beats']:.1f} | "
+            f"{r['leading_eigenvalue_b']:.3f} | {r['beats']} | {'yes' if r['settled'] else 'no'} |")
+    return "\n".join(lines)
+
+
+def plot(table, path: Path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = table["rows"]
+    fm = [r for r in rows if r["kind"] == "Fm"]
+    hh = [r for r in rows if r["kind"] == "H"]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
+    for ax, group, title in ((axes[0], [r for r in fm if r["direction"] == "softening"], "softening (Fm up), H* = 1/8"),
+                             (axes[1], [r for r in fm if r["direction"] == "stiffening"], "stiffening (Fm down), H* = 1/8"),
+                             (axes[2], hh, "height step, fixed material (Fm ∝ H³)")):
+        for r in group:
+            n = np.arange(1, len(r["U_beat"]) + 1)
+            jump = r["U_b"] - r["U_a"]
+            frac = (np.asarray(r["U_beat"]) - r["U_a"]) / jump if abs(jump) > sr.U_JUMP_MIN else np.full(n.size, np.nan)
+            lab = (f"Fm {r['Fm_a']:g}→{r['Fm_b']:g}" if r["kind"] == "Fm"
+                   else f"H {r['H_a']:g}→{r['H_b']:g}, Fm {r['Fm_a']:.3g}→{r['Fm_b']:.3g}")
+            ax.plot(np.r_[0, n], np.r_[0.0, frac], marker=".", ms=3, label=f"{lab} (90 % at {r['beats_to_90']:g})")
+        ax.axhline(0.9, color="0.6", lw=0.8, ls="--")
+        ax.axhline(1.0, color="0.3", lw=0.8)
+        ax.set_xscale("symlog", linthresh=1)
+        ax.set_xlabel("beats after the switch [T]")
+        ax.set_ylabel("(U − U_a)/(U_b − U_a)  [1]")
+        ax.set_title(title, fontsize=10)
+        ax.legend(fontsize=7, loc="lower right")
+    fig.suptitle(f"Step responses of the hairs, env swimmer (A* = {table['swimmer']['A']}, L* = {table['swimmer']['L']}, "
+                 f"Nm = {table['swimmer']['Nm']}); cycle-mean U per beat, {table['steps_per_cycle']} steps per beat", fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--dask", default=None, metavar="ADDRESS", help="Dask scheduler (default: a LocalCluster)")
+    ap.add_argument("--store", default=None, help="JSON-lines store of finished switches (resume file)")
+    ap.add_argument("--out", default=None, help=f"output JSON (default {OUT.relative_to(ROOT)})")
+    ap.add_argument("--fig", default=None, help=f"figure (default {FIG.relative_to(ROOT)})")
+    ap.add_argument("--steps-per-cycle", type=int, default=64)
+    ap.add_argument("--max-beats", type=int, default=sr.MAX_BEATS)
+    ap.add_argument("--plot-only", action="store_true", help="redraw the figure from the table")
+    ap.add_argument("--quick", action="store_true", help="coarse mesh, two switches, into runs/ (smoke test)")
+    args = ap.parse_args(argv)
+    out = Path(args.out) if args.out else (ROOT / "runs" / "step_response" / "quick.json" if args.quick else OUT)
+    fig = Path(args.fig) if args.fig else (ROOT / "runs" / "step_response" / "quick.png" if args.quick else FIG)
+    if args.plot_only:
+        table = sr.load(out)
+        plot(table, fig)
+        print(table_text(table["rows"]))
+        print(f"wrote {fig}")
+        return 0
+    swimmer = dict(sr.ENV_SWIMMER)
+    opts = {}
+    rows = sr.default_rows(swimmer)
+    if args.quick:
+        swimmer.update(Nm=8, n_per_wavelength=24)
+        rows = [r for r in rows if r["kind"] == "Fm" and {r["Fm_a"], r["Fm_b"]} == {1.0, 10.0}]
+        args.steps_per_cycle = min(args.steps_per_cycle, 32)
+        args.max_beats = min(args.max_beats, 12)
+    store = Path(args.store) if args.store else ROOT / "runs" / "step_response" / (
+        "quick.jsonl" if args.quick else f"points_spc{args.steps_per_cycle}.jsonl")
+    opts_run = dict(opts)
+    t0 = time.perf_counter()
+    done = run_rows([{**r, "max_beats": args.max_beats} for r in rows], swimmer, args.steps_per_cycle, opts_run, store,
+                    args.dask)
+    from flagenv.physics.params import SwimmerParams
+    import flagenv
+
+    table = {
+        "format": sr.FORMAT,
+        "swimmer": SwimmerParams(**swimmer).as_dict(),
+        "steps_per_cycle": args.steps_per_cycle,
+        "provenance": {
+            "source": "flagenv.physics.fsi.FlexibleFSI: the settled periodic state at a (fsi_cache.settled_state), "
+                      "switched, then advanced beat by beat (flagenv/fidelity/step_response.py)",
+            "resolution": {"steps_per_cycle": args.steps_per_cycle, "fsi_options": opts_run or "defaults",
+                           "n_per_wavelength": SwimmerParams(**swimmer).n_per_wavelength,
+                           "n_per_hair": SwimmerParams(**swimmer).n_per_hair},
+            "settle_tol": sr.SETTLE_TOL, "max_beats": args.max_beats,
+            "units": {"H": "λ", "U": "λ/T", "t": "T (beats)", "state_dist": "positions in H, angles in rad",
+                      "rate": "per beat", "tau_beats": "beats"},
+            "package_version": flagenv.__version__, "git_commit": git_commit(),
+            "build_command": "python scripts/step_response.py " + " ".join(argv),
+            "built_utc": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+            "build_wall_s": round(time.perf_counter() - t0, 1),
+            "solver_wall_s_total": round(sum(r["wall_s"] for r in done), 1),
+        },
+        "rows": done,
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(table, indent=None, separators=(",", ":")) + "\n")
+    plot(table, fig)
+    print(table_text(done))
+    print(f"wrote {out} and {fig}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
