@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flagenv.fidelity._build import solve_points
 from flagenv.physics import SwimmerParams
 from flagenv.physics.bem import RigidBEM
 from flagenv.physics.errors import NearContactError, SolverError
@@ -78,52 +79,21 @@ def run(p, Fm, S):
     }
 
 
-def _point(args):
-    params_dict, Fm, S = args
-    return {"H": params_dict["H"], "Fm": Fm, **run(SwimmerParams(**params_dict), Fm, S)}
+def solve_point(fixed, point):
+    """One (Fm, H) point for ``fidelity._build.solve_points``."""
+    p = SwimmerParams(**{**fixed["base"], "H": float(point["H"])})
+    return {"point": dict(point), "H": point["H"], "Fm": point["Fm"], **run(p, float(point["Fm"]), int(fixed["steps_per_cycle"]))}
 
 
 def run_points(points, base, S, store: Path, dask_address=None):
     """Solve (Fm, H) points on Dask (a LocalCluster unless an address is
-    given), resuming from / appending to the JSON-lines ``store``."""
-    from tqdm import tqdm
-
-    header = {"format": "flagenv-fig6-points/1", "base": base.as_dict(), "steps_per_cycle": S}
-    done = {}
-    if store.exists() and store.stat().st_size:
-        lines = [ln for ln in store.read_text().splitlines() if ln.strip()]
-        if json.loads(lines[0]) != json.loads(json.dumps(header)):
-            raise SystemExit(f"{store}: a store for another swimmer or resolution")
-        for ln in lines[1:]:
-            try:
-                r = json.loads(ln)
-            except json.JSONDecodeError:
-                continue
-            done[(r["Fm"], r["H"])] = r
-    else:
-        store.parent.mkdir(parents=True, exist_ok=True)
-        store.write_text(json.dumps(header) + "\n")
-    pending = [pt for pt in dict.fromkeys(points) if pt not in done]
-    if pending:
-        from dask.distributed import Client, LocalCluster, as_completed
-
-        cluster = None if dask_address else LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1,
-                                                           dashboard_address=None)
-        client = Client(dask_address or cluster)
-        try:
-            # the slow floppy points first, so the last worker is not left with one
-            order = sorted(pending, key=lambda pt: -pt[0])
-            futs = client.map(_point, [(base.replace(H=H).as_dict(), Fm, S) for Fm, H in order], pure=False)
-            for fut in tqdm(as_completed(futs), total=len(futs), desc="Fig. 6 points"):
-                r = fut.result()
-                done[(r["Fm"], r["H"])] = r
-                with open(store, "a") as fh:
-                    fh.write(json.dumps(r) + "\n")
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    return done
+    given), resuming from / appending to the JSON-lines ``store``; the
+    floppy (slow) points are queued first."""
+    pts = [{"Fm": Fm, "H": H} for Fm, H in sorted(dict.fromkeys(points), key=lambda pt: -pt[0])]
+    done, _ = solve_points(pts, {"base": base.as_dict(), "steps_per_cycle": S}, solve_point, axes=("Fm", "H"),
+                           store_format="flagenv-fig6-points/2", client=dask_address, store=store,
+                           desc="Fig. 6 points")
+    return {(r["Fm"], r["H"]): r for r in done.values()}
 
 
 def zero_crossing_log(xs, ys):

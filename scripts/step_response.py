@@ -19,8 +19,6 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
-import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -31,86 +29,30 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from flagenv.fidelity import step_response as sr  # noqa: E402
+from flagenv.fidelity._build import git_commit, point_key, read_store, solve_points  # noqa: E402
 from flagenv.fidelity.surrogate import DATA_DIR  # noqa: E402
 
 OUT = DATA_DIR / "step_response.json"
 FIG = ROOT / "docs" / "figures" / "step_response.png"
+STORE_FORMAT = "flagenv-step-response-points/2"
 
 
-def _settle(args):
-    swimmer, H, Fm, spc, opts, cache_dir = args
-    from flagenv.physics.fsi_cache import settled_state
-
-    _, info = settled_state(sr._params(swimmer, H), Fm, spc, cache_dir=cache_dir, **opts)
-    return info
-
-
-def _solve(args):
-    swimmer, row, spc, opts, cache_dir = args
-    row = dict(row)
-    max_beats = int(row.pop("max_beats", sr.MAX_BEATS))
-    return sr.run_step(swimmer, row, steps_per_cycle=spc, max_beats=max_beats, cache_dir=cache_dir, **opts)
-
-
-def run_rows(rows, swimmer, spc, opts, store: Path, dask_address=None, progress=True):
-    from tqdm import tqdm
-
-    header = {"format": "flagenv-step-response-points/1", "swimmer": swimmer, "steps_per_cycle": spc, "options": opts}
-    done = {}
-    if store.exists() and store.stat().st_size:
-        lines = [ln for ln in store.read_text().splitlines() if ln.strip()]
-        if json.loads(lines[0]) != json.loads(json.dumps(header)):
-            raise SystemExit(f"{store}: a store for another swimmer or resolution; use --store")
-        for ln in lines[1:]:
-            try:
-                r = json.loads(ln)
-            except json.JSONDecodeError:
-                continue
-            done[sr.row_key(r)] = r
-    else:
-        store.parent.mkdir(parents=True, exist_ok=True)
-        store.write_text(json.dumps(header) + "\n")
-    pending = [r for r in rows if sr.row_key(r) not in done]
-    if pending:
-        from dask.distributed import Client, LocalCluster, as_completed
-
-        cluster = None
-        if dask_address:
-            client = Client(dask_address)
-        else:
-            cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, dashboard_address=None)
-            client = Client(cluster)
-        try:
-            # the settled states at every end point first (into the shared disk cache), so that two
-            # switches never solve the same one twice
-            ends = sorted({(r[h], r[f]) for r in pending for h, f in (("H_a", "Fm_a"), ("H_b", "Fm_b"))})
-            cache_dir = str(store.parent / "settled")
-            futs = client.map(_settle, [(swimmer, H, Fm, spc, opts, cache_dir) for H, Fm in ends], pure=False)
-            for fut in tqdm(as_completed(futs), total=len(futs), disable=not progress, desc="settled states"):
-                fut.result()
-            futs = client.map(_solve, [(swimmer, r, spc, opts, cache_dir) for r in pending], pure=False)
-            bar = tqdm(total=len(rows), initial=len(rows) - len(pending), disable=not progress, desc="step responses")
-            for fut in as_completed(futs):
-                r = fut.result()
-                done[sr.row_key(r)] = r
-                with open(store, "a") as fh:
-                    fh.write(json.dumps(r) + "\n")
-                bar.update(1)
-                bar.set_postfix_str(f"{r['kind']} {r['Fm_a']:g}->{r['Fm_b']:g}: {r['beats']} beats, {r['wall_s']:.0f} s")
-            bar.close()
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    return [done[sr.row_key(r)] for r in rows]
-
-
-def git_commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                              check=True).stdout.strip()
-    except Exception:
-        return "unknown"
+def run_rows(rows, swimmer, spc, max_beats, store: Path, dask_address=None, progress=True):
+    """The switches on Dask (``fidelity._build.solve_points``): first the
+    settled gait at every end point into a shared disk cache, then the
+    switches, each appended to ``store`` as it finishes."""
+    fixed = {"swimmer": swimmer, "steps_per_cycle": spc, "max_beats": max_beats,
+             "cache_dir": str(store.parent / "settled")}
+    ends = sorted({(r[h], r[f]) for r in rows for h, f in (("H_a", "Fm_a"), ("H_b", "Fm_b"))})
+    points = [{k: r[k] for k in sr.AXES} for r in rows]
+    done = read_store(store, fixed, STORE_FORMAT, sr.AXES) if store.exists() else {}
+    if any(point_key(p, sr.AXES) not in done for p in points):
+        solve_points([{"H": H, "Fm": Fm} for H, Fm in ends], fixed, sr.settle_point, axes=("H", "Fm"),
+                     store_format="flagenv-settled-states/1", client=dask_address, progress=progress,
+                     desc="settled states")
+    done, _ = solve_points(points, fixed, sr.solve_point, axes=sr.AXES, store_format=STORE_FORMAT,
+                           client=dask_address, store=store, progress=progress, desc="step responses")
+    return [{k: v for k, v in done[point_key(p, sr.AXES)].items() if k != "point"} for p in points]
 
 
 def table_text(rows) -> str:
@@ -180,7 +122,6 @@ def main(argv=None) -> int:
         print(f"wrote {fig}")
         return 0
     swimmer = dict(sr.ENV_SWIMMER)
-    opts = {}
     rows = sr.default_rows(swimmer)
     if args.quick:
         swimmer.update(Nm=8, n_per_wavelength=24)
@@ -189,10 +130,12 @@ def main(argv=None) -> int:
         args.max_beats = min(args.max_beats, 12)
     store = Path(args.store) if args.store else ROOT / "runs" / "step_response" / (
         "quick.jsonl" if args.quick else f"points_spc{args.steps_per_cycle}.jsonl")
-    opts_run = dict(opts)
     t0 = time.perf_counter()
-    done = run_rows([{**r, "max_beats": args.max_beats} for r in rows], swimmer, args.steps_per_cycle, opts_run, store,
-                    args.dask)
+    commit = git_commit()  # before the solves: the code they ran
+    import subprocess
+
+    tree_clean = subprocess.run(["git", "diff", "--quiet", "HEAD", "--", "flagenv"], cwd=ROOT).returncode == 0
+    done = run_rows(rows, swimmer, args.steps_per_cycle, args.max_beats, store, args.dask)
     from flagenv.physics.params import SwimmerParams
     import flagenv
 
@@ -203,13 +146,14 @@ def main(argv=None) -> int:
         "provenance": {
             "source": "flagenv.physics.fsi.FlexibleFSI: the settled periodic state at a (fsi_cache.settled_state), "
                       "switched, then advanced beat by beat (flagenv/fidelity/step_response.py)",
-            "resolution": {"steps_per_cycle": args.steps_per_cycle, "fsi_options": opts_run or "defaults",
+            "resolution": {"steps_per_cycle": args.steps_per_cycle, "fsi_options": "defaults",
                            "n_per_wavelength": SwimmerParams(**swimmer).n_per_wavelength,
                            "n_per_hair": SwimmerParams(**swimmer).n_per_hair},
             "settle_tol": sr.SETTLE_TOL, "max_beats": args.max_beats,
             "units": {"H": "λ", "U": "λ/T", "t": "T (beats)", "state_dist": "positions in H, angles in rad",
                       "rate": "per beat", "tau_beats": "beats"},
-            "package_version": flagenv.__version__, "git_commit": git_commit(),
+            "package_version": flagenv.__version__, "git_commit": commit,
+            "package_tree_clean": tree_clean,
             "build_command": "python scripts/step_response.py " + " ".join(argv),
             "built_utc": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
             "build_wall_s": round(time.perf_counter() - t0, 1),

@@ -180,9 +180,28 @@ def default_rows(swimmer: dict | None = None) -> list[dict]:
     return rows
 
 
-def row_key(row: dict) -> tuple:
-    return (row["kind"], round(float(row["H_a"]), 12), round(float(row["H_b"]), 12),
-            round(float(row["Fm_a"]), 12), round(float(row["Fm_b"]), 12))
+AXES = ("H_a", "H_b", "Fm_a", "Fm_b")  # a switch's coordinates in the builder's point store
+
+
+def solve_point(fixed: dict, point: dict) -> dict:
+    """One switch for the Dask builder (``fidelity._build.solve_points``):
+    ``fixed`` = {"swimmer", "steps_per_cycle", "max_beats", "cache_dir"},
+    ``point`` over AXES (an H step when H_a != H_b)."""
+    row = {"kind": "H" if point["H_a"] != point["H_b"] else "Fm", **{k: float(point[k]) for k in AXES}}
+    out = run_step(fixed["swimmer"], row, steps_per_cycle=int(fixed["steps_per_cycle"]),
+                   max_beats=int(fixed["max_beats"]), cache_dir=fixed.get("cache_dir"))
+    return {"point": dict(point), **out}
+
+
+def settle_point(fixed: dict, point: dict) -> dict:
+    """The settled gait at one end point {"H", "Fm"}, into the disk cache
+    ``fixed["cache_dir"]`` (so that the switches sharing it do not solve it
+    twice)."""
+    from ..physics.fsi_cache import settled_state
+
+    _, info = settled_state(_params(fixed["swimmer"], point["H"]), float(point["Fm"]), int(fixed["steps_per_cycle"]),
+                            cache_dir=fixed.get("cache_dir"))
+    return {"point": dict(point), **info}
 
 
 def load(path=None) -> dict:
