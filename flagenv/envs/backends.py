@@ -241,3 +241,232 @@ def make_backend(fidelity: str, *, Fm: float = 0.0, hair_quantum: float = 0.0031
     if fidelity == "surrogate":
         return SurrogateBackend(table, Fm=Fm)
     return SolverBackend(fidelity, table.fixed, Fm=Fm, hair_quantum=hair_quantum, H_range=table.bounds("H"))
+
+
+# --------------------------------------------------------------------------
+# flexible hairs: action_mode "stiffness" and "both"
+# --------------------------------------------------------------------------
+#
+# These backends answer a different question from the rigid ones above: the
+# hairs have a hidden shape that lags the material's rigidity, so a backend
+# carries that state and advances it substep by substep:
+#
+#     backend.start(H, Fm)                        settled gait at (H, Fm)
+#     U, P = backend.substep(H_mid, lnFm_mid, key, dt)
+#
+# with H_mid [λ] the substep's mean height and lnFm_mid the ln Fm the
+# *material* has at that height (the env's material lag and the
+# fixed-material rule Fm = Fm_ref (H/H_ref)^3 are the env's business, in
+# base.py); how the hairs answer is the backend's physics.
+
+FLEX_FIDELITIES = ("transient", "quasistatic", "fsi")
+
+
+class TableHairBackend:
+    """The steady (H, Fm) table with the hidden hair state φ = ln Fm_eff
+    (``flagenv.fidelity.transient``): ``model="transient"`` relaxes φ at the
+    calibrated rates, ``"quasistatic"`` sets it to the material's ln Fm at
+    once.  Batched over envs (``substep_batch``)."""
+
+    def __init__(self, table, model: str, rates=None, rigid_table: CycleSurrogate | None = None):
+        from ..fidelity.transient import HairModel
+
+        self.hair = HairModel(table, model, rates)
+        self.table = table
+        self.fidelity = model
+        self.model = model
+        self.phases = table.phases
+        self.fixed = dict(table.fixed)
+        self.H_range = table.bounds("H")
+        self.Fm_range = table.bounds("Fm")
+        self._rigid = rigid_table
+        self._tables: dict = {}
+        self.phi = self.hair.lnFm_lo
+
+    def tables(self, key: tuple):
+        tb = self._tables.get(key)
+        if tb is None:
+            w = phase_weights(self.phases, key[0], key[1])
+            tb = (self.table.projected("U_t", w), self.table.projected("power_t", w))
+            if len(self._tables) > 4096:
+                self._tables.clear()
+            self._tables[key] = tb
+        return tb
+
+    def cycle_average(self, H: float):
+        """(U [λ/T], power [μλ²/T²]) of the steady gait at H and the table's
+        stiffest Fm (at H = 0, the smooth flagellum, for the power scale);
+        from the rigid table when this one does not reach H."""
+        if self.H_range[0] <= H <= self.H_range[1]:
+            c = self.table.cycle(H=H, Fm=self.Fm_range[0])
+            return c["U"], c["power"]
+        c = self._rigid.cycle(H=H)
+        return c["U"], c["power"]
+
+    def start(self, H: float, lnFm: float) -> None:
+        """The settled gait: the hairs look like their material."""
+        self.phi = float(self.hair.target(lnFm))
+
+    def substep(self, H_mid: float, lnFm_mid: float, key: tuple, dt: float):
+        tU, tP = self.tables(key)
+        mid, self.phi = self.hair.relax(self.phi, self.hair.target(lnFm_mid), dt)
+        return tU(H_mid, mid), tP(H_mid, mid)
+
+    def substep_batch(self, phi: np.ndarray, H_mid: np.ndarray, lnFm_mid: np.ndarray, key: tuple, dt: float):
+        """Batched ``substep``: returns (U, P, φ at the end)."""
+        tU, tP = self.tables(key)
+        mid, end = self.hair.relax(phi, self.hair.target(lnFm_mid), dt)
+        if not isinstance(mid, np.ndarray):
+            mid = np.full(H_mid.shape, mid)
+            end = np.full(H_mid.shape, end)
+        return tU.batch(H_mid, mid), tP.batch(H_mid, mid), end
+
+    def hidden(self) -> dict:
+        return {"Fm_eff": math.exp(self.phi)}
+
+    def get_hidden(self):
+        return self.phi
+
+    def set_hidden(self, phi) -> None:
+        self.phi = float(phi)
+
+    def diagnostics(self) -> dict:
+        d = {"backend": "table", "model": self.model, "phases": self.phases,
+             "table_commit": self.table.provenance.get("git_commit")}
+        if self.hair.rates is not None:
+            d["rates"] = self.hair.rates.source
+        return d
+
+    def stats(self) -> dict:
+        return {"tables": len(self._tables)}
+
+
+class FSILoopBackend:
+    """``FlexibleFSI`` in the loop: one FSI state carried across env steps
+    and advanced by each substep's beat time; no cycle tables.  ``start``
+    restores the settled periodic state at (H, Fm) (``fsi_cache``, cached);
+    a new material rigidity is ``set_Fm`` on the current shape; a height
+    change is ``with_height(H, keep="EI")`` (the fixed material: Fm ∝ H³),
+    at heights quantised to ``hair_quantum`` [λ] so that a lagging height
+    does not rebuild the solver every substep."""
+
+    fidelity = "fsi"
+    model = "fsi"
+
+    def __init__(self, fixed: dict, *, steps_per_cycle: int = 64, hair_quantum: float = 0.003125,
+                 options: dict | None = None, H_ref: float = 0.125):
+        self.fixed = dict(fixed)
+        self.steps_per_cycle = int(steps_per_cycle)
+        self.phases = self.steps_per_cycle
+        self.hair_quantum = float(hair_quantum)
+        self.options = dict(options or {})
+        self.H_ref = float(H_ref)
+        self.solver = None
+        self._start_state = None
+        self._P_smooth = None
+        self.wall_s = 0.0
+        self.substeps = 0
+        self.fsi_steps = 0
+        self.starts = 0
+
+    def params_at(self, H: float):
+        return CycleSurrogate.params_for(self.fixed, H=float(H))
+
+    def quantise(self, H: float) -> float:
+        return round(H / self.hair_quantum) * self.hair_quantum
+
+    def cycle_average(self, H: float):
+        if H != 0.0:
+            raise ValueError("FSILoopBackend.cycle_average is the smooth flagellum's (H = 0) only")
+        if self._P_smooth is None:
+            from ..physics.bem import RigidBEM
+
+            r = RigidBEM(self.params_at(0.0)).cycle()
+            self._P_smooth = (float(r.U), float(r.power))
+        return self._P_smooth
+
+    def start(self, H: float, lnFm: float) -> None:
+        from ..physics.fsi_cache import settled_solver
+
+        t0 = time.perf_counter()
+        Hq = self.quantise(H)
+        if not Hq > 0:
+            raise ValueError(f"H={H!r}: fidelity 'fsi' needs hairs (H >= hair_quantum = {self.hair_quantum} λ)")
+        self.solver = settled_solver(self.params_at(Hq), math.exp(lnFm), self.steps_per_cycle, **self.options)
+        self.solver.t = 0.0  # the env's clock; the settled state is at beat phase 0
+        self.starts += 1
+        self.wall_s += time.perf_counter() - t0
+
+    def begin_step(self) -> None:
+        """Remember the state at the start of an env step (to reproduce a failure)."""
+        self._start_state = self.solver.get_state()
+
+    def substep(self, H_mid: float, lnFm_mid: float, key: tuple, dt: float):
+        t0 = time.perf_counter()
+        s = self.solver
+        Hq = self.quantise(H_mid)
+        if Hq != s.params.H:
+            s = self.solver = s.with_height(Hq, keep="EI")
+        # the material's Fm at the solved height: ln Fm(H_mid) + 3 ln(Hq / H_mid)
+        Fm = math.exp(lnFm_mid) * (Hq / H_mid) ** 3 if H_mid > 0 else math.exp(lnFm_mid)
+        if Fm != s.Fm:
+            s.set_Fm(Fm)
+        n0 = s.nsteps
+        rec = s.advance(dt)
+        self.fsi_steps += s.nsteps - n0
+        self.substeps += 1
+        self.wall_s += time.perf_counter() - t0
+        return rec.U, rec.power
+
+    def hidden(self) -> dict:
+        s = self.solver
+        return {"Fm_solver": s.Fm, "H_solved": s.params.H, "tip_deflection": float(s.tip_deflection())}
+
+    def get_hidden(self):
+        return self.solver.get_state()
+
+    def set_hidden(self, state) -> None:
+        from ..physics.fsi import FlexibleFSI
+
+        self.solver = FlexibleFSI(state.params, state.Fm, self.steps_per_cycle, **self.options)
+        self.solver.set_state(state)
+
+    def failure_state(self):
+        """The FSI state at the start of the failed env step (``FSIState``)."""
+        return self._start_state
+
+    def diagnostics(self) -> dict:
+        return {"backend": "fsi", "model": "fsi", "steps_per_cycle": self.steps_per_cycle,
+                "H_solved": None if self.solver is None else self.solver.params.H}
+
+    def stats(self) -> dict:
+        return {"fsi_wall_s": self.wall_s, "substeps": self.substeps, "fsi_steps": self.fsi_steps,
+                "starts": self.starts}
+
+
+def make_flex_backend(fidelity: str, *, stiffness_map=None, step_response=None, hair_quantum: float = 0.003125,
+                      fsi_options: dict | None = None, H_ref: float = 0.125, surrogate_path=None):
+    """The backend of action_mode "stiffness"/"both": ``transient`` (the
+    default once its data ship), ``quasistatic`` or ``fsi``.  A missing data
+    file raises ``MissingDataError`` naming it and the command that builds it."""
+    from ..fidelity import stiffness_map as SM
+
+    if fidelity not in FLEX_FIDELITIES:
+        raise ValueError(f"fidelity={fidelity!r}: action modes 'stiffness' and 'both' take {FLEX_FIDELITIES}")
+    rigid = CycleSurrogate.load(surrogate_path) if surrogate_path is not None else load_default()
+    if fidelity == "fsi":
+        opts = dict(fsi_options or {})
+        fixed = dict(rigid.fixed)
+        for k in ("n_per_wavelength", "n_per_hair", "Nm", "A", "L"):
+            if k in opts:
+                fixed[k] = opts.pop(k)
+        steps = int(opts.pop("steps_per_cycle", 64))
+        fixed["phases"] = steps
+        return FSILoopBackend(fixed, steps_per_cycle=steps, hair_quantum=hair_quantum, options=opts, H_ref=H_ref)
+    table = SM.load_default(stiffness_map)
+    rates = None
+    if fidelity == "transient":
+        from ..fidelity.transient import fit_rates, load_step_response
+
+        rates = fit_rates(load_step_response(step_response))
+    return TableHairBackend(table, fidelity, rates, rigid_table=rigid)

@@ -34,10 +34,19 @@ from gymnasium.utils import EzPickle
 
 from ..physics.errors import NearContactError, SolverError
 from ..fidelity.surrogate import OutOfGridError
-from .backends import make_backend, phase_key
+from .backends import make_backend, make_flex_backend, phase_key
 
-FIDELITIES = ("surrogate", "rft", "bem", "fsi")
+FIDELITIES = ("surrogate", "rft", "bem", "fsi", "transient", "quasistatic")
+HEIGHT_FIDELITIES = ("surrogate", "rft", "bem", "fsi")
+FLEX_FIDELITIES = ("transient", "quasistatic", "fsi")  # action_mode "stiffness" / "both"
+RIGID_FIDELITIES = ("surrogate", "rft", "bem")  # rigid hairs: no stiffness to switch
 ACTION_MODES = ("height", "stiffness", "both")
+SOLVER_ERROR_MODES = ("raise", "truncate")
+# the defaults of the stiffness modes' own arguments (EzPickle records only those changed, so that
+# action_mode="height" envs pickle and report exactly as before)
+FLEX_DEFAULTS = {"Fm_range": (0.01, 10.0), "n_stiffness_levels": None, "H_fixed": None, "H_ref": None,
+                 "H_min": 0.0, "stiffness_time": 1.0, "stiffness_map": None, "step_response": None,
+                 "fsi_options": None, "on_solver_error": "raise"}
 ACTION_TYPES = ("discrete", "continuous")
 SWITCH_MODELS = ("lag", "rate")
 WALLS = ("none",)
@@ -59,6 +68,13 @@ class EnvSolverError(RuntimeError):
     def __init__(self, message: str, state: dict):
         super().__init__(f"{message}; state={state}")
         self.state = state
+
+
+def _same(a, b) -> bool:
+    """Whether an argument equals its default (tuples and lists alike)."""
+    if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
+        return list(a) == list(b)
+    return type(a) is type(b) and a == b if a is not None and b is not None else a is b
 
 
 def _check_real(name, v, lo=None, hi=None, lo_open=False):
@@ -86,7 +102,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         action_type: str = "discrete",
         n_levels: int = 5,
         H_max: float = 0.125,
-        fidelity: str = "surrogate",
+        fidelity: str | None = None,
         Fm: float = 0.0,
         channel_length: float = 3.0,
         beats_per_step: float = 1.0,
@@ -106,7 +122,23 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         surrogate_path: str | None = None,
         render_mode: str | None = None,
         render_flow: bool = False,
+        Fm_range: tuple = FLEX_DEFAULTS["Fm_range"],
+        n_stiffness_levels: int | None = None,
+        H_fixed: float | None = None,
+        H_ref: float | None = None,
+        H_min: float = 0.0,
+        stiffness_time: float = 1.0,
+        stiffness_map: str | None = None,
+        step_response: str | None = None,
+        fsi_options: dict | None = None,
+        on_solver_error: str = "raise",
     ):
+        if fidelity is None:  # the default rung of the action mode
+            fidelity = "surrogate" if action_mode == "height" else "transient"
+        flex_kw = dict(Fm_range=Fm_range, n_stiffness_levels=n_stiffness_levels, H_fixed=H_fixed, H_ref=H_ref,
+                       H_min=H_min, stiffness_time=stiffness_time, stiffness_map=stiffness_map,
+                       step_response=step_response, fsi_options=fsi_options, on_solver_error=on_solver_error)
+        changed = {k: v for k, v in flex_kw.items() if not _same(v, FLEX_DEFAULTS[k])}
         EzPickle.__init__(
             self, action_mode=action_mode, action_type=action_type, n_levels=n_levels, H_max=H_max,
             fidelity=fidelity, Fm=Fm, channel_length=channel_length, beats_per_step=beats_per_step,
@@ -114,7 +146,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             w_progress=w_progress, w_power=w_power, w_switch=w_switch, gamma=gamma,
             drift_speed=drift_speed, drift_period=drift_period, observe_drift=observe_drift, walls=walls,
             hair_quantum=hair_quantum, surrogate_path=surrogate_path, render_mode=render_mode,
-            render_flow=render_flow, **self._task_kwargs(),
+            render_flow=render_flow, **changed, **self._task_kwargs(),
         )
         self.config = configure(
             action_mode=action_mode, action_type=action_type, n_levels=n_levels, H_max=H_max, fidelity=fidelity,
@@ -122,6 +154,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             switch_time=switch_time, switch_model=switch_model, tolerance=tolerance, w_progress=w_progress,
             w_power=w_power, w_switch=w_switch, gamma=gamma, drift_speed=drift_speed, drift_period=drift_period,
             observe_drift=observe_drift, walls=walls, hair_quantum=hair_quantum, surrogate_path=surrogate_path,
+            **flex_kw,
         )
         c = self.config
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -132,8 +165,14 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             raise ValueError(f"render_flow=True draws the flow from the boundary-element tractions and needs "
                              f"fidelity='bem' (got {c['fidelity']!r})")
         self.render_flow = bool(render_flow)
-        self.backend = make_backend(c["fidelity"], Fm=c["Fm"], hair_quantum=c["hair_quantum"],
-                                    surrogate_path=surrogate_path)
+        self._flex = c["action_mode"] != "height"
+        if self._flex:
+            self.backend = make_flex_backend(c["fidelity"], stiffness_map=stiffness_map, step_response=step_response,
+                                             hair_quantum=c["hair_quantum"], fsi_options=c["fsi_options"],
+                                             H_ref=c["H_ref"], surrogate_path=surrogate_path)
+        else:
+            self.backend = make_backend(c["fidelity"], Fm=c["Fm"], hair_quantum=c["hair_quantum"],
+                                        surrogate_path=surrogate_path)
         self.body_length = float(self.backend.fixed["L"])  # [λ]
         self.x_lo = 0.5 * self.body_length  # [λ] the centre's range between the end walls
         self.x_hi = c["channel_length"] - 0.5 * self.body_length
@@ -150,8 +189,9 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         self._rate_dH = self.H_max * self.dt / c["switch_time"]  # [λ] per substep
         self._P_ref = self.backend.cycle_average(0.0)[1]  # [μλ²/T²] smooth flagellum
         self._fns = None
-
-        if c["action_type"] == "discrete":
+        if self._flex:
+            self._configure_flex()
+        elif c["action_type"] == "discrete":
             self.action_space = spaces.Discrete(c["n_levels"])
             self._levels = [self.H_max * i / (c["n_levels"] - 1) for i in range(c["n_levels"])]
         else:
@@ -173,8 +213,9 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
 
     def _obs_bounds(self):
         d_max = self.config["channel_length"] / D_REF
-        lo = [-d_max, -V_OBS_MAX / V_REF, 0.0, 0.0]
-        hi = [d_max, V_OBS_MAX / V_REF, 1.0, 1.0]
+        n_cmd = 4 if self.config["action_mode"] == "both" else 2  # (actual, commanded) per commanded quantity
+        lo = [-d_max, -V_OBS_MAX / V_REF] + [0.0] * n_cmd
+        hi = [d_max, V_OBS_MAX / V_REF] + [1.0] * n_cmd
         if self.observe_phase:
             lo += [-1.0, -1.0]
             hi += [1.0, 1.0]
@@ -207,9 +248,13 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         return {}
 
     # -- physics -----------------------------------------------------------
-    def decode_action(self, action) -> float:
-        """Commanded hair height H_cmd [λ] for ``action``; raises ValueError
-        for an action outside the space."""
+    def decode_action(self, action):
+        """Commanded hair height H_cmd [λ] for ``action`` (action_mode
+        "height"), or (H_cmd [λ], S_cmd = ln Fm_cmd) for "stiffness" and
+        "both" (``_decode_flex``); raises ValueError for an action outside
+        the space."""
+        if self._flex:
+            return self._decode_flex(action)
         if self.config["action_type"] == "discrete":
             if isinstance(action, np.ndarray):
                 if action.shape not in ((), (1,)) or action.dtype.kind not in "iu":
@@ -303,6 +348,261 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
                 "velocity": (x - x0) / T_step, "U_swim": swim / T_step, "drift": drift / T_step, "wall": wall,
                 "dt": T_step}
 
+    # -- action modes "stiffness" and "both" ---------------------------------
+    # Two clocks act on the hairs, kept apart: the env's actuators (the height
+    # H follows H_cmd with switch_time, the material's rigidity S = ln Fm_ref
+    # follows S_cmd with stiffness_time, both first-order lags) and the
+    # hairs' physical answer to the material they are made of, which is the
+    # backend's (``backends.TableHairBackend``, ``FSILoopBackend``).  Fixed
+    # material: Fm = Fm_ref (H / H_ref)^3 (EI is the material's).
+    def _configure_flex(self) -> None:
+        c = self.config
+        self.H_ref = c["H_ref"]
+        self.H_fixed = c["H_fixed"]
+        self.H_min = c["H_min"]
+        F_lo, F_hi = c["Fm_range"]
+        self.S_lo, self.S_hi = math.log(F_lo), math.log(F_hi)  # ln Fm command range (at H_ref)
+        self._S_span = self.S_hi - self.S_lo
+        self._S_decay = math.exp(-self.dt / c["stiffness_time"])
+        self._check_flex_ranges()
+        ns = c["n_stiffness_levels"]
+        self._S_levels = [self.S_lo + self._S_span * i / (ns - 1) for i in range(ns)]
+        discrete = c["action_type"] == "discrete"
+        if c["action_mode"] == "stiffness":
+            self.action_space = spaces.Discrete(ns) if discrete else spaces.Box(-1.0, 1.0, shape=(1,),
+                                                                                dtype=np.float32)
+        else:
+            n = c["n_levels"]
+            self._H_levels = [self.H_min + (self.H_max - self.H_min) * i / (n - 1) for i in range(n)]
+            self.action_space = spaces.MultiDiscrete([n, ns]) if discrete else spaces.Box(-1.0, 1.0, shape=(2,),
+                                                                                          dtype=np.float32)
+        self._H_span = self.H_max - (self.H_min if c["action_mode"] == "both" else 0.0)
+        self._keys_cache = None
+        self._started = False
+        self.S = self.S_cmd = self.S_lo
+        self.flex_steps = 0
+        self.flex_wall_s = 0.0
+        self.solver_failures = 0
+
+    def _check_flex_ranges(self) -> None:
+        """The command ranges against what the backend can answer (one-line
+        ValueErrors naming the parameter and its range)."""
+        c = self.config
+        F_lo, F_hi = c["Fm_range"]
+        both = c["action_mode"] == "both"
+        H_top = self.H_max if both else self.H_fixed
+        Fm_top = F_hi * (H_top / self.H_ref) ** 3  # the floppiest hair the commands make
+        b = self.backend
+        if c["fidelity"] == "fsi":
+            H_lo = self.H_min if both else self.H_fixed
+            if not H_lo >= c["hair_quantum"]:
+                raise ValueError(f"{'H_min' if both else 'H_fixed'}={H_lo!r}: fidelity 'fsi' needs hairs at every "
+                                 f"commanded height, H >= hair_quantum = {c['hair_quantum']} λ")
+            return
+        tb = b.table
+        src = tb.provenance.get("build_command") or "the stiffness map"
+        T_lo, T_hi = b.Fm_range
+        HT_lo, HT_hi = b.H_range
+        if not (T_lo * (1 - 1e-9) <= F_lo and F_hi <= T_hi * (1 + 1e-9)):
+            raise ValueError(f"Fm_range=({F_lo:g}, {F_hi:g}): the Fm command must lie in the stiffness map's range "
+                             f"[{T_lo:g}, {T_hi:g}] (built by {src})")
+        if Fm_top > T_hi * (1 + 1e-9):
+            raise ValueError(f"Fm_range=({F_lo:g}, {F_hi:g}) at H_ref={self.H_ref:g} gives Fm={Fm_top:g} at H={H_top:g}, "
+                             f"outside the stiffness map's Fm range [{T_lo:g}, {T_hi:g}]")
+        H_lo = self.H_min if both else self.H_fixed
+        name = "H_max" if both else "H_fixed"
+        if not (HT_lo <= H_lo and H_top <= HT_hi):
+            raise ValueError(f"{name}={H_top:g}: the commanded heights [{H_lo:g}, {H_top:g}] must lie in the stiffness "
+                             f"map's H range [{HT_lo:g}, {HT_hi:g}]")
+
+    def _Fm_material(self, H: float, S: float) -> float:
+        """The material's Fm at height H [λ]: Fm_ref (H/H_ref)^3, Fm_ref = e^S."""
+        return math.exp(S) * (H / self.H_ref) ** 3
+
+    def _lnFm(self, H: float, S: float) -> float:
+        """ln of the material's Fm at height H (−inf for no hairs)."""
+        if self.config["action_mode"] == "stiffness":
+            return S
+        return S + 3.0 * math.log(H / self.H_ref) if H > 0 else -math.inf
+
+    def _decode_flex(self, action):
+        c = self.config
+        sp = self.action_space
+        if c["action_mode"] == "stiffness":
+            if c["action_type"] == "discrete":
+                if isinstance(action, np.ndarray):
+                    if action.shape not in ((), (1,)) or action.dtype.kind not in "iu":
+                        raise ValueError(f"action {action!r} is not in {sp}: expected one integer")
+                    action = action.reshape(-1)[0]
+                if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+                    raise ValueError(f"action {action!r} is not in {sp}: expected an integer")
+                a = int(action)
+                if not 0 <= a < sp.n:
+                    raise ValueError(f"action {a} is not in {sp} (levels 0..{sp.n - 1})")
+                return self.H_fixed, self._S_levels[a]
+            a = np.asarray(action, dtype=np.float64)
+            if a.shape not in ((1,), ()):
+                raise ValueError(f"action {action!r} is not in {sp}: expected shape (1,)")
+            v = float(a.reshape(-1)[0])
+            if not (-1.0 <= v <= 1.0):
+                raise ValueError(f"action {action!r} is not in {sp}: values must lie in [-1, 1]")
+            return self.H_fixed, self.S_lo + 0.5 * (v + 1.0) * self._S_span
+        if c["action_type"] == "discrete":
+            a = np.asarray(action)
+            if a.shape != (2,) or a.dtype.kind not in "iu":
+                raise ValueError(f"action {action!r} is not in {sp}: expected two integers (height level, "
+                                 "stiffness level)")
+            i, j = int(a[0]), int(a[1])
+            if not (0 <= i < sp.nvec[0] and 0 <= j < sp.nvec[1]):
+                raise ValueError(f"action {action!r} is not in {sp}")
+            return self._H_levels[i], self._S_levels[j]
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (2,):
+            raise ValueError(f"action {action!r} is not in {sp}: expected shape (2,)")
+        if not np.all((a >= -1.0) & (a <= 1.0)):
+            raise ValueError(f"action {action!r} is not in {sp}: values must lie in [-1, 1]")
+        return (self.H_min + 0.5 * (float(a[0]) + 1.0) * (self.H_max - self.H_min),
+                self.S_lo + 0.5 * (float(a[1]) + 1.0) * self._S_span)
+
+    def _reset_flex(self) -> None:
+        """Level 0 of every command (the lowest height, the stiffest
+        material), the hairs settled at it (the backend's settled gait)."""
+        if self.config["action_mode"] == "stiffness":
+            self.H = self.H_cmd = self.H_fixed
+        else:
+            self.H = self.H_cmd = self.H_min
+        self.S = self.S_cmd = self.S_lo
+        self.backend.start(self.H, self._lnFm(self.H, self.S))
+        self._started = True
+
+    def _flex_keys(self, n_step: int):
+        if self._keys_cache is not None:
+            return self._keys_cache
+        t0 = n_step * self.step_beats
+        keys = [phase_key(t0 + j * self.dt, self.dt) for j in range(self.n_substeps)]
+        if abs(self.step_beats - round(self.step_beats)) < 1e-12:
+            self._keys_cache = keys
+        return keys
+
+    def _advance_flex(self, H_cmd: float, S_cmd: float) -> dict:
+        """One control step of the stiffness modes: the actuators' lags, then
+        the backend's hairs, then the swimmer (as ``_advance``)."""
+        x0 = x = self.x
+        H, S = self.H, self.S
+        dt = self.dt
+        t0 = self.n_steps * self.step_beats
+        keys = self._flex_keys(self.n_steps)
+        both = self.config["action_mode"] == "both"
+        E = swim = drift = 0.0
+        wall = False
+        has_drift = self.config["drift_speed"] != 0.0
+        decay = self._S_decay
+        sub = self.backend.substep
+        for j in range(self.n_substeps):
+            H1 = self._hair_step(H, H_cmd) if both else H
+            S1 = S_cmd + (S - S_cmd) * decay
+            Hm = 0.5 * (H + H1)
+            U, P = sub(Hm, self._lnFm(Hm, 0.5 * (S + S1)), keys[j], dt)
+            H, S = H1, S1
+            if has_drift:
+                ud = self.drift_mean(t0 + j * dt, dt)
+                x += (U + ud) * dt
+                drift += ud * dt
+            else:
+                x += U * dt
+            swim += U * dt
+            E += P * dt
+            if x < self.x_lo:
+                x, wall = self.x_lo, True
+            elif x > self.x_hi:
+                x, wall = self.x_hi, True
+        T_step = self.step_beats
+        return {"x0": x0, "x": x, "H": H, "H_cmd": H_cmd, "S": S, "S_cmd": S_cmd, "energy": E, "power": E / T_step,
+                "velocity": (x - x0) / T_step, "U_swim": swim / T_step, "drift": drift / T_step, "wall": wall,
+                "dt": T_step}
+
+    def _switch_cost(self, st: dict) -> float:
+        """The switching term's |Δ command| (before the weight): |ΔH_cmd| / H_max
+        in height mode; in the stiffness modes the change of the commanded
+        ln Fm over its range, plus the height's over its range in "both"."""
+        if not self._flex:
+            return abs(st["H_cmd"] - st["H_cmd_prev"]) / self.H_max
+        cost = abs(st["S_cmd"] - st["S_cmd_prev"]) / self._S_span
+        if self.config["action_mode"] == "both":
+            cost += abs(st["H_cmd"] - st["H_cmd_prev"]) / self._H_span
+        return cost
+
+    def _cmd_obs(self) -> list:
+        S = [(self.S - self.S_lo) / self._S_span, (self.S_cmd - self.S_lo) / self._S_span]
+        if self.config["action_mode"] == "both":
+            return [(self.H - self.H_min) / self._H_span, (self.H_cmd - self.H_min) / self._H_span] + S
+        return S
+
+    def _step_flex(self, action):
+        import time
+
+        H_cmd, S_cmd = self.decode_action(action)
+        H_cmd_prev, S_cmd_prev = self.H_cmd, self.S_cmd
+        b = self.backend
+        fsi = b.fidelity == "fsi"
+        t_wall = time.perf_counter()
+        if fsi:
+            b.begin_step()
+        try:
+            st = self._advance_flex(H_cmd, S_cmd)
+        except (SolverError, NearContactError, OutOfGridError, FloatingPointError) as exc:
+            return self._solver_failure(exc, H_cmd, S_cmd)
+        self.flex_wall_s += time.perf_counter() - t_wall
+        self.flex_steps += 1
+        if not (math.isfinite(st["x"]) and math.isfinite(st["energy"])) or abs(st["velocity"]) > V_OBS_MAX:
+            raise EnvSolverError(f"{self.fidelity} gave an unphysical step (velocity {st['velocity']!r} λ/T, "
+                                 f"energy {st['energy']!r})", {**self._state(), "H_cmd_new": H_cmd,
+                                                               "Fm_ref_cmd_new": math.exp(S_cmd)})
+        st["H_cmd_prev"], st["S_cmd_prev"] = H_cmd_prev, S_cmd_prev
+        st["target_prev"] = self.target
+        x_prev = self.x
+        self.x, self.H, self.H_cmd, self.S, self.S_cmd = st["x"], st["H"], H_cmd, st["S"], S_cmd
+        self.v_last = st["velocity"]
+        self.n_steps += 1
+        self._task_update(x_prev)
+        terms = self._reward(st)
+        reward = float(sum(terms.values()))
+        terminated = self._is_terminated()
+        info = {
+            "x": self.x, "target": self.target, "t": self.n_steps * self.step_beats, "velocity": st["velocity"],
+            "U": st["U_swim"], "drift": st["drift"], "power": st["power"], "energy": st["energy"], "H": self.H,
+            "H_cmd": self.H_cmd, "Fm": self._Fm_material(self.H, self.S), "Fm_ref": math.exp(self.S),
+            "Fm_ref_cmd": math.exp(self.S_cmd), "wall_contact": st["wall"], "fidelity": self.fidelity,
+            "model": b.model, "hidden": b.hidden(),
+            "solver": {**b.diagnostics(), "substeps": self.n_substeps, "dt": self.dt},
+            **terms, **self._info(st),
+        }
+        self._last = st
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(), reward, terminated, False, info
+
+    def _solver_failure(self, exc, H_cmd, S_cmd):
+        """A solver failure inside ``step``: EnvSolverError with the state to
+        reproduce it (the env's arguments and state at the start of the
+        step, and for ``fsi`` the FSIState then, under ``state["fsi_state"]``),
+        or with ``on_solver_error="truncate"`` the end of the episode
+        (truncated, the failure and its state in ``info["solver_failure"]``)."""
+        b = self.backend
+        state = {**self._state(), "H_cmd_new": H_cmd, "Fm_ref_cmd_new": math.exp(S_cmd), "error": repr(exc)}
+        err = EnvSolverError(f"{self.fidelity} solver failed in step {self.n_steps}: {exc!r}", state)
+        if b.fidelity == "fsi":
+            err.state["fsi_state"] = b.failure_state()
+            b.set_hidden(b.failure_state())  # the env stays at the start of the failed step
+        self.solver_failures += 1
+        if self.config["on_solver_error"] == "raise":
+            raise err from exc
+        info = {"x": self.x, "target": self.target, "t": self.n_steps * self.step_beats, "H": self.H,
+                "H_cmd": self.H_cmd, "fidelity": self.fidelity, "model": b.model,
+                "solver_failure": {"error": repr(exc), "state": err.state}}
+        return self._obs(), 0.0, False, True, info
+
+
     # -- pickling: EzPickle re-creates the env from its arguments; the dynamic
     # state (position, hairs, clocks, task, random generator) rides along so
     # that a pickled env continues its trajectory exactly.
@@ -312,22 +612,42 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
 
     def __getstate__(self):
         keys = self._DYNAMIC + self._TASK_DYNAMIC
-        return {"ezpickle": EzPickle.__getstate__(self),
-                "dynamic": {k: self.__dict__[k] for k in keys if k in self.__dict__}}
+        d = {"ezpickle": EzPickle.__getstate__(self),
+             "dynamic": {k: self.__dict__[k] for k in keys if k in self.__dict__}}
+        if self._flex:  # the material's rigidity and the hairs' hidden state
+            d["flex"] = {"S": self.S, "S_cmd": self.S_cmd, "_started": self._started,
+                         "hidden": self.backend.get_hidden() if self._started else None}
+        return d
 
     def __setstate__(self, d):
         EzPickle.__setstate__(self, d["ezpickle"])
         self.__dict__.update(d["dynamic"])
+        if "flex" in d:
+            f = d["flex"]
+            self.S, self.S_cmd, self._started = f["S"], f["S_cmd"], f["_started"]
+            if f["hidden"] is not None:
+                self.backend.set_hidden(f["hidden"])
 
     def solver_stats(self) -> dict:
         """The backend's work counters over the env's life (cycles solved,
         cache hits, solver wall time); not in ``info`` because they depend on
-        what the cache already held."""
-        return self.backend.stats()
+        what the cache already held.  In the stiffness modes also the env
+        steps taken, their wall time and steps per second (physics only:
+        the backend's substeps and the task bookkeeping, not the reset), and
+        the solver failures that ended an episode."""
+        if not self._flex:
+            return self.backend.stats()
+        return {**self.backend.stats(), "env_steps": self.flex_steps, "step_wall_s": self.flex_wall_s,
+                "steps_per_s": self.flex_steps / self.flex_wall_s if self.flex_wall_s > 0 else None,
+                "solver_failures": self.solver_failures}
 
     def _state(self) -> dict:
-        return {"kwargs": dict(self._ezpickle_kwargs), "x": self.x, "t": self.n_steps * self.step_beats,
-                "H": self.H, "H_cmd": self.H_cmd, "n_steps": self.n_steps, "target": self.target}
+        st = {"kwargs": dict(self._ezpickle_kwargs), "x": self.x, "t": self.n_steps * self.step_beats,
+              "H": self.H, "H_cmd": self.H_cmd, "n_steps": self.n_steps, "target": self.target}
+        if self._flex:
+            st.update({"Fm_ref": math.exp(self.S), "Fm_ref_cmd": math.exp(self.S_cmd),
+                       "hidden": self.backend.hidden() if self._started else None})
+        return st
 
     # -- gymnasium API -----------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -336,6 +656,8 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         self.n_steps = 0
         self.v_last = 0.0
         self.H = self.H_cmd = 0.0
+        if self._flex:
+            self._reset_flex()
         self._drift_phase = float(rng.uniform(0.0, 2.0 * math.pi)) if self.config["drift_speed"] else 0.0
         self._task_reset(rng)
         self._last = None
@@ -344,9 +666,14 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         return self._obs(), self._reset_info()
 
     def _reset_info(self) -> dict:
-        return {"x": self.x, "target": self.target, "H": self.H, "fidelity": self.fidelity}
+        info = {"x": self.x, "target": self.target, "H": self.H, "fidelity": self.fidelity}
+        if self._flex:
+            info.update({"Fm": self._Fm_material(self.H, self.S), "model": self.backend.model})
+        return info
 
     def step(self, action):
+        if self._flex:
+            return self._step_flex(action)
         H_cmd = self.decode_action(action)
         H_cmd_prev = self.H_cmd
         try:
@@ -380,8 +707,11 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         return self._obs(), reward, terminated, False, info
 
     def _obs(self) -> np.ndarray:
-        o = [(self.target - self.x) / D_REF, self.v_last / V_REF,
-             self.H / self.H_max, self.H_cmd / self.H_max]
+        if self._flex:
+            o = [(self.target - self.x) / D_REF, self.v_last / V_REF] + self._cmd_obs()
+        else:
+            o = [(self.target - self.x) / D_REF, self.v_last / V_REF,
+                 self.H / self.H_max, self.H_cmd / self.H_max]
         if self.observe_phase:
             ph = 2.0 * math.pi * ((self.n_steps * self.step_beats) % 1.0)
             o += [math.cos(ph), math.sin(ph)]
@@ -417,17 +747,26 @@ def configure(**kw) -> dict:
     c = dict(kw)
     if c["action_mode"] not in ACTION_MODES:
         raise ValueError(f"action_mode={c['action_mode']!r} is not one of {ACTION_MODES}")
-    if c["action_mode"] != "height":
-        raise ValueError(
-            f"action_mode={c['action_mode']!r} needs a stiffness-resolved cycle map and the hairs' relaxation "
-            "transients, calibrated from FSI step responses; flagenv ships only a rigid-hair surrogate "
-            "(built from RigidBEM over H), so only action_mode='height' is available. Build an FSI-derived "
-            "table over (H, Fm) with scripts/build_surrogate.py once the FSI solver is ready."
-        )
+    flex = c["action_mode"] != "height"
+    if c["action_mode"] == "both" and c["action_type"] not in ACTION_TYPES:
+        raise ValueError(f"action_type={c['action_type']!r}: action_mode='both' takes 'discrete' (MultiDiscrete: "
+                         "height level, stiffness level) or 'continuous' (Box(-1, 1, (2,))); a mix of a discrete and "
+                         "a continuous command is not supported")
     if c["action_type"] not in ACTION_TYPES:
         raise ValueError(f"action_type={c['action_type']!r} is not one of {ACTION_TYPES}")
     if c["fidelity"] not in FIDELITIES:
         raise ValueError(f"fidelity={c['fidelity']!r} is not one of {FIDELITIES}")
+    if flex and c["fidelity"] in RIGID_FIDELITIES:
+        raise ValueError(f"fidelity={c['fidelity']!r} has rigid hairs: action_mode={c['action_mode']!r} takes "
+                         f"fidelity in {FLEX_FIDELITIES}")
+    if not flex and c["fidelity"] not in HEIGHT_FIDELITIES:
+        raise ValueError(f"fidelity={c['fidelity']!r} is a model of switching stiffness: action_mode='height' takes "
+                         f"fidelity in {HEIGHT_FIDELITIES}")
+    if c["on_solver_error"] not in SOLVER_ERROR_MODES:
+        raise ValueError(f"on_solver_error={c['on_solver_error']!r} is not one of {SOLVER_ERROR_MODES}")
+    if not flex and c["on_solver_error"] != "raise":
+        raise ValueError(f"on_solver_error={c['on_solver_error']!r}: ending the episode on a solver failure is "
+                         "offered in action_mode 'stiffness' and 'both'; action_mode='height' raises EnvSolverError")
     if c["switch_model"] not in SWITCH_MODELS:
         raise ValueError(f"switch_model={c['switch_model']!r} is not one of {SWITCH_MODELS}")
     if c["walls"] not in WALLS:
@@ -455,11 +794,46 @@ def configure(**kw) -> dict:
         c["hair_quantum"] = c["H_max"] / steps
     c["hair_quantum"] = _check_real("hair_quantum", c["hair_quantum"], 0.0, 0.05, lo_open=True)
     c["observe_drift"] = bool(c["observe_drift"])
+    if flex:
+        _configure_flex_args(c)
     n_sub = max(1, math.ceil(c["beats_per_step"] / c["solver_dt"] - 1e-9))
     c["n_substeps"] = n_sub
     c["dt"] = c["beats_per_step"] / n_sub
     c["observe_phase"] = abs(c["beats_per_step"] - round(c["beats_per_step"])) > 1e-12
     return c
+
+
+def _configure_flex_args(c: dict) -> None:
+    """The stiffness modes' own arguments (``configure``)."""
+    fr = c["Fm_range"]
+    if not (isinstance(fr, (tuple, list)) and len(fr) == 2):
+        raise ValueError(f"Fm_range={fr!r} must be a pair (Fm_min, Fm_max)")
+    lo = _check_real("Fm_range[0]", fr[0], 0.0, lo_open=True)
+    hi = _check_real("Fm_range[1]", fr[1], 0.0, lo_open=True)
+    if not lo < hi:
+        raise ValueError(f"Fm_range={fr!r} must have Fm_min < Fm_max")
+    c["Fm_range"] = (lo, hi)
+    if c["Fm"]:
+        raise ValueError(f"Fm={c['Fm']!r}: in action_mode={c['action_mode']!r} the rigidity is the command "
+                         "(Fm_range), not a fixed Fm")
+    ns = c["n_levels"] if c["n_stiffness_levels"] is None else c["n_stiffness_levels"]
+    if isinstance(ns, bool) or not isinstance(ns, (int, np.integer)) or ns < 2:
+        raise ValueError(f"n_stiffness_levels={ns!r} must be an integer >= 2")
+    c["n_stiffness_levels"] = int(ns)
+    c["H_fixed"] = c["H_max"] if c["H_fixed"] is None else _check_real("H_fixed", c["H_fixed"], 0.0, 0.25,
+                                                                         lo_open=True)
+    c["H_ref"] = c["H_max"] if c["H_ref"] is None else _check_real("H_ref", c["H_ref"], 0.0, 0.25, lo_open=True)
+    if c["action_mode"] == "stiffness":
+        c["H_ref"] = c["H_fixed"]  # the command is the Fm at the fixed height
+    c["H_min"] = _check_real("H_min", c["H_min"], 0.0, c["H_max"])
+    if c["action_mode"] == "both" and not c["H_min"] < c["H_max"]:
+        raise ValueError(f"H_min={c['H_min']!r} must be < H_max={c['H_max']!r}")
+    c["stiffness_time"] = _check_real("stiffness_time", c["stiffness_time"], 0.0, 1e6, lo_open=True)
+    if c["fsi_options"] is not None and not isinstance(c["fsi_options"], dict):
+        raise ValueError(f"fsi_options={c['fsi_options']!r} must be a dict (FlexibleFSI keywords, steps_per_cycle, "
+                         "n_per_wavelength, n_per_hair, Nm)")
+    if c["fidelity"] != "fsi" and c["fsi_options"]:
+        raise ValueError(f"fsi_options is for fidelity='fsi' (got fidelity={c['fidelity']!r})")
 
 
 __all__ = ["SwimmerChannelEnv", "EnvSolverError", "configure", "V_REF", "D_REF"]

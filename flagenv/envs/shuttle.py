@@ -149,7 +149,7 @@ class ShuttleEnv(SwimmerChannelEnv):
         return {
             "reward_progress": c["w_progress"] * (abs(tgt - st["x0"]) - abs(tgt - st["x"])),
             "reward_power": -c["w_power"] * st["energy"] / self._P_ref,
-            "reward_switch": -c["w_switch"] * abs(st["H_cmd"] - st["H_cmd_prev"]) / self.H_max,
+            "reward_switch": -c["w_switch"] * self._switch_cost(st),
             "reward_bonus": bonus,
         }
 

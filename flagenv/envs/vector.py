@@ -23,9 +23,12 @@ need the ids registered in each worker: give the id as
 ``"flagenv:flagenv/Reach-v0"`` so that Gymnasium imports flagenv there, e.g.
 ``make_vec_env("flagenv:flagenv/Reach-v0", n_envs=8, vec_env_cls=SubprocVecEnv)``.
 
-Only ``fidelity="surrogate"`` is batched; the solver rungs run one cycle per
-hair state and gain nothing from batching -- use
-``vectorization_mode="sync"`` or ``"async"`` for them.
+Batched fidelities: ``"surrogate"`` (action_mode "height") and the reduced
+models of the stiffness modes, ``"transient"`` and ``"quasistatic"``
+(action_mode "stiffness" and "both"; the hidden hair state φ = ln Fm_eff is
+one array over the envs, ``flagenv.fidelity.transient``).  The solver rungs
+(``rft``, ``bem``, ``fsi``) run one solve per hair state and gain nothing
+from batching -- use ``vectorization_mode="sync"`` or ``"async"`` for them.
 """
 from __future__ import annotations
 
@@ -42,6 +45,7 @@ from .reach import ReachEnv, draw_start
 from .shuttle import ShuttleEnv
 
 TASKS = {"reach": ReachEnv, "shuttle": ShuttleEnv}
+BATCHED = ("surrogate", "transient", "quasistatic")
 
 
 class SwimmerChannelVectorEnv(VectorEnv):
@@ -54,8 +58,8 @@ class SwimmerChannelVectorEnv(VectorEnv):
             raise ValueError(f"task={task!r} is not one of {sorted(TASKS)}")
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
-        if kwargs.get("fidelity", "surrogate") != "surrogate":
-            raise ValueError(f"the vector entry point batches fidelity 'surrogate' only (got "
+        if kwargs.get("fidelity") not in (None,) + BATCHED:
+            raise ValueError(f"the vector entry point batches fidelity {BATCHED} only (got "
                              f"{kwargs['fidelity']!r}); use vectorization_mode='sync' or 'async' for the solver rungs")
         if kwargs.get("render_mode") is not None:
             raise ValueError("the batched vector env does not render; use vectorization_mode='sync' to render")
@@ -88,7 +92,15 @@ class SwimmerChannelVectorEnv(VectorEnv):
         self._needs_reset = np.ones(n, dtype=bool)
         self._whole_beats = abs(t.step_beats - round(t.step_beats)) < 1e-12
         self._keys = [phase_key(j * t.dt, t.dt) for j in range(t.n_substeps)]
-        if t.config["action_type"] == "discrete":
+        self._flex = t._flex
+        if self._flex:
+            self.S = np.zeros(n)  # the material's ln Fm_ref
+            self.S_cmd = np.zeros(n)
+            self.phi = np.zeros(n)  # the hairs' hidden state ln Fm_eff
+            self._S_levels = np.asarray(t._S_levels)
+            if t.config["action_mode"] == "both":
+                self._H_levels = np.asarray(t._H_levels)
+        elif t.config["action_type"] == "discrete":
             self._levels = np.asarray(t._levels)
 
     # -- reset ---------------------------------------------------------------
@@ -101,6 +113,11 @@ class SwimmerChannelVectorEnv(VectorEnv):
         self.n_steps[i] = 0
         self.v_last[i] = 0.0
         self.H[i] = self.H_cmd[i] = 0.0
+        if self._flex:  # level 0 of every command, the hairs settled at it (SwimmerChannelEnv._reset_flex)
+            H0 = t.H_fixed if self.config["action_mode"] == "stiffness" else t.H_min
+            self.H[i] = self.H_cmd[i] = H0
+            self.S[i] = self.S_cmd[i] = t.S_lo
+            self.phi[i] = self.backend.hair.target(t._lnFm(H0, t.S_lo))
         self.drift_phase[i] = float(rng.uniform(0.0, 2.0 * math.pi)) if self.config["drift_speed"] else 0.0
         tol = self.config["tolerance"]
         if self.task == "reach":
@@ -130,6 +147,32 @@ class SwimmerChannelVectorEnv(VectorEnv):
         return self._obs(), self._reset_info()
 
     # -- step ----------------------------------------------------------------
+    def _decode_flex(self, actions):
+        """(H_cmd, S_cmd) arrays for the stiffness modes."""
+        t = self.template
+        a = np.asarray(actions)
+        n = self.num_envs
+        both = self.config["action_mode"] == "both"
+        if self.config["action_type"] == "discrete":
+            shape = (n, 2) if both else (n,)
+            if a.shape != shape or a.dtype.kind not in "iu":
+                raise ValueError(f"actions must be an integer array of shape {shape}, got {a.dtype} {a.shape}")
+            hi = np.asarray(t.action_space.nvec) if both else t.action_space.n
+            if np.any(a < 0) or np.any(a >= hi):
+                raise ValueError(f"actions outside {self.single_action_space}")
+            if both:
+                return self._H_levels[a[:, 0]], self._S_levels[a[:, 1]]
+            return np.full(n, t.H_fixed), self._S_levels[a]
+        a = np.asarray(a, dtype=np.float64)
+        shape = (n, 2) if both else (n, 1)
+        if a.shape != shape:
+            raise ValueError(f"actions must have shape {shape}, got {a.shape}")
+        if not np.all((a >= -1.0) & (a <= 1.0)):
+            raise ValueError(f"actions outside {self.single_action_space} (values must lie in [-1, 1])")
+        S = t.S_lo + 0.5 * (a[:, -1] + 1.0) * t._S_span
+        H = t.H_min + 0.5 * (a[:, 0] + 1.0) * (t.H_max - t.H_min) if both else np.full(n, t.H_fixed)
+        return H, S
+
     def _decode(self, actions) -> np.ndarray:
         a = np.asarray(actions)
         n = self.num_envs
@@ -158,9 +201,19 @@ class SwimmerChannelVectorEnv(VectorEnv):
         t = self.template
         c = self.config
         n = self.num_envs
-        H_cmd = self._decode(actions)
         resetting = self._needs_reset.copy()
-        H_cmd = np.where(resetting, 0.0, H_cmd)
+        flex = self._flex
+        if flex:
+            H_cmd, S_cmd = self._decode_flex(actions)
+            H_cmd = np.where(resetting, self.H_cmd, H_cmd)
+            S_cmd = np.where(resetting, self.S_cmd, S_cmd)
+            S = self.S.copy()
+            phi = self.phi.copy()
+            both = c["action_mode"] == "both"
+            lnHref = math.log(t.H_ref)
+        else:
+            H_cmd = self._decode(actions)
+            H_cmd = np.where(resetting, 0.0, H_cmd)
         x0 = self.x.copy()
         H = self.H.copy()
         dt = t.dt
@@ -174,23 +227,26 @@ class SwimmerChannelVectorEnv(VectorEnv):
         lag = c["switch_model"] == "lag"
         has_drift = c["drift_speed"] != 0.0
         for j in range(t.n_substeps):
-            if lag:
-                H1 = H_cmd + (H - H_cmd) * t._lag_decay
+            if flex:
+                U, P, phi, H, S = self._flex_substep(j, t0, H, H_cmd, S, S_cmd, phi, both, lnHref, lag)
             else:
-                d = H_cmd - H
-                r = t._rate_dH
-                H1 = np.where(np.abs(d) <= r, H_cmd, H + np.copysign(r, d))
-            Hm = 0.5 * (H + H1)
-            if self._whole_beats:
-                U, P = self.backend.rates_batch(Hm, self._keys[j])
-            else:
-                U = np.empty(n)
-                P = np.empty(n)
-                keys = [phase_key(float(tt), dt) for tt in (t0 + j * dt)]
-                for key in set(keys):
-                    m = np.fromiter((k == key for k in keys), dtype=bool, count=n)
-                    U[m], P[m] = self.backend.rates_batch(Hm[m], key)
-            H = H1
+                if lag:
+                    H1 = H_cmd + (H - H_cmd) * t._lag_decay
+                else:
+                    d = H_cmd - H
+                    r = t._rate_dH
+                    H1 = np.where(np.abs(d) <= r, H_cmd, H + np.copysign(r, d))
+                Hm = 0.5 * (H + H1)
+                if self._whole_beats:
+                    U, P = self.backend.rates_batch(Hm, self._keys[j])
+                else:
+                    U = np.empty(n)
+                    P = np.empty(n)
+                    keys = [phase_key(float(tt), dt) for tt in (t0 + j * dt)]
+                    for key in set(keys):
+                        m = np.fromiter((k == key for k in keys), dtype=bool, count=n)
+                        U[m], P[m] = self.backend.rates_batch(Hm[m], key)
+                H = H1
             if has_drift:
                 ud = self._drift_mean(t0 + j * dt, dt)
                 x += (U + ud) * dt
@@ -213,6 +269,11 @@ class SwimmerChannelVectorEnv(VectorEnv):
         live = ~resetting
         target_prev = self.target.copy()
         H_cmd_prev = self.H_cmd.copy()
+        if flex:
+            S_cmd_prev = self.S_cmd.copy()
+            self.S = np.where(live, S, self.S)
+            self.S_cmd = np.where(live, S_cmd, self.S_cmd)
+            self.phi = np.where(live, phi, self.phi)
         self.x = np.where(live, x, self.x)
         self.H = np.where(live, H, self.H)
         self.H_cmd = np.where(live, H_cmd, self.H_cmd)
@@ -242,7 +303,8 @@ class SwimmerChannelVectorEnv(VectorEnv):
             "reward_progress": np.where(live, c["w_progress"] * (np.abs(target_prev - x0) - np.abs(target_prev - x)),
                                         zero),
             "reward_power": np.where(live, -c["w_power"] * E / t._P_ref, zero),
-            "reward_switch": np.where(live, -c["w_switch"] * np.abs(H_cmd - H_cmd_prev) / t.H_max, zero),
+            "reward_switch": np.where(live, -c["w_switch"] * (self._switch_cost(H_cmd, H_cmd_prev, S_cmd, S_cmd_prev)
+                                                              if flex else np.abs(H_cmd - H_cmd_prev) / t.H_max), zero),
             "reward_bonus": np.where(live, bonus, zero),
         }
         reward = terms["reward_progress"] + terms["reward_power"] + terms["reward_switch"] + terms["reward_bonus"]
@@ -269,6 +331,12 @@ class SwimmerChannelVectorEnv(VectorEnv):
                     "U": np.where(live, swim / T_step, 0.0), "drift": np.where(live, drift / T_step, 0.0),
                     "power": np.where(live, E / T_step, 0.0), "energy": np.where(live, E, 0.0),
                     "H_cmd": np.where(live, self.H_cmd, 0.0), "wall_contact": wall & live, **terms, **task}
+            if flex:
+                Fm = np.exp(self.S) * (self.H / t.H_ref) ** 3
+                step.update({"Fm": np.where(live, Fm, 0.0), "Fm_ref": np.where(live, np.exp(self.S), 0.0),
+                             "Fm_ref_cmd": np.where(live, np.exp(self.S_cmd), 0.0),
+                             "model": _constant(self.backend.model, live)})
+                step["hidden"] = {"Fm_eff": np.where(live, np.exp(self.phi), 0.0), "_Fm_eff": live.copy()}
             for k, v in step.items():
                 info[k], info["_" + k] = v, live.copy()
             solver = {**self.backend.diagnostics(), "substeps": t.n_substeps, "dt": t.dt}
@@ -285,6 +353,9 @@ class SwimmerChannelVectorEnv(VectorEnv):
         every = np.ones(n, dtype=bool)
         info = {"x": self.x.copy(), "target": self.target.copy(), "H": self.H.copy(),
                 "fidelity": _constant(self.template.fidelity, every)}
+        if self._flex:
+            info["Fm"] = np.exp(self.S) * (self.H / self.template.H_ref) ** 3
+            info["model"] = _constant(self.backend.model, every)
         for k in list(info):
             info["_" + k] = every.copy()
         return info
@@ -292,8 +363,14 @@ class SwimmerChannelVectorEnv(VectorEnv):
     def _obs(self) -> np.ndarray:
         t = self.template
         c = self.config
-        cols = [(self.target - self.x) / D_REF, self.v_last / V_REF, self.H / t.H_max,
-                self.H_cmd / t.H_max]
+        if self._flex:
+            cols = [(self.target - self.x) / D_REF, self.v_last / V_REF]
+            if c["action_mode"] == "both":
+                cols += [(self.H - t.H_min) / t._H_span, (self.H_cmd - t.H_min) / t._H_span]
+            cols += [(self.S - t.S_lo) / t._S_span, (self.S_cmd - t.S_lo) / t._S_span]
+        else:
+            cols = [(self.target - self.x) / D_REF, self.v_last / V_REF, self.H / t.H_max,
+                    self.H_cmd / t.H_max]
         if t.observe_phase:
             ph = 2.0 * math.pi * ((self.n_steps * t.step_beats) % 1.0)
             cols += [np.cos(ph), np.sin(ph)]
@@ -305,6 +382,46 @@ class SwimmerChannelVectorEnv(VectorEnv):
         else:
             cols.append(self.carrying.astype(np.float64))
         return np.stack(cols, axis=1).astype(np.float32)
+
+    def _flex_substep(self, j, t0, H, H_cmd, S, S_cmd, phi, both, lnHref, lag):
+        """One substep of the stiffness modes for every env (the arithmetic of
+        ``SwimmerChannelEnv._advance_flex``): returns (U, P, φ, H, S) at its end."""
+        t = self.template
+        dt = t.dt
+        if both:
+            if lag:
+                H1 = H_cmd + (H - H_cmd) * t._lag_decay
+            else:
+                d = H_cmd - H
+                H1 = np.where(np.abs(d) <= t._rate_dH, H_cmd, H + np.copysign(t._rate_dH, d))
+        else:
+            H1 = H
+        S1 = S_cmd + (S - S_cmd) * t._S_decay
+        Hm = 0.5 * (H + H1)
+        Sm = 0.5 * (S + S1)
+        if both:
+            with np.errstate(divide="ignore"):
+                lnFm = Sm + 3.0 * (np.log(Hm) - lnHref)  # -inf at H = 0: floored by the backend
+        else:
+            lnFm = Sm
+        if self._whole_beats:
+            U, P, phi1 = self.backend.substep_batch(phi, Hm, lnFm, self._keys[j], dt)
+        else:
+            n = self.num_envs
+            U, P, phi1 = np.empty(n), np.empty(n), np.empty(n)
+            keys = [phase_key(float(tt), dt) for tt in (t0 + j * dt)]
+            for key in set(keys):
+                m = np.fromiter((k == key for k in keys), dtype=bool, count=n)
+                U[m], P[m], phi1[m] = self.backend.substep_batch(phi[m], Hm[m], lnFm[m], key, dt)
+        return U, P, phi1, H1, S1
+
+    def _switch_cost(self, H_cmd, H_cmd_prev, S_cmd, S_cmd_prev):
+        """``SwimmerChannelEnv._switch_cost``, batched."""
+        t = self.template
+        cost = np.abs(S_cmd - S_cmd_prev) / t._S_span
+        if self.config["action_mode"] == "both":
+            cost = cost + np.abs(H_cmd - H_cmd_prev) / t._H_span
+        return cost
 
     def close_extras(self, **kwargs):
         self.template.close()

@@ -162,9 +162,12 @@ def test_hair_lag_and_rate_limit():
 
 
 @pytest.mark.parametrize("mode", ["stiffness", "both"])
-def test_stiffness_modes_refused_without_fsi_surrogate(mode):
-    with pytest.raises(ValueError, match="FSI"):
-        gym.make("flagenv/Reach-v0", action_mode=mode)
+def test_stiffness_modes_name_the_missing_data_and_its_command(mode, tmp_path):
+    """Until the (H, Fm) table ships, the default fidelity (transient) says
+    which file is missing and which command builds it, in one line."""
+    with pytest.raises(FileNotFoundError, match=r"stiffness map .*none\.json not found.*build_stiffness_map\.py") as e:
+        gym.make("flagenv/Reach-v0", action_mode=mode, stiffness_map=str(tmp_path / "none.json"))
+    assert "\n" not in str(e.value)
 
 
 @pytest.mark.parametrize("kwargs, match", [
