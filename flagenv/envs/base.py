@@ -364,6 +364,8 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         self.S_lo, self.S_hi = math.log(F_lo), math.log(F_hi)  # ln Fm command range (at H_ref)
         self._S_span = self.S_hi - self.S_lo
         self._S_decay = math.exp(-self.dt / c["stiffness_time"])
+        # the mean of the material's lag over a substep, S_cmd + (S - S_cmd) * _S_mean (exact for the lag)
+        self._S_mean = c["stiffness_time"] * (1.0 - self._S_decay) / self.dt
         self._check_flex_ranges()
         ns = c["n_stiffness_levels"]
         self._S_levels = [self.S_lo + self._S_span * i / (ns - 1) for i in range(ns)]
@@ -496,13 +498,13 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         E = swim = drift = 0.0
         wall = False
         has_drift = self.config["drift_speed"] != 0.0
-        decay = self._S_decay
+        decay, s_mean = self._S_decay, self._S_mean
         sub = self.backend.substep
         for j in range(self.n_substeps):
             H1 = self._hair_step(H, H_cmd) if both else H
             S1 = S_cmd + (S - S_cmd) * decay
             Hm = 0.5 * (H + H1)
-            U, P = sub(Hm, self._lnFm(Hm, 0.5 * (S + S1)), keys[j], dt)
+            U, P = sub(Hm, self._lnFm(Hm, S_cmd + (S - S_cmd) * s_mean), keys[j], dt)
             H, S = H1, S1
             if has_drift:
                 ud = self.drift_mean(t0 + j * dt, dt)

@@ -398,7 +398,7 @@ class SwimmerChannelVectorEnv(VectorEnv):
             H1 = H
         S1 = S_cmd + (S - S_cmd) * t._S_decay
         Hm = 0.5 * (H + H1)
-        Sm = 0.5 * (S + S1)
+        Sm = S_cmd + (S - S_cmd) * t._S_mean  # the lag's mean over the substep
         if both:
             with np.errstate(divide="ignore"):
                 lnFm = Sm + 3.0 * (np.log(Hm) - lnHref)  # -inf at H = 0: floored by the backend
