@@ -25,15 +25,16 @@ from agents import cli as agents_cli  # flagenv train / evaluate, and the input 
 from agents.cli import check_output, make_env_or_refuse
 from .physics.errors import NearContactError, SolverError
 from .physics.params import DOMAINS, MODES, SwimmerParams, check_int, check_range, default_n_per_hair
-from .fidelity.solve import FIDELITIES, resolve_fidelity, swimming_velocity
+from .fidelity.solve import FIDELITIES, check_rows, resolve_fidelity, swimming_velocity
 
-SWEEPABLE = {"A": float, "L": float, "H": float, "Nm": int, "Fm": float, "n_per_wavelength": int,
+SWEEPABLE = {"A": float, "L": float, "H": float, "H_top": float, "H_bottom": float, "Nm": int, "Fm": float, "n_per_wavelength": int,
              "n_per_hair": int, "phases": int, "W": float, "y0": float, "theta": float}
 # units of the result columns (velocity print-out, sweep plot); the columns --y can plot
 UNITS = {"U": "λ/T", "U_smooth": "λ/T", "U_star": "U/U_smooth", "V": "λ/T", "Omega": "rad/T", "power": "μλ²/T²",
-         "wall_time_s": "s", "Q": "λ²/T", "dp": "μ/T"}
+         "wall_time_s": "s", "Q": "λ²/T", "dp": "μ/T", "radius": "λ"}
 # axis labels where "NAME [UNIT]" does not say it
-LABELS = {"U_star": "U* = U/U_smooth", "A": "A* = A/λ", "L": "L* = L/λ", "H": "H* = H/λ", "Nm": "Nm [hairs per λ]",
+LABELS = {"U_star": "U* = U/U_smooth", "A": "A* = A/λ", "L": "L* = L/λ", "H": "H* = H/λ",
+          "H_top": "H_top* = H_top/λ (upper row)", "H_bottom": "H_bottom* = H_bottom/λ (lower row)", "Nm": "Nm [hairs per λ]",
           "Fm": "Fm (flexibility number)", "n_per_wavelength": "n_per_wavelength [elements per λ]",
           "n_per_hair": "n_per_hair [elements per hair side]", "phases": "phases [per beat]",
           "W": "W* = W/λ (channel width)", "y0": "y0/λ (offset from the centre line)", "theta": "theta [rad]",
@@ -57,7 +58,12 @@ def _add_swimmer_args(ap: argparse.ArgumentParser) -> None:
     g = ap.add_argument_group("swimmer (units: λ, T)")
     g.add_argument("--A", type=float, default=0.05, help="wave amplitude A* = A/λ (default 0.05)")
     g.add_argument("--L", type=float, default=1.0, help="flagellum length L* = L/λ (default 1)")
-    g.add_argument("--H", type=float, default=0.0, help="mastigoneme height H* = H/λ (default 0: smooth)")
+    g.add_argument("--H", type=float, default=0.0, help="mastigoneme height H* = H/λ, both rows (default 0: smooth)")
+    g.add_argument("--H-top", type=float, default=None,
+                   help="height of the upper row of hairs [λ] (default: H); 0 = no hairs on that side")
+    g.add_argument("--H-bottom", type=float, default=None,
+                   help="height of the lower row of hairs [λ] (default: H); unequal rows turn the swimmer "
+                        "(--mode free reports V and Omega)")
     g.add_argument("--Nm", type=int, default=16, help="mastigonemes per wavelength (default 16)")
     g.add_argument("--mode", default="paper", help=f"kinematics, one of {MODES}")
     g.add_argument("--domain", default="finite", help=f"one of {DOMAINS}")
@@ -86,13 +92,16 @@ def _params_from(ns: dict) -> SwimmerParams:
     """The swimmer of the arguments; every value is checked (a negative Nm
     too where H = 0), then a smooth swimmer is reported with Nm = 0."""
     H, Nm = ns["H"], ns["Nm"]
-    n_hair = ns["n_per_hair"] if ns["n_per_hair"] is not None else default_n_per_hair(H, Nm)
+    rows = {k: ns[k] for k in ("H_top", "H_bottom") if ns.get(k) is not None}
+    H_mesh = max([H, *rows.values()])  # the taller row sizes the hair mesh (invalid values: SwimmerParams says)
+    n_hair = ns["n_per_hair"] if ns["n_per_hair"] is not None else default_n_per_hair(H_mesh, Nm)
     walls = {k: ns[k] for k in ("W", "y0", "theta", "channel_length") if ns.get(k) is not None}
     for k in ("y0", "theta"):
         if ns.get(k) is not None and ns.get("domain") != "channel":  # even --y0 0: it asks for walls
             raise CLIError(f"--{k} needs walls: give --domain channel (domain {ns.get('domain')!r} has none)")
     p = SwimmerParams(A=ns["A"], L=ns["L"], H=H, Nm=Nm, mode=ns["mode"], domain=ns["domain"],
-                      n_per_wavelength=ns["n_per_wavelength"], n_per_hair=n_hair, phases=ns["phases"], **walls)
+                      n_per_wavelength=ns["n_per_wavelength"], n_per_hair=n_hair, phases=ns["phases"],
+                      **walls, **rows)
     if p.domain == "channel":
         from .physics.channel import check_fit
 
@@ -120,7 +129,7 @@ def _prepare(ns: dict):
         opts.pop("Fm")
         opts.pop("steps_per_cycle", None)
         fid = fid or "bem"
-    resolve_fidelity(fid, opts.get("Fm"))  # an unknown fidelity is refused here
+    check_rows(p, resolve_fidelity(fid, opts.get("Fm")))  # an unknown fidelity, or one without unequal rows
     return p, fid, opts
 
 
@@ -136,8 +145,10 @@ def cmd_velocity(args) -> int:
         return 0
     n_wl, n_hair, phases = ("-" if out[k] is None else f"{out[k]:g}"
                             for k in ("n_per_wavelength_used", "n_per_hair_used", "phases_used"))
+    heights = (f"H*={out['H']}" if out.get("H_top") is None
+               else f"H_top*={out['H_top']} H_bottom*={out['H_bottom']}")
     print(f"fidelity={out['fidelity']} mode={out['mode']} domain={out['domain']} A*={out['A']} L*={out['L']} "
-          f"H*={out['H']} Nm={out['Nm']}  (resolution used: n/λ={n_wl}, n/hair={n_hair}, phases={phases})")
+          f"{heights} Nm={out['Nm']}  (resolution used: n/λ={n_wl}, n/hair={n_hair}, phases={phases})")
     if out.get("domain") == "channel":
         ends = "closed ends" if out["channel_length"] is None else f"open ends, length {out['channel_length']:g} λ"
         print(f"  channel: W={out['W']:g} λ, y0={out['y0']:g} λ, theta={out['theta']:g} rad, {ends}")
@@ -145,8 +156,12 @@ def cmd_velocity(args) -> int:
                       ("Q", "Q"), ("dp", "dp"), ("power", "power"), ("wall_time_s", "wall time")):
         if key not in out:
             continue
-        note = "  (+x = wave direction)" if key == "U" else ""
+        note = {"U": "  (+x = wave direction)", "V": "  (body frame, +y = upper row's side)",
+                "Omega": "  (body frame, counter-clockwise)"}.get(key, "") if out["mode"] == "free" else \
+            ("  (+x = wave direction)" if key == "U" else "")
         print(f"  {name:<10s} {out[key]: .6e}  {UNITS[key]}{note}")
+    if out.get("H_top") is not None and out["mode"] == "free" and out["Omega"] != 0.0:
+        print(f"  {'U/Omega':<10s} {out['U'] / out['Omega']: .6e}  {UNITS['radius']}  (turning radius, cycle means)")
     return 0
 
 

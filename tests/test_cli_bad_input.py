@@ -35,6 +35,19 @@ ROWS = [
     (["velocity", "--tolerance", "0.1"], "--tolerance"),
     (["velocity", "--steps-per-cycle", "8"], "--steps-per-cycle"),
     (["velocity", "--Nm", "many"], "--Nm"),  # argparse's own errors are one line too
+    # two rows of hairs (issue 13): each height checked, ambiguous H refused, and rungs without rows refuse
+    (["velocity", "--mode", "free", "--H-top", "-0.1"], "H_top"),
+    (["velocity", "--mode", "free", "--H-bottom", "nan"], "H_bottom"),
+    (["velocity", "--mode", "free", "--H-top", "1e-7"], "H_top"),
+    (["velocity", "--mode", "free", "--H-top", "0.1", "--H-bottom", "0.05", "--H", "0.3"], "H=0.3 is ambiguous"),
+    (["velocity", "--mode", "free", "--H-top", "0.1", "--Nm", "0"], "Nm=0"),
+    (["velocity", "--mode", "free", "--H-top", "0.3", "--H-bottom", "0", "--n-per-hair", "4"], "H_top=0.3"),
+    (["velocity", "--mode", "free", "--H-top", "0.1", "--fidelity", "envelope"], "envelope"),
+    (["velocity", "--mode", "free", "--H-top", "0.1", "--fidelity", "surrogate"], "surrogate"),
+    (["velocity", "--mode", "free", "--H-top", "0.1", "--Fm", "1"], "FSI"),
+    (["velocity", "--mode", "free", "--H-top", "0.1", "--fidelity", "auto"], "auto"),
+    (["velocity", "--H-top", "high"], "--H-top"),
+    (["sweep", "--vary", "H_top=0,0.1", "--fidelity", "envelope", "--csv", "{tmp}/s.csv"], "envelope"),
     # sweep: every point, and the outputs, are checked before the first is solved
     (SWEEP[:-2] + ["--csv", "/no/such/dir/s.csv"], "--csv"),
     (SWEEP[:-2] + ["--csv", "{tmp}"], "--csv"),

@@ -147,6 +147,9 @@ class EnvelopeModel:
     def __init__(self, params: SwimmerParams, *, Fm: float | None = None, strict: bool = False):
         if not isinstance(params, SwimmerParams):
             raise ValueError(f"params must be a SwimmerParams, got {type(params).__name__}")
+        # Eq. (9) is for one hair height both sides; unequal rows turn the
+        # swimmer, which a cycle-averaged envelope speed does not describe.
+        params.require_symmetric_rows("envelope theory (paper Eq. (9), one height H both sides)")
         if Fm is not None and Fm != 0:
             raise ValueError(
                 f"Fm={Fm!r}: envelope theory (paper Eqs. (7)-(9)) covers smooth and rigid-hair flagella only; "

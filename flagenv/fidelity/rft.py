@@ -13,7 +13,10 @@ interactions.  Two things live here:
   unit tangent and normal.  The rigid-body velocity ξ = (U,) in paper mode or
   (U, V, Ω) in free mode follows from zero net force (and torque) at each
   phase, exactly as in the BEM; cycle averages are plain means over
-  ``params.phases`` equally spaced phases.
+  ``params.phases`` equally spaced phases.  Unequal hair rows
+  (``H_top`` ≠ ``H_bottom``) come with the mesh: the solver takes them, and in
+  free mode the swimmer turns (Ω ≠ 0); RFT has no interactions, so its Ω is
+  a cruder estimate than the BEM's.
 
 * ``rft_small_amplitude`` -- the paper's first-order cycle average of the same
   theory, Eqs. (2)-(6) (Gray & Hancock RFT applied to the flagellum and to the
@@ -267,10 +270,13 @@ class RFTSolver:
         return {"Ct_f": self.Ct_f, "Cn_f": self.Cn_f, "Ct_m": self.Ct_m, "Cn_m": self.Cn_m}
 
     def small_amplitude(self) -> dict:
-        """Paper Eqs. (5)-(6) with this solver's coefficients."""
+        """Paper Eqs. (5)-(6) with this solver's coefficients.  Eq. (3) is
+        linear in the hair length, so unequal rows enter through their mean
+        height (H_top + H_bottom)/2; the closed form gives U only (no Ω)."""
         p = self.params
+        H_mean = 0.5 * (p.h_top + p.h_bottom)
         return rft_small_amplitude(
-            p.A, p.H if p.has_hairs else 0.0, p.Nm if p.has_hairs else 0,
+            p.A, H_mean if p.has_hairs else 0.0, p.Nm if p.has_hairs else 0,
             Ct_f=self.Ct_f, Cn_f=self.Cn_f, Ct_m=self.Ct_m, Cn_m=self.Cn_m,
         )
 

@@ -42,6 +42,21 @@ def resolve_fidelity(fidelity: str | None, Fm: float | None) -> str:
 
 
 WALL_FIDELITIES = ("bem", "fsi")  # the rungs that model channel walls (domain="channel")
+ROW_FIDELITIES = ("bem", "rft")  # the rungs that take unequal hair rows (H_top != H_bottom)
+_ROW_REFUSAL = {
+    "fsi": "the FSI (fidelity 'fsi', flexible hairs)",
+    "envelope": "envelope theory (paper Eq. (9), one height H both sides)",
+    "surrogate": "the surrogate (its tables are over symmetric H)",
+    "auto": "fidelity 'auto' (benchmarked on symmetric swimmers)",
+}
+
+
+def check_rows(params: SwimmerParams, fidelity: str) -> None:
+    """One-line ValueError if ``fidelity`` cannot take the swimmer's hair rows
+    (only ``ROW_FIDELITIES`` take unequal rows); the rungs refuse them
+    themselves too, this lets callers refuse before any work."""
+    if fidelity not in ROW_FIDELITIES:
+        params.require_symmetric_rows(_ROW_REFUSAL.get(fidelity, f"fidelity {fidelity!r}"))
 
 
 def make_solver(params: SwimmerParams, fidelity: str = "bem", **options):
@@ -55,6 +70,7 @@ def make_solver(params: SwimmerParams, fidelity: str = "bem", **options):
         mod = importlib.import_module(module)
     except ImportError as exc:  # a rung not built in this version
         raise ValueError(f"fidelity={fidelity!r} is not available in this installation ({exc})") from exc
+    check_rows(params, fidelity)  # FlexibleFSI bends one hair height both sides
     if fidelity == "bem":
         Fm = options.pop("Fm", None)
         if Fm:  # a rigid-hair solver asked for flexible hairs
@@ -99,6 +115,7 @@ def swimming_velocity(params: SwimmerParams, fidelity: str | None = None, *, pro
     t0 = time.perf_counter()
     choice = None
     if fidelity == "auto":
+        check_rows(params, "auto")
         fidelity, params, options, choice = choose_auto(params, options)
     res = make_solver(params, fidelity, **options).cycle(progress=progress)
     if params.has_hairs:

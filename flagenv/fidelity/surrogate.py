@@ -303,6 +303,7 @@ def source_solver(params, source_fidelity: str, Fm: float = 0.0):
     the hairs are flexible (Fm > 0).  Taken from ``flagenv.physics``
     directly, so that the surrogate sits below the rung registry
     (``solve.py``) and never imports it."""
+    params.require_symmetric_rows("the surrogate's source solver (its tables are over symmetric H)")
     if Fm > 0:
         from ..physics.fsi import FlexibleFSI
 

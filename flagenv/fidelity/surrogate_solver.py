@@ -26,6 +26,8 @@ class SurrogateSolver:
     def __init__(self, params: SwimmerParams, *, Fm: float | None = None, fallback: bool = False, table=None):
         from .surrogate import OutOfGridError, load_default
 
+        # the tables are over one height H for both rows (no V, no Ω)
+        params.require_symmetric_rows("the surrogate (its tables are over symmetric H)")
         self.params = params
         self.table = table if table is not None else load_default()
         self.fallback = fallback

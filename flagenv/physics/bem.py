@@ -12,7 +12,15 @@ M the consistent mass matrix (paper Eq. (A11)):
 Rigid modes by kinematics:
 
 * ``paper``: ξ = (U,), translation in x only; the y-motion is prescribed.
-* ``free`` (finite domain): ξ = (U, V, Ω) about the flagellum's centroid.
+* ``free`` (finite domain): ξ = (U, V, Ω) about the flagellum's centroid
+  (the mean of its nodes), in the body frame's axes.  Unequal hair rows
+  (``SwimmerParams.H_top`` ≠ ``H_bottom``) make the swimmer turn: Ω ≠ 0.
+  The cycle mean of V still vanishes when the hair roots sit symmetrically
+  about X = L/2 (they do, ``geometry.hair_root_positions``): reflecting
+  x → L - x and reversing time t → -t maps the wave A sin(ωt - kx) onto
+  itself at t' = (kL + π)/ω - t, and Stokes flow is reversible, so
+  V(t) = -V(L + 1/2 - t) [T] (U and Ω are even under it).
+  The swimmer's path is a circle of radius U/Ω (cycle means).
 * ``free`` (periodic domain): ξ = (U, V); a torque per period has no meaning
   for an infinite sheet.
 
@@ -250,7 +258,7 @@ class RigidBEM:
             if hit is not None:
                 raise NearContactError(
                     f"elements {hit[0]} and {hit[1]} intersect at t={t:.4g}: rigid mastigonemes cross each other "
-                    f"or the flagellum (H={self.params.H}, Nm={self.params.Nm}, A={self.params.A}); "
+                    f"or the flagellum ({self.params.heights_text()}, Nm={self.params.Nm}, A={self.params.A}); "
                     "lower H, Nm or A"
                 )
         factors = self._factorise(t, pos)

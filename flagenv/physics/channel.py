@@ -526,6 +526,8 @@ class ChannelBEM(RigidBEM):
             raise ValueError(f"method={method!r} is not one of {METHODS}")
         self.y0, self.theta = float(y0), float(theta)
         self.flexible = bool(flexible)
+        if self.flexible:
+            params.require_symmetric_rows("flexible hairs in the channel (the FSI)")
         if self.flexible and self.theta != 0.0:
             raise ValueError(f"theta={self.theta:g}: flexible hairs run in the channel at theta = 0 only "
                              "(the FSI reports body-frame velocities)")
@@ -901,7 +903,7 @@ class ChannelBEM(RigidBEM):
             if hit is not None:
                 raise NearContactError(
                     f"elements {hit[0]} and {hit[1]} intersect at t={t:.4g}: rigid mastigonemes cross each other "
-                    f"or the flagellum (H={self.params.H}, Nm={self.params.Nm}, A={self.params.A}); lower H, Nm or A")
+                    f"or the flagellum ({self.params.heights_text()}, Nm={self.params.Nm}, A={self.params.A}); lower H, Nm or A")
         factors = self._factorise(t, pos)
         nbytes = factors[0][0].nbytes + (factors[4].nbytes if factors[4] is not None else 0)
         if self.cache_phases and (len(self._phase_cache) + 1) * nbytes <= self.cache_bytes:

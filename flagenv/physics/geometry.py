@@ -9,7 +9,14 @@ Kinematics (paper Eq. (1) and the text after Eq. (1)):
 
     flagellum:     x = X,   y = A sin(ωt - kX),           ω = 2π/T, k = 2π/λ
     tangent angle: θ = arctan(∂y/∂X)
-    mastigoneme:   x = X_j - s sin θ,   y = y(X_j) + s cos θ,   s ∈ [-H, H]
+    mastigoneme:   x = X_j - s sin θ,   y = y(X_j) + s cos θ,   s ∈ [-H_bottom, H_top]
+
+The upper row (s > 0, side 0) and the lower row (s < 0, side 1) may have
+different heights (``SwimmerParams.H_top`` / ``H_bottom``; equal by default,
+s ∈ [-H, H] as in the paper).  Each row gets the same number of elements,
+n_per_hair, tip-graded over its own height.  A row of height 0 has no hairs:
+its entries of ``Topology.hair_nodes`` all repeat the root's id (a hair
+collapsed onto its root, with no node and no element of its own).
 
 These positions are in the body frame.  The rigid-body motion of the frame
 (U, V, Ω) is found by the solver.
@@ -38,12 +45,17 @@ class Topology:
         hair_nodes: (n_hairs, 2, n_per_hair+1) node ids along each hair,
             side 0 = upper (s > 0), side 1 = lower (s < 0); index 0 is the root.
         hair_s: (n_per_hair+1,) distance from the root of each hair node [λ]
-            (graded towards the tip, see ``hair_node_distances``).
+            (graded towards the tip, see ``hair_node_distances``), for a
+            swimmer with equal rows (height H).  With unequal rows it is the
+            taller row's (H = max of the rows): use ``row_s``.
         elems: (M, 2) node ids of every element.
         elem_shift: (M, 2) offset [λ] added to the second node's position
             (non-zero only for the element that wraps round a periodic cell).
         period: the periodic cell length [λ], or None in free space.
         n_nodes: total node count.
+        hair_s_rows: (2, n_per_hair+1) the distances of each row (side 0
+            upper, side 1 lower) when the rows differ; None when both rows
+            are ``hair_s``.
     """
 
     X: np.ndarray
@@ -56,10 +68,20 @@ class Topology:
     elem_shift: np.ndarray
     period: float | None
     n_nodes: int
+    hair_s_rows: np.ndarray | None = None
 
     @property
     def n_flag(self) -> int:
         return int(self.flag_nodes.size)
+
+    def row_s(self, side: int) -> np.ndarray:
+        """(n_per_hair+1,) distances [λ] from the root along the hairs of row
+        ``side`` (0 upper, 1 lower); all zero for an absent row."""
+        return self.hair_s if self.hair_s_rows is None else self.hair_s_rows[side]
+
+    def row_present(self, side: int) -> bool:
+        """Whether row ``side`` (0 upper, 1 lower) has hairs (height > 0)."""
+        return bool(self.hair_nodes.shape[0]) and bool(self.row_s(side)[-1] > 0.0)
 
     @property
     def is_hair(self) -> np.ndarray:
@@ -122,10 +144,14 @@ def build_topology(p: SwimmerParams) -> Topology:
     if n_hairs:
         assert np.allclose(X[hair_roots], roots_X, atol=1e-12)
     hair_nodes = np.zeros((n_hairs, 2, nh + 1), dtype=int)
+    heights = p.row_heights  # (upper, lower) [λ]; equal unless the rows differ
     next_id = n_flag
     for j in range(n_hairs):
         for side in range(2):
             hair_nodes[j, side, 0] = hair_roots[j]
+            if heights[side] == 0.0:  # no hairs on this side: collapsed onto the root
+                hair_nodes[j, side, 1:] = hair_roots[j]
+                continue
             hair_nodes[j, side, 1:] = np.arange(next_id, next_id + nh)
             next_id += nh
             ids = hair_nodes[j, side]
@@ -142,6 +168,7 @@ def build_topology(p: SwimmerParams) -> Topology:
         elem_shift=np.concatenate(shifts, axis=0),
         period=float(p.L) if periodic else None,
         n_nodes=next_id,
+        hair_s_rows=None if p.rows_symmetric else np.stack([hair_node_distances(h, nh) for h in heights]),
     )
 
 
@@ -193,8 +220,10 @@ def body_state(p: SwimmerParams, topo: Topology, t: float):
         normal = np.stack([-np.sin(theta), np.cos(theta)], axis=1)  # (n_hairs, 2)
         dnormal = -theta_t[:, None] * np.stack([np.cos(theta), np.sin(theta)], axis=1)
         for side, sign in ((0, 1.0), (1, -1.0)):
+            if not topo.row_present(side):  # a row of height 0 has no nodes
+                continue
             ids = topo.hair_nodes[:, side, 1:]  # (n_hairs, nh)
-            s = sign * topo.hair_s[1:]  # (nh,)
+            s = sign * topo.row_s(side)[1:]  # (nh,)
             pos[ids] = rpos[:, None, :] + s[None, :, None] * normal[:, None, :]
             vel[ids] = rvel[:, None, :] + s[None, :, None] * dnormal[:, None, :]
     return pos, vel

@@ -9,7 +9,8 @@ Dimensionless groups (paper, section "Dimensional analysis"):
 
 * A* = A/λ   wave amplitude
 * L* = L/λ   flagellum length
-* H* = H/λ   mastigoneme height (each side of the flagellum)
+* H* = H/λ   mastigoneme height (each side of the flagellum; the two rows
+             may differ, H_top above and H_bottom below)
 * Nm = λ/ΔS  mastigonemes per wavelength
 * Fm = 12 μ k A ω H³ / (E h³)   flexibility number (flexible hairs only)
 """
@@ -18,12 +19,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 MODES = ("paper", "free")
 H_MIN = 1e-4  # [λ] shortest mastigoneme resolved (hair elements must have length)
 DOMAINS = ("finite", "periodic", "channel")
 CHANNEL_KEYS = ("W", "y0", "theta", "channel_length")  # only with domain="channel"
+ROW_KEYS = ("H_top", "H_bottom")  # per-row heights; None = "same as H"
 
 
 def required_n_per_hair(H: float, Nm: int) -> int:
@@ -70,6 +72,23 @@ class SwimmerParams:
         L: flagellum length L* [λ].  In the periodic domain L is the period
            and must be a whole number of wavelengths.
         H: mastigoneme height H* [λ] on each side; 0 means a smooth flagellum.
+            H sets both rows at once.  For a swimmer whose rows differ, H is
+            the taller row's height (it sizes the mesh and the body's extent).
+        H_top, H_bottom: the height [λ] of the upper row (s > 0, the side of
+            the body frame's +y normal) and of the lower row (s < 0).  None
+            (default) means "same as H".  A row may be 0: no hairs on that
+            side.  Rules, so that every swimmer has one spelling:
+            * equal rows are stored as H alone (H_top = H_bottom = None), so
+              SwimmerParams(H_top=h, H_bottom=h) == SwimmerParams(H=h), and a
+              symmetric swimmer's repr, as_dict and hash are what they were
+              before the rows existed;
+            * with one row given, the other row is H (SwimmerParams(H=0.125,
+              Nm=16, H_bottom=0): hairs above only); with both given, H must
+              be 0 or the taller row's height, else it is refused as
+              ambiguous;
+            * unequal rows are stored with both heights and H = the taller;
+            * ``replace(H=x)`` sets both rows (the swimmer becomes
+              symmetric); ``replace(H_top=y)`` keeps the other row.
         Nm: mastigonemes per wavelength (per side pair), at least 1 when
             H > 0 (H > 0 with Nm = 0 is refused, not read as smooth); with
             H = 0 it is ignored.
@@ -125,11 +144,16 @@ class SwimmerParams:
     y0: float = 0.0
     theta: float = 0.0
     channel_length: float | None = None
+    # per-row heights [λ]: None = "same as H".  Left out of the hash (and of
+    # repr/as_dict when None) so that symmetric swimmers key caches as before.
+    H_top: float | None = field(default=None, hash=False)
+    H_bottom: float | None = field(default=None, hash=False)
 
     def __post_init__(self) -> None:
         check_range("A", self.A, 0.0, 0.25, lo_open=True)
         check_range("L", self.L, 0.0, 20.0, lo_open=True)
         check_range("H", self.H, 0.0, 1.0)
+        self._resolve_rows()
         check_int("Nm", self.Nm, 0, 256)
         if self.mode not in MODES:
             raise ValueError(f"mode={self.mode!r} is not one of {MODES}")
@@ -146,7 +170,8 @@ class SwimmerParams:
             object.__setattr__(self, name, int(getattr(self, name)))
         check_range("log_length", self.log_length, 0.0, 1e6, lo_open=True)
         self._check_channel()
-        extent = self.L + 2.0 * self.H + 2.0 * self.A
+        extent = self.L + 2.0 * self.H + 2.0 * self.A if self.rows_symmetric else \
+            self.L + self.H_top + self.H_bottom + 2.0 * self.A
         if self.domain == "finite" and self.log_length < extent / 2.0:
             raise ValueError(
                 f"log_length={self.log_length!r} must be at least half the body's extent ({extent / 2:.3g} λ) "
@@ -166,11 +191,12 @@ class SwimmerParams:
                 f"n_per_wavelength={self.n_per_wavelength} is too coarse for A={self.A}: "
                 f"need n_per_wavelength >= {n_min} (element length below a quarter of the crest's radius of curvature)"
             )
-        if 0.0 < self.H < H_MIN:
-            raise ValueError(f"H={self.H!r} must be 0 (smooth) or at least {H_MIN} λ")
+        for name, value in self.row_items():
+            if 0.0 < value < H_MIN:
+                raise ValueError(f"{name}={value!r} must be 0 (smooth) or at least {H_MIN} λ")
         if self.H > 0.0 and self.Nm == 0:
             raise ValueError(
-                f"H={self.H!r} with Nm=0: hairs of height H > 0 need Nm in [1, 256] per wavelength "
+                f"{self.heights_text()} with Nm=0: hairs of height H > 0 need Nm in [1, 256] per wavelength "
                 "(for the smooth flagellum give H=0)"
             )
         if self.has_hairs:
@@ -181,6 +207,66 @@ class SwimmerParams:
                 )
             if math.floor(n_hairs + 1e-9) < 1:
                 raise ValueError(f"Nm*L={n_hairs!r} leaves no room for a mastigoneme (Nm={self.Nm}, L={self.L})")
+
+    def _resolve_rows(self) -> None:
+        """Canonical form of (H, H_top, H_bottom); see the class docstring."""
+        top, bot = self.H_top, self.H_bottom
+        if top is None and bot is None:
+            return
+        for name, value in (("H_top", top), ("H_bottom", bot)):
+            if value is not None:
+                check_range(name, value, 0.0, 1.0)
+        top = float(self.H if top is None else top)
+        bot = float(self.H if bot is None else bot)
+        if self.H_top is not None and self.H_bottom is not None and self.H not in (0.0, max(top, bot)):
+            raise ValueError(f"H={self.H!r} is ambiguous with H_top={top!r} and H_bottom={bot!r}: give H=0 or the "
+                             "taller row's height, or only the row heights")
+        if top == bot:  # equal rows: the symmetric swimmer, spelt with H alone
+            object.__setattr__(self, "H", top)
+            object.__setattr__(self, "H_top", None)
+            object.__setattr__(self, "H_bottom", None)
+            return
+        object.__setattr__(self, "H", max(top, bot))
+        object.__setattr__(self, "H_top", top)
+        object.__setattr__(self, "H_bottom", bot)
+
+    @property
+    def rows_symmetric(self) -> bool:
+        """True when both rows have the same height (stored as H alone)."""
+        return self.H_top is None
+
+    @property
+    def h_top(self) -> float:
+        """Height of the upper row (s > 0) [λ], resolved (H when equal)."""
+        return self.H if self.H_top is None else self.H_top
+
+    @property
+    def h_bottom(self) -> float:
+        """Height of the lower row (s < 0) [λ], resolved (H when equal)."""
+        return self.H if self.H_bottom is None else self.H_bottom
+
+    @property
+    def row_heights(self) -> tuple[float, float]:
+        """(upper, lower) row heights [λ]; side 0 and side 1 of the mesh."""
+        return self.h_top, self.h_bottom
+
+    def row_items(self) -> list[tuple[str, float]]:
+        """[(name, height)] of the rows, named as the user spells them: [("H", H)]
+        for a symmetric swimmer, else [("H_top", ..), ("H_bottom", ..)]."""
+        if self.rows_symmetric:
+            return [("H", self.H)]
+        return [("H_top", self.H_top), ("H_bottom", self.H_bottom)]
+
+    def heights_text(self) -> str:
+        """"H=0.125" or "H_top=0.125, H_bottom=0.0", for messages."""
+        return ", ".join(f"{k}={v!r}" for k, v in self.row_items())
+
+    def require_symmetric_rows(self, what: str) -> None:
+        """Raise a one-line ValueError if the rows differ; ``what`` names the
+        model that cannot take unequal rows (e.g. "the FSI")."""
+        if not self.rows_symmetric:
+            raise ValueError(f"H_top={self.H_top!r}, H_bottom={self.H_bottom!r}: {what} needs equal rows "
+                             "(give H only); unequal rows run with fidelity 'bem' or 'rft'")
 
     def _check_channel(self) -> None:
         if self.domain != "channel":
@@ -218,19 +304,42 @@ class SwimmerParams:
         """
         if not self.has_hairs:
             return
-        need = required_n_per_hair(self.H, self.Nm)
-        if self.n_per_hair < need:
-            raise ValueError(
-                f"n_per_hair={self.n_per_hair} is too coarse for H={self.H}, Nm={self.Nm}: hair elements must not "
-                f"be longer than the hair spacing λ/Nm; need n_per_hair >= {need}"
-            )
+        for name, value in self.row_items():  # each row with its own tip-graded mesh
+            need = required_n_per_hair(value, self.Nm)
+            if self.n_per_hair < need:
+                raise ValueError(
+                    f"n_per_hair={self.n_per_hair} is too coarse for {name}={value}, Nm={self.Nm}: hair elements "
+                    f"must not be longer than the hair spacing λ/Nm; need n_per_hair >= {need}"
+                )
 
     def smooth(self) -> "SwimmerParams":
         """The same swimmer with the mastigonemes removed (for U* = U/U_smooth)."""
-        return dataclasses.replace(self, H=0.0, Nm=0)
+        return dataclasses.replace(self, H=0.0, Nm=0, H_top=None, H_bottom=None)
 
     def replace(self, **changes) -> "SwimmerParams":
+        """A copy with ``changes``.  H alone sets both rows; one row alone
+        keeps the other row's height (class docstring)."""
+        rows = [k for k in ROW_KEYS if k in changes]
+        if "H" in changes and not rows:
+            changes.update(H_top=None, H_bottom=None)
+        elif rows and "H" not in changes:
+            top = changes.get("H_top", self.h_top)
+            bot = changes.get("H_bottom", self.h_bottom)
+            top = self.H if top is None else top
+            bot = self.H if bot is None else bot
+            changes.update(H=0.0, H_top=top, H_bottom=bot)
         return dataclasses.replace(self, **changes)
 
     def as_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """The fields as a dict (JSON-ready); H_top and H_bottom only when the
+        rows differ, so a symmetric swimmer's dict is unchanged."""
+        d = dataclasses.asdict(self)
+        for k in ROW_KEYS:
+            if d[k] is None:
+                del d[k]
+        return d
+
+    def __repr__(self) -> str:
+        parts = [f"{f.name}={getattr(self, f.name)!r}" for f in dataclasses.fields(self)
+                 if not (f.name in ROW_KEYS and getattr(self, f.name) is None)]
+        return f"{type(self).__name__}({', '.join(parts)})"
