@@ -63,6 +63,20 @@ stiffness at a corner contact (large as the gap closes) that makes the
 Newton matrix indefinite; where no pair is active (or its Hessian is PSD)
 Newton stays exact.
 
+Neighbour list
+--------------
+Most candidate pairs are far apart at any moment (11 488 pairs on the
+environments' swimmer, a few dozen within δ).  The point–segment distance is
+1-Lipschitz in each point, so with every node displaced by at most m [λ]
+from a reference configuration where a pair's distance was d_ref, its
+distance now is at least d_ref − 2m.  ``near`` keeps the reference distances
+(rebuilt when some node has moved by more than ``SKIN_PER_H`` · H) and hands
+each evaluation only the pairs with d_ref − 2m below the range asked for (δ
+for the barrier, 0 for a collision along a path, whose displacements add to
+m).  Excluded pairs provably contribute nothing, so ``forces``,
+``first_contact`` and ``min_distance`` give the same numbers as a sweep over
+all pairs (tested), at a fraction of the cost.
+
 Safe steps
 ----------
 ``first_contact`` is a continuous collision test on a linear update
@@ -81,6 +95,8 @@ DELTA_PER_H = 0.05  # δ / H: the barrier's range as a fraction of the hair heig
 DELTA_PER_ELEMENT = 0.4  # ... and at least this many flagellum elements (1/n_per_wavelength)
 STIFFNESS = 100.0  # k_c: barrier pressure at d = δ/2 is ~1.2 k_c μ ω A
 SAFE_FRACTION = 0.8  # a line search starts at this fraction of the first contact along the update
+SKIN_PER_H = 0.1  # [H] the neighbour list is rebuilt once a node has moved this far from its reference
+_LIST_SLACK = 1e-9  # [λ] added to the neighbour-list bounds (round-off in d_ref)
 
 
 def default_delta(params) -> float:
@@ -253,13 +269,51 @@ class ContactModel:
 
         self.dofs = np.concatenate([dofs(self.P), dofs(self.A), dofs(self.B)], axis=1)  # (m, 6)
         self.n_pairs = self.P.size
+        self.skin = SKIN_PER_H * params.H  # [λ]
+        self._ref_pos = None  # neighbour list: reference node positions [λ] ...
+        self._ref_d = None  # ... and every pair's distance there [λ]
+        self.nrebuild = 0
 
-    def distances(self, pos):
-        """Distance [λ] of every candidate pair at node positions ``pos``."""
-        p, a, b = pos[self.P], pos[self.A] + self.Ashift, pos[self.B] + self.Bshift
+    def near(self, pos, reach=0.0, rng=None):
+        """Indices of the pairs whose distance can be below ``rng`` [λ]
+        (default δ) at ``pos`` or anywhere within ``reach`` [λ] of it (every
+        node moved by at most ``reach``): d_ref − 2(m + reach) < rng, with m
+        the largest node displacement from the list's reference (module
+        docstring, "Neighbour list")."""
+        rng = self.delta if rng is None else float(rng)
+        m = 0.0
+        if self._ref_pos is not None and self._ref_pos.shape == pos.shape:
+            m = float(np.sqrt(np.max(np.einsum("ij,ij->i", pos - self._ref_pos, pos - self._ref_pos))))
+        if self._ref_pos is None or self._ref_pos.shape != pos.shape or not m <= self.skin:
+            self._ref_pos = np.array(pos, dtype=float)
+            self._ref_d = self._distances(self._ref_pos, None)
+            self.nrebuild += 1
+            m = 0.0
+        return np.nonzero(self._ref_d - 2.0 * (m + reach) < rng + _LIST_SLACK)[0]
+
+    def _distances(self, pos, idx):
+        P, A, B = (self.P, self.A, self.B) if idx is None else (self.P[idx], self.A[idx], self.B[idx])
+        As, Bs = (self.Ashift, self.Bshift) if idx is None else (self.Ashift[idx], self.Bshift[idx])
+        p, a, b = pos[P], pos[A] + As, pos[B] + Bs
         e = b - a
         tau = np.clip(np.einsum("ij,ij->i", p - a, e) / np.einsum("ij,ij->i", e, e), 0.0, 1.0)
         return np.hypot(*(p - a - tau[:, None] * e).T)
+
+    def min_distance(self, pos) -> float:
+        """The smallest pair distance [λ] at ``pos`` (inf without pairs),
+        exact, from the neighbour list: only pairs whose lower bound
+        d_ref − 2m lies below the smallest upper bound d_ref + 2m can be it."""
+        if self.n_pairs == 0:
+            return float("inf")
+        self.near(pos, rng=0.0)  # refreshes the list if needed
+        m = float(np.sqrt(np.max(np.einsum("ij,ij->i", pos - self._ref_pos, pos - self._ref_pos))))
+        ub = float(self._ref_d.min()) + 2.0 * m
+        idx = np.nonzero(self._ref_d - 2.0 * m <= ub + _LIST_SLACK)[0]
+        return float(self._distances(pos, idx).min())
+
+    def distances(self, pos):
+        """Distance [λ] of every candidate pair at node positions ``pos``."""
+        return self._distances(pos, None)
 
     def energy(self, pos) -> float:
         """Barrier energy per unit depth [μλ²/T] (inf if a gap is closed)."""
@@ -275,12 +329,23 @@ class ContactModel:
         its tangent (ndof, ndof), plus the smallest gap [λ]."""
         F = np.zeros(ndof)
         K = np.zeros((ndof, ndof))
-        d_all = self.distances(pos)
-        dmin = float(d_all.min()) if d_all.size else float("inf")
-        act = np.nonzero(d_all < self.delta)[0]
+        self.add_forces(pos, F, K)
+        return F, K, self.min_distance(pos)
+
+    def add_forces(self, pos, F, K) -> int:
+        """Add the barrier's force and tangent (``forces``) into F (ndof,)
+        and K (ndof, ndof) in place (K None: the force only); only the pairs
+        of the neighbour list are evaluated.  Returns the number of active
+        pairs (d < δ)."""
+        ndof = F.size
+        cand = self.near(pos)
+        if cand.size == 0:
+            return 0
+        d_c = self._distances(pos, cand)
+        act = cand[d_c < self.delta]
         if act.size == 0:
-            return F, K, dmin
-        if dmin <= 0.0:
+            return 0
+        if d_c.min() <= 0.0:
             raise FloatingPointError("contact: a gap has closed (d <= 0)")
         p = pos[self.P[act]]
         a = pos[self.A[act]] + self.Ashift[act]
@@ -289,6 +354,16 @@ class ContactModel:
         _, b1, b2 = barrier(d, self.delta)
         wk = self.kappa * self.w[self.P[act]]
         f = (wk * b1)[:, None] * g  # (m, 6)
+        dof = self.dofs[act]
+        idx = np.where(dof < 0, ndof, dof)  # (−1: prescribed)
+        u, inv = np.unique(idx, return_inverse=True)
+        inv = inv.reshape(idx.shape)
+        nu = u.size
+        keep = u < ndof
+        uk = u[keep]
+        F[uk] += np.bincount(inv.ravel(), weights=f.ravel(), minlength=nu)[keep]
+        if K is None:
+            return int(act.size)
         Kp = (wk * b2)[:, None, None] * g[:, :, None] * g[:, None, :] + (wk * b1)[:, None, None] * H
         if self.psd:
             # each pair's Hessian projected onto its positive semi-definite
@@ -297,13 +372,11 @@ class ContactModel:
             # tangential stiffness that makes the Newton matrix indefinite
             lam, V = np.linalg.eigh(Kp)
             Kp = (V * np.maximum(lam, 0.0)[:, None, :]) @ np.swapaxes(V, 1, 2)
-        dof = self.dofs[act]
-        n1 = ndof + 1
-        idx = np.where(dof < 0, ndof, dof)
-        F += np.bincount(idx.ravel(), weights=f.ravel(), minlength=n1)[:ndof]
-        flat = (idx[:, :, None] * n1 + idx[:, None, :]).ravel()
-        K += np.bincount(flat, weights=Kp.ravel(), minlength=n1 * n1).reshape(n1, n1)[:ndof, :ndof]
-        return F, K, dmin
+        # scatter onto the dofs the active pairs touch
+        Ku = np.bincount((inv[:, :, None] * nu + inv[:, None, :]).ravel(), weights=Kp.ravel(),
+                         minlength=nu * nu).reshape(nu, nu)
+        K[np.ix_(uk, uk)] += Ku[np.ix_(keep, keep)]
+        return int(act.size)
 
     def first_contact(self, pos, dpos) -> float:
         """Continuous collision test on the linear path pos + α dpos, α ∈
@@ -315,8 +388,15 @@ class ContactModel:
         contact in 2D (module docstring)."""
         if self.n_pairs == 0:
             return float("inf")
-        p0, a0, b0 = pos[self.P], pos[self.A] + self.Ashift, pos[self.B] + self.Bshift
-        dp, da, db = dpos[self.P], dpos[self.A], dpos[self.B]
+        # only pairs that can close along the path (neighbour list, reach
+        # = the largest node displacement of the update)
+        reach = float(np.sqrt(np.max(np.einsum("ij,ij->i", dpos, dpos))))
+        k = self.near(pos, reach=reach, rng=0.0)
+        if k.size == 0:
+            return float("inf")
+        P, A, B = self.P[k], self.A[k], self.B[k]
+        p0, a0, b0 = pos[P], pos[A] + self.Ashift[k], pos[B] + self.Bshift[k]
+        dp, da, db = dpos[P], dpos[A], dpos[B]
         r0, e0 = p0 - a0, b0 - a0
         dr, de = dp - da, db - da
 

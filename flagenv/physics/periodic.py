@@ -160,7 +160,7 @@ class BeatMap:
         if fsi.find_crossing(pos) is not None:
             return False
         if fsi.contact is not None and fsi.contact.n_pairs:
-            if fsi.contact.distances(pos).min() < MIN_GAP_FRACTION * fsi.contact.delta:
+            if fsi.contact.min_distance(pos) < MIN_GAP_FRACTION * fsi.contact.delta:
                 return False
         return True
 

@@ -141,3 +141,65 @@ def test_quadrature_at_the_contact_gap(gap_per_delta):
                 return kern.evaluate(np.array(dd[0]), np.array(dd[1]))[comp] * N(s) * L
             ref[slot, comp] = quad(fn, 0, 1, points=[0.37], limit=500, epsabs=1e-15, epsrel=1e-13)[0]
     assert np.allclose(J[0, 0], ref, rtol=1e-7, atol=1e-7 * np.abs(ref).max())
+
+
+def _full_sweep(c, pos, ndof):
+    """The barrier's force and tangent summed over every candidate pair,
+    written out here without the neighbour list."""
+    F, K = np.zeros(ndof), np.zeros((ndof, ndof))
+    d = c.distances(pos)
+    for k in np.nonzero(d < c.delta)[0]:
+        p = pos[c.P[k]][None]
+        a = (pos[c.A[k]] + c.Ashift[k])[None]
+        b = (pos[c.B[k]] + c.Bshift[k])[None]
+        dk, g, H = point_segment(p, a, b)
+        _, b1, b2 = barrier(dk, c.delta)
+        wk = c.kappa * c.w[c.P[k]]
+        f = wk * b1[0] * g[0]
+        Kp = wk * b2[0] * np.outer(g[0], g[0]) + wk * b1[0] * H[0]
+        lam, V = np.linalg.eigh(Kp)
+        Kp = (V * np.maximum(lam, 0.0)) @ V.T
+        for i, di in enumerate(c.dofs[k]):
+            if di < 0:
+                continue
+            F[di] += f[i]
+            for j, dj in enumerate(c.dofs[k]):
+                if dj >= 0:
+                    K[di, dj] += Kp[i, j]
+    return F, K, float(d.min())
+
+
+def test_neighbour_list_gives_the_full_sweep():
+    """The neighbour list (module docstring) may leave pairs out only when
+    they provably cannot act: forces, tangent, smallest gap and the
+    collision time equal a sweep over all pairs, as the hairs move by more
+    than the list's skin (so it is rebuilt) and by less (so it is reused)."""
+    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16)
+    c = f.contact
+    rng = np.random.default_rng(7)
+    pos0 = f.pos.copy()
+    hn = f.topo.hair_nodes
+    e = int(hn[2, 0, 0]) - 1
+    A, B = pos0[f.topo.elems[e, 0]], pos0[f.topo.elems[e, 1]]
+    nrm = np.array([-(B - A)[1], (B - A)[0]]) / np.hypot(*(B - A))
+    pos0[hn[1, 0, -1]] = 0.5 * (A + B) + 0.4 * c.delta * nrm  # one pair inside δ
+    rebuilds = c.nrebuild
+    for scale in (0.0, 0.2 * c.skin, 0.45 * c.skin, 3.0 * c.skin, 0.1 * c.skin):
+        pos = pos0.copy()
+        pos[f.topo.n_flag:] += scale * rng.uniform(-1, 1, size=(pos.shape[0] - f.topo.n_flag, 2)) / np.sqrt(2)
+        F, K, dmin = c.forces(pos, f.ndof)
+        F_ref, K_ref, dmin_ref = _full_sweep(c, pos, f.ndof)
+        assert np.allclose(F, F_ref, rtol=1e-12, atol=1e-12 * np.abs(F_ref).max(initial=1.0))
+        assert np.allclose(K, K_ref, rtol=1e-10, atol=1e-10 * np.abs(K_ref).max(initial=1.0))
+        assert dmin == dmin_ref
+        dpos = np.zeros_like(pos)
+        tip = hn[1, 0, -1]
+        dpos[tip] = 3.0 * (0.5 * (A + B) - pos[tip])
+        c_near = c.first_contact(pos, dpos)
+        c._ref_pos = None  # a list built from scratch sees every pair ...
+        skin, c.skin = c.skin, np.inf  # ... and never drops one: the full test
+        c._ref_d = np.zeros(c.n_pairs)
+        c._ref_pos = pos.copy()
+        assert c.first_contact(pos, dpos) == c_near
+        c.skin, c._ref_pos = skin, None
+    assert c.nrebuild > rebuilds
