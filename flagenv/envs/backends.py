@@ -276,7 +276,7 @@ class TableHairBackend:
         self.fidelity = model
         self.model = model
         self.phases = table.phases
-        self.fixed = dict(table.fixed)
+        self.fixed = {k: v for k, v in table.fixed.items() if k != "fsi"}  # the swimmer (SwimmerParams fields)
         self.H_range = table.bounds("H")
         self.Fm_range = table.bounds("Fm")
         self._rigid = rigid_table
