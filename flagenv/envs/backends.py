@@ -281,17 +281,29 @@ class TableHairBackend:
         self.Fm_range = table.bounds("Fm")
         self._rigid = rigid_table
         self._tables: dict = {}
+        self._H_fixed = None
         self.phi = self.hair.lnFm_lo
+        self._lo = self.hair.lnFm_lo
 
     def tables(self, key: tuple):
+        """(U, P) together for the phase interval ``key``: a ``PairTable2D``,
+        or with ``fix_height`` a ``PairLine`` in ln Fm at that height."""
         tb = self._tables.get(key)
         if tb is None:
             w = phase_weights(self.phases, key[0], key[1])
-            tb = (self.table.projected("U_t", w), self.table.projected("power_t", w))
+            tb = self.table.projected_pair(w)
+            if self._H_fixed is not None:
+                tb = tb.at_height(self._H_fixed)
             if len(self._tables) > 4096:
                 self._tables.clear()
             self._tables[key] = tb
         return tb
+
+    def fix_height(self, H: float | None) -> None:
+        """Answer at this height only (action_mode "stiffness"): the table
+        becomes lines in ln Fm, and ``substep`` ignores its H argument."""
+        self._H_fixed = None if H is None else float(H)
+        self._tables.clear()
 
     def cycle_average(self, H: float):
         """(U [λ/T], power [μλ²/T²]) of the steady gait at H and the table's
@@ -308,18 +320,16 @@ class TableHairBackend:
         self.phi = float(self.hair.target(lnFm))
 
     def substep(self, H_mid: float, lnFm_mid: float, key: tuple, dt: float):
-        tU, tP = self.tables(key)
-        mid, self.phi = self.hair.relax(self.phi, self.hair.target(lnFm_mid), dt)
-        return tU(H_mid, mid), tP(H_mid, mid)
+        tb = self._tables.get(key) or self.tables(key)
+        mid, self.phi = self.hair.relax(self.phi, lnFm_mid if lnFm_mid > self._lo else self._lo, dt)
+        return tb(mid) if self._H_fixed is not None else tb(H_mid, mid)
 
     def substep_batch(self, phi: np.ndarray, H_mid: np.ndarray, lnFm_mid: np.ndarray, key: tuple, dt: float):
         """Batched ``substep``: returns (U, P, φ at the end)."""
-        tU, tP = self.tables(key)
-        mid, end = self.hair.relax(phi, self.hair.target(lnFm_mid), dt)
-        if not isinstance(mid, np.ndarray):
-            mid = np.full(H_mid.shape, mid)
-            end = np.full(H_mid.shape, end)
-        return tU.batch(H_mid, mid), tP.batch(H_mid, mid), end
+        tb = self._tables.get(key) or self.tables(key)
+        mid, end = self.hair.relax(phi, np.maximum(lnFm_mid, self._lo), dt)
+        U, P = tb.batch(mid) if self._H_fixed is not None else tb.batch(H_mid, mid)
+        return U, P, end
 
     def hidden(self) -> dict:
         return {"Fm_eff": math.exp(self.phi)}

@@ -367,6 +367,8 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         # the mean of the material's lag over a substep, S_cmd + (S - S_cmd) * _S_mean (exact for the lag)
         self._S_mean = c["stiffness_time"] * (1.0 - self._S_decay) / self.dt
         self._check_flex_ranges()
+        if c["action_mode"] == "stiffness" and c["fidelity"] != "fsi":
+            self.backend.fix_height(self.H_fixed)
         ns = c["n_stiffness_levels"]
         self._S_levels = [self.S_lo + self._S_span * i / (ns - 1) for i in range(ns)]
         discrete = c["action_type"] == "discrete"

@@ -123,6 +123,80 @@ class Table2D:
         return (1 - f) * ((1 - g) * V[a] + g * V[a + 1]) + f * ((1 - g) * V[a + n] + g * V[a + n + 1])
 
 
+class PairTable2D:
+    """U and P together on the grid of ``Table2D`` (one index computation
+    for both; the environments' hot path), and ``at_height(H)``: the same
+    at a fixed height, as lines in ln Fm (the stiffness mode's H is fixed)."""
+
+    def __init__(self, tU: Table2D, tP: Table2D):
+        self.U, self.P = tU, tP
+        self.H0, self.dH, self.nH, self.L0, self.dL, self.nL = tU.H0, tU.dH, tU.nH, tU.L0, tU.dL, tU.nL
+        self._fU, self._fP = tU._flat, tP._flat
+        self._rU, self._rP = tU._rows, tP._rows
+
+    def __call__(self, H: float, lnFm: float):
+        u = (H - self.H0) / self.dH
+        v = (lnFm - self.L0) / self.dL
+        if not (0.0 <= u <= self.nH - 1 + 1e-9 and -1e-9 <= v <= self.nL - 1 + 1e-9):  # also catches NaN
+            self.U._outside(H, lnFm)
+        i = min(int(u), self.nH - 2)
+        j = min(max(int(v), 0), self.nL - 2)
+        f, g = u - i, v - j
+        a, b = self._rU[i], self._rU[i + 1]
+        c, d = self._rP[i], self._rP[i + 1]
+        return ((1 - f) * ((1 - g) * a[j] + g * a[j + 1]) + f * ((1 - g) * b[j] + g * b[j + 1]),
+                (1 - f) * ((1 - g) * c[j] + g * c[j + 1]) + f * ((1 - g) * d[j] + g * d[j + 1]))
+
+    def batch(self, H: np.ndarray, lnFm: np.ndarray):
+        u = (H - self.H0) / self.dH
+        v = (lnFm - self.L0) / self.dL
+        if not (u.min() >= 0.0 and u.max() <= self.nH - 1 + 1e-9 and v.min() >= -1e-9
+                and v.max() <= self.nL - 1 + 1e-9):  # also catches NaN
+            self.U.batch(np.broadcast_to(H, v.shape), np.broadcast_to(lnFm, u.shape))  # raises naming the point
+        i = np.minimum(u.astype(np.int64), self.nH - 2)
+        j = np.clip(v.astype(np.int64), 0, self.nL - 2)
+        f, g = u - i, v - j
+        a = i * self.nL + j
+        b = a + self.nL
+        w00, w01, w10, w11 = (1 - f) * (1 - g), (1 - f) * g, f * (1 - g), f * g
+        U, P = self._fU, self._fP
+        return (w00 * U[a] + w01 * U[a + 1] + w10 * U[b] + w11 * U[b + 1],
+                w00 * P[a] + w01 * P[a + 1] + w10 * P[b] + w11 * P[b + 1])
+
+    def at_height(self, H: float) -> "PairLine":
+        Ls = self.L0 + self.dL * np.arange(self.nL)
+        HH = np.full(self.nL, float(H))
+        U, P = self.batch(HH, Ls)
+        return PairLine(self.L0, self.dL, U, P, self.U, float(H))
+
+
+class PairLine:
+    """U and P along ln Fm at one height (linear), scalar and batched."""
+
+    def __init__(self, L0, dL, U, P, parent: Table2D, H: float):
+        self.L0, self.dL, self.n = float(L0), float(dL), len(U)
+        self.U, self.P = np.asarray(U, float), np.asarray(P, float)
+        self.sU, self.sP = np.diff(self.U), np.diff(self.P)
+        self._U, self._P, self._sU, self._sP = self.U.tolist(), self.P.tolist(), self.sU.tolist(), self.sP.tolist()
+        self._parent, self.H = parent, H
+
+    def __call__(self, lnFm: float):
+        v = (lnFm - self.L0) / self.dL
+        if not (-1e-9 <= v <= self.n - 1 + 1e-9):
+            self._parent._outside(self.H, lnFm)
+        j = min(max(int(v), 0), self.n - 2)
+        g = v - j
+        return self._U[j] + g * self._sU[j], self._P[j] + g * self._sP[j]
+
+    def batch(self, lnFm: np.ndarray):
+        v = (lnFm - self.L0) / self.dL
+        if not (v.min() >= -1e-9 and v.max() <= self.n - 1 + 1e-9):
+            self._parent.batch(np.full(v.shape, self.H), lnFm)
+        j = np.clip(v.astype(np.int64), 0, self.n - 2)
+        g = v - j
+        return self.U[j] + g * self.sU[j], self.P[j] + g * self.sP[j]
+
+
 class StiffnessMap(CycleSurrogate):
     """Per-phase U and power of the periodic FSI gait over (H, Fm),
     interpolated bilinearly in (H, ln Fm) (module docstring)."""
@@ -168,6 +242,10 @@ class StiffnessMap(CycleSurrogate):
         """``field`` contracted over phases with ``weights`` (see
         ``surrogate.phase_weights``), as a fast ``Table2D``."""
         return Table2D(field, self.axes["H"], self.lnFm, self.data[field] @ np.asarray(weights, float))
+
+    def projected_pair(self, weights: np.ndarray) -> PairTable2D:
+        """U and power contracted over phases with ``weights``, together."""
+        return PairTable2D(self.projected("U_t", weights), self.projected("power_t", weights))
 
     def solve_source(self, **point) -> dict:
         r = solve_point(self.fixed, {"H": float(point["H"]), "Fm": float(point["Fm"])})

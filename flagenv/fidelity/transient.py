@@ -55,6 +55,7 @@ Importable without gymnasium.
 """
 from __future__ import annotations
 
+import bisect
 import json
 import math
 from dataclasses import dataclass, field
@@ -125,6 +126,17 @@ class RelaxationRates:
         # fast paths: tables for the scalar and the batched lookup
         self._soft = (self.lnFm["softening"], self.tau["softening"])
         self._stiff = (self.lnFm["stiffening"], self.tau["stiffening"])
+        self._lists = {d: (self.lnFm[d].tolist(), self.tau[d].tolist()) for d in DIRECTIONS}
+
+    def tau_scalar(self, softening: bool, lnFm_target: float) -> float:
+        """``tau_at`` for one float (pure Python, the single env's hot path)."""
+        x, y = self._lists["softening" if softening else "stiffening"]
+        if lnFm_target <= x[0]:
+            return y[0]
+        if lnFm_target >= x[-1]:
+            return y[-1]
+        k = bisect.bisect_right(x, lnFm_target) - 1
+        return y[k] + (y[k + 1] - y[k]) * (lnFm_target - x[k]) / (x[k + 1] - x[k])
 
     def calibrated_range(self) -> dict:
         """direction -> (Fm*_min, Fm*_max) covered by the rows."""
@@ -243,9 +255,9 @@ class HairModel:
                            self.rates.tau_at("stiffening", phi_target))
             d = phi - phi_target
             return phi_target + d * np.exp(-0.5 * dt / tau), phi_target + d * np.exp(-dt / tau)
-        tau = float(self.rates.tau_at("softening" if phi_target > phi else "stiffening", phi_target))
-        d = phi - phi_target
-        return phi_target + d * math.exp(-0.5 * dt / tau), phi_target + d * math.exp(-dt / tau)
+        e = math.exp(-0.5 * dt / self.rates.tau_scalar(phi_target > phi, phi_target))
+        d = (phi - phi_target) * e
+        return phi_target + d, phi_target + d * e
 
 
 __all__ = ["HairModel", "RelaxationRates", "fit_rates", "load_step_response", "predict_U_beat", "STEP_RESPONSE",
