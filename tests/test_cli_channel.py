@@ -20,7 +20,32 @@ def test_velocity_json_has_the_channel_keys(capsys):
     assert out["channel_length"] is None and abs(out["Q"]) < 1e-12  # closed ends by default
 
 
+def test_velocity_reports_the_two_rows_and_the_turn(capsys):
+    """issue 13: --H-top / --H-bottom, free space (text) and the channel (JSON);
+    swapping the rows flips Omega and keeps U."""
+    free = ["velocity", "--mode", "free", "--phases", "4", "--H-top", "0.125", "--H-bottom", "0"]
+    assert main(free) == 0
+    text = capsys.readouterr().out
+    assert "H_top*=0.125 H_bottom*=0.0" in text
+    for name in ("U ", "V ", "Omega ", "U/Omega "):
+        assert f"  {name}" in text
+    outs = []
+    for top, bot in (("0.125", "0"), ("0", "0.125")):
+        assert main(CH + ["--W", "1", "--mode", "free", "--H-top", top, "--H-bottom", bot, "--json"]) == 0
+        outs.append(json.loads(capsys.readouterr().out))
+    a, b = outs
+    assert (a["H_top"], a["H_bottom"], a["H"]) == (0.125, 0.0, 0.125)
+    assert a["Omega"] < -1e-3 and b["Omega"] == pytest.approx(-a["Omega"], rel=1e-8)
+    assert b["U"] == pytest.approx(a["U"], rel=1e-8)
+    # a symmetric swimmer's JSON has no row keys (as before the rows existed)
+    assert main(CH + ["--W", "1", "--mode", "free", "--H", "0.125", "--json"]) == 0
+    sym = json.loads(capsys.readouterr().out)
+    assert "H_top" not in sym and abs(sym["Omega"]) < 1e-10
+
+
 @pytest.mark.parametrize("args, word", [
+    (CH + ["--W", "1", "--H-top", "0.125", "--H-bottom", "0", "--Fm", "1"], "FSI"),  # flexible: equal rows only
+    (CH + ["--W", "1", "--y0", "0.35", "--H-top", "0.125", "--H-bottom", "0"], "crosses the wall"),  # upper row
     (CH + ["--W", "0.1"], "not wider than the swimmer"),  # W ≤ the swimmer's extent
     (CH + ["--W", "1", "--y0", "0.4", "--H", "0.125"], "crosses the wall"),  # the hairs reach it mid-beat
     (CH + ["--W", "1.2", "--L", "2", "--y0", "0.15", "--theta", "0.5"], "crosses the wall"),  # an end does

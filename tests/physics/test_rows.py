@@ -312,3 +312,14 @@ def test_flexible_hairs_in_the_channel_refuse_rows():
     p = SwimmerParams(**SWIMMER, H_top=0.125, H_bottom=0.0, domain="channel", W=1.0)
     with pytest.raises(ValueError, match="flexible hairs in the channel"):
         ChannelBEM(p, flexible=True)
+
+
+def test_channel_fit_sees_each_row():
+    """The clearance check takes each row's own reach: near the upper wall a
+    swimmer with only a lower row fits where one with only an upper row does not."""
+    from flagenv.physics.channel import check_fit
+
+    kw = dict(**SWIMMER, domain="channel", W=1.0, y0=0.35, phases=4)
+    assert check_fit(SwimmerParams(**kw, H_top=0.0, H_bottom=0.125)) > 0.0
+    with pytest.raises(ValueError, match="crosses the wall"):
+        check_fit(SwimmerParams(**kw, H_top=0.125, H_bottom=0.0))
