@@ -21,7 +21,7 @@ import pytest
 
 from flagenv.fidelity.solve import make_solver
 from flagenv.physics import RigidBEM, SwimmerParams
-from flagenv.physics.geometry import Topology, body_state, build_topology
+from flagenv.physics.geometry import body_state, build_topology
 
 SWIMMER = dict(A=0.05, L=1.0, Nm=16, mode="free")  # the environments' swimmer, free space
 ROUND_OFF = 1e-12  # [λ/T] or [rad/T]: |U| ~ 1e-2, |Ω| ~ 3e-2 here
