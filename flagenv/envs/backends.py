@@ -478,5 +478,15 @@ def make_flex_backend(fidelity: str, *, stiffness_map=None, step_response=None, 
     if fidelity == "transient":
         from ..fidelity.transient import fit_rates, load_step_response
 
-        rates = fit_rates(load_step_response(step_response))
+        sr = load_step_response(step_response)
+        _check_same_swimmer(sr.get("swimmer") or {}, table.fixed, sr["path"])
+        rates = fit_rates(sr, table=table)
     return TableHairBackend(table, fidelity, rates, rigid_table=rigid)
+
+
+def _check_same_swimmer(swimmer: dict, fixed: dict, path: str) -> None:
+    """The step responses must be of the table's swimmer (A, L, Nm, mode)."""
+    for k in ("A", "L", "Nm", "mode"):
+        if k in swimmer and k in fixed and swimmer[k] != fixed[k]:
+            raise ValueError(f"step_response={path}: its swimmer has {k}={swimmer[k]!r}, the stiffness map's "
+                             f"{k}={fixed[k]!r}; calibrate on the map's swimmer")

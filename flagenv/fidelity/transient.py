@@ -45,11 +45,13 @@ The step-response table (``data/step_response.json``, format
 "Fm", H fixed) or of H at fixed material (kind "H"): the steady U at a and
 b, the cycle-mean U of each beat after the switch (``U_beat``), and the
 fitted per-beat contraction ρ of U_beat − U_b (``rate``, ``tau_beats =
-−1/ln ρ``).  ``fit_rates(rows)`` takes τ = tau_beats per row; with a table
-(``fit_rates(rows, table=...)``) it instead fits τ per row so that this
-model's per-beat U (the same discrete update, one step per beat) matches
-``U_beat`` in least squares, which also accounts for U being nonlinear in
-ln Fm.  Rows with the same (direction, Fm_b) are averaged in ln τ.
+−1/ln ρ``).  ``fit_rates(rows)`` takes τ = tau_beats per row (else −1/ln rate, else
+beats_to_90/ln 10 for a response too short for a rate fit); with a table
+(``fit_rates(rows, table=...)``, what the environments do) it instead fits
+τ per row so that this model's per-beat U (the same discrete update, one
+step per beat) matches ``U_beat`` in least squares, which also accounts for
+U being nonlinear in ln Fm; a row outside the table falls back to its own
+fits.  Rows with the same (direction, Fm_b) are averaged in ln τ.
 
 Importable without gymnasium.
 """
@@ -153,14 +155,20 @@ class RelaxationRates:
                 "tau_beats": {d: self.tau[d].tolist() for d in DIRECTIONS}, "skipped": self.skipped}
 
 
-def _row_tau(r: dict) -> float | None:
+def _row_tau(r: dict) -> tuple[float | None, str]:
+    """τ [beats] from a row's own fits: tau_beats, else −1/ln rate, else
+    beats_to_90 / ln 10 (an exponential reaches 90 % at τ ln 10; a response
+    that settles within a beat or two is too short for a rate fit)."""
     tau = r.get("tau_beats")
     if tau is not None and math.isfinite(tau) and tau > 0:
-        return float(tau)
+        return float(tau), "tau_beats"
     rho = r.get("rate")
-    if rho is not None and 0.0 < rho < 1.0:
-        return -1.0 / math.log(rho)
-    return None
+    if rho is not None and math.isfinite(rho) and 0.0 < rho < 1.0:
+        return -1.0 / math.log(rho), "rate"
+    b90 = r.get("beats_to_90")
+    if b90 is not None and math.isfinite(b90) and b90 > 0:
+        return float(b90) / math.log(10.0), "beats_to_90"
+    return None, ""
 
 
 def predict_U_beat(table, H_b: float, lnFm_a: float, lnFm_b: float, tau: float, n_beats: int) -> np.ndarray:
@@ -173,10 +181,15 @@ def predict_U_beat(table, H_b: float, lnFm_a: float, lnFm_b: float, tau: float, 
 
 
 def _fit_row_tau(table, r: dict) -> float | None:
+    """τ fitted to the row's U_beat through ``table`` (None when the row
+    lies outside the table or has no finite record)."""
     from scipy.optimize import minimize_scalar
 
     U = np.asarray(r["U_beat"], float)
-    if U.size < 2 or not np.all(np.isfinite(U)):
+    if U.size < 1 or not np.all(np.isfinite(U)):
+        return None
+    (F0, F1), (H0, H1) = table.bounds("Fm"), table.bounds("H")
+    if not all(F0 <= r[k] <= F1 for k in ("Fm_a", "Fm_b")) or not H0 <= r["H_b"] <= H1:
         return None
     la, lb = math.log(r["Fm_a"]), math.log(r["Fm_b"])
 
@@ -199,22 +212,27 @@ def fit_rates(rows, table=None, *, source: str = "") -> RelaxationRates:
     per: dict = {d: {} for d in DIRECTIONS}
     used, skipped = [], []
     for i, r in enumerate(rows):
-        tau = _fit_row_tau(table, r) if table is not None else _row_tau(r)
+        tau = _fit_row_tau(table, r) if table is not None else None
+        how = "least squares on U_beat" if tau is not None else ""
         if tau is None:
-            skipped.append({"row": i, "why": "no decay to fit (rate outside (0, 1), or too few beats)"})
+            tau, how = _row_tau(r)
+        if tau is None:
+            skipped.append({"row": i, "why": "no decay to fit (no tau_beats, rate outside (0, 1), no beats_to_90)"})
             continue
         key = round(math.log(float(r["Fm_b"])), 9)
         per[r["direction"]].setdefault(key, []).append(math.log(tau))
         used.append({"row": i, "kind": r["kind"], "direction": r["direction"], "Fm_b": r["Fm_b"], "H_b": r["H_b"],
-                     "tau_beats": tau, "tau_beats_row": r.get("tau_beats")})
+                     "tau_beats": tau, "from": how, "tau_beats_row": r.get("tau_beats")})
     lnFm, tau = {}, {}
     for d in DIRECTIONS:
         ks = sorted(per[d])
         lnFm[d] = ks
         tau[d] = [math.exp(float(np.mean(per[d][k]))) for k in ks]
     return RelaxationRates(lnFm, tau, source=source,
-                           method="least squares on U_beat through the steady table" if table is not None
-                           else "tau_beats of the rows", rows=used, skipped=skipped)
+                           method="least squares on U_beat through the steady table (rows inside it), else the "
+                                  "rows' tau_beats / rate / beats_to_90" if table is not None
+                           else "the rows' tau_beats, else -1/ln rate, else beats_to_90 / ln 10", rows=used,
+                           skipped=skipped)
 
 
 class HairModel:

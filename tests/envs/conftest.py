@@ -64,15 +64,19 @@ def write_synthetic_flex_data(folder):
     table = StiffnessMap({"H": H, "Fm": Fm}, {**rigid.fixed, "fsi": {}}, rigid.phases, data,
                          {"source_fidelity": "synthetic (tests only)", "build_command": "tests/envs/conftest.py"})
     table.save(folder / "stiffness_map.json")
+    from flagenv.fidelity.transient import predict_U_beat
+
     rows = []
     for a, b in ((0.01, 10.0), (10.0, 0.01), (0.1, 1.0), (1.0, 0.1)):
         d = "softening" if b > a else "stiffening"
         tau = SYN_TAU[d]
+        U_beat = predict_U_beat(table, 0.125, math.log(a), math.log(b), tau, 20).tolist()  # the model's own answer
         rows.append({"kind": "Fm", "H_a": 0.125, "H_b": 0.125, "Fm_a": a, "Fm_b": b, "direction": d,
-                     "U_a": 0.0, "U_b": 0.0, "U_beat": [0.0] * 5, "beats_to_90": tau * math.log(10.0),
-                     "rate": math.exp(-1.0 / tau), "tau_beats": tau})
+                     "U_a": table.cycle(H=0.125, Fm=a)["U"], "U_b": table.cycle(H=0.125, Fm=b)["U"], "U_beat": U_beat,
+                     "beats_to_90": tau * math.log(10.0), "rate": math.exp(-1.0 / tau), "tau_beats": tau})
+    sw = {k: rigid.fixed[k] for k in ("A", "L", "Nm", "mode")}
     sr = {"format": "flagenv-step-response/1", "provenance": {"source": "synthetic (tests only)"},
-          "swimmer": {}, "steps_per_cycle": rigid.phases, "rows": rows}
+          "swimmer": sw, "steps_per_cycle": rigid.phases, "rows": rows}
     (folder / "step_response.json").write_text(json.dumps(sr))
     return {"stiffness_map": str(folder / "stiffness_map.json"), "step_response": str(folder / "step_response.json")}
 

@@ -133,12 +133,14 @@ def test_two_clocks_material_lag_and_hair_relaxation(flex_data):
     a, b = math.log(0.01), math.log(10.0)
     for e in (tr, qs):
         e.reset(seed=0)
+    for d in ("softening", "stiffening"):  # the rates fitted through the table are the synthetic ones
+        assert tr.backend.hair.rates.tau_at(d, 0.0) == pytest.approx(SYN_TAU[d], rel=1e-4)
     for n in range(1, 6):
         _, _, _, _, it = tr.step(4)  # softening: 0.01 -> 10
         _, _, _, _, iq = qs.step(4)
         assert it["Fm_ref"] == pytest.approx(10.0) and iq["Fm_ref"] == pytest.approx(10.0)  # the material
         phi = b + (a - b) * math.exp(-n / SYN_TAU["softening"])
-        assert math.log(it["hidden"]["Fm_eff"]) == pytest.approx(phi, rel=1e-5)
+        assert math.log(it["hidden"]["Fm_eff"]) == pytest.approx(phi, rel=1e-4)
         assert iq["hidden"]["Fm_eff"] == pytest.approx(10.0)
         assert it["U"] > iq["U"] + 1e-4  # the stiff-looking hairs still push +x
     # a slow material: its own lag sets the pace, the hairs follow it (both models)
@@ -152,7 +154,7 @@ def test_two_clocks_material_lag_and_hair_relaxation(flex_data):
     phi0 = math.log(it["hidden"]["Fm_eff"])
     _, _, _, _, back = tr.step(0)
     assert math.log(back["hidden"]["Fm_eff"]) == pytest.approx(a + (phi0 - a) * math.exp(-1 / SYN_TAU["stiffening"]),
-                                                               rel=1e-5)
+                                                               rel=1e-4)
 
 
 def test_fsi_reset_is_the_settled_gait():

@@ -54,11 +54,15 @@ def test_rates_from_rows_per_direction_and_target(tmp_path):
 
 def test_rate_only_rows_and_undecayed_rows(tmp_path):
     r1 = {**row(0.01, 10.0, 5.0), "tau_beats": float("nan")}  # tau from the rate
-    r2 = {**row(10.0, 0.01, 2.0), "tau_beats": None, "rate": 1.0}  # no decay: skipped
+    r2 = {**row(10.0, 0.01, 2.0), "tau_beats": None, "rate": 1.0, "beats_to_90": None}  # no decay: skipped
     r3 = row(1.0, 0.1, 2.0)
-    rates = TR.fit_rates([r1, r2, r3])
+    # settled within two beats: too short for a rate fit, tau from beats_to_90 = tau ln 10
+    r4 = {**row(0.1, 0.01, 9.0), "tau_beats": float("nan"), "rate": float("nan"), "beats_to_90": 2.0}
+    rates = TR.fit_rates([r1, r2, r3, r4])
     assert rates.tau_at("softening", 0.0) == pytest.approx(5.0)
     assert len(rates.skipped) == 1 and rates.skipped[0]["row"] == 1
+    assert rates.tau_at("stiffening", math.log(0.01)) == pytest.approx(2.0 / math.log(10.0))
+    assert [r["from"] for r in rates.rows] == ["rate", "tau_beats", "beats_to_90"]
     with pytest.raises(ValueError, match="stiffening"):
         TR.fit_rates([r1])
 
@@ -70,7 +74,9 @@ def test_fit_through_the_table_recovers_tau():
     table = synthetic_map()
     rows = [{**row(0.01, 10.0, 6.0, table=table), "tau_beats": 99.0},
             {**row(10.0, 0.01, 1.5, table=table), "tau_beats": 99.0}]
-    rates = TR.fit_rates(rows, table=table)
+    outside = {**row(0.01, 100.0, 7.0), "U_beat": [0.0] * 3}  # beyond the table's Fm: its own tau
+    rates = TR.fit_rates(rows + [outside], table=table)
+    assert rates.tau_at("softening", math.log(100.0)) == pytest.approx(7.0)
     assert rates.tau_at("softening", math.log(10.0)) == pytest.approx(6.0, rel=1e-4)
     assert rates.tau_at("stiffening", math.log(0.01)) == pytest.approx(1.5, rel=1e-4)
     assert "least squares" in rates.method
