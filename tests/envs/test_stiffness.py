@@ -309,3 +309,63 @@ def test_every_task_id_takes_the_modes(flex_data):
             e.reset(seed=0)
             _, _, _, _, info = e.step(e.action_space.sample())
             assert info["fidelity"] == "transient" and info["model"] == "transient"
+
+
+@pytest.mark.slow
+def test_reduced_models_against_fsi_in_the_loop_coarse(tmp_path):
+    """End to end on a coarse swimmer: the (H, Fm) map from the FSI, the
+    step responses from the FSI (flagenv.fidelity.step_response), and the
+    transient and quasi-static models against fsi in the loop on random
+    switching sequences: per-beat U within 10 % of the FSI's RMS U and the
+    distance within 2 % of the path (on this swimmer, at Fm <= 1, the hairs
+    settle within a beat, so the two models are close; the shipped data
+    decide how far apart they are at the floppy end)."""
+    import distributed
+
+    from flagenv.fidelity import step_response as SR
+    from flagenv.fidelity import stiffness_map as SM
+
+    fixed = dict(A=0.05, L=1.0, Nm=8, mode="paper", domain="finite", n_per_wavelength=16, phases=16,
+                 log_length=10.0, n_per_hair=3, fsi={})
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cl:
+        with distributed.Client(cl) as c:
+            table, _ = SM.build_stiffness_map(grid={"H": (0.0625, 0.125, 2), "Fm": (0.05, 1.0, 3)}, fixed=fixed,
+                                              client=c, progress=False)
+    table.save(tmp_path / "map.json")
+    sw = {k: fixed[k] for k in SM.SWIMMER_KEYS}
+    rows = [SR.run_step(sw, {"kind": "Fm", "H_a": 0.125, "H_b": 0.125, "Fm_a": a, "Fm_b": b}, steps_per_cycle=16,
+                        max_beats=30) for a, b in ((0.05, 1.0), (1.0, 0.05))]
+    import json
+
+    (tmp_path / "sr.json").write_text(json.dumps({"format": "flagenv-step-response/1", "provenance": {},
+                                                  "swimmer": sw, "steps_per_cycle": 16, "rows": rows}))
+    kw = dict(action_mode="stiffness", Fm_range=(0.05, 1.0), n_stiffness_levels=3, stiffness_time=0.25,
+              channel_length=100.0)
+    envs = {"fsi": make(fidelity="fsi", fsi_options={k: FSI_COARSE[k] for k in FSI_COARSE}, **kw).unwrapped,
+            "transient": make(fidelity="transient", stiffness_map=str(tmp_path / "map.json"),
+                              step_response=str(tmp_path / "sr.json"), **kw).unwrapped,
+            "quasistatic": make(fidelity="quasistatic", stiffness_map=str(tmp_path / "map.json"), **kw).unwrapped}
+    rng = np.random.default_rng(1)
+    for seq in range(2):
+        acts = []
+        while len(acts) < 20:
+            acts += [int(rng.integers(3))] * int(rng.integers(2, 7))
+        U = {}
+        for k, e in envs.items():
+            e.reset(seed=seq)
+            U[k] = np.array([e.step(a)[4]["U"] for a in acts[:20]])
+        ref = U["fsi"]
+        for m in ("transient", "quasistatic"):
+            assert np.sqrt(np.mean((U[m] - ref) ** 2)) < 0.1 * np.sqrt(np.mean(ref ** 2)), m
+            assert abs(U[m].sum() - ref.sum()) < 0.02 * np.abs(ref).sum(), m
+
+
+def test_step_responses_of_another_swimmer_are_refused(flex_data, tmp_path):
+    import json
+
+    d = json.loads(open(flex_data["step_response"]).read())
+    d["swimmer"]["Nm"] = 8
+    p = tmp_path / "sr.json"
+    p.write_text(json.dumps(d))
+    with pytest.raises(ValueError, match=r"Nm=8.*Nm=16"):
+        make(action_mode="stiffness", stiffness_map=flex_data["stiffness_map"], step_response=str(p))
