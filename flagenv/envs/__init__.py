@@ -8,6 +8,11 @@ registers the ids below when gymnasium is installed.
 | ``flagenv/ReachContinuous-v0`` | reach a station and hold | ``Box(-1, 1, (1,))`` | ``Box(5,)`` |
 | ``flagenv/Shuttle-v0`` | carry cargo A → B | ``Discrete(5)`` | ``Box(5,)`` |
 | ``flagenv/ShuttleContinuous-v0`` | carry cargo A → B | ``Box(-1, 1, (1,))`` | ``Box(5,)`` |
+
+Every id also takes ``action_mode="stiffness"`` (``Discrete(n)`` / ``Box(1,)``,
+Fm on a log scale at fixed H) and ``action_mode="both"`` (``MultiDiscrete([n,
+n])`` / ``Box(2,)``: height and the material's rigidity), with the fidelities
+``transient`` (default), ``quasistatic`` and ``fsi``; see docs/envs.md.
 """
 from .base import EnvSolverError, SwimmerChannelEnv
 from .reach import ReachEnv

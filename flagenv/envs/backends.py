@@ -22,6 +22,11 @@ over whole beats it is exactly the solver's cycle average.
   a switching transient, the two neighbouring cycles are mixed linearly.
   ``info["solver"]["H_solved"]`` reports the node(s) used.
 
+For action_mode "stiffness" and "both" (flexible hairs whose shape lags
+their material) see the second half of this module: ``TableHairBackend``
+(the transient and quasi-static reduced models over the (H, Fm) table) and
+``FSILoopBackend`` (FlexibleFSI in the loop), made by ``make_flex_backend``.
+
 The quasi-static approximation: the hair height H(t) changes slowly
 (``switch_time`` is a beat or more), and at each instant the swimmer moves
 as a swimmer with fixed hairs of height H(t) would.  The extension rate of

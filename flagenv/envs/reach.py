@@ -107,12 +107,20 @@ class ReachEnv(SwimmerChannelEnv):
 
     | Argument | Default | Meaning |
     |---|---|---|
-    | `action_mode` | `"height"` | `"height"`; `"stiffness"`/`"both"` raise until an FSI-derived surrogate exists |
+    | `action_mode` | `"height"` | `"height"`, `"stiffness"` (Fm at fixed H) or `"both"` (H and the material's Fm_ref); docs/envs.md, "Stiffness and both modes" |
     | `action_type` | `"discrete"` | `"discrete"` or `"continuous"` |
     | `n_levels` | 5 | discrete height levels |
     | `H_max` | 0.125 [λ] | tallest height (≤ 0.25, the table's edge) |
-    | `fidelity` | `"surrogate"` | `"surrogate"`, `"rft"`, `"bem"`, `"fsi"` |
-    | `Fm` | 0 | flexibility number (fidelity `"fsi"` only) |
+    | `fidelity` | None | height mode: `"surrogate"` (default), `"rft"`, `"bem"`, `"fsi"`; stiffness modes: `"transient"` (default), `"quasistatic"`, `"fsi"` |
+    | `Fm` | 0 | flexibility number (height mode with fidelity `"fsi"` only; kept fixed across heights there) |
+    | `Fm_range` | (0.01, 10) | stiffness modes: the Fm command's range (log scale), at `H_fixed` / `H_ref` |
+    | `n_stiffness_levels` | `n_levels` | stiffness modes: discrete rigidity levels |
+    | `H_fixed` | `H_max` [λ] | stiffness mode: the fixed height |
+    | `H_ref`, `H_min` | `H_max`, 0 [λ] | both mode: the height at which Fm_ref is the hair's Fm (fixed material, Fm = Fm_ref (H/H_ref)³), and the lowest commanded height |
+    | `stiffness_time` | 1 [T] | stiffness modes: the material's own lag (time constant); the hairs' response is the backend's physics |
+    | `stiffness_map`, `step_response` | None | stiffness modes: data paths (default: the shipped files) |
+    | `fsi_options` | None | fidelity `"fsi"` in the stiffness modes: mesh (`n_per_wavelength`, `n_per_hair`, `Nm`), `steps_per_cycle`, FlexibleFSI keywords |
+    | `on_solver_error` | `"raise"` | stiffness modes: `"truncate"` ends the episode on a solver failure (`info["solver_failure"]`) instead of raising `EnvSolverError` |
     | `channel_length` | 3 [λ] | channel length, end wall to end wall |
     | `beats_per_step` | 1 [T] | control step; fractions of a beat allowed |
     | `solver_dt` | 0.25 [T] | largest solver step inside a control step |
@@ -135,7 +143,8 @@ class ReachEnv(SwimmerChannelEnv):
     ## Version History
 
     - v0: initial version (height switching; surrogate from RigidBEM,
-      A* = 0.05, L* = 1, Nm = 16, paper kinematics).
+      A* = 0.05, L* = 1, Nm = 16, paper kinematics).  Stiffness and both
+      modes added as keyword arguments; height mode unchanged.
     """
 
     def __init__(self, *, n_stations: int = 5, hold_beats: float = 10.0, hold_bonus: float = 0.1,

@@ -1,4 +1,8 @@
-"""Registration of the flagenv ids with Gymnasium (called on ``import flagenv``)."""
+"""Registration of the flagenv ids with Gymnasium (called on ``import flagenv``).
+
+The stiffness modes are keyword arguments of these ids (``action_mode=
+"stiffness"`` or ``"both"``), not ids of their own: the action space follows
+from ``action_mode`` and the id's ``action_type``."""
 from __future__ import annotations
 
 import gymnasium as gym

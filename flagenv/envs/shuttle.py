@@ -76,7 +76,8 @@ class ShuttleEnv(SwimmerChannelEnv):
 
     ## Arguments
 
-    Those of `ReachEnv` except `n_stations`, `hold_beats`, `hold_bonus`,
+    Those of `ReachEnv` (including `action_mode="stiffness"` / `"both"`
+    and their arguments, docs/envs.md) except `n_stations`, `hold_beats`, `hold_bonus`,
     `success_bonus` (`gamma` is accepted, so that a trainer can pass its
     discount to every task, but Shuttle has no shaping term that uses it),
     plus:
