@@ -6,6 +6,12 @@ y = ±W/2, its per-phase U, V, Ω and power tabulated over (H, y0/W, θ) from
     python scripts/build_channel_map.py                       # LocalCluster, default grid, W = 2
     python scripts/build_channel_map.py --dask tcp://scheduler:8786
     python scripts/build_channel_map.py --H 0:0.125:5 --y0=-0.24:0.24:7 --theta=-0.3:0.3:7 --W 2 --held-out 8
+    python scripts/build_channel_map.py --rows                # two rows: (H_top, H_bottom, y0/W, θ)
+    python scripts/build_channel_map.py --rows --free         # two rows in free space: (H_top, H_bottom), RigidBEM
+
+With ``--rows`` the --H grid is that of each row (H_top and H_bottom on one
+grid: the mirror swaps them); the map goes to channel_map_rows_W2.json (W = 2),
+and with ``--free`` (no walls, no y0/θ) to free_rows.json.
 
 Only the mirror half y0 >= 0 is solved ((y0, θ) -> (−y0, −θ) fills the rest).
 Finished points go to a JSON-lines store (default runs/channel_map/points_W<W>.jsonl)
@@ -24,7 +30,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from flagenv.fidelity.channel_map import DEFAULT_FIXED, DEFAULT_GRID, DEFAULT_MAP, build_channel_map  # noqa: E402
+from flagenv.fidelity.channel_map import (DEFAULT_FIXED, DEFAULT_GRID, DEFAULT_MAP, FREE_FIXED,  # noqa: E402
+                                          FREE_ROWS_GRID, FREE_ROWS_MAP, ROWS_GRID, ROWS_MAP, build_channel_map)
 
 
 def parse_axis(spec: str):
@@ -39,7 +46,9 @@ def _fmt(g):
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--H", default=_fmt(DEFAULT_GRID["H"]), help="H* [λ] as start:stop:count")
+    ap.add_argument("--rows", action="store_true", help="two rows: tabulate over (H_top, H_bottom, y0/W, θ)")
+    ap.add_argument("--free", action="store_true", help="with --rows: free space (RigidBEM) over (H_top, H_bottom)")
+    ap.add_argument("--H", default=None, help="H* [λ] as start:stop:count (each row's, with --rows)")
     ap.add_argument("--y0", default=_fmt(DEFAULT_GRID["y0_over_W"]), help="y0/W as start:stop:count (symmetric)")
     ap.add_argument("--theta", default=_fmt(DEFAULT_GRID["theta"]), help="θ [rad] as start:stop:count (symmetric)")
     ap.add_argument("--W", type=float, default=DEFAULT_FIXED["W"], help="channel width [λ] (default 2)")
@@ -52,12 +61,24 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.phases % 2:
         ap.error("--phases must be even (the mirror fill shifts by half a beat)")
-    grid = {"H": parse_axis(args.H), "y0_over_W": parse_axis(args.y0), "theta": parse_axis(args.theta)}
-    fixed = {**DEFAULT_FIXED, "W": args.W, "n_per_wavelength": args.n, "phases": args.phases}
-    tag = f"W{args.W:g}"
+    if args.free and not args.rows:
+        ap.error("--free tabulates the two rows in free space: give --rows too")
+    if args.rows:
+        H = parse_axis(args.H) if args.H else (FREE_ROWS_GRID if args.free else ROWS_GRID)["H_top"]
+        grid = {"H_top": H, "H_bottom": H}
+    else:
+        grid = {"H": parse_axis(args.H or _fmt(DEFAULT_GRID["H"]))}
+    if args.free:
+        fixed = {**FREE_FIXED, "n_per_wavelength": args.n, "phases": args.phases}
+        tag, shipped = "free", FREE_ROWS_MAP
+    else:
+        grid.update({"y0_over_W": parse_axis(args.y0), "theta": parse_axis(args.theta)})
+        fixed = {**DEFAULT_FIXED, "W": args.W, "n_per_wavelength": args.n, "phases": args.phases}
+        tag = f"W{args.W:g}"
+        shipped = (ROWS_MAP if args.rows else DEFAULT_MAP) if args.W == 2.0 else None
+    tag = ("rows_" if args.rows else "") + tag
     store = Path(args.store or ROOT / "runs" / "channel_map" / f"points_{tag}.jsonl")
-    out = Path(args.out) if args.out else (DEFAULT_MAP if args.W == 2.0 else ROOT / "runs" / "channel_map" /
-                                           f"channel_map_{tag}.json")
+    out = Path(args.out) if args.out else (shipped or ROOT / "runs" / "channel_map" / f"channel_map_{tag}.json")
     t0 = time.perf_counter()
     table, stats = build_channel_map(grid=grid, fixed=fixed, store=store, client=args.dask, held_out=args.held_out,
                                      build_command="python scripts/build_channel_map.py " + " ".join(argv))

@@ -19,6 +19,16 @@ V, Ω of opposite sign.  The builder solves only the half y0 ≥ 0 (on y0 = 0,
 θ ≥ 0) and fills the rest; ``test_channel_map.py`` checks the rule against
 the solver.
 
+**Two rows.**  A second layout tabulates the swimmer whose rows differ,
+over (``H_top``, ``H_bottom``, ``y0_over_W``, ``theta``) (``rows``), and a
+third the free-space swimmer over (``H_top``, ``H_bottom``) alone
+(``rows_free``, ``RigidBEM``; V = 0 there by the fore-aft symmetry of the
+cycle mean, but the per-phase V_t is kept).  Reflecting y → −y swaps the
+rows: the swimmer (H_top, H_bottom, y0, θ) maps to (H_bottom, H_top, −y0,
+−θ) half a beat later, V and Ω negated.  The layout is read off the axis
+names (``layout_of``); one builder, store, mirror fill and held-out check
+serve all three.
+
 **Builder.**  ``build_channel_map`` solves the pending nodes on a Dask
 cluster (a ``LocalCluster`` by default, or a scheduler address), appends
 every finished node to a JSON-lines store as it arrives, and on a rerun
@@ -39,9 +49,60 @@ from ._build import point_key
 from .surrogate import DATA_DIR, CycleSurrogate, OutOfGridError
 
 DEFAULT_MAP = DATA_DIR / "channel_map_W2.json"
+ROWS_MAP = DATA_DIR / "channel_map_rows_W2.json"
+FREE_ROWS_MAP = DATA_DIR / "free_rows.json"
 MAP_FORMAT = "flagenv-channel-map/1"
 STORE_FORMAT = "flagenv-channel-map-points/1"
 AXES = ("H", "y0_over_W", "theta")
+ROWS_AXES = ("H_top", "H_bottom", "y0_over_W", "theta")
+FREE_ROWS_AXES = ("H_top", "H_bottom")
+
+
+class Layout:
+    """An axes layout of the map: its axis names, the pair of axes the
+    mirror swaps (the two rows, or none), the axes it negates (y0/W, θ),
+    the domain of the source solver, and the store format of its points."""
+
+    def __init__(self, name, axes, swap, odd, domain, store_format):
+        self.name, self.axes, self.swap, self.odd = name, tuple(axes), swap, tuple(odd)
+        self.domain, self.store_format = domain, store_format
+
+    def mirror_index(self, idx: tuple, shape: tuple) -> tuple:
+        """Grid index of the mirror image of the node at ``idx``."""
+        out = list(idx)
+        for d, k in enumerate(self.axes):
+            if k in self.odd:
+                out[d] = shape[d] - 1 - idx[d]
+        if self.swap is not None:
+            a, b = (self.axes.index(k) for k in self.swap)
+            out[a], out[b] = idx[b], idx[a]
+        return tuple(out)
+
+    def mirror_point(self, point: dict) -> dict:
+        out = {k: (-float(point[k]) if k in self.odd else float(point[k])) for k in self.axes}
+        if self.swap is not None:
+            a, b = self.swap
+            out[a], out[b] = float(point[b]), float(point[a])
+        return out
+
+
+LAYOUTS = {
+    "H": Layout("H", AXES, None, ("y0_over_W", "theta"), "channel", STORE_FORMAT),
+    "rows": Layout("rows", ROWS_AXES, ("H_top", "H_bottom"), ("y0_over_W", "theta"), "channel",
+                   "flagenv-channel-map-rows-points/1"),
+    "rows_free": Layout("rows_free", FREE_ROWS_AXES, ("H_top", "H_bottom"), (), "finite",
+                        "flagenv-free-rows-points/1"),
+}
+
+
+def layout_of(names) -> Layout:
+    """The layout whose axes are ``names`` (in any order; dict keys or a list)."""
+    names = set(names)
+    for lay in LAYOUTS.values():
+        if names == set(lay.axes):
+            return lay
+    raise ValueError(f"a channel map has axes {[list(v.axes) for v in LAYOUTS.values()]}, not {sorted(names)}")
+
 MAP_FIELDS = ("U_t", "V_t", "Omega_t", "power_t")
 MIRROR_SIGN = {"U_t": 1.0, "V_t": -1.0, "Omega_t": -1.0, "power_t": 1.0}
 
@@ -49,20 +110,28 @@ MIRROR_SIGN = {"U_t": 1.0, "V_t": -1.0, "Omega_t": -1.0, "power_t": 1.0}
 # default resolution of the channel solver
 DEFAULT_FIXED = dict(A=0.05, L=1.0, Nm=16, mode="free", domain="channel", W=2.0, n_per_wavelength=64, phases=16)
 DEFAULT_GRID = {"H": (0.0, 0.125, 5), "y0_over_W": (-0.24, 0.24, 7), "theta": (-0.3, 0.3, 7)}
+ROWS_GRID = {"H_top": (0.0, 0.125, 5), "H_bottom": (0.0, 0.125, 5), "y0_over_W": (-0.24, 0.24, 7),
+             "theta": (-0.3, 0.3, 7)}
+# free space: no walls, no W
+FREE_FIXED = dict(A=0.05, L=1.0, Nm=16, mode="free", domain="finite", n_per_wavelength=64, phases=16)
+FREE_ROWS_GRID = {"H_top": (0.0, 0.125, 9), "H_bottom": (0.0, 0.125, 9)}
 
 SOLVER_CALLS = 0  # source solves in this process (the resume test counts them)
 
 
 class ChannelMap(CycleSurrogate):
-    """Per-phase U, V, Ω and power over (H, y0_over_W, theta)."""
+    """Per-phase U, V, Ω and power over (H, y0_over_W, theta), or over
+    (H_top, H_bottom, y0_over_W, theta), or in free space over (H_top,
+    H_bottom) (``LAYOUTS``)."""
 
     FIELDS = MAP_FIELDS
     FORMAT = MAP_FORMAT
 
     def __init__(self, axes, fixed, phases, data, provenance):
         super().__init__(axes, fixed, phases, data, provenance)
-        if list(self.axes) != list(AXES):
-            raise ValueError(f"a channel map has axes {list(AXES)}, not {list(self.axes)}")
+        self.layout = layout_of(self.axes)
+        if list(self.axes) != list(self.layout.axes):
+            raise ValueError(f"a channel map has axes {list(self.layout.axes)}, not {list(self.axes)}")
 
     @classmethod
     def load(cls, path=None) -> "ChannelMap":
@@ -86,6 +155,8 @@ class ChannelMap(CycleSurrogate):
         """The table's answer for a ``SwimmerParams`` in a channel: its fixed
         parameters (A, L, Nm unless smooth, mode, W) must be the table's."""
         for k in ("A", "L", "Nm", "mode", "W", "domain"):
+            if k not in self.fixed:  # free space has no W
+                continue
             want, have = self.fixed[k], getattr(params, k)
             if k == "Nm" and not params.has_hairs:
                 continue
@@ -94,28 +165,40 @@ class ChannelMap(CycleSurrogate):
                 raise OutOfGridError(f"the channel map was built for {k}={want!r}, not {k}={have!r}; build one "
                                      "for this swimmer (scripts/build_channel_map.py)", point={k: have},
                                      axes={a: self.bounds(a) for a in self.axes})
-        return self.cycle(H=params.H, y0_over_W=params.y0 / params.W, theta=params.theta)
+        names = self.layout.axes
+        point = {"H": params.H, "H_top": params.h_top, "H_bottom": params.h_bottom, "theta": params.theta}
+        if "y0_over_W" in names:
+            point["y0_over_W"] = params.y0 / params.W
+        return self.cycle(**{k: point[k] for k in names})
 
     @staticmethod
     def params_for(fixed: dict, **point):
         return map_params(fixed, point)
 
     def solve_source(self, **point) -> dict:
-        r = solve_point(self.fixed, {k: float(point[k]) for k in AXES})
+        r = solve_point(self.fixed, {k: float(point[k]) for k in self.layout.axes})
         return {**{f[:-2]: float(np.mean(r[f])) for f in MAP_FIELDS}, **{f: np.asarray(r[f]) for f in MAP_FIELDS},
                 "source": "bem"}
 
 
 def map_params(fixed: dict, point: dict):
-    """``SwimmerParams`` at a map point: y0 = y0_over_W · W; H = 0 is the
-    smooth flagellum (Nm = 0); the hair resolution is ``fixed["n_per_hair"]``
-    or the package default for (H, Nm)."""
+    """``SwimmerParams`` at a map point: y0 = y0_over_W · W; H = 0 (both
+    rows 0) is the smooth flagellum (Nm = 0); unequal rows are given as
+    H = the taller, H_top, H_bottom; the hair resolution is
+    ``fixed["n_per_hair"]`` or the package default for (H, Nm)."""
     from ..physics.params import SwimmerParams, default_n_per_hair
 
     kw = dict(fixed)
-    kw["H"] = float(point["H"])
-    kw["y0"] = float(point["y0_over_W"]) * float(kw["W"])
-    kw["theta"] = float(point["theta"])
+    if "H" in point:
+        kw["H"] = float(point["H"])
+    else:
+        top, bot = float(point["H_top"]), float(point["H_bottom"])
+        kw["H"] = max(top, bot)
+        if top != bot:
+            kw["H_top"], kw["H_bottom"] = top, bot
+    if "y0_over_W" in point:
+        kw["y0"] = float(point["y0_over_W"]) * float(kw["W"])
+        kw["theta"] = float(point["theta"])
     if kw["H"] == 0.0:
         kw["Nm"] = 0
     if "n_per_hair" not in kw:
@@ -124,15 +207,20 @@ def map_params(fixed: dict, point: dict):
 
 
 def solve_point(fixed: dict, point: dict) -> dict:
-    """Solve one map point with ``ChannelBEM`` (rigid hairs).  A plain
-    picklable function of plain data, for Dask workers."""
+    """Solve one map point with ``ChannelBEM`` (rigid hairs; ``RigidBEM``
+    when ``fixed["domain"]`` is "finite").  A plain picklable function of
+    plain data, for Dask workers."""
     global SOLVER_CALLS
-    from ..physics.channel import ChannelBEM
+    names = layout_of(point).axes
+    if fixed.get("domain") == "finite":
+        from ..physics.bem import RigidBEM as Solver
+    else:
+        from ..physics.channel import ChannelBEM as Solver
 
     SOLVER_CALLS += 1
     t0 = time.perf_counter()
-    r = ChannelBEM(map_params(fixed, point)).cycle()
-    return {"point": {k: float(point[k]) for k in AXES}, "U_t": np.asarray(r.U_t, float).tolist(),
+    r = Solver(map_params(fixed, point)).cycle()
+    return {"point": {k: float(point[k]) for k in names}, "U_t": np.asarray(r.U_t, float).tolist(),
             "V_t": np.asarray(r.V_t, float).tolist(), "Omega_t": np.asarray(r.Omega_t, float).tolist(),
             "power_t": np.asarray(r.power_t, float).tolist(), "method": getattr(r, "method", None),
             "wall_s": time.perf_counter() - t0}
@@ -144,35 +232,49 @@ def solve_point(fixed: dict, point: dict) -> dict:
 
 
 def make_axes(grid: dict) -> dict:
-    """axis -> ascending array, from (start, stop, count) or explicit values."""
+    """axis -> ascending array, from (start, stop, count) or explicit values,
+    in the order of the grid's layout.  The mirror needs y0/W and θ
+    symmetric about 0 and the two rows on one grid."""
+    lay = layout_of(grid)
     out = {}
-    for k in AXES:
+    for k in lay.axes:
         g = grid[k]
         arr = np.linspace(float(g[0]), float(g[1]), int(g[2])) if isinstance(g, tuple) else np.asarray(g, float)
         out[k] = arr
-    for k in ("y0_over_W", "theta"):
+    for k in lay.odd:
         if not np.allclose(out[k], -out[k][::-1], rtol=0, atol=1e-12):
             raise ValueError(f"axis {k!r} must be symmetric about 0 (the builder fills the mirror half): {out[k]}")
         out[k] = 0.5 * (out[k] - out[k][::-1])  # exactly symmetric
+    if lay.swap is not None:
+        a, b = lay.swap
+        if out[a].shape != out[b].shape or not np.array_equal(out[a], out[b]):
+            raise ValueError(f"axes {a!r} and {b!r} must be the same grid (the mirror swaps the rows): "
+                             f"{out[a]} vs {out[b]}")
     return out
 
 
 def _key(point: dict) -> tuple:
-    return point_key(point, AXES)
+    return point_key(point, layout_of(point).axes)
+
+
+def _nodes(axes: dict):
+    """(layout, shape, every grid index) of ``axes``."""
+    lay = layout_of(axes)
+    shape = tuple(axes[k].size for k in lay.axes)
+    return lay, shape, np.ndindex(*shape)
+
+
+def _node(axes: dict, lay: Layout, idx: tuple) -> dict:
+    return {k: float(axes[k][i]) for k, i in zip(lay.axes, idx)}
 
 
 def half_points(axes: dict) -> list[dict]:
-    """The nodes the builder solves: y0 > 0, and on y0 = 0 the θ ≥ 0 half
-    (the others are their mirrors)."""
-    ny, nt = axes["y0_over_W"].size, axes["theta"].size
-    pts = []
-    for H in axes["H"]:
-        for j in range(ny):
-            for k in range(nt):
-                if (j, k) >= (ny - 1 - j, nt - 1 - k):  # the lexicographically larger of the pair (or itself)
-                    pts.append({"H": float(H), "y0_over_W": float(axes["y0_over_W"][j]),
-                                "theta": float(axes["theta"][k])})
-    return pts
+    """The nodes the builder solves: of each mirror pair the one whose grid
+    index is lexicographically larger (for (H, y0/W, θ): y0 > 0, and on
+    y0 = 0 the θ ≥ 0 half; with two rows the row swap joins in), and the
+    nodes that are their own mirror."""
+    lay, shape, nodes = _nodes(axes)
+    return [_node(axes, lay, idx) for idx in nodes if idx >= lay.mirror_index(idx, shape)]
 
 
 def mirror(result: dict, phases: int) -> dict:
@@ -188,16 +290,17 @@ def mirror(result: dict, phases: int) -> dict:
 # --------------------------------------------------------------------------
 
 
-def read_store(path: Path, fixed: dict) -> dict:
+def read_store(path: Path, fixed: dict, layout: str = "H") -> dict:
     """Finished points in the store: key -> result.  A store made for other
-    fixed parameters is refused (it would mix two swimmers); see
-    ``_build.read_store``."""
-    return _build.read_store(path, fixed, STORE_FORMAT, AXES)
+    fixed parameters (or another layout) is refused (it would mix two
+    swimmers); see ``_build.read_store``."""
+    lay = LAYOUTS[layout]
+    return _build.read_store(path, fixed, lay.store_format, lay.axes)
 
 
 def solve_points(points, fixed: dict, *, client=None, store=None, progress: bool = True, desc: str = "channel map",
                  max_points: int | None = None) -> tuple[dict, dict]:
-    """Solve ``points`` (dicts over AXES) with the source solver on a Dask
+    """Solve ``points`` (dicts over one layout's axes) with the source solver on a Dask
     client (None: a LocalCluster with one single-threaded worker per core).
     With ``store`` (a path), finished points are read from it and skipped,
     and each new one is appended as it arrives.  ``max_points`` stops after
@@ -205,41 +308,40 @@ def solve_points(points, fixed: dict, *, client=None, store=None, progress: bool
     ``_build.solve_points``.
 
     Returns (key -> result, stats {"reused", "computed", "wall_s"})."""
-    return _build.solve_points(points, fixed, solve_point, axes=AXES, store_format=STORE_FORMAT, client=client,
-                               store=store, progress=progress, desc=desc, max_points=max_points)
+    points = list(points)
+    lay = layout_of(points[0]) if points else LAYOUTS["H"]
+    return _build.solve_points(points, fixed, solve_point, axes=lay.axes, store_format=lay.store_format,
+                               client=client, store=store, progress=progress, desc=desc, max_points=max_points)
 
 
 def assemble(axes: dict, fixed: dict, results: dict, provenance: dict) -> ChannelMap:
     """The full table from the solved half and its mirrors."""
     phases = int(fixed["phases"])
-    shape = tuple(axes[k].size for k in AXES) + (phases,)
-    data = {f: np.full(shape, np.nan) for f in MAP_FIELDS}
-    ny, nt = axes["y0_over_W"].size, axes["theta"].size
-    for i, H in enumerate(axes["H"]):
-        for j in range(ny):
-            for k in range(nt):
-                jm, km = ny - 1 - j, nt - 1 - k
-                own = {"H": H, "y0_over_W": axes["y0_over_W"][j], "theta": axes["theta"][k]}
-                mir = {"H": H, "y0_over_W": axes["y0_over_W"][jm], "theta": axes["theta"][km]}
-                if _key(own) in results:
-                    vals = {f: np.asarray(results[_key(own)][f], float) for f in MAP_FIELDS}
-                elif _key(mir) in results:
-                    vals = mirror(results[_key(mir)], phases)
-                else:
-                    raise ValueError(f"channel map: no result for {own} nor its mirror")
-                for f in MAP_FIELDS:
-                    data[f][i, j, k] = vals[f]
-    return ChannelMap(axes, fixed, phases, data, provenance)
+    lay, shape, nodes = _nodes(axes)
+    data = {f: np.full(shape + (phases,), np.nan) for f in MAP_FIELDS}
+    for idx in nodes:
+        own = _node(axes, lay, idx)
+        mir = _node(axes, lay, lay.mirror_index(idx, shape))
+        if _key(own) in results:
+            vals = {f: np.asarray(results[_key(own)][f], float) for f in MAP_FIELDS}
+        elif _key(mir) in results:
+            vals = mirror(results[_key(mir)], phases)
+        else:
+            raise ValueError(f"channel map: no result for {own} nor its mirror")
+        for f in MAP_FIELDS:
+            data[f][idx] = vals[f]
+    return ChannelMap({k: axes[k] for k in lay.axes}, fixed, phases, data, provenance)
 
 
 def midpoints(axes: dict, count: int, seed: int = 0) -> list[dict]:
     """``count`` held-out points at cell centres (midway in every axis) of
     randomly drawn cells."""
     rng = np.random.default_rng(seed)
-    cells = [rng.integers(0, axes[k].size - 1, count) for k in AXES]
+    names = layout_of(axes).axes
+    cells = [rng.integers(0, axes[k].size - 1, count) for k in names]
     pts, seen = [], set()
     for c in zip(*cells):
-        p = {k: float(0.5 * (axes[k][i] + axes[k][i + 1])) for k, i in zip(AXES, c)}
+        p = {k: float(0.5 * (axes[k][i] + axes[k][i + 1])) for k, i in zip(names, c)}
         if _key(p) not in seen:
             seen.add(_key(p))
             pts.append(p)
@@ -251,7 +353,9 @@ def held_out_errors(table: ChannelMap, solved: dict) -> dict:
     max(|U|, 0.1 |U_smooth|) (U passes through zero near the reversal
     height), power relative; V and Ω absolute, and relative to the largest
     |V|, |Ω| in the table."""
-    U_smooth = abs(float(table.data["U_t"][0].mean(axis=-1).mean())) if table.axes["H"][0] == 0 else None
+    row_axes = [k for k in table.layout.axes if k.startswith("H")]
+    smooth = all(table.axes[k][0] == 0 for k in row_axes)
+    U_smooth = abs(float(table.data["U_t"][(0,) * len(row_axes)].mean(axis=-1).mean())) if smooth else None
     Vmax = float(np.abs(table.data["V_t"].mean(axis=-1)).max())
     Wmax = float(np.abs(table.data["Omega_t"].mean(axis=-1)).max())
     rows = []
@@ -263,7 +367,7 @@ def held_out_errors(table: ChannelMap, solved: dict) -> dict:
                      "err_power": abs(s["power"] - ref["power"]) / ref["power"],
                      "abs_err_V": abs(s["V"] - ref["V"]), "abs_err_Omega": abs(s["Omega"] - ref["Omega"])})
     return {
-        "points": "cell centres (midway in H, y0/W and θ) of randomly drawn cells",
+        "points": f"cell centres (midway in {', '.join(table.layout.axes)}) of randomly drawn cells",
         "count": len(rows),
         "max_rel_err_U": max(r["err_U"] for r in rows),
         "max_rel_err_power": max(r["err_power"] for r in rows),
@@ -292,11 +396,15 @@ def build_channel_map(*, grid: dict | None = None, fixed: dict | None = None, st
 
     grid = dict(DEFAULT_GRID if grid is None else grid)
     axes = make_axes(grid)
+    lay = layout_of(axes)
     fixed = dict(DEFAULT_FIXED if fixed is None else fixed)
+    if (lay.domain == "finite") != (fixed.get("domain") == "finite"):
+        raise ValueError(f"layout {lay.name!r} is for domain={lay.domain!r}, not fixed domain={fixed.get('domain')!r}")
     if int(fixed["phases"]) % 2:
         raise ValueError("the channel map needs an even number of phases (mirror symmetry)")
     # one hair resolution over the table (as the H surrogate): the default of the tallest hair
-    fixed.setdefault("n_per_hair", default_n_per_hair(float(axes["H"][-1]), int(fixed["Nm"])))
+    H_tallest = max(float(axes[k][-1]) for k in lay.axes if k.startswith("H"))
+    fixed.setdefault("n_per_hair", default_n_per_hair(H_tallest, int(fixed["Nm"])))
     pts = half_points(axes)
     results, stats = solve_points(pts, fixed, client=client, store=store, progress=progress,
                                   max_points=max_points)
@@ -305,22 +413,32 @@ def build_channel_map(*, grid: dict | None = None, fixed: dict | None = None, st
         return None, stats
     walls = [r["wall_s"] for r in results.values()]
     commit = _build.git_commit()
+    free = lay.domain == "finite"
+    symmetry = {"H": "solved y0 >= 0 (theta >= 0 on y0 = 0); (y0, theta) -> (-y0, -theta) filled as half a "
+                     "beat later with V, Omega negated",
+                "rows": "solved the lexicographically larger node of each mirror pair; (H_top, H_bottom, y0, "
+                        "theta) -> (H_bottom, H_top, -y0, -theta) filled as half a beat later with V, Omega negated",
+                "rows_free": "solved H_top >= H_bottom; (H_top, H_bottom) -> (H_bottom, H_top) filled as half a "
+                             "beat later with V, Omega negated"}[lay.name]
+    units = {"H": "λ", "H_top": "λ (the row on the body's +y side)", "H_bottom": "λ (the row on the body's -y side)",
+             "y0_over_W": "1 (y0 in λ = y0_over_W · W)", "theta": "rad", "U_t": "λ/T", "V_t": "λ/T",
+             "Omega_t": "rad/T", "power_t": "μλ²/T²"}
     provenance = {
+        "layout": lay.name,
         "source_fidelity": "bem",
-        "source_solver": "flagenv.physics.channel.ChannelBEM",
+        "source_solver": "flagenv.physics.bem.RigidBEM" if free else "flagenv.physics.channel.ChannelBEM",
         "hairs": "rigid",
         "resolution": {"n_per_wavelength": fixed["n_per_wavelength"], "n_per_hair": fixed["n_per_hair"],
                        "n_per_hair_rule": "default_n_per_hair(H_max of the grid, Nm), held fixed over the grid",
-                       "phases": fixed["phases"], "walls": "ChannelBEM defaults (16 elements/λ under the "
+                       "phases": fixed["phases"],
+                       "walls": "none (free space)" if free else "ChannelBEM defaults (16 elements/λ under the "
                        "swimmer, graded; closed far field; method auto)"},
         "grid": {k: {"start": float(axes[k][0]), "stop": float(axes[k][-1]), "count": int(axes[k].size)}
-                 for k in AXES},
-        "units": {"H": "λ", "y0_over_W": "1 (y0 in λ = y0_over_W · W)", "theta": "rad", "U_t": "λ/T",
-                  "V_t": "λ/T", "Omega_t": "rad/T", "power_t": "μλ²/T²"},
-        "symmetry": "solved y0 >= 0 (theta >= 0 on y0 = 0); (y0, theta) -> (-y0, -theta) filled as half a "
-                    "beat later with V, Omega negated",
+                 for k in lay.axes},
+        "units": {k: units[k] for k in (*lay.axes, *MAP_FIELDS)},
+        "symmetry": symmetry,
         "solved_points": len(pts),
-        "table_points": int(np.prod([axes[k].size for k in AXES])),
+        "table_points": int(np.prod([axes[k].size for k in lay.axes])),
         "package_version": flagenv.__version__,
         "git_commit": commit,
         "build_command": build_command,
@@ -331,7 +449,7 @@ def build_channel_map(*, grid: dict | None = None, fixed: dict | None = None, st
         "solver_wall_s_total": round(float(np.sum(walls)), 1),
         "median_point_wall_s": float(np.median(walls)),
         "methods": sorted({str(r.get("method")) for r in results.values()}),
-        "notes": "H = 0 is the smooth flagellum (Nm = 0). Cycle averages are means over the phases. The swimmer "
+        "notes": "H = 0 (both rows 0) is the smooth flagellum (Nm = 0). Cycle averages are means over the phases. The swimmer "
                  "is held at fixed (y0, theta): the map is the quasi-static velocity field an environment "
                  "integrates.",
     }
@@ -344,16 +462,36 @@ def build_channel_map(*, grid: dict | None = None, fixed: dict | None = None, st
     return table, stats
 
 
-_DEFAULT: ChannelMap | None = None
+_LOADED: dict = {}
 
 
-def load_default() -> ChannelMap:
-    """The shipped map (cached per process)."""
-    global _DEFAULT
-    if _DEFAULT is None:
-        _DEFAULT = ChannelMap.load()
-    return _DEFAULT
+def load_default(path=None) -> ChannelMap:
+    """The shipped one-row map, or the map at ``path`` (cached per process
+    and path)."""
+    key = str(DEFAULT_MAP if path is None else path)
+    if key not in _LOADED:
+        _LOADED[key] = ChannelMap.load(key)
+    return _LOADED[key]
+
+
+def load_rows(path=None) -> ChannelMap:
+    """The shipped two-row channel map (``channel_map_rows_W2.json``), or
+    the one at ``path``."""
+    table = load_default(ROWS_MAP if path is None else path)
+    if table.layout.name != "rows":
+        raise ValueError(f"{path}: a channel map over {list(table.axes)}, not {list(ROWS_AXES)}")
+    return table
+
+
+def load_free_rows(path=None) -> ChannelMap:
+    """The shipped free-space table over (H_top, H_bottom)
+    (``free_rows.json``, RigidBEM), or the one at ``path``."""
+    table = load_default(FREE_ROWS_MAP if path is None else path)
+    if table.layout.name != "rows_free":
+        raise ValueError(f"{path}: a table over {list(table.axes)}, not {list(FREE_ROWS_AXES)}")
+    return table
 
 
 __all__ = ["ChannelMap", "OutOfGridError", "build_channel_map", "solve_points", "half_points", "mirror", "assemble",
-           "load_default", "DEFAULT_MAP", "DEFAULT_GRID", "DEFAULT_FIXED"]
+           "load_default", "load_rows", "load_free_rows", "layout_of", "LAYOUTS", "DEFAULT_MAP", "ROWS_MAP", "FREE_ROWS_MAP", "DEFAULT_GRID",
+           "DEFAULT_FIXED", "ROWS_GRID", "FREE_FIXED", "FREE_ROWS_GRID"]
