@@ -26,6 +26,7 @@ hooks ``_task_reset``, ``_task_update``, ``_task_obs``, ``_reward``,
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import gymnasium as gym
@@ -542,50 +543,6 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             return [(self.H - self.H_min) / self._H_span, (self.H_cmd - self.H_min) / self._H_span] + S
         return S
 
-    def _step_flex(self, action):
-        import time
-
-        H_cmd, S_cmd = self.decode_action(action)
-        H_cmd_prev, S_cmd_prev = self.H_cmd, self.S_cmd
-        b = self.backend
-        fsi = b.fidelity == "fsi"
-        t_wall = time.perf_counter()
-        if fsi:
-            b.begin_step()
-        try:
-            st = self._advance_flex(H_cmd, S_cmd)
-        except (SolverError, NearContactError, OutOfGridError, FloatingPointError) as exc:
-            return self._solver_failure(exc, H_cmd, S_cmd)
-        self.flex_wall_s += time.perf_counter() - t_wall
-        self.flex_steps += 1
-        if not (math.isfinite(st["x"]) and math.isfinite(st["energy"])) or abs(st["velocity"]) > V_OBS_MAX:
-            raise EnvSolverError(f"{self.fidelity} gave an unphysical step (velocity {st['velocity']!r} λ/T, "
-                                 f"energy {st['energy']!r})", {**self._state(), "H_cmd_new": H_cmd,
-                                                               "Fm_ref_cmd_new": math.exp(S_cmd)})
-        st["H_cmd_prev"], st["S_cmd_prev"] = H_cmd_prev, S_cmd_prev
-        st["target_prev"] = self.target
-        x_prev = self.x
-        self.x, self.H, self.H_cmd, self.S, self.S_cmd = st["x"], st["H"], H_cmd, st["S"], S_cmd
-        self.v_last = st["velocity"]
-        self.n_steps += 1
-        self._task_update(x_prev)
-        terms = self._reward(st)
-        reward = float(sum(terms.values()))
-        terminated = self._is_terminated()
-        info = {
-            "x": self.x, "target": self.target, "t": self.n_steps * self.step_beats, "velocity": st["velocity"],
-            "U": st["U_swim"], "drift": st["drift"], "power": st["power"], "energy": st["energy"], "H": self.H,
-            "H_cmd": self.H_cmd, "Fm": self._Fm_material(self.H, self.S), "Fm_ref": math.exp(self.S),
-            "Fm_ref_cmd": math.exp(self.S_cmd), "wall_contact": st["wall"], "fidelity": self.fidelity,
-            "model": b.model, "hidden": b.hidden(),
-            "solver": {**b.diagnostics(), "substeps": self.n_substeps, "dt": self.dt},
-            **terms, **self._info(st),
-        }
-        self._last = st
-        if self.render_mode == "human":
-            self.render()
-        return self._obs(), reward, terminated, False, info
-
     def _solver_failure(self, exc, H_cmd, S_cmd):
         """A solver failure inside ``step``: EnvSolverError with the state to
         reproduce it (the env's arguments and state at the start of the
@@ -676,22 +633,36 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         return info
 
     def step(self, action):
-        if self._flex:
-            return self._step_flex(action)
-        H_cmd = self.decode_action(action)
+        flex = self._flex
+        if flex:  # (H_cmd, S_cmd): the stiffness modes' commands
+            H_cmd, S_cmd = self.decode_action(action)
+            S_cmd_prev = self.S_cmd
+            t_wall = time.perf_counter()
+            if self.backend.fidelity == "fsi":
+                self.backend.begin_step()
+        else:
+            H_cmd = self.decode_action(action)
         H_cmd_prev = self.H_cmd
         try:
-            st = self._advance(H_cmd)
+            st = self._advance_flex(H_cmd, S_cmd) if flex else self._advance(H_cmd)
         except (SolverError, NearContactError, OutOfGridError, FloatingPointError) as exc:
+            if flex:
+                return self._solver_failure(exc, H_cmd, S_cmd)
             raise EnvSolverError(f"{self.fidelity} solver failed in step {self.n_steps}: {exc!r}",
                                  {**self._state(), "H_cmd_new": H_cmd, "error": repr(exc)}) from exc
         if not (math.isfinite(st["x"]) and math.isfinite(st["energy"])) or abs(st["velocity"]) > V_OBS_MAX:
+            new = {"H_cmd_new": H_cmd, "Fm_ref_cmd_new": math.exp(S_cmd)} if flex else {"H_cmd_new": H_cmd}
             raise EnvSolverError(f"{self.fidelity} gave an unphysical step (velocity {st['velocity']!r} λ/T, "
-                                 f"energy {st['energy']!r})", {**self._state(), "H_cmd_new": H_cmd})
+                                 f"energy {st['energy']!r})", {**self._state(), **new})
         st["H_cmd_prev"] = H_cmd_prev
         st["target_prev"] = self.target
         x_prev = self.x
         self.x, self.H, self.H_cmd = st["x"], st["H"], H_cmd
+        if flex:
+            st["S_cmd_prev"] = S_cmd_prev
+            self.S, self.S_cmd = st["S"], S_cmd
+            self.flex_wall_s += time.perf_counter() - t_wall
+            self.flex_steps += 1
         self.v_last = st["velocity"]
         self.n_steps += 1
         self._task_update(x_prev)
@@ -701,7 +672,8 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         info = {
             "x": self.x, "target": self.target, "t": self.n_steps * self.step_beats, "velocity": st["velocity"],
             "U": st["U_swim"], "drift": st["drift"], "power": st["power"], "energy": st["energy"], "H": self.H,
-            "H_cmd": self.H_cmd, "wall_contact": st["wall"], "fidelity": self.fidelity,
+            "H_cmd": self.H_cmd, **(self._flex_info() if flex else {}), "wall_contact": st["wall"],
+            "fidelity": self.fidelity,
             "solver": {**self.backend.diagnostics(), "substeps": self.n_substeps, "dt": self.dt},
             **terms, **self._info(st),
         }
@@ -709,6 +681,13 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         if self.render_mode == "human":
             self.render()
         return self._obs(), reward, terminated, False, info
+
+    def _flex_info(self) -> dict:
+        """The stiffness modes' step info: the material's Fm at the hairs'
+        height, its Fm_ref and command, the model and the hidden state."""
+        b = self.backend
+        return {"Fm": self._Fm_material(self.H, self.S), "Fm_ref": math.exp(self.S),
+                "Fm_ref_cmd": math.exp(self.S_cmd), "model": b.model, "hidden": b.hidden()}
 
     def _obs(self) -> np.ndarray:
         if self._flex:

@@ -11,18 +11,11 @@ import pytest
 from flagenv.fidelity import stiffness_map as SM
 from flagenv.fidelity.surrogate import OutOfGridError, phase_weights
 
+from .test_channel_map import client  # noqa: F401  (the in-process Dask cluster fixture)
+
 FIXED = dict(A=0.05, L=1.0, Nm=8, mode="paper", domain="finite", n_per_wavelength=16, phases=16, log_length=10.0,
              n_per_hair=3, fsi={})
 GRID = {"H": (0.0, 0.125, 2), "Fm": (0.05, 0.2, 2)}  # H = 0 (one smooth node) and 2 x 2 flexible nodes
-
-
-@pytest.fixture(scope="module")
-def client():
-    import distributed
-
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cl:
-        with distributed.Client(cl) as c:
-            yield c
 
 
 @pytest.fixture(scope="module")
