@@ -339,25 +339,16 @@ def test_reduced_models_against_fsi_in_the_loop_coarse(tmp_path):
 
     (tmp_path / "sr.json").write_text(json.dumps({"format": "flagenv-step-response/1", "provenance": {},
                                                   "swimmer": sw, "steps_per_cycle": 16, "rows": rows}))
-    kw = dict(action_mode="stiffness", Fm_range=(0.05, 1.0), n_stiffness_levels=3, stiffness_time=0.25,
-              channel_length=100.0)
-    envs = {"fsi": make(fidelity="fsi", fsi_options={k: FSI_COARSE[k] for k in FSI_COARSE}, **kw).unwrapped,
-            "transient": make(fidelity="transient", stiffness_map=str(tmp_path / "map.json"),
-                              step_response=str(tmp_path / "sr.json"), **kw).unwrapped,
-            "quasistatic": make(fidelity="quasistatic", stiffness_map=str(tmp_path / "map.json"), **kw).unwrapped}
-    rng = np.random.default_rng(1)
-    for seq in range(2):
-        acts = []
-        while len(acts) < 20:
-            acts += [int(rng.integers(3))] * int(rng.integers(2, 7))
-        U = {}
-        for k, e in envs.items():
-            e.reset(seed=seq)
-            U[k] = np.array([e.step(a)[4]["U"] for a in acts[:20]])
-        ref = U["fsi"]
-        for m in ("transient", "quasistatic"):
-            assert np.sqrt(np.mean((U[m] - ref) ** 2)) < 0.1 * np.sqrt(np.mean(ref ** 2)), m
-            assert abs(U[m].sum() - ref.sum()) < 0.02 * np.abs(ref).sum(), m
+    from flagenv.envs.model_error import model_error, table as error_table
+
+    res = model_error(n_sequences=2, n_steps=20, seed=1, fsi_kwargs={"fsi_options": dict(FSI_COARSE)},
+                      Fm_range=(0.05, 1.0), n_stiffness_levels=3, stiffness_time=0.25,
+                      stiffness_map=str(tmp_path / "map.json"), step_response=str(tmp_path / "sr.json"))
+    for m in ("transient", "quasistatic"):
+        e = res["models"][m]
+        assert e["rms_U_rel"] < 0.1 and e["distance_rel_max"] < 0.02, (m, e)
+        assert e["rms_U_mean"] > 0  # the models are not the fsi itself
+    assert "| transient |" in error_table(res) and res["fsi_stats"]["env_steps"] == 2 * 20
 
 
 def test_step_responses_of_another_swimmer_are_refused(flex_data, tmp_path):
