@@ -360,3 +360,14 @@ def test_step_responses_of_another_swimmer_are_refused(flex_data, tmp_path):
     p.write_text(json.dumps(d))
     with pytest.raises(ValueError, match=r"Nm=8.*Nm=16"):
         make(action_mode="stiffness", stiffness_map=flex_data["stiffness_map"], step_response=str(p))
+
+
+def test_fsi_env_pickles_with_its_fsi_state():
+    e = make(action_mode="stiffness", **FSI_KW).unwrapped
+    e.reset(seed=0)
+    e.step(3)
+    e2 = pickle.loads(pickle.dumps(e))
+    assert e2.backend.solver.get_state().same_as(e.backend.solver.get_state())
+    a, b = e.step(1), e2.step(1)
+    np.testing.assert_array_equal(a[0], b[0])
+    assert a[1] == b[1] and a[4]["U"] == b[4]["U"]
