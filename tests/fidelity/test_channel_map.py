@@ -179,3 +179,112 @@ def test_shipped_map_node_reproduces_the_solver(shipped):
     s = shipped.cycle(**point)
     assert s["U"] == pytest.approx(np.mean(ref["U_t"]), rel=1e-10)
     assert s["Omega"] == pytest.approx(np.mean(ref["Omega_t"]), rel=1e-8)
+
+
+# -- two rows: (H_top, H_bottom, y0/W, θ) and free space (H_top, H_bottom) ------------------------------------
+
+ROWS_GRID = {"H_top": (0.1, 0.125, 2), "H_bottom": (0.1, 0.125, 2), "y0_over_W": (-0.1, 0.1, 3),
+             "theta": (-0.1, 0.1, 2)}
+FREE_FIXED = dict(A=0.05, L=1.0, Nm=16, mode="free", domain="finite", n_per_wavelength=32, phases=4, n_per_hair=4)
+
+
+@pytest.fixture(scope="module")
+def rows_built(client, tmp_path_factory):
+    store = tmp_path_factory.mktemp("rows") / "points.jsonl"
+    table, st = CM.build_channel_map(grid=ROWS_GRID, fixed=FIXED, store=store, client=client, progress=False,
+                                     build_command="pytest rows")
+    return table, st, store
+
+
+def test_rows_half_points_pair_the_row_swap_with_the_reflection():
+    axes = CM.make_axes(ROWS_GRID)
+    pts = CM.half_points(axes)
+    assert len(pts) == 2 * 2 * 3 * 2 // 2  # no node is its own mirror (θ = ±0.1)
+    keys = {CM._key(p) for p in pts}
+    lay = CM.LAYOUTS["rows"]
+    for p in pts:
+        m = lay.mirror_point(p)
+        assert m["H_top"] == p["H_bottom"] and m["y0_over_W"] == -p["y0_over_W"]
+        assert CM._key(m) not in keys
+    with pytest.raises(ValueError, match="same grid"):
+        CM.make_axes({**ROWS_GRID, "H_bottom": (0.0, 0.125, 2)})
+    with pytest.raises(ValueError, match="axes"):
+        CM.make_axes({"H_top": (0, 0.1, 2), "theta": (-0.1, 0.1, 3)})
+
+
+def test_rows_mirror_fill_matches_the_solver(rows_built):
+    """(H_top, H_bottom, y0, θ) -> (H_bottom, H_top, -y0, -θ): U and power half
+    a beat later, V and Ω negated.  (0.1, 0.125, 0.1, 0.1) was filled from
+    (0.125, 0.1, -0.1, -0.1); solve it directly."""
+    table, st, store = rows_built
+    assert st["half_points"] == 12 and table.provenance["layout"] == "rows"
+    point = {"H_top": 0.1, "H_bottom": 0.125, "y0_over_W": 0.1, "theta": 0.1}
+    solved = {CM._key(json.loads(ln)["point"]) for ln in store.read_text().splitlines()[1:]}
+    assert CM._key(point) not in solved  # it is a mirror-filled node
+    ref = CM.solve_point(table.fixed, point)
+    s = table.cycle(**point)
+    for f in CM.MAP_FIELDS:
+        np.testing.assert_allclose(s[f], ref[f], rtol=0, atol=1e-9 * np.abs(ref[f]).max(), err_msg=f)
+    assert abs(s["V"]) > 1e-4 and abs(s["Omega"]) > 1e-4
+    m = table.cycle(H_top=0.125, H_bottom=0.1, y0_over_W=-0.1, theta=-0.1)
+    assert m["U"] == pytest.approx(s["U"], rel=1e-12) and m["Omega"] == pytest.approx(-s["Omega"], rel=1e-12)
+    with pytest.raises(OutOfGridError, match="outside"):
+        table.cycle(H_top=0.09, H_bottom=0.1, y0_over_W=0.0, theta=0.0)
+    p = SwimmerParams(A=0.05, L=1.0, H=0.125, H_top=0.125, H_bottom=0.1, Nm=16, mode="free", domain="channel",
+                      W=2.0, y0=0.1, theta=0.05)
+    assert table.at(p)["U"] == table.cycle(H_top=0.125, H_bottom=0.1, y0_over_W=0.05, theta=0.05)["U"]
+
+
+def test_rows_held_out_and_round_trip(rows_built, client, tmp_path):
+    table = rows_built[0]
+    pts = CM.midpoints(table.axes, 2, seed=1)
+    assert set(pts[0]) == set(CM.ROWS_AXES)
+    solved, _ = CM.solve_points(pts, table.fixed, client=client, progress=False)
+    v = CM.held_out_errors(table, solved)
+    assert v["count"] == len(pts) and v["max_rel_err_power"] < 0.05 and "H_top" in v["points"]
+    path = tmp_path / "rows.json"
+    table.save(path)
+    assert CM.load_rows(path).layout.name == "rows"
+    with pytest.raises(ValueError, match="not"):
+        CM.load_rows(CM.DEFAULT_MAP)
+
+
+def test_free_rows_mirror_swaps_the_rows(client):
+    grid = {"H_top": (0.0, 0.125, 2), "H_bottom": (0.0, 0.125, 2)}
+    table, st = CM.build_channel_map(grid=grid, fixed=FREE_FIXED, client=client, progress=False)
+    assert st["half_points"] == 3 and table.provenance["source_solver"].endswith("RigidBEM")
+    ref = CM.solve_point(table.fixed, {"H_top": 0.0, "H_bottom": 0.125})  # filled from (0.125, 0)
+    s = table.cycle(H_top=0.0, H_bottom=0.125)
+    for f in CM.MAP_FIELDS:
+        np.testing.assert_allclose(s[f], ref[f], rtol=0, atol=1e-9 * np.abs(ref[f]).max(), err_msg=f)
+    assert s["Omega"] > 1e-3 and abs(s["V"]) < 1e-10  # the lower row alone turns it; V cycle mean is 0
+    with pytest.raises(ValueError, match="domain"):
+        CM.build_channel_map(grid=grid, fixed=FIXED, client=client, progress=False)
+
+
+@pytest.fixture(scope="module")
+def shipped_rows():
+    if not CM.ROWS_MAP.exists():
+        pytest.skip("no shipped two-row channel map")
+    return CM.load_rows()
+
+
+def test_shipped_rows_map_provenance_and_symmetry(shipped_rows):
+    t = shipped_rows
+    p = t.provenance
+    for k in ("resolution", "grid", "git_commit", "build_command", "built_utc", "validation", "symmetry"):
+        assert k in p, k
+    assert t.fixed["W"] == 2.0 and t.fixed["Nm"] == 16 and t.fixed["A"] == 0.05 and t.fixed["mode"] == "free"
+    avg = {f: t.data[f].mean(axis=-1) for f in CM.MAP_FIELDS}
+    for f, sign in CM.MIRROR_SIGN.items():
+        np.testing.assert_allclose(avg[f].transpose(1, 0, 2, 3)[:, :, ::-1, ::-1], sign * avg[f], rtol=1e-12,
+                                   atol=1e-15)
+    assert p["validation"]["count"] >= 8
+    with pytest.raises(OutOfGridError):
+        t.cycle(H_top=0.1, H_bottom=0.0, y0_over_W=0.3, theta=0.0)
+    free = CM.load_free_rows()
+    assert free.fixed["A"] == t.fixed["A"] and free.fixed["domain"] == "finite"
+    Ff = free.data["Omega_t"].mean(axis=-1)
+    np.testing.assert_allclose(Ff.T, -Ff, atol=1e-15)
+    # the issue's number: only the upper row at H* = 1/8 turns at about -0.034 rad/T
+    assert free.cycle(H_top=0.125, H_bottom=0.0)["Omega"] == pytest.approx(-0.0337, abs=0.002)
