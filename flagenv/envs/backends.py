@@ -470,12 +470,14 @@ def make_flex_backend(fidelity: str, *, stiffness_map=None, step_response=None, 
         raise ValueError(f"fidelity={fidelity!r}: action modes 'stiffness' and 'both' take {FLEX_FIDELITIES}")
     rigid = CycleSurrogate.load(surrogate_path) if surrogate_path is not None else load_default()
     if fidelity == "fsi":
+        # the stiffness map's swimmer and resolution (stiffness_map.DEFAULT_FIXED), so that fsi in the loop
+        # is the truth the tables are built from; fsi_options may change the mesh and the steps per beat
         opts = dict(fsi_options or {})
-        fixed = dict(rigid.fixed)
+        fixed = {k: v for k, v in SM.DEFAULT_FIXED.items() if k != "fsi"}
         for k in ("n_per_wavelength", "n_per_hair", "Nm", "A", "L"):
             if k in opts:
                 fixed[k] = opts.pop(k)
-        steps = int(opts.pop("steps_per_cycle", 64))
+        steps = int(opts.pop("steps_per_cycle", SM.DEFAULT_FIXED["phases"]))
         fixed["phases"] = steps
         return FSILoopBackend(fixed, steps_per_cycle=steps, hair_quantum=hair_quantum, options=opts, H_ref=H_ref)
     table = SM.load_default(stiffness_map)

@@ -50,10 +50,11 @@ AXES = ("H", "Fm")
 MAP_FIELDS = ("U_t", "power_t")
 BUILD_COMMAND = "python scripts/build_stiffness_map.py"
 
-# the environments' swimmer (that of the shipped rigid table, surrogate_rigid_H.json): A* = 0.05,
-# L* = 1, Nm = 16, paper mode, 64 flagellum elements per λ, 7 elements per hair; 64 FSI steps per beat
+# the environments' swimmer with flexible hairs: A* = 0.05, L* = 1, Nm = 16, paper mode, 64 flagellum
+# elements per λ, 4 elements per hair (the package default at every H <= 1/8 with Nm = 16, and the
+# resolution of the step responses, flagenv/fidelity/step_response.py); 64 FSI steps per beat
 DEFAULT_FIXED = dict(A=0.05, L=1.0, Nm=16, mode="paper", domain="finite", n_per_wavelength=64, phases=64,
-                     log_length=10.0, n_per_hair=7, fsi={})
+                     log_length=10.0, n_per_hair=4, fsi={})
 # H linear [λ], Fm geometric: (start, stop, count)
 DEFAULT_GRID = {"H": (0.0, 0.125, 6), "Fm": (0.01, 10.0, 7)}
 SWIMMER_KEYS = ("A", "L", "Nm", "mode", "domain", "n_per_wavelength", "phases", "log_length", "n_per_hair")
