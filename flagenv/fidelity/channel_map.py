@@ -29,6 +29,17 @@ rows: the swimmer (H_top, H_bottom, y0, θ) maps to (H_bottom, H_top, −y0,
 names (``layout_of``); one builder, store, mirror fill and held-out check
 serve all three.
 
+**The whole channel** (``rows_eta``).  A rectangle in (y0/W, θ) cannot
+cover every pose the swimmer can take: turned across the channel it fits
+in a narrower band.  The layout (``H_top``, ``H_bottom``, ``eta``,
+``theta``) uses the reduced offset η = y0 / y_max(θ) ∈ [−1, 1], with
+y_max(θ) = W/2 − (L/2)|sin θ| − r_c|cos θ| − gap the largest offset at
+which the body's rectangle (length L, half-thickness r_c =
+``fixed["contact_radius"]``) stays ``fixed["gap"]`` off the walls, and θ
+over [−π/2, π/2] (a swimmer pointing backwards is the same one rotated by
+π about the axis: (y0, θ) ≡ (−y0, θ − π)).  The mirror is the same rule,
+(η, θ) → (−η, −θ) (y_max is even in θ).  ``y_max`` is the formula.
+
 **Builder.**  ``build_channel_map`` solves the pending nodes on a Dask
 cluster (a ``LocalCluster`` by default, or a scheduler address), appends
 every finished node to a JSON-lines store as it arrives, and on a rerun
@@ -39,6 +50,7 @@ Importable without gymnasium (and without dask, until a build runs).
 """
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -56,6 +68,7 @@ STORE_FORMAT = "flagenv-channel-map-points/1"
 AXES = ("H", "y0_over_W", "theta")
 ROWS_AXES = ("H_top", "H_bottom", "y0_over_W", "theta")
 FREE_ROWS_AXES = ("H_top", "H_bottom")
+ETA_AXES = ("H_top", "H_bottom", "eta", "theta")
 
 
 class Layout:
@@ -90,6 +103,8 @@ LAYOUTS = {
     "H": Layout("H", AXES, None, ("y0_over_W", "theta"), "channel", STORE_FORMAT),
     "rows": Layout("rows", ROWS_AXES, ("H_top", "H_bottom"), ("y0_over_W", "theta"), "channel",
                    "flagenv-channel-map-rows-points/1"),
+    "rows_eta": Layout("rows_eta", ETA_AXES, ("H_top", "H_bottom"), ("eta", "theta"), "channel",
+                       "flagenv-channel-map-eta-points/1"),
     "rows_free": Layout("rows_free", FREE_ROWS_AXES, ("H_top", "H_bottom"), (), "finite",
                         "flagenv-free-rows-points/1"),
 }
@@ -112,6 +127,10 @@ DEFAULT_FIXED = dict(A=0.05, L=1.0, Nm=16, mode="free", domain="channel", W=2.0,
 DEFAULT_GRID = {"H": (0.0, 0.125, 5), "y0_over_W": (-0.24, 0.24, 7), "theta": (-0.3, 0.3, 7)}
 ROWS_GRID = {"H_top": (0.0, 0.125, 5), "H_bottom": (0.0, 0.125, 5), "y0_over_W": (-0.24, 0.24, 7),
              "theta": (-0.3, 0.3, 7)}
+# the whole channel: every heading (folded to [-π/2, π/2]) and every offset up to `gap` from contact
+ETA_GRID = {"H_top": (0.0, 0.125, 5), "H_bottom": (0.0, 0.125, 5), "eta": (-1.0, 1.0, 7),
+            "theta": (-math.pi / 2, math.pi / 2, 9)}
+ETA_FIXED = dict(DEFAULT_FIXED, contact_radius=0.175, gap=0.05)  # r_c = A + H_max of the grid [λ]
 # free space: no walls, no W
 FREE_FIXED = dict(A=0.05, L=1.0, Nm=16, mode="free", domain="finite", n_per_wavelength=64, phases=16)
 FREE_ROWS_GRID = {"H_top": (0.0, 0.125, 9), "H_bottom": (0.0, 0.125, 9)}
@@ -169,6 +188,8 @@ class ChannelMap(CycleSurrogate):
         point = {"H": params.H, "H_top": params.h_top, "H_bottom": params.h_bottom, "theta": params.theta}
         if "y0_over_W" in names:
             point["y0_over_W"] = params.y0 / params.W
+        if "eta" in names:
+            point["eta"] = params.y0 / float(y_max(self.fixed, params.theta))
         return self.cycle(**{k: point[k] for k in names})
 
     @staticmethod
@@ -199,11 +220,24 @@ def map_params(fixed: dict, point: dict):
     if "y0_over_W" in point:
         kw["y0"] = float(point["y0_over_W"]) * float(kw["W"])
         kw["theta"] = float(point["theta"])
+    elif "eta" in point:
+        kw["theta"] = float(point["theta"])
+        kw["y0"] = float(point["eta"]) * y_max(kw, kw["theta"])
+    kw.pop("contact_radius", None)
+    kw.pop("gap", None)
     if kw["H"] == 0.0:
         kw["Nm"] = 0
     if "n_per_hair" not in kw:
         kw["n_per_hair"] = default_n_per_hair(kw["H"], kw.get("Nm", 0))
     return SwimmerParams(**kw)
+
+
+def y_max(fixed: dict, theta):
+    """The largest centre offset |y0| [λ] of the ``rows_eta`` layout at body
+    angle θ [rad]: W/2 − (L/2)|sin θ| − r_c|cos θ| − gap."""
+    th = np.asarray(theta, float)
+    return (0.5 * float(fixed["W"]) - 0.5 * float(fixed["L"]) * np.abs(np.sin(th))
+            - float(fixed["contact_radius"]) * np.abs(np.cos(th)) - float(fixed["gap"]))
 
 
 def solve_point(fixed: dict, point: dict) -> dict:
@@ -402,6 +436,11 @@ def build_channel_map(*, grid: dict | None = None, fixed: dict | None = None, st
         raise ValueError(f"layout {lay.name!r} is for domain={lay.domain!r}, not fixed domain={fixed.get('domain')!r}")
     if int(fixed["phases"]) % 2:
         raise ValueError("the channel map needs an even number of phases (mirror symmetry)")
+    if lay.name == "rows_eta":
+        if "contact_radius" not in fixed or "gap" not in fixed:
+            raise ValueError("the rows_eta layout needs fixed['contact_radius'] and fixed['gap'] [λ] (y_max)")
+        if float(np.min(y_max(fixed, axes["theta"]))) <= 0:
+            raise ValueError(f"W={fixed['W']} is too narrow for the swimmer at every theta of the grid")
     # one hair resolution over the table (as the H surrogate): the default of the tallest hair
     H_tallest = max(float(axes[k][-1]) for k in lay.axes if k.startswith("H"))
     fixed.setdefault("n_per_hair", default_n_per_hair(H_tallest, int(fixed["Nm"])))
@@ -418,10 +457,15 @@ def build_channel_map(*, grid: dict | None = None, fixed: dict | None = None, st
                      "beat later with V, Omega negated",
                 "rows": "solved the lexicographically larger node of each mirror pair; (H_top, H_bottom, y0, "
                         "theta) -> (H_bottom, H_top, -y0, -theta) filled as half a beat later with V, Omega negated",
+                "rows_eta": "solved the lexicographically larger node of each mirror pair; (H_top, H_bottom, eta, "
+                            "theta) -> (H_bottom, H_top, -eta, -theta) filled as half a beat later with V, Omega "
+                            "negated; a pose pointing backwards is looked up rotated by pi: (y0, theta) == (-y0, "
+                            "theta - pi)",
                 "rows_free": "solved H_top >= H_bottom; (H_top, H_bottom) -> (H_bottom, H_top) filled as half a "
                              "beat later with V, Omega negated"}[lay.name]
     units = {"H": "λ", "H_top": "λ (the row on the body's +y side)", "H_bottom": "λ (the row on the body's -y side)",
-             "y0_over_W": "1 (y0 in λ = y0_over_W · W)", "theta": "rad", "U_t": "λ/T", "V_t": "λ/T",
+             "y0_over_W": "1 (y0 in λ = y0_over_W · W)",
+             "eta": "1 (y0 = eta · y_max(theta), y_max = W/2 - (L/2)|sin theta| - contact_radius |cos theta| - gap)", "theta": "rad", "U_t": "λ/T", "V_t": "λ/T",
              "Omega_t": "rad/T", "power_t": "μλ²/T²"}
     provenance = {
         "layout": lay.name,
@@ -475,11 +519,11 @@ def load_default(path=None) -> ChannelMap:
 
 
 def load_rows(path=None) -> ChannelMap:
-    """The shipped two-row channel map (``channel_map_rows_W2.json``), or
-    the one at ``path``."""
+    """The shipped two-row channel map (``channel_map_rows_W2.json``, layout
+    ``rows_eta``), or the one at ``path`` (``rows`` or ``rows_eta``)."""
     table = load_default(ROWS_MAP if path is None else path)
-    if table.layout.name != "rows":
-        raise ValueError(f"{path}: a channel map over {list(table.axes)}, not {list(ROWS_AXES)}")
+    if table.layout.name not in ("rows", "rows_eta"):
+        raise ValueError(f"{path}: a channel map over {list(table.axes)}, not {list(ROWS_AXES)} or {list(ETA_AXES)}")
     return table
 
 
@@ -494,4 +538,4 @@ def load_free_rows(path=None) -> ChannelMap:
 
 __all__ = ["ChannelMap", "OutOfGridError", "build_channel_map", "solve_points", "half_points", "mirror", "assemble",
            "load_default", "load_rows", "load_free_rows", "layout_of", "LAYOUTS", "DEFAULT_MAP", "ROWS_MAP", "FREE_ROWS_MAP", "DEFAULT_GRID",
-           "DEFAULT_FIXED", "ROWS_GRID", "FREE_FIXED", "FREE_ROWS_GRID"]
+           "DEFAULT_FIXED", "ROWS_GRID", "ETA_GRID", "ETA_FIXED", "y_max", "FREE_FIXED", "FREE_ROWS_GRID"]
