@@ -373,7 +373,7 @@ class FSILoopBackend:
         self.fixed = dict(fixed)
         self.steps_per_cycle = int(steps_per_cycle)
         self.phases = self.steps_per_cycle
-        self.hair_quantum = float(hair_quantum)
+        self.hair_quantum = None if hair_quantum is None else float(hair_quantum)
         self.options = dict(options or {})
         self.H_ref = float(H_ref)
         self.solver = None
@@ -388,7 +388,8 @@ class FSILoopBackend:
         return CycleSurrogate.params_for(self.fixed, H=float(H))
 
     def quantise(self, H: float) -> float:
-        return round(H / self.hair_quantum) * self.hair_quantum
+        """H on the hair_quantum grid (H itself when the quantum is None: a fixed height)."""
+        return H if self.hair_quantum is None else round(H / self.hair_quantum) * self.hair_quantum
 
     def cycle_average(self, H: float):
         if H != 0.0:
@@ -406,7 +407,8 @@ class FSILoopBackend:
         t0 = time.perf_counter()
         Hq = self.quantise(H)
         if not Hq > 0:
-            raise ValueError(f"H={H!r}: fidelity 'fsi' needs hairs (H >= hair_quantum = {self.hair_quantum} λ)")
+            raise ValueError(f"H={H!r}: fidelity 'fsi' needs hairs (H > 0 on the hair_quantum grid, "
+                             f"{self.hair_quantum} λ)")
         self.solver = settled_solver(self.params_at(Hq), math.exp(lnFm), self.steps_per_cycle, **self.options)
         self.solver.t = 0.0  # the env's clock; the settled state is at beat phase 0
         self.starts += 1
@@ -459,7 +461,7 @@ class FSILoopBackend:
                 "starts": self.starts}
 
 
-def make_flex_backend(fidelity: str, *, stiffness_map=None, step_response=None, hair_quantum: float = 0.003125,
+def make_flex_backend(fidelity: str, *, stiffness_map=None, step_response=None, hair_quantum: float | None = 0.003125,
                       fsi_options: dict | None = None, H_ref: float = 0.125, surrogate_path=None):
     """The backend of action_mode "stiffness"/"both": ``transient`` (the
     default once its data ship), ``quasistatic`` or ``fsi``.  A missing data

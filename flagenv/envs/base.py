@@ -168,8 +168,10 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         self.render_flow = bool(render_flow)
         self._flex = c["action_mode"] != "height"
         if self._flex:
+            # fsi solves a lagging height on the hair_quantum grid; a fixed height (stiffness) as it is
+            quantum = c["hair_quantum"] if c["action_mode"] == "both" else None
             self.backend = make_flex_backend(c["fidelity"], stiffness_map=stiffness_map, step_response=step_response,
-                                             hair_quantum=c["hair_quantum"], fsi_options=c["fsi_options"],
+                                             hair_quantum=quantum, fsi_options=c["fsi_options"],
                                              H_ref=c["H_ref"], surrogate_path=surrogate_path)
         else:
             self.backend = make_backend(c["fidelity"], Fm=c["Fm"], hair_quantum=c["hair_quantum"],
@@ -399,10 +401,9 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         Fm_top = F_hi * (H_top / self.H_ref) ** 3  # the floppiest hair the commands make
         b = self.backend
         if c["fidelity"] == "fsi":
-            H_lo = self.H_min if both else self.H_fixed
-            if not H_lo >= c["hair_quantum"]:
-                raise ValueError(f"{'H_min' if both else 'H_fixed'}={H_lo!r}: fidelity 'fsi' needs hairs at every "
-                                 f"commanded height, H >= hair_quantum = {c['hair_quantum']} λ")
+            if both and not self.H_min >= c["hair_quantum"]:
+                raise ValueError(f"H_min={self.H_min!r}: fidelity 'fsi' needs hairs at every commanded height, "
+                                 f"H >= hair_quantum = {c['hair_quantum']} λ")
             return
         tb = b.table
         src = tb.provenance.get("build_command") or "the stiffness map"

@@ -371,3 +371,14 @@ def test_fsi_env_pickles_with_its_fsi_state():
     a, b = e.step(1), e2.step(1)
     np.testing.assert_array_equal(a[0], b[0])
     assert a[1] == b[1] and a[4]["U"] == b[4]["U"]
+
+
+def test_fsi_stiffness_mode_solves_the_fixed_height_itself():
+    """No height quantisation at a fixed height: the solver runs at H_fixed,
+    and the Fm command is the hairs' Fm there."""
+    e = make(action_mode="stiffness", H_fixed=0.1234, stiffness_time=1e-6, **FSI_KW).unwrapped
+    e.reset(seed=0)
+    e.step(2)
+    s = e.backend.solver
+    assert s.params.H == 0.1234
+    assert s.Fm == pytest.approx(math.sqrt(0.05 * 0.5), rel=1e-6)  # level 2 of 5 between 0.05 and 0.5 in ln Fm
