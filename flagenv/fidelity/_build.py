@@ -128,4 +128,14 @@ def git_commit() -> str:
         return "unknown"
 
 
-__all__ = ["point_key", "canonical", "read_store", "solve_points", "git_commit"]
+def package_tree_clean() -> bool | None:
+    """Whether flagenv/ in the checkout equals HEAD (None outside git): a
+    table built from a dirty tree is not reproducible from its commit."""
+    try:
+        return subprocess.run(["git", "diff", "--quiet", "HEAD", "--", "flagenv"],
+                              cwd=Path(__file__).resolve().parents[2], capture_output=True).returncode == 0
+    except Exception:
+        return None
+
+
+__all__ = ["point_key", "canonical", "read_store", "solve_points", "git_commit", "package_tree_clean"]

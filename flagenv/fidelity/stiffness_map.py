@@ -370,6 +370,7 @@ def build_stiffness_map(*, grid: dict | None = None, fixed: dict | None = None, 
 
     import flagenv
 
+    commit, clean = _build.git_commit(), _build.package_tree_clean()  # before the solves
     axes = make_axes(dict(DEFAULT_GRID if grid is None else grid))
     fixed = dict(DEFAULT_FIXED if fixed is None else fixed)
     fixed.setdefault("fsi", {})
@@ -396,7 +397,8 @@ def build_stiffness_map(*, grid: dict | None = None, fixed: dict | None = None, 
         "phase_alignment": "FSI step k ends at t = (k+1)/S and is stored at phase (k+1) mod S",
         "solved_points": len(pts),
         "package_version": flagenv.__version__,
-        "git_commit": _build.git_commit(),
+        "git_commit": commit,
+        "package_tree_clean": clean,
         "build_command": build_command,
         "built_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "build_wall_s": round(stats["wall_s"], 1),

@@ -101,7 +101,7 @@ def test_provenance_and_round_trip(built, tmp_path):
     table = built[1]
     p = table.provenance
     for k in ("source_fidelity", "source_solver", "resolution", "grid", "package_version", "git_commit",
-              "build_command", "built_utc", "interpolation", "settle"):
+              "build_command", "built_utc", "interpolation", "settle", "package_tree_clean"):
         assert k in p, k
     assert p["source_fidelity"] == "fsi" and p["build_command"] == "pytest"
     assert p["grid"]["Fm"]["spacing"] == "geometric" and p["resolution"]["steps_per_cycle"] == 16
