@@ -1,0 +1,482 @@
+"""The 2-D scene of the steering tasks: a swimmer with a pose (x, y, θ) in a
+channel of length ℓ = ``channel_length`` and width W = ``channel_width``,
+steered by switching its two rows of mastigonemes apart.
+
+Frames and units: lengths in λ, times in T.  Lab frame: x along the channel
+(0 to ℓ), y across it (walls at y = ±W/2).  The pose is the body centre
+(x, y) and the angle θ of the body's x axis (the direction the wave runs)
+from the lab's x axis.  The upper row (``H_top``) is on the body's +y side.
+
+**Two clocks** (as the 1-D envs, ``base.py``).  A control step lasts
+``beats_per_step`` beats; inside it ``n_substeps`` solver steps of
+dt = beats_per_step / n_substeps ≤ ``solver_dt`` [T].  Per solver step:
+
+1. each row's height moves toward its command, as a first-order lag
+   H ← H_cmd + (H − H_cmd) exp(−dt / switch_time) or rate-limited at
+   H_max / switch_time per beat (``switch_model``);
+2. the model (``steer_model``) gives the cycle-averaged body-frame
+   velocities (U, V, Ω) and power P at the substep's mean row heights and
+   the pose at the substep's start;
+3. the pose moves by the exact rigid-body motion of constant body-frame
+   velocities over dt (a circular arc of radius |U|/|Ω| when V = 0), plus the
+   background flow (``flow.py``: advection u(y) dt along x and rotation
+   θ̇ = −(γ̇/2)(1 − B cos 2θ));
+4. hard contact: the body is a rectangle of length L and half-thickness
+   r_c = A + H_max (the envelope of the tallest hairs), whose half-extent
+   across the channel is e_y(θ) = (L/2)|sin θ| + r_c|cos θ|.  If the centre
+   leaves |y| ≤ W/2 − e_y(θ), it is put back on that line: the swimmer slides
+   along the wall (the normal motion is removed, the tangential kept, the
+   rotation is not blocked).  The channel's ends (x = 0, ℓ) are hard stops
+   the same way with e_x(θ) = (L/2)|cos θ| + r_c|sin θ|.  Each contact is
+   reported in ``info["contacts"]`` (wall "top"/"bottom"/"left"/"right",
+   time, position).
+
+The velocities are cycle averages: the beat's intra-cycle wobble is not
+integrated (steps of whole beats are the model's natural clock).
+
+The task subclasses (``navigate.py``, ``transit.py``) supply the hooks
+``_task_reset``, ``_task_update``, ``_task_obs``, ``_task_obs_bounds``,
+``_reward``, ``_is_terminated``, ``_info`` and ``_task_kwargs``, as the 1-D
+tasks do.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+import gymnasium as gym
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+
+from ..physics.errors import NearContactError, SolverError
+from ..fidelity.surrogate import OutOfGridError
+from .base import GAMMA, V_OBS_MAX, V_REF, EnvSolverError, _check_real
+from .flow import PoiseuilleFlow
+from .steer_model import WALL_MODELS, BEMModel, SurrogateModel
+
+FIDELITIES_2D = ("surrogate", "bem")
+ACTION_TYPES = ("discrete", "continuous")
+SWITCH_MODELS = ("lag", "rate")
+D_REF_2D = 1.0  # [λ] scale of the target's body-frame coordinates (one body length)
+OMEGA_REF = 0.05  # [rad/T] scale of the observed turning rate (the one-row swimmer turns at ~0.034 rad/T)
+TRAIL_MAX = 4000  # poses kept for the rendered trail
+
+
+class SwimmerPoseEnv(gym.Env, EzPickle):
+    """Base class of the 2-D tasks; see ``NavigateEnv`` and ``TransitEnv``."""
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 15}
+
+    def __init__(
+        self,
+        *,
+        action_type: str = "discrete",
+        n_levels: int = 3,
+        H_max: float = 0.125,
+        fidelity: str = "surrogate",
+        walls: str = "map",
+        channel_length: float = 6.0,
+        channel_width: float = 2.0,
+        beats_per_step: float = 2.0,
+        solver_dt: float = 1.0,
+        switch_time: float = 1.0,
+        switch_model: str = "lag",
+        flow_speed: float = 0.0,
+        flow_alignment: float = 0.0,
+        observe_flow: bool = False,
+        w_progress: float = 10.0,
+        w_power: float = 0.001,
+        w_switch: float = 0.01,
+        w_wall: float = 0.1,
+        gamma: float = GAMMA,
+        start_pose: tuple | None = None,
+        bem_dH: float = 0.125 / 8,
+        bem_dy: float = 0.05,
+        bem_dtheta: float = 0.05,
+        map_path: str | None = None,
+        free_path: str | None = None,
+        render_mode: str | None = None,
+    ):
+        EzPickle.__init__(
+            self, action_type=action_type, n_levels=n_levels, H_max=H_max, fidelity=fidelity, walls=walls,
+            channel_length=channel_length, channel_width=channel_width, beats_per_step=beats_per_step,
+            solver_dt=solver_dt, switch_time=switch_time, switch_model=switch_model, flow_speed=flow_speed,
+            flow_alignment=flow_alignment, observe_flow=observe_flow, w_progress=w_progress, w_power=w_power,
+            w_switch=w_switch, w_wall=w_wall, gamma=gamma, start_pose=start_pose, bem_dH=bem_dH, bem_dy=bem_dy,
+            bem_dtheta=bem_dtheta, map_path=map_path, free_path=free_path, render_mode=render_mode,
+            **self._task_kwargs(),
+        )
+        if action_type not in ACTION_TYPES:
+            raise ValueError(f"action_type={action_type!r} is not one of {ACTION_TYPES}")
+        if fidelity not in FIDELITIES_2D:
+            raise ValueError(f"fidelity={fidelity!r} is not one of {FIDELITIES_2D} (the 2-D tasks)")
+        if walls not in WALL_MODELS:
+            raise ValueError(f"walls={walls!r} is not one of {WALL_MODELS}")
+        if switch_model not in SWITCH_MODELS:
+            raise ValueError(f"switch_model={switch_model!r} is not one of {SWITCH_MODELS}")
+        if isinstance(n_levels, bool) or not isinstance(n_levels, (int, np.integer)) or n_levels < 2:
+            raise ValueError(f"n_levels={n_levels!r} must be an integer >= 2")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r} is not one of {self.metadata['render_modes']}")
+        self.action_type, self.fidelity, self.walls = action_type, fidelity, walls
+        self.n_levels = int(n_levels)
+        self.H_max = _check_real("H_max", H_max, 0.0, 0.25, lo_open=True)
+        self.length = _check_real("channel_length", channel_length, 0.0, 1000.0, lo_open=True)
+        self.W = _check_real("channel_width", channel_width, 0.0, 100.0, lo_open=True)
+        self.step_beats = _check_real("beats_per_step", beats_per_step, 0.0, 100.0, lo_open=True)
+        solver_dt = _check_real("solver_dt", solver_dt, 0.0, 100.0, lo_open=True)
+        self.switch_time = _check_real("switch_time", switch_time, 0.0, 1e6, lo_open=True)
+        self.switch_model = switch_model
+        self.flow_speed = _check_real("flow_speed", flow_speed, -0.5, 0.5)
+        self.flow_alignment = _check_real("flow_alignment", flow_alignment, 0.0, 1.0)
+        if self.flow_alignment >= 1.0:
+            raise ValueError(f"flow_alignment={flow_alignment!r} must be < 1 (Bretherton's B of a finite body)")
+        self.observe_flow = bool(observe_flow)
+        self.w_progress = _check_real("w_progress", w_progress, 0.0)
+        self.w_power = _check_real("w_power", w_power, 0.0)
+        self.w_switch = _check_real("w_switch", w_switch, 0.0)
+        self.w_wall = _check_real("w_wall", w_wall, 0.0)
+        self.gamma = _check_real("gamma", gamma, 0.0, 1.0, lo_open=True)
+        self.render_mode = render_mode
+        # the model
+        if fidelity == "surrogate":
+            self.model = SurrogateModel(walls=walls, channel_width=self.W, map_path=map_path, free_path=free_path)
+        else:
+            self.model = BEMModel(walls=walls, channel_width=self.W, dH=bem_dH, dy=bem_dy, dtheta=bem_dtheta,
+                                  map_path=map_path, free_path=free_path)
+        lo, hi = self.model.H_range
+        if self.H_max > hi + 1e-12:
+            raise ValueError(f"H_max={self.H_max!r} is above the tables' rows ({hi} λ)")
+        fixed = self.model.fixed
+        self.body_length = float(fixed["L"])  # [λ]
+        self.r_contact = float(fixed["A"]) + self.H_max  # [λ] half-thickness of the hairs' envelope
+        self.r_turn = math.hypot(0.5 * self.body_length, self.r_contact)  # [λ] largest half-extent over θ
+        if self.W <= 2.0 * self.r_turn:
+            raise ValueError(f"channel_width={self.W!r} is too narrow for the swimmer: turning it (L={self.body_length}"
+                             f" λ, envelope A + H_max = {self.r_contact:.3g} λ) needs W > {2 * self.r_turn:.3f} λ")
+        if self.length <= 2.0 * self.r_turn + 0.5:
+            raise ValueError(f"channel_length={self.length!r} leaves no room to swim: it needs > "
+                             f"{2 * self.r_turn + 0.5:.3f} λ")
+        self.n_substeps = max(1, math.ceil(self.step_beats / solver_dt - 1e-9))
+        self.dt = self.step_beats / self.n_substeps  # [T]
+        self._lag_decay = math.exp(-self.dt / self.switch_time)
+        self._rate_dH = self.H_max * self.dt / self.switch_time  # [λ] per substep
+        self.flow = PoiseuilleFlow(self.flow_speed, self.W, self.flow_alignment) if self.flow_speed else None
+        self._check_headway()
+        self._P_ref = self.model.velocity(0.0, 0.0, 0.0, 0.0)[3]  # [μλ²/T²] smooth flagellum on the axis
+        self.start_pose = None if start_pose is None else self.check_pose(start_pose, "start_pose")
+        if action_type == "discrete":
+            self.action_space = spaces.MultiDiscrete([self.n_levels, self.n_levels])
+            self._levels = [self.H_max * i / (self.n_levels - 1) for i in range(self.n_levels)]
+        else:
+            self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        lo, hi = self._obs_bounds()
+        self.observation_space = spaces.Box(np.asarray(lo, np.float32), np.asarray(hi, np.float32), dtype=np.float32)
+        self._renderer = None
+        self.x = self.y = self.theta = 0.0
+        self.H_top = self.H_bot = self.cmd_top = self.cmd_bot = 0.0
+        self.target = (0.0, 0.0)
+        self.n_steps = 0
+        self.v_last = (0.0, 0.0, 0.0)
+        self.trail: deque = deque(maxlen=TRAIL_MAX)
+        self._last = None
+
+    # -- configuration and bad input -------------------------------------------
+    def _task_kwargs(self) -> dict:
+        return {}
+
+    def _check_headway(self) -> None:
+        """Refuse a flow the swimmer cannot make headway against anywhere it
+        can be: |u(y)| ≥ its best speed U_max at every reachable y (the slowest
+        flow is at the wall contact line |y| = W/2 − r_c).  A flow faster than
+        U_max on the axis only is allowed (the swimmer can still gain ground
+        near the walls) and warned about once."""
+        if self.flow is None:
+            return
+        U_max = self.model.U_max()
+        self.U_max = U_max
+        y_edge = 0.5 * self.W - self.r_contact
+        u_edge = abs(float(self.flow.u(y_edge)))
+        if u_edge >= U_max:
+            raise ValueError(f"flow_speed={self.flow_speed!r} λ/T is too fast: the flow at the closest approach to "
+                             f"the walls ({u_edge:.4f} λ/T) beats the swimmer's best speed U_max = {U_max:.4f} λ/T, "
+                             "so it can make no headway anywhere")
+        if abs(self.flow_speed) >= U_max:
+            gym.logger.warn(f"flow_speed={self.flow_speed!r} λ/T beats the swimmer's best speed {U_max:.4f} λ/T on "
+                            "the channel's axis: headway is possible only near the walls")
+
+    def check_pose(self, pose, name: str = "start_pose") -> tuple:
+        """(x, y, θ) as floats, refusing a pose whose body crosses a wall."""
+        if not (isinstance(pose, (tuple, list, np.ndarray)) and len(pose) == 3):
+            raise ValueError(f"{name}={pose!r} must be (x [λ], y [λ], theta [rad])")
+        x, y, th = (_check_real(f"{name}[{i}]", v) for i, v in enumerate(pose))
+        ex, ey = self.extents(th)
+        if abs(y) > 0.5 * self.W - ey + 1e-12:
+            raise ValueError(f"{name}={tuple(pose)!r} crosses a side wall: at theta={th:.3g} rad the body reaches "
+                             f"|y| <= {ey:.3f} λ from its centre, so |y| must be <= {0.5 * self.W - ey:.3f} λ "
+                             f"(W = {self.W} λ)")
+        if not (ex - 1e-12 <= x <= self.length - ex + 1e-12):
+            raise ValueError(f"{name}={tuple(pose)!r} crosses an end of the channel: x must lie in "
+                             f"[{ex:.3f}, {self.length - ex:.3f}] λ at theta={th:.3g} rad")
+        return (x, y, th)
+
+    def check_target(self, target, name: str = "target") -> tuple:
+        """(x*, y*) inside the region the swimmer's centre can reach."""
+        if not (isinstance(target, (tuple, list, np.ndarray)) and len(target) == 2):
+            raise ValueError(f"{name}={target!r} must be (x [λ], y [λ])")
+        x, y = (_check_real(f"{name}[{i}]", v) for i, v in enumerate(target))
+        ymax = 0.5 * self.W - self.r_contact
+        xlo, xhi = self.x_range()
+        if abs(y) > ymax or not (xlo <= x <= xhi):
+            raise ValueError(f"{name}={tuple(target)!r} is outside the channel: the swimmer's centre reaches "
+                             f"x in [{xlo:.3f}, {xhi:.3f}] λ and |y| <= {ymax:.3f} λ (W = {self.W} λ, "
+                             f"channel_length = {self.length} λ)")
+        return (x, y)
+
+    def extents(self, theta: float):
+        """Half-extents (e_x, e_y) [λ] of the body's rectangle at angle θ."""
+        c, s = abs(math.cos(theta)), abs(math.sin(theta))
+        hl, r = 0.5 * self.body_length, self.r_contact
+        return hl * c + r * s, hl * s + r * c
+
+    def x_range(self):
+        """The centre's x range [λ] at θ = 0."""
+        return 0.5 * self.body_length, self.length - 0.5 * self.body_length
+
+    def _obs_bounds(self):
+        d = math.hypot(self.length, self.W) / D_REF_2D
+        v = V_OBS_MAX / V_REF
+        lo = [-d, -d, -1.0, -1.0, -1.0, -v, -v, -v, 0.0, 0.0, 0.0, 0.0]
+        hi = [d, d, 1.0, 1.0, 1.0, v, v, v, 1.0, 1.0, 1.0, 1.0]
+        if self.observe_flow:
+            lo.append(-v)
+            hi.append(v)
+        tlo, thi = self._task_obs_bounds()
+        return lo + tlo, hi + thi
+
+    def _task_obs_bounds(self):
+        return [], []
+
+    # -- task hooks ------------------------------------------------------------
+    def _task_reset(self, rng: np.random.Generator, options: dict) -> None:
+        raise NotImplementedError
+
+    def _task_update(self, st: dict) -> None:
+        """Update the task state after the physics moved the pose."""
+
+    def _task_obs(self) -> list:
+        return []
+
+    def _reward(self, st: dict) -> dict:
+        raise NotImplementedError
+
+    def _is_terminated(self) -> bool:
+        return False
+
+    def _info(self, st: dict) -> dict:
+        return {}
+
+    # -- actions ---------------------------------------------------------------
+    def decode_action(self, action):
+        """(H_top_cmd, H_bottom_cmd) [λ]; ValueError for an action outside the space."""
+        a = np.asarray(action)
+        if a.shape != (2,):
+            raise ValueError(f"action {action!r} is not in {self.action_space}: expected shape (2,)")
+        if self.action_type == "discrete":
+            if a.dtype.kind not in "iu":
+                raise ValueError(f"action {action!r} is not in {self.action_space}: expected integers")
+            i, j = int(a[0]), int(a[1])
+            n = self.n_levels
+            if not (0 <= i < n and 0 <= j < n):
+                raise ValueError(f"action {action!r} is not in {self.action_space} (levels 0..{n - 1})")
+            return self._levels[i], self._levels[j]
+        a = a.astype(np.float64)
+        if not (np.all(a >= -1.0) and np.all(a <= 1.0)):  # also rejects NaN
+            raise ValueError(f"action {action!r} is not in {self.action_space}: values must lie in [-1, 1]")
+        return 0.5 * (float(a[0]) + 1.0) * self.H_max, 0.5 * (float(a[1]) + 1.0) * self.H_max
+
+    def _hair(self, H: float, H_cmd: float) -> float:
+        if self.switch_model == "lag":
+            return H_cmd + (H - H_cmd) * self._lag_decay
+        d = H_cmd - H
+        r = self._rate_dH
+        return H_cmd if abs(d) <= r else H + math.copysign(r, d)
+
+    # -- physics -----------------------------------------------------------------
+    def _advance(self, cmd_top: float, cmd_bot: float) -> dict:
+        """One control step; returns the step record."""
+        x, y, th = self.x, self.y, self.theta
+        x0, y0, th0 = x, y, th
+        ht, hb = self.H_top, self.H_bot
+        dt = self.dt
+        t0 = self.n_steps * self.step_beats
+        vel = self.model.velocity
+        flow = self.flow
+        halfW, r, hl = 0.5 * self.W, self.r_contact, 0.5 * self.body_length
+        E = 0.0
+        sU = sV = sW = 0.0
+        contacts = None
+        in_window = 0
+        for j in range(self.n_substeps):
+            ht1, hb1 = self._hair(ht, cmd_top), self._hair(hb, cmd_bot)
+            U, V, Om, P, win = vel(0.5 * (ht + ht1), 0.5 * (hb + hb1), y, th)
+            ht, hb = ht1, hb1
+            in_window += win
+            sU += U
+            sV += V
+            sW += Om
+            E += P * dt
+            if flow is not None:
+                uf, _, wf = flow.rate(y, th)
+            else:
+                uf = wf = 0.0
+            a = (Om + wf) * dt  # [rad] turn over the substep
+            if abs(a) > 1e-9:  # exact arc of constant body-frame velocities
+                sa, ca = math.sin(a), math.cos(a)
+                k = (Om + wf)
+                bx, by = (U * sa - V * (1.0 - ca)) / k, (U * (1.0 - ca) + V * sa) / k
+            else:
+                bx, by = (U - 0.5 * V * a) * dt, (V + 0.5 * U * a) * dt
+            c, s = math.cos(th), math.sin(th)
+            x += c * bx - s * by + uf * dt
+            y += s * bx + c * by
+            th += a
+            # hard contact: slide along the wall
+            ca_, sa_ = abs(math.cos(th)), abs(math.sin(th))
+            ey = hl * sa_ + r * ca_
+            ex = hl * ca_ + r * sa_
+            lim = halfW - ey
+            wall = None
+            if y > lim:
+                y, wall = lim, "top"
+            elif y < -lim:
+                y, wall = -lim, "bottom"
+            if wall is not None:
+                contacts = contacts or []
+                contacts.append({"wall": wall, "t": t0 + (j + 1) * dt, "x": x, "y": y, "theta": th})
+            if x < ex:
+                x = ex
+                contacts = contacts or []
+                contacts.append({"wall": "left", "t": t0 + (j + 1) * dt, "x": x, "y": y, "theta": th})
+            elif x > self.length - ex:
+                x = self.length - ex
+                contacts = contacts or []
+                contacts.append({"wall": "right", "t": t0 + (j + 1) * dt, "x": x, "y": y, "theta": th})
+        n = self.n_substeps
+        th = math.remainder(th, 2.0 * math.pi)
+        T = self.step_beats
+        return {"x0": x0, "y0": y0, "theta0": th0, "x": x, "y": y, "theta": th, "H_top": ht, "H_bottom": hb,
+                "U": sU / n, "V": sV / n, "Omega": sW / n, "energy": E, "power": E / T, "contacts": contacts or [],
+                "in_map_window": in_window / n, "dt": T}
+
+    # -- gymnasium API -----------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.n_steps = 0
+        self.v_last = (0.0, 0.0, 0.0)
+        self.H_top = self.H_bot = self.cmd_top = self.cmd_bot = 0.0
+        opts = dict(options or {})
+        self._task_reset(self.np_random, opts)
+        if "start_pose" in opts and opts["start_pose"] is not None:
+            self.x, self.y, self.theta = self.check_pose(opts["start_pose"], "options['start_pose']")
+        elif self.start_pose is not None:
+            self.x, self.y, self.theta = self.start_pose
+        self.trail.clear()
+        self.trail.append((self.x, self.y))
+        self._task_after_reset()
+        self._last = None
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(), self._reset_info()
+
+    def _task_after_reset(self) -> None:
+        """Hook run after the start pose is final (task state that depends on it)."""
+
+    def draw_pose(self, rng, x_range=None, y_frac: float = 1.0, theta=None, gap: float = 0.02):
+        """A random pose clear of the walls: θ uniform in (−π, π] (or
+        ``theta``), y uniform over ``y_frac`` of the band the body fits in at
+        that θ (``gap`` λ off the walls), x uniform in ``x_range``."""
+        th = float(rng.uniform(-math.pi, math.pi)) if theta is None else float(theta)
+        ex, ey = self.extents(th)
+        ymax = max(0.0, (0.5 * self.W - ey - gap) * y_frac)
+        lo, hi = x_range if x_range is not None else (ex + gap, self.length - ex - gap)
+        lo, hi = max(lo, ex + gap), min(hi, self.length - ex - gap)
+        return float(rng.uniform(lo, hi)), float(rng.uniform(-ymax, ymax)), th
+
+    def _reset_info(self) -> dict:
+        return {"pose": (self.x, self.y, self.theta), "target": self.target, "fidelity": self.fidelity}
+
+    def _state(self) -> dict:
+        return {"kwargs": dict(self._ezpickle_kwargs), "pose": (self.x, self.y, self.theta),
+                "rows": (self.H_top, self.H_bot), "commands": (self.cmd_top, self.cmd_bot),
+                "t": self.n_steps * self.step_beats, "n_steps": self.n_steps, "target": self.target}
+
+    def step(self, action):
+        cmd_top, cmd_bot = self.decode_action(action)
+        try:
+            st = self._advance(cmd_top, cmd_bot)
+        except (SolverError, NearContactError, OutOfGridError, FloatingPointError) as exc:
+            raise EnvSolverError(f"{self.fidelity} model failed in step {self.n_steps}: {exc!r}",
+                                 {**self._state(), "commands_new": (cmd_top, cmd_bot), "error": repr(exc)}) from exc
+        if not (math.isfinite(st["x"]) and math.isfinite(st["y"]) and math.isfinite(st["energy"])) or \
+                max(abs(st["U"]), abs(st["V"]), abs(st["Omega"]) * self.body_length) > V_OBS_MAX:
+            raise EnvSolverError(f"{self.fidelity} gave an unphysical step (U, V, Omega = {st['U']!r}, {st['V']!r}, "
+                                 f"{st['Omega']!r})", {**self._state(), "commands_new": (cmd_top, cmd_bot)})
+        st["commands_prev"] = (self.cmd_top, self.cmd_bot)
+        st["commands"] = (cmd_top, cmd_bot)
+        self.x, self.y, self.theta = st["x"], st["y"], st["theta"]
+        self.H_top, self.H_bot = st["H_top"], st["H_bottom"]
+        self.cmd_top, self.cmd_bot = cmd_top, cmd_bot
+        self.v_last = (st["U"], st["V"], st["Omega"])
+        self.n_steps += 1
+        self.trail.append((self.x, self.y))
+        self._task_update(st)
+        terms = self._reward(st)
+        reward = float(sum(terms.values()))
+        terminated = self._is_terminated()
+        info = {"pose": (self.x, self.y, self.theta), "target": self.target, "t": self.n_steps * self.step_beats,
+                "U": st["U"], "V": st["V"], "Omega": st["Omega"], "power": st["power"], "energy": st["energy"],
+                "rows": (self.H_top, self.H_bot), "commands": (cmd_top, cmd_bot),
+                "wall_contact": bool(st["contacts"]), "contacts": st["contacts"],
+                "in_map_window": st["in_map_window"], "fidelity": self.fidelity, **terms, **self._info(st)}
+        self._last = st
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(), reward, terminated, False, info
+
+    def _obs(self) -> np.ndarray:
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        dx, dy = self.target[0] - self.x, self.target[1] - self.y
+        U, V, Om = self.v_last
+        Hm = self.H_max
+        o = [(c * dx + s * dy) / D_REF_2D, (-s * dx + c * dy) / D_REF_2D, c, s, 2.0 * self.y / self.W,
+             U / V_REF, V / V_REF, Om / OMEGA_REF, self.H_top / Hm, self.H_bot / Hm, self.cmd_top / Hm,
+             self.cmd_bot / Hm]
+        if self.observe_flow:
+            o.append((float(self.flow.u(self.y)) if self.flow is not None else 0.0) / V_REF)
+        o += self._task_obs()
+        return np.clip(np.array(o, dtype=np.float32), self.observation_space.low, self.observation_space.high)
+
+    # -- rendering -----------------------------------------------------------------
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        from .render2d import PoseRenderer
+
+        if self._renderer is None:
+            self._renderer = PoseRenderer(self)
+        frame = self._renderer.frame()
+        if self.render_mode == "human":
+            self._renderer.show(frame)
+            return None
+        return frame
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+__all__ = ["SwimmerPoseEnv", "FIDELITIES_2D", "D_REF_2D", "OMEGA_REF"]
