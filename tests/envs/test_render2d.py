@@ -1,0 +1,45 @@
+"""Top-down frames of the 2-D scene (flagenv/envs/render2d.py)."""
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from flagenv.envs.register_2d import register_2d
+from flagenv.envs.render2d import FRAME_SHAPE
+
+register_2d()
+
+
+@pytest.mark.parametrize("env_id", ["flagenv/Navigate-v0", "flagenv/Transit-v0"])
+def test_rgb_frames_have_the_right_shape_and_change(env_id):
+    env = gym.make(env_id, render_mode="rgb_array")
+    env.reset(seed=0)
+    f0 = env.render()
+    assert f0.shape == FRAME_SHAPE and f0.dtype == np.uint8
+    for _ in range(15):
+        env.step(np.array([2, 0]))
+    f1 = env.render()
+    assert f1.shape == FRAME_SHAPE and np.abs(f1.astype(int) - f0.astype(int)).sum() > 0
+    env.close()
+
+
+def test_swimmer_drawn_at_its_pose_with_both_rows():
+    env = gym.make("flagenv/Navigate-v0", render_mode="rgb_array").unwrapped
+    env.reset(seed=0, options={"start_pose": (3.0, 0.2, 0.7)})
+    env.H_top, env.H_bot = 0.125, 0.0625
+    env.render()
+    body, up, lo = env._renderer.swimmer_lines()
+    centre = body.mean(axis=0)
+    assert np.hypot(*(centre - [3.0, 0.2])) < 0.06  # the wave's mean line passes through the centre
+    assert len(up) == 16 and len(lo) == 16
+    # upper-row hairs point to the body's +y side, length H_top; lower to -y, length H_bottom
+    n = np.array([-np.sin(0.7), np.cos(0.7)])
+    assert all((h[1] - h[0]) @ n > 0 for h in up) and all((h[1] - h[0]) @ n < 0 for h in lo)
+    np.testing.assert_allclose([np.hypot(*(h[1] - h[0])) for h in up], 0.125, rtol=1e-12)
+    np.testing.assert_allclose([np.hypot(*(h[1] - h[0])) for h in lo], 0.0625, rtol=1e-12)
+
+
+def test_render_without_mode_warns():
+    env = gym.make("flagenv/Navigate-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert env.render() is None
