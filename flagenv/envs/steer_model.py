@@ -242,25 +242,45 @@ def _q4(T, u0, u1, u2, u3, n0, n1, n2, n3):
 
 def _multilinear(table, axes, xs):
     """Multilinear interpolation of ``table`` (axes..., fields) on uniform
-    ``axes`` at arrays ``xs`` (broadcast together); returns (..., fields)."""
-    xs = np.broadcast_arrays(*xs)
-    idx, fr = [], []
-    for a, x in zip(axes, xs):
-        u = (x - a.lo) / a.d
-        i = np.clip(u.astype(np.int64), 0, a.n - 2)
-        idx.append(i)
-        fr.append(u - i)
-    out = 0.0
+    ``axes`` at arrays ``xs`` (broadcast together); returns (..., fields).
+    One gather of the 2^d corners from the flattened table, one weighted sum."""
+    xs = np.broadcast_arrays(*[np.asarray(x, float) for x in xs])
+    shape = xs[0].shape
     nd = len(axes)
-    for corner in range(2 ** nd):
-        w = 1.0
-        sel = []
-        for d in range(nd):
-            bit = (corner >> d) & 1
-            w = w * (fr[d] if bit else 1.0 - fr[d])
-            sel.append(idx[d] + bit)
-        out = out + w[..., None] * table[tuple(sel)]
-    return out
+    nf = table.shape[-1]
+    flat = _field_major(table)  # (fields, nodes), contiguous
+    strides = np.cumprod([1] + [a.n for a in axes[::-1]][:-1])[::-1]  # in nodes
+    base = np.zeros(xs[0].size, np.int64)
+    fr = []
+    for a, x, st in zip(axes, xs, strides):
+        u = (x.reshape(-1) - a.lo) / a.d
+        i = np.clip(u.astype(np.int64), 0, a.n - 2)
+        base += i * st
+        fr.append(u - i)
+    bits = (np.arange(2 ** nd)[:, None] >> np.arange(nd)[None, :]) & 1  # (corners, d)
+    offs = bits @ strides
+    w = np.ones((xs[0].size, 2 ** nd))
+    for d in range(nd):
+        f = fr[d][:, None]
+        w *= np.where(bits[None, :, d] == 1, f, 1.0 - f)
+    idx = base[:, None] + offs[None, :]  # (n, corners)
+    out = np.empty((xs[0].size, nf))
+    for k in range(nf):  # np.take of one field is ~25x faster than a 2-D fancy gather
+        out[:, k] = (w * np.take(flat[k], idx)).sum(axis=1)
+    return out.reshape(shape + (nf,))
+
+
+_FIELD_MAJOR: dict = {}
+
+
+def _field_major(table):
+    """``table`` (..., fields) as a contiguous (fields, nodes) array (cached per table)."""
+    key = id(table)
+    hit = _FIELD_MAJOR.get(key)
+    if hit is None or hit[0] is not table:
+        hit = (table, np.ascontiguousarray(table.reshape(-1, table.shape[-1]).T))
+        _FIELD_MAJOR[key] = hit
+    return hit[1]
 
 
 class BEMModel:

@@ -1,0 +1,276 @@
+"""Batched numpy implementation of the 2-D tasks at surrogate fidelity, for
+
+    gymnasium.make_vec("flagenv/Navigate-v0", num_envs=1024, vectorization_mode="vector_entry_point")
+
+It steps all envs at once with the arithmetic of the single env
+(``pose.SwimmerPoseEnv._advance``: per-row lag, the model's batched
+velocities, exact arcs, the flow, hard contact), and gives the same
+trajectories as ``num_envs`` single envs seeded ``seed, seed + 1, ...``
+(the resets are the single env's own ``_task_reset`` on a template).
+Autoreset is Gymnasium's ``NEXT_STEP``: the step after an episode ends
+resets that env, ignores its action and returns its first observation
+with reward 0.  ``max_episode_steps`` is applied inside, as ``TimeLimit``.
+
+``info`` holds arrays over the envs (each with its ``_key`` mask):
+``is_success``, ``wall_contact``, ``n_contacts`` (contacts in the step;
+the per-contact records of the single env are not kept), ``U``, ``V``,
+``Omega``, ``power`` and the reward terms.  Fidelity ``bem`` is not
+batched: use ``vectorization_mode="sync"``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .base import V_OBS_MAX, V_REF, EnvSolverError
+from .navigate import NavigateEnv
+from .pose import D_REF_2D, OMEGA_REF
+from .transit import TransitEnv
+
+TASKS_2D = {"navigate": NavigateEnv, "transit": TransitEnv}
+
+
+class SwimmerPoseVectorEnv(VectorEnv):
+    """``num_envs`` copies of ``"navigate"`` or ``"transit"``, batched."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": [], "render_fps": 15}
+
+    def __init__(self, task: str, num_envs: int, max_episode_steps: int | None = None, **kwargs):
+        if task not in TASKS_2D:
+            raise ValueError(f"task={task!r} is not one of {sorted(TASKS_2D)}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
+        if kwargs.get("fidelity", "surrogate") != "surrogate":
+            raise ValueError(f"fidelity={kwargs['fidelity']!r}: the vector entry point batches 'surrogate' only; "
+                             "use vectorization_mode='sync' for 'bem'")
+        if kwargs.get("render_mode") is not None:
+            raise ValueError("the batched vector env does not render; use vectorization_mode='sync' to render")
+        self.task = task
+        self.num_envs = int(num_envs)
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.template = t = TASKS_2D[task](**kwargs)
+        self.single_observation_space = t.observation_space
+        self.single_action_space = t.action_space
+        self.observation_space = batch_space(t.observation_space, self.num_envs)
+        self.action_space = batch_space(t.action_space, self.num_envs)
+        self.spec = None
+        self.render_mode = None
+        self.closed = False
+        n = self.num_envs
+        self._rngs = [None] * n
+        z = lambda: np.zeros(n)  # noqa: E731
+        self.x, self.y, self.theta = z(), z(), z()
+        self.tx, self.ty = z(), z()
+        self.Ht, self.Hb, self.ct, self.cb = z(), z(), z(), z()
+        self.vU, self.vV, self.vW = z(), z(), z()
+        self.n_steps = np.zeros(n, np.int64)
+        self.hold = np.zeros(n, np.int64)
+        self.d = z()
+        self._needs_reset = np.ones(n, bool)
+        self._obs_lo = t.observation_space.low
+        self._obs_hi = t.observation_space.high
+
+    # -- reset ----------------------------------------------------------------------
+    def _reset_one(self, i: int) -> None:
+        t = self.template
+        if self._rngs[i] is None:
+            self._rngs[i], _ = seeding.np_random()
+        t._task_reset(self._rngs[i], {})
+        if t.start_pose is not None:
+            t.x, t.y, t.theta = t.start_pose
+        self.x[i], self.y[i], self.theta[i] = t.x, t.y, t.theta
+        self.tx[i], self.ty[i] = t.target
+        self.Ht[i] = self.Hb[i] = self.ct[i] = self.cb[i] = 0.0
+        self.vU[i] = self.vV[i] = self.vW[i] = 0.0
+        self.n_steps[i] = 0
+        self.hold[i] = 0
+        self.d[i] = math.hypot(t.target[0] - t.x, t.target[1] - t.y)
+        self._needs_reset[i] = False
+
+    def reset(self, *, seed=None, options=None):
+        n = self.num_envs
+        if seed is None:
+            seeds = [None] * n
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"reset got {len(seeds)} seeds for {n} envs")
+        for i, s in enumerate(seeds):
+            if s is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(s)
+            self._reset_one(i)
+        return self._obs(), {}
+
+    # -- step ---------------------------------------------------------------------------
+    def _decode(self, actions):
+        t = self.template
+        a = np.asarray(actions)
+        if a.shape != (self.num_envs, 2):
+            raise ValueError(f"actions of shape {a.shape} are not in {self.action_space}")
+        if t.action_type == "discrete":
+            if a.dtype.kind not in "iu" or a.min() < 0 or a.max() >= t.n_levels:
+                raise ValueError(f"actions are not in {self.action_space}")
+            lv = np.asarray(t._levels)
+            return lv[a[:, 0]], lv[a[:, 1]]
+        a = a.astype(np.float64)
+        if not (np.all(a >= -1.0) and np.all(a <= 1.0)):
+            raise ValueError(f"actions are not in {self.action_space}: values must lie in [-1, 1]")
+        return 0.5 * (a[:, 0] + 1.0) * t.H_max, 0.5 * (a[:, 1] + 1.0) * t.H_max
+
+    def step(self, actions):
+        t = self.template
+        n = self.num_envs
+        resetting = self._needs_reset.copy()
+        ct, cb = self._decode(actions)
+        ct = np.where(resetting, 0.0, ct)
+        cb = np.where(resetting, 0.0, cb)
+        x, y, th = self.x.copy(), self.y.copy(), self.theta.copy()
+        x0 = x.copy()
+        Ht, Hb = self.Ht.copy(), self.Hb.copy()
+        dt = t.dt
+        E = np.zeros(n)
+        sU, sV, sW = np.zeros(n), np.zeros(n), np.zeros(n)
+        n_contacts = np.zeros(n, np.int64)
+        side = np.zeros(n, bool)
+        end = np.zeros(n, bool)
+        hw, r, hl, ell = 0.5 * t.W, t.r_contact, 0.5 * t.body_length, t.length
+        lag = t.switch_model == "lag"
+        flow = t.flow
+        for _ in range(t.n_substeps):
+            if lag:
+                Ht1 = ct + (Ht - ct) * t._lag_decay
+                Hb1 = cb + (Hb - cb) * t._lag_decay
+            else:
+                rr = t._rate_dH
+                d1, d2 = ct - Ht, cb - Hb
+                Ht1 = np.where(np.abs(d1) <= rr, ct, Ht + np.copysign(rr, d1))
+                Hb1 = np.where(np.abs(d2) <= rr, cb, Hb + np.copysign(rr, d2))
+            U, V, Om, P, _ = t.model.velocity_batch(0.5 * (Ht + Ht1), 0.5 * (Hb + Hb1), y, th)
+            Ht, Hb = Ht1, Hb1
+            sU += U
+            sV += V
+            sW += Om
+            E += P * dt
+            if flow is not None:
+                uf, wf = flow.rate_batch(y, th)
+                k = Om + wf
+            else:
+                uf = 0.0
+                k = Om
+            a = k * dt
+            small = np.abs(a) <= 1e-9
+            ks = np.where(small, 1.0, k)
+            sa, ca = np.sin(a), np.cos(a)
+            bx = np.where(small, (U - 0.5 * V * a) * dt, (U * sa - V * (1.0 - ca)) / ks)
+            by = np.where(small, (V + 0.5 * U * a) * dt, (U * (1.0 - ca) + V * sa) / ks)
+            c, s = np.cos(th), np.sin(th)
+            x = x + c * bx - s * by + uf * dt
+            y = y + s * bx + c * by
+            th = th + a
+            cab, sab = np.abs(np.cos(th)), np.abs(np.sin(th))
+            lim = hw - (hl * sab + r * cab)
+            ex = hl * cab + r * sab
+            hit_side = np.abs(y) > lim
+            if hit_side.any():
+                y = np.clip(y, -lim, lim)
+                side |= hit_side
+                n_contacts += hit_side
+            hit_end = (x < ex) | (x > ell - ex)
+            if hit_end.any():
+                x = np.clip(x, ex, ell - ex)
+                end |= hit_end
+                n_contacts += hit_end
+        th = np.remainder(th + math.pi, 2.0 * math.pi) - math.pi
+        ns = t.n_substeps
+        U, V, Om = sU / ns, sV / ns, sW / ns
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))) or \
+                max(np.abs(U).max(), np.abs(V).max(), np.abs(Om).max() * t.body_length) > V_OBS_MAX:
+            raise EnvSolverError("surrogate gave an unphysical batched step", {"task": self.task})
+        # commit (resetting envs keep their reset state)
+        keep = ~resetting
+        dcmd = np.abs(ct - self.ct) + np.abs(cb - self.cb)
+        self.x = np.where(keep, x, self.x)
+        self.y = np.where(keep, y, self.y)
+        self.theta = np.where(keep, th, self.theta)
+        self.Ht = np.where(keep, Ht, self.Ht)
+        self.Hb = np.where(keep, Hb, self.Hb)
+        self.ct = np.where(keep, ct, self.ct)
+        self.cb = np.where(keep, cb, self.cb)
+        self.vU, self.vV, self.vW = np.where(keep, U, 0.0), np.where(keep, V, 0.0), np.where(keep, Om, 0.0)
+        self.n_steps += keep
+        contact = n_contacts > 0
+        r_power = -t.w_power * E / t._P_ref
+        r_switch = -t.w_switch * dcmd / t.H_max
+        if self.task == "navigate":
+            d = np.hypot(self.tx - self.x, self.ty - self.y)
+            hold_prev = self.hold
+            hold = np.where(d <= t.tolerance, hold_prev + 1, 0)
+            success = hold >= t.hold_steps
+            phi = np.where(success, 0.0, t.hold_bonus * hold)
+            r_prog = t.w_progress * (self.d - d)
+            r_wall = np.where(contact, -t.w_wall, 0.0)
+            r_bonus = t.gamma * phi - t.hold_bonus * hold_prev + np.where(success, t.success_bonus, 0.0)
+            self.hold = np.where(keep, hold, self.hold)
+            self.d = np.where(keep, d, self.d)
+            terminated = success
+        else:
+            success = self.x >= t.x_goal
+            failed = side & t.terminate_on_contact & ~success
+            r_prog = t.w_progress * (self.x - np.where(keep, x0, self.x))
+            r_wall = np.where(side, -t.contact_penalty, 0.0) - np.where(end, t.w_wall, 0.0)
+            r_bonus = np.where(success, t.success_bonus, 0.0)
+            terminated = success | failed
+        reward = r_prog + r_power + r_switch + r_wall + r_bonus
+        reward = np.where(resetting, 0.0, reward)
+        terminated = terminated & keep
+        truncated = np.zeros(n, bool)
+        if self.max_episode_steps is not None:
+            truncated = keep & ~terminated & (self.n_steps >= self.max_episode_steps)
+        for i in np.flatnonzero(resetting):
+            self._reset_one(i)
+        self._needs_reset = terminated | truncated
+        m = np.ones(n, bool)
+        info = {"is_success": success & keep, "wall_contact": contact & keep, "n_contacts": n_contacts * keep,
+                "U": self.vU, "V": self.vV, "Omega": self.vW, "power": np.where(keep, E / t.step_beats, 0.0),
+                "reward_progress": np.where(keep, r_prog, 0.0), "reward_power": np.where(keep, r_power, 0.0),
+                "reward_switch": np.where(keep, r_switch, 0.0), "reward_wall": np.where(keep, r_wall, 0.0),
+                "reward_bonus": np.where(keep, r_bonus, 0.0)}
+        info.update({"_" + k: m for k in list(info)})
+        return self._obs(), reward, terminated, truncated, info
+
+    def _obs(self) -> np.ndarray:
+        t = self.template
+        c, s = np.cos(self.theta), np.sin(self.theta)
+        dx, dy = self.tx - self.x, self.ty - self.y
+        Hm = t.H_max
+        cols = [(c * dx + s * dy) / D_REF_2D, (-s * dx + c * dy) / D_REF_2D, c, s, 2.0 * self.y / t.W,
+                self.vU / V_REF, self.vV / V_REF, self.vW / OMEGA_REF, self.Ht / Hm, self.Hb / Hm, self.ct / Hm,
+                self.cb / Hm]
+        if t.observe_flow:
+            cols.append((t.flow.u(self.y) if t.flow is not None else np.zeros(self.num_envs)) / V_REF)
+        if self.task == "navigate":
+            cols.append(np.minimum(1.0, self.hold / t.hold_steps))
+        else:
+            cols.append(np.clip(self.x / t.length, 0.0, 1.0))
+        o = np.stack(cols, axis=1).astype(np.float32)
+        return np.clip(o, self._obs_lo, self._obs_hi)
+
+    def close_extras(self, **kwargs):
+        self.template.close()
+
+
+def make_navigate_vector(num_envs: int = 1, **kwargs) -> SwimmerPoseVectorEnv:
+    return SwimmerPoseVectorEnv("navigate", num_envs, **kwargs)
+
+
+def make_transit_vector(num_envs: int = 1, **kwargs) -> SwimmerPoseVectorEnv:
+    return SwimmerPoseVectorEnv("transit", num_envs, **kwargs)
+
+
+__all__ = ["SwimmerPoseVectorEnv", "make_navigate_vector", "make_transit_vector"]
