@@ -3,8 +3,8 @@
     gymnasium.make_vec("flagenv/Navigate-v0", num_envs=1024, vectorization_mode="vector_entry_point")
 
 It steps all envs at once with the arithmetic of the single env
-(``pose.SwimmerPoseEnv._advance``: per-row lag, the model's batched
-velocities, exact arcs, the flow, hard contact), and gives the same
+(``pose.SwimmerPoseEnv._advance``: per-row lag, the surrogate's velocities,
+exact arcs, the flow, hard contact; one numba kernel, ``kernels_2d``), and gives the same
 trajectories as ``num_envs`` single envs seeded ``seed, seed + 1, ...``
 (the resets are the single env's own ``_task_reset`` on a template).
 Autoreset is Gymnasium's ``NEXT_STEP``: the step after an episode ends
@@ -27,6 +27,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .base import V_OBS_MAX, V_REF, EnvSolverError
+from .kernels_2d import advance_batch, model_args
 from .navigate import NavigateEnv
 from .pose import D_REF_2D, OMEGA_REF
 from .transit import TransitEnv
@@ -71,6 +72,7 @@ class SwimmerPoseVectorEnv(VectorEnv):
         self.hold = np.zeros(n, np.int64)
         self.d = z()
         self._needs_reset = np.ones(n, bool)
+        self._margs = model_args(t.model)
         self._obs_lo = t.observation_space.low
         self._obs_hi = t.observation_space.high
 
@@ -133,62 +135,12 @@ class SwimmerPoseVectorEnv(VectorEnv):
         x, y, th = self.x.copy(), self.y.copy(), self.theta.copy()
         x0 = x.copy()
         Ht, Hb = self.Ht.copy(), self.Hb.copy()
-        dt = t.dt
-        E = np.zeros(n)
-        sU, sV, sW = np.zeros(n), np.zeros(n), np.zeros(n)
-        n_contacts = np.zeros(n, np.int64)
-        side = np.zeros(n, bool)
-        end = np.zeros(n, bool)
-        hw, r, hl, ell = 0.5 * t.W, t.r_contact, 0.5 * t.body_length, t.length
-        lag = t.switch_model == "lag"
-        flow = t.flow
-        for _ in range(t.n_substeps):
-            if lag:
-                Ht1 = ct + (Ht - ct) * t._lag_decay
-                Hb1 = cb + (Hb - cb) * t._lag_decay
-            else:
-                rr = t._rate_dH
-                d1, d2 = ct - Ht, cb - Hb
-                Ht1 = np.where(np.abs(d1) <= rr, ct, Ht + np.copysign(rr, d1))
-                Hb1 = np.where(np.abs(d2) <= rr, cb, Hb + np.copysign(rr, d2))
-            U, V, Om, P, _ = t.model.velocity_batch(0.5 * (Ht + Ht1), 0.5 * (Hb + Hb1), y, th)
-            Ht, Hb = Ht1, Hb1
-            sU += U
-            sV += V
-            sW += Om
-            E += P * dt
-            if flow is not None:
-                uf, wf = flow.rate_batch(y, th)
-                k = Om + wf
-            else:
-                uf = 0.0
-                k = Om
-            a = k * dt
-            small = np.abs(a) <= 1e-9
-            ks = np.where(small, 1.0, k)
-            sa, ca = np.sin(a), np.cos(a)
-            bx = np.where(small, (U - 0.5 * V * a) * dt, (U * sa - V * (1.0 - ca)) / ks)
-            by = np.where(small, (V + 0.5 * U * a) * dt, (U * (1.0 - ca) + V * sa) / ks)
-            c, s = np.cos(th), np.sin(th)
-            x = x + c * bx - s * by + uf * dt
-            y = y + s * bx + c * by
-            th = th + a
-            cab, sab = np.abs(np.cos(th)), np.abs(np.sin(th))
-            lim = hw - (hl * sab + r * cab)
-            ex = hl * cab + r * sab
-            hit_side = np.abs(y) > lim
-            if hit_side.any():
-                y = np.clip(y, -lim, lim)
-                side |= hit_side
-                n_contacts += hit_side
-            hit_end = (x < ex) | (x > ell - ex)
-            if hit_end.any():
-                x = np.clip(x, ex, ell - ex)
-                end |= hit_end
-                n_contacts += hit_end
-        th = np.remainder(th + math.pi, 2.0 * math.pi) - math.pi
-        ns = t.n_substeps
-        U, V, Om = sU / ns, sV / ns, sW / ns
+        fl = t.flow
+        U, V, Om, E, n_contacts, side, end = advance_batch(
+            x, y, th, Ht, Hb, np.ascontiguousarray(ct, float), np.ascontiguousarray(cb, float), t.n_substeps, t.dt,
+            t.switch_model == "lag", t._lag_decay, t._rate_dH, *self._margs,
+            0.0 if fl is None else fl.u_c, 0.0 if fl is None else fl.B, 0.5 * t.W, t.r_contact, 0.5 * t.body_length,
+            t.length)
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))) or \
                 max(np.abs(U).max(), np.abs(V).max(), np.abs(Om).max() * t.body_length) > V_OBS_MAX:
             raise EnvSolverError("surrogate gave an unphysical batched step", {"task": self.task})
