@@ -51,7 +51,7 @@ from gymnasium.utils import EzPickle
 
 from ..physics.errors import NearContactError, SolverError
 from ..fidelity.surrogate import OutOfGridError
-from .base import GAMMA, V_OBS_MAX, V_REF, EnvSolverError, _check_real
+from .base import GAMMA, V_OBS_MAX, V_REF, EnvSolverError, SwimmerChannelEnv, _check_real
 from .flow import PoiseuilleFlow
 from .steer_model import WALL_MODELS, BEMModel, SurrogateModel
 
@@ -255,27 +255,9 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
         tlo, thi = self._task_obs_bounds()
         return lo + tlo, hi + thi
 
-    def _task_obs_bounds(self):
-        return [], []
-
-    # -- task hooks ------------------------------------------------------------
-    def _task_reset(self, rng: np.random.Generator, options: dict) -> None:
-        raise NotImplementedError
-
-    def _task_update(self, st: dict) -> None:
-        """Update the task state after the physics moved the pose."""
-
-    def _task_obs(self) -> list:
-        return []
-
-    def _reward(self, st: dict) -> dict:
-        raise NotImplementedError
-
-    def _is_terminated(self) -> bool:
-        return False
-
-    def _info(self, st: dict) -> dict:
-        return {}
+    # -- task hooks: a task defines _task_obs_bounds() -> (lo, hi), _task_reset(rng, options) (target and
+    # pose), _task_update(st) (after the physics moved the pose), _task_obs() -> list, _reward(st) -> dict of
+    # terms, _is_terminated() -> bool and _info(st) -> dict (NavigateEnv, TransitEnv)
 
     # -- actions ---------------------------------------------------------------
     def decode_action(self, action):
@@ -465,18 +447,14 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
             return None
         from .render2d import PoseRenderer
 
-        if self._renderer is None:
-            self._renderer = PoseRenderer(self)
+        self._renderer = self._renderer or PoseRenderer(self)
         frame = self._renderer.frame()
-        if self.render_mode == "human":
-            self._renderer.show(frame)
-            return None
-        return frame
+        if self.render_mode != "human":
+            return frame
+        self._renderer.show(frame)
+        return None
 
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+    close = SwimmerChannelEnv.close  # closes the renderer's window
 
 
 __all__ = ["SwimmerPoseEnv", "FIDELITIES_2D", "D_REF_2D", "OMEGA_REF"]

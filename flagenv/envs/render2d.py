@@ -15,12 +15,17 @@ import math
 
 import numpy as np
 
+from .rendering import ChannelRenderer
+
 WIDTH_PX, HEIGHT_PX, DPI = 720, 300, 90
 FRAME_SHAPE = (HEIGHT_PX, WIDTH_PX, 3)
 
 
-class PoseRenderer:
-    def __init__(self, env):
+class PoseRenderer(ChannelRenderer):
+    """The 2-D scene's frames; the window (``show``, ``close``) is the 1-D
+    renderer's."""
+
+    def __init__(self, env):  # noqa: D107 (its own canvas; the 1-D renderer's geometry caches are not used)
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
@@ -99,25 +104,6 @@ class PoseRenderer:
         self.canvas.draw()
         buf = np.asarray(self.canvas.buffer_rgba())
         return np.ascontiguousarray(buf[..., :3])
-
-    def show(self, frame: np.ndarray) -> None:
-        import matplotlib.pyplot as plt
-
-        if self._window is None:
-            plt.ion()
-            fig, ax = plt.subplots(figsize=(WIDTH_PX / DPI, HEIGHT_PX / DPI), dpi=DPI)
-            ax.axis("off")
-            self._window = (fig, ax.imshow(frame))
-        else:
-            self._window[1].set_data(frame)
-        plt.pause(1.0 / self.env.metadata["render_fps"])
-
-    def close(self) -> None:
-        if self._window is not None:
-            import matplotlib.pyplot as plt
-
-            plt.close(self._window[0])
-            self._window = None
 
 
 def _circle(centre, radius):

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 from gymnasium.utils import seeding
-from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from .base import V_OBS_MAX, V_REF, EnvSolverError
@@ -31,12 +31,15 @@ from .kernels_2d import advance_batch, model_args
 from .navigate import NavigateEnv
 from .pose import D_REF_2D, OMEGA_REF
 from .transit import TransitEnv
+from .vector import SwimmerChannelVectorEnv
 
 TASKS_2D = {"navigate": NavigateEnv, "transit": TransitEnv}
 
 
-class SwimmerPoseVectorEnv(VectorEnv):
-    """``num_envs`` copies of ``"navigate"`` or ``"transit"``, batched."""
+class SwimmerPoseVectorEnv(SwimmerChannelVectorEnv):
+    """``num_envs`` copies of ``"navigate"`` or ``"transit"``, batched.  It
+    takes ``reset`` and ``close_extras`` from the 1-D vector env; its state,
+    step and observations are its own (the 1-D ``__init__`` is not run)."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": [], "render_fps": 15}
 
@@ -50,18 +53,15 @@ class SwimmerPoseVectorEnv(VectorEnv):
                              "use vectorization_mode='sync' for 'bem'")
         if kwargs.get("render_mode") is not None:
             raise ValueError("the batched vector env does not render; use vectorization_mode='sync' to render")
-        self.task = task
-        self.num_envs = int(num_envs)
+        n = int(num_envs)
+        self.task, self.num_envs, self.template = task, n, TASKS_2D[task](**kwargs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
-        self.template = t = TASKS_2D[task](**kwargs)
-        self.single_observation_space = t.observation_space
-        self.single_action_space = t.action_space
-        self.observation_space = batch_space(t.observation_space, self.num_envs)
-        self.action_space = batch_space(t.action_space, self.num_envs)
-        self.spec = None
-        self.render_mode = None
+        t = self.template
+        self.single_observation_space, self.single_action_space = t.observation_space, t.action_space
+        self.observation_space, self.action_space = (batch_space(sp, n) for sp in (t.observation_space,
+                                                                                   t.action_space))
+        self.spec = self.render_mode = None
         self.closed = False
-        n = self.num_envs
         self._rngs = [None] * n
         z = lambda: np.zeros(n)  # noqa: E731
         self.x, self.y, self.theta = z(), z(), z()
@@ -93,21 +93,10 @@ class SwimmerPoseVectorEnv(VectorEnv):
         self.d[i] = math.hypot(t.target[0] - t.x, t.target[1] - t.y)
         self._needs_reset[i] = False
 
-    def reset(self, *, seed=None, options=None):
-        n = self.num_envs
-        if seed is None:
-            seeds = [None] * n
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(f"reset got {len(seeds)} seeds for {n} envs")
-        for i, s in enumerate(seeds):
-            if s is not None or self._rngs[i] is None:
-                self._rngs[i], _ = seeding.np_random(s)
-            self._reset_one(i)
-        return self._obs(), {}
+    # reset(seed, options): the 1-D vector env's (seeds seed, seed + 1, ..., then _reset_one per env)
+
+    def _reset_info(self) -> dict:
+        return {}
 
     # -- step ---------------------------------------------------------------------------
     def _decode(self, actions):
@@ -213,8 +202,6 @@ class SwimmerPoseVectorEnv(VectorEnv):
         o = np.stack(cols, axis=1).astype(np.float32)
         return np.clip(o, self._obs_lo, self._obs_hi)
 
-    def close_extras(self, **kwargs):
-        self.template.close()
 
 
 def make_navigate_vector(num_envs: int = 1, **kwargs) -> SwimmerPoseVectorEnv:
