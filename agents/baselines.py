@@ -18,6 +18,11 @@ target lies; +x is the wave direction, reached with the hairs extended.
 * ``FixedGait`` -- a constant command (``level``), or a periodic gait cycling
   through a list of commands (``pattern``, one entry per control step).
 * ``RandomPolicy`` -- uniform samples of the action space, seeded.
+* ``QuasiStaticBangBang`` -- action modes "stiffness" and "both": the
+  bang-bang logic above on the commands' *steady* velocities from the
+  quasi-static model (the (H, Fm) table read at the material's Fm), i.e. it
+  switches as if the hairs answered a new rigidity at once; it ignores the
+  hair memory.  ``flex_baselines`` lists the stiffness modes' baselines.
 """
 from __future__ import annotations
 
@@ -140,6 +145,87 @@ class RandomPolicy:
         return self.space.sample()
 
 
+def candidate_actions(env, n_actions: int = 5) -> list:
+    """Every discrete action of the stiffness modes' space, or ``n_actions``
+    evenly spaced values per commanded quantity of a Box space."""
+    import itertools
+
+    space = _unwrap(env).action_space
+    if hasattr(space, "n"):
+        return list(range(space.n))
+    if hasattr(space, "nvec"):
+        return [np.array(ij, dtype=space.dtype) for ij in itertools.product(*(range(int(n)) for n in space.nvec))]
+    vals = np.linspace(-1.0, 1.0, int(n_actions))
+    return [np.array(v, dtype=np.float32) for v in itertools.product(vals, repeat=space.shape[0])]
+
+
+def steady_velocity(env, action) -> float:
+    """The cycle-averaged velocity [λ/T] of the settled gait under the
+    command of ``action`` in the stiffness modes, from the quasi-static model
+    (the env's (H, Fm) table at the material's Fm, fixed material; the
+    smooth flagellum or the rigid table below the map's heights)."""
+    import math
+
+    u = _unwrap(env)
+    b = u.backend
+    if not hasattr(b, "table") or not hasattr(b, "hair"):
+        raise ValueError(f"steady velocities come from the (H, Fm) table of fidelity 'transient' or 'quasistatic'; "
+                         f"this env runs {u.fidelity!r} (design the baseline on a quasistatic copy)")
+    H, S = u.decode_action(action)
+    lnFm = u._lnFm(H, S)
+    if not H > 0 or not b.H_range[0] <= H <= b.H_range[1]:
+        return float(b.cycle_average(H)[0]) if H > 0 else float(b._rigid.cycle(H=0.0)["U"])
+    Fm = math.exp(max(lnFm, b.hair.lnFm_lo))
+    return float(b.table.cycle(H=H, Fm=Fm)["U"])
+
+
+class QuasiStaticBangBang(BangBang):
+    """``BangBang`` in the stiffness modes, on the quasi-static steady
+    velocities: the fastest +x command ("extend"), the fastest −x command
+    ("retract") and the command whose steady velocity is closest to zero
+    ("hold").  It reads only the observation; ``env`` (a transient or
+    quasistatic env) is used once, to tabulate the steady velocities."""
+
+    name = "qs-bang-bang"
+
+    def __init__(self, env, dead_band: float | None = None, release: float | None = None, hover: bool = True,
+                 n_actions: int = 5):
+        u = _unwrap(env)
+        tol = u.config["tolerance"]
+        self.dead_band = 0.5 * tol if dead_band is None else float(dead_band)
+        self.release = max(self.dead_band, tol if release is None else float(release))
+        self.hover = bool(hover)
+        acts = candidate_actions(env, n_actions)
+        U = np.array([steady_velocity(env, a) for a in acts])
+        self.U = U
+        self.commands = {"extend": acts[int(np.argmax(U))], "retract": acts[int(np.argmin(U))],
+                         "hold": acts[int(np.argmin(np.abs(U)))]}
+        self.U_hold = float(U[int(np.argmin(np.abs(U)))])
+        self.reset()
+
+    def act(self, env, obs):
+        err = float(obs[0]) * D_REF  # target − x [λ]
+        if self.mode == "hold":
+            if abs(err) > self.release:
+                self.mode = "extend" if err > 0 else "retract"
+        elif abs(err) <= self.dead_band and self.hover:
+            self.mode = "hold"
+        elif err > self.dead_band:
+            self.mode = "extend"
+        elif err < -self.dead_band:
+            self.mode = "retract"
+        elif self.mode is None:
+            self.mode = "extend" if err > 0 else "retract"
+        a = self.commands[self.mode]
+        return a.copy() if isinstance(a, np.ndarray) else a
+
+
+def flex_baselines(env) -> dict:
+    """The baselines of the stiffness modes, by name: the quasi-static
+    bang-bang and random (``env``: a transient or quasistatic env)."""
+    return {"qs-bang-bang": QuasiStaticBangBang(env), "random": RandomPolicy(env)}
+
+
 def default_baselines(env) -> dict:
     """The baselines ``agents.evaluate`` compares against, by name."""
     u = _unwrap(env)
@@ -152,4 +238,5 @@ def default_baselines(env) -> dict:
     }
 
 
-__all__ = ["BangBang", "FixedGait", "RandomPolicy", "default_baselines", "hover_command", "command_to_action"]
+__all__ = ["BangBang", "FixedGait", "RandomPolicy", "default_baselines", "hover_command", "command_to_action",
+           "QuasiStaticBangBang", "flex_baselines", "steady_velocity", "candidate_actions"]

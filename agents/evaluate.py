@@ -23,6 +23,10 @@ Metrics per controller (mean ± 95% confidence half-width over episodes):
   flagellum's beat energy P_ref·T per λ;
 * ``score`` -- normalised score (R − R_random) / (R_oracle − R_random) of the
   mean returns, with a paired bootstrap interval over episodes;
+* ``solver_failures`` -- the episodes ended by a solver failure (the
+  stiffness modes' ``on_solver_error="truncate"``: truncated, reward 0,
+  ``info["solver_failure"]``); they stay in every other metric as the
+  episodes they were;
 * ``vs_oracle`` -- how far the oracle is from a strict upper bound: the
   fraction of episodes whose return exceeds the oracle's on the same seed
   (``beats_oracle``, by more than ``BEAT_TOL``), their count, and the largest
@@ -69,11 +73,13 @@ def rollout(env, ctrl, seed: int, record: bool = False) -> dict:
     R = E = 0.0
     n = 0
     rec = {"t": [0.0], "x": [x0], "H": [float(info["H"])], "H_cmd": [0.0], "reward": []} if record else None
+    if record and getattr(u, "_flex", False):  # the stiffness modes: the material's rigidity Fm_ref
+        rec["Fm_ref"] = [math.exp(u.S)]
     t_succ = None
     while True:
         obs, r, term, trunc, info = env.step(ctrl.act(env, obs))
         R += float(r)
-        E += float(info["energy"])
+        E += float(info.get("energy", 0.0))  # a step ended by a solver failure (on_solver_error="truncate") has none
         n += 1
         if record:
             rec["t"].append(float(info["t"]))
@@ -81,6 +87,8 @@ def rollout(env, ctrl, seed: int, record: bool = False) -> dict:
             rec["H"].append(float(info["H"]))
             rec["H_cmd"].append(float(info["H_cmd"]))
             rec["reward"].append(float(r))
+            if "Fm_ref" in rec:
+                rec["Fm_ref"].append(float(info.get("Fm_ref", rec["Fm_ref"][-1])))
         if info.get("is_success") and t_succ is None:
             t_succ = float(info["t"])
         if term or trunc:
@@ -90,6 +98,8 @@ def rollout(env, ctrl, seed: int, record: bool = False) -> dict:
           "time_to_target": t_succ if t_succ is not None else float("nan"), "energy": E,
           "energy_per_distance": E / (u._P_ref * d0) if d0 > 0 else float("nan"),
           "x0": x0, "target": target, "x_final": float(info["x"])}
+    if "solver_failure" in info:  # the episode was ended by a solver failure (stiffness modes' opt-in)
+        ep["solver_failure"] = info["solver_failure"]["error"]
     if record:
         ep["trajectory"] = rec
     return ep
@@ -138,6 +148,7 @@ def summarize(eps: list) -> dict:
         "time_to_target": mean_ci([e["time_to_target"] for e in eps]),
         "energy_per_distance": mean_ci([e["energy_per_distance"] for e in eps]),
         "steps": mean_ci([e["steps"] for e in eps]),
+        "solver_failures": sum("solver_failure" in e for e in eps),  # episodes ended by a solver failure
     }
 
 
@@ -216,8 +227,9 @@ def compare(env_id: str, controllers: dict, fidelity: str = "surrogate", episode
     whose flexible cycle is solved (each is a full FSI solve, minutes)."""
     from tqdm import tqdm
 
-    extra = {"Fm": fsi_Fm} if fidelity == "fsi" else {}
-    if fidelity == "fsi" and fsi_hair_quantum is not None:
+    height = (env_kwargs or {}).get("action_mode", "height") == "height"  # the stiffness modes command Fm
+    extra = {"Fm": fsi_Fm} if fidelity == "fsi" and height else {}
+    if fidelity == "fsi" and height and fsi_hair_quantum is not None:
         extra["hair_quantum"] = fsi_hair_quantum
     env = make_env(env_id, fidelity, env_kwargs, **extra)
     seeds = [seed0 + i for i in range(episodes)]

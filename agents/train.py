@@ -2,12 +2,19 @@
 
     flagenv train --env flagenv/Reach-v0 --algo ppo --timesteps 200000 --out runs/ppo_reach [--resume]
 
-PPO for the discrete ids, SAC for the continuous ones.  Hyper-parameters come
+PPO for the discrete ids, SAC for the continuous ones; ``recurrent_ppo``
+(sb3-contrib's RecurrentPPO, an LSTM policy: memory for the stiffness modes'
+hidden hair state; the zoo calls it ``ppo_lstm``) on request.
+Hyper-parameters come
 from ``agents/hyperparams/<algo>.yml``, keyed by env id in rl-baselines3-zoo's
 format (``n_timesteps``, ``policy``, ``n_envs``, ``normalize``,
 ``policy_kwargs``, ``env_kwargs`` and the algorithm's own arguments; string
 values such as ``"dict(net_arch=[64, 64])"`` are parsed as Python literals,
-without ``eval``).  The zoo reads the same file::
+without ``eval``).  The stiffness modes' entries are keyed
+``<env id>:<action mode>`` (``flagenv/Reach-v0:stiffness``), chosen by
+``mode=`` (``--mode``); the zoo reads them through the conf modules
+``agents.hyperparams.<algo>_<mode>`` (agents/hyperparams/__init__.py).  The zoo
+reads the same file::
 
     python -m rl_zoo3.train --algo ppo --env flagenv/Reach-v0 --gym-packages flagenv \
         --conf-file agents.hyperparams.ppo --num-threads 1
@@ -46,7 +53,9 @@ from pathlib import Path
 
 from .hyperparams import HYPERPARAMS_DIR
 
-ALGOS = ("ppo", "sac")
+ALGOS = ("ppo", "sac", "recurrent_ppo")
+ALGO_ALIASES = {"ppo_lstm": "recurrent_ppo"}  # rl-zoo3's name of sb3-contrib's RecurrentPPO
+MODES = ("height", "stiffness", "both")
 # the zoo's keys that this trainer reads itself; all others go to the algorithm
 ZOO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "policy_kwargs", "env_kwargs")
 # the zoo's keys that this trainer does not apply (refused rather than ignored)
@@ -78,19 +87,38 @@ def parse_value(v):
     return v
 
 
-def load_hyperparams(algo: str, env_id: str, path: str | os.PathLike | None = None) -> dict:
-    """The hyper-parameters of ``algo`` for ``env_id`` (strings parsed)."""
+def config_key(env_id: str, mode: str | None = None) -> str:
+    """The hyper-parameter table's key of ``env_id`` in action mode ``mode``:
+    the env id itself in height mode, ``<env id>:<mode>`` in the stiffness modes."""
+    if mode is None or mode == "height":
+        return env_id
+    if mode not in MODES:
+        raise ValueError(f"mode={mode!r} is not one of {MODES}")
+    return f"{env_id}:{mode}"
+
+
+def canonical_algo(algo: str) -> str:
+    algo = ALGO_ALIASES.get(algo.lower(), algo.lower())
+    if algo not in ALGOS:
+        raise ValueError(f"algo={algo!r} is not one of {ALGOS} (or {sorted(ALGO_ALIASES)})")
+    return algo
+
+
+def load_hyperparams(algo: str, env_id: str, path: str | os.PathLike | None = None, mode: str | None = None) -> dict:
+    """The hyper-parameters of ``algo`` for ``env_id`` (strings parsed); in the
+    stiffness modes (``mode``) the entry ``<env id>:<mode>``.  ``env_id`` may
+    also be a full key (``flagenv/Reach-v0:stiffness``)."""
     import yaml
 
-    algo = algo.lower()
-    if algo not in ALGOS:
-        raise ValueError(f"algo={algo!r} is not one of {ALGOS}")
+    algo = canonical_algo(algo)
     path = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo}.yml"
     with open(path) as fh:
         table = yaml.safe_load(fh)
-    if env_id not in table:
-        raise ValueError(f"{path} has no entry for {env_id!r} (it has {sorted(table)})")
-    hp = {k: parse_value(v) for k, v in table[env_id].items()}
+    key = config_key(env_id, mode)
+    if key not in table:
+        raise ValueError(f"{path} has no entry for {key!r} (it has {sorted(table)})")
+    hp = {k: parse_value(v) for k, v in table[key].items()}
+    env_id = key
     zoo_only = sorted(set(hp) & set(ZOO_ONLY_KEYS))
     if zoo_only:
         raise ValueError(f"{path}: {env_id} sets {zoo_only}, which only rl_zoo3.train applies")
@@ -136,6 +164,13 @@ def make_vec(env_id: str, n_envs: int, seed: int, env_kwargs: dict, monitor_dir:
 
 
 def _algo_class(algo: str):
+    algo = canonical_algo(algo)
+    if algo == "recurrent_ppo":
+        try:
+            from sb3_contrib import RecurrentPPO
+        except ImportError as exc:  # the rl extra has it
+            raise ImportError("algo 'recurrent_ppo' needs sb3-contrib: pip install 'flagenv[rl]'") from exc
+        return RecurrentPPO
     from stable_baselines3 import PPO, SAC
 
     return {"ppo": PPO, "sac": SAC}[algo]
@@ -192,12 +227,15 @@ def train(env_id: str = "flagenv/Reach-v0", algo: str | None = None, timesteps: 
           out: str | os.PathLike = "runs/ppo_reach", *, seed: int = 0, resume: bool = False,
           hyperparams: str | os.PathLike | None = None, env_kwargs: dict | None = None, n_envs: int | None = None,
           eval_freq: int = 10_000, n_eval_episodes: int = 10, save_freq: int = 25_000, progress: bool = True,
-          verbose: int = 0, overrides: dict | None = None, tensorboard: str | os.PathLike | None = None) -> dict:
+          verbose: int = 0, overrides: dict | None = None, tensorboard: str | os.PathLike | None = None,
+          mode: str | None = None) -> dict:
     """Train (or resume) an agent; returns the run's config dict (also written
     to ``out/config.json``).  ``timesteps`` is the total step count of the
     run, resumed steps included (default: the YAML's n_timesteps).
     ``tensorboard``: the TensorBoard log directory (default ``out/tb`` when
-    tensorboard is installed, else no logs)."""
+    tensorboard is installed, else no logs).  ``mode``: the action mode whose
+    hyper-parameter entry to use (``config_key``); its env_kwargs set the
+    env's ``action_mode``."""
     import numpy as np
     import stable_baselines3
     import torch
@@ -205,8 +243,8 @@ def train(env_id: str = "flagenv/Reach-v0", algo: str | None = None, timesteps: 
     from stable_baselines3.common.vec_env import VecNormalize
 
     torch.set_num_threads(1)
-    algo = (algo or default_algo(env_id)).lower()
-    hp = load_hyperparams(algo, env_id, hyperparams)
+    algo = canonical_algo(algo or default_algo(env_id))
+    hp = load_hyperparams(algo, env_id, hyperparams, mode=mode)
     if overrides:
         hp.update(overrides)
     if env_kwargs:
@@ -270,7 +308,7 @@ def train(env_id: str = "flagenv/Reach-v0", algo: str | None = None, timesteps: 
         venv.save(str(out / "vecnormalize.pkl"))
     prev = json.loads((out / "config.json").read_text()) if (resume and (out / "config.json").exists()) else {}
     cfg = {
-        "env_id": env_id, "algo": algo, "seed": seed, "total_timesteps": total,
+        "env_id": env_id, "algo": algo, "mode": mode or "height", "seed": seed, "total_timesteps": total,
         "num_timesteps": int(model.num_timesteps), "resumed_from_steps": done if ckpt is not None else None,
         "env_kwargs": hp["env_kwargs"], "normalize": norm,
         "hyperparams": {k: v for k, v in hp.items() if k != "env_kwargs"},
@@ -316,6 +354,9 @@ class TrainedAgent:
                 v = pickle.load(fh)  # VecNormalize without its venv (frozen copy of the statistics)
             self.obs_rms, self.clip_obs, self.epsilon = v.obs_rms, v.clip_obs, v.epsilon
         self.deterministic = deterministic
+        self.recurrent = canonical_algo(algo) == "recurrent_ppo"
+        self._state = None  # the LSTM's state (recurrent_ppo), reset per episode
+        self._start = True
         self.name = f"{algo}"
         self.env_id = self.config.get("env_id")
         self.env_kwargs = self.config.get("env_kwargs", {})
@@ -329,11 +370,21 @@ class TrainedAgent:
                        -self.clip_obs, self.clip_obs).astype(np.float32)
 
     def reset(self, seed=None):
-        pass
+        self._state = None
+        self._start = True
 
     def act(self, env, obs):
+        if self.recurrent:
+            import numpy as np
+
+            a, self._state = self.model.predict(self.normalize(obs), state=self._state,
+                                                episode_start=np.array([self._start]),
+                                                deterministic=self.deterministic)
+            self._start = False
+            return a
         a, _ = self.model.predict(self.normalize(obs), deterministic=self.deterministic)
         return a
 
 
-__all__ = ["train", "load_hyperparams", "TrainedAgent", "latest_checkpoint", "parse_value"]
+__all__ = ["train", "load_hyperparams", "TrainedAgent", "latest_checkpoint", "parse_value", "config_key",
+           "canonical_algo"]

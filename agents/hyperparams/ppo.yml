@@ -53,3 +53,50 @@ flagenv/Shuttle-v0:
   learning_rate: 0.0003
   clip_range: 0.2
   ent_coef: 0.001
+
+# The stiffness modes (issue 11): the same task with the hairs' rigidity as the
+# command (action_mode "stiffness": Fm at H = H_max; "both": height and the
+# material's rigidity).  Keyed <env id>:<action mode>; agents/train.py picks
+# them with --mode, the zoo through the conf modules
+# agents.hyperparams.ppo_stiffness / ppo_both (each maps the env id to its
+# entry).  The data paths are not set here (the shipped stiffness map and step
+# responses are the default); pass stiffness_map / step_response with
+# --env-kwarg (flagenv train) or --env-kwargs (the zoo) to use other files.
+# The hidden hair state is not observed: an MLP sees only the material's
+# rigidity, its command and the last step's velocity (see recurrent_ppo.yml
+# for the LSTM policy).
+flagenv/Reach-v0:stiffness:
+  n_timesteps: 150000
+  policy: MlpPolicy
+  n_envs: 8
+  normalize: "{'norm_obs': True, 'norm_reward': True}"
+  env_kwargs: {gamma: 0.99, action_mode: stiffness}
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: 0.0003
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+
+flagenv/Reach-v0:both:
+  n_timesteps: 200000
+  policy: MlpPolicy
+  n_envs: 8
+  normalize: "{'norm_obs': True, 'norm_reward': True}"
+  env_kwargs: {gamma: 0.99, action_mode: both}
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: 0.0003
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5

@@ -1,0 +1,480 @@
+"""The optimal controller of the Reach task in action modes "stiffness" and
+"both", by dynamic programming on the transient reduced model with its
+hidden hair state known.
+
+At fidelity ``transient`` (or ``quasistatic``) with no background drift the
+Reach task is a deterministic control problem over the state
+
+    s = (x [λ], H [λ] ("both" only), S = ln Fm_ref (the material's rigidity),
+         φ = ln Fm_eff (the hairs' hidden state), the last command c,
+         hold count k, steps left m)
+
+and the env's own per-step reward (``flagenv.envs.reach.ReachEnv``).  The
+material S follows its command with the env's ``stiffness_time`` lag, and
+the hairs' φ relaxes toward the material's ln Fm at the calibrated rates
+(``flagenv.fidelity.transient``): the two clocks of docs/envs.md.  The agent
+sees S but not φ; the oracle reads φ from the env's backend
+(``backend.get_hidden()``), which is what makes it an upper bound for
+controllers that must infer it.
+
+``FlexModel`` reproduces the env's step (``SwimmerChannelEnv._advance_flex``
+and ``ReachEnv._reward``) in vectorised numpy through the backend's own
+batched substep (``TableHairBackend.substep_batch``); it is tested against
+the env.  ``FlexReachOracle`` mirrors ``agents.oracle.ReachOracle``: backward
+induction over the time to go, V_0 = 0,
+
+    V_{m+1}(s) = max_a [ r(s, a) + (0 if s' ends the episode else V_m(s')) ],
+
+on a grid in the continuous coordinates ((S, φ, x), or (H, S, φ, x) in
+"both"), multilinear interpolation between nodes; every command c and every
+hold count k are enumerated exactly; the hold states (k ≥ 1) live on a finer
+x grid over the tolerance band.  Values stop changing once the time to go
+exceeds the longest useful episode (``converge_tol``), so only distinct V_m
+are stored.  The controller searches every action sequence over the next
+``lookahead`` steps exactly on the model and adds the interpolated V of
+where each ends.
+
+Like ``ReachOracle`` it is an optimum up to the grid's interpolation error
+(the tests bound it against brute-force enumeration on small cases); a
+controller can beat it on a seed by that error, and ``agents.evaluate``
+reports how often (``vs_oracle``).
+
+Scope: ``ReachEnv`` in action mode "stiffness" or "both", fidelity
+``transient`` or ``quasistatic``, a whole number of beats per control step,
+``drift_speed=0``.  Continuous actions are optimised over ``n_actions``
+evenly spaced commands per commanded quantity (a lower bound on the
+continuous optimum).  At fidelity ``fsi`` it is the transient model's plan in
+closed loop on the FSI's states, with the hidden φ taken as the transient
+model's estimate along the episode (``FlexReachOracle.act`` keeps it), since
+the FSI's own state is a hair shape, not a φ.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+
+
+def _unwrap(env):
+    return env.unwrapped if hasattr(env, "unwrapped") else env
+
+
+class FlexModel:
+    """Vectorised copy of the Reach env's step in the stiffness modes, on a
+    ``TableHairBackend`` (transient or quasistatic)."""
+
+    def __init__(self, env, n_actions: int = 5, backend=None):
+        u = _unwrap(env)
+        c = u.config
+        if type(u).__name__ != "ReachEnv":
+            raise ValueError(f"the oracle plans the Reach task only (got {type(u).__name__})")
+        if c["action_mode"] not in ("stiffness", "both"):
+            raise ValueError(f"FlexModel plans action_mode 'stiffness' or 'both' (got {c['action_mode']!r}); "
+                             "height mode: agents.oracle.ReachOracle")
+        if c["drift_speed"] != 0.0:
+            raise ValueError("the oracle needs drift_speed=0: a drift of random phase is not known in advance")
+        if u.observe_phase:
+            raise ValueError("the oracle needs a whole number of beats per control step (beats_per_step)")
+        b = backend if backend is not None else u.backend
+        if not hasattr(b, "substep_batch"):
+            raise ValueError(f"the oracle plans on the transient/quasistatic model; this env's backend is "
+                             f"{u.fidelity!r} (plan on a transient copy of the env, then act on the other fidelity)")
+        from flagenv.envs.backends import phase_key
+
+        self.c = c
+        self.backend = b
+        self.both = c["action_mode"] == "both"
+        self.keys = [phase_key(j * u.dt, u.dt) for j in range(u.n_substeps)]
+        self.dt = u.dt
+        self.x_lo, self.x_hi = u.x_lo, u.x_hi
+        self.H_max, self.H_min, self.H_ref, self.H_fixed = u.H_max, u.H_min, u.H_ref, u.H_fixed
+        self.S_lo, self.S_hi, self.S_span, self.H_span = u.S_lo, u.S_hi, u._S_span, u._H_span
+        self.S_decay, self.S_mean = u._S_decay, u._S_mean
+        self.H_decay, self.rate_dH = u._lag_decay, u._rate_dH
+        self.P_ref = u._P_ref
+        self.tol = c["tolerance"]
+        self.hold_steps = u.hold_steps
+        self.hold_bonus, self.gamma, self.success_bonus = u.hold_bonus, u.gamma, u.success_bonus
+        self.stations = np.asarray(u.stations, dtype=float)
+        self.lnFm_lo = float(b.hair.lnFm_lo)
+        sp = u.action_space
+        if c["action_type"] == "discrete":
+            if self.both:
+                self.actions = [np.array([i, j], dtype=sp.dtype) for i in range(sp.nvec[0])
+                                for j in range(sp.nvec[1])]
+            else:
+                self.actions = list(range(sp.n))
+        else:
+            vals = np.linspace(-1.0, 1.0, int(n_actions))
+            if self.both:
+                self.actions = [np.array([p, q], dtype=np.float32) for p, q in itertools.product(vals, vals)]
+            else:
+                self.actions = [np.array([v], dtype=np.float32) for v in vals]
+        cmds = np.asarray([u.decode_action(a) for a in self.actions], dtype=float)
+        self.H_cmds, self.S_cmds = cmds[:, 0], cmds[:, 1]
+        # switch cost between commands: sw[a, c] = |Δ command| of a after c (before the weight)
+        self.sw = np.abs(self.S_cmds[:, None] - self.S_cmds[None, :]) / self.S_span
+        if self.both:
+            self.sw = self.sw + np.abs(self.H_cmds[:, None] - self.H_cmds[None, :]) / self.H_span
+
+    # -- the env's step ------------------------------------------------------
+    def hair_step(self, H, H_cmd):
+        if self.c["switch_model"] == "lag":
+            return H_cmd + (H - H_cmd) * self.H_decay
+        d = H_cmd - H
+        r = self.rate_dH
+        return np.where(np.abs(d) <= r, H_cmd, H + np.copysign(r, d))
+
+    def lnFm(self, H, S):
+        if not self.both:
+            return S
+        with np.errstate(divide="ignore"):
+            return np.where(H > 0, S + 3.0 * np.log(np.maximum(H, 1e-300) / self.H_ref), -np.inf)
+
+    def advance(self, x, H, S, phi, a):
+        """One control step from arrays (x, H, S, φ) under action index/indices
+        ``a``: returns (x', H', S', φ', energy)."""
+        a = np.asarray(a)
+        shape = np.broadcast(x, H, S, phi, a).shape
+        x, H, S, phi = (np.broadcast_to(np.asarray(v, dtype=float), shape).copy() for v in (x, H, S, phi))
+        Hc = np.broadcast_to(self.H_cmds[a], shape)
+        Sc = np.broadcast_to(self.S_cmds[a], shape)
+        E = np.zeros(shape)
+        sub = self.backend.substep_batch
+        dt = self.dt
+        for key in self.keys:
+            H1 = self.hair_step(H, Hc) if self.both else H
+            S1 = Sc + (S - Sc) * self.S_decay
+            Hm = 0.5 * (H + H1)
+            U, P, phi = sub(phi, Hm, self.lnFm(Hm, Sc + (S - Sc) * self.S_mean), key, dt)
+            H, S = H1, S1
+            x = x + U * dt
+            E = E + P * dt
+            np.clip(x, self.x_lo, self.x_hi, out=x)
+        return x, H, S, phi, E
+
+    def base_reward(self, target, x0, x1, E):
+        """Progress + power (the switch term depends on the last command)."""
+        c = self.c
+        return c["w_progress"] * (np.abs(target - x0) - np.abs(target - x1)) - c["w_power"] * E / self.P_ref
+
+    def bonus(self, hold, hold1, done):
+        hb = self.hold_bonus
+        return np.where(done, self.success_bonus, self.gamma * hb * hold1) - hb * hold
+
+    def step(self, target, x, H, S, phi, c_prev, hold, a):
+        """Full step from arrays; ``c_prev``, ``a`` action indices: returns
+        (x', H', S', φ', reward, hold', terminated)."""
+        x1, H1, S1, phi1, E = self.advance(x, H, S, phi, a)
+        r = self.base_reward(target, x, x1, E) - self.c["w_switch"] * self.sw[np.asarray(a), np.asarray(c_prev)]
+        inside = np.abs(x1 - target) <= self.tol
+        hold = np.asarray(hold)
+        hold1 = np.where(inside, hold + 1, 0)
+        done = hold1 >= self.hold_steps
+        return x1, H1, S1, phi1, r + self.bonus(hold, hold1, done), hold1, done
+
+    def command_index(self, H_cmd, S_cmd) -> int:
+        """The action whose command is closest to (H_cmd, S_cmd)."""
+        d = np.abs(self.S_cmds - S_cmd) / self.S_span
+        if self.both:
+            d = d + np.abs(self.H_cmds - H_cmd) / self.H_span
+        return int(np.argmin(d))
+
+
+class _Grid:
+    """A tensor grid over continuous coordinates (the last is x) with
+    multilinear interpolation weights."""
+
+    def __init__(self, axes):
+        self.axes = [np.asarray(g, dtype=float) for g in axes]
+        self.shape = tuple(len(g) for g in self.axes)
+        self.size = int(np.prod(self.shape))
+        self.strides = np.array([int(np.prod(self.shape[d + 1:])) for d in range(len(self.shape))], dtype=np.int64)
+
+    def points(self):
+        mesh = np.meshgrid(*self.axes, indexing="ij")
+        return [m.ravel() for m in mesh]
+
+    def weights(self, coords):
+        """(flat corner indices (2^D, N), weights (2^D, N)) of the points ``coords``."""
+        idx, frac = [], []
+        for g, q in zip(self.axes, coords):
+            q = np.asarray(q, dtype=float)
+            if len(g) == 1:
+                idx.append(np.zeros(q.shape, dtype=np.int64))
+                frac.append(np.zeros(q.shape))
+                continue
+            i = np.clip(np.searchsorted(g, q, side="right") - 1, 0, len(g) - 2)
+            f = np.clip((q - g[i]) / (g[i + 1] - g[i]), 0.0, 1.0)
+            idx.append(i)
+            frac.append(f)
+        D = len(self.axes)
+        flats, ws = [], []
+        for bits in itertools.product((0, 1), repeat=D):
+            flat = np.zeros(np.shape(coords[0]), dtype=np.int64)
+            w = np.ones(np.shape(coords[0]))
+            ok = True
+            for d, bit in enumerate(bits):
+                if bit and self.shape[d] == 1:
+                    ok = False
+                    break
+                flat = flat + (idx[d] + bit) * self.strides[d]
+                w = w * (frac[d] if bit else 1.0 - frac[d])
+            if ok:
+                flats.append(flat)
+                ws.append(w)
+        return np.stack(flats), np.stack(ws)
+
+
+def _interp(V, links):
+    """V[..., flat] interpolated at the links (flat indices, weights)."""
+    flat, w = links
+    return np.sum(V[..., flat] * w, axis=-2)
+
+
+class _FlexPlan:
+    """Backward induction for one target station."""
+
+    def __init__(self, model: FlexModel, target: float, horizon: int, nx: int, nh: int, ns: int, nphi: int,
+                 nb: int, converge_tol: float):
+        m = model
+        self.model, self.target = m, float(target)
+        lo, hi, tol = m.x_lo, m.x_hi, m.tol
+        self.band = np.linspace(max(lo, target - tol), min(hi, target + tol), nb)
+        self.xf = np.unique(np.concatenate([np.linspace(lo, hi, nx), self.band[[0, -1]]]))
+        S_axis = np.linspace(m.S_lo, m.S_hi, ns)
+        if m.both:
+            phi_lo = max(m.lnFm_lo, m.S_lo + 3.0 * math.log(m.H_min / m.H_ref)) if m.H_min > 0 else m.lnFm_lo
+            phi_hi = max(m.S_hi + 3.0 * math.log(m.H_max / m.H_ref), phi_lo + 1e-9)
+            H_axis = np.linspace(m.H_min, m.H_max, nh)
+            cont = [H_axis, S_axis]
+        else:
+            phi_lo, phi_hi = max(m.lnFm_lo, m.S_lo), max(m.S_hi, m.lnFm_lo)
+            cont = [S_axis]
+        phi_axis = np.linspace(phi_lo, phi_hi, nphi) if m.backend.model == "transient" else np.array([phi_lo])
+        self.quasistatic = m.backend.model != "transient"
+        self.full = _Grid(cont + [phi_axis, self.xf])
+        self.bandg = _Grid(cont + [phi_axis, self.band])
+        na, K = len(m.actions), m.hold_steps
+        self.na, self.K = na, K
+        self.trans = {}
+        for name, g in (("full", self.full), ("band", self.bandg)):
+            pts = g.points()
+            if m.both:
+                Hh, Ss, Pp, X = pts
+            else:
+                Ss, Pp, X = pts
+                Hh = np.full_like(X, m.H_fixed)
+            per_a = []
+            for a in range(na):
+                x1, H1, S1, phi1, E = m.advance(X, Hh, Ss, Pp, a)
+                # the next state's φ for the quasi-static model is its own (no memory): grid of one node
+                c1 = [H1, S1] if m.both else [S1]
+                lf = self.full.weights(c1 + [phi1, x1])
+                lb = self.bandg.weights(c1 + [phi1, x1])
+                per_a.append(dict(full=(lf[0].astype(np.int32), lf[1].astype(np.float32)),
+                                  band=(lb[0].astype(np.int32), lb[1].astype(np.float32)),
+                                  rpp=m.base_reward(target, X, x1, E),
+                                  inside=np.abs(x1 - target) <= tol))
+            self.trans[name] = per_a
+        V0 = np.zeros((na, self.full.size))
+        Vb = np.zeros((max(K - 1, 0), na, self.bandg.size))
+        self.values = [(V0.astype(np.float32), Vb.astype(np.float32))]
+        self.converged_at = None
+        for mm in range(1, horizon + 1):
+            V0n, Vbn = self._backup(V0, Vb)
+            delta = max(np.max(np.abs(V0n - V0)), np.max(np.abs(Vbn - Vb)) if Vb.size else 0.0)
+            V0, Vb = V0n, Vbn
+            self.values.append((V0.astype(np.float32), Vb.astype(np.float32)))
+            if delta < converge_tol:
+                self.converged_at = mm
+                break
+
+    def _cont(self, L, a, k, V0, Vb):
+        m = self.model
+        out_val = m.bonus(k, 0, False) + _interp(V0[a], L["full"])
+        if k + 1 >= self.K:
+            in_val = np.full_like(out_val, m.bonus(k, k + 1, True))
+        else:
+            in_val = m.bonus(k, k + 1, False) + _interp(Vb[k, a], L["band"])
+        return np.where(L["inside"], in_val, out_val)
+
+    def _backup(self, V0, Vb):
+        m = self.model
+        sw = m.c["w_switch"] * m.sw  # (a, c)
+        V0n = np.full_like(V0, -np.inf)
+        Vbn = np.full_like(Vb, -np.inf)
+        for a in range(self.na):
+            Lf = self.trans["full"][a]
+            q0 = Lf["rpp"] + self._cont(Lf, a, 0, V0, Vb)
+            np.maximum(V0n, q0[None, :] - sw[a][:, None], out=V0n)
+            if Vb.size:
+                Lb = self.trans["band"][a]
+                for k in range(1, self.K):
+                    qk = Lb["rpp"] + self._cont(Lb, a, k, V0, Vb)
+                    np.maximum(Vbn[k - 1], qk[None, :] - sw[a][:, None], out=Vbn[k - 1])
+        return V0n, Vbn
+
+    def value(self, steps_left, x, H, S, phi, c, k):
+        """Interpolated V_{steps_left} at the states (arrays)."""
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        if steps_left <= 0:
+            return np.zeros(x.shape)
+        V0, Vb = self.values[min(steps_left, len(self.values) - 1)]
+        H, S, phi = (np.broadcast_to(np.asarray(v, dtype=float), x.shape) for v in (H, S, phi))
+        c = np.broadcast_to(np.asarray(c), x.shape)
+        k = np.minimum(np.broadcast_to(np.asarray(k), x.shape), self.K - 1)
+        cont = [H, S] if self.model.both else [S]
+        out = np.empty(x.shape)
+        z = k == 0
+        if np.any(z):
+            flat, w = self.full.weights([v[z] for v in cont] + [phi[z], x[z]])
+            out[z] = np.sum(V0[c[z][None, :], flat] * w, axis=0)
+        if np.any(~z):
+            nz = ~z
+            flat, w = self.bandg.weights([v[nz] for v in cont] + [phi[nz], x[nz]])
+            out[nz] = np.sum(Vb[k[nz][None, :] - 1, c[nz][None, :], flat] * w, axis=0)
+        return out
+
+
+class FlexReachOracle:
+    """Dynamic-programming controller of a Reach env in the stiffness modes.
+
+    ``oracle = FlexReachOracle(env)``; then per episode ``oracle.reset()`` and,
+    each step, ``action = oracle.act(env)``: it reads the env's true state,
+    hidden φ included (x, H, S, φ, the last command, the hold count, the step
+    count).  Plans are made lazily per target station and cached.
+
+    ``plan_env``: a transient (or quasistatic) copy of the env to plan on when
+    ``env`` itself runs another fidelity (fsi); the oracle then tracks φ with
+    the plan's model along the episode instead of reading it.
+    """
+
+    name = "oracle"
+
+    def __init__(self, env, *, nx: int = 201, nh: int = 7, ns: int = 9, nphi: int = 17, nb: int = 41,
+                 n_actions: int = 5, lookahead: int = 3, converge_tol: float = 1e-7, horizon: int | None = None,
+                 plan_env=None):
+        u = _unwrap(env)
+        pe = _unwrap(plan_env) if plan_env is not None else u
+        self.model = FlexModel(pe, n_actions=n_actions)
+        self.reads_hidden = plan_env is None
+        if horizon is None:
+            spec = getattr(env, "spec", None) or getattr(u, "spec", None)
+            horizon = getattr(spec, "max_episode_steps", None) if spec is not None else None
+            if horizon is None:
+                raise ValueError("the env has no max_episode_steps; pass horizon=")
+        self.horizon = int(horizon)
+        self.grid = dict(nx=nx, nh=nh, ns=ns, nphi=nphi, nb=nb, converge_tol=converge_tol)
+        self.lookahead = int(lookahead)
+        if not 1 <= self.lookahead <= 4:
+            raise ValueError("lookahead must be 1..4 (the exact search grows as n_actions**lookahead)")
+        self.plans: dict = {}
+        self._phi = None
+        self._last = None
+
+    def plan(self, target: float) -> _FlexPlan:
+        key = round(float(target), 12)
+        p = self.plans.get(key)
+        if p is None:
+            p = _FlexPlan(self.model, target, self.horizon, **self.grid)
+            self.plans[key] = p
+        return p
+
+    def reset(self, seed=None):
+        self._phi = None
+        self._last = None
+
+    def tracking_copy(self) -> "FlexReachOracle":
+        """The same plans, acting on an env whose hidden state it cannot read
+        (fsi in the loop): φ is tracked on the plan's model along the episode."""
+        import copy
+
+        o = copy.copy(self)
+        o.reads_hidden = False
+        o.plans = self.plans  # shared: the plans are the transient model's
+        o.reset()
+        return o
+
+    def state_of(self, env):
+        """(target, x, H, S, φ, c, hold, steps left) of the env now."""
+        u = _unwrap(env)
+        m = self.model
+        if self.reads_hidden:
+            phi = float(u.backend.get_hidden())
+        else:  # track φ on the plan's model: the FSI's hidden state is a hair shape
+            if self._phi is None or u.n_steps == 0:
+                self._phi = float(m.backend.hair.target(float(m.lnFm(np.array(u.H), np.array(u.S)))))
+            elif self._last is not None:
+                x0, H0, S0, phi0, a0 = self._last
+                self._phi = float(m.advance(np.array([x0]), np.array([H0]), np.array([S0]), np.array([phi0]),
+                                            np.array([a0]))[3][0])
+            phi = self._phi
+        return (u.target, u.x, u.H, u.S, phi, m.command_index(u.H_cmd, u.S_cmd), u.hold_count,
+                self.horizon - u.n_steps)
+
+    def q_values(self, target, x, H, S, phi, c, hold, steps_left):
+        """Per first action: the exact rewards of the best continuation over
+        the next ``lookahead`` steps plus the interpolated value of where it ends."""
+        m = self.model
+        p = self.plan(target)
+        na = len(m.actions)
+        L = max(1, min(self.lookahead, steps_left))
+        while L > 1 and na ** L > 20000:
+            L -= 1
+        n = na ** L
+        seq = np.array(np.unravel_index(np.arange(n), (na,) * L)).T
+        xs, Hs, Ss, Ps = (np.full(n, float(v)) for v in (x, H, S, phi))
+        cs, ks = np.full(n, int(c)), np.full(n, int(hold))
+        done = np.zeros(n, dtype=bool)
+        R = np.zeros(n)
+        for t in range(L):
+            a = seq[:, t]
+            x1, H1, S1, P1, r, k1, d = m.step(target, xs, Hs, Ss, Ps, cs, ks, a)
+            live = ~done
+            R += np.where(live, r, 0.0)
+            xs, Hs, Ss, Ps = (np.where(live, new, old) for new, old in ((x1, xs), (H1, Hs), (S1, Ss), (P1, Ps)))
+            cs, ks = np.where(live, a, cs), np.where(live, k1, ks)
+            done |= d
+        v = p.value(steps_left - L, xs, Hs, Ss, Ps, cs, ks)
+        q = R + np.where(done, 0.0, v)
+        return q.reshape(na, -1).max(axis=1)
+
+    def act(self, env, obs=None):
+        st = self.state_of(env)
+        q = self.q_values(*st)
+        a = int(np.argmax(q))
+        u = _unwrap(env)
+        self._last = (u.x, u.H, u.S, st[4], a)
+        return self.model.actions[a]
+
+    def predicted_return(self, env) -> float:
+        return float(np.max(self.q_values(*self.state_of(env))))
+
+
+def brute_force_best(model: FlexModel, target, x0, H0, S0, phi0, c0, hold0, horizon: int):
+    """Best undiscounted return over every action sequence of length
+    ``horizon`` (an episode ends at success): (best return, best sequence)."""
+    na = len(model.actions)
+    n = na ** horizon
+    if n > 2_000_000:
+        raise ValueError(f"{na}^{horizon} sequences is too many to enumerate")
+    seq = np.array(np.unravel_index(np.arange(n), (na,) * horizon)).T
+    x, H, S, phi = (np.full(n, float(v)) for v in (x0, H0, S0, phi0))
+    c, k = np.full(n, int(c0)), np.full(n, int(hold0))
+    done = np.zeros(n, dtype=bool)
+    R = np.zeros(n)
+    for t in range(horizon):
+        a = seq[:, t]
+        x1, H1, S1, P1, r, k1, d = model.step(target, x, H, S, phi, c, k, a)
+        live = ~done
+        R = R + np.where(live, r, 0.0)
+        x, H, S, phi = (np.where(live, new, old) for new, old in ((x1, x), (H1, H), (S1, S), (P1, phi)))
+        c, k = np.where(live, a, c), np.where(live, k1, k)
+        done = done | d
+    i = int(np.argmax(R))
+    return float(R[i]), seq[i]
+
+
+__all__ = ["FlexModel", "FlexReachOracle", "brute_force_best"]

@@ -1,0 +1,5 @@
+"""rl-baselines3-zoo config module: ``--conf-file agents.hyperparams.ppo_both`` reads the
+``<env id>:both`` entries of ppo.yml, keyed by env id."""
+from agents.hyperparams import read_mode
+
+hyperparams = read_mode("ppo", "both")

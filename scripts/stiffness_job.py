@@ -1,0 +1,247 @@
+"""The stiffness-mode job (issue 11, section 3): train, evaluate, tabulate.
+
+    python scripts/stiffness_job.py                     # writes runs/stiffness/
+
+1. Trains PPO and RecurrentPPO (sb3-contrib) on flagenv/Reach-v0 in action
+   mode "stiffness" (``--modes stiffness,both`` adds "both") at the default
+   fidelity ``transient`` (the steady (H, Fm) table plus the hidden hair
+   state), with the ``<env id>:<mode>`` entries of agents/hyperparams/ppo.yml
+   and recurrent_ppo.yml (seed 0).
+2. Evaluates them, the oracle (dynamic programming on the transient model
+   with its hidden state known: normalised score 1), the quasi-static
+   bang-bang (it switches as if the hairs answered at once) and random on
+   the same 50 held-out seeds, with CIs: normalised score, success, time to
+   target, energy per distance, episodes ended by solver failures.
+3. Reports the gap between the quasi-static bang-bang and the oracle (the
+   issue asks for a task where the hair memory matters: a gap >= 0.05).
+4. Transfer (``--fsi-episodes N``, N >= 5 for the issue): the trained agents
+   and the controllers on fidelity "fsi" in the loop (on_solver_error
+   "truncate"), with the score gap to the transient model on the same seeds.
+   The envs' swimmer costs ~3-5 s per env step, so this is not in the
+   default budget; ``--fsi-options '{"n_per_wavelength": 16, ...}'`` runs a
+   coarse swimmer.
+5. Writes DIR/results.md and results.json (tables, targets with pass/fail,
+   wall-clock per phase, the data files' provenance), learning_curve_*.png,
+   trajectories_*.png (coloured by the material's stiffness: red stiff,
+   swims +x; blue floppy) and returns.png.
+
+Data: the stiffness map and the step responses (default: the shipped
+flagenv/fidelity/data/stiffness_map.json and step_response.json; other files
+with ``--stiffness-map`` / ``--step-response``).  A missing file stops the
+job at once with a one-line message naming it (exit status 2).
+
+Options: --out DIR, --modes stiffness[,both], --algos ppo,recurrent_ppo,
+--timesteps N (every run; default: the YAML's n_timesteps), --episodes N,
+--fsi-episodes N, --fsi-options JSON, --seed S, --reuse, --quiet.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+ENV_ID = "flagenv/Reach-v0"
+TARGET_SCORE = 0.9
+TARGET_GAP = 0.05  # the quasi-static bang-bang must be at least this far below the oracle
+
+
+def check_data(stiffness_map, step_response) -> dict:
+    """The data paths (defaults: the shipped files); raises MissingDataError
+    naming a missing file and the command that builds it."""
+    from flagenv.fidelity.stiffness_map import load_default
+    from flagenv.fidelity.transient import load_step_response
+
+    table = load_default(stiffness_map)
+    sr = load_step_response(step_response)
+    kw = {}
+    if stiffness_map is not None:
+        kw["stiffness_map"] = str(stiffness_map)
+    if step_response is not None:
+        kw["step_response"] = str(step_response)
+    prov = {"stiffness_map": {k: table.provenance.get(k) for k in ("source_fidelity", "build_command", "git_commit",
+                                                                     "version") if k in table.provenance},
+            "step_response": (sr.get("provenance") or {})}
+    return {"env_kwargs": kw, "provenance": prov, "stiffness_map_path": stiffness_map, "step_response_path": sr["path"]}
+
+
+def stiffness_colours(raw: dict, kw: dict) -> dict:
+    """Episodes whose trajectories' "H" (the colour of agents.plots.trajectories)
+    is 1 − the material's rigidity over its range: red stiff (swims +x), blue
+    floppy, as the height colours of the main job."""
+    import math
+
+    lo, hi = (math.log(v) for v in kw.get("Fm_range", (0.01, 10.0)))
+    out = {}
+    for name, eps in raw.items():
+        out[name] = []
+        for e in eps:
+            tr = e.get("trajectory")
+            if tr is None or "Fm_ref" not in tr:
+                out[name].append(e)
+                continue
+            frac = [1.0 - (math.log(f) - lo) / (hi - lo) for f in tr["Fm_ref"]]
+            out[name].append({**e, "trajectory": {**tr, "H": frac}})
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default="runs/stiffness")
+    ap.add_argument("--modes", default="stiffness", help="comma list of 'stiffness', 'both'")
+    ap.add_argument("--algos", default="ppo,recurrent_ppo", help="comma list of 'ppo', 'recurrent_ppo'")
+    ap.add_argument("--timesteps", type=int, default=None, help="per run (default: the YAML's n_timesteps)")
+    ap.add_argument("--episodes", type=int, default=50, help="held-out evaluation episodes per controller")
+    ap.add_argument("--stiffness-map", default=None, help="default: flagenv/fidelity/data/stiffness_map.json")
+    ap.add_argument("--step-response", default=None, help="default: flagenv/fidelity/data/step_response.json")
+    ap.add_argument("--fsi-episodes", type=int, default=0, help="episodes on fidelity fsi in the loop (0: skipped)")
+    ap.add_argument("--fsi-options", default=None, help="JSON dict of fsi_options (default: the envs' swimmer)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--reuse", action="store_true", help="reuse trained models in --out instead of training")
+    ap.add_argument("--quiet", action="store_true")
+    a = ap.parse_args(argv)
+    modes = [m for m in a.modes.split(",") if m]
+    algos = [x for x in a.algos.split(",") if x]
+    for m in modes:
+        if m not in ("stiffness", "both"):
+            print(f"stiffness_job: --modes {m!r} is not 'stiffness' or 'both'", file=sys.stderr)
+            return 2
+    for x in algos:
+        if x not in ("ppo", "recurrent_ppo"):
+            print(f"stiffness_job: --algos {x!r} is not 'ppo' or 'recurrent_ppo'", file=sys.stderr)
+            return 2
+    fsi_options = json.loads(a.fsi_options) if a.fsi_options else None
+    if fsi_options is not None and not isinstance(fsi_options, dict):
+        print("stiffness_job: --fsi-options must be a JSON object", file=sys.stderr)
+        return 2
+
+    # 0. the data, before any work
+    try:
+        data = check_data(a.stiffness_map, a.step_response)
+    except FileNotFoundError as exc:  # MissingDataError: one line naming the file and its build command
+        print(f"stiffness_job: {exc}", file=sys.stderr)
+        return 2
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import torch
+
+    torch.set_num_threads(1)
+    from agents import plots
+    from agents.flex_eval import (evaluate_flex, flex_controllers, flex_table, gap_to_oracle, transfer,
+                                  transfer_rows, transfer_table)
+    from agents.evaluate import strip_raw
+    from agents.train import TrainedAgent, load_hyperparams, train
+
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t_all = time.time()
+    load0 = os.getloadavg()
+    wall, results, runs, checks = {}, {}, {}, {}
+
+    def log(msg):
+        if not a.quiet:
+            print(f"[stiffness_job {time.time() - t_all:6.1f} s] {msg}", flush=True)
+
+    for mode in modes:
+        agents = {}
+        for algo in algos:
+            run = out / f"{algo}_{mode}"
+            t0 = time.time()
+            if a.reuse and (run / "model.zip").exists():
+                log(f"reusing {run / 'model.zip'}")
+            else:
+                gamma = load_hyperparams(algo, ENV_ID, mode=mode).get("gamma", 0.99)
+                log(f"training {algo} on {ENV_ID} (action_mode={mode})")
+                train(ENV_ID, algo, a.timesteps, run, seed=a.seed, mode=mode, progress=not a.quiet,
+                      eval_freq=25_000, save_freq=50_000, env_kwargs={"gamma": gamma, **data["env_kwargs"]})
+            wall[f"train_{algo}_{mode}"] = time.time() - t0
+            agent = TrainedAgent(run)
+            agent.name = algo
+            agents[algo] = agent
+            runs[f"{algo}_{mode}"] = json.loads((run / "config.json").read_text())
+        kw = dict(next(iter(agents.values())).env_kwargs) if agents else {"action_mode": mode, **data["env_kwargs"]}
+        kw.update(data["env_kwargs"])  # evaluate on the data given now
+        t0 = time.time()
+        log(f"evaluating {len(agents) + 3} controllers x {a.episodes} episodes (transient, {mode})")
+        ctrls = flex_controllers(ENV_ID, kw, agents)
+        res = evaluate_flex(ENV_ID, ctrls, kw, a.episodes, "transient", progress=not a.quiet)
+        results[mode] = {"transient": res}
+        wall[f"evaluate_{mode}"] = time.time() - t0
+        # targets
+        best = max(agents, key=lambda n: res["controllers"][n]["score"]["mean"]) if agents else None
+        if best is not None:
+            s = res["controllers"][best]["score"]
+            checks[f"{mode}: best trained agent ({best}) normalised score >= {TARGET_SCORE}"] = (
+                s["mean"] >= TARGET_SCORE, f"{s['mean']:.3f} [{s['lo']:.3f}, {s['hi']:.3f}]")
+        g = gap_to_oracle(res)
+        checks[f"{mode}: gap oracle - quasi-static bang-bang >= {TARGET_GAP} (hair memory matters)"] = (
+            g["gap"] >= TARGET_GAP, f"{g['gap']:.3f} [{g['lo']:.3f}, {g['hi']:.3f}]")
+        sl = res.get("oracle_slack")
+        if sl:
+            checks[f"{mode}: no controller above the oracle by more than 0.01 on any seed"] = (
+                sl["max_excess"] <= 0.01, f"{sl['n_beats']} of {sl['n']} episodes above; largest excess "
+                f"{sl['max_excess']:+.4f} ({sl['max_excess_controller']})")
+        if a.fsi_episodes > 0:
+            t0 = time.time()
+            log(f"transfer: {len(ctrls)} controllers x {a.fsi_episodes} episodes on fsi in the loop ({mode})")
+            fsi = transfer(ENV_ID, ctrls, kw, a.fsi_episodes, fsi_options=fsi_options, progress=not a.quiet)
+            results[mode]["fsi"] = fsi
+            wall[f"transfer_fsi_{mode}"] = time.time() - t0
+        # figures
+        t0 = time.time()
+        ref = {f"{n} (transient)": res["controllers"][n]["return"]["mean"] for n in ("oracle", "qs-bang-bang",
+                                                                                      "random")}
+        for algo in agents:
+            plots.learning_curve(out / f"{algo}_{mode}", out / f"learning_curve_{algo}_{mode}.png", reference=ref)
+        plots.trajectories(stiffness_colours(res["episodes_raw"], kw), out / f"trajectories_{mode}.png",
+                           H_max=1.0, tolerance=kw.get("tolerance", 0.05))
+        wall[f"plots_{mode}"] = time.time() - t0
+    plots.return_bars({f"{m}@{f}": r for m, rr in results.items() for f, r in rr.items()}, out / "returns.png")
+    wall["total"] = time.time() - t_all
+    load1 = os.getloadavg()
+
+    md = ["# flagenv stiffness job: agents through the hairs' memory", "",
+          f"{ENV_ID}; data: stiffness map `{data['stiffness_map_path'] or 'shipped'}`, step responses "
+          f"`{data['step_response_path']}`.", "",
+          "Provenance: " + json.dumps(data["provenance"], default=str), ""]
+    for mode, rr in results.items():
+        md += [f"## action_mode {mode}", ""]
+        for key, r in runs.items():
+            if key.endswith("_" + mode):
+                md += [f"- {r['algo']}: {r['num_timesteps']} steps, {r['wall_s']:.0f} s, seed {r['seed']}"]
+        md += ["", flex_table(rr["transient"]), ""]
+        g = gap_to_oracle(rr["transient"])
+        md += [f"Gap between the quasi-static bang-bang and the oracle: {g['gap']:.3f} "
+               f"(95% CI [{g['lo']:.3f}, {g['hi']:.3f}])"
+               + (" -- under 0.05: the hair memory does not matter on this task." if g["gap"] < TARGET_GAP else "."),
+               ""]
+        if "fsi" in rr:
+            rows = transfer_rows(rr["transient"], rr["fsi"], [n for n in rr["fsi"]["controllers"]])
+            md += ["### Transfer to fsi in the loop", "", flex_table(rr["fsi"]), "", transfer_table(rows), "",
+                   "The oracle on fsi is the transient model's plan in closed loop (its φ tracked on the model).", ""]
+        else:
+            md += ["Transfer to fsi in the loop: not run (`--fsi-episodes 5`; ~3-5 s per env step on the envs' "
+                   "swimmer).", ""]
+    md += ["## Targets", "", "| target | met | value |", "|---|---|---|"]
+    md += [f"| {k} | {'yes' if ok else 'NO'} | {v} |" for k, (ok, v) in checks.items()]
+    md += ["", "## Wall-clock", "", "| phase | s |", "|---|---|"]
+    md += [f"| {k} | {v:.1f} |" for k, v in wall.items()]
+    md += ["", f"CPUs: {os.cpu_count()}; load average (1, 5, 15 min) at start {tuple(round(x, 1) for x in load0)}, "
+           f"at end {tuple(round(x, 1) for x in load1)}.", "",
+           "Figures: " + ", ".join(sorted(p.name for p in out.glob("*.png"))) + "."]
+    (out / "results.md").write_text("\n".join(md) + "\n")
+    (out / "results.json").write_text(json.dumps({
+        "env_id": ENV_ID, "data": data, "train": runs,
+        "results": {m: {f: strip_raw(r, True) for f, r in rr.items()} for m, rr in results.items()},
+        "targets": {k: {"met": bool(ok), "value": v} for k, (ok, v) in checks.items()},
+        "wall_s": wall, "cpus": os.cpu_count(), "loadavg_start": load0, "loadavg_end": load1}, indent=1,
+        default=float))
+    if not a.quiet:
+        print("\n".join(md))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
