@@ -147,18 +147,78 @@ def element_state(p1, p2, th1, th2, l0, beta0, th10, th20, EA, EI):
     return f, K, P, M1, M2
 
 
+# Consistent load of a linearly varying traction q(ξ) = q1 (1 − ξ) + q2 ξ on
+# an element of length l (ξ = s/l), integrated against the element's own
+# shape functions (module docstring, paper Eq. (A6)): the axial component
+# against the linear N1 = 1 − ξ, N2 = ξ (weights l/3, l/6), the transverse
+# one against the cubic Hermite H1 = 1 − 3ξ² + 2ξ³, H2 = l(ξ − 2ξ² + ξ³),
+# H3 = 3ξ² − 2ξ³, H4 = l(ξ³ − ξ²):
+#   ∫H1 N1 = 7l/20, ∫H1 N2 = 3l/20, ∫H2 N1 = l²/20, ∫H2 N2 = l²/30,
+#   ∫H3 N1 = 3l/20, ∫H3 N2 = 7l/20, ∫H4 N1 = −l²/30, ∫H4 N2 = −l²/20.
+# For a uniform load q this is ql/2 at each node and the end moments
+# ±ql²/12, the work-equivalent load of Euler–Bernoulli elements, which makes
+# the nodal displacements of the linear beam exact.
+HERMITE_LOAD = {"axial": ((1.0 / 3.0, 1.0 / 6.0), (1.0 / 6.0, 1.0 / 3.0)),
+                "transverse": ((7.0 / 20.0, 3.0 / 20.0), (3.0 / 20.0, 7.0 / 20.0)),
+                "moment": ((1.0 / 20.0, 1.0 / 30.0), (-1.0 / 30.0, -1.0 / 20.0))}
+LOADS = ("hermite", "linear")
+
+
+def element_load_matrix(p1, p2, load="hermite"):
+    """(m, 6, 4) matrices mapping the nodal tractions (q1x, q1y, q2x, q2y)
+    [μλ/T per λ] of a linearly varying load on each element (ends p1, p2
+    (m, 2) [λ], the load per unit length of the chord) to the
+    work-equivalent nodal loads (f1x, f1y, m1, f2x, f2y, m2) [μλ/T, μλ²/T].
+
+    ``load="hermite"``: the consistent load of the beam's own shape
+    functions (``HERMITE_LOAD``: linear axially, Hermite transversally,
+    with end moments); ``"linear"``: the linear interpolation on the
+    translational dofs only, (l/6)[[2, 1], [1, 2]] ⊗ I, no moments (the
+    FSI's load before issue 10 §7)."""
+    d = np.asarray(p2, dtype=float) - np.asarray(p1, dtype=float)
+    l = np.hypot(d[:, 0], d[:, 1])
+    e = d / l[:, None]
+    n = np.stack([-e[:, 1], e[:, 0]], axis=1)
+    m = l.size
+    out = np.zeros((m, 6, 4))
+    I2 = np.eye(2)[None]
+    Pe = e[:, :, None] * e[:, None, :]
+    Pn = n[:, :, None] * n[:, None, :]
+    ax, tr, mo = HERMITE_LOAD["axial"], HERMITE_LOAD["transverse"], HERMITE_LOAD["moment"]
+    for i, r in enumerate((0, 3)):  # node i's force rows
+        for j, c in enumerate((0, 2)):  # traction at node j
+            if load == "hermite":
+                blk = ax[i][j] * Pe + tr[i][j] * Pn
+            else:
+                blk = ax[i][j] * I2
+            out[:, r:r + 2, c:c + 2] = l[:, None, None] * blk
+            if load == "hermite":
+                out[:, r + 2, c:c + 2] = (mo[i][j] * l * l)[:, None] * n
+    return out
+
+
 def assemble(f, K, dofs, ndof):
     """Scatter element forces (m, 6) and tangents (m, 6, 6) into a global
     vector (ndof,) and dense matrix (ndof, ndof).  ``dofs`` (m, 6) holds the
     global index of each element dof, or -1 for a prescribed (clamped) dof,
     whose rows and columns are dropped.  (np.bincount on flattened indices:
     several times faster than np.add.at.)"""
+    return assemble_force(f, dofs, ndof), assemble_tangent(K, dofs, ndof)
+
+
+def assemble_force(f, dofs, ndof):
+    """The force half of ``assemble``: element forces (m, 6) → (ndof,)."""
+    idx = np.where(dofs < 0, ndof, dofs)
+    return np.bincount(idx.ravel(), weights=np.asarray(f).ravel(), minlength=ndof + 1)[:ndof]
+
+
+def assemble_tangent(K, dofs, ndof):
+    """The tangent half of ``assemble``: element tangents (m, 6, 6) →
+    (ndof, ndof)."""
     n1 = ndof + 1
     idx = np.where(dofs < 0, ndof, dofs)
-    F = np.bincount(idx.ravel(), weights=np.asarray(f).ravel(), minlength=n1)
     flat = (idx[:, :, None] * n1 + idx[:, None, :]).ravel()
-    Kg = np.bincount(flat, weights=np.asarray(K).ravel(), minlength=n1 * n1).reshape(n1, n1)
-    return F[:ndof], Kg[:ndof, :ndof]
+    return np.bincount(flat, weights=np.asarray(K).ravel(), minlength=n1 * n1).reshape(n1, n1)[:ndof, :ndof]
 
 
 @dataclass
@@ -222,16 +282,19 @@ class BeamChain:
 
 
 def cantilever_static(L, EI, EA, n_el, tip_force=(0.0, 0.0), line_load=(0.0, 0.0), load_steps=10, tol=1e-11, max_iter=30,
-                      nodes=None):
+                      nodes=None, load="hermite"):
     """Static large-deflection solve of a cantilever clamped at the origin
     along +x, under a dead tip force [μλ/T] and/or a dead uniform line load
     [μλ/T per λ] (both fixed in direction), by Newton iterations with load
     stepping.
 
-    The line load enters as the FSI's fluid load does (paper Eq. (A11)): a
-    linearly interpolated traction t weighted by the consistent matrix
-    M = ∫N Nᵀ ds on the translational dofs only (the matrix A of Eq. (A13)
-    drops the rotations), i.e. no consistent nodal moments.
+    The line load enters as the FSI's fluid load does: ``load="hermite"``
+    (default, issue 10 §7) integrates it against the beam's own shape
+    functions, moments included (``element_load_matrix``), evaluated on the
+    reference (straight) configuration, the consistent load of linear beam
+    theory; ``load="linear"`` weights it by M = ∫N Nᵀ ds of the linear
+    traction interpolation on the translational dofs only (the FSI's load
+    before issue 10 §7, no nodal moments).
 
     ``nodes`` (n_el+1,) [λ]: the node distances from the root (default
     uniform; ``geometry.hair_node_distances`` gives the FSI's tip-graded
@@ -247,12 +310,17 @@ def cantilever_static(L, EI, EA, n_el, tip_force=(0.0, 0.0), line_load=(0.0, 0.0
     chain = BeamChain(l0, EA, EI)
     xy = np.stack([xs[1:], np.zeros(n_el)], axis=1)
     th = np.zeros(n_el)
-    # M t for uniform t: node i gets half of each adjacent element's length
-    # (based on the reference length; dead load per unit reference length)
-    w = 0.5 * (l0 + np.append(l0[1:], 0.0))
-    Fext_full = np.zeros(3 * n_el)
-    Fext_full[0::3] = w * line_load[0]
-    Fext_full[1::3] = w * line_load[1]
+    if load not in LOADS:
+        raise ValueError(f"load={load!r} is not one of {LOADS}")
+    # the dead uniform load per unit reference length, on the reference
+    # (straight) configuration, against the element load matrices
+    ref = np.stack([xs, np.zeros_like(xs)], axis=1)
+    Le = element_load_matrix(ref[:-1], ref[1:], load)  # (n_el, 6, 4)
+    fe = Le @ np.tile(np.asarray(line_load, dtype=float), 2)  # (n_el, 6)
+    full = np.zeros(3 * n_el + 3)  # the root node's dofs first (dropped: clamped)
+    for k in range(n_el):
+        full[3 * k:3 * k + 6] += fe[k]
+    Fext_full = full[3:]
     Fext_full[-3] += tip_force[0]
     Fext_full[-2] += tip_force[1]
     total_it = 0

@@ -38,22 +38,69 @@ floor (5000: ε ≈ 2e-3 at Fm = 100) made Newton fail in the first beat at
 Fm = 1e3, where EA/EI then exceeds 10⁷ (the Newton model of a large
 rotation is poor, see below); Fm ≤ 7.5 is unchanged (``axial_strain_max`` in the cycle result reports the largest strain).
 
-Time step (monolithic backward Euler, paper Eqs. (A11)–(A14)).  From t_n to
+Time step (monolithic, paper Eqs. (A11)–(A14), BDF2 in time).  From t_n to
 t_{n+1} = t_n + Δt the unknowns are the hair dofs d = (x_i, y_i, θ_i) of every
 non-root hair node at t_{n+1}, the nodal tractions t on the fluid at every
 node, and ξ.  The equations are
 
-    G t − R ξ = (X_{n+1} − X_n)/Δt           no-slip at every node (A10, A13)
-    F_int(d) + Aᵀ (M ⊗ I) t = 0             beam equilibrium (A8, A11–A12)
-    Rᵀ (M ⊗ I) t = 0                        zero net force (and torque)
+    G t − R ξ = u_{n+1}                      no-slip at every node (A10, A13)
+    F_int(d) + L t = 0                       beam equilibrium (A8, A11–A12)
+    Rᵀ (M ⊗ I) t = 0                         zero net force (and torque)
 
-where X are node positions (body frame: the flagellum's are prescribed, the
-hairs' are in d), A picks the translational dofs out of d (the paper's A in
-Eq. (A13)), M = ∫N Nᵀ ds is the consistent matrix of the linear traction
-interpolation and R the rigid modes.  Eliminating t = G⁻¹(u + Rξ) gives the
-paper's form (K_t + K_D) Δd = −F_int with the drag stiffness
+where R holds the rigid modes and M = ∫N Nᵀ ds is the consistent matrix of
+the linear traction interpolation, so Rᵀ(M ⊗ I)t is the exact net force of
+the interpolated traction.
 
-    K_D = Aᵀ (M ⊗ I) G⁻¹ A / Δt              (paper Eq. (A13))
+Velocity (``_velocity_operator``).  The flagellum's nodes move with their
+prescribed velocity (exact, ``geometry.body_state``).  A hair node sits at
+x = r + Q(θ_r) ρ on its root's frame (root position r, root tangent angle
+θ_r: ``geometry.root_frames``; ρ its root-frame position), so
+
+    u = ṙ + Ω S (x − r) + Q ρ̇ ,     Ω = dθ_r/dt,  S = [[0, −1], [1, 0]],
+
+and only the shape rate ρ̇ is a difference quotient, by variable-step BDF2
+(``integrator="bdf2"``, the default):
+
+    ρ̇_{n+1} ≈ [c (ρ_{n+1} − ρ_n) − ω²/(1 + ω) (ρ_n − ρ_{n−1})] / Δt,
+    c = (1 + 2ω)/(1 + ω),   ω = Δt/Δt_{n−1}
+
+(constant steps: (3ρ_{n+1} − 4ρ_n + ρ_{n−1})/(2Δt)), with ρ_{n−1} the
+previous shape the state carries (``FSIState.prev_rel``).  BDF2 is L-stable,
+so the stiff relaxation modes of nearly rigid hairs (Fm → 0, relaxation
+times ≪ Δt) are damped, not carried as step-to-step oscillation (the
+trapezoidal / midpoint rule would carry them: its amplification → −1).  A
+step falls back to backward Euler (c = 1, no history) when there is no
+genuine previous step: the first step after ``reset`` (straight hairs; the
+same rule as the predictor's), after restoring a state with
+``nsince < 2``, or when Δt > BDF2_MAX_RATIO · Δt_{n−1} (after a very short
+step that ends a fractional span); ``set_Fm`` and ``with_height`` keep the
+history (the shape stays continuous).  Rigid hairs (ρ̇ = 0) move exactly
+as in ``RigidBEM``, whatever Δt: the time discretisation acts only on the
+hair's deformation.  ``integrator="euler"`` is backward Euler on ρ̇ in the
+same frames; ``"euler-absolute"`` is the scheme before issue 10 §5,
+backward Euler on every node's body-frame position,
+u = (X_{n+1} − X_n)/Δt (also for the flagellum), which in the rigid limit
+errs at O(Δt²) in the velocity amplitude and lags by Δt/2.  Measured Δt
+errors: ``scripts/bench_fsi_speed.py``.
+
+Load (``_load_operator``, issue 10 §7).  L maps the nodal tractions to the
+work-equivalent load on every hair dof: on each hair element the linear
+traction is integrated against the beam's own shape functions, linear
+axially and cubic Hermite transversally (paper Eq. (A6);
+``beam.element_load_matrix``), which gives nodal forces and end moments
+(ql/2 and ±ql²/12 for a uniform load q).  The paper's A (M ⊗ I) (Eq. (A13))
+loads only the translational dofs with the linear weights and no moments;
+on the tip-graded hair mesh, whose longest element sits at the root, that
+left a cantilever under uniform load too compliant by 7.3/4.2/1.9/1.1 % at
+3/4/6/8 elements, against ~1e-10 with the consistent load
+(``tests/physics/test_beam.py``).  ``fluid_load="linear"`` keeps the old
+load.
+
+Eliminating t = G⁻¹(u + Rξ), with u = u0 + P_h B Δx_h affine in the hair
+increments Δx_h = x_h − x_h^n (B = c/Δt I + Ω S per node), gives the paper's
+form (K_t + K_D) Δd = −F_int with the drag stiffness
+
+    K_D = L G⁻¹ P_h B                        (paper Eq. (A13): A (M⊗I) G⁻¹ A/Δt)
 
 plus the swimming unknowns and their force balance, and this condensed system
 is what each Newton iteration solves.
@@ -66,25 +113,32 @@ t_{n+1}.  The paper evaluates K_D at the start-of-step configuration ("K_D^t",
 Eq. (A13)); the predictor costs the same, is exact for rigid hairs (Fm → 0),
 so the rigid limit reproduces ``RigidBEM`` on the same geometry, and for
 flexible hairs leaves an O(Δt²) geometry error.  Its constant is not small:
-measured at Fm = 1 (coarse mesh) the predictor's U differs from the fully
-implicit one by 9.0e-4, 2.2e-4, 5.3e-5 λ/T at 32, 64, 128 steps per cycle
-(order 2), while the implicit scheme's own increments are 3.2e-4, 1.5e-4
-(order 1), so at 32–128 steps the two errors are of the same size and the
-default scheme's observed Δt order lies between 1 and 2 (~1.5).  (Carrying the last shape rigidly, ``extrapolate=False``, leaves O(Δt)
+measured at Fm = 1 (coarse mesh, backward Euler on absolute positions, before
+issue 10 §5) the predictor's U differed from the fully implicit one by
+9.0e-4, 2.2e-4, 5.3e-5 λ/T at 32, 64, 128 steps per cycle (order 2), while
+the implicit scheme's own increments were 3.2e-4, 1.5e-4 (order 1); with
+BDF2 both errors are second order.  (Carrying the last shape rigidly, ``extrapolate=False``, leaves O(Δt)
 and at 32 steps per cycle lets floppy hairs (Fm = 2) fold over onto the
 flagellum within ~10 cycles, which neither 64 steps nor the implicit geometry
 do: a lag instability, not physics.)  Why not per Newton iteration: the G
-assembly and its LU are the dominant cost, and with G frozen the fluid part
+assembly, its LU and the multi-right-hand-side solve G⁻¹ [P_h B, R, u0] are
+the dominant cost, and with G frozen the fluid part
 of the residual is linear, so Newton with the consistent beam tangent is
 exact.  ``fluid_geometry="implicit"`` instead rebuilds G at the converged
 configuration and repeats the Newton solve until the configuration stops
-changing (a fully implicit backward Euler, several times dearer).
+changing (a fully implicit step, several times dearer).
 
 Newton.  Each iteration solves the condensed system with the consistent
-tangent, then backtracks (halving, Armijo on the residual 2-norm with
+tangent (refactorised while the last update exceeded CHORD_MAX_UPDATE =
+1e-3 [H, rad], after a line search that cut the step, or when an iteration
+on the reused matrix shrank the update by less than CHORD_MAX_RATE = 0.2;
+else the last LU is reused, a chord step, which near convergence converges
+about as fast and saves one LU of the (ndof + n_ξ)² matrix per step), then
+backtracks (halving, Armijo on the residual 2-norm with
 moments divided by H) because the axial stiffness makes the Newton model of
 a large rotation poor.  Converged when the largest update, or the next one
-predicted from quadratic convergence (u_k³/u_{k-1}², after a full step), is
+predicted from quadratic convergence (u_k³/u_{k-1}², after a full step; on
+a reused matrix the remaining error u_k ρ/(1 − ρ), ρ = u_k/u_{k−1}), is
 below ``newton_tol`` (resp. a tenth of it) (hair positions measured in H,
 angles in rad) and the residual
 is below ``newton_tol`` times the step's fluid force plus the round-off floor
@@ -104,7 +158,9 @@ clamped log barrier within a gap δ = max(0.05 H, 0.4 flagellum elements), stiff
 k_c = 100) enters the beam equilibrium as an internal force with its
 (PSD-projected) tangent in the Newton matrix.  Newton's line search starts
 short of the first contact along the update (a continuous collision test),
-and a predicted configuration that passes through contact is replaced by the
+(pairs from a neighbour list with exact exclusion bounds,
+``contact.py``), and a predicted configuration that passes through contact
+is replaced by the
 rigid carry of the last shape, or the step is halved (up to
 ``max_substep_depth`` + 4 times), so no iterate ever crosses.  Why δ is not
 smaller: the linear-element collocation drag matrix M G⁻¹ loses positive
@@ -149,8 +205,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from .beam import assemble as beam_assemble
-from .beam import element_state
+from .beam import assemble_force as beam_assemble_force
+from .beam import assemble_tangent as beam_assemble_tangent
+from .beam import LOADS, element_load_matrix, element_state
 from .bem import CycleResult, RigidBEM, blas_threads, rigid_modes
 from .contact import STIFFNESS, ContactModel
 from .errors import ConvergenceError, NearContactError, SolverError
@@ -166,6 +223,10 @@ ROUNDOFF_UPDATE = 1e-13  # a Newton update this small (in H / rad) is round-off
 ROUNDOFF_RESIDUAL = 1e-6  # ... and then a relative residual below this is accepted
 NEWTON_MAX_HALVINGS = 8  # line-search step halvings per Newton iteration
 FLUID_GEOMETRIES = ("predictor", "implicit")
+INTEGRATORS = ("bdf2", "euler", "euler-absolute")
+BDF2_MAX_RATIO = 10.0  # a step longer than this times the previous one is taken by backward Euler
+CHORD_MAX_UPDATE = 1e-3  # [H, rad] after an update larger than this the Newton matrix is refactorised
+CHORD_MAX_RATE = 0.2  # a Newton iteration on a reused matrix must shrink the update by this factor
 CYCLE_METHODS = ("periodic", "march")
 
 
@@ -249,7 +310,8 @@ class FSICycleResult(CycleResult):
 
 @dataclass
 class StepResult:
-    """One backward-Euler step: the state at t [T] (dt [T]: the step)."""
+    """One time step (BDF2 or backward Euler): the state at t [T] (dt [T]:
+    the step)."""
 
     t: float
     U: float
@@ -286,8 +348,9 @@ class AdvanceResult:
 
     @property
     def U(self) -> float:
-        """Time-weighted mean U over the span [λ/T] (the backward-Euler
-        rectangle rule with the end-of-step values)."""
+        """Time-weighted mean U over the span [λ/T] (the rectangle rule with
+        the end-of-step values: spectrally accurate for a periodic gait over
+        whole beats, O(Δt) over a transient)."""
         return self._mean(self.U_t)
 
     @property
@@ -355,7 +418,7 @@ class FlexibleFSI:
         params: the swimmer (must have hairs: H > 0, Nm > 0).
         Fm: flexibility number, 12 μ k A ω H³/(E h³) (> 0; Fm → 0 is rigid,
             use ``RigidBEM`` for exactly rigid hairs).
-        steps_per_cycle: backward-Euler steps per beat, Δt = T/steps_per_cycle.
+        steps_per_cycle: time steps per beat, Δt = T/steps_per_cycle.
         thickness_ratio: h/H, sets the axial rigidity EA = 12 EI/h².
         axial_floor: EA ≥ axial_floor · μ ω A H (inextensible hairs at
             large Fm; module docstring, "Rigidity").
@@ -384,9 +447,17 @@ class FlexibleFSI:
         contact: the steric barrier between non-neighbouring elements
             (default on; ``contact.py``); contact_delta: its range δ [λ]
             (default max(0.05 H, 0.4/n_per_wavelength)); contact_stiffness: k_c (κ = k_c μωA/δ).
+        integrator: "bdf2" (default), "euler" (backward Euler on the
+            root-frame shape) or "euler-absolute" (the scheme before issue
+            10 §5); module docstring, "Velocity".
+        fluid_load: "hermite" (default: the load integrated against the
+            beam's shape functions, moments included) or "linear" (the
+            paper's A (M ⊗ I), no moments); module docstring, "Load".
 
     Counters (scipy-style): ``nassemble`` G assemblies, ``nlu`` LU
-    factorisations, ``nsteps`` steps, ``nnewton`` Newton iterations.
+    factorisations (of G and of the Newton matrix), ``njacobian`` Newton-
+    matrix LUs, ``nsteps`` steps, ``nbdf2`` of them by BDF2, ``nnewton``
+    Newton iterations.
     """
 
     def __init__(
@@ -415,6 +486,8 @@ class FlexibleFSI:
         contact: bool = True,
         contact_delta: float | None = None,
         contact_stiffness: float = STIFFNESS,
+        integrator: str = "bdf2",
+        fluid_load: str = "hermite",
     ):
         if not isinstance(params, SwimmerParams):
             raise ValueError(f"params must be a SwimmerParams, got {type(params).__name__}")
@@ -449,7 +522,13 @@ class FlexibleFSI:
         self.cycle_method = cycle_method
         self.state_tol = _check_number("state_tol", state_tol, 1e-14, 1.0)
         self.anderson_depth = _check_int("anderson_depth", anderson_depth, 1, 100)
-        self._options = dict(
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator={integrator!r} is not one of {INTEGRATORS}")
+        self.integrator = integrator
+        if fluid_load not in LOADS:
+            raise ValueError(f"fluid_load={fluid_load!r} is not one of {LOADS}")
+        self.fluid_load = fluid_load
+        self._options = dict(integrator=self.integrator, fluid_load=self.fluid_load,
             cycle_method=self.cycle_method, state_tol=self.state_tol, anderson_depth=self.anderson_depth,
             contact=bool(contact), contact_delta=contact_delta, contact_stiffness=contact_stiffness,
             thickness_ratio=self.thickness_ratio, axial_floor=self.axial_floor, newton_tol=self.newton_tol, newton_max_iter=self.newton_max_iter,
@@ -502,6 +581,10 @@ class FlexibleFSI:
         self.dof_pos = (3 * np.arange(self.n_hn)[:, None] + np.arange(2)[None, :]).ravel()
         self.dof_rot = 3 * np.arange(self.n_hn) + 2
         self.tips = hn[:, :, -1].reshape(-1)
+        # the fluid load operator's pattern: hair-element dofs (rows, −1 at a
+        # clamped root) × the nodal tractions of its two nodes (columns)
+        self._load_rows = self.he_dofs
+        self._load_cols = np.concatenate([2 * a[:, None] + np.arange(2)[None, :], 2 * b[:, None] + np.arange(2)[None, :]], axis=1)
 
         # candidate pairs for the crossing check: every hair element against
         # every element that shares no node with it
@@ -551,6 +634,8 @@ class FlexibleFSI:
         self.nsteps = 0
         self.nsubsteps = 0
         self.nnewton = 0
+        self.njacobian = 0  # Newton-matrix LU factorisations (also counted in nlu)
+        self.nbdf2 = 0  # steps taken with BDF2 (the rest: backward Euler)
         self.reset()
 
     # -- state -------------------------------------------------------------
@@ -656,19 +741,28 @@ class FlexibleFSI:
         return body_state(self.params, self.topo, t)[0]
 
     # -- beam --------------------------------------------------------------
-    def _beam(self, pos, theta, clamp):
+    def _beam(self, pos, theta, clamp, tangent=True):
+        """Internal force F_int (ndof,) of the hair beams plus the contact
+        barrier, and their tangent K_t (ndof, ndof), or, with
+        ``tangent=False``, a function that assembles K_t when called (a
+        Newton iteration on a reused Jacobian needs only F_int)."""
         nf = self.topo.n_flag
         a, b = self.he_a, self.he_b
         th_b = theta[b - nf]
         th_a = np.where(self.he_first, clamp[self.he_hair, self.he_side], theta[np.maximum(a - nf, 0)])
         z = np.zeros(a.size)
         f, K, *_ = element_state(pos[a], pos[b], th_a, th_b, self.l0, z, z, z, self.EA, self.EI)
-        F, Kt = beam_assemble(f, K, self.he_dofs, self.ndof)
+        F = beam_assemble_force(f, self.he_dofs, self.ndof)
         if self.contact is not None:
-            Fc, Kc, _ = self.contact.forces(pos, self.ndof)
-            F += Fc
-            Kt += Kc
-        return F, Kt
+            self.contact.add_forces(pos, F, None)
+
+        def kt():
+            Kt = beam_assemble_tangent(K, self.he_dofs, self.ndof)
+            if self.contact is not None:
+                self.contact.add_forces(pos, np.zeros(self.ndof), Kt)
+            return Kt
+
+        return (F, kt()) if tangent else (F, kt)
 
     # -- one step ------------------------------------------------------------
     def _root_relative(self, pos, theta, t):
@@ -683,7 +777,7 @@ class FlexibleFSI:
         c = self.contact
         if c.first_contact(self.pos, pos_pred - self.pos) <= 1.0:
             return False
-        return not c.n_pairs or c.distances(pos_pred).min() >= PREDICTOR_MIN_GAP * c.delta
+        return not c.n_pairs or c.min_distance(pos_pred) >= PREDICTOR_MIN_GAP * c.delta
 
     def _predict(self, t_new, extrapolate=True):
         """Predicted configuration at t_new: the flagellum exactly (it is
@@ -762,6 +856,22 @@ class FlexibleFSI:
             return np.zeros((2 * pos.shape[0], 0))
         return rigid_modes(pos, self.params.mode, self.periodic, self.bem.center(pos))
 
+    def _load_operator(self, pos):
+        """The fluid load on the hair dofs as a sparse (ndof, 2N) operator L:
+        the load on the beams is −L t for nodal tractions t on the fluid
+        (module docstring, "Time step").  ``fluid_load="hermite"``: each hair
+        element's linear traction integrated against its own shape functions
+        (``beam.element_load_matrix``: nodal forces and moments, issue 10
+        §7); ``"linear"``: Aᵀ (M ⊗ I), the translational dofs only.  On the
+        element chords at ``pos`` [λ] (the step's fluid geometry)."""
+        import scipy.sparse as sp
+
+        Le = element_load_matrix(pos[self.he_a], pos[self.he_b], self.fluid_load)  # (m, 6, 4)
+        rows = np.broadcast_to(self._load_rows[:, :, None], Le.shape)
+        cols = np.broadcast_to(self._load_cols[:, None, :], Le.shape)
+        keep = rows >= 0
+        return sp.csr_matrix((Le[keep], (rows[keep], cols[keep])), shape=(self.ndof, 2 * pos.shape[0]))
+
     @staticmethod
     def _mkron(Mb, X):
         """(M ⊗ I) X for interleaved vectors/columns."""
@@ -796,11 +906,11 @@ class FlexibleFSI:
         return t_next
 
     def step(self, t_new: float | None = None) -> StepResult:
-        """Advance by one backward-Euler step (monolithic, Newton on the
+        """Advance by one time step (BDF2 or backward Euler, monolithic, Newton on the
         beams) to the next grid point t_{k+1} = (k+1)Δt, or to ``t_new`` [T]
         (a time after self.t) if given.
 
-        If Newton fails, the step is retried as two backward-Euler half
+        If Newton fails, the step is retried as two half
         steps, recursively up to ``max_substep_depth`` times (counted in
         ``nsubsteps``); only then does the ``ConvergenceError`` propagate.
         The dense solves (a few hundred unknowns) run on one BLAS thread
@@ -875,7 +985,7 @@ class FlexibleFSI:
         its_total = 0
         outer = 1 if self.fluid_geometry == "predictor" else self.implicit_max_iter
         for k_outer in range(outer):
-            pos, theta, trac, xi, its, R, Mb = self._solve_step(t_new, dt, pos_geo, pos, theta)
+            pos, theta, trac, xi, its, R, Mb, u_lab, scheme = self._solve_step(t_new, dt, pos_geo, pos, theta)
             its_total += its
             if self.fluid_geometry == "predictor":
                 break
@@ -902,10 +1012,13 @@ class FlexibleFSI:
         # Dissipated power P = ∫ f·u ds = tᵀ (M ⊗ I) u_lab.  Consistent by
         # construction: the tractions solve G t = u_lab on the fluid geometry
         # of the step (G, M, R all at pos_geo), with u_lab the step's own
-        # velocities (X_{n+1} − X_n)/Δt + R ξ, so P = u_labᵀ G⁻ᵀ M u_lab is the
-        # discrete dissipation of that geometry, which Stokes flow makes > 0.
-        u = ((pos - self.pos) / dt).ravel()
-        u_lab = u + R @ xi
+        # velocities (``_velocity_operator`` at the solved Δx, plus R ξ), so
+        # P = u_labᵀ G⁻ᵀ M u_lab is the discrete dissipation of that
+        # geometry, which Stokes flow makes > 0.  (The beams receive the
+        # same tractions through the Hermite load L t, which integrates them
+        # against the beam's own displacement field instead of the linear
+        # one, so the beams' work differs from P at O(l²) of the hair
+        # elements; P is the fluid's.)
         power = float(trac @ self._mkron(Mb, u_lab))
         if not power > 0.0:
             raise SolverError(
@@ -914,53 +1027,118 @@ class FlexibleFSI:
                 "n_per_wavelength / n_per_hair or contact_delta",
                 t=t_new, Fm=self.Fm, params=self.params, power=power)
         if self.contact is not None:
-            self.min_gap = float(self.contact.distances(pos).min()) if self.contact.n_pairs else float("inf")
+            self.min_gap = self.contact.min_distance(pos)
         self._prev = self._root_relative(self.pos, self.theta, self.t)
         self._prev_dt = dt
         self._nsince += 1
         self.pos, self.theta, self.t = pos, theta, t_new
         self.nsteps += 1
+        self.nbdf2 += scheme == "bdf2"
         U = float(xi[0]) if xi.size > 0 else 0.0
         V = float(xi[1]) if xi.size > 1 else 0.0
         Om = float(xi[2]) if xi.size > 2 else 0.0
         return StepResult(t=t_new, U=U, V=V, Omega=Om, power=power, newton_iterations=its_total, traction=trac.reshape(-1, 2), pos=pos)
 
+    def _chord_policy(self, hist_upd, fresh) -> bool:
+        """Whether the next Newton iteration refactorises its matrix."""
+        if hist_upd[-1] > CHORD_MAX_UPDATE:
+            return True
+        return len(hist_upd) >= 2 and not fresh[-1] and hist_upd[-1] > CHORD_MAX_RATE * hist_upd[-2]
+
+    def _bdf2_ratio(self, dt):
+        """ω = Δt/Δt_prev if this step may use BDF2 (the previous step is a
+        genuine one: from the second step after straight hairs or a restored
+        state without history on, and ω ≤ BDF2_MAX_RATIO), else None."""
+        if (self.integrator != "bdf2" or self._prev is None or self._nsince < 2
+                or not dt <= BDF2_MAX_RATIO * self._prev_dt):
+            return None
+        return dt / self._prev_dt
+
+    def _velocity_operator(self, t_new, dt, pos0):
+        """The no-slip velocity of the step as an affine function of the
+        hair-node increments Δx = x_{n+1} − x_n (module docstring, "Time
+        step"): u = u0 + P_h B Δx.  Returns (u0 (2N,) [λ/T], B (2n_hn,
+        2n_hn) [1/T], scheme).
+
+        Root-frame schemes ("bdf2", "euler"): the flagellum moves with its
+        prescribed velocity (exact); a hair node x = r + Q(θ_r) ρ (root
+        position r, root tangent angle θ_r, root-frame shape ρ) moves with
+        u = ṙ + Ω S (x − r) + Q ρ̇, Ω = dθ_r/dt, S the 90° rotation, and only
+        the shape rate ρ̇ is differenced: BDF2 ρ̇ ≈ [c (ρ_{n+1} − ρ_n) −
+        ω²/(1+ω) (ρ_n − ρ_{n−1})]/Δt with c = (1+2ω)/(1+ω), ω = Δt/Δt_prev
+        (variable-step BDF2), or backward Euler (ρ_{n+1} − ρ_n)/Δt.  Rigid
+        hairs (ρ̇ = 0) then move exactly as in ``RigidBEM``.
+        "euler-absolute" (the scheme before issue 10 §5): backward Euler on
+        every node's body-frame position, u = (X_{n+1} − X_n)/Δt."""
+        p, topo = self.params, self.topo
+        nf, nh2 = topo.n_flag, 2 * self.n_hn
+        if self.integrator == "euler-absolute":
+            u0 = ((pos0 - self.pos) / dt).ravel()
+            u0[self.hpos_idx] = 0.0
+            return u0, np.eye(nh2) / dt, "euler"
+        w = self._bdf2_ratio(dt)
+        c = 1.0 if w is None else (1.0 + 2.0 * w) / (1.0 + w)
+        _, vel = body_state(p, topo, t_new)
+        u = np.zeros((topo.n_nodes, 2))
+        u[topo.flag_nodes] = vel[topo.flag_nodes]
+        r1, rdot, th1, om = root_frames(p, topo, t_new)
+        hn = topo.hair_nodes[:, :, 1:]  # (n_hairs, 2, nh)
+        cs, sn = np.cos(th1)[:, None, None], np.sin(th1)[:, None, None]
+        rel_n, _ = self._root_relative(self.pos, self.theta, self.t)  # ρ_n
+        drho = -c * rel_n  # the terms of ρ̇ Δt not proportional to ρ_{n+1}
+        if w is not None:
+            drho = drho - (w * w / (1.0 + w)) * (rel_n - self._prev[0])
+        # Q (c ρ_{n+1} + drho)/Δt with Q ρ_{n+1} = x_{n+1} − r, at Δx = 0
+        xn = self.pos[hn] - r1[:, None, None, :]  # x_n − r_{n+1}
+        qd = np.stack([cs * drho[..., 0] - sn * drho[..., 1], sn * drho[..., 0] + cs * drho[..., 1]], axis=-1)
+        Om = np.broadcast_to(om[:, None, None], hn.shape)
+        u[hn] = (rdot[:, None, None, :] + Om[..., None] * np.stack([-xn[..., 1], xn[..., 0]], axis=-1)
+                 + (c * xn + qd) / dt)
+        # B: per hair node (c/Δt) I + Ω S, S = [[0, −1], [1, 0]]
+        Omn = np.empty(self.n_hn)
+        Omn[hn.reshape(-1) - nf] = Om.reshape(-1)
+        B = np.zeros((nh2, nh2))
+        i = np.arange(self.n_hn)
+        B[2 * i, 2 * i] = B[2 * i + 1, 2 * i + 1] = c / dt
+        B[2 * i, 2 * i + 1] = -Omn
+        B[2 * i + 1, 2 * i] = Omn
+        return u.ravel(), B, ("euler" if w is None else "bdf2")
+
     def _solve_step(self, t_new, dt, pos_geo, pos0, theta0):
         """Newton solve of the step to t_new = t + dt with the fluid geometry
         frozen at pos_geo.  Returns (pos, theta, traction (2N,), ξ, iterations,
-        rigid modes R, mass matrix M at pos_geo)."""
+        rigid modes R, mass matrix M at pos_geo, velocity coefficient c,
+        history h (or None), scheme)."""
         topo = self.topo
         lu, R, Mb = self._fluid(pos_geo, t_new)
         nr = R.shape[1]
         clamp = self._clamp_angles(t_new)
-        # velocity u = u0 + P_h Δx_h / Δt with Δx_h = x_h − x_h^n: u0 holds
-        # the prescribed flagellum velocities and zero on the hair rows.
-        # (Increments rather than positions keep the fluid force free of the
-        # cancellation S_hh x_h − S_hh x_h^n.)
+        # velocity u = u0 + P_h B Δx_h with Δx_h = x_h − x_h^n
+        # (``_velocity_operator``).  (Increments rather than positions keep
+        # the fluid force free of the cancellation S_hh x_h − S_hh x_h^n.)
+        u0, Bv, scheme = self._velocity_operator(t_new, dt, pos0)
         hp = self.hpos_idx
         xh_old = self.pos.ravel()[hp]
-        u0 = ((pos0 - self.pos) / dt).ravel()
-        u0[hp] = 0.0
-        # columns: G⁻¹ [P_h, R, u0]
+        # columns: G⁻¹ [P_h B, R, u0]
         X = np.zeros((u0.size, hp.size + nr + 1))
-        X[hp, np.arange(hp.size)] = 1.0
+        X[hp, : hp.size] = Bv
         X[:, hp.size : hp.size + nr] = R
         X[:, -1] = u0
-        W = sla.lu_solve(lu, X)
-        MW = self._mkron(Mb, W)
-        # fluid force rows: hair translational dofs (Aᵀ (M⊗I) t) and Rᵀ (M⊗I) t
-        Fh = MW[hp]  # (2n_hn, 2n_hn + nr + 1)
-        Fr = R.T @ MW  # (nr, ...)
-        S_hh, S_hr, s_h = Fh[:, : hp.size] / dt, Fh[:, hp.size : hp.size + nr], Fh[:, -1]
-        S_rh, S_rr, s_r = Fr[:, : hp.size] / dt, Fr[:, hp.size : hp.size + nr], Fr[:, -1]
+        W = sla.lu_solve(lu, X, overwrite_b=True, check_finite=False)
+        # fluid load rows: every hair dof (L t, forces and, for the Hermite
+        # load, moments) and the net force Rᵀ (M⊗I) t (M symmetric, so
+        # Rᵀ (M⊗I) W = ((M⊗I) R)ᵀ W)
+        Fh = self._load_operator(pos_geo) @ W  # (ndof, 2n_hn + nr + 1)
+        Fr = self._mkron(Mb, R).T @ W  # (nr, ...)
+        S_hh, S_hr, s_h = Fh[:, : hp.size], Fh[:, hp.size : hp.size + nr], Fh[:, -1]
+        S_rh, S_rr, s_r = Fr[:, : hp.size], Fr[:, hp.size : hp.size + nr], Fr[:, -1]
         nd = self.ndof
         dpos, drot = self.dof_pos, self.dof_rot
-        J = np.zeros((nd + nr, nd + nr))
-        J[np.ix_(dpos, dpos)] = S_hh  # K_D (paper Eq. (A13))
-        J[np.ix_(dpos, nd + np.arange(nr))] = S_hr
-        J[np.ix_(nd + np.arange(nr), dpos)] = S_rh
-        J[nd:, nd:] = S_rr
-        Jfluid = J.copy()
+        Jfluid = np.zeros((nd + nr, nd + nr))
+        Jfluid[:nd, dpos] = S_hh  # K_D (paper Eq. (A13)), times c for BDF2
+        Jfluid[:nd, nd:] = S_hr
+        Jfluid[nd:, dpos] = S_rh
+        Jfluid[nd:, nd:] = S_rr
         absS = (np.abs(S_hh).sum(axis=1).max(), np.abs(S_hr).max(initial=0.0), np.abs(s_h).max())
 
         pos = np.array(pos0)
@@ -969,20 +1147,19 @@ class FlexibleFSI:
         # ξ consistent with the predictor (solve the force balance for ξ alone)
         xi = np.linalg.solve(S_rr, -(s_r + S_rh @ dxh)) if nr else np.zeros(0)
         H = self.params.H
-        hist_upd, hist_res = [], []
+        hist_upd, hist_res, fresh = [], [], []
         converged = False
         def evaluate(dxh, theta, xi):
             pos = np.array(pos0)
             pos[topo.n_flag :] = (xh_old + dxh).reshape(-1, 2)
-            Fint, Kt = self._beam(pos, theta, clamp)
+            Fint, kt = self._beam(pos, theta, clamp, tangent=False)
             fluid_h = S_hh @ dxh + S_hr @ xi + s_h
             res = np.empty(nd + nr)
-            res[:nd] = Fint
-            res[dpos] += fluid_h
+            res[:nd] = Fint + fluid_h
             res[nd:] = s_r + S_rh @ dxh + S_rr @ xi
             if not np.all(np.isfinite(res)):
                 raise SolverError(f"non-finite FSI residual at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
-            return pos, res, Kt, fluid_h
+            return pos, res, kt, fluid_h
 
         def merit(res):
             # forces [μλ/T] and moments/H, in one 2-norm
@@ -990,8 +1167,9 @@ class FlexibleFSI:
             r[drot] /= H
             return float(np.linalg.norm(r))
 
-        pos, res, Kt, fluid_h = evaluate(dxh, theta, xi)
+        pos, res, kt, fluid_h = evaluate(dxh, theta, xi)
         last_alpha = 1.0
+        lu_j = None
         for it in range(1, self.newton_max_iter + 1):
             # residual tolerance: relative to the fluid load, plus the
             # round-off floor of the internal force (an axial force EA·ε
@@ -1000,9 +1178,17 @@ class FlexibleFSI:
             floor = self._res_floor + 16.0 * _EPS * (absS[0] * np.abs(dxh).max() + absS[1] * np.abs(xi).max(initial=0.0) + absS[2])
             rabs = np.abs(res).max()
             hist_res.append(rabs / fscale)
-            # the next update, predicted from quadratic convergence
-            # (u_{k+1} ≈ C u_k², C ≈ u_k / u_{k-1}²), saves the confirming solve
-            pred = hist_upd[-1] ** 3 / hist_upd[-2] ** 2 if len(hist_upd) >= 2 and hist_upd[-2] > 0 and last_alpha == 1.0 else np.inf
+            # the next update, predicted from the convergence so far: after a
+            # full Newton step quadratic (u_{k+1} ≈ u_k³/u_{k-1}²); after a
+            # full step on a reused Jacobian linear with the observed rate
+            # ρ = u_k/u_{k-1} (the remaining error ≈ u_k ρ/(1 − ρ))
+            pred = np.inf
+            if len(hist_upd) >= 2 and hist_upd[-2] > 0 and last_alpha == 1.0:
+                if fresh[-1]:
+                    pred = hist_upd[-1] ** 3 / hist_upd[-2] ** 2
+                else:
+                    rho = hist_upd[-1] / hist_upd[-2]
+                    pred = hist_upd[-1] * rho / (1.0 - rho) if rho < 1.0 else np.inf
             if it > 1 and (hist_upd[-1] < self.newton_tol or pred < 0.1 * self.newton_tol):
                 if rabs <= self.newton_tol * fscale + floor:
                     converged = True
@@ -1012,16 +1198,24 @@ class FlexibleFSI:
                 if max(hist_upd[-1], pred if np.isfinite(pred) else 0.0) < ROUNDOFF_UPDATE and rabs <= ROUNDOFF_RESIDUAL * fscale:
                     converged = True
                     break
-            J = Jfluid.copy()
-            J[:nd, :nd] += Kt
-            if not np.all(np.isfinite(J)):
-                raise SolverError(f"non-finite FSI Jacobian at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
-            try:
-                lu_j = sla.lu_factor(J, check_finite=False)
-            except (ValueError, np.linalg.LinAlgError) as exc:
-                raise SolverError(f"FSI Jacobian LU failed at t={t_new:.6g} T: {exc}", t=t_new, Fm=self.Fm) from exc
-            self.nlu += 1
-            dw = sla.lu_solve(lu_j, -res)
+            # the Newton matrix: refactorised on the first iteration, after a
+            # line search that cut the step, or when the last iteration on the
+            # reused matrix shrank the update by less than CHORD_MAX_RATE;
+            # else the last LU is reused (a chord step: the beam tangent
+            # changes little within a step, and the fluid part is exact)
+            refresh = (lu_j is None or last_alpha < 1.0 or self._chord_policy(hist_upd, fresh))
+            if refresh:
+                J = Jfluid.copy()
+                J[:nd, :nd] += kt()
+                if not np.all(np.isfinite(J)):
+                    raise SolverError(f"non-finite FSI Jacobian at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
+                try:
+                    lu_j = sla.lu_factor(J, overwrite_a=True, check_finite=False)
+                except (ValueError, np.linalg.LinAlgError) as exc:
+                    raise SolverError(f"FSI Jacobian LU failed at t={t_new:.6g} T: {exc}", t=t_new, Fm=self.Fm) from exc
+                self.nlu += 1
+                self.njacobian += 1
+            dw = sla.lu_solve(lu_j, -res, check_finite=False)
             if not np.all(np.isfinite(dw)):
                 raise SolverError(f"non-finite Newton update at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
             self.nnewton += 1
@@ -1048,19 +1242,26 @@ class FlexibleFSI:
                     out, m1 = None, np.inf
                 if m1 <= (1.0 - 1e-4 * alpha) * m0 or (_ls == NEWTON_MAX_HALVINGS and out is not None):
                     break
+                if not refresh:
+                    break  # a reused matrix that does not descend: refactorise rather than backtrack
                 alpha *= 0.5
             if out is None:
                 raise ConvergenceError(f"Newton line search at t={t_new:.6g} T found no update clear of contact",
                                        t=t_new, Fm=self.Fm, params=self.params)
+            if not refresh and not m1 <= (1.0 - 1e-4 * alpha) * m0:
+                last_alpha = 0.0  # discard the chord update; the next iteration refactorises
+                hist_res.pop()
+                continue
             dxh, theta, xi = trial
-            pos, res, Kt, fluid_h = out
+            pos, res, kt, fluid_h = out
             last_alpha = alpha
+            fresh.append(refresh)
             dd = alpha * dw[:nd].reshape(-1, 3)
             hist_upd.append(max(np.abs(dd[:, :2]).max() / H, np.abs(dd[:, 2]).max()))
         if not converged:
             raise ConvergenceError(
                 f"Newton did not converge in {self.newton_max_iter} iterations at t={t_new:.6g} T "
-                f"(Fm={self.Fm}, steps_per_cycle={self.steps_per_cycle}): last update {hist_upd[-1]:.3g}, "
+                f"(Fm={self.Fm}, steps_per_cycle={self.steps_per_cycle}): last update {hist_upd[-1] if hist_upd else float('nan'):.3g}, "
                 f"relative residual {hist_res[-1]:.3g}, tolerance {self.newton_tol}",
                 t=t_new,
                 Fm=self.Fm,
@@ -1068,16 +1269,19 @@ class FlexibleFSI:
                 residuals=hist_res,
                 params=self.params,
             )
+        self.last_newton = (hist_upd, fresh)  # the step's updates and which used a fresh matrix (diagnostics)
         # the iteration that confirmed convergence did not solve: count solves
         its = len(hist_upd)
         w = np.zeros(X.shape[1])
-        w[: hp.size] = dxh / dt
+        w[: hp.size] = dxh
         w[hp.size : hp.size + nr] = xi
         w[-1] = 1.0
         trac = W @ w
         if not (np.all(np.isfinite(trac)) and np.all(np.isfinite(pos)) and np.all(np.isfinite(theta))):
             raise SolverError(f"non-finite FSI state at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
-        return pos, theta, trac, xi, its, R, Mb
+        u_lab = u0 + R @ xi
+        u_lab[hp] += Bv @ dxh
+        return pos, theta, trac, xi, its, R, Mb, u_lab, scheme
 
     # -- cycles --------------------------------------------------------------
     def tip_displacement(self) -> np.ndarray:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from .fsi import FlexibleFSI
 
-CACHE_VERSION = 1  # bump when the solver's numbers change
+CACHE_VERSION = 2  # bump when the solver's numbers change (2: BDF2, root-frame velocities, Hermite load)
 LRU_SIZE = 64
 _LRU: "collections.OrderedDict[tuple, tuple]" = collections.OrderedDict()
 CACHE_ENV = "FLAGENV_FSI_CACHE"  # a directory for the on-disk cache (optional)

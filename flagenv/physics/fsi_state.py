@@ -15,12 +15,15 @@ Everything the backward-Euler march of ``FlexibleFSI`` (paper Eqs. (A11)–
 * ``prev_rel`` (n_hairs, 2, n_per_hair, 2) [λ], ``prev_ang`` (n_hairs, 2,
   n_per_hair) [rad], ``prev_dt`` [T]: the hair shape one step earlier,
   written in each root's frame, and that step's length: what the fluid
-  geometry's linear predictor extrapolates from (``FlexibleFSI._predict``).
+  geometry's linear predictor extrapolates from (``FlexibleFSI._predict``)
+  and the BDF2 history ρ_{n−1} of the shape rate
+  (``FlexibleFSI._velocity_operator``).
   ``prev_rel`` is None right after straight hairs or a change of H that did
   not carry it (the predictor then carries the current shape rigidly for one
   step, as after ``reset``).
 * ``nsince``: steps taken since the shape was set (the predictor extrapolates
-  only from the second step on).
+  and BDF2 differences only from the second step on; before, a step is
+  backward Euler with a rigid carry of the shape).
 * ``Fm``: the flexibility number the hairs have now (paper, "Dimensional
   analysis"); EI = k A ω H³ / Fm.
 * ``params``: the swimmer, hence H = ``params.H``.

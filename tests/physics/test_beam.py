@@ -82,14 +82,14 @@ def test_small_tip_load_gives_PL3_over_3EI(n_el):
 
 
 def test_small_uniform_load_converges_second_order():
-    """With the FSI's load vector (linear traction weighted by M, no nodal
-    moments, paper Eq. (A11)) the tip deflection under a uniform load q tends
-    to qL⁴/(8EI) at second order in the element length."""
+    """With the pre-§7 load vector (linear traction weighted by M, no nodal
+    moments, ``load="linear"``) the tip deflection under a uniform load q
+    tends to qL⁴/(8EI) at second order in the element length."""
     q = ref.LINEAR_LOAD * EI / L**3
     ns = [2, 4, 8, 16, 32]
     errs = []
     for n in ns:
-        xy, _, _ = cantilever_static(L, EI, EA_STIFF, n, line_load=(0.0, q), load_steps=1)
+        xy, _, _ = cantilever_static(L, EI, EA_STIFF, n, line_load=(0.0, q), load_steps=1, load="linear")
         errs.append(xy[-1, 1] / (q * L**4 / (8 * EI)) - 1)
     errs = np.array(errs)
     assert np.all(np.abs(errs[1:]) < np.abs(errs[:-1])), errs
@@ -98,32 +98,81 @@ def test_small_uniform_load_converges_second_order():
     assert abs(errs[-1]) < 1e-3
 
 
-def test_uniform_load_on_the_tip_graded_hair_mesh():
-    """Issue 10 §7: the FSI's hair mesh is graded towards the tip (s_i = H
-    sin(πi/2n)), so its longest element sits at the root, where the bending
-    moment of a uniform load is largest.  With the FSI's load vector (no
-    nodal moments) the cantilever comes out too compliant; measured: +7.3 %,
-    +4.2 %, +1.9 %, +1.1 % at 3, 4, 6, 8 elements (the issue's review: 7 %,
-    4 %, 1 % at 3, 4, 8), falling at second order; a uniform mesh of the
-    same count is twice as accurate (3.7 %, 2.1 %, 0.9 %, 0.5 %)."""
+# the consistent (Hermite) load reproduces the linear cantilever's nodal
+# deflection and slope exactly; what is left is the geometric nonlinearity
+# of the small load, ~ (qL³/EI)² ~ 1e-10, and the axial compliance
+# qL/EA ~ 1e-15 (test_beam's EA_STIFF)
+TOL_CONSISTENT_LOAD = 1e-8
+
+
+def _graded_uniform_load_errors(ns, load):
     from flagenv.physics.geometry import hair_node_distances
 
     q = ref.LINEAR_LOAD * EI / L**3
-    ns = [3, 4, 6, 8, 16]
-    errs = []
+    out = []
     for n in ns:
-        xy, _, _ = cantilever_static(L, EI, EA_STIFF, n, line_load=(0.0, q), load_steps=1, nodes=hair_node_distances(L, n))
-        errs.append(xy[-1, 1] / (q * L**4 / (8 * EI)) - 1)
-    errs = np.array(errs)
-    assert np.all(errs > 0) and np.all(np.diff(errs) < 0), errs  # too compliant, less so when refined
-    assert 0.06 < errs[0] < 0.085 and 0.03 < errs[1] < 0.05 and errs[3] < 0.015, errs
-    orders = ref.observed_orders(1.0 / np.array(ns), errs)
+        xy, th, _ = cantilever_static(L, EI, EA_STIFF, n, line_load=(0.0, q), load_steps=1,
+                                      nodes=hair_node_distances(L, n), load=load)
+        # against qL⁴/(8EI) (tip deflection) and qL³/(6EI) (tip slope)
+        out.append((xy[-1, 1] / (q * L**4 / (8 * EI)) - 1, th[-1] / (q * L**3 / (6 * EI)) - 1))
+    return np.array(out)
+
+
+def test_uniform_load_on_the_tip_graded_hair_mesh():
+    """Issue 10 §7: the FSI's hair mesh is graded towards the tip (s_i = H
+    sin(πi/2n)), so its longest element sits at the root, where the bending
+    moment of a uniform load is largest.  With the load integrated against
+    the beam's own shape functions (the FSI's default, moments included) the
+    tip deflection and slope are the analytic qL⁴/(8EI), qL³/(6EI) at every
+    element count, where the old load vector (no nodal moments) was too
+    compliant by +7.3 %, +4.2 %, +1.9 %, +1.1 % at 3, 4, 6, 8 elements."""
+    ns = [1, 2, 3, 4, 6, 8]
+    errs = _graded_uniform_load_errors(ns, "hermite")
+    assert np.all(np.abs(errs) < TOL_CONSISTENT_LOAD), errs
+    # the same solve with the old load: the error the review measured, which
+    # falls at second order, so the test above can tell the two apart
+    old = _graded_uniform_load_errors([3, 4, 6, 8, 16], "linear")[:, 0]
+    assert np.all(old > 0) and np.all(np.diff(old) < 0), old
+    assert 0.06 < old[0] < 0.085 and 0.03 < old[1] < 0.05 and old[3] < 0.015, old
+    orders = ref.observed_orders(1.0 / np.array([3, 4, 6, 8, 16]), old)
     assert orders[-1] > 1.8, orders
-    # the uniform mesh with the same count is stiffer-converged (no root element that long)
-    xy, _, _ = cantilever_static(L, EI, EA_STIFF, 4, line_load=(0.0, q), load_steps=1)
-    assert abs(xy[-1, 1] / (q * L**4 / (8 * EI)) - 1) < errs[1]
+    q = ref.LINEAR_LOAD * EI / L**3
     with pytest.raises(ValueError, match="nodes"):
         cantilever_static(L, EI, EA_STIFF, 4, line_load=(0.0, q), nodes=[0, 0.5, 0.4, 0.9, 1.0])
+    with pytest.raises(ValueError, match="load"):
+        cantilever_static(L, EI, EA_STIFF, 4, line_load=(0.0, q), load="cubic")
+
+
+def test_element_load_matrix_against_quadrature():
+    """The consistent load of a linearly varying traction on a tilted
+    element, against Gauss quadrature of ∫ t(s)·φ(s) ds with the element's
+    linear (axial) and Hermite (transverse) shape functions written out
+    independently here; and the total force, ∫ t ds, whichever load."""
+    from flagenv.physics.beam import element_load_matrix
+
+    rng = np.random.default_rng(3)
+    p1, p2 = np.array([[0.3, -0.2]]), np.array([[0.55, 0.1]])
+    d = (p2 - p1)[0]
+    l = np.hypot(*d)
+    e = d / l
+    n = np.array([-e[1], e[0]])
+    t1, t2 = rng.normal(size=2), rng.normal(size=2)
+    xg, wg = np.polynomial.legendre.leggauss(8)
+    xi, w = 0.5 * (xg + 1), 0.5 * wg
+    t = np.outer(1 - xi, t1) + np.outer(xi, t2)
+    qa, qn = t @ e, t @ n
+    H1, H2 = 1 - 3 * xi**2 + 2 * xi**3, l * (xi - 2 * xi**2 + xi**3)
+    H3, H4 = 3 * xi**2 - 2 * xi**3, l * (xi**3 - xi**2)
+    ref_f = np.zeros(6)
+    for k, (Na, Hv, Hm) in enumerate(((1 - xi, H1, H2), (xi, H3, H4))):
+        ref_f[3 * k:3 * k + 2] = l * (w @ (qa * Na)) * e + l * (w @ (qn * Hv)) * n
+        ref_f[3 * k + 2] = l * (w @ (qn * Hm))
+    Le = element_load_matrix(p1, p2, "hermite")[0]
+    assert np.allclose(Le @ np.concatenate([t1, t2]), ref_f, rtol=1e-13, atol=1e-15)
+    # the total force is the integral of the traction whichever load is used
+    for load in ("hermite", "linear"):
+        f = element_load_matrix(p1, p2, load)[0] @ np.concatenate([t1, t2])
+        assert np.allclose(f[[0, 1]] + f[[3, 4]], 0.5 * l * (t1 + t2), rtol=1e-13)
 
 
 def test_bisshopp_drucker_table_value():

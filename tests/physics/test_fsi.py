@@ -242,19 +242,27 @@ def test_isolated_hair_deforms_far_less():
     )
 
 
+# observed Δt orders: BDF2 (second order; the predicted fluid geometry is
+# second order too) and backward Euler on absolute positions (first order
+# asymptotically, with a large second-order part at these steps)
+ORDER_BDF2_MIN, ORDER_BDF2_MAX = 1.7, 2.6
+
+
 @pytest.mark.slow
-def test_time_step_convergence_first_order():
-    """Backward Euler: the error of the cycle-averaged U falls like Δt.
-    Observed order from three step sizes, p = log2(|U₁−U₂| / |U₂−U₄|).
-    Measured (coarse mesh, Fm = 1): U = 0.010918, 0.011924, 0.012242,
-    0.012358 at 32, 64, 128, 256 steps, orders 1.66 then 1.45: first order
-    asymptotically, with a large second-order part still visible (the rigid
-    limit, where the hair's own dynamics drop out, is second order)."""
+def test_time_step_convergence_orders():
+    """The error of the cycle-averaged U falls like Δt² with BDF2 (the
+    default) and like Δt with the old backward Euler on absolute positions
+    (``integrator="euler-absolute"``).  Observed order from three step
+    sizes, p = log2(|U₁−U₂| / |U₂−U₄|).  Measured (coarse mesh, Fm = 1):
+    BDF2 U = 0.012853, 0.012945, 0.012968 at 64, 128, 256 steps (order
+    2.03); the old scheme 0.010918, 0.011924, 0.012242, 0.012358 at 32, 64,
+    128, 256 (orders 1.66, 1.45)."""
     Fm = 1.0
-    Us = [FlexibleFSI(COARSE, Fm, steps_per_cycle=S, cycle_atol=1e-6).cycle().U for S in (64, 128, 256)]
-    order = math.log2(abs(Us[0] - Us[1]) / abs(Us[1] - Us[2]))
-    assert ref.ORDER_DT_MIN < order < ref.ORDER_DT_MAX, (Us, order)
-    assert abs(Us[2] - Us[1]) < abs(Us[1] - Us[0])
+    for integ, lo, hi in (("bdf2", ORDER_BDF2_MIN, ORDER_BDF2_MAX), ("euler-absolute", ref.ORDER_DT_MIN, ref.ORDER_DT_MAX)):
+        Us = [FlexibleFSI(COARSE, Fm, steps_per_cycle=S, cycle_atol=1e-6, integrator=integ).cycle().U for S in (64, 128, 256)]
+        order = math.log2(abs(Us[0] - Us[1]) / abs(Us[1] - Us[2]))
+        assert lo < order < hi, (integ, Us, order)
+        assert abs(Us[2] - Us[1]) < abs(Us[1] - Us[0])
 
 
 # --- stability at the extremes (issue 3) ------------------------------------------
@@ -299,13 +307,14 @@ def test_predictor_geometry_error_is_second_order():
     """G built once per step at the extrapolated configuration ("predictor")
     against the fully implicit geometry (G rebuilt until the configuration
     settles).  Their difference in U falls at second order in Δt, while the
-    implicit scheme itself converges at first order (backward Euler).
+    implicit scheme itself converges at first order (backward Euler on
+    absolute positions, the pre-BDF2 scheme, with the pre-§7 linear load).
     Measured (coarse mesh, Fm = 1), steps 32 / 64 / 128:
     predictor 0.010918 / 0.011924 / 0.012242, implicit 0.011821 / 0.012141 /
     0.012295: differences 9.0e-4, 2.2e-4, 5.3e-5 (ratio 4.1); implicit
     increments 3.2e-4, 1.5e-4 (ratio 2.1)."""
     Fm = 1.0
-    kw = dict(cycle_atol=1e-6)
+    kw = dict(cycle_atol=1e-6, integrator="euler-absolute", fluid_load="linear")  # the scheme of these numbers
     pred = [FlexibleFSI(COARSE, Fm, steps_per_cycle=S, **kw).cycle().U for S in (32, 64)]
     impl = [FlexibleFSI(COARSE, Fm, steps_per_cycle=S, fluid_geometry="implicit", **kw).cycle().U for S in (32, 64, 128)]
     ratio_geo = abs(pred[0] - impl[0]) / abs(pred[1] - impl[1])

@@ -137,13 +137,24 @@ def test_periodic_nonconvergence_raises_with_the_result():
 def test_floppy_periodic_gait_with_contact():
     """Fm = 10 (coarse mesh, 32 steps per beat): the hairs fold and touch
     the flagellum, the periodic solve converges (no contact failure) and
-    U < 0 (no reversal).  Measured: 26 beats (marching to the same state
-    residual: 44, ρ = 0.625 from its residual ratios; the Anderson estimate
-    0.67), U = −0.05848 λ/T, the smallest gap 0.50 δ."""
-    f = FlexibleFSI(COARSE, 10.0, steps_per_cycle=32)
+    U < 0 (no reversal).  With BDF2 and the root-frame velocities (issue 10
+    §5) the settled hairs stay 1.9 δ from the flagellum at the default δ on
+    this mesh (U = −0.0214 λ/T; the old backward Euler on absolute
+    positions folded them to 0.5 δ, U = −0.058, a Δt artefact: −0.049 and
+    not periodic in 200 beats at 64 steps, while BDF2 gives −0.0231,
+    −0.0240, −0.0242 at 32, 64, 128 steps with the linear load), so the
+    barrier's range is raised to δ = 0.03 λ here to keep the contact in
+    the periodic solve.  Measured: 19 beats, ρ = 0.75, U = −0.01873 λ/T,
+    the smallest gap over the settled beat 0.82 δ."""
+    f = FlexibleFSI(COARSE, 10.0, steps_per_cycle=32, contact_delta=0.03)
     res = f.cycle()
     assert res.converged and res.U < 0 and res.state_residual < 1e-7
     assert res.cycles <= 40
     assert 0.4 < res.leading_eigenvalue < 0.9
-    assert 0 < f.min_gap < f.contact.delta  # in contact, and not crossed
-    assert f.find_crossing(f.pos) is None
+    f.set_state(res.state)
+    gaps = []
+    for _ in range(f.steps_per_cycle):
+        f.step()
+        gaps.append(f.min_gap)
+        assert f.find_crossing(f.pos) is None
+    assert 0 < min(gaps) < f.contact.delta, min(gaps) / f.contact.delta  # in contact, and not crossed

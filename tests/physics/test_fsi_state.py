@@ -70,7 +70,10 @@ def test_fraction_of_a_beat_advance():
     assert r.dt.size == 5 and r.dt[-1] == pytest.approx(0.3 - 4 / S) and np.allclose(r.dt[:-1], 1 / S)
     assert r2.dt[0] == pytest.approx(5 / S - 0.3) and np.allclose(r2.t[1:] * S, np.arange(6, 17))
     _, _, _, dU32, dX32 = _split_vs_whole(2 * S, 0.3)
-    assert 0 < dX16 < 1e-2 and dX32 < dX16 / 1.5, (dX16, dX32)
+    # (BDF2: the split's short steps perturb the hair shape by 1.2e-2 H at
+    # 16 steps, a third of the scheme's own whole-beat change between 16 and
+    # 32 steps per beat, 3.8e-2 H, on this first beat from straight hairs)
+    assert 0 < dX16 < 2e-2 and dX32 < dX16 / 1.5, (dX16, dX32)
     assert dU32 < dU16 / 1.5, (dU16, dU32)
     # zero span does nothing
     st = f.get_state()

@@ -1,0 +1,193 @@
+"""Benchmark of the FSI's speed and time accuracy (issue 10, section 5).
+
+    python scripts/bench_fsi_speed.py              # everything (several minutes on one core)
+    python scripts/bench_fsi_speed.py --quick      # fewer repeats, Δt table at Fm = 1 only
+    python scripts/bench_fsi_speed.py --no-conv    # timings only
+
+Three tables, each measured in this one process on one BLAS thread, so the
+ratios compare like with like on a loaded machine (read ratios, not
+absolute times):
+
+1. Step cost.  For the reference scene (A* = 0.1, L* = 1, H* = 1/8, Nm = 8)
+   and the environments' swimmer (A* = 0.05, L* = 1, H* = 1/8, Nm = 16), both
+   at the default mesh: the median time of one rigid phase
+   (``RigidBEM.solve_state``: G assembly, saddle-point LU, solve) against
+   one FSI step (``FlexibleFSI.step``, after a beat of spin-up), taken in
+   interleaved blocks (rigid block, FSI block, rigid block, ...) so that
+   both see the same load; the ratio is the median over blocks of the
+   block ratios.  Target: FSI step ≤ 3× the rigid phase.
+2. Beats per second of the environments' swimmer at the default steps per
+   beat and at 32, Fm = 0.1 and 10, ``fsi.advance(1.0)`` from the settled
+   periodic state (median over beats), with a rigid-phase time taken just
+   after (how fast the machine is now).  Target ≥ 2.
+3. Δt convergence: the cycle-averaged U of the periodic gait (the fixed
+   point of the beat map, ``cycle()``) at 16, 32, 64, 128 steps per beat
+   against 256, for the scheme before issue 10 §5 (``euler-absolute``:
+   backward Euler on absolute positions), backward Euler on the root-frame
+   shape (``euler``) and BDF2 (``bdf2``, the default), with the observed
+   order log2(e_S / e_2S).  Each periodic solve starts from the settled
+   state at 64 steps (the fixed point is that of each S's own map), so the
+   table costs a few beats per row.  Then the transient: from the settled
+   gait at Fm = 0.1, switch to Fm = 10 and march two beats; the per-beat
+   mean U (trapezoidal rule over the beat, including the value at its
+   start) against 256 steps.
+"""
+from __future__ import annotations
+
+import os
+
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from flagenv.physics import SwimmerParams
+from flagenv.physics.bem import RigidBEM
+from flagenv.physics.fsi import FlexibleFSI
+from flagenv.physics.geometry import body_state
+
+REF = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8)
+ENV = SwimmerParams(A=0.05, L=1.0, H=0.125, Nm=16)
+DEFAULT_S = FlexibleFSI.__init__.__defaults__[0]  # the default steps per beat
+SCHEMES = ("euler-absolute", "euler", "bdf2")
+
+
+def step_cost(p, Fm, S, blocks, per_block):
+    """(rigid phase median [s], FSI step median [s], median block ratio,
+    Newton iterations per step, Newton-matrix LUs per step)."""
+    bem = RigidBEM(p)
+    states = [body_state(p, bem.topo, k / S) for k in range(S)]
+    bem.solve_state(0.0, *states[0])  # warm-up (numba)
+    fsi = FlexibleFSI(p, Fm, steps_per_cycle=S)
+    fsi.advance(1.0)  # one beat of spin-up
+    n0, j0, s0 = fsi.nnewton, fsi.njacobian, fsi.nsteps
+    tr, tf, ratios = [], [], []
+    k = 0
+    for _ in range(blocks):
+        a = []
+        for _ in range(per_block):
+            t0 = time.perf_counter()
+            bem.solve_state(k / S, *states[k % S])
+            a.append(time.perf_counter() - t0)
+            k += 1
+        b = []
+        for _ in range(per_block):
+            t0 = time.perf_counter()
+            fsi.step()
+            b.append(time.perf_counter() - t0)
+        tr += a
+        tf += b
+        ratios.append(statistics.median(b) / statistics.median(a))
+    ns = fsi.nsteps - s0
+    return (statistics.median(tr), statistics.median(tf), statistics.median(ratios),
+            (fsi.nnewton - n0) / ns, (fsi.njacobian - j0) / ns)
+
+
+def beats_per_second(p, Fm, S, beats):
+    fsi = FlexibleFSI(p, Fm, steps_per_cycle=S)
+    t0 = time.perf_counter()
+    res = fsi.cycle()
+    t_settle = time.perf_counter() - t0
+    fsi.set_state(res.state)
+    ts = []
+    for _ in range(beats):
+        t0 = time.perf_counter()
+        fsi.advance(1.0)
+        ts.append(time.perf_counter() - t0)
+    return 1.0 / statistics.median(ts), res.cycles, t_settle
+
+
+def orders(errs):
+    return [float(np.log2(a / b)) if a > 0 and b > 0 else float("nan") for a, b in zip(errs[:-1], errs[1:])]
+
+
+def dt_table_periodic(p, Fm, Ss, S_ref=256, schemes=SCHEMES):
+    seed = FlexibleFSI(p, Fm, steps_per_cycle=64).cycle().state
+    print(f"\nΔt convergence, periodic gait: {p}, Fm={Fm:g}; cycle-averaged U [λ/T], error against "
+          f"{S_ref} steps per beat, observed order", flush=True)
+    print("| scheme | " + " | ".join(f"S={S}" for S in Ss) + f" | U(S={S_ref}) | orders |")
+    print("|---|" + "---|" * len(Ss) + "---|---|")
+    out = {}
+    for sch in schemes:
+        U = {}
+        t0 = time.perf_counter()
+        conv = {}
+        for S in list(Ss) + [S_ref]:
+            r = FlexibleFSI(p, Fm, steps_per_cycle=S, integrator=sch, strict=False, max_cycles=60).cycle(state=seed)
+            U[S], conv[S] = r.U, r.converged
+        e = [abs(U[S] - U[S_ref]) for S in Ss]
+        out[sch] = (U, e)
+        # * : the periodic solve did not reach state_tol in 60 beats (U of the last beat)
+        print(f"| {sch} | " + " | ".join(f"{x:.2e}{'' if conv[S] else '*'}" for x, S in zip(e, Ss))
+              + f" | {U[S_ref]:.7f}{'' if conv[S_ref] else '*'} | "
+              + ", ".join(f"{o:.2f}" for o in orders(e)) + f" | ({time.perf_counter() - t0:.0f} s)", flush=True)
+    return out
+
+
+def dt_table_switch(p, Fm_a, Fm_b, Ss, S_ref=256, beats=2, schemes=SCHEMES):
+    """Per-beat mean U after a switch Fm_a → Fm_b at t = 0 of the settled
+    gait at Fm_a (each S from its own settled state)."""
+    seed = FlexibleFSI(p, Fm_a, steps_per_cycle=64).cycle().state
+    print(f"\nΔt convergence, transient: settled at Fm={Fm_a:g}, switched to Fm={Fm_b:g} at t = 0; "
+          f"per-beat mean U (trapezoidal), error against {S_ref} steps per beat", flush=True)
+    print("| scheme | beat | " + " | ".join(f"S={S}" for S in Ss) + f" | U(S={S_ref}) | orders |")
+    print("|---|---|" + "---|" * len(Ss) + "---|---|")
+    for sch in schemes:
+        U = {}
+        for S in list(Ss) + [S_ref]:
+            f = FlexibleFSI(p, Fm_a, steps_per_cycle=S, integrator=sch, strict=False, max_cycles=60)
+            r0 = f.cycle(state=seed)
+            f.set_state(r0.state)
+            f.set_Fm(Fm_b)
+            u_prev = r0.U_t[-1]  # U at t = 0 (the end of the settled beat)
+            ub = []
+            for _ in range(beats):
+                r = f.advance(1.0)
+                u = np.concatenate([[u_prev], r.U_t])
+                ub.append(float(np.sum(0.5 * (u[1:] + u[:-1]) * r.dt)))
+                u_prev = r.U_t[-1]
+            U[S] = ub
+        for b in range(beats):
+            e = [abs(U[S][b] - U[S_ref][b]) for S in Ss]
+            print(f"| {sch} | {b + 1} | " + " | ".join(f"{x:.2e}" for x in e) + f" | {U[S_ref][b]:.7f} | "
+                  + ", ".join(f"{o:.2f}" for o in orders(e)) + " |", flush=True)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="fewer repeats; Δt tables at Fm = 1 only, S up to 128 vs 256")
+    ap.add_argument("--no-conv", action="store_true", help="timings only")
+    ap.add_argument("--conv-only", action="store_true", help="Δt tables only")
+    ap.add_argument("--steps-per-cycle", type=int, default=DEFAULT_S)
+    ap.add_argument("--conv-Fm", type=float, nargs="*", default=None, help="Fm of the periodic Δt table (default 1 10)")
+    args = ap.parse_args(argv)
+    S = args.steps_per_cycle
+    blocks, per_block, beats = (5, 4, 3) if args.quick else (9, 6, 5)
+    print(f"bench_fsi_speed: default steps per beat {DEFAULT_S}; timings at S={S}; one BLAS thread", flush=True)
+    if not args.conv_only:
+        print("\n| scene | Fm | rigid phase [ms] | FSI step [ms] | FSI / rigid (target ≤ 3) | Newton its/step | LUs of the Newton matrix/step |")
+        print("|---|---|---|---|---|---|---|")
+        for name, p in (("reference A*=0.1 Nm=8", REF), ("env A*=0.05 Nm=16", ENV)):
+            for Fm in (0.1, 1.0, 10.0):
+                tr, tf, ratio, its, jac = step_cost(p, Fm, S, blocks, per_block)
+                print(f"| {name} | {Fm:g} | {1e3 * tr:.2f} | {1e3 * tf:.2f} | {ratio:.2f} | {its:.2f} | {jac:.2f} |", flush=True)
+        print("\n| env swimmer | steps per beat | beats/s (target ≥ 2) | beats to settle | settle wall [s] | rigid phase [ms] |")
+        print("|---|---|---|---|---|---|")
+        for S_b in sorted({S, 32}, reverse=True):
+            for Fm in (0.1, 10.0):
+                bps, nb, ts = beats_per_second(ENV, Fm, S_b, beats)
+                tr = step_cost(ENV, Fm, S_b, 1, per_block)[0]  # the machine's speed now
+                print(f"| Fm={Fm:g} | {S_b} | {bps:.2f} | {nb} | {ts:.1f} | {1e3 * tr:.2f} |", flush=True)
+    if not args.no_conv:
+        Ss = (16, 32, 64, 128)
+        for Fm in (args.conv_Fm if args.conv_Fm is not None else ([1.0] if args.quick else [1.0, 10.0])):
+            dt_table_periodic(ENV, Fm, Ss)
+        dt_table_switch(ENV, 0.1, 10.0, Ss, schemes=("euler-absolute", "bdf2") if args.quick else SCHEMES)
+
+
+if __name__ == "__main__":
+    main()
