@@ -32,7 +32,14 @@ job at once with a one-line message naming it (exit status 2).
 
 Options: --out DIR, --modes stiffness[,both], --algos ppo,recurrent_ppo,
 --timesteps N (every run; default: the YAML's n_timesteps), --episodes N,
---fsi-episodes N, --fsi-options JSON, --seed S, --reuse, --quiet.
+--fsi-episodes N, --fsi-options JSON, --seed S, --jobs N (training runs in
+parallel, default 2), --reuse, --quiet.
+
+Budget: "both" mode's oracle plans a 4-D grid (H, S, φ, x) with 25 commands,
+about 1.5 min per target station on a loaded 2-core machine (5 stations), so
+``--modes stiffness,both`` does not fit the 10-minute budget; the default
+(stiffness, PPO 60k steps and RecurrentPPO 40k steps trained in parallel)
+does.
 """
 from __future__ import annotations
 
@@ -67,6 +74,25 @@ def check_data(stiffness_map, step_response) -> dict:
     return {"env_kwargs": kw, "provenance": prov, "stiffness_map_path": stiffness_map, "step_response_path": sr["path"]}
 
 
+def _train_one(args) -> dict:
+    """One training run (in its own process when the job trains in parallel)."""
+    algo, mode, run, timesteps, seed, data_kw = args
+    os.environ["OMP_NUM_THREADS"] = "1"
+    import torch
+
+    torch.set_num_threads(1)
+    from agents.train import load_hyperparams, train
+
+    gamma = load_hyperparams(algo, ENV_ID, mode=mode).get("gamma", 0.99)
+    t0, c0 = time.time(), time.process_time()
+    cfg = train(ENV_ID, algo, timesteps, run, seed=seed, mode=mode, progress=False, eval_freq=20_000,
+                save_freq=50_000, env_kwargs={"gamma": gamma, **data_kw})
+    cfg["cpu_s"] = time.process_time() - c0
+    cfg["run_wall_s"] = time.time() - t0
+    (Path(run) / "cpu.json").write_text(json.dumps({"cpu_s": cfg["cpu_s"], "wall_s": cfg["run_wall_s"]}))
+    return cfg
+
+
 def stiffness_colours(raw: dict, kw: dict) -> dict:
     """Episodes whose trajectories' "H" (the colour of agents.plots.trajectories)
     is 1 − the material's rigidity over its range: red stiff (swims +x), blue
@@ -99,6 +125,7 @@ def main(argv=None) -> int:
     ap.add_argument("--fsi-episodes", type=int, default=0, help="episodes on fidelity fsi in the loop (0: skipped)")
     ap.add_argument("--fsi-options", default=None, help="JSON dict of fsi_options (default: the envs' swimmer)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--jobs", type=int, default=2, help="training runs in parallel (default 2: the 2 cores)")
     ap.add_argument("--reuse", action="store_true", help="reuse trained models in --out instead of training")
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
@@ -132,11 +159,12 @@ def main(argv=None) -> int:
     from agents.flex_eval import (evaluate_flex, flex_controllers, flex_table, gap_to_oracle, transfer,
                                   transfer_rows, transfer_table)
     from agents.evaluate import strip_raw
-    from agents.train import TrainedAgent, load_hyperparams, train
+    from agents.train import TrainedAgent
 
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     t_all = time.time()
+    c_all = time.process_time()
     load0 = os.getloadavg()
     wall, results, runs, checks = {}, {}, {}, {}
 
@@ -144,25 +172,39 @@ def main(argv=None) -> int:
         if not a.quiet:
             print(f"[stiffness_job {time.time() - t_all:6.1f} s] {msg}", flush=True)
 
+    # 1. train: the runs in parallel, one process each, at most --jobs at a time (one torch thread each)
+    todo = [(algo, mode) for mode in modes for algo in algos
+            if not (a.reuse and (out / f"{algo}_{mode}" / "model.zip").exists())]
+    t0 = time.time()
+    if todo:
+        log(f"training {', '.join(f'{x}/{m}' for x, m in todo)} on {ENV_ID} ({min(a.jobs, len(todo))} at a time)")
+        args = [(algo, mode, str(out / f"{algo}_{mode}"), a.timesteps, a.seed, data["env_kwargs"])
+                for algo, mode in todo]
+        if a.jobs > 1 and len(todo) > 1:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            with ProcessPoolExecutor(max_workers=min(a.jobs, len(todo)), mp_context=mp.get_context("fork")) as ex:
+                list(ex.map(_train_one, args))
+        else:
+            for x in args:
+                _train_one(x)
+    wall["train"] = time.time() - t0
+
     for mode in modes:
         agents = {}
         for algo in algos:
             run = out / f"{algo}_{mode}"
-            t0 = time.time()
-            if a.reuse and (run / "model.zip").exists():
-                log(f"reusing {run / 'model.zip'}")
-            else:
-                gamma = load_hyperparams(algo, ENV_ID, mode=mode).get("gamma", 0.99)
-                log(f"training {algo} on {ENV_ID} (action_mode={mode})")
-                train(ENV_ID, algo, a.timesteps, run, seed=a.seed, mode=mode, progress=not a.quiet,
-                      eval_freq=25_000, save_freq=50_000, env_kwargs={"gamma": gamma, **data["env_kwargs"]})
-            wall[f"train_{algo}_{mode}"] = time.time() - t0
             agent = TrainedAgent(run)
             agent.name = algo
             agents[algo] = agent
             runs[f"{algo}_{mode}"] = json.loads((run / "config.json").read_text())
-        kw = dict(next(iter(agents.values())).env_kwargs) if agents else {"action_mode": mode, **data["env_kwargs"]}
-        kw.update(data["env_kwargs"])  # evaluate on the data given now
+            if (run / "cpu.json").exists():
+                runs[f"{algo}_{mode}"]["cpu"] = json.loads((run / "cpu.json").read_text())
+        kw = dict(next(iter(agents.values())).env_kwargs) if agents else {"action_mode": mode}
+        for k in ("stiffness_map", "step_response"):  # evaluate on the data given now (default: the shipped files)
+            kw.pop(k, None)
+        kw.update(data["env_kwargs"])
         t0 = time.time()
         log(f"evaluating {len(agents) + 3} controllers x {a.episodes} episodes (transient, {mode})")
         ctrls = flex_controllers(ENV_ID, kw, agents)
@@ -200,6 +242,7 @@ def main(argv=None) -> int:
         wall[f"plots_{mode}"] = time.time() - t0
     plots.return_bars({f"{m}@{f}": r for m, rr in results.items() for f, r in rr.items()}, out / "returns.png")
     wall["total"] = time.time() - t_all
+    cpu_main = time.process_time() - c_all  # this process (evaluation, plans, plots); training CPU is per run
     load1 = os.getloadavg()
 
     md = ["# flagenv stiffness job: agents through the hairs' memory", "",
@@ -210,7 +253,9 @@ def main(argv=None) -> int:
         md += [f"## action_mode {mode}", ""]
         for key, r in runs.items():
             if key.endswith("_" + mode):
-                md += [f"- {r['algo']}: {r['num_timesteps']} steps, {r['wall_s']:.0f} s, seed {r['seed']}"]
+                cpu = r.get("cpu", {})
+                md += [f"- {r['algo']}: {r['num_timesteps']} steps, seed {r['seed']}, {r['wall_s']:.0f} s wall"
+                       + (f", {cpu['cpu_s']:.0f} s CPU" if "cpu_s" in cpu else "")]
         md += ["", flex_table(rr["transient"]), ""]
         g = gap_to_oracle(rr["transient"])
         md += [f"Gap between the quasi-static bang-bang and the oracle: {g['gap']:.3f} "
@@ -228,7 +273,8 @@ def main(argv=None) -> int:
     md += [f"| {k} | {'yes' if ok else 'NO'} | {v} |" for k, (ok, v) in checks.items()]
     md += ["", "## Wall-clock", "", "| phase | s |", "|---|---|"]
     md += [f"| {k} | {v:.1f} |" for k, v in wall.items()]
-    md += ["", f"CPUs: {os.cpu_count()}; load average (1, 5, 15 min) at start {tuple(round(x, 1) for x in load0)}, "
+    md += ["", f"CPU time of the job's own process (plans, evaluation, plots): {cpu_main:.0f} s; of the training "
+           "runs: as listed above (each in its own process, one torch thread).", "", f"CPUs: {os.cpu_count()}; load average (1, 5, 15 min) at start {tuple(round(x, 1) for x in load0)}, "
            f"at end {tuple(round(x, 1) for x in load1)}.", "",
            "Figures: " + ", ".join(sorted(p.name for p in out.glob("*.png"))) + "."]
     (out / "results.md").write_text("\n".join(md) + "\n")
@@ -236,7 +282,7 @@ def main(argv=None) -> int:
         "env_id": ENV_ID, "data": data, "train": runs,
         "results": {m: {f: strip_raw(r, True) for f, r in rr.items()} for m, rr in results.items()},
         "targets": {k: {"met": bool(ok), "value": v} for k, (ok, v) in checks.items()},
-        "wall_s": wall, "cpus": os.cpu_count(), "loadavg_start": load0, "loadavg_end": load1}, indent=1,
+        "wall_s": wall, "cpu_s_main": cpu_main, "cpus": os.cpu_count(), "loadavg_start": load0, "loadavg_end": load1}, indent=1,
         default=float))
     if not a.quiet:
         print("\n".join(md))

@@ -64,9 +64,11 @@ flagenv/Shuttle-v0:
 # --env-kwarg (flagenv train) or --env-kwargs (the zoo) to use other files.
 # The hidden hair state is not observed: an MLP sees only the material's
 # rigidity, its command and the last step's velocity (see recurrent_ppo.yml
-# for the LSTM policy).
+# for the LSTM policy).  Measured on the synthetic test tables (not physics):
+# 60k steps give a normalised score of 0.975 on 20 held-out seeds (the DP
+# oracle = 1, the quasi-static bang-bang 0.80).  "both": not measured yet.
 flagenv/Reach-v0:stiffness:
-  n_timesteps: 150000
+  n_timesteps: 60000
   policy: MlpPolicy
   n_envs: 8
   normalize: "{'norm_obs': True, 'norm_reward': True}"

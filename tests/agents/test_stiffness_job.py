@@ -1,0 +1,68 @@
+"""scripts/stiffness_job.py: it stops at once, with one line naming the
+missing data file, and (slow) runs end to end on the synthetic tables of
+tests/envs/conftest.py (test data, not physics)."""
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.envs.conftest import write_synthetic_flex_data
+
+ROOT = Path(__file__).resolve().parents[2]
+JOB = ROOT / "scripts" / "stiffness_job.py"
+
+
+def _load_job():
+    spec = importlib.util.spec_from_file_location("stiffness_job", JOB)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_job_fails_clearly_without_the_data(tmp_path, capsys):
+    job = _load_job()
+    missing = tmp_path / "nope" / "stiffness_map.json"
+    rc = job.main(["--out", str(tmp_path / "out"), "--stiffness-map", str(missing), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1
+    assert str(missing) in err[0] and "build_stiffness_map.py" in err[0]
+    (tmp_path / "syn").mkdir()
+    data = write_synthetic_flex_data(tmp_path / "syn")
+    missing_sr = tmp_path / "no_step_response.json"
+    rc = job.main(["--out", str(tmp_path / "out"), "--stiffness-map", data["stiffness_map"], "--step-response",
+                   str(missing_sr), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and str(missing_sr) in err[0] and "step_response.py" in err[0]
+    assert not (tmp_path / "out" / "results.md").exists()  # nothing ran
+    assert job.main(["--modes", "hairs", "--quiet"]) == 2
+
+
+def test_job_runs_from_the_command_line_and_refuses_missing_data(tmp_path):
+    r = subprocess.run([sys.executable, str(JOB), "--out", str(tmp_path / "out"), "--stiffness-map",
+                        str(tmp_path / "missing.json"), "--quiet"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2 and "missing.json" in r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.slow
+def test_job_end_to_end_on_synthetic_data(tmp_path):
+    (tmp_path / "syn").mkdir()
+    data = write_synthetic_flex_data(tmp_path / "syn")
+    job = _load_job()
+    out = tmp_path / "out"
+    fsi = json.dumps({"n_per_wavelength": 16, "n_per_hair": 3, "Nm": 8, "steps_per_cycle": 16})
+    rc = job.main(["--out", str(out), "--stiffness-map", data["stiffness_map"], "--step-response",
+                   data["step_response"], "--timesteps", "512", "--episodes", "3", "--quiet"])
+    assert rc == 0
+    md = (out / "results.md").read_text()
+    for s in ("| ppo |", "| recurrent_ppo |", "| oracle |", "| qs-bang-bang |", "| random |",
+              "Gap between the quasi-static bang-bang and the oracle", "solver failures"):
+        assert s in md, s
+    res = json.loads((out / "results.json").read_text())
+    assert res["results"]["stiffness"]["transient"]["episodes"] == 3
+    for png in ("learning_curve_ppo_stiffness.png", "trajectories_stiffness.png", "returns.png"):
+        assert (out / png).exists(), png
+    del fsi
