@@ -249,6 +249,22 @@ def test_rows_held_out_and_round_trip(rows_built, client, tmp_path):
         CM.load_rows(CM.DEFAULT_MAP)
 
 
+def test_eta_layout_maps_to_the_band_the_body_fits_in():
+    fixed = {**FIXED, "contact_radius": 0.175, "gap": 0.05}
+    p = CM.map_params(fixed, {"H_top": 0.125, "H_bottom": 0.0, "eta": -1.0, "theta": np.pi / 2})
+    assert p.y0 == pytest.approx(-(1.0 - 0.5 - 0.05)) and p.theta == pytest.approx(np.pi / 2)
+    assert p.h_top == 0.125 and p.h_bottom == 0.0
+    p0 = CM.map_params(fixed, {"H_top": 0.1, "H_bottom": 0.1, "eta": 0.5, "theta": 0.0})
+    assert p0.y0 == pytest.approx(0.5 * (1.0 - 0.175 - 0.05)) and p0.H == 0.1 and p0.H_top is None
+    lay = CM.layout_of({"H_top": 0, "H_bottom": 0, "eta": 0, "theta": 0})
+    assert lay.name == "rows_eta"
+    assert lay.mirror_point({"H_top": 0.1, "H_bottom": 0.0, "eta": 0.5, "theta": 0.3}) == {
+        "H_top": 0.0, "H_bottom": 0.1, "eta": -0.5, "theta": -0.3}
+    with pytest.raises(ValueError, match="contact_radius"):
+        CM.build_channel_map(grid={"H_top": (0.1, 0.125, 2), "H_bottom": (0.1, 0.125, 2), "eta": (-1, 1, 3),
+                                   "theta": (-0.1, 0.1, 2)}, fixed=FIXED, progress=False)
+
+
 def test_free_rows_mirror_swaps_the_rows(client):
     grid = {"H_top": (0.0, 0.125, 2), "H_bottom": (0.0, 0.125, 2)}
     table, st = CM.build_channel_map(grid=grid, fixed=FREE_FIXED, client=client, progress=False)
@@ -280,8 +296,12 @@ def test_shipped_rows_map_provenance_and_symmetry(shipped_rows):
         np.testing.assert_allclose(avg[f].transpose(1, 0, 2, 3)[:, :, ::-1, ::-1], sign * avg[f], rtol=1e-12,
                                    atol=1e-15)
     assert p["validation"]["count"] >= 8
-    with pytest.raises(OutOfGridError):
-        t.cycle(H_top=0.1, H_bottom=0.0, y0_over_W=0.3, theta=0.0)
+    edge = {"eta": 1.2} if t.layout.name == "rows_eta" else {"y0_over_W": 0.3}
+    with pytest.raises(OutOfGridError, match="outside"):
+        t.cycle(H_top=0.1, H_bottom=0.0, theta=0.0, **edge)
+    if t.layout.name == "rows_eta":  # every heading: θ over [-π/2, π/2], η over [-1, 1]
+        assert t.bounds("theta") == pytest.approx((-np.pi / 2, np.pi / 2)) and t.bounds("eta") == (-1.0, 1.0)
+        assert t.fixed["contact_radius"] == pytest.approx(t.fixed["A"] + t.bounds("H_top")[1])
     free = CM.load_free_rows()
     assert free.fixed["A"] == t.fixed["A"] and free.fixed["domain"] == "finite"
     Ff = free.data["Omega_t"].mean(axis=-1)
