@@ -155,6 +155,90 @@ def advance_batch(x, y, th, Ht, Hb, ct, cb, n_sub, dt, lag, decay, rate_dH, C, c
     return U_m, V_m, W_m, E, ncon, side, end
 
 
+@njit(cache=True)
+def advance_one(x, y, th, Ht, Hb, ct, cb, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, prm, rec):
+    """One env, one control step (the single env's surrogate hot path).
+    ``prm``: the scalars of ``step_params``; ``rec`` (n_sub, 4): per substep
+    the contact code (1 top, 2 bottom, 4 left, 8 right; 0 none) and the
+    pose after it.  Returns (x, y, θ, H_top, H_bottom, U, V, Ω means, E)."""
+    n_sub = int(prm[0])
+    dt, lag, decay, rate_dH = prm[1], prm[2] != 0.0, prm[3], prm[4]
+    kind, y_win, th_win, W = int(prm[5]), prm[6], prm[7], prm[8]
+    m_hw, m_hl, m_rc, m_gap = prm[9], prm[10], prm[11], prm[12]
+    flow_uc, flow_B, hw, r, hl, ell = prm[13], prm[14], prm[15], prm[16], prm[17], prm[18]
+    v = np.zeros(4)
+    sU = sV = sW = E = 0.0
+    h1, h2 = Ht, Hb
+    for j in range(n_sub):
+        if lag:
+            g1 = ct + (h1 - ct) * decay
+            g2 = cb + (h2 - cb) * decay
+        else:
+            d1 = ct - h1
+            g1 = ct if abs(d1) <= rate_dH else h1 + math.copysign(rate_dH, d1)
+            d2 = cb - h2
+            g2 = cb if abs(d2) <= rate_dH else h2 + math.copysign(rate_dH, d2)
+        _velocity(0.5 * (h1 + g1), 0.5 * (h2 + g2), y, th, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win,
+                  th_win, W, m_hw, m_hl, m_rc, m_gap, v)
+        h1, h2 = g1, g2
+        U, V, Om, P = v[0], v[1], v[2], v[3]
+        sU += U
+        sV += V
+        sW += Om
+        E += P * dt
+        uf = 0.0
+        wf = 0.0
+        if flow_uc != 0.0:
+            s_ = 2.0 * y / W
+            gam = -8.0 * flow_uc * y / (W * W)
+            uf = flow_uc * (1.0 - s_ * s_)
+            wf = -0.5 * gam * (1.0 - flow_B * math.cos(2.0 * th))
+        k = Om + wf
+        a = k * dt
+        if abs(a) > 1e-9:
+            sa, ca = math.sin(a), math.cos(a)
+            bx = (U * sa - V * (1.0 - ca)) / k
+            by = (U * (1.0 - ca) + V * sa) / k
+        else:
+            bx = (U - 0.5 * V * a) * dt
+            by = (V + 0.5 * U * a) * dt
+        c, s = math.cos(th), math.sin(th)
+        x += c * bx - s * by + uf * dt
+        y += s * bx + c * by
+        th += a
+        cab, sab = abs(math.cos(th)), abs(math.sin(th))
+        lim = hw - (hl * sab + r * cab)
+        ex = hl * cab + r * sab
+        code = 0
+        if y > lim:
+            y = lim
+            code += 1
+        elif y < -lim:
+            y = -lim
+            code += 2
+        if x < ex:
+            x = ex
+            code += 4
+        elif x > ell - ex:
+            x = ell - ex
+            code += 8
+        rec[j, 0] = code
+        rec[j, 1] = x
+        rec[j, 2] = y
+        rec[j, 3] = th
+    return x, y, _rem2pi(th), h1, h2, sU / n_sub, sV / n_sub, sW / n_sub, E
+
+
+def step_params(env) -> np.ndarray:
+    """The scalars ``advance_one`` takes, from a ``SwimmerPoseEnv``."""
+    a = model_args(env.model)
+    fl = env.flow
+    return np.array([env.n_substeps, env.dt, 1.0 if env.switch_model == "lag" else 0.0, env._lag_decay,
+                     env._rate_dH, a[8], a[9], a[10], a[11], a[12], a[13], a[14], a[15],
+                     0.0 if fl is None else fl.u_c, 0.0 if fl is None else fl.B, 0.5 * env.W, env.r_contact,
+                     0.5 * env.body_length, env.length], dtype=np.float64)
+
+
 def model_args(model) -> tuple:
     """The surrogate model's tables and constants in the kernel's order."""
     F = np.ascontiguousarray(model._F)
@@ -182,4 +266,4 @@ def model_args(model) -> tuple:
     return (C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win, th_win, model.W) + m
 
 
-__all__ = ["advance_batch", "model_args"]
+__all__ = ["advance_batch", "advance_one", "model_args", "step_params"]

@@ -53,6 +53,7 @@ from ..physics.errors import NearContactError, SolverError
 from ..fidelity.surrogate import OutOfGridError
 from .base import GAMMA, V_OBS_MAX, V_REF, EnvSolverError, SwimmerChannelEnv, _check_real
 from .flow import PoiseuilleFlow
+from .kernels_2d import advance_one
 from .steer_model import WALL_MODELS, BEMModel, SurrogateModel
 
 FIDELITIES_2D = ("surrogate", "bem")
@@ -173,6 +174,11 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
             self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         lo, hi = self._obs_bounds()
         self.observation_space = spaces.Box(np.asarray(lo, np.float32), np.asarray(hi, np.float32), dtype=np.float32)
+        self._kernel = None
+        if fidelity == "surrogate" and (self.model.map is None or self.model.full):  # a window map: Python
+            from .kernels_2d import model_args, step_params
+
+            self._kernel = (model_args(self.model)[:8], step_params(self), np.zeros((self.n_substeps, 4)))
         self._renderer = None
         self.x = self.y = self.theta = 0.0
         self.H_top = self.H_bot = self.cmd_top = self.cmd_bot = 0.0
@@ -287,7 +293,32 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
 
     # -- physics -----------------------------------------------------------------
     def _advance(self, cmd_top: float, cmd_bot: float) -> dict:
-        """One control step; returns the step record."""
+        """One control step; returns the step record.  At surrogate fidelity
+        the arithmetic below runs compiled (``kernels_2d.advance_one``, the
+        same as the vector env's kernel); ``_advance_py`` is it in Python
+        (the bem fidelity's path, and the reference in the tests)."""
+        if self._kernel is None:
+            return self._advance_py(cmd_top, cmd_bot)
+        margs, prm, rec = self._kernel
+        x0, y0, th0 = self.x, self.y, self.theta
+        x, y, th, ht, hb, U, V, Om, E = advance_one(x0, y0, th0, self.H_top, self.H_bot, cmd_top, cmd_bot,
+                                                    *margs, prm, rec)
+        contacts = []
+        if rec[:, 0].any():
+            t0 = self.n_steps * self.step_beats
+            for j in range(self.n_substeps):
+                code = int(rec[j, 0])
+                for bit, wall in ((1, "top"), (2, "bottom"), (4, "left"), (8, "right")):
+                    if code & bit:
+                        contacts.append({"wall": wall, "t": t0 + (j + 1) * self.dt, "x": float(rec[j, 1]),
+                                         "y": float(rec[j, 2]), "theta": float(rec[j, 3])})
+        T = self.step_beats
+        return {"x0": x0, "y0": y0, "theta0": th0, "x": x, "y": y, "theta": th, "H_top": ht, "H_bottom": hb,
+                "U": U, "V": V, "Omega": Om, "energy": E, "power": E / T, "contacts": contacts,
+                "in_map_window": 1.0 if self.model.full else 0.0, "dt": T}
+
+    def _advance_py(self, cmd_top: float, cmd_bot: float) -> dict:
+        """``_advance`` in Python, on ``self.model.velocity``."""
         x, y, th = self.x, self.y, self.theta
         x0, y0, th0 = x, y, th
         ht, hb = self.H_top, self.H_bot
@@ -438,7 +469,9 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
         if self.observe_flow:
             o.append((float(self.flow.u(self.y)) if self.flow is not None else 0.0) / V_REF)
         o += self._task_obs()
-        return np.clip(np.array(o, dtype=np.float32), self.observation_space.low, self.observation_space.high)
+        # in the space by construction: the target and the centre lie in the channel, |y| <= W/2 - r_c, the
+        # rows in [0, H_max], the velocities checked in step
+        return np.array(o, dtype=np.float32)
 
     # -- rendering -----------------------------------------------------------------
     def render(self):

@@ -261,3 +261,31 @@ def test_pickle_round_trip():
     np.testing.assert_array_equal(o1, o2)
     a = np.array([0.3, -0.7], np.float32)
     np.testing.assert_array_equal(env.step(a)[0], env2.step(a)[0])
+
+
+@pytest.mark.parametrize("kw", [{}, {"walls": "free", "flow_speed": 0.01, "flow_alignment": 0.5},
+                                {"switch_model": "rate", "beats_per_step": 1.5, "channel_length": 3.0}])
+def test_compiled_step_is_the_python_step(kw):
+    """The surrogate's compiled hot path (kernels_2d.advance_one) against
+    the same arithmetic in Python (_advance_py), contacts included."""
+    fast = NavigateEnv(**kw)
+    slow = NavigateEnv(**kw)
+    slow._kernel = None
+    rng = np.random.default_rng(7)
+    fast.reset(seed=7)
+    slow.reset(seed=7)
+    n_contacts = 0
+    for _ in range(300):
+        a = rng.integers(0, 3, 2)
+        o1, r1, t1, _, i1 = fast.step(a)
+        o2, r2, t2, _, i2 = slow.step(a)
+        np.testing.assert_allclose(o1, o2, rtol=1e-6, atol=1e-9)
+        assert r1 == pytest.approx(r2, rel=1e-9, abs=1e-12) and t1 == t2
+        assert [c["wall"] for c in i1["contacts"]] == [c["wall"] for c in i2["contacts"]]
+        n_contacts += len(i1["contacts"])
+        if t1:
+            fast.reset(seed=8)
+            slow.reset(seed=8)
+    assert fast._kernel is not None
+    if "channel_length" in kw:
+        assert n_contacts > 0
