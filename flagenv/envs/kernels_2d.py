@@ -229,6 +229,26 @@ def advance_one(x, y, th, Ht, Hb, ct, cb, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, 
     return x, y, _rem2pi(th), h1, h2, sU / n_sub, sV / n_sub, sW / n_sub, E
 
 
+@njit(cache=True)
+def obs_batch(out, x, y, th, tx, ty, vU, vV, vW, Ht, Hb, ct, cb, W, H_max, d_ref, v_ref, om_ref):
+    """The first 12 observation columns (``SwimmerPoseEnv._obs``) into ``out`` (n, ≥ 12) float32."""
+    for i in range(x.size):
+        c, s = math.cos(th[i]), math.sin(th[i])
+        dx, dy = tx[i] - x[i], ty[i] - y[i]
+        out[i, 0] = (c * dx + s * dy) / d_ref
+        out[i, 1] = (-s * dx + c * dy) / d_ref
+        out[i, 2] = c
+        out[i, 3] = s
+        out[i, 4] = 2.0 * y[i] / W
+        out[i, 5] = vU[i] / v_ref
+        out[i, 6] = vV[i] / v_ref
+        out[i, 7] = vW[i] / om_ref
+        out[i, 8] = Ht[i] / H_max
+        out[i, 9] = Hb[i] / H_max
+        out[i, 10] = ct[i] / H_max
+        out[i, 11] = cb[i] / H_max
+
+
 def step_params(env) -> np.ndarray:
     """The scalars ``advance_one`` takes, from a ``SwimmerPoseEnv``."""
     a = model_args(env.model)
@@ -266,4 +286,4 @@ def model_args(model) -> tuple:
     return (C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win, th_win, model.W) + m
 
 
-__all__ = ["advance_batch", "advance_one", "model_args", "step_params"]
+__all__ = ["advance_batch", "advance_one", "obs_batch", "model_args", "step_params"]

@@ -27,7 +27,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from .base import V_OBS_MAX, V_REF, EnvSolverError
-from .kernels_2d import advance_batch, model_args
+from .kernels_2d import advance_batch, model_args, obs_batch
 from .navigate import NavigateEnv
 from .pose import D_REF_2D, OMEGA_REF
 from .transit import TransitEnv
@@ -73,8 +73,6 @@ class SwimmerPoseVectorEnv(SwimmerChannelVectorEnv):
         self.d = z()
         self._needs_reset = np.ones(n, bool)
         self._margs = model_args(t.model)
-        self._obs_lo = t.observation_space.low
-        self._obs_hi = t.observation_space.high
 
     # -- reset ----------------------------------------------------------------------
     def _reset_one(self, i: int) -> None:
@@ -187,21 +185,18 @@ class SwimmerPoseVectorEnv(SwimmerChannelVectorEnv):
 
     def _obs(self) -> np.ndarray:
         t = self.template
-        c, s = np.cos(self.theta), np.sin(self.theta)
-        dx, dy = self.tx - self.x, self.ty - self.y
-        Hm = t.H_max
-        cols = [(c * dx + s * dy) / D_REF_2D, (-s * dx + c * dy) / D_REF_2D, c, s, 2.0 * self.y / t.W,
-                self.vU / V_REF, self.vV / V_REF, self.vW / OMEGA_REF, self.Ht / Hm, self.Hb / Hm, self.ct / Hm,
-                self.cb / Hm]
+        o = np.empty((self.num_envs, self.single_observation_space.shape[0]), np.float32)
+        obs_batch(o, self.x, self.y, self.theta, self.tx, self.ty, self.vU, self.vV, self.vW, self.Ht, self.Hb,
+                  self.ct, self.cb, t.W, t.H_max, D_REF_2D, V_REF, OMEGA_REF)
+        k = 12
         if t.observe_flow:
-            cols.append((t.flow.u(self.y) if t.flow is not None else np.zeros(self.num_envs)) / V_REF)
+            o[:, k] = (t.flow.u(self.y) if t.flow is not None else 0.0) / V_REF
+            k += 1
         if self.task == "navigate":
-            cols.append(np.minimum(1.0, self.hold / t.hold_steps))
+            o[:, k] = np.minimum(1.0, self.hold / t.hold_steps)
         else:
-            cols.append(np.clip(self.x / t.length, 0.0, 1.0))
-        o = np.stack(cols, axis=1).astype(np.float32)
-        return np.clip(o, self._obs_lo, self._obs_hi)
-
+            o[:, k] = np.clip(self.x / t.length, 0.0, 1.0)
+        return o
 
 
 def make_navigate_vector(num_envs: int = 1, **kwargs) -> SwimmerPoseVectorEnv:
