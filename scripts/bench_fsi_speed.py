@@ -18,7 +18,8 @@ absolute times):
    block ratios.  Target: FSI step ≤ 3× the rigid phase.
 2. Beats per second of the environments' swimmer at the default steps per
    beat and at 32, Fm = 0.1 and 10, ``fsi.advance(1.0)`` from the settled
-   periodic state (median over beats), with a rigid-phase time taken just
+   periodic state (``--quick``: after two beats from straight hairs; median
+   over beats), with a rigid-phase time taken just
    after (how fast the machine is now).  Target ≥ 2.
 3. Δt convergence: the cycle-averaged U of the periodic gait (the fixed
    point of the beat map, ``cycle()``) at 16, 32, 64, 128 steps per beat
@@ -87,18 +88,26 @@ def step_cost(p, Fm, S, blocks, per_block):
             (fsi.nnewton - n0) / ns, (fsi.njacobian - j0) / ns)
 
 
-def beats_per_second(p, Fm, S, beats):
+def beats_per_second(p, Fm, S, beats, settle=True):
+    """Median beats per second of ``advance(1.0)`` after settling (the
+    periodic solve) or, with ``settle=False``, after two beats of spin-up
+    from straight hairs; also the beats and wall time [s] of that start."""
     fsi = FlexibleFSI(p, Fm, steps_per_cycle=S)
     t0 = time.perf_counter()
-    res = fsi.cycle()
+    if settle:
+        res = fsi.cycle()
+        fsi.set_state(res.state)
+        nb = res.cycles
+    else:
+        fsi.advance(2.0)
+        nb = 2
     t_settle = time.perf_counter() - t0
-    fsi.set_state(res.state)
     ts = []
     for _ in range(beats):
         t0 = time.perf_counter()
         fsi.advance(1.0)
         ts.append(time.perf_counter() - t0)
-    return 1.0 / statistics.median(ts), res.cycles, t_settle
+    return 1.0 / statistics.median(ts), nb, t_settle
 
 
 def orders(errs):
@@ -159,7 +168,8 @@ def dt_table_switch(p, Fm_a, Fm_b, Ss, S_ref=256, beats=2, schemes=SCHEMES):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="fewer repeats; Δt tables at Fm = 1 only, S up to 128 vs 256")
+    ap.add_argument("--quick", action="store_true",
+                    help="fewer repeats; beats/s after two spin-up beats instead of the settled state; Δt tables at Fm = 1 only")
     ap.add_argument("--no-conv", action="store_true", help="timings only")
     ap.add_argument("--conv-only", action="store_true", help="Δt tables only")
     ap.add_argument("--steps-per-cycle", type=int, default=DEFAULT_S)
@@ -179,7 +189,7 @@ def main(argv=None):
         print("|---|---|---|---|---|---|")
         for S_b in sorted({S, 32}, reverse=True):
             for Fm in (0.1, 10.0):
-                bps, nb, ts = beats_per_second(ENV, Fm, S_b, beats)
+                bps, nb, ts = beats_per_second(ENV, Fm, S_b, beats, settle=not args.quick)
                 tr = step_cost(ENV, Fm, S_b, 1, per_block)[0]  # the machine's speed now
                 print(f"| Fm={Fm:g} | {S_b} | {bps:.2f} | {nb} | {ts:.1f} | {1e3 * tr:.2f} |", flush=True)
     if not args.no_conv:
