@@ -88,7 +88,11 @@ def cmd_train(args) -> int:
     if args.resume and not os.path.isdir(args.out):
         raise ValueError(f"--resume: no run directory {args.out} to resume")
     kw = dict(_kv(s) for s in args.env_kwarg)
-    make_env_or_refuse("--env", args.env, **kw).close()
+    mode = getattr(args, "mode", None)
+    try:  # the stiffness modes need their data files: a missing one is refused here in one line
+        make_env_or_refuse("--env", args.env, **({"action_mode": mode} if mode else {}), **kw).close()
+    except FileNotFoundError as exc:
+        raise ValueError(f"--mode {mode}: {exc}") from None
 
     from .train import train
 
@@ -96,7 +100,7 @@ def cmd_train(args) -> int:
         cfg = train(args.env, args.algo, args.timesteps, args.out, seed=args.seed, resume=args.resume,
                     hyperparams=args.hyperparams, env_kwargs=kw or None, n_envs=args.n_envs,
                     eval_freq=args.eval_freq, save_freq=args.save_freq, progress=not args.quiet,
-                    tensorboard=args.tensorboard)
+                    tensorboard=args.tensorboard, mode=mode)
     except FileNotFoundError as exc:
         raise ValueError(str(exc)) from None
     if not args.quiet:
@@ -128,7 +132,10 @@ def cmd_evaluate(args) -> int:
     kw = dict(_kv(s) for s in args.env_kwarg)
 
     from .evaluate import evaluate_model
+    from .flex_eval import evaluate_flex_model, is_flex_run
 
+    if is_flex_run(args.model):  # trained in a stiffness mode: the transient model is the reference
+        evaluate_model = evaluate_flex_model  # noqa: F811
     try:
         r = evaluate_model(args.model, fidelities=fids or ["surrogate"], episodes=args.episodes, out=args.out,
                            baselines=not args.no_baselines, oracle=not args.no_oracle, fsi_Fm=args.fsi_Fm,
@@ -151,8 +158,12 @@ def register(sub) -> None:
     """Add ``train`` and ``evaluate`` to the ``flagenv`` subparsers."""
     t = sub.add_parser("train", help="train a stable-baselines3 agent (PPO discrete, SAC continuous)")
     t.add_argument("--env", default="flagenv/Reach-v0", help="env id (default flagenv/Reach-v0)")
-    t.add_argument("--algo", choices=("ppo", "sac"), default=None,
-                   help="default: ppo for discrete actions, sac for continuous")
+    t.add_argument("--algo", choices=("ppo", "sac", "recurrent_ppo", "ppo_lstm"), default=None,
+                   help="default: ppo for discrete actions, sac for continuous; recurrent_ppo (= the zoo's "
+                        "ppo_lstm, sb3-contrib's RecurrentPPO) for the stiffness modes' hidden hair state")
+    t.add_argument("--mode", choices=("height", "stiffness", "both"), default=None,
+                   help="action mode: the YAML entry <env>:<mode> (default: height); pass the data with "
+                        "--env-kwarg stiffness_map=\"PATH\" --env-kwarg step_response=\"PATH\"")
     t.add_argument("--timesteps", type=int, default=None, help="total steps of the run (default: the YAML's)")
     t.add_argument("--out", default="runs/ppo_reach", help="run directory (default runs/ppo_reach)")
     t.add_argument("--resume", action="store_true", help="continue from the newest checkpoint in --out")

@@ -352,6 +352,9 @@ def evaluate_model(model_path, fidelities=("surrogate",), episodes: int = 50, ou
     kw = dict(agent.env_kwargs)
     if env_kwargs:
         kw.update(env_kwargs)
+    if kw.get("action_mode", "height") != "height":
+        raise ValueError(f"{model_path} was trained in action_mode={kw['action_mode']!r}: evaluate it with "
+                         "agents.flex_eval.evaluate_flex_model (flagenv evaluate does)")
     if baselines:
         ctrls = controllers_for(env_id, kw, model=agent, oracle=oracle)
     else:

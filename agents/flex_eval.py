@@ -95,6 +95,67 @@ def transfer(env_id: str, ctrls: dict, env_kwargs: dict, episodes: int = 5, fsi_
     return evaluate_flex(env_id, fsi_controllers(ctrls), kw, episodes, "fsi", progress=progress)
 
 
+def is_flex_run(model_path) -> bool:
+    """Whether the run at ``model_path`` was trained in a stiffness mode."""
+    import json
+    from pathlib import Path
+
+    p = Path(model_path)
+    cfg = (p if p.is_dir() else p.parent) / "config.json"
+    if not cfg.exists():
+        return False
+    return json.loads(cfg.read_text()).get("env_kwargs", {}).get("action_mode", "height") in FLEX_MODES
+
+
+def evaluate_flex_model(model_path, fidelities=("transient",), episodes: int = 50, out=None,
+                        baselines: bool = True, oracle: bool = True, fsi_episodes: int = 5,
+                        progress: bool = True, env_kwargs: dict | None = None, fsi_Fm=None,
+                        fsi_hair_quantum=None) -> dict:
+    """``agents.evaluate.evaluate_model`` for a run trained in a stiffness
+    mode: the agent, the oracle and the baselines at ``transient`` (always:
+    the reference of the transfer gap) and the other fidelities asked
+    (``fsi``: ``fsi_episodes`` episodes); writes evaluation.json/.md.
+    ``fsi_Fm`` and ``fsi_hair_quantum`` (height mode's) are not used: here Fm
+    is the command and a fixed height is solved as it is."""
+    import json
+    from pathlib import Path
+
+    from .evaluate import strip_raw
+    from .train import TrainedAgent
+
+    agent = TrainedAgent(model_path)
+    kw = dict(agent.env_kwargs)
+    kw.update(env_kwargs or {})
+    env_id = agent.env_id
+    if baselines or oracle:
+        ctrls = flex_controllers(env_id, kw, {agent.name: agent}, oracle=oracle)
+        if not baselines:
+            ctrls = {k: v for k, v in ctrls.items() if k in (agent.name, "oracle")}
+    else:
+        ctrls = {agent.name: agent}
+    fids = [f for f in fidelities if f not in ("surrogate",)] or ["transient"]
+    if "transient" not in fids:
+        fids.insert(0, "transient")
+    results = {}
+    for fid in fids:
+        if fid == "fsi":
+            results[fid] = transfer(env_id, ctrls, kw, fsi_episodes, fsi_options=kw.get("fsi_options"),
+                                    progress=progress)
+        else:
+            results[fid] = evaluate_flex(env_id, ctrls, kw, episodes, fid, progress=progress)
+    report = "\n\n".join(flex_table(r) for r in results.values())
+    if "fsi" in results and "oracle" in ctrls and "random" in ctrls:
+        report += "\n\nTransfer (trained on the transient model):\n\n" + transfer_table(
+            transfer_rows(results["transient"], results["fsi"], [agent.name]))
+    p = Path(model_path)
+    out = Path(out) if out is not None else (p if p.is_dir() else p.parent)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "evaluation.json").write_text(json.dumps({f: strip_raw(r, True) for f, r in results.items()}, indent=1,
+                                                    default=float))
+    (out / "evaluation.md").write_text(report + "\n")
+    return {"results": results, "markdown": report}
+
+
 # -- reporting -----------------------------------------------------------------
 def _fmt(m, digits=3, pct=False):
     if m is None or m.get("n", 1) == 0 or m["mean"] != m["mean"]:
@@ -160,5 +221,5 @@ def transfer_table(rows: list) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["make_flex_env", "flex_controllers", "fsi_controllers", "evaluate_flex", "transfer", "flex_table",
+__all__ = ["make_flex_env", "flex_controllers", "evaluate_flex_model", "is_flex_run", "fsi_controllers", "evaluate_flex", "transfer", "flex_table",
            "gap_to_oracle", "transfer_rows", "transfer_table"]

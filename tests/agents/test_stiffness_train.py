@@ -110,3 +110,27 @@ def test_zoo_trains_recurrent_ppo_in_stiffness_mode(tmp_path, flex_data):
     run = tmp_path / "logs" / "ppo_lstm" / "flagenv-Reach-v0_1"
     model = RecurrentPPO.load(run / "flagenv-Reach-v0.zip", device="cpu")
     assert model.observation_space.shape == (5,)  # the stiffness mode's observation
+
+
+@pytest.mark.slow
+def test_cli_trains_and_evaluates_in_stiffness_mode(tmp_path, flex_data, capsys):
+    from flagenv.cli import main
+
+    out = tmp_path / "run"
+    data = [f"--env-kwarg=stiffness_map=\"{flex_data['stiffness_map']}\"",
+            f"--env-kwarg=step_response=\"{flex_data['step_response']}\""]
+    assert main(["train", "--algo", "recurrent_ppo", "--mode", "stiffness", "--timesteps", "64", "--n-envs", "2",
+                 "--out", str(out), "--quiet", *data]) == 0
+    assert main(["evaluate", "--model", str(out), "--episodes", "2", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "| recurrent_ppo |" in text and "| qs-bang-bang |" in text and "fidelity `transient`" in text
+    assert (out / "evaluation.json").exists()
+
+
+def test_cli_refuses_a_stiffness_mode_without_its_data(tmp_path, capsys):
+    from flagenv.cli import main
+
+    rc = main(["train", "--mode", "stiffness", "--out", str(tmp_path / "r"), "--quiet",
+               f"--env-kwarg=stiffness_map=\"{tmp_path / 'none.json'}\""])
+    err = capsys.readouterr().err
+    assert rc == 2 and "none.json" in err and "Traceback" not in err
