@@ -496,6 +496,7 @@ class FlexibleFSI:
                 f"FlexibleFSI needs mastigonemes (H > 0 and Nm > 0), got H={params.H}, Nm={params.Nm}; "
                 "use RigidBEM for a smooth flagellum"
             )
+        params.require_symmetric_rows("the FSI (flexible hairs)")
         if isinstance(Fm, (int, float, np.floating, np.integer)) and not isinstance(Fm, bool) and Fm == 0:
             raise ValueError("Fm=0 means rigid mastigonemes: use RigidBEM (the FSI needs 0 < Fm <= 1e6)")
         self.Fm = _check_number("Fm", Fm, FM_MIN, FM_MAX)

@@ -306,6 +306,15 @@ def test_rungs_without_rows_refuse_them(fidelity, match):
         make_solver(p.replace(H=0.125), fidelity, **opts)  # symmetric: fine
 
 
+def test_the_fsi_itself_refuses_rows():
+    """Built directly, not through the registry: the refusal is FlexibleFSI's own."""
+    from flagenv.physics.fsi import FlexibleFSI
+
+    p = SwimmerParams(**SWIMMER, H_top=0.125, H_bottom=0.0)
+    with pytest.raises(ValueError, match="H_top=0.125, H_bottom=0.0: the FSI"):
+        FlexibleFSI(p, 1.0)
+
+
 def test_flexible_hairs_in_the_channel_refuse_rows():
     from flagenv.physics.channel import ChannelBEM
 
