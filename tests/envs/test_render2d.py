@@ -43,3 +43,29 @@ def test_render_without_mode_warns():
     env.reset(seed=0)
     with pytest.warns(UserWarning, match="render_mode"):
         assert env.render() is None
+
+
+def test_import_registers_the_2d_ids():
+    import flagenv  # noqa: F401
+    from flagenv.envs import ENV_IDS_2D
+
+    assert len(ENV_IDS_2D) == 4 and all(i in gym.registry for i in ENV_IDS_2D)
+
+
+def test_cli_render_writes_a_2d_gif_with_the_pursuit_steerer(tmp_path):
+    """``flagenv render`` on a 2-D id: frames of the top-down view, and the
+    bang-bang policy is the pursuit steerer there (it turns toward a target
+    on the swimmer's left with the lower row alone)."""
+    import imageio.v3 as iio
+
+    from flagenv.cli import _policy_action, main
+
+    out = tmp_path / "nav.gif"
+    assert main(["render", "--id", "flagenv/Navigate-v0", "--steps", "3", "--seed", "2", "--out", str(out)]) == 0
+    frames = iio.imread(out)
+    assert frames.shape == (4,) + FRAME_SHAPE
+    env = gym.make("flagenv/Navigate-v0")
+    left, right, ahead = np.array([0.1, 1.0]), np.array([0.1, -1.0]), np.array([1.0, 0.05])
+    assert list(_policy_action("bang-bang", env, left)) == [0, 2]
+    assert list(_policy_action("bang-bang", env, right)) == [2, 0]
+    assert list(_policy_action("bang-bang", env, ahead)) == [2, 2]
