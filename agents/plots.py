@@ -78,7 +78,8 @@ def learning_curve(run_dir, path, reference: dict | None = None, window: int = 5
 EPISODE_COLOURS = ("#1b9e77", "#e6ab02", "#333333", "#a6761d")
 
 
-def trajectories(episodes: dict, path, H_max: float = 0.125, tolerance: float = 0.05, n: int = 3):
+def trajectories(episodes: dict, path, H_max: float = 0.125, tolerance: float = 0.05, n: int = 3,
+                 colour_label: str = "hair height H / H_max"):
     """``episodes``: controller name -> list of episodes with a ``trajectory``
     (from ``agents.evaluate.rollout(..., record=True)``).  One panel per
     controller; each x(t) line is coloured by the hair height H/H_max at that
@@ -111,7 +112,7 @@ def trajectories(episodes: dict, path, H_max: float = 0.125, tolerance: float = 
                      "end: o success, X not)", fontsize=8, loc="left")
     axes[-1, 0].set_xlabel("t [T]")
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=norm)
-    fig.colorbar(sm, ax=axes[:, 0].tolist(), label="hair height H / H_max", fraction=0.03, pad=0.02)
+    fig.colorbar(sm, ax=axes[:, 0].tolist(), label=colour_label, fraction=0.03, pad=0.02)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path

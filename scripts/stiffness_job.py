@@ -238,7 +238,8 @@ def main(argv=None) -> int:
         for algo in agents:
             plots.learning_curve(out / f"{algo}_{mode}", out / f"learning_curve_{algo}_{mode}.png", reference=ref)
         plots.trajectories(stiffness_colours(res["episodes_raw"], kw), out / f"trajectories_{mode}.png",
-                           H_max=1.0, tolerance=kw.get("tolerance", 0.05))
+                           H_max=1.0, tolerance=kw.get("tolerance", 0.05),
+                           colour_label="material stiffness: 1 - (ln Fm_ref - ln Fm_min) / ln range")
         wall[f"plots_{mode}"] = time.time() - t0
     plots.return_bars({f"{m}@{f}": r for m, rr in results.items() for f, r in rr.items()}, out / "returns.png")
     wall["total"] = time.time() - t_all
