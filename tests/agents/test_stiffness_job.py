@@ -18,6 +18,7 @@ JOB = ROOT / "scripts" / "stiffness_job.py"
 def _load_job():
     spec = importlib.util.spec_from_file_location("stiffness_job", JOB)
     mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # the parallel training pickles its worker function by module name
     spec.loader.exec_module(mod)
     return mod
 
@@ -53,7 +54,6 @@ def test_job_end_to_end_on_synthetic_data(tmp_path):
     data = write_synthetic_flex_data(tmp_path / "syn")
     job = _load_job()
     out = tmp_path / "out"
-    fsi = json.dumps({"n_per_wavelength": 16, "n_per_hair": 3, "Nm": 8, "steps_per_cycle": 16})
     rc = job.main(["--out", str(out), "--stiffness-map", data["stiffness_map"], "--step-response",
                    data["step_response"], "--timesteps", "512", "--episodes", "3", "--quiet"])
     assert rc == 0
@@ -62,7 +62,7 @@ def test_job_end_to_end_on_synthetic_data(tmp_path):
               "Gap between the quasi-static bang-bang and the oracle", "solver failures"):
         assert s in md, s
     res = json.loads((out / "results.json").read_text())
-    assert res["results"]["stiffness"]["transient"]["episodes"] == 3
+    assert res["results"]["stiffness"]["transient"]["seeds"] == [100_000, 100_002]
+    assert len(res["results"]["stiffness"]["transient"]["episodes"]["oracle"]) == 3
     for png in ("learning_curve_ppo_stiffness.png", "trajectories_stiffness.png", "returns.png"):
         assert (out / png).exists(), png
-    del fsi
