@@ -353,12 +353,20 @@ class FlexReachOracle:
 
     name = "oracle"
 
-    def __init__(self, env, *, nx: int = 201, nh: int = 7, ns: int = 9, nphi: int = 17, nb: int = 41,
-                 n_actions: int = 5, lookahead: int = 3, converge_tol: float = 1e-7, horizon: int | None = None,
-                 plan_env=None):
+    # grid defaults per action mode: "both" has a 4-D grid and 25 commands, so it is coarser there
+    # (about 1.5 min per target station on a loaded 2-core machine) and looks ahead 2 steps (625 sequences)
+    DEFAULTS = {"stiffness": dict(nx=201, nh=7, ns=9, nphi=17, nb=41, lookahead=3),
+                "both": dict(nx=101, nh=5, ns=5, nphi=9, nb=21, lookahead=2)}
+
+    def __init__(self, env, *, nx: int | None = None, nh: int | None = None, ns: int | None = None,
+                 nphi: int | None = None, nb: int | None = None, n_actions: int = 5, lookahead: int | None = None,
+                 converge_tol: float = 1e-7, horizon: int | None = None, plan_env=None):
         u = _unwrap(env)
         pe = _unwrap(plan_env) if plan_env is not None else u
         self.model = FlexModel(pe, n_actions=n_actions)
+        d = self.DEFAULTS["both" if self.model.both else "stiffness"]
+        nx, nh, ns, nphi, nb, lookahead = (d[k] if v is None else v for k, v in (
+            ("nx", nx), ("nh", nh), ("ns", ns), ("nphi", nphi), ("nb", nb), ("lookahead", lookahead)))
         self.reads_hidden = plan_env is None
         if horizon is None:
             spec = getattr(env, "spec", None) or getattr(u, "spec", None)
