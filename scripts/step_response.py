@@ -59,6 +59,10 @@ def table_text(rows) -> str:
     lines = ["| switch | H_a→H_b [λ] | Fm_a→Fm_b | U_a [λ/T] | U_b [λ/T] | beats to 90 % | ρ (state) | τ [beats] | ρ_b (periodic solve) | beats run | settled |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
+        if "error" in r:
+            lines.append(f"| {r['kind']} | {r['H_a']:.4g}→{r['H_b']:.4g} | {r['Fm_a']:g}→{r['Fm_b']:.4g} | "
+                         f"failed: {r['error'][:80]} |||||||||")
+            continue
         lines.append(
             f"| {r['kind']} {r['direction']} | {r['H_a']:.4g}→{r['H_b']:.4g} | {r['Fm_a']:g}→{r['Fm_b']:.4g} | "
             f"{r['U_a']:+.5f} | {r['U_b']:+.5f} | {r['beats_to_90']:g} | {r['rate']:.3f} | {r['tau_beats']:.1f} | "
@@ -72,7 +76,7 @@ def plot(table, path: Path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = table["rows"]
+    rows = [r for r in table["rows"] if "error" not in r]
     fm = [r for r in rows if r["kind"] == "Fm"]
     hh = [r for r in rows if r["kind"] == "H"]
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))

@@ -56,7 +56,7 @@ U_JUMP_MIN = 1e-4  # [λ/T] a smaller jump in U is not fitted (rate_U = NaN)
 
 # the environments' swimmer (issue 10, section 4)
 ENV_SWIMMER = dict(A=0.05, L=1.0, Nm=16, H=0.125)
-FM_LEVELS = (0.01, 0.1, 1.0, 2.0, 10.0, 100.0)
+FM_LEVELS = (0.01, 0.1, 1.0, 2.0, 10.0)
 
 
 def _params(swimmer: dict, H: float):
@@ -161,13 +161,15 @@ def run_step(swimmer: dict, row: dict, *, steps_per_cycle: int = 64, settle_tol:
 
 def default_rows(swimmer: dict | None = None) -> list[dict]:
     """The table's switches at the environments' swimmer: Fm steps at H*
-    = 1/8 from the stiff end (0.01) to 1, 10 and 100, and 0.1 ↔ 2, 1 ↔ 10,
-    10 ↔ 100 (every level of 0.01 … 100 appears), both directions; and H steps for a
+    = 1/8 from the stiff end (0.01) to 1 and 10, and 0.1 ↔ 2, 1 ↔ 10, 2 ↔ 10
+    (every level of 0.01 … 10 appears), both directions; and H steps for a
     hair of fixed material (Fm ∝ H³), H* = 1/8 ↔ 1/16 with Fm(1/8) = 1 and
-    10, both directions."""
+    10, both directions.  Fm = 100 is left out: at this swimmer its periodic
+    gait is not found (``cycle()`` raises ConvergenceError after 200 beats,
+    state residual 0.18), and the environments' Fm range ends at 10."""
     sw = dict(ENV_SWIMMER if swimmer is None else swimmer)
     H = sw["H"]
-    pairs = [(0.01, 1.0), (0.01, 10.0), (0.01, 100.0), (0.1, 2.0), (1.0, 10.0), (10.0, 100.0)]
+    pairs = [(0.01, 1.0), (0.01, 10.0), (0.1, 2.0), (1.0, 10.0), (2.0, 10.0)]
     rows = []
     for a, b in pairs:
         rows.append({"kind": "Fm", "H_a": H, "H_b": H, "Fm_a": a, "Fm_b": b})
@@ -187,9 +189,14 @@ def solve_point(fixed: dict, point: dict) -> dict:
     """One switch for the Dask builder (``fidelity._build.solve_points``):
     ``fixed`` = {"swimmer", "steps_per_cycle", "max_beats", "cache_dir"},
     ``point`` over AXES (an H step when H_a != H_b)."""
+    from ..physics.errors import NearContactError, SolverError
+
     row = {"kind": "H" if point["H_a"] != point["H_b"] else "Fm", **{k: float(point[k]) for k in AXES}}
-    out = run_step(fixed["swimmer"], row, steps_per_cycle=int(fixed["steps_per_cycle"]),
-                   max_beats=int(fixed["max_beats"]), cache_dir=fixed.get("cache_dir"))
+    try:
+        out = run_step(fixed["swimmer"], row, steps_per_cycle=int(fixed["steps_per_cycle"]),
+                       max_beats=int(fixed["max_beats"]), cache_dir=fixed.get("cache_dir"))
+    except (SolverError, NearContactError, FloatingPointError) as exc:  # recorded with its reason, never as numbers
+        out = {**row, "error": f"{type(exc).__name__}: {str(exc)[:300]}"}
     return {"point": dict(point), **out}
 
 
@@ -197,10 +204,14 @@ def settle_point(fixed: dict, point: dict) -> dict:
     """The settled gait at one end point {"H", "Fm"}, into the disk cache
     ``fixed["cache_dir"]`` (so that the switches sharing it do not solve it
     twice)."""
+    from ..physics.errors import NearContactError, SolverError
     from ..physics.fsi_cache import settled_state
 
-    _, info = settled_state(_params(fixed["swimmer"], point["H"]), float(point["Fm"]), int(fixed["steps_per_cycle"]),
-                            cache_dir=fixed.get("cache_dir"))
+    try:
+        _, info = settled_state(_params(fixed["swimmer"], point["H"]), float(point["Fm"]), int(fixed["steps_per_cycle"]),
+                                cache_dir=fixed.get("cache_dir"))
+    except (SolverError, NearContactError) as exc:
+        info = {"error": f"{type(exc).__name__}: {str(exc)[:300]}"}
     return {"point": dict(point), **info}
 
 
