@@ -217,6 +217,8 @@ def ritz_leading_eigenvalue(dX: list, dF: list) -> complex:
         return complex("nan")
     X = np.stack(dX, axis=1)
     F = np.stack(dF, axis=1)
+    if X.shape[1] > X.shape[0]:  # more pairs than dimensions: the latest ones span the space
+        X, F = X[:, -X.shape[0]:], F[:, -X.shape[0]:]
     Q, R = np.linalg.qr(X)
     keep = np.abs(np.diag(R)) > 1e-12 * np.abs(np.diag(R)).max()
     if not keep.all():
@@ -268,17 +270,28 @@ def anderson_fixed_point(phi, x0, tol=DEFAULT_TOL, max_beats=200, depth=DEFAULT_
     stall_limit = stall if stall is not None else 2 * depth + 2
     since_best = 0  # beats since the best residual last fell by STALL_GAIN
     plain_left = 0  # plain (marching) beats still to take after a stall
+    plain_run, restart_from = depth, None  # the last stall's march length and the iterate it started from
     while res[-1] >= tol and len(res) < max_beats:
         # the next iterate from the current (x, g) and the history
         if since_best >= stall_limit:
             # stagnation: forget the history and march a few beats from the
-            # best iterate (progress at least at the marching rate), then mix again
+            # best iterate (progress at least at the marching rate), then mix
+            # again.  If no better iterate was found since the last such
+            # restart, starting from the same best iterate would replay the
+            # same beats for ever (seen at Fm = 100 on the envs' swimmer: U
+            # per beat repeating with period 2m + 2): march on from the
+            # current iterate instead, twice as long each time.
             restarts += 1
             stalls += 1
             dX.clear(), dG.clear()
             since_best = 0
-            plain_left = depth
-            x, fx, g, rec = best[1], best[2], best[2] - best[1], best[3]
+            if best[1] is restart_from:
+                plain_run *= 2
+            else:
+                plain_run = depth
+                restart_from = best[1]
+                x, fx, g, rec = best[1], best[2], best[2] - best[1], best[3]
+            plain_left = plain_run
         if plain_left > 0:
             plain_left -= 1
             x_new = fx

@@ -1,6 +1,8 @@
 """The periodic gait as a fixed point of the one-beat map (issue 10, section
 2): Anderson acceleration with safeguards, the leading-eigenvalue estimate,
 and the FSI's periodic solve against marching."""
+import collections
+
 import numpy as np
 import pytest
 
@@ -77,6 +79,28 @@ def test_anderson_safeguard_restarts_after_a_failed_beat():
 
     a = anderson_fixed_point(phi, np.zeros_like(xs), tol=1e-10, max_beats=300)
     assert a.converged and a.restarts == 1 and np.isnan(a.residuals[3])
+
+
+def test_repeated_stalls_do_not_replay_the_same_beats():
+    """A map with no fixed point (x -> x + c) stalls again and again.  A
+    restart from the same best iterate each time would replay the same beats
+    for ever (the bug seen at Fm = 100); after a stall without progress the
+    march must go on from where it is, so no state is visited more than
+    twice (once, and once more on the first return to the best iterate)."""
+    c = np.array([1.0, 0.5])
+    seen = []
+
+    def phi(x):
+        seen.append(float(x[0]))
+        z = np.zeros(2)
+        rec = BeatRecord(U_t=np.full(2, x[0]), V_t=z, Omega_t=z, power_t=z, newton_iterations=np.zeros(2, int),
+                         tip_deflection_max=0.0, tip_deflection_mean=0.0)
+        return x + c, rec
+
+    a = anderson_fixed_point(phi, np.zeros(2), tol=1e-10, max_beats=80)
+    assert not a.converged and a.restarts >= 3
+    visits = collections.Counter(seen)
+    assert len(seen) == a.beats and max(visits.values()) <= 2, f"the restarts replay: {visits.most_common(3)}"
 
 
 def test_ritz_estimate_of_a_known_operator():
