@@ -32,7 +32,7 @@ job at once with a one-line message naming it (exit status 2).
 
 Options: --out DIR, --modes stiffness[,both], --algos ppo,recurrent_ppo,
 --timesteps N (every run; default: the YAML's n_timesteps), --episodes N,
---fsi-episodes N, --fsi-options JSON, --seed S, --jobs N (training runs in
+--fsi-episodes N, --fsi-options JSON, --fsi-controllers LIST, --seed S, --jobs N (training runs in
 parallel, default 2), --reuse, --quiet.
 
 Budget: "both" mode's oracle plans a 4-D grid (H, S, φ, x) with 25 commands,
@@ -124,6 +124,8 @@ def main(argv=None) -> int:
     ap.add_argument("--step-response", default=None, help="default: flagenv/fidelity/data/step_response.json")
     ap.add_argument("--fsi-episodes", type=int, default=0, help="episodes on fidelity fsi in the loop (0: skipped)")
     ap.add_argument("--fsi-options", default=None, help="JSON dict of fsi_options (default: the envs' swimmer)")
+    ap.add_argument("--fsi-controllers", default=None,
+                    help="comma list of the controllers run on fsi (default: all; the score needs oracle and random)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=2, help="training runs in parallel (default 2: the 2 cores)")
     ap.add_argument("--reuse", action="store_true", help="reuse trained models in --out instead of training")
@@ -228,7 +230,9 @@ def main(argv=None) -> int:
         if a.fsi_episodes > 0:
             t0 = time.time()
             log(f"transfer: {len(ctrls)} controllers x {a.fsi_episodes} episodes on fsi in the loop ({mode})")
-            fsi = transfer(ENV_ID, ctrls, kw, a.fsi_episodes, fsi_options=fsi_options, progress=not a.quiet)
+            sel = ctrls if not a.fsi_controllers else {k: v for k, v in ctrls.items()
+                                                       if k in a.fsi_controllers.split(",")}
+            fsi = transfer(ENV_ID, sel, kw, a.fsi_episodes, fsi_options=fsi_options, progress=not a.quiet)
             results[mode]["fsi"] = fsi
             wall[f"transfer_fsi_{mode}"] = time.time() - t0
         # figures
