@@ -71,34 +71,43 @@ def table_text(rows) -> str:
 
 
 def plot(table, path: Path):
+    """Top: U per beat [λ/T] after each switch (beat 0: the settled U_a), with
+    the settled U_b dotted.  Bottom: the hair state's distance to the
+    settled gait at b (log scale), whose slope is the settling rate."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     rows = [r for r in table["rows"] if "error" not in r]
-    fm = [r for r in rows if r["kind"] == "Fm"]
-    hh = [r for r in rows if r["kind"] == "H"]
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
-    for ax, group, title in ((axes[0], [r for r in fm if r["direction"] == "softening"], "softening (Fm up), H* = 1/8"),
-                             (axes[1], [r for r in fm if r["direction"] == "stiffening"], "stiffening (Fm down), H* = 1/8"),
-                             (axes[2], hh, "height step, fixed material (Fm ∝ H³)")):
-        for r in group:
+    groups = (([r for r in rows if r["kind"] == "Fm" and r["direction"] == "softening"], "softening (Fm up), H* = 1/8"),
+              ([r for r in rows if r["kind"] == "Fm" and r["direction"] == "stiffening"], "stiffening (Fm down), H* = 1/8"),
+              ([r for r in rows if r["kind"] == "H"], "height step, fixed material (Fm ∝ H³)"))
+    fig, axes = plt.subplots(2, 3, figsize=(15, 7.5), sharex="col")
+    for col, (group, title) in enumerate(groups):
+        top, bot = axes[0, col], axes[1, col]
+        for k, r in enumerate(group):
+            color = f"C{k}"
             n = np.arange(1, len(r["U_beat"]) + 1)
-            jump = r["U_b"] - r["U_a"]
-            frac = (np.asarray(r["U_beat"]) - r["U_a"]) / jump if abs(jump) > sr.U_JUMP_MIN else np.full(n.size, np.nan)
             lab = (f"Fm {r['Fm_a']:g}→{r['Fm_b']:g}" if r["kind"] == "Fm"
                    else f"H {r['H_a']:g}→{r['H_b']:g}, Fm {r['Fm_a']:.3g}→{r['Fm_b']:.3g}")
-            ax.plot(np.r_[0, n], np.r_[0.0, frac], marker=".", ms=3, label=f"{lab} (90 % at {r['beats_to_90']:g})")
-        ax.axhline(0.9, color="0.6", lw=0.8, ls="--")
-        ax.axhline(1.0, color="0.3", lw=0.8)
-        ax.set_xscale("symlog", linthresh=1)
-        ax.set_xlabel("beats after the switch [T]")
-        ax.set_ylabel("(U − U_a)/(U_b − U_a)  [1]")
-        ax.set_title(title, fontsize=10)
-        ax.legend(fontsize=7, loc="lower right")
-    fig.suptitle(f"Step responses of the hairs, env swimmer (A* = {table['swimmer']['A']}, L* = {table['swimmer']['L']}, "
-                 f"Nm = {table['swimmer']['Nm']}); cycle-mean U per beat, {table['steps_per_cycle']} steps per beat", fontsize=10)
+            tau = f", τ = {r['tau_beats']:.1f}" if np.isfinite(r["tau_beats"]) else ""
+            top.plot(np.r_[0, n], np.r_[r["U_a"], r["U_beat"]], ".-", ms=3, color=color,
+                     label=f"{lab} (90 % of U at beat {r['beats_to_90']:g})")
+            top.axhline(r["U_b"], color=color, lw=0.8, ls=":")
+            bot.semilogy(n, r["state_dist"], ".-", ms=3, color=color, label=f"{lab}{tau}"
+                         + ("" if r["settled"] else ", not settled"))
+        bot.axhline(table["provenance"]["settle_tol"], color="0.5", lw=0.8, ls="--")
+        top.set_title(title, fontsize=10)
+        top.set_ylabel("cycle-mean U per beat [λ/T]")
+        bot.set_ylabel("‖x_n − x_b‖∞ (hair state to settled b) [H, rad]")
+        bot.set_xlabel("beats after the switch [T]")
+        top.legend(fontsize=7)
+        bot.legend(fontsize=7)
+    sw = table["swimmer"]
+    fig.suptitle(f"Step responses of the hairs, environments' swimmer (A* = {sw['A']}, L* = {sw['L']}, Nm = {sw['Nm']}); "
+                 f"{table['steps_per_cycle']} steps per beat; dotted: settled U at b; dashed: settle tolerance",
+                 fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

@@ -31,7 +31,10 @@ What is tabulated from it
 -------------------------
 * ``beats_to_90``: the first beat n after which U stays within 10 % of the
   jump, |U_beat[m] − U_b| ≤ 0.1 |U_b − U_a| for every m ≥ n (U_b the
-  settled U at b; a response that never leaves the band gets 1);
+  settled U at b; a response that never leaves the band gets 1; a record
+  that stopped because the state settled continues at U_b).  Where the jump
+  in U is small (1 → 10, 2 → 10) U can overshoot and settle in a few beats
+  while the hair shape still relaxes for tens: read ``rate`` for the shape;
 * ``rate``: the per-beat contraction ρ of the state distance, a least-squares
   fit of ln state_dist over the second half of the record (where the
   slowest mode dominates; ``rate_fit_beats`` counts the beats used), and
@@ -75,6 +78,13 @@ def beats_to_fraction(U_beat, U_a: float, U_b: float, fraction: float = 0.9) -> 
         return 1.0
     n = int(outside[-1]) + 2  # the beat after the last one outside the band
     return float(n) if n <= U.size else float("nan")
+
+
+def beats_to_90(U_beat, U_a: float, U_b: float, settled: bool) -> float:
+    """``beats_to_fraction`` at 90 %, where a record that ended because the
+    hair state settled continues at U_b (the beats after it repeat the
+    settled gait b)."""
+    return beats_to_fraction(list(U_beat) + ([U_b] if settled else []), U_a, U_b, 0.9)
 
 
 def fit_rate(dist, lo: float) -> tuple[float, int]:
@@ -146,7 +156,7 @@ def run_step(swimmer: dict, row: dict, *, steps_per_cycle: int = 64, settle_tol:
         "U_a": U_a, "U_b": U_b, "U_beat": U_beat, "state_dist": dist,
         "t_step": t_step, "U_step": U_step,
         "beats": len(U_beat), "settled": settled,
-        "beats_to_90": beats_to_fraction(U_beat, U_a, U_b, 0.9),
+        "beats_to_90": beats_to_90(U_beat, U_a, U_b, settled),
         "rate": rho, "rate_fit_beats": n_fit,
         "tau_beats": (-1.0 / math.log(rho)) if 0 < rho < 1 else float("nan"),
         "rate_U": rho_U,
