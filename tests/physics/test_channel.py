@@ -305,17 +305,22 @@ def test_auto_fidelity_takes_the_walls():
 
 @pytest.mark.slow
 def test_flexible_hairs_run_in_the_channel_and_tend_to_the_rigid_answer():
-    # FSI with the walls (ChannelBEM.single_layer in the body frame): at small
-    # Fm it tends to the rigid channel answer as the time step falls (first
-    # order, backward Euler), and V, which the beat's mirror symmetry cancels
-    # for rigid hairs, falls with it
+    # FSI with the walls (ChannelBEM.single_layer in the body frame): as Fm
+    # falls it tends to the rigid channel answer, and V, which the beat's
+    # mirror symmetry cancels for rigid hairs, falls with it.  The BDF2 step
+    # moves rigid hairs exactly, so what is left at Fm = 0.01 is flexibility,
+    # not time step: halving Δt changes U by far less than the gap to rigid.
+    # (Measured: ΔU = 2.8e-5 and 5.3e-7 at Fm = 0.01 and 0.001, V = 2.8e-5
+    # and 3.0e-6 λ/T; Δt 1/32 -> 1/64 moves U by 0.9e-6.)
     from flagenv.physics import FlexibleFSI
 
     p = HAIRY.replace(domain="channel", W=2.0, y0=0.3, phases=16)
     rigid = ChannelBEM(p).cycle()
-    runs = [FlexibleFSI(p, 0.01, steps_per_cycle=n).cycle() for n in (32, 64)]
+    runs = [FlexibleFSI(p, Fm, steps_per_cycle=32).cycle() for Fm in (0.01, 0.001)]
     dU = [abs(r.U - rigid.U) for r in runs]
-    assert dU[1] < 0.6 * dU[0] and dU[1] < 0.01 * abs(rigid.U)
-    assert abs(runs[1].V) < 0.6 * abs(runs[0].V)
+    assert dU[1] < 0.2 * dU[0] and dU[0] < 0.01 * abs(rigid.U)
+    assert abs(runs[1].V) < 0.2 * abs(runs[0].V)
+    finer = FlexibleFSI(p, 0.01, steps_per_cycle=64).cycle()
+    assert abs(finer.U - runs[0].U) < 0.1 * dU[0]
     with pytest.raises(ValueError, match="theta = 0 only"):
         FlexibleFSI(p.replace(theta=0.1), 0.01)
