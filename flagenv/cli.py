@@ -83,7 +83,7 @@ def _add_swimmer_args(ap: argparse.ArgumentParser) -> None:
     r.add_argument("--phases", type=int, default=32, help="phases per beat cycle (default 32)")
     r.add_argument("--n-per-wavelength", type=int, default=64, help="flagellum elements per wavelength (default 64)")
     r.add_argument("--steps-per-cycle", type=int, default=None,
-                   help="backward-Euler steps per beat for the FSI solver (default 64; unused at Fm = 0)")
+                   help="time steps per beat for the FSI solver (BDF2) (default 64; unused at Fm = 0)")
     r.add_argument("--n-per-hair", type=int, default=None,
                    help="elements per mastigoneme side (default 4, or more where the hair spacing needs it)")
 

@@ -35,17 +35,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from flagenv.fidelity._build import format_axis as _fmt, parse_axis  # noqa: E402
 from flagenv.fidelity.channel_map import (DEFAULT_FIXED, DEFAULT_GRID, DEFAULT_MAP, ETA_FIXED, FREE_FIXED,  # noqa: E402
                                           FREE_ROWS_GRID, FREE_ROWS_MAP, ROWS_GRID, ROWS_MAP, build_channel_map)
-
-
-def parse_axis(spec: str):
-    a, b, n = spec.split(":")
-    return (float(a), float(b), int(n))
-
-
-def _fmt(g):
-    return f"{g[0]:g}:{g[1]:g}:{g[2]}"
 
 
 def main(argv=None) -> int:

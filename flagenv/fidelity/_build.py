@@ -119,6 +119,20 @@ def solve_points(points, fixed: dict, solve: Callable[[dict, dict], dict], *, ax
     return have, stats
 
 
+def parse_axis(spec: str) -> tuple[float, float, int]:
+    """A grid axis from the command line, "start:stop:count"."""
+    try:
+        a, b, n = spec.split(":")
+        return (float(a), float(b), int(n))
+    except ValueError:
+        raise ValueError(f"axis {spec!r}: expected start:stop:count, e.g. 0:0.125:5") from None
+
+
+def format_axis(axis) -> str:
+    """Inverse of ``parse_axis`` (for argparse defaults)."""
+    return f"{axis[0]:g}:{axis[1]:g}:{axis[2]}"
+
+
 def git_commit() -> str:
     """HEAD of the checkout the package runs from ("unknown" outside git)."""
     try:

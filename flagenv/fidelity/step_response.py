@@ -23,7 +23,7 @@ EI, paper "Dimensional analysis").  Recorded per beat n = 1, 2, ...:
   changing can hide a slow drift of the shape; the state cannot);
 
 and per FSI step over the first ``per_step_beats`` beats, ``U_step`` (the
-end-of-step U, backward-Euler convention) with its times ``t_step`` [T].
+end-of-step U) with its times ``t_step`` [T].
 The response stops when ``state_dist`` < ``settle_tol`` or after
 ``max_beats`` beats (``settled`` says which).
 
