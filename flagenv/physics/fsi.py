@@ -428,7 +428,9 @@ class FlexibleFSI:
             Anderson-accelerated) or "march" (beats until U settles).
         state_tol: [H, rad] the state residual of a periodic gait.
         anderson_depth: the Anderson mixing depth m.
-        max_cycles: the most beats ``cycle()`` runs (either method).
+        max_cycles: the most beats ``cycle()`` runs (either method).  400:
+            at Fm = 100 (H* = 1/8, Nm = 8, A* = 0.1) the periodic solve
+            needs 215 beats (ρ = 0.98) and marching 399.
         cycle_rtol, cycle_atol [λ/T], min_cycles: the march's
             cycle-to-cycle stopping rule for U.
         fluid_geometry: "predictor" (G once per step, default) or "implicit".
@@ -473,7 +475,7 @@ class FlexibleFSI:
         cycle_rtol: float = 1e-3,
         cycle_atol: float = 1e-5,
         min_cycles: int = 2,
-        max_cycles: int = 200,
+        max_cycles: int = 400,
         fluid_geometry: str = "predictor",
         implicit_max_iter: int = 20,
         strict: bool = True,
