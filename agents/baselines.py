@@ -91,7 +91,10 @@ class BangBang:
     def reset(self, seed=None):
         self.mode = None  # "extend", "retract" or "hold"
 
-    def act(self, env, obs):
+    def update_mode(self, obs) -> str:
+        """The switching rule on the distance to the target, obs[0] · D_REF
+        [λ]: extend ahead, retract behind, hold within the dead band (with
+        ``hover``) until the error exceeds ``release``."""
         err = float(obs[0]) * D_REF  # target − x [λ]
         if self.mode == "hold":
             if abs(err) > self.release:
@@ -104,6 +107,10 @@ class BangBang:
             self.mode = "retract"
         elif self.mode is None:
             self.mode = "extend" if err > 0 else "retract"
+        return self.mode
+
+    def act(self, env, obs):
+        self.update_mode(obs)
         H = {"extend": self.H_max, "retract": 0.0, "hold": self.H_hover}[self.mode]
         return command_to_action(env, H)
 
@@ -204,19 +211,7 @@ class QuasiStaticBangBang(BangBang):
         self.reset()
 
     def act(self, env, obs):
-        err = float(obs[0]) * D_REF  # target − x [λ]
-        if self.mode == "hold":
-            if abs(err) > self.release:
-                self.mode = "extend" if err > 0 else "retract"
-        elif abs(err) <= self.dead_band and self.hover:
-            self.mode = "hold"
-        elif err > self.dead_band:
-            self.mode = "extend"
-        elif err < -self.dead_band:
-            self.mode = "retract"
-        elif self.mode is None:
-            self.mode = "extend" if err > 0 else "retract"
-        a = self.commands[self.mode]
+        a = self.commands[self.update_mode(obs)]
         return a.copy() if isinstance(a, np.ndarray) else a
 
 
