@@ -82,6 +82,22 @@ def test_fit_through_the_table_recovers_tau():
     assert "least squares" in rates.method
 
 
+def test_prediction_reaches_the_table_end_without_leaving_it():
+    """A softening into the table's last Fm (10): after many beats the
+    hidden state is ln 10 to rounding, and exp(ln 10) > 10 in floating
+    point.  The prediction must still answer (it once raised OutOfGridError
+    while fitting the shipped step responses) and equal the table's gait."""
+    table = synthetic_map()
+    k = np.arange(80.0)
+    phi = math.log(10.0) + (math.log(1.0) - math.log(10.0)) * np.exp(-(k + 0.5) / 2.0)
+    assert np.exp(phi).max() > 10.0  # the rounding this test is about
+    U = TR.predict_U_beat(table, 0.125, math.log(1.0), math.log(10.0), 2.0, 80)
+    assert np.all(np.isfinite(U))
+    assert U[-1] == pytest.approx(table.interpolate("U_t", H=0.125, Fm=10.0).mean(), rel=1e-12)
+    rates = TR.fit_rates([row(1.0, 10.0, 2.0, table=table, n=80), row(10.0, 1.0, 1.0, table=table)], table=table)
+    assert rates.tau_at("softening", math.log(10.0)) == pytest.approx(2.0, rel=1e-3)
+
+
 def test_relaxation_law_scalar_and_batched():
     table = synthetic_map()
     rates = TR.fit_rates([row(0.01, 10.0, 4.0), row(10.0, 0.01, 1.0)])
