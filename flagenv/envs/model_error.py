@@ -45,24 +45,29 @@ def switching_sequences(space, n_sequences: int, n_steps: int, seed: int = 12345
 
 
 def model_error(*, env_id: str = "flagenv/Reach-v0", models=("transient", "quasistatic"), n_sequences: int = 20,
-                n_steps: int = 100, seed: int = 12345, fsi_kwargs: dict | None = None, **env_kwargs) -> dict:
+                n_steps: int = 100, seed: int = 12345, fsi_kwargs: dict | None = None, progress: bool = False,
+                **env_kwargs) -> dict:
     """Run the sequences on fsi and on each model (module docstring).
     ``env_kwargs`` go to every env (``action_mode`` defaults to
     "stiffness"); ``fsi_kwargs`` only to the fsi env (e.g. ``fsi_options``).
-    Returns {"models": {model: errors}, "sequences", "steps", ...}."""
+    Returns {"models": {model: errors}, "sequences", "steps", "U_traces"
+    (per sequence: model -> U per step [λ/T]), ...}."""
     kw = {"action_mode": "stiffness", "channel_length": 1000.0, **env_kwargs}
     fsi = gym.make(env_id, fidelity="fsi", **kw, **(fsi_kwargs or {})).unwrapped
     reduced = {m: gym.make(env_id, fidelity=m, **kw).unwrapped for m in models}
     seqs = switching_sequences(fsi.action_space, n_sequences, n_steps, seed)
     dt = fsi.step_beats
+    from tqdm import tqdm
+
     per = {m: {"rms_U": [], "distance": []} for m in models}
-    U_rms_fsi, t0 = [], time.perf_counter()
-    for k, acts in enumerate(seqs):
+    U_rms_fsi, traces, t0 = [], [], time.perf_counter()
+    for k, acts in enumerate(tqdm(seqs, desc="sequences", disable=not progress)):
         U = {}
         for name, env in (("fsi", fsi), *reduced.items()):
             env.reset(seed=k)
             U[name] = np.array([env.step(a)[4]["U"] for a in acts])
         ref = U["fsi"]
+        traces.append({name: u.tolist() for name, u in U.items()})
         U_rms_fsi.append(float(np.sqrt(np.mean(ref ** 2))))
         path = float(np.abs(ref).sum() * dt)
         for m in models:
@@ -71,7 +76,8 @@ def model_error(*, env_id: str = "flagenv/Reach-v0", models=("transient", "quasi
     scale = float(np.mean(U_rms_fsi))
     out = {"env_id": env_id, "env_kwargs": {k: v for k, v in kw.items() if k != "fsi_options"}, "sequences": n_sequences,
            "steps": n_steps, "beats_per_step": dt, "seed": seed, "fsi_rms_U": scale,
-           "wall_s": round(time.perf_counter() - t0, 1), "fsi_stats": fsi.solver_stats(), "models": {}}
+           "wall_s": round(time.perf_counter() - t0, 1), "fsi_stats": fsi.solver_stats(), "models": {},
+           "U_traces": traces}
     for m in models:
         r = np.asarray(per[m]["rms_U"])
         d = np.asarray(per[m]["distance"])
@@ -92,6 +98,30 @@ def table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def plot(result: dict, path, n_sequences: int = 2) -> None:
+    """U per step of fsi and of each model on the first sequences."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = min(n_sequences, len(result["U_traces"]))
+    fig, axes = plt.subplots(n, 1, figsize=(9, 2.6 * n), sharex=True, squeeze=False)
+    styles = {"fsi": dict(color="k", lw=2.0), "transient": dict(color="C0", lw=1.2),
+              "quasistatic": dict(color="C3", lw=1.0, ls="--")}
+    for k, ax in enumerate(axes[:, 0]):
+        for name, U in result["U_traces"][k].items():
+            ax.plot(np.arange(1, len(U) + 1), U, label=name, **styles.get(name, {}))
+        ax.set_ylabel("U per step [λ/T]")
+        ax.set_title(f"sequence {k}", fontsize=9)
+    axes[0, 0].legend(fontsize=8, ncol=3)
+    axes[-1, 0].set_xlabel(f"control step ({result['beats_per_step']:g} beat each)")
+    fig.suptitle(f"{result['env_id']} {result['env_kwargs'].get('action_mode')}: reduced models vs fsi in the loop")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--env-id", default="flagenv/Reach-v0")
@@ -102,17 +132,34 @@ def main(argv=None) -> int:
     ap.add_argument("--stiffness-time", type=float, default=1.0, help="the material's lag [T]")
     ap.add_argument("--H-min", type=float, default=None, help="both mode: the lowest height (fsi needs > 0)")
     ap.add_argument("--json", default=None, help="write the full result here")
+    ap.add_argument("--plot", default=None, help="write a figure of U per step (first two sequences) here")
+    ap.add_argument("--from-json", default=None, help="no runs: print the table (and --plot) of a saved result")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
+    if args.from_json:
+        with open(args.from_json) as fh:
+            res = json.load(fh)
+        print(table(res))
+        if args.plot:
+            plot(res, args.plot)
+        return 0
     kw = {"action_mode": args.action_mode, "stiffness_time": args.stiffness_time}
     if args.H_min is not None:
         kw["H_min"] = args.H_min
-    res = model_error(env_id=args.env_id, n_sequences=args.sequences, n_steps=args.beats, seed=args.seed, **kw)
+    res = model_error(env_id=args.env_id, n_sequences=args.sequences, n_steps=args.beats, seed=args.seed,
+                      progress=not args.quiet, **kw)
+    from flagenv.fidelity._build import git_commit, package_tree_clean
+
+    res["provenance"] = {"command": "python -m flagenv.envs.model_error " + " ".join(sys.argv[1:] if argv is None else argv),
+                         "git_commit": git_commit(), "package_tree_clean": package_tree_clean()}
     print(table(res))
     print(f"fsi RMS U {res['fsi_rms_U']:.4g} λ/T; {res['sequences']} sequences x {res['steps']} steps; "
           f"{res['wall_s']} s; fsi {res['fsi_stats'].get('steps_per_s')} steps/s")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(res, fh, indent=1)
+    if args.plot:
+        plot(res, args.plot)
     return 0
 
 

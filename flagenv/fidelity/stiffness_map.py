@@ -56,7 +56,7 @@ BUILD_COMMAND = "python scripts/build_stiffness_map.py"
 DEFAULT_FIXED = dict(A=0.05, L=1.0, Nm=16, mode="paper", domain="finite", n_per_wavelength=64, phases=64,
                      log_length=10.0, n_per_hair=4, fsi={})
 # H linear [λ], Fm geometric: (start, stop, count)
-DEFAULT_GRID = {"H": (0.0, 0.125, 6), "Fm": (0.01, 10.0, 7)}
+DEFAULT_GRID = {"H": (0.0, 0.125, 6), "Fm": (0.01, 10.0, 13)}  # quarter decades: the 5 default stiffness levels are nodes
 SWIMMER_KEYS = ("A", "L", "Nm", "mode", "domain", "n_per_wavelength", "phases", "log_length", "n_per_hair")
 
 SOLVER_CALLS = 0  # node solves in this process (the resume test counts them)
