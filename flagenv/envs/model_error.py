@@ -44,6 +44,49 @@ def switching_sequences(space, n_sequences: int, n_steps: int, seed: int = 12345
     return out
 
 
+def _make(env_id: str, fidelity: str, kw: dict, extra: dict | None = None):
+    return gym.make(env_id, fidelity=fidelity, **{**kw, **(extra or {})}).unwrapped
+
+
+def _run(envs: dict, seqs: list, progress: bool) -> list:
+    """U per step [λ/T] of every env on every sequence; each sequence starts
+    from ``reset(seed=k)``."""
+    from tqdm import tqdm
+
+    traces = []
+    for k, acts in enumerate(tqdm(seqs, desc="sequences", disable=not progress)):
+        U = {}
+        for name, env in envs.items():
+            env.reset(seed=k)
+            U[name] = [float(env.step(a)[4]["U"]) for a in acts]
+        traces.append(U)
+    return traces
+
+
+def score(traces: list, models, dt: float) -> tuple:
+    """Each model's errors against the traces' "fsi" (module docstring):
+    returns (fsi RMS U averaged over sequences, {model: errors})."""
+    per = {m: {"rms_U": [], "distance": []} for m in models}
+    U_rms_fsi = []
+    for U in traces:
+        ref = np.asarray(U["fsi"])
+        U_rms_fsi.append(float(np.sqrt(np.mean(ref ** 2))))
+        path = float(np.abs(ref).sum() * dt)
+        for m in models:
+            u = np.asarray(U[m])
+            per[m]["rms_U"].append(float(np.sqrt(np.mean((u - ref) ** 2))))
+            per[m]["distance"].append(abs(float((u.sum() - ref.sum()) * dt)) / path if path > 0 else math.nan)
+    scale = float(np.mean(U_rms_fsi))
+    out = {}
+    for m in models:
+        r, d = np.asarray(per[m]["rms_U"]), np.asarray(per[m]["distance"])
+        out[m] = {"rms_U_mean": float(r.mean()), "rms_U_max": float(r.max()),
+                  "rms_U_rel": float(r.mean()) / scale if scale > 0 else math.nan,
+                  "distance_rel_mean": float(np.nanmean(d)), "distance_rel_max": float(np.nanmax(d)),
+                  "per_sequence": per[m]}
+    return scale, out
+
+
 def model_error(*, env_id: str = "flagenv/Reach-v0", models=("transient", "quasistatic"), n_sequences: int = 20,
                 n_steps: int = 100, seed: int = 12345, fsi_kwargs: dict | None = None, progress: bool = False,
                 **env_kwargs) -> dict:
@@ -53,39 +96,31 @@ def model_error(*, env_id: str = "flagenv/Reach-v0", models=("transient", "quasi
     Returns {"models": {model: errors}, "sequences", "steps", "U_traces"
     (per sequence: model -> U per step [λ/T]), ...}."""
     kw = {"action_mode": "stiffness", "channel_length": 1000.0, **env_kwargs}
-    fsi = gym.make(env_id, fidelity="fsi", **kw, **(fsi_kwargs or {})).unwrapped
-    reduced = {m: gym.make(env_id, fidelity=m, **kw).unwrapped for m in models}
-    seqs = switching_sequences(fsi.action_space, n_sequences, n_steps, seed)
-    dt = fsi.step_beats
-    from tqdm import tqdm
+    envs = {"fsi": _make(env_id, "fsi", kw, fsi_kwargs), **{m: _make(env_id, m, kw) for m in models}}
+    seqs = switching_sequences(envs["fsi"].action_space, n_sequences, n_steps, seed)
+    dt = envs["fsi"].step_beats
+    t0 = time.perf_counter()
+    traces = _run(envs, seqs, progress)
+    scale, errors = score(traces, models, dt)
+    return {"env_id": env_id, "env_kwargs": kw, "sequences": n_sequences, "steps": n_steps, "beats_per_step": dt,
+            "seed": seed, "fsi_rms_U": scale, "wall_s": round(time.perf_counter() - t0, 1),
+            "fsi_stats": envs["fsi"].solver_stats(), "models": errors, "U_traces": traces}
 
-    per = {m: {"rms_U": [], "distance": []} for m in models}
-    U_rms_fsi, traces, t0 = [], [], time.perf_counter()
-    for k, acts in enumerate(tqdm(seqs, desc="sequences", disable=not progress)):
-        U = {}
-        for name, env in (("fsi", fsi), *reduced.items()):
-            env.reset(seed=k)
-            U[name] = np.array([env.step(a)[4]["U"] for a in acts])
-        ref = U["fsi"]
-        traces.append({name: u.tolist() for name, u in U.items()})
-        U_rms_fsi.append(float(np.sqrt(np.mean(ref ** 2))))
-        path = float(np.abs(ref).sum() * dt)
-        for m in models:
-            per[m]["rms_U"].append(float(np.sqrt(np.mean((U[m] - ref) ** 2))))
-            per[m]["distance"].append(abs(float((U[m].sum() - ref.sum()) * dt)) / path if path > 0 else math.nan)
-    scale = float(np.mean(U_rms_fsi))
-    out = {"env_id": env_id, "env_kwargs": {k: v for k, v in kw.items() if k != "fsi_options"}, "sequences": n_sequences,
-           "steps": n_steps, "beats_per_step": dt, "seed": seed, "fsi_rms_U": scale,
-           "wall_s": round(time.perf_counter() - t0, 1), "fsi_stats": fsi.solver_stats(), "models": {},
-           "U_traces": traces}
-    for m in models:
-        r = np.asarray(per[m]["rms_U"])
-        d = np.asarray(per[m]["distance"])
-        out["models"][m] = {"rms_U_mean": float(r.mean()), "rms_U_max": float(r.max()),
-                            "rms_U_rel": float(r.mean()) / scale if scale > 0 else math.nan,
-                            "distance_rel_mean": float(np.nanmean(d)), "distance_rel_max": float(np.nanmax(d)),
-                            "per_sequence": per[m]}
-    return out
+
+def rescore(result: dict, models=("transient", "quasistatic"), progress: bool = False, **model_kwargs) -> dict:
+    """The reduced models rerun on a saved result's sequences (the same
+    env kwargs and seed) and scored against its fsi traces, which are
+    kept: the truth costs hours, the reduced models seconds.
+    ``model_kwargs`` go to the reduced envs only (e.g. ``stiffness_map``)."""
+    kw = dict(result["env_kwargs"])
+    envs = {m: _make(result["env_id"], m, kw, model_kwargs) for m in models}
+    space = next(iter(envs.values())).action_space
+    seqs = switching_sequences(space, result["sequences"], result["steps"], result["seed"])
+    new = _run(envs, seqs, progress)
+    traces = [{"fsi": old["fsi"], **u} for old, u in zip(result["U_traces"], new)]
+    scale, errors = score(traces, models, result["beats_per_step"])
+    return {**result, "models": errors, "U_traces": traces, "fsi_rms_U": scale,
+            "rescored_with": {k: str(v) for k, v in model_kwargs.items()}}
 
 
 def table(result: dict) -> str:
@@ -133,12 +168,20 @@ def main(argv=None) -> int:
     ap.add_argument("--H-min", type=float, default=None, help="both mode: the lowest height (fsi needs > 0)")
     ap.add_argument("--json", default=None, help="write the full result here")
     ap.add_argument("--plot", default=None, help="write a figure of U per step (first two sequences) here")
-    ap.add_argument("--from-json", default=None, help="no runs: print the table (and --plot) of a saved result")
+    ap.add_argument("--from-json", default=None, help="no fsi runs: the table (and --plot) of a saved result")
+    ap.add_argument("--rescore", action="store_true",
+                    help="with --from-json: rerun the reduced models (today's tables) against its fsi traces; "
+                         "--json writes the rescored result")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     if args.from_json:
         with open(args.from_json) as fh:
             res = json.load(fh)
+        if args.rescore:
+            res = rescore(res, progress=not args.quiet)
+            if args.json:
+                with open(args.json, "w") as fh:
+                    json.dump(res, fh, indent=1)
         print(table(res))
         if args.plot:
             plot(res, args.plot)

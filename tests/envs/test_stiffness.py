@@ -339,7 +339,7 @@ def test_reduced_models_against_fsi_in_the_loop_coarse(tmp_path):
 
     (tmp_path / "sr.json").write_text(json.dumps({"format": "flagenv-step-response/1", "provenance": {},
                                                   "swimmer": sw, "steps_per_cycle": 16, "rows": rows}))
-    from flagenv.envs.model_error import model_error, table as error_table
+    from flagenv.envs.model_error import model_error, rescore, table as error_table
 
     res = model_error(n_sequences=2, n_steps=20, seed=1, fsi_kwargs={"fsi_options": dict(FSI_COARSE)},
                       Fm_range=(0.05, 1.0), n_stiffness_levels=3, stiffness_time=0.25,
@@ -349,6 +349,10 @@ def test_reduced_models_against_fsi_in_the_loop_coarse(tmp_path):
         assert e["rms_U_rel"] < 0.1 and e["distance_rel_max"] < 0.02, (m, e)
         assert e["rms_U_mean"] > 0  # the models are not the fsi itself
     assert "| transient |" in error_table(res) and res["fsi_stats"]["env_steps"] == 2 * 20
+    # rescoring against the saved fsi traces: unchanged models give the same errors; another table other ones
+    same = rescore(json.loads(json.dumps(res)))
+    assert same["models"]["transient"]["rms_U_mean"] == res["models"]["transient"]["rms_U_mean"]
+    assert same["U_traces"][1]["fsi"] == res["U_traces"][1]["fsi"]
 
 
 def test_step_responses_of_another_swimmer_are_refused(flex_data, tmp_path):
