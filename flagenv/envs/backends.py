@@ -39,6 +39,8 @@ import time
 
 import numpy as np
 
+from ..physics.fsi import STEPS_PER_CYCLE
+
 from ..physics.errors import SolverError
 from ..fidelity.surrogate import CycleSurrogate, OutOfGridError, load_default, phase_weights
 
@@ -132,7 +134,7 @@ class SolverBackend:
     """Rates from a full solver rung, one cycle per distinct hair state."""
 
     def __init__(self, fidelity: str, fixed: dict, *, Fm: float = 0.0, hair_quantum: float = 0.003125,
-                 H_range: tuple = (0.0, 0.25), fsi_steps_per_cycle: int = 64):
+                 H_range: tuple = (0.0, 0.25), fsi_steps_per_cycle: int = STEPS_PER_CYCLE):
         from ..fidelity.solve import FIDELITIES
 
         if fidelity not in FIDELITIES or fidelity == "envelope":
@@ -368,7 +370,7 @@ class FSILoopBackend:
     fidelity = "fsi"
     model = "fsi"
 
-    def __init__(self, fixed: dict, *, steps_per_cycle: int = 64, hair_quantum: float = 0.003125,
+    def __init__(self, fixed: dict, *, steps_per_cycle: int = STEPS_PER_CYCLE, hair_quantum: float = 0.003125,
                  options: dict | None = None, H_ref: float = 0.125):
         self.fixed = dict(fixed)
         self.steps_per_cycle = int(steps_per_cycle)

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..physics.fsi import STEPS_PER_CYCLE
+
 BENCH_DATA = os.path.join(os.path.dirname(__file__), "data", "fidelity_bench.json")
 
 
@@ -94,7 +96,7 @@ def choose_auto(params: SwimmerParams, options: dict):
         # the centre line of W = 2-1.5 λ and up to 8x near a wall, docs/walls.md):
         # only bem (rigid hairs) and fsi (flexible) model the walls.
         if Fm:
-            options.setdefault("steps_per_cycle", 64)
+            options.setdefault("steps_per_cycle", STEPS_PER_CYCLE)
             choice = AutoChoice("fsi", {}, "channel", None, None,
                                 "flexible hairs between walls: fsi with the walls (domain='channel')")
             return "fsi", params, options, choice
@@ -111,7 +113,7 @@ def choose_auto(params: SwimmerParams, options: dict):
     if changes:
         params = params.replace(**changes)
     if choice.fidelity == "fsi":
-        options["steps_per_cycle"] = res.get("steps", 64)
+        options["steps_per_cycle"] = res.get("steps", STEPS_PER_CYCLE)
     else:
         # a rigid rung chosen for a flexible scene: its benchmarked error
         # already includes treating the hairs as rigid

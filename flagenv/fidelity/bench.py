@@ -12,14 +12,15 @@ cases are plain picklable dicts, so nothing else changes.
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import statistics
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
+
+from ..physics.fsi import STEPS_PER_CYCLE
 
 # --------------------------------------------------------------------------
 # the suite
@@ -149,7 +150,7 @@ def run_case(case: dict) -> dict:
     walls = case.get("W") is not None and case.get("walls", True)
     # The rigid rungs (bem, rft, envelope) answer a flexible scene with rigid
     # hairs: that is what choosing them costs, and the error column shows it.
-    opts = {"Fm": case["Fm"], "steps_per_cycle": int(res.get("steps", 64))} if rung == "fsi" else {}
+    opts = {"Fm": case["Fm"], "steps_per_cycle": int(res.get("steps", STEPS_PER_CYCLE))} if rung == "fsi" else {}
     out = {k: case[k] for k in ("scene", "A", "L", "H", "Nm", "Fm", "rung", "label")}
     if case.get("W") is not None:
         out.update(mode=case.get("mode"), W=case["W"], y0=case["y0"], theta=case["theta"], walls=walls)

@@ -51,6 +51,8 @@ import time
 
 import numpy as np
 
+from ..physics.fsi import STEPS_PER_CYCLE
+
 FORMAT = "flagenv-step-response/1"
 SETTLE_TOL = 1e-3  # [H, rad] state distance to the settled gait at b that counts as settled
 MAX_BEATS = 60
@@ -101,7 +103,7 @@ def fit_rate(dist, lo: float) -> tuple[float, int]:
     return float(math.exp(slope)), int(use.sum())
 
 
-def run_step(swimmer: dict, row: dict, *, steps_per_cycle: int = 64, settle_tol: float = SETTLE_TOL,
+def run_step(swimmer: dict, row: dict, *, steps_per_cycle: int = STEPS_PER_CYCLE, settle_tol: float = SETTLE_TOL,
              max_beats: int = MAX_BEATS, per_step_beats: int = PER_STEP_BEATS, cache_dir=None,
              **fsi_options) -> dict:
     """One step response (module docstring).  ``row``: {"kind": "Fm" or "H",

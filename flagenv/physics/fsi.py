@@ -228,6 +228,9 @@ BDF2_MAX_RATIO = 10.0  # a step longer than this times the previous one is taken
 CHORD_MAX_UPDATE = 1e-3  # [H, rad] after an update larger than this the Newton matrix is refactorised
 CHORD_MAX_RATE = 0.2  # a Newton iteration on a reused matrix must shrink the update by this factor
 CYCLE_METHODS = ("periodic", "march")
+# FSI time steps per beat by default: BDF2 at 64 is within 2.1e-4 λ/T of 256 at the envs' swimmer, Fm = 1
+# (README, "time step"); the envs, the tables and the benchmarks all default to it
+STEPS_PER_CYCLE = 64
 
 
 CONTACT_EXTRA_DEPTH = 4  # further step halvings allowed when only the predictor meets contact
@@ -466,7 +469,7 @@ class FlexibleFSI:
         self,
         params: SwimmerParams,
         Fm: float,
-        steps_per_cycle: int = 64,
+        steps_per_cycle: int = STEPS_PER_CYCLE,
         *,
         thickness_ratio: float = 0.1,
         axial_floor: float = 1000.0,

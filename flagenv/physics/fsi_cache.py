@@ -17,6 +17,7 @@ import os
 import pickle
 from pathlib import Path
 
+from .fsi import STEPS_PER_CYCLE
 from .fsi import FlexibleFSI
 
 CACHE_VERSION = 2  # bump when the solver's numbers change (2: BDF2, root-frame velocities, Hermite load)
@@ -34,7 +35,7 @@ def clear_cache():
     _LRU.clear()
 
 
-def settled_state(params, Fm, steps_per_cycle: int = 64, *, cache_dir=None, use_cache: bool = True, **options):
+def settled_state(params, Fm, steps_per_cycle: int = STEPS_PER_CYCLE, *, cache_dir=None, use_cache: bool = True, **options):
     """The settled periodic state (``FSIState``) at beat phase 0 for
     (params, Fm), and the summary of its solve (dict: U [λ/T], power,
     beats, state_residual, leading_eigenvalue, settling_beats), cached as
@@ -77,7 +78,7 @@ def _remember(key, st, info):
         _LRU.popitem(last=False)
 
 
-def settled_solver(params, Fm, steps_per_cycle: int = 64, *, cache_dir=None, **options) -> FlexibleFSI:
+def settled_solver(params, Fm, steps_per_cycle: int = STEPS_PER_CYCLE, *, cache_dir=None, **options) -> FlexibleFSI:
     """A FlexibleFSI whose state is the settled periodic state at (params,
     Fm) at beat phase 0 (``settled_state``)."""
     st, _ = settled_state(params, Fm, steps_per_cycle, cache_dir=cache_dir, **options)
