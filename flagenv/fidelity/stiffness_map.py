@@ -227,7 +227,14 @@ class StiffnessMap(CycleSurrogate):
 
     def interpolate(self, field: str, **point) -> np.ndarray:
         """Bilinear in (H, ln Fm) of ``field`` at ``point`` (H, Fm: scalars
-        or arrays); shape broadcast(point) + (phases,)."""
+        or arrays); shape broadcast(point) + (phases,).  An Fm within 1e-12
+        (relative) of an end of the axis is that end: exp(ln 10) > 10 in
+        floating point, and callers hold Fm as its logarithm."""
+        if "Fm" in point:
+            Fm = np.asarray(point["Fm"], float)
+            F0, F1 = self.axes["Fm"][0], self.axes["Fm"][-1]
+            Fm = np.where(np.abs(Fm - F1) <= 1e-12 * F1, F1, np.where(np.abs(Fm - F0) <= 1e-12 * F0, F0, Fm))
+            point = {**point, "Fm": Fm if Fm.ndim else float(Fm)}
         self._check_point(point)
         H, Fm = np.broadcast_arrays(np.asarray(point["H"], float), np.asarray(point["Fm"], float))
         out = []

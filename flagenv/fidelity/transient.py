@@ -177,13 +177,7 @@ def predict_U_beat(table, H_b: float, lnFm_a: float, lnFm_b: float, tau: float, 
     one update per beat (midpoint rule of the module docstring)."""
     k = np.arange(n_beats, dtype=float)
     phi_mid = lnFm_b + (lnFm_a - lnFm_b) * np.exp(-(k + 0.5) / tau)
-    # phi_mid lies between ln Fm_a and ln Fm_b; the clip only undoes the
-    # rounding of exp(ln Fm) at an end of the table (exp(ln 10) > 10).
-    lo, hi = sorted((math.exp(lnFm_a), math.exp(lnFm_b)))
-    Fm = np.clip(np.exp(phi_mid), lo, hi)
-    F0, F1 = table.bounds("Fm")
-    Fm = np.where(np.isclose(Fm, F1, rtol=1e-12, atol=0.0), F1, np.where(np.isclose(Fm, F0, rtol=1e-12, atol=0.0), F0, Fm))
-    return table.interpolate("U_t", H=np.full(n_beats, H_b), Fm=Fm).mean(axis=-1)
+    return table.interpolate("U_t", H=np.full(n_beats, H_b), Fm=np.exp(phi_mid)).mean(axis=-1)
 
 
 def _fit_row_tau(table, r: dict) -> float | None:

@@ -97,6 +97,20 @@ def test_refuses_outside_its_grid(built, point):
         fast.batch(np.array([0.1, point["H"]]), np.log([0.1, point["Fm"]]))
 
 
+def test_an_end_of_the_Fm_axis_survives_its_logarithm():
+    """Callers hold Fm as ln Fm, and exp(ln F) can round past the axis end
+    (exp(ln 10) = 10.000000000000002); that is the end, while a point a
+    part in 1e9 beyond it is still refused.  On the shipped map (0.01..10)."""
+    table = SM.load_default()
+    for F in table.bounds("Fm"):
+        back = math.exp(math.log(F))
+        np.testing.assert_array_equal(table.interpolate("U_t", H=0.1, Fm=back), table.interpolate("U_t", H=0.1, Fm=F))
+    F1 = table.bounds("Fm")[1]
+    with pytest.raises(OutOfGridError, match="outside"):
+        table.interpolate("U_t", H=0.1, Fm=F1 * (1 + 1e-9))
+    assert math.exp(math.log(F1)) > F1  # the rounding in question
+
+
 def test_provenance_and_round_trip(built, tmp_path):
     table = built[1]
     p = table.provenance
