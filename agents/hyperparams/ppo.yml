@@ -102,3 +102,48 @@ flagenv/Reach-v0:both:
   ent_coef: 0.01
   vf_coef: 0.5
   max_grad_norm: 0.5
+
+# The 2-D steering tasks (issue 13 s.3; docs/steering.md "Agents").  The
+# observations are already O(1) (pose.py); VecNormalize still standardises
+# them and the reward (the progress term is 10 per λ, the costs ~1e-3 a step).
+# gamma 0.995: a turn of half a circle takes ~90 steps at the channel centre.
+# The hold bonus is potential-based shaping with the env's gamma, which
+# env_kwargs passes (agents/train.py fills it in when missing).
+flagenv/Navigate-v0:
+  n_timesteps: 600000
+  policy: MlpPolicy
+  n_envs: 8
+  normalize: "{'norm_obs': True, 'norm_reward': True}"
+  env_kwargs: {gamma: 0.995}
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.995
+  gae_lambda: 0.95
+  learning_rate: 0.0003
+  clip_range: 0.2
+  ent_coef: 0.005
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+
+# Transit: the same settings; the episode is longer (500 steps) and a side-wall
+# contact ends it (-5), so gamma 0.995 and the same exploration.  The flow is
+# observed (observe_flow=True in the registered id).
+flagenv/Transit-v0:
+  n_timesteps: 600000
+  policy: MlpPolicy
+  n_envs: 8
+  normalize: "{'norm_obs': True, 'norm_reward': True}"
+  env_kwargs: {gamma: 0.995}
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.995
+  gae_lambda: 0.95
+  learning_rate: 0.0003
+  clip_range: 0.2
+  ent_coef: 0.005
+  vf_coef: 0.5
+  max_grad_norm: 0.5

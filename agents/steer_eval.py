@@ -1,0 +1,174 @@
+"""Evaluation of controllers on the 2-D steering tasks (Navigate, Transit),
+on shared held-out seeds, with the statistics of ``agents.evaluate``.
+
+Episode i of every controller is reset with seed ``seed0 + i``
+(``EVAL_SEED0`` = 100 000, as the 1-D tasks: training uses seeds 0..,
+EvalCallback 10 000..), so targets and start poses match across
+controllers and fidelities.
+
+Per controller (mean ± 95% half-width; ``agents.evaluate.mean_ci`` /
+``wilson`` / ``score_with_ci``):
+
+* ``return`` -- undiscounted episode return;
+* ``success`` -- Navigate: held within the tolerance for the hold time;
+  Transit: crossed the goal line (a side-wall contact ends it as failed);
+* ``time_to_target`` -- beats [T] to success, over the successful episodes;
+* ``wall_contacts`` -- control steps with a wall contact per episode;
+* ``score`` -- the normalised score (R − R_random) / (B − R_random) of the
+  mean returns, B the strict upper bound of ``agents.steer_oracle.
+  upper_bound`` on the same seed (computed on the surrogate's tables, also
+  when the episodes run at ``bem``), with a paired bootstrap interval.  The
+  bound is strict, so no controller reaches 1; the DP planner's score
+  (``agents.steer_oracle.SteerDPController``, when run) is a lower bound on
+  the optimum's.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from .evaluate import EVAL_SEED0, make_env, mean_ci, score_with_ci, wilson
+
+
+def rollout_2d(env, ctrl, seed: int, record: bool = False) -> dict:
+    """One episode of ``ctrl`` in the 2-D ``env`` reset with ``seed``."""
+    obs, info = env.reset(seed=int(seed))
+    ctrl.reset(seed)
+    u = env.unwrapped
+    start = {"pose": tuple(info["pose"]), "target": tuple(info["target"])}
+    R = E = 0.0
+    n = contacts = 0
+    path = [tuple(info["pose"])] if record else None
+    rows = [] if record else None
+    t_succ = None
+    while True:
+        obs, r, term, trunc, info = env.step(ctrl.act(env, obs))
+        R += float(r)
+        E += float(info["energy"])
+        n += 1
+        contacts += bool(info["wall_contact"])
+        if record:
+            path.append(tuple(info["pose"]))
+            rows.append(tuple(info["rows"]))
+        if info.get("is_success") and t_succ is None:
+            t_succ = float(info["t"])
+        if term or trunc:
+            break
+    x0, y0, _ = start["pose"]
+    if hasattr(u, "tolerance"):
+        d0 = math.hypot(start["target"][0] - x0, start["target"][1] - y0)
+    else:
+        d0 = u.x_goal - x0
+    ep = {"seed": int(seed), "return": R, "success": bool(info.get("is_success", False)), "steps": n,
+          "time_to_target": t_succ if t_succ is not None else float("nan"), "energy": E, "d0": d0,
+          "wall_contacts": contacts, "failed": bool(info.get("failed", False)), "start": start,
+          "final_pose": tuple(info["pose"])}
+    if record:
+        ep["path"] = path
+        ep["rows"] = rows
+    return ep
+
+
+def summarize_2d(eps: list) -> dict:
+    return {"return": mean_ci([e["return"] for e in eps]),
+            "success": wilson(sum(e["success"] for e in eps), len(eps)),
+            "time_to_target": mean_ci([e["time_to_target"] for e in eps]),
+            "wall_contacts": mean_ci([e["wall_contacts"] for e in eps]),
+            "steps": mean_ci([e["steps"] for e in eps])}
+
+
+def bounds_for(env_id: str, seeds, env_kwargs: dict | None = None) -> list:
+    """The strict upper bound per seed, as pseudo-episodes {"seed", "return"} (on the surrogate)."""
+    from .steer_oracle import upper_bound
+
+    env = make_env(env_id, "surrogate", env_kwargs)
+    out = []
+    for s in seeds:
+        _, info = env.reset(seed=int(s))
+        out.append({"seed": int(s), "return": upper_bound(env, info)})
+    env.close()
+    return out
+
+
+def compare_2d(env_id: str, controllers: dict, fidelity: str = "surrogate", episodes: int = 50,
+               env_kwargs: dict | None = None, seed0: int = EVAL_SEED0, record: int = 3, progress: bool = True,
+               max_episode_steps: int | None = None) -> dict:
+    """Run every controller on the same ``episodes`` seeds at ``fidelity``;
+    ``max_episode_steps`` shortens the episodes (for the slow bem rung)."""
+    from tqdm import tqdm
+
+    extra = {} if max_episode_steps is None else {"max_episode_steps": int(max_episode_steps)}
+    env = make_env(env_id, fidelity, env_kwargs, **extra)
+    seeds = [seed0 + i for i in range(episodes)]
+    out = {"env_id": env_id, "fidelity": fidelity, "episodes": episodes, "seeds": [seeds[0], seeds[-1]],
+           "env_kwargs": dict(env_kwargs or {}), "max_episode_steps": env.spec.max_episode_steps,
+           "controllers": {}, "wall_s": {}}
+    bar = tqdm(total=episodes * len(controllers), desc=f"evaluate@{fidelity}", disable=not progress, mininterval=1.0)
+    raw = {}
+    for name, ctrl in controllers.items():
+        t0 = time.time()
+        raw[name] = []
+        for i, s in enumerate(seeds):
+            raw[name].append(rollout_2d(env, ctrl, s, record=i < record))
+            bar.update(1)
+        out["wall_s"][name] = time.time() - t0
+    bar.close()
+    bound = bounds_for(env_id, seeds, env_kwargs)
+    if max_episode_steps is not None:
+        out["bound_note"] = "episodes shortened: the bound assumes the full episode"
+    out["bound"] = mean_ci([b["return"] for b in bound])
+    for name, eps in raw.items():
+        out["controllers"][name] = summarize_2d(eps)
+        if "random" in raw:
+            out["controllers"][name]["score"] = score_with_ci(eps, raw["random"], bound)
+    u = env.unwrapped
+    if hasattr(u.model, "stats"):
+        out["solver"] = u.model.stats()
+    env.close()
+    out["episodes_raw"] = raw
+    out["bound_raw"] = bound
+    return out
+
+
+def _fmt(m, digits=3, pct=False):
+    if m is None or m.get("n", 1) == 0 or m["mean"] != m["mean"]:
+        return "–"
+    if pct:
+        return f"{100 * m['mean']:.0f}% [{100 * m['lo']:.0f}, {100 * m['hi']:.0f}]"
+    return f"{m['mean']:.{digits}f} ± {m['ci']:.{digits}f}" if m["ci"] == m["ci"] else f"{m['mean']:.{digits}f}"
+
+
+def markdown_table_2d(result: dict) -> str:
+    lines = [f"**{result['env_id']}** at fidelity `{result['fidelity']}`"
+             + (f", flow_speed {result['env_kwargs']['flow_speed']} λ/T" if "flow_speed" in result["env_kwargs"]
+                else "")
+             + f", {result['episodes']} episodes (seeds {result['seeds'][0]}–{result['seeds'][1]}, the same for "
+             f"every controller), at most {result['max_episode_steps']} steps; mean ± 95% CI.  Strict upper bound "
+             f"on the return: {_fmt(result['bound'])}.", "",
+             "| controller | return | normalised score | success | time to target [T] | wall-contact steps |",
+             "|---|---|---|---|---|---|"]
+    for name, s in result["controllers"].items():
+        lines.append(f"| {name} | {_fmt(s['return'])} | {_fmt(s.get('score'))} | {_fmt(s['success'], pct=True)} | "
+                     f"{_fmt(s['time_to_target'], 1)} | {_fmt(s['wall_contacts'], 1)} |")
+    return "\n".join(lines)
+
+
+def paired_difference(eps_a: list, eps_b: list) -> dict:
+    """Mean and 95% CI of the per-seed return difference a − b."""
+    by = {e["seed"]: e["return"] for e in eps_b}
+    return mean_ci([e["return"] - by[e["seed"]] for e in eps_a if e["seed"] in by])
+
+
+def strip_raw_2d(result: dict, keep_episodes: bool = True) -> dict:
+    r = {k: v for k, v in result.items() if k not in ("episodes_raw", "bound_raw")}
+    if keep_episodes:
+        r["episodes"] = {n: [{k: v for k, v in e.items() if k not in ("path", "rows")} for e in eps]
+                         for n, eps in result["episodes_raw"].items()}
+        r["bound_per_seed"] = [b["return"] for b in result["bound_raw"]]
+    return r
+
+
+__all__ = ["rollout_2d", "compare_2d", "summarize_2d", "bounds_for", "markdown_table_2d", "paired_difference",
+           "strip_raw_2d", "np"]

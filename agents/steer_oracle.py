@@ -1,0 +1,574 @@
+"""The reference of the 2-D tasks' normalised score: a strict upper bound on
+the return, and a dynamic-programming planner on the surrogate whose
+realised return bounds the optimum from below.
+
+**The model.**  At surrogate fidelity Navigate and Transit are deterministic
+control problems over the pose (x, y, θ), the two rows' heights and the
+last commands (``flagenv.envs.pose``).  Every transition below is the env's
+own compiled step, ``flagenv.envs.kernels_2d.advance_batch`` (the numba
+kernel the vector env runs), fed with the env's parameters
+(``kernels_2d.model_args`` / ``step_params``), so the planner and the env
+share one arithmetic.
+
+**The DP grid** (``SteerDP``).  Value iteration on a regular grid in
+(x, y, θ) -- θ periodic -- times the 9 row states (the last commanded level
+pair, ``n_levels`` = 3 per row), with trilinear interpolation in (x, y, θ):
+
+    V(s) = max_a [ r(s, a) + (T(s') if s' ends the episode else V(s')) ],
+
+iterated from an optimistic start until max |ΔV| < ``tol``.  Three
+approximations, all stated and measured:
+
+1. *Row states.*  A DP state's rows are taken as settled at its last
+   command (H = H_cmd).  The env's rows follow their command with the lag
+   exp(−t/``switch_time``): over one control step (2 T, τ = 1 T) e^−2 =
+   13.5 % of a switch is still pending at the step's end, and ≤ 1.8 % after
+   two steps.
+2. *Macro steps.*  One DP step holds an action for ``macro`` control steps
+   (default 2; the swimmer moves ≤ 0.15 λ and turns ≤ 0.07 rad in them at
+   the channel centre), so that a transition crosses about one grid cell
+   (interpolation diffuses values less than with sub-cell moves).  The
+   episode-ending tests (the tolerance disc, the goal line, a side-wall
+   contact) are applied at the macro step's end.
+3. *x invariance.*  The channel's dynamics do not depend on x except at its
+   end stops, so the transitions are computed once per (y, θ, rows,
+   action) node and shifted in x; the end stops are applied afterwards by
+   clamping x' into [e_x(θ'), ℓ − e_x(θ')] (pose.py's stop, applied once per
+   macro step instead of per substep).
+
+``SteerDP.interpolation_error`` and ``brute_force`` measure (1)-(3)'s
+interpolation part: the DP value after m sweeps against the exhaustive
+maximum over all 9^m macro-action sequences of the same (non-interpolated)
+model; ``tests/agents/test_steer_oracle.py`` checks it.
+
+**The controller** (``SteerDPController``) acts on the env's true state (an
+oracle may read it): it tries every action for one exact control step
+(true rows, exact lag) and adds the interpolated V of where it lands.
+Inside Navigate's tolerance disc it instead searches all 9^3 three-step
+sequences exactly, keeping the centre within 0.7 ``tolerance`` of the
+target at the least cost (the DP does not carry the hold count).  Its
+return is achieved, so it is a *lower* bound on the optimum.
+
+**The strict upper bound** (``upper_bound``): no controller on the
+surrogate can return more than
+
+    Navigate: w_progress·d₀ + success_bonus − hold_bonus·(1 − γ)·n_h(n_h − 1)/2 − c_min·(n_reach + n_h − 1)
+    Transit:  w_progress·(x_goal − x₀ + s_max) + success_bonus − c_min·n_reach
+
+with d₀ the start distance, n_h the hold steps, c_min = w_power·P_min·Δt/P_ref
+the least power cost of a control step (P_min the smallest power in the
+tables, Δt = ``beats_per_step``), s_max the largest distance one step can
+cover, and n_reach = ⌈(distance − tolerance or 0)/s_max⌉ the fewest steps
+to get there.  Proof sketch: the progress term telescopes to
+w_progress·(d₀ − d_end) ≤ w_progress·d₀ (Transit: Δx of the whole episode,
+which ends on the first step past the goal line); the shaping
+γΦ(s′) − Φ(s) sums to (γ − 1)ΣΦ + Φ_end − Φ_0 with Φ_end = 0 at success;
+the switch and wall terms are ≤ 0; the power term is ≤ −c_min per step.
+An episode without success runs to the time limit and loses more power
+than the bonus.  s_max is bounded from the tables: the largest body-frame
+speed sqrt(U² + V²) over every node, plus the flow's largest |u|, times
+the step's length.
+
+The normalised score of ``agents.steer_eval`` uses the strict bound
+(conservative: a score of 1 is not reachable), and reports the DP
+controller's score beside it: the optimum's score lies between the two.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+from numba import njit
+
+from flagenv.envs.kernels_2d import advance_batch, model_args
+
+
+def _unwrap(env):
+    return env.unwrapped if hasattr(env, "unwrapped") else env
+
+
+def task_of(env) -> str:
+    name = type(_unwrap(env)).__name__
+    if name == "NavigateEnv":
+        return "navigate"
+    if name == "TransitEnv":
+        return "transit"
+    raise ValueError(f"the steering oracle plans NavigateEnv and TransitEnv, not {name}")
+
+
+def level_pairs(env) -> list:
+    """The (upper, lower) level index pairs, row state c = i·n + j."""
+    n = _unwrap(env).n_levels
+    return [(i, j) for i in range(n) for j in range(n)]
+
+
+def levels(env) -> np.ndarray:
+    u = _unwrap(env)
+    n = u.n_levels
+    return np.array([u.H_max * i / (n - 1) for i in range(n)])
+
+
+def action_of(env, c: int):
+    """The env action commanding row state ``c`` (MultiDiscrete, or Box for the continuous ids)."""
+    u = _unwrap(env)
+    n = u.n_levels
+    i, j = divmod(int(c), n)
+    if u.action_type == "discrete":
+        return np.array([i, j], dtype=np.int64)
+    return np.array([2.0 * i / (n - 1) - 1.0, 2.0 * j / (n - 1) - 1.0], dtype=np.float32)
+
+
+# -- the env's step on arrays ------------------------------------------------
+class StepModel:
+    """``advance_batch`` with one env's parameters: ``step(x, y, th, Ht, Hb,
+    ct, cb)`` advances arrays of states by one control step (in copies) and
+    returns the new state and the step's record.  The surrogate only."""
+
+    def __init__(self, env):
+        u = _unwrap(env)
+        if u.fidelity != "surrogate":
+            raise ValueError(f"the steering oracle plans on the surrogate, not fidelity={u.fidelity!r}")
+        self.env = u
+        self.margs = model_args(u.model)
+        fl = u.flow
+        self.tail = (0.0 if fl is None else fl.u_c, 0.0 if fl is None else fl.B, 0.5 * u.W, u.r_contact,
+                     0.5 * u.body_length, u.length)
+
+    def step(self, x, y, th, Ht, Hb, ct, cb):
+        u = self.env
+        x, y, th, Ht, Hb = (np.array(np.broadcast_to(np.asarray(v, float), np.broadcast(x, y, th, Ht, Hb, ct, cb)
+                                                     .shape)).ravel() for v in (x, y, th, Ht, Hb))
+        ct = np.ascontiguousarray(np.broadcast_to(np.asarray(ct, float), x.shape)).ravel()
+        cb = np.ascontiguousarray(np.broadcast_to(np.asarray(cb, float), x.shape)).ravel()
+        U, V, Om, E, ncon, side, end = advance_batch(x, y, th, Ht, Hb, ct, cb, u.n_substeps, u.dt,
+                                                     u.switch_model == "lag", u._lag_decay, u._rate_dH,
+                                                     *self.margs, *self.tail)
+        return x, y, th, Ht, Hb, {"E": E, "contact": ncon > 0, "side": side, "end": end}
+
+
+def step_reward_terms(env, rec, dcmd):
+    """The task-independent reward terms of a step: power, switch, and
+    Navigate's wall term (Transit's side contact is handled by the task)."""
+    u = _unwrap(env)
+    r = -u.w_power * rec["E"] / u._P_ref - u.w_switch * dcmd / u.H_max
+    if task_of(u) == "navigate":
+        r = r - np.where(rec["contact"], u.w_wall, 0.0)
+    else:
+        r = r - np.where(rec["end"], u.w_wall, 0.0)
+    return r
+
+
+# -- the strict upper bound ----------------------------------------------------
+def table_extremes(env) -> dict:
+    """Largest body-frame speed sqrt(U² + V²) [λ/T] and smallest power P
+    [μλ²/T²] over every node of the env's tables (channel map and free space)."""
+    m = _unwrap(env).model
+    tabs = [m._F] + ([m._C] if m.map is not None else [])
+    v = max(float(np.sqrt(t[..., 0] ** 2 + t[..., 1] ** 2).max()) for t in tabs)
+    P = min(float(t[..., 3].min()) for t in tabs)
+    return {"speed_max": v, "P_min": P}
+
+
+def upper_bound(env, start: dict) -> float:
+    """The strict upper bound on the episode return (module docstring) for
+    the episode that starts at ``start`` (the reset info: pose, target)."""
+    u = _unwrap(env)
+    ext = table_extremes(u)
+    u_flow = abs(u.flow.u_c) if u.flow is not None else 0.0
+    s_max = (ext["speed_max"] + u_flow) * u.step_beats  # [λ] one control step's largest displacement
+    c_min = u.w_power * ext["P_min"] * u.step_beats / u._P_ref
+    x0, y0, _ = start["pose"]
+    if task_of(u) == "navigate":
+        tx, ty = start["target"]
+        d0 = math.hypot(tx - x0, ty - y0)
+        n_h = u.hold_steps
+        n_reach = max(0, math.ceil((d0 - u.tolerance) / s_max - 1e-12))
+        shaping = -u.hold_bonus * (1.0 - u.gamma) * n_h * (n_h - 1) / 2.0
+        return u.w_progress * d0 + u.success_bonus + shaping - c_min * (n_reach + n_h - 1)
+    dist = u.x_goal - x0
+    n_reach = max(1, math.ceil(dist / s_max - 1e-12))
+    return u.w_progress * (dist + s_max) + u.success_bonus - c_min * n_reach
+
+
+# -- interpolation kernels ---------------------------------------------------------
+@njit(cache=True, inline="always")
+def _interp3(V, c, x, y, t, x0, dx, nx, y0, dy, ny, dth, nth):
+    """Trilinear interpolation of V[c, ix, iy, it] (θ periodic of nth nodes over 2π)."""
+    u = (x - x0) / dx
+    if u < 0.0:
+        u = 0.0
+    elif u > nx - 1:
+        u = nx - 1.0
+    i = int(u)
+    if i > nx - 2:
+        i = nx - 2
+    fx = u - i
+    v = (y - y0) / dy
+    if v < 0.0:
+        v = 0.0
+    elif v > ny - 1:
+        v = ny - 1.0
+    j = int(v)
+    if j > ny - 2:
+        j = ny - 2
+    fy = v - j
+    w = (t + math.pi) / dth
+    w = w - nth * math.floor(w / nth)
+    k = int(w)
+    if k >= nth:
+        k = nth - 1
+    ft = w - k
+    k1 = k + 1
+    if k1 >= nth:
+        k1 = 0
+    a = (1 - fy) * ((1 - ft) * V[c, i, j, k] + ft * V[c, i, j, k1]) + fy * ((1 - ft) * V[c, i, j + 1, k]
+                                                                            + ft * V[c, i, j + 1, k1])
+    b = (1 - fy) * ((1 - ft) * V[c, i + 1, j, k] + ft * V[c, i + 1, j, k1]) + \
+        fy * ((1 - ft) * V[c, i + 1, j + 1, k] + ft * V[c, i + 1, j + 1, k1])
+    return (1 - fx) * a + fx * b
+
+
+@njit(cache=True)
+def _sweep(V, Vn, xs, ys, ths, dX, Y2, T2, R, FAIL, task, tx, ty, tol, T_const, w_prog, x_goal, succ, fail_pen,
+           floor_c, hl, rc, ell, x0, dx, y0, dy, dth, reverse):
+    """One Bellman sweep on W = V − (the progress potential): Vn[c, ix, iy, it]
+    = max(floor, max_a Q).  Transitions are indexed [iy, it, c, a]
+    (x-invariant).  ``Vn is V`` updates in place (Gauss–Seidel, in the
+    direction ``reverse``); returns max |ΔW|."""
+    nc, nx, ny, nth = V.shape
+    na = dX.shape[3]
+    delta = 0.0
+    for c in range(nc):
+        for ix_ in range(nx):
+            ix = nx - 1 - ix_ if reverse else ix_
+            x = xs[ix]
+            for iy in range(ny):
+                y = ys[iy]
+                for it_ in range(nth):
+                    it = nth - 1 - it_ if reverse else it_
+                    if task == 0:
+                        d = math.hypot(tx - x, ty - y)
+                        if d <= tol:  # inside the disc: the hold's value
+                            Vn[c, ix, iy, it] = T_const
+                            continue
+                        best = -w_prog * d - floor_c  # giving up: no progress from here on, the least cost
+                    else:
+                        best = -w_prog * (x_goal - x) - floor_c
+                    for a in range(na):
+                        x2 = x + dX[iy, it, c, a]
+                        th2 = T2[iy, it, c, a]
+                        ex = hl * abs(math.cos(th2)) + rc * abs(math.sin(th2))
+                        if x2 < ex:
+                            x2 = ex
+                        elif x2 > ell - ex:
+                            x2 = ell - ex
+                        y2 = Y2[iy, it, c, a]
+                        q = R[iy, it, c, a]
+                        if task == 0:
+                            if math.hypot(tx - x2, ty - y2) <= tol:
+                                q += T_const
+                            else:
+                                q += _interp3(V, a, x2, y2, th2, x0, dx, nx, y0, dy, ny, dth, nth)
+                        else:
+                            if FAIL[iy, it, c, a] and x2 < x_goal:
+                                q += w_prog * (x2 - x_goal) - fail_pen
+                            elif x2 >= x_goal:
+                                q += w_prog * (x2 - x_goal) + succ
+                            else:
+                                q += _interp3(V, a, x2, y2, th2, x0, dx, nx, y0, dy, ny, dth, nth)
+                        if q > best:
+                            best = q
+                    dd = abs(best - V[c, ix, iy, it])
+                    if dd > delta:
+                        delta = dd
+                    Vn[c, ix, iy, it] = best
+    return delta
+
+
+class SteerDP:
+    """Value iteration on the (x, y, θ) × rows grid (module docstring).
+
+    ``env``: a NavigateEnv or TransitEnv at surrogate fidelity (its target
+    is read at ``solve``).  ``nx``, ``ny``, ``nth``: grid nodes; ``macro``:
+    control steps per DP step."""
+
+    def __init__(self, env, nx: int = 61, ny: int = 21, nth: int = 64, macro: int = 2):
+        u = _unwrap(env)
+        self.env = u
+        self.task = task_of(u)
+        if u.n_levels < 2:
+            raise ValueError("n_levels must be >= 2")
+        self.model = StepModel(u)
+        self.macro = int(macro)
+        self.lv = levels(u)
+        self.pairs = level_pairs(u)
+        nc = len(self.pairs)
+        ex0 = min(0.5 * u.body_length, u.r_contact)
+        self.xs = np.linspace(ex0, u.length - ex0, int(nx))
+        ym = 0.5 * u.W - u.r_contact
+        self.ys = np.linspace(-ym, ym, int(ny))
+        self.nth = int(nth)
+        self.ths = -math.pi + 2 * math.pi * np.arange(self.nth) / self.nth
+        self.dx, self.dy, self.dth = self.xs[1] - self.xs[0], self.ys[1] - self.ys[0], 2 * math.pi / self.nth
+        # x-invariant transitions over (y, θ, c, a)
+        Y, T, C, A = np.meshgrid(self.ys, self.ths, np.arange(nc), np.arange(nc), indexing="ij")
+        shape = Y.shape
+        ht0 = self.lv[np.array([p[0] for p in self.pairs])][C]
+        hb0 = self.lv[np.array([p[1] for p in self.pairs])][C]
+        ct = self.lv[np.array([p[0] for p in self.pairs])][A]
+        cb = self.lv[np.array([p[1] for p in self.pairs])][A]
+        # x does not enter the dynamics: each node is stepped in a channel without ends (the stops are clamped later)
+        y, th, Ht, Hb = Y.ravel(), T.ravel(), ht0.ravel(), hb0.ravel()
+        x = y
+        R = step_reward_terms(u, {"E": np.zeros(x.size), "contact": np.zeros(x.size, bool),
+                                  "end": np.zeros(x.size, bool)}, (np.abs(ct - ht0) + np.abs(cb - hb0)).ravel())
+        fail = np.zeros(x.size, bool)
+        big = 1e3  # the centre is far from the ends: only the side walls' contacts count here
+        tail = list(self.model.tail)
+        tail[5] = big
+        xbig = np.full(x.size, 0.5 * big)
+        for k in range(self.macro):
+            x1 = xbig.copy()
+            y1, th1, Ht1, Hb1 = y.copy(), th.copy(), Ht.copy(), Hb.copy()
+            _, _, _, E, ncon, side, end = advance_batch(x1, y1, th1, Ht1, Hb1, ct.ravel(), cb.ravel(), u.n_substeps,
+                                                       u.dt, u.switch_model == "lag", u._lag_decay, u._rate_dH,
+                                                       *self.model.margs, *tail)
+            live = ~fail
+            rec = {"E": E, "contact": ncon > 0, "end": np.zeros(x.size, bool)}
+            r_k = step_reward_terms(u, rec, np.zeros(x.size))
+            R = R + np.where(live, r_k, 0.0)
+            if self.task == "transit" and u.terminate_on_contact:
+                fail = fail | (side & live)
+            xbig = np.where(live, x1, xbig)
+            y, th, Ht, Hb = (np.where(live, a1, a0) for a1, a0 in ((y1, y), (th1, th), (Ht1, Ht), (Hb1, Hb)))
+        self.dX = (xbig - 0.5 * big).reshape(shape)
+        self.Y2 = y.reshape(shape)
+        self.T2 = th.reshape(shape)
+        self.R = R.reshape(shape)
+        self.FAIL = fail.reshape(shape)
+        self.V = None
+        self.sweeps = 0
+
+    # -- the task's constants ----------------------------------------------
+    def _task_args(self, target=None):
+        u = self.env
+        n = u.spec.max_episode_steps if u.spec is not None and u.spec.max_episode_steps else 1000
+        floor_c = self.hover_cost() * n  # giving up: hover to the time limit
+        if self.task == "navigate":
+            tx, ty = target if target is not None else u.target
+            n_h = u.hold_steps
+            T_const = u.success_bonus - u.hold_bonus * (1.0 - u.gamma) * n_h * (n_h - 1) / 2.0 - \
+                (n_h - 1) * self.hover_cost()
+            return 0, float(tx), float(ty), u.tolerance, T_const, 0.0, 0.0, 0.0, floor_c
+        return 1, 0.0, 0.0, 0.0, 0.0, u.x_goal, u.success_bonus, u.contact_penalty, floor_c
+
+    def hover_cost(self) -> float:
+        """The power cost [reward] of one control step at the least-power row state (channel axis)."""
+        u = self.env
+        P = min(u.model.velocity(self.lv[i], self.lv[j], 0.0, 0.0)[3] for i, j in self.pairs)
+        return u.w_power * P * u.step_beats / u._P_ref
+
+    def potential(self, x, y):
+        """The progress potential [reward]: V = potential + W."""
+        task, tx, ty, *_ = self._args
+        if task == 0:
+            return self.env.w_progress * np.hypot(tx - np.asarray(x), ty - np.asarray(y))
+        return self.env.w_progress * (self.env.x_goal - np.asarray(x))
+
+    def initial_value(self, target=None):
+        """The optimistic start W = the success's terminal value everywhere."""
+        task, *_, T_const, x_goal, succ, _, _ = self._task_args(target)
+        w0 = T_const if task == 0 else succ
+        return np.full((len(self.pairs), len(self.xs), len(self.ys), self.nth), float(w0))
+
+    def solve(self, target=None, tol: float = 1e-4, max_sweeps: int = 300, sweeps: int | None = None,
+              inplace: bool | None = None):
+        """Iterate W to max |ΔW| < ``tol`` (in place, alternating direction),
+        or exactly ``sweeps`` Jacobi sweeps (the m-step problem of
+        ``brute_force``); returns W."""
+        args = self._task_args(target)
+        self._args = args
+        W = self.initial_value(target)
+        inplace = (sweeps is None) if inplace is None else inplace
+        Wn = W if inplace else np.empty_like(W)
+        u = self.env
+        n = max_sweeps if sweeps is None else sweeps
+        self.deltas = []
+        for s in range(n):
+            d = _sweep(W, Wn, self.xs, self.ys, self.ths, self.dX, self.Y2, self.T2, self.R, self.FAIL, args[0],
+                       args[1], args[2], args[3], args[4], u.w_progress, args[5], args[6], args[7], args[8],
+                       0.5 * u.body_length, u.r_contact, u.length, self.xs[0], self.dx, self.ys[0], self.dy,
+                       self.dth, bool(inplace and s % 2))
+            if not inplace:
+                W, Wn = Wn, W
+            self.deltas.append(float(d))
+            if sweeps is None and d < tol:
+                break
+        self.sweeps = len(self.deltas)
+        self.converged = sweeps is not None or (bool(self.deltas) and self.deltas[-1] < tol)
+        self.W = W
+        return W
+
+    def w(self, c: int, x: float, y: float, th: float) -> float:
+        """W at a pose: interpolated, or the terminal value where the episode ends there."""
+        task, tx, ty, tol, T_const, x_goal, succ, _, _ = self._args
+        if task == 0 and math.hypot(tx - x, ty - y) <= tol:
+            return T_const
+        if task == 1 and x >= x_goal:
+            return self.env.w_progress * (x - x_goal) + succ
+        return float(_interp3(self.W, int(c), float(x), float(y), float(th), self.xs[0], self.dx, len(self.xs),
+                              self.ys[0], self.dy, len(self.ys), self.dth, self.nth))
+
+    def value(self, c: int, x: float, y: float, th: float) -> float:
+        """The DP's V = potential + W at a pose (its predicted return-to-go)."""
+        return float(self.potential(x, y)) + self.w(c, x, y, th)
+
+    # -- checks against brute force ------------------------------------------------
+    def macro_step(self, c, a, x, y, th):
+        """The DP's (non-interpolated) macro transition from a continuous
+        state, in W form: (cost, x', y', θ', ended, terminal W).  The same
+        model as the grid's transitions, evaluated at the exact state."""
+        u = self.env
+        task, tx, ty, tol, T_const, x_goal, succ, fail_pen, _ = self._args
+        i0, j0 = self.pairs[c]
+        i1, j1 = self.pairs[a]
+        ht, hb, ct, cb = self.lv[i0], self.lv[j0], self.lv[i1], self.lv[j1]
+        r = -u.w_switch * (abs(ct - ht) + abs(cb - hb)) / u.H_max
+        y1, t1 = y, th
+        big = 1e3
+        tail = list(self.model.tail)
+        tail[5] = big
+        xb = 0.5 * big
+        failed = False
+        for k in range(self.macro):
+            xa, ya, ta = np.array([xb]), np.array([y1]), np.array([t1])
+            Ha, Hb_ = np.array([ht]), np.array([hb])
+            _, _, _, E, ncon, side, end = advance_batch(xa, ya, ta, Ha, Hb_, np.array([ct]), np.array([cb]),
+                                                       u.n_substeps, u.dt, u.switch_model == "lag", u._lag_decay,
+                                                       u._rate_dH, *self.model.margs, *tail)
+            r += float(step_reward_terms(u, {"E": E, "contact": ncon > 0, "end": np.zeros(1, bool)},
+                                         np.zeros(1))[0])
+            xb, y1, t1, ht, hb = float(xa[0]), float(ya[0]), float(ta[0]), float(Ha[0]), float(Hb_[0])
+            if task == 1 and u.terminate_on_contact and side[0]:
+                failed = True
+                break
+        x1 = x + (xb - 0.5 * big)
+        ex = 0.5 * u.body_length * abs(math.cos(t1)) + u.r_contact * abs(math.sin(t1))
+        x1 = min(max(x1, ex), u.length - ex)
+        if task == 0:
+            if math.hypot(tx - x1, ty - y1) <= tol:
+                return r, x1, y1, t1, True, T_const
+            return r, x1, y1, t1, False, 0.0
+        if failed and x1 < x_goal:
+            return r, x1, y1, t1, True, u.w_progress * (x1 - x_goal) - fail_pen
+        if x1 >= x_goal:
+            return r, x1, y1, t1, True, u.w_progress * (x1 - x_goal) + succ
+        return r, x1, y1, t1, False, 0.0
+
+    def _floor(self, x, y):
+        return -float(self.potential(x, y)) - self._args[8]
+
+    def brute_force(self, c, x, y, th, m: int) -> float:
+        """W of the m-step problem by exhaustive search: the max over all
+        9^m macro-action sequences of the DP's model from the exact state
+        (no interpolation), with the DP's floor and, where a sequence has not
+        ended, its initial value."""
+        task, tx, ty, tol, T_const, *_ = self._args
+        if task == 0 and math.hypot(tx - x, ty - y) <= tol:
+            return T_const
+        if m == 0:
+            return float(self.initial_value()[0, 0, 0, 0])
+        best = self._floor(x, y)
+        for a in range(len(self.pairs)):
+            r, x1, y1, t1, ended, wend = self.macro_step(c, a, x, y, th)
+            best = max(best, r + (wend if ended else self.brute_force(a, x1, y1, t1, m - 1)))
+        return best
+
+    def interpolation_error(self, states, m: int, target=None) -> dict:
+        """W after exactly ``m`` Jacobi sweeps from the initial value, at
+        ``states`` [(c, x, y, θ)], against ``brute_force`` over m macro steps:
+        max and mean |W_m − W_bf|."""
+        self.solve(target=target, sweeps=m)
+        dp = np.array([self.w(*s) for s in states])
+        bf = np.array([self.brute_force(*s, m) for s in states])
+        err = np.abs(dp - bf)
+        return {"max": float(err.max()), "mean": float(err.mean()), "dp": dp.tolist(), "bf": bf.tolist(),
+                "m": m, "grid": (len(self.xs), len(self.ys), self.nth), "macro": self.macro}
+
+
+# -- the controller -----------------------------------------------------------
+class SteerDPController:
+    """Greedy on the DP's value with one exact step (module docstring).  The
+    DP is solved anew when the target changes (Navigate)."""
+
+    name = "dp"
+
+    def __init__(self, env, nx: int = 61, ny: int = 21, nth: int = 64, macro: int = 2, tol: float = 1e-4,
+                 hold_lookahead: int = 3, hold_margin: float = 0.7):
+        self.design = _unwrap(env)
+        self.dp = SteerDP(env, nx=nx, ny=ny, nth=nth, macro=macro)
+        self.tol = tol
+        self.hold_lookahead = int(hold_lookahead)
+        self.hold_margin = float(hold_margin)
+        self._solved_for = None
+        self.solve_s = []
+        na = len(self.dp.pairs)
+        self._seqs = np.array(list(itertools.product(range(na), repeat=self.hold_lookahead)))
+
+    def reset(self, seed=None):
+        pass
+
+    def _ensure(self, target):
+        import time
+
+        key = None if self.dp.task == "transit" else tuple(np.round(target, 12))
+        if self._solved_for is not None and self._solved_for == (key,):
+            return
+        t0 = time.perf_counter()
+        self.dp.solve(target=target, tol=self.tol)
+        self.solve_s.append(time.perf_counter() - t0)
+        self._solved_for = (key,)
+
+    def act(self, env, obs):
+        u = _unwrap(env)
+        self._ensure(u.target)
+        dp = self.dp
+        lv = dp.lv
+        na = len(dp.pairs)
+        ct = np.array([lv[p[0]] for p in dp.pairs])
+        cb = np.array([lv[p[1]] for p in dp.pairs])
+        if dp.task == "navigate" and u.distance() <= u.tolerance:
+            return action_of(u, self._hold(u, ct, cb))
+        x, y, th, Ht, Hb, rec = dp.model.step(u.x, u.y, u.theta, u.H_top, u.H_bot, ct, cb)
+        r = step_reward_terms(u, rec, np.abs(ct - u.cmd_top) + np.abs(cb - u.cmd_bot))
+        q = np.empty(na)
+        for a in range(na):
+            if dp.task == "navigate":
+                q[a] = r[a] + dp.w(a, x[a], y[a], th[a])  # the progress term is in the potential
+            else:
+                fail = bool(rec["side"][a]) and u.terminate_on_contact and x[a] < u.x_goal
+                q[a] = r[a] + (u.w_progress * (x[a] - u.x_goal) - u.contact_penalty if fail
+                               else dp.w(a, x[a], y[a], th[a]))
+        return action_of(u, int(np.argmax(q)))
+
+    def _hold(self, u, ct, cb) -> int:
+        """Inside the disc: the cheapest exact sequence keeping the centre within hold_margin·tolerance."""
+        seqs = self._seqs
+        n = len(seqs)
+        x, y, th = np.full(n, u.x), np.full(n, u.y), np.full(n, u.theta)
+        Ht, Hb = np.full(n, u.H_top), np.full(n, u.H_bot)
+        pt, pb = np.full(n, u.cmd_top), np.full(n, u.cmd_bot)
+        score = np.zeros(n)
+        lim = self.hold_margin * u.tolerance
+        for k in range(seqs.shape[1]):
+            a = seqs[:, k]
+            x, y, th, Ht, Hb, rec = self.dp.model.step(x, y, th, Ht, Hb, ct[a], cb[a])
+            score += step_reward_terms(u, rec, np.abs(ct[a] - pt) + np.abs(cb[a] - pb))
+            d = np.hypot(u.target[0] - x, u.target[1] - y)
+            score -= 100.0 * np.maximum(0.0, d - lim)
+            pt, pb = ct[a], cb[a]
+        return int(seqs[int(np.argmax(score)), 0])
+
+
+__all__ = ["SteerDP", "SteerDPController", "upper_bound", "table_extremes", "StepModel", "action_of", "task_of"]

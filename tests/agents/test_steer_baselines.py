@@ -1,0 +1,51 @@
+"""The 2-D tasks' baselines and evaluation (agents/steer_baselines.py, steer_eval.py)."""
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import flagenv  # noqa: F401
+from agents.steer_baselines import PursuitSteerer, RandomPolicy, steer_baselines
+from agents.steer_eval import compare_2d, markdown_table_2d, paired_difference, rollout_2d
+
+
+def test_pursuit_is_the_render_commands_steerer():
+    """One piece of code: the agent's action is flagenv render's pursuit action."""
+    from flagenv.cli import _policy_action
+
+    env = gym.make("flagenv/Navigate-v0")
+    obs, _ = env.reset(seed=4)
+    p = PursuitSteerer(env)
+    for _ in range(30):
+        a = p.act(env, obs)
+        assert np.array_equal(a, _policy_action("bang-bang", env, obs))
+        obs, *_ = env.step(a)
+
+
+@pytest.mark.parametrize("env_id", ["flagenv/Navigate-v0", "flagenv/NavigateContinuous-v0"])
+def test_pursuit_beats_random_on_navigate(env_id):
+    """On 4 held-out seeds pursuit returns more than random on every seed and succeeds on most."""
+    res = compare_2d(env_id, steer_baselines(gym.make(env_id)), episodes=4, progress=False, record=0)
+    d = [e["return"] - r["return"] for e, r in zip(res["episodes_raw"]["pursuit"], res["episodes_raw"]["random"])]
+    assert min(d) > 0, d
+    assert res["controllers"]["pursuit"]["success"]["mean"] >= 0.5
+    assert res["controllers"]["random"]["success"]["mean"] == 0.0
+    # the score is normalised by random and the strict bound: random scores 0, pursuit in (0, 1)
+    assert res["controllers"]["random"]["score"]["mean"] == pytest.approx(0.0, abs=1e-12)
+    assert 0.0 < res["controllers"]["pursuit"]["score"]["mean"] < 1.0
+    assert all(e["return"] < b["return"] for e, b in zip(res["episodes_raw"]["pursuit"], res["bound_raw"]))
+    assert "| pursuit |" in markdown_table_2d(res)
+    assert paired_difference(res["episodes_raw"]["pursuit"], res["episodes_raw"]["random"])["mean"] == \
+        pytest.approx(np.mean(d))
+
+
+def test_pursuit_crosses_transit_when_it_starts_aligned():
+    """Started on the axis facing the goal, pursuit goes straight and
+    crosses in about (x_goal − x0)/U_tall; random does not."""
+    env = gym.make("flagenv/Transit-v0", flow_speed=0.0, start_pose=(1.0, 0.0, 0.0))
+    ep_p = rollout_2d(env, PursuitSteerer(env), 100_000)
+    ep_r = rollout_2d(env, RandomPolicy(env), 100_000)
+    assert ep_p["success"] and not ep_p["failed"] and not ep_r["success"]
+    assert ep_p["return"] > ep_r["return"]
+    u = env.unwrapped
+    U_tall = u.model.velocity(u.H_max, u.H_max, 0.0, 0.0)[0]  # [λ/T] both rows tall, on the axis
+    assert ep_p["time_to_target"] == pytest.approx((u.x_goal - 1.0) / U_tall, rel=0.15)
