@@ -14,6 +14,11 @@ per step [λ/T] (also relative to the fsi's RMS U), and the error of the
 distance travelled, |Σ U_model − Σ U_fsi| dt, relative to the fsi's path
 length Σ |U_fsi| dt.  Every env starts from the same reset (the settled
 gait at level 0) and runs in a channel long enough that no end wall is met.
+
+The fsi runs, one task per sequence, go to a Dask cluster (a LocalCluster
+with a worker per core by default, ``--dask ADDRESS`` for a real one) and
+into a JSON-lines store (``--store``; an interrupted run resumes from it);
+the reduced models run in the calling process, in seconds.
 """
 from __future__ import annotations
 
@@ -48,13 +53,36 @@ def _make(env_id: str, fidelity: str, kw: dict, extra: dict | None = None):
     return gym.make(env_id, fidelity=fidelity, **{**kw, **(extra or {})}).unwrapped
 
 
-def _run(envs: dict, seqs: list, progress: bool) -> list:
+STORE_FORMAT = "flagenv-model-error-fsi/1"
+_ENVS: dict = {}  # per worker process: the fsi env of a run's fixed settings
+
+
+def _fsi_sequence(fixed: dict, point: dict) -> dict:
+    """Dask task: the fsi env's U per step on sequence ``point["sequence"]``."""
+    key = json.dumps(fixed, sort_keys=True)
+    if key not in _ENVS:
+        _ENVS.clear()
+        _ENVS[key] = _make(fixed["env_id"], "fsi", fixed["env_kwargs"], fixed["fsi_kwargs"])
+    env = _ENVS[key]
+    k = int(point["sequence"])
+    acts = switching_sequences(env.action_space, fixed["sequences"], fixed["steps"], fixed["seed"])[k]
+    before = dict(env.solver_stats())
+    t0 = time.perf_counter()
+    U = _run({"fsi": env}, [acts], False, seeds=[k])[0]["fsi"]
+    after = env.solver_stats()
+    return {"point": {"sequence": k}, "U": U, "wall_s": time.perf_counter() - t0,
+            "env_steps": after["env_steps"] - before["env_steps"],
+            "step_wall_s": after["step_wall_s"] - before["step_wall_s"]}
+
+
+def _run(envs: dict, seqs: list, progress: bool, seeds=None) -> list:
     """U per step [λ/T] of every env on every sequence; each sequence starts
     from ``reset(seed=k)``."""
     from tqdm import tqdm
 
     traces = []
-    for k, acts in enumerate(tqdm(seqs, desc="sequences", disable=not progress)):
+    for i, acts in enumerate(tqdm(seqs, desc="reduced models", disable=not progress)):
+        k = i if seeds is None else seeds[i]
         U = {}
         for name, env in envs.items():
             env.reset(seed=k)
@@ -89,22 +117,37 @@ def score(traces: list, models, dt: float) -> tuple:
 
 def model_error(*, env_id: str = "flagenv/Reach-v0", models=("transient", "quasistatic"), n_sequences: int = 20,
                 n_steps: int = 100, seed: int = 12345, fsi_kwargs: dict | None = None, progress: bool = False,
-                **env_kwargs) -> dict:
-    """Run the sequences on fsi and on each model (module docstring).
+                client=None, store=None, **env_kwargs) -> dict:
+    """Run the sequences on fsi (Dask, module docstring) and on each model.
     ``env_kwargs`` go to every env (``action_mode`` defaults to
     "stiffness"); ``fsi_kwargs`` only to the fsi env (e.g. ``fsi_options``).
-    Returns {"models": {model: errors}, "sequences", "steps", "U_traces"
-    (per sequence: model -> U per step [λ/T]), ...}."""
+    ``client``: a dask Client, a scheduler address or None (a LocalCluster);
+    ``store``: the resume file.  Returns {"models": {model: errors},
+    "sequences", "steps", "U_traces" (per sequence: model -> U per step
+    [λ/T]), ...}."""
+    from ..fidelity._build import solve_points
+
     kw = {"action_mode": "stiffness", "channel_length": 1000.0, **env_kwargs}
-    envs = {"fsi": _make(env_id, "fsi", kw, fsi_kwargs), **{m: _make(env_id, m, kw) for m in models}}
-    seqs = switching_sequences(envs["fsi"].action_space, n_sequences, n_steps, seed)
-    dt = envs["fsi"].step_beats
+    fixed = {"env_id": env_id, "env_kwargs": kw, "fsi_kwargs": dict(fsi_kwargs or {}), "sequences": n_sequences,
+             "steps": n_steps, "seed": seed}
     t0 = time.perf_counter()
-    traces = _run(envs, seqs, progress)
+    done, stats = solve_points([{"sequence": k} for k in range(n_sequences)], fixed, _fsi_sequence,
+                               axes=("sequence",), store_format=STORE_FORMAT, client=client, store=store,
+                               progress=progress, desc="fsi sequences")
+    fsi = [done[(float(k),)] for k in range(n_sequences)]
+    envs = {m: _make(env_id, m, kw) for m in models}
+    space = next(iter(envs.values())).action_space
+    seqs = switching_sequences(space, n_sequences, n_steps, seed)
+    traces = [{"fsi": f["U"], **u} for f, u in zip(fsi, _run(envs, seqs, progress))]
+    dt = float(next(iter(envs.values())).step_beats)
     scale, errors = score(traces, models, dt)
-    return {"env_id": env_id, "env_kwargs": kw, "sequences": n_sequences, "steps": n_steps, "beats_per_step": dt,
-            "seed": seed, "fsi_rms_U": scale, "wall_s": round(time.perf_counter() - t0, 1),
-            "fsi_stats": envs["fsi"].solver_stats(), "models": errors, "U_traces": traces}
+    steps, wall = sum(f["env_steps"] for f in fsi), sum(f["step_wall_s"] for f in fsi)
+    return {"env_id": env_id, "env_kwargs": kw, "fsi_kwargs": fixed["fsi_kwargs"], "sequences": n_sequences,
+            "steps": n_steps, "beats_per_step": dt, "seed": seed, "fsi_rms_U": scale,
+            "wall_s": round(time.perf_counter() - t0, 1),
+            "fsi_stats": {"env_steps": steps, "step_wall_s": wall, "steps_per_s": steps / wall if wall > 0 else None,
+                          "sequences_reused": stats["reused"], "sequences_solved": stats["computed"]},
+            "models": errors, "U_traces": traces}
 
 
 def rescore(result: dict, models=("transient", "quasistatic"), progress: bool = False, **model_kwargs) -> dict:
@@ -167,6 +210,8 @@ def main(argv=None) -> int:
     ap.add_argument("--stiffness-time", type=float, default=1.0, help="the material's lag [T]")
     ap.add_argument("--H-min", type=float, default=None, help="both mode: the lowest height (fsi needs > 0)")
     ap.add_argument("--json", default=None, help="write the full result here")
+    ap.add_argument("--dask", default=None, metavar="ADDRESS", help="Dask scheduler (default: a LocalCluster)")
+    ap.add_argument("--store", default=None, help="JSON-lines store of the finished fsi sequences (resume file)")
     ap.add_argument("--plot", default=None, help="write a figure of U per step (first two sequences) here")
     ap.add_argument("--from-json", default=None, help="no fsi runs: the table (and --plot) of a saved result")
     ap.add_argument("--rescore", action="store_true",
@@ -190,7 +235,7 @@ def main(argv=None) -> int:
     if args.H_min is not None:
         kw["H_min"] = args.H_min
     res = model_error(env_id=args.env_id, n_sequences=args.sequences, n_steps=args.beats, seed=args.seed,
-                      progress=not args.quiet, **kw)
+                      progress=not args.quiet, client=args.dask, store=args.store, **kw)
     from flagenv.fidelity._build import git_commit, package_tree_clean
 
     res["provenance"] = {"command": "python -m flagenv.envs.model_error " + " ".join(sys.argv[1:] if argv is None else argv),

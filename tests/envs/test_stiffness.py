@@ -341,9 +341,13 @@ def test_reduced_models_against_fsi_in_the_loop_coarse(tmp_path):
                                                   "swimmer": sw, "steps_per_cycle": 16, "rows": rows}))
     from flagenv.envs.model_error import model_error, rescore, table as error_table
 
-    res = model_error(n_sequences=2, n_steps=20, seed=1, fsi_kwargs={"fsi_options": dict(FSI_COARSE)},
-                      Fm_range=(0.05, 1.0), n_stiffness_levels=3, stiffness_time=0.25,
-                      stiffness_map=str(tmp_path / "map.json"), step_response=str(tmp_path / "sr.json"))
+    args = dict(n_sequences=2, n_steps=20, seed=1, fsi_kwargs={"fsi_options": dict(FSI_COARSE)},
+                Fm_range=(0.05, 1.0), n_stiffness_levels=3, stiffness_time=0.25,
+                stiffness_map=str(tmp_path / "map.json"), step_response=str(tmp_path / "sr.json"))
+    res = model_error(store=str(tmp_path / "fsi.jsonl"), **args)
+    again = model_error(store=str(tmp_path / "fsi.jsonl"), **args)  # the fsi sequences come from the store
+    assert (again["fsi_stats"]["sequences_reused"], again["fsi_stats"]["sequences_solved"]) == (2, 0)
+    assert again["U_traces"] == res["U_traces"]
     for m in ("transient", "quasistatic"):
         e = res["models"][m]
         assert e["rms_U_rel"] < 0.1 and e["distance_rel_max"] < 0.02, (m, e)
