@@ -12,18 +12,29 @@ share one arithmetic.
 
 **The DP grid** (``SteerDP``).  Value iteration on a regular grid in
 (x, y, θ) -- θ periodic -- times the 9 row states (the last commanded level
-pair, ``n_levels`` = 3 per row), with trilinear interpolation in (x, y, θ):
+pair, ``n_levels`` = 3 per row), with trilinear interpolation in (x, y, θ).
+The progress term telescopes, so the iteration runs on W = V − Φ with the
+potential Φ = w_progress·d (Navigate, d the distance to the target) or
+w_progress·(x_goal − x) (Transit); W carries only the costs and the
+episode's end, and is smooth where V has the cone of d:
 
-    V(s) = max_a [ r(s, a) + (T(s') if s' ends the episode else V(s')) ],
+    W(s) = max( W_give-up(s), max_a [ c(s, a) + (W_end(s') if s' ends the episode else W(s')) ] ),
 
-iterated from an optimistic start until max |ΔV| < ``tol``.  Three
+with c the power, switch and wall terms of the macro step, W_end the
+success value (Navigate: success_bonus, the shaping's (γ − 1)ΣΦ of a
+clean hold and the hold's least power cost; Transit: ±5 plus the step's
+overshoot) or Transit's failure value, and W_give-up = −Φ − (least cost
+of a step)·(steps of an episode), the return of stopping where one is
+(it keeps states that cannot reach the target finite).  The iteration
+starts optimistic (W = W_end everywhere) and updates in place, alternating
+the sweep direction (Gauss–Seidel), until max |ΔW| < ``tol``.  Three
 approximations, all stated and measured:
 
 1. *Row states.*  A DP state's rows are taken as settled at its last
    command (H = H_cmd).  The env's rows follow their command with the lag
    exp(−t/``switch_time``): over one control step (2 T, τ = 1 T) e^−2 =
    13.5 % of a switch is still pending at the step's end, and ≤ 1.8 % after
-   two steps.
+   two steps.  (The controller below steps the true rows.)
 2. *Macro steps.*  One DP step holds an action for ``macro`` control steps
    (default 2; the swimmer moves ≤ 0.15 λ and turns ≤ 0.07 rad in them at
    the channel centre), so that a transition crosses about one grid cell
@@ -36,10 +47,17 @@ approximations, all stated and measured:
    clamping x' into [e_x(θ'), ℓ − e_x(θ')] (pose.py's stop, applied once per
    macro step instead of per substep).
 
-``SteerDP.interpolation_error`` and ``brute_force`` measure (1)-(3)'s
-interpolation part: the DP value after m sweeps against the exhaustive
-maximum over all 9^m macro-action sequences of the same (non-interpolated)
-model; ``tests/agents/test_steer_oracle.py`` checks it.
+``SteerDP.brute_force`` and ``interpolation_error`` measure the
+interpolation part: W after m Jacobi sweeps against the exhaustive maximum
+over all 9^m macro-action sequences of the same model stepped from the
+exact continuous state.  Away from the walls (≥ 0.15 λ clear) the error
+falls about fourfold per halving of the grid
+(``tests/agents/test_steer_oracle.py``; docs/steering.md has the numbers).
+Next to a wall it does not: the wall contact (Navigate's −0.1 a step,
+Transit's −5 and the end of the episode) makes W discontinuous across the
+contact line, and a grid node beyond it (the body does not fit there at
+that θ) drags the interpolated value down.  The DP is therefore a planner,
+not a bound; the bound is below.
 
 **The controller** (``SteerDPController``) acts on the env's true state (an
 oracle may read it): it tries every action for one exact control step
