@@ -14,6 +14,14 @@ Rows (targets from issue 5):
   of one new hair state, one RigidBEM cycle, is reported separately)
 * rft likewise, for reference
 
+With ``--stiffness`` (issue 11, section 4), rows for the stiffness modes:
+
+* transient reduced model, one env through ``gymnasium.make``, "stiffness" and "both": ≥ 20,000 steps/s
+* transient, vector entry point, 1024 envs, "stiffness" (and "both", quasistatic): ≥ 1,000,000 env-steps/s
+* fsi in the loop, the envs' swimmer, one beat per step: ≥ 1 step/s
+  (``--fsi-steps N`` steps after a reset from the cached settled state;
+  the reset is timed separately; 0 skips the row)
+
 Each repeat steps a fixed action sequence (levels cycled every 20 steps);
 episode ends reset the env inside the timing, as in training.
 """
@@ -38,11 +46,17 @@ import flagenv  # noqa: E402,F401
 
 
 def actions_for(space, n, n_envs=None):
-    levels = np.arange(space.n) if hasattr(space, "n") else None
+    """Levels cycled every 20 steps (MultiDiscrete: every component)."""
+    multi = hasattr(space, "nvec")
+    nvec = np.asarray(space.nvec) if multi else np.array([space.n])
     out = []
     for k in range(n):
-        a = int(levels[(k // 20) % levels.size])
-        out.append(a if n_envs is None else np.full(n_envs, a))
+        a = (k // 20) % nvec
+        if multi:
+            a = a.astype(np.int64)
+            out.append(a if n_envs is None else np.tile(a, (n_envs, 1)))
+        else:
+            out.append(int(a[0]) if n_envs is None else np.full(n_envs, int(a[0])))
     return out
 
 
@@ -62,8 +76,8 @@ def time_single(env, n_steps, repeats, warm=0):
     return rates
 
 
-def time_vector(n_envs, n_steps, repeats):
-    venv = gym.make_vec("flagenv/Reach-v0", num_envs=n_envs, vectorization_mode="vector_entry_point")
+def time_vector(n_envs, n_steps, repeats, **kwargs):
+    venv = gym.make_vec("flagenv/Reach-v0", num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs)
     acts = actions_for(venv.single_action_space, n_steps, n_envs)
     rates = []
     for r in range(repeats):
@@ -95,6 +109,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer steps and repeats")
     ap.add_argument("--json", default=None, help="write the rows as JSON")
     ap.add_argument("--skip-solvers", action="store_true", help="surrogate rows only")
+    ap.add_argument("--stiffness", action="store_true", help="the stiffness-mode rows instead (module doc)")
+    ap.add_argument("--fsi-steps", type=int, default=20, help="with --stiffness: fsi-in-the-loop steps (0: skip)")
     args = ap.parse_args(argv)
     reps = 3 if args.quick else 5
     rows = []
@@ -105,20 +121,54 @@ def main(argv=None) -> int:
                      "target": target, "meets_target": None if target is None else med >= target, "note": note})
 
     n = 20_000 if args.quick else 100_000
+    nv = 200 if args.quick else 1000
+    if args.stiffness:
+        stiffness_rows(add, n, nv, reps, args.fsi_steps)
+    else:
+        height_rows(add, n, nv, reps, args.skip_solvers, args.quick)
+    report(rows, reps, args.json)
+    return 0
+
+
+def stiffness_rows(add, n, nv, reps, fsi_steps):
+    for mode in ("stiffness", "both"):
+        add(f"transient, gym.make (wrapped), {mode}",
+            time_single(gym.make("flagenv/Reach-v0", action_mode=mode), n, reps), "steps/s", 20_000)
+    for fid, mode in (("transient", "stiffness"), ("transient", "both"), ("quasistatic", "stiffness")):
+        add(f"{fid}, vector entry point, 1024 envs, {mode}",
+            time_vector(1024, nv, reps, action_mode=mode, fidelity=fid), "env-steps/s",
+            1_000_000 if fid == "transient" else None)
+    if fsi_steps > 0:
+        env = gym.make("flagenv/Reach-v0", action_mode="stiffness", fidelity="fsi", channel_length=1000.0)
+        t0 = time.perf_counter()
+        env.reset(seed=0)
+        t_reset = time.perf_counter() - t0
+        u = env.unwrapped
+        for a in actions_for(env.action_space, fsi_steps):
+            env.step(a)
+        st = u.solver_stats()
+        add("fsi in the loop, envs' swimmer, 1 beat/step", [st["steps_per_s"]], "steps/s", 1,
+            note=f"{fsi_steps} steps (levels cycled every 20); reset {t_reset:.1f} s (settled state, cached after "
+                 f"the first run)")
+
+
+def height_rows(add, n, nv, reps, skip_solvers, quick):
     add("surrogate, gym.make (wrapped)", time_single(gym.make("flagenv/Reach-v0"), n, reps), "steps/s", 20_000)
     add("surrogate, unwrapped", time_single(gym.make("flagenv/Reach-v0").unwrapped, n, reps), "steps/s")
     add("surrogate, beats_per_step=0.25 (phase-resolved)",
         time_single(gym.make("flagenv/Reach-v0", beats_per_step=0.25), n, reps), "steps/s")
-    nv = 200 if args.quick else 1000
     add("vector entry point, 1024 envs", time_vector(1024, nv, reps), "env-steps/s", 1_000_000)
-    if not args.skip_solvers:
+    if not skip_solvers:
         for fid, target in (("bem", 100), ("rft", None)):
             env = gym.make("flagenv/Reach-v0", fidelity=fid)
             cold, misses = warm_cache(env)
             # the warm-up visited the settled states; keep the env (and its cache) for timing
-            ns = 2000 if args.quick else 10_000
+            ns = 2000 if quick else 10_000
             add(f"{fid}, cached cycles, 1 beat/step", time_single(env, ns, reps), "steps/s", target,
                 note=f"{misses} hair states solved in warm-up, {cold:.3f} s each (cold)")
+
+
+def report(rows, reps, json_path):
     w = max(len(r["case"]) for r in rows)
     print(f"flagenv {flagenv.__version__}, Python {platform.python_version()}, {platform.machine()}, "
           f"numpy {np.__version__}, gymnasium {gym.__version__}; median of {reps} repeats")
@@ -128,10 +178,9 @@ def main(argv=None) -> int:
         ok = {None: "", True: "yes", False: "NO"}[r["meets_target"]]
         print(f"{r['case']:<{w}s}  {r['median']:>12,.0f}  {r['min']:>12,.0f}  {r['max']:>12,.0f}  "
               f"{r['unit']:<11s}  {tgt}  {ok:>3s}  {r['note']}")
-    if args.json:
-        with open(args.json, "w") as fh:
+    if json_path:
+        with open(json_path, "w") as fh:
             json.dump(rows, fh, indent=1)
-    return 0
 
 
 if __name__ == "__main__":
