@@ -93,10 +93,7 @@ def solve_points(points, fixed: dict, solve: Callable[[dict, dict], dict], *, ax
         own = client is None or isinstance(client, str)
         cluster = None
         if client is None:
-            # one worker per core, so each worker's numba kernels (the parallel BEM assembly) get one
-            # thread: two threads each on a shared core left the workers waiting at prange barriers
-            cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, dashboard_address=None,
-                                   env={"NUMBA_NUM_THREADS": "1"})
+            cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, dashboard_address=None)
             client = Client(cluster)
         elif isinstance(client, str):
             client = Client(client)
