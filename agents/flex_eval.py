@@ -53,11 +53,18 @@ def flex_controllers(env_id: str, env_kwargs: dict, agents: dict | None = None, 
 
     design = make_flex_env(env_id, env_kwargs, "transient")
     ctrls = dict(agents or {})
+    planner = None
     if oracle and type(design.unwrapped).__name__ == "ReachEnv":
         from .flex_oracle import FlexReachOracle
 
         ctrls["oracle"] = FlexReachOracle(design, **(oracle_kwargs or {}))
+        # the same dynamic programming on the quasi-static model (no hidden state), acting on the
+        # transient one: the best a controller can do that ignores the hairs' memory
+        planner = FlexReachOracle(design, plan_env=make_flex_env(env_id, env_kwargs, "quasistatic"),
+                                  **(oracle_kwargs or {}))
     ctrls.update(flex_baselines(design))
+    if planner is not None:
+        ctrls["qs-planner"] = planner
     return ctrls
 
 
@@ -186,7 +193,10 @@ def flex_table(result: dict) -> str:
 
 
 def gap_to_oracle(result: dict, name: str = "qs-bang-bang") -> dict:
-    """1 − the normalised score of ``name`` (the oracle is 1), with its CI."""
+    """1 − the normalised score of ``name`` (the oracle is 1), with its CI.
+    For ``name="qs-planner"`` (the oracle's dynamic programming on the
+    quasi-static model) this is what the hairs' memory is worth; for the
+    quasi-static bang-bang it also holds what a relay rule loses to planning."""
     s = result["controllers"][name]["score"]
     return {"gap": 1.0 - s["mean"], "lo": 1.0 - s["hi"], "hi": 1.0 - s["lo"]}
 

@@ -220,8 +220,12 @@ def main(argv=None) -> int:
             checks[f"{mode}: best trained agent ({best}) normalised score >= {TARGET_SCORE}"] = (
                 s["mean"] >= TARGET_SCORE, f"{s['mean']:.3f} [{s['lo']:.3f}, {s['hi']:.3f}]")
         g = gap_to_oracle(res)
-        checks[f"{mode}: gap oracle - quasi-static bang-bang >= {TARGET_GAP} (hair memory matters)"] = (
+        checks[f"{mode}: gap oracle - quasi-static bang-bang >= {TARGET_GAP}"] = (
             g["gap"] >= TARGET_GAP, f"{g['gap']:.3f} [{g['lo']:.3f}, {g['hi']:.3f}]")
+        if "qs-planner" in res["controllers"]:
+            gp = gap_to_oracle(res, "qs-planner")
+            checks[f"{mode}: gap oracle - quasi-static planner >= {TARGET_GAP} (the hair memory matters)"] = (
+                gp["gap"] >= TARGET_GAP, f"{gp['gap']:.3f} [{gp['lo']:.3f}, {gp['hi']:.3f}]")
         sl = res.get("oracle_slack")
         if sl:
             checks[f"{mode}: no controller above the oracle by more than 0.01 on any seed"] = (
@@ -265,8 +269,13 @@ def main(argv=None) -> int:
         g = gap_to_oracle(rr["transient"])
         md += [f"Gap between the quasi-static bang-bang and the oracle: {g['gap']:.3f} "
                f"(95% CI [{g['lo']:.3f}, {g['hi']:.3f}])"
-               + (" -- under 0.05: the hair memory does not matter on this task." if g["gap"] < TARGET_GAP else "."),
-               ""]
+               + (" -- under 0.05." if g["gap"] < TARGET_GAP else "."), ""]
+        if "qs-planner" in rr["transient"]["controllers"]:
+            gp = gap_to_oracle(rr["transient"], "qs-planner")
+            md += [f"Gap between the quasi-static planner (the oracle's dynamic programming on the quasi-static "
+                   f"model, no hidden state) and the oracle: {gp['gap']:.3f} (95% CI [{gp['lo']:.3f}, "
+                   f"{gp['hi']:.3f}]). This is what knowing the hairs' memory is worth on this task"
+                   + (" -- under 0.05: it does not matter here." if gp["gap"] < TARGET_GAP else "."), ""]
         if "fsi" in rr:
             rows = transfer_rows(rr["transient"], rr["fsi"], [n for n in rr["fsi"]["controllers"]])
             md += ["### Transfer to fsi in the loop", "", flex_table(rr["fsi"]), "", transfer_table(rows), "",

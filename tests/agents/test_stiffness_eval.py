@@ -86,7 +86,9 @@ def test_solver_failures_are_counted_in_evaluation(flex_data):
 def test_evaluation_table_and_gap(flex_data):
     kw = {"action_mode": "stiffness", **flex_data}
     ctrls = flex_controllers("flagenv/Reach-v0", kw, oracle_kwargs=ORACLE_SMALL)
-    assert list(ctrls) == ["oracle", "qs-bang-bang", "random"]
+    assert list(ctrls) == ["oracle", "qs-bang-bang", "random", "qs-planner"]
+    assert ctrls["oracle"].reads_hidden and not ctrls["qs-planner"].reads_hidden
+    assert ctrls["qs-planner"].model.backend.model == "quasistatic"
     r = evaluate_flex("flagenv/Reach-v0", ctrls, kw, episodes=3, progress=False)
     c = r["controllers"]
     assert c["oracle"]["score"]["mean"] == pytest.approx(1.0) and c["random"]["score"]["mean"] == pytest.approx(0.0)
@@ -95,6 +97,8 @@ def test_evaluation_table_and_gap(flex_data):
     assert "| oracle |" in md and "solver failures" in md and "0/3" in md
     g = gap_to_oracle(r)
     assert g["gap"] == pytest.approx(1.0 - c["qs-bang-bang"]["score"]["mean"])
+    # the quasi-static planner cannot beat the oracle that knows the hidden state (up to the grids' error)
+    assert c["qs-planner"]["score"]["mean"] <= 1.0 + 0.02
 
 
 def test_refuses_height_mode(flex_data):
