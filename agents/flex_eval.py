@@ -207,14 +207,22 @@ def transfer_rows(ref: dict, fsi: dict, agents) -> list:
     rows = []
     n = fsi["episodes"]
     raw_r = ref["episodes_raw"]
+    raw_f = fsi.get("episodes_raw", {})
     for name in agents:
         s = fsi["controllers"].get(name)
         if s is None:
             continue
         sc = s.get("score", {}).get("mean", float("nan"))
+        normalised_by = "fsi oracle and random"
+        if not math.isfinite(sc) and name in raw_f and {"random", "oracle"} <= set(raw_r):
+            # oracle and random not run on fsi (each fsi step costs seconds): the fsi returns are
+            # normalised by the transient model's oracle and random on the same seeds
+            sc = score_with_ci(raw_f[name][:n], raw_r["random"][:n], raw_r["oracle"][:n])["mean"]
+            normalised_by = "transient oracle and random, same seeds"
         base = score_with_ci(raw_r[name][:n], raw_r["random"][:n], raw_r["oracle"][:n])["mean"] \
             if {name, "random", "oracle"} <= set(raw_r) else float("nan")
         rows.append({"controller": name, "episodes": n, "score_fsi": sc, "score_transient": base,
+                     "normalised_by": normalised_by,
                      "gap": sc - base if math.isfinite(sc) and math.isfinite(base) else float("nan"),
                      "return_fsi": s["return"]["mean"], "success_fsi": s["success"]["mean"],
                      "solver_failures": s.get("solver_failures", 0)})
@@ -223,11 +231,11 @@ def transfer_rows(ref: dict, fsi: dict, agents) -> list:
 
 def transfer_table(rows: list) -> str:
     lines = ["| controller | fsi episodes | fsi return | fsi score | transient score, same seeds | gap | fsi success "
-             "| solver failures |", "|---|---|---|---|---|---|---|---|"]
+             "| solver failures | fsi score normalised by |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['controller']} | {r['episodes']} | {r['return_fsi']:.3f} | {r['score_fsi']:.3f} | "
                      f"{r['score_transient']:.3f} | {r['gap']:+.3f} | {100 * r['success_fsi']:.0f}% | "
-                     f"{r['solver_failures']} |")
+                     f"{r['solver_failures']} | {r.get('normalised_by', 'fsi oracle and random')} |")
     return "\n".join(lines)
 
 

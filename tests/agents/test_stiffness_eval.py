@@ -124,3 +124,10 @@ def test_transfer_to_fsi_in_the_loop_on_a_coarse_swimmer(flex_data):
     assert [r["controller"] for r in rows] == ["qs-bang-bang", "oracle"]
     assert all(math.isfinite(r["return_fsi"]) for r in rows)
     assert "| qs-bang-bang | 2 |" in transfer_table(rows)
+    assert all(r["normalised_by"] == "fsi oracle and random" for r in rows)
+    # only the controller itself on fsi: normalised by the transient oracle and random on the same seeds
+    alone = transfer("flagenv/Reach-v0", {"qs-bang-bang": ctrls["qs-bang-bang"]}, kw, episodes=2,
+                     fsi_options=FSI_COARSE, progress=False)
+    (row,) = transfer_rows(ref, alone, ["qs-bang-bang"])
+    assert row["normalised_by"].startswith("transient") and math.isfinite(row["score_fsi"])
+    assert row["return_fsi"] == pytest.approx(rows[0]["return_fsi"])  # the same episodes, deterministic
