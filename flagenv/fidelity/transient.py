@@ -48,9 +48,12 @@ fitted per-beat contraction ρ of U_beat − U_b (``rate``, ``tau_beats =
 −1/ln ρ``).  ``fit_rates(rows)`` takes τ = tau_beats per row (else −1/ln rate, else
 beats_to_90/ln 10 for a response too short for a rate fit); with a table
 (``fit_rates(rows, table=...)``, what the environments do) it instead fits
-τ per row so that this model's per-beat U (the same discrete update, one
-step per beat) matches ``U_beat`` in least squares, which also accounts for
-U being nonlinear in ln Fm; a row outside the table falls back to its own
+τ per row so that this model's per-beat U (the same discrete updates as
+the envs, ``SUBSTEPS_PER_BEAT`` substeps per beat, each read over its own
+phase window) matches ``U_beat`` in least squares, which also accounts for
+U being nonlinear in ln Fm (a fit with one update per beat gave τ that, in
+the envs' four substeps, lagged the FSI: 7.2 % RMS U error against 4.2 %
+on the first two held-out model-error sequences); a row outside the table falls back to its own
 fits.  Rows with the same (direction, Fm_b) are averaged in ln τ.
 
 Importable without gymnasium.
@@ -171,13 +174,31 @@ def _row_tau(r: dict) -> tuple[float | None, str]:
     return None, ""
 
 
-def predict_U_beat(table, H_b: float, lnFm_a: float, lnFm_b: float, tau: float, n_beats: int) -> np.ndarray:
+SUBSTEPS_PER_BEAT = 4  # the envs' solver substeps per beat (solver_dt = 0.25 T): the fit uses the same updates
+
+
+def predict_U_beat(table, H_b: float, lnFm_a: float, lnFm_b: float, tau: float, n_beats: int,
+                   substeps: int = SUBSTEPS_PER_BEAT) -> np.ndarray:
     """The model's cycle-mean U [λ/T] of beats 1..n after a switch whose
     hidden state starts at ln Fm_a and relaxes toward ln Fm_b at height H_b,
-    one update per beat (midpoint rule of the module docstring)."""
-    k = np.arange(n_beats, dtype=float)
-    phi_mid = lnFm_b + (lnFm_a - lnFm_b) * np.exp(-(k + 0.5) / tau)
-    return table.interpolate("U_t", H=np.full(n_beats, H_b), Fm=np.exp(phi_mid)).mean(axis=-1)
+    with ``substeps`` updates per beat as the envs take them: each substep
+    reads U over its own phase window at its midpoint φ (module docstring),
+    and a beat's U is the mean of its substeps."""
+    from .surrogate import phase_weights
+
+    n = int(substeps)
+    t_mid = (np.arange(n_beats * n, dtype=float) + 0.5) / n  # [T] substep midpoints
+    phi_mid = lnFm_b + (lnFm_a - lnFm_b) * np.exp(-t_mid / tau)
+    U_t = table.interpolate("U_t", H=np.full(t_mid.size, H_b), Fm=np.exp(phi_mid))  # (substeps, phases)
+    # substep j reads the mean of U over its window [j/n, (j+1)/n) of the beat, as the envs do
+    W = np.stack([phase_weights(table.phases, j / n, 1.0 / n) for j in range(n)])  # (n, phases)
+    per_sub = np.einsum("bjp,jp->bj", U_t.reshape(n_beats, n, -1), W)
+    return per_sub.mean(axis=1)
+
+
+def _inside(table, r: dict) -> bool:
+    (F0, F1), (H0, H1) = table.bounds("Fm"), table.bounds("H")
+    return all(F0 <= r[k] <= F1 for k in ("Fm_a", "Fm_b")) and H0 <= r["H_b"] <= H1
 
 
 def _fit_row_tau(table, r: dict) -> float | None:
@@ -186,10 +207,7 @@ def _fit_row_tau(table, r: dict) -> float | None:
     from scipy.optimize import minimize_scalar
 
     U = np.asarray(r["U_beat"], float)
-    if U.size < 1 or not np.all(np.isfinite(U)):
-        return None
-    (F0, F1), (H0, H1) = table.bounds("Fm"), table.bounds("H")
-    if not all(F0 <= r[k] <= F1 for k in ("Fm_a", "Fm_b")) or not H0 <= r["H_b"] <= H1:
+    if U.size < 1 or not np.all(np.isfinite(U)) or not _inside(table, r):
         return None
     la, lb = math.log(r["Fm_a"]), math.log(r["Fm_b"])
 

@@ -157,6 +157,27 @@ def test_two_clocks_material_lag_and_hair_relaxation(flex_data):
                                                                rel=1e-4)
 
 
+def test_calibration_model_is_the_envs_transient(flex_data):
+    """The step-response fit (transient.predict_U_beat) predicts the env's
+    own U per beat after a switch: the same substeps, phase windows and
+    midpoint rule (with a fast material the switch is a step in Fm).  A fit
+    through another discretisation calibrates another model."""
+    from flagenv.fidelity.transient import predict_U_beat
+
+    env = make(action_mode="stiffness", fidelity="transient", channel_length=40.0, stiffness_time=1e-9,
+               **flex_data).unwrapped
+    env.reset(seed=0)
+    for _ in range(30):
+        env.step(0)  # settled at Fm = 0.01
+    U = np.array([env.step(4)[4]["U"] for _ in range(6)])  # softening to 10
+    b = env.backend
+    tau = float(b.hair.rates.tau_at("softening", math.log(10.0)))
+    pred = predict_U_beat(b.table, env.H_max, math.log(0.01), math.log(10.0), tau, 6)
+    np.testing.assert_allclose(U, pred, rtol=1e-6, atol=1e-9)
+    one = predict_U_beat(b.table, env.H_max, math.log(0.01), math.log(10.0), tau, 6, substeps=1)
+    assert np.max(np.abs(one - U)) > 100 * np.max(np.abs(pred - U))  # one update per beat is another model
+
+
 def test_fsi_reset_is_the_settled_gait():
     """Holding the initial command, fsi in the loop swims the settled
     periodic gait of fsi_cache every beat."""
