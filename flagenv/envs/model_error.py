@@ -117,12 +117,14 @@ def score(traces: list, models, dt: float) -> tuple:
 
 def model_error(*, env_id: str = "flagenv/Reach-v0", models=("transient", "quasistatic"), n_sequences: int = 20,
                 n_steps: int = 100, seed: int = 12345, fsi_kwargs: dict | None = None, progress: bool = False,
-                client=None, store=None, **env_kwargs) -> dict:
+                client=None, store=None, partial: bool = False, **env_kwargs) -> dict:
     """Run the sequences on fsi (Dask, module docstring) and on each model.
     ``env_kwargs`` go to every env (``action_mode`` defaults to
     "stiffness"); ``fsi_kwargs`` only to the fsi env (e.g. ``fsi_options``).
     ``client``: a dask Client, a scheduler address or None (a LocalCluster);
-    ``store``: the resume file.  Returns {"models": {model: errors},
+    ``store``: the resume file.  ``partial``: solve nothing new and score
+    the sequences the store already holds (an unfinished run, labelled
+    "sequences_scored" < "sequences").  Returns {"models": {model: errors},
     "sequences", "steps", "U_traces" (per sequence: model -> U per step
     [λ/T]), ...}."""
     from ..fidelity._build import solve_points
@@ -133,16 +135,20 @@ def model_error(*, env_id: str = "flagenv/Reach-v0", models=("transient", "quasi
     t0 = time.perf_counter()
     done, stats = solve_points([{"sequence": k} for k in range(n_sequences)], fixed, _fsi_sequence,
                                axes=("sequence",), store_format=STORE_FORMAT, client=client, store=store,
-                               progress=progress, desc="fsi sequences")
-    fsi = [done[(float(k),)] for k in range(n_sequences)]
+                               progress=progress, desc="fsi sequences", max_points=0 if partial else None)
+    ks = [k for k in range(n_sequences) if (float(k),) in done]
+    if not ks:
+        raise ValueError(f"store={store!r} holds no finished sequence of this run")
+    fsi = [done[(float(k),)] for k in ks]
     envs = {m: _make(env_id, m, kw) for m in models}
     space = next(iter(envs.values())).action_space
     seqs = switching_sequences(space, n_sequences, n_steps, seed)
-    traces = [{"fsi": f["U"], **u} for f, u in zip(fsi, _run(envs, seqs, progress))]
+    traces = [{"fsi": f["U"], **u} for f, u in zip(fsi, _run(envs, [seqs[k] for k in ks], progress, seeds=ks))]
     dt = float(next(iter(envs.values())).step_beats)
     scale, errors = score(traces, models, dt)
     steps, wall = sum(f["env_steps"] for f in fsi), sum(f["step_wall_s"] for f in fsi)
     return {"env_id": env_id, "env_kwargs": kw, "fsi_kwargs": fixed["fsi_kwargs"], "sequences": n_sequences,
+            "sequences_scored": len(ks), "scored": ks,
             "steps": n_steps, "beats_per_step": dt, "seed": seed, "fsi_rms_U": scale,
             "wall_s": round(time.perf_counter() - t0, 1),
             "fsi_stats": {"env_steps": steps, "step_wall_s": wall, "steps_per_s": steps / wall if wall > 0 else None,
@@ -159,7 +165,8 @@ def rescore(result: dict, models=("transient", "quasistatic"), progress: bool = 
     envs = {m: _make(result["env_id"], m, kw, model_kwargs) for m in models}
     space = next(iter(envs.values())).action_space
     seqs = switching_sequences(space, result["sequences"], result["steps"], result["seed"])
-    new = _run(envs, seqs, progress)
+    ks = result.get("scored", list(range(result["sequences"])))
+    new = _run(envs, [seqs[k] for k in ks], progress, seeds=ks)
     traces = [{"fsi": old["fsi"], **u} for old, u in zip(result["U_traces"], new)]
     scale, errors = score(traces, models, result["beats_per_step"])
     return {**result, "models": errors, "U_traces": traces, "fsi_rms_U": scale,
@@ -212,6 +219,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None, help="write the full result here")
     ap.add_argument("--dask", default=None, metavar="ADDRESS", help="Dask scheduler (default: a LocalCluster)")
     ap.add_argument("--store", default=None, help="JSON-lines store of the finished fsi sequences (resume file)")
+    ap.add_argument("--partial", action="store_true",
+                    help="with --store: run no fsi, score the sequences the store holds (an unfinished run)")
     ap.add_argument("--plot", default=None, help="write a figure of U per step (first two sequences) here")
     ap.add_argument("--from-json", default=None, help="no fsi runs: the table (and --plot) of a saved result")
     ap.add_argument("--rescore", action="store_true",
@@ -235,13 +244,15 @@ def main(argv=None) -> int:
     if args.H_min is not None:
         kw["H_min"] = args.H_min
     res = model_error(env_id=args.env_id, n_sequences=args.sequences, n_steps=args.beats, seed=args.seed,
-                      progress=not args.quiet, client=args.dask, store=args.store, **kw)
+                      progress=not args.quiet, client=args.dask, store=args.store,
+                      partial=args.partial, **kw)
     from flagenv.fidelity._build import git_commit, package_tree_clean
 
     res["provenance"] = {"command": "python -m flagenv.envs.model_error " + " ".join(sys.argv[1:] if argv is None else argv),
                          "git_commit": git_commit(), "package_tree_clean": package_tree_clean()}
     print(table(res))
-    print(f"fsi RMS U {res['fsi_rms_U']:.4g} λ/T; {res['sequences']} sequences x {res['steps']} steps; "
+    print(f"fsi RMS U {res['fsi_rms_U']:.4g} λ/T; {res['sequences_scored']} of {res['sequences']} sequences "
+          f"x {res['steps']} steps; "
           f"{res['wall_s']} s; fsi {res['fsi_stats'].get('steps_per_s')} steps/s")
     if args.json:
         with open(args.json, "w") as fh:

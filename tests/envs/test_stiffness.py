@@ -369,6 +369,12 @@ def test_reduced_models_against_fsi_in_the_loop_coarse(tmp_path):
     again = model_error(store=str(tmp_path / "fsi.jsonl"), **args)  # the fsi sequences come from the store
     assert (again["fsi_stats"]["sequences_reused"], again["fsi_stats"]["sequences_solved"]) == (2, 0)
     assert again["U_traces"] == res["U_traces"]
+    # an unfinished run: score what the store holds, solve nothing
+    lines = (tmp_path / "fsi.jsonl").read_text().splitlines()
+    (tmp_path / "half.jsonl").write_text("\n".join([lines[0], next(ln for ln in lines[1:] if '"sequence": 1' in ln)]))
+    half = model_error(store=str(tmp_path / "half.jsonl"), partial=True, **args)
+    assert half["scored"] == [1] and half["sequences_scored"] == 1 and half["fsi_stats"]["sequences_solved"] == 0
+    assert half["U_traces"][0] == res["U_traces"][1]
     for m in ("transient", "quasistatic"):
         e = res["models"][m]
         assert e["rms_U_rel"] < 0.1 and e["distance_rel_max"] < 0.02, (m, e)
