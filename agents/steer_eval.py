@@ -170,5 +170,39 @@ def strip_raw_2d(result: dict, keep_episodes: bool = True) -> dict:
     return r
 
 
-__all__ = ["rollout_2d", "compare_2d", "summarize_2d", "bounds_for", "markdown_table_2d", "paired_difference",
+def evaluate_model_2d(model_path, fidelities=("surrogate",), episodes: int = 50, out=None, baselines: bool = True,
+                      progress: bool = True, env_kwargs: dict | None = None, max_episode_steps: int | None = None,
+                      **_ignored) -> dict:
+    """``agents.evaluate.evaluate_model`` for a run on a 2-D id: the trained
+    agent, pursuit and random at each fidelity (the surrogate first) on
+    the held-out seeds; writes ``evaluation.json`` and ``evaluation.md``.
+    The 1-D options (oracle, fsi) do not apply and are ignored."""
+    import json
+    from pathlib import Path
+
+    from .steer_baselines import steer_baselines
+    from .train import TrainedAgent
+
+    agent = TrainedAgent(model_path)
+    kw = dict(agent.env_kwargs)
+    kw.update(env_kwargs or {})
+    ctrls = {agent.name: agent}
+    if baselines:
+        ctrls.update(steer_baselines(make_env(agent.env_id, "surrogate", kw)))
+    fids = list(fidelities)
+    if "surrogate" not in fids:
+        fids.insert(0, "surrogate")
+    results = {f: compare_2d(agent.env_id, ctrls, f, episodes, kw, progress=progress,
+                             max_episode_steps=max_episode_steps) for f in fids}
+    report = "\n\n".join(markdown_table_2d(r) for r in results.values())
+    p = Path(model_path)
+    out = Path(out) if out is not None else (p if p.is_dir() else p.parent)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "evaluation.json").write_text(json.dumps({f: strip_raw_2d(r) for f, r in results.items()}, indent=1,
+                                                    default=float))
+    (out / "evaluation.md").write_text(report + "\n")
+    return {"results": results, "markdown": report}
+
+
+__all__ = ["evaluate_model_2d", "rollout_2d", "compare_2d", "summarize_2d", "bounds_for", "markdown_table_2d", "paired_difference",
            "strip_raw_2d", "np"]

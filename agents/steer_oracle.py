@@ -272,6 +272,9 @@ def _sweep(V, Vn, xs, ys, ths, dX, Y2, T2, R, FAIL, task, tx, ty, tol, T_const, 
                             continue
                         best = -w_prog * d - floor_c  # giving up: no progress from here on, the least cost
                     else:
+                        if x >= x_goal:  # past the goal line: the episode has ended there
+                            Vn[c, ix, iy, it] = w_prog * (x - x_goal) + succ
+                            continue
                         best = -w_prog * (x_goal - x) - floor_c
                     for a in range(na):
                         x2 = x + dX[iy, it, c, a]
@@ -394,20 +397,32 @@ class SteerDP:
             return self.env.w_progress * np.hypot(tx - np.asarray(x), ty - np.asarray(y))
         return self.env.w_progress * (self.env.x_goal - np.asarray(x))
 
-    def initial_value(self, target=None):
-        """The optimistic start W = the success's terminal value everywhere."""
-        task, *_, T_const, x_goal, succ, _, _ = self._task_args(target)
-        w0 = T_const if task == 0 else succ
-        return np.full((len(self.pairs), len(self.xs), len(self.ys), self.nth), float(w0))
+    def initial_value(self, target=None, start: str = "optimistic"):
+        """The start of the iteration: ``"optimistic"``, W = the success's
+        terminal value everywhere (the solve's default); ``"truncated"``,
+        V = 0, i.e. W = −Φ (the episode cut off there: the m-sweep W is
+        then the m-step problem's exact value up to interpolation)."""
+        task, tx, ty, tol, T_const, x_goal, succ, _, _ = self._task_args(target)
+        shape = (len(self.pairs), len(self.xs), len(self.ys), self.nth)
+        if start == "optimistic":
+            return np.full(shape, float(T_const if task == 0 else succ))
+        if start != "truncated":
+            raise ValueError(f"start={start!r} is not 'optimistic' or 'truncated'")
+        X, Yg = np.meshgrid(self.xs, self.ys, indexing="ij")
+        phi = self.env.w_progress * (np.hypot(tx - X, ty - Yg) if task == 0 else (x_goal - X))
+        w = np.where(np.hypot(tx - X, ty - Yg) <= tol, T_const, -phi) if task == 0 else \
+            np.where(X >= x_goal, self.env.w_progress * (X - x_goal) + succ, -phi)
+        return np.ascontiguousarray(np.broadcast_to(w[None, :, :, None], shape))
 
     def solve(self, target=None, tol: float = 1e-4, max_sweeps: int = 300, sweeps: int | None = None,
-              inplace: bool | None = None):
+              inplace: bool | None = None, start: str = "optimistic"):
         """Iterate W to max |ΔW| < ``tol`` (in place, alternating direction),
         or exactly ``sweeps`` Jacobi sweeps (the m-step problem of
         ``brute_force``); returns W."""
         args = self._task_args(target)
         self._args = args
-        W = self.initial_value(target)
+        self._start = start
+        W = self.initial_value(target, start)
         inplace = (sweeps is None) if inplace is None else inplace
         Wn = W if inplace else np.empty_like(W)
         u = self.env
@@ -495,19 +510,23 @@ class SteerDP:
         task, tx, ty, tol, T_const, *_ = self._args
         if task == 0 and math.hypot(tx - x, ty - y) <= tol:
             return T_const
+        if task == 1 and x >= self._args[5]:
+            return self.env.w_progress * (x - self._args[5]) + self._args[6]
         if m == 0:
-            return float(self.initial_value()[0, 0, 0, 0])
+            if self._start == "optimistic":
+                return T_const if task == 0 else self._args[6]
+            return -float(self.potential(x, y))  # truncated (inside the disc / past the line handled above)
         best = self._floor(x, y)
         for a in range(len(self.pairs)):
             r, x1, y1, t1, ended, wend = self.macro_step(c, a, x, y, th)
             best = max(best, r + (wend if ended else self.brute_force(a, x1, y1, t1, m - 1)))
         return best
 
-    def interpolation_error(self, states, m: int, target=None) -> dict:
-        """W after exactly ``m`` Jacobi sweeps from the initial value, at
-        ``states`` [(c, x, y, θ)], against ``brute_force`` over m macro steps:
-        max and mean |W_m − W_bf|."""
-        self.solve(target=target, sweeps=m)
+    def interpolation_error(self, states, m: int, target=None, start: str = "optimistic") -> dict:
+        """W after exactly ``m`` Jacobi sweeps from ``initial_value(start)``,
+        at ``states`` [(c, x, y, θ)], against ``brute_force`` over m macro
+        steps: max and mean |W_m − W_bf|."""
+        self.solve(target=target, sweeps=m, start=start)
         dp = np.array([self.w(*s) for s in states])
         bf = np.array([self.brute_force(*s, m) for s in states])
         err = np.abs(dp - bf)
@@ -589,4 +608,57 @@ class SteerDPController:
         return int(seqs[int(np.argmax(score)), 0])
 
 
-__all__ = ["SteerDP", "SteerDPController", "upper_bound", "table_extremes", "StepModel", "action_of", "task_of"]
+def interior_states(env, n: int, seed: int = 1, margin: float = 0.15) -> list:
+    """``n`` random (row state, x, y, θ) with x in [1.2, 4] λ, at least ``margin`` λ clear of the side walls."""
+    u = _unwrap(env)
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        c, x, y, th = int(rng.integers(len(level_pairs(u)))), rng.uniform(1.2, 4.0), rng.uniform(-0.8, 0.8), \
+            rng.uniform(-3, 3)
+        if abs(y) <= 0.5 * u.W - u.extents(th)[1] - margin:
+            out.append((c, float(x), float(y), float(th)))
+    return out
+
+
+def refinement_table(grids=((13, 5, 12), (25, 9, 24), (49, 17, 48), (97, 33, 96)), m: int = 3, n_states: int = 6,
+                     margin: float = 0.15) -> list:
+    """The DP's interpolation error against brute force (m macro steps, 9^m
+    sequences) at ``n_states`` interior states, per task, start and grid.
+    ``optimistic``: the solve's own start; ``truncated`` (V = 0 at the
+    horizon, W = −Φ: a cone) at states more than 1 λ from Navigate's target
+    (the truncated W jumps at the disc's edge, by the success value)."""
+    import gymnasium as gym
+
+    import flagenv  # noqa: F401
+
+    rows = []
+    for env_id, kw in (("flagenv/Navigate-v0", {"target": (2.5, 0.2)}), ("flagenv/Transit-v0", {})):
+        env = gym.make(env_id, **kw)
+        env.reset(seed=0)
+        for start in ("optimistic", "truncated"):
+            states = interior_states(env, 8 * n_states, margin=margin)
+            if start == "truncated" and "target" in kw:
+                states = [q for q in states if math.hypot(q[1] - kw["target"][0], q[2] - kw["target"][1]) > 1.0]
+            states = states[:n_states]
+            for g in grids:
+                e = SteerDP(env, nx=g[0], ny=g[1], nth=g[2]).interpolation_error(states, m, start=start)
+                rows.append({"env_id": env_id, "start": start, "grid": list(g), "m": m, "max": e["max"],
+                             "mean": e["mean"], "W_range": [min(e["bf"]), max(e["bf"])]})
+    return rows
+
+
+def main(argv=None) -> int:
+    """``python -m agents.steer_oracle``: the interpolation-error table."""
+    for r in refinement_table():
+        print(f"| {r['env_id']} | {r['start']} | {'x'.join(map(str, r['grid']))} | {r['m']} | {r['max']:.2e} | "
+              f"{r['mean']:.2e} | "
+              f"{r['W_range'][0]:.3f} .. {r['W_range'][1]:.3f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
+
+
+__all__ = ["SteerDP", "SteerDPController", "refinement_table", "interior_states", "upper_bound", "table_extremes", "StepModel", "action_of", "task_of"]

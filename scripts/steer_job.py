@@ -1,7 +1,7 @@
 """Train and evaluate an agent on a 2-D steering task (issue 13 s.3).
 
     OMP_NUM_THREADS=1 python scripts/steer_job.py                 # Navigate, PPO, the defaults below
-    python scripts/steer_job.py --task transit --flow-speeds -0.005,-0.02
+    python scripts/steer_job.py --task transit --flow-speeds=-0.005,-0.02
     python scripts/steer_job.py --bem-episodes 5 --bem-max-steps 40
 
 Per task (and, for Transit, per flow speed) it:
@@ -57,6 +57,9 @@ def parse_args(argv=None):
                    help="Transit: comma-separated centreline flow speeds [λ/T], one agent each")
     p.add_argument("--bem-episodes", type=int, default=0, help="episodes at fidelity bem (slow: ~1 s a solve)")
     p.add_argument("--bem-max-steps", type=int, default=40, help="control steps per bem episode")
+    p.add_argument("--bem-controllers", default="ppo,pursuit", help="controllers run at bem (of ppo, pursuit, random)")
+    p.add_argument("--model", default=None, help="evaluate this trained run (a run directory; Transit: one per flow "
+                   "speed, comma-separated) instead of training")
     p.add_argument("--n-envs", type=int, default=None, help="training envs (default: the YAML's)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/steer")
@@ -166,11 +169,17 @@ def run_one(env_id, env_kwargs, args, out: Path, tag: str, bar_desc: str) -> dic
     from agents.train import TrainedAgent, train
 
     t0 = time.time()
-    run_dir = out / f"ppo_{tag}"
-    cfg = train(env_id, "ppo", args.timesteps, run_dir, seed=args.seed, env_kwargs=env_kwargs, n_envs=args.n_envs,
-                eval_freq=max(10_000, args.timesteps // 10), n_eval_episodes=5, save_freq=10**12,
-                progress=not args.no_progress)
-    t_train = time.time() - t0
+    if args.model is None:
+        run_dir = out / f"ppo_{tag}"
+        cfg = train(env_id, "ppo", args.timesteps, run_dir, seed=args.seed, env_kwargs=env_kwargs,
+                    n_envs=args.n_envs, eval_freq=max(10_000, args.timesteps // 10), n_eval_episodes=5,
+                    save_freq=10**12, progress=not args.no_progress)
+    else:
+        run_dir = Path(args.model)
+        cfg = json.loads((run_dir / "config.json").read_text())
+        if cfg["env_id"] != env_id:
+            raise SystemExit(f"--model {run_dir} was trained on {cfg['env_id']}, not {env_id}")
+    t_train = time.time() - t0 if args.model is None else cfg.get("wall_s", float("nan"))
     agent = TrainedAgent(run_dir)
     agent.name = "ppo"
     design = make_env(env_id, "surrogate", env_kwargs)
@@ -184,7 +193,8 @@ def run_one(env_id, env_kwargs, args, out: Path, tag: str, bar_desc: str) -> dic
            "surrogate": None, "ppo_minus_pursuit": paired_difference(raw["ppo"], raw["pursuit"]),
            "eval_wall_s": t_eval}
     md = [f"### {env_id} {'' if not env_kwargs else env_kwargs}",
-          f"PPO: {cfg['num_timesteps']} steps, {t_train:.0f} s wall.", "", markdown_table_2d(res), "",
+          f"PPO: {cfg['num_timesteps']} steps, {t_train:.0f} s wall" + (f" (trained earlier: {run_dir})" if args.model
+                                                                        else "") + ".", "", markdown_table_2d(res), "",
           f"PPO − pursuit, paired by seed: {rec['ppo_minus_pursuit']['mean']:+.3f} ± "
           f"{rec['ppo_minus_pursuit']['ci']:.3f} return per episode."]
     # the DP planner on the first seeds
@@ -201,21 +211,26 @@ def run_one(env_id, env_kwargs, args, out: Path, tag: str, bar_desc: str) -> dic
             rows[name] = score_with_ci(raw[name][:n], raw["random"][:n], res["bound_raw"][:n])
         rows["dp"] = score_with_ci(dp_eps, raw["random"][:n], res["bound_raw"][:n])
         gap = [b["return"] - e["return"] for b, e in zip(res["bound_raw"][:n], dp_eps)]
+        # per seed, the optimum returns at least the best of the controllers
+        best_eps = [{"seed": e["seed"], "return": max(e["return"], raw["ppo"][i]["return"],
+                                                      raw["pursuit"][i]["return"])} for i, e in enumerate(dp_eps)]
+        best = score_with_ci(best_eps, raw["random"][:n], res["bound_raw"][:n])["mean"]
         rec["dp"] = {"episodes": n, "grid": [nx, ny, nth], "wall_s": time.time() - t2, "solve_s": dpc.solve_s,
                      "summary": dres["controllers"]["dp"], "scores_same_seeds": rows,
                      "bound_minus_dp": {"mean": sum(gap) / n, "max": max(gap), "min": min(gap)},
+                     "optimum_score_at_least": best,
                      "dp_minus_ppo": paired_difference(dp_eps, raw["ppo"][:n])}
         raw["dp"] = dp_eps  # for the figure (the first seeds)
         md += ["", f"DP planner (grid {nx}×{ny}×{nth} × 9 row states, macro step 2) on the first {n} seeds: "
                f"success {100 * dres['controllers']['dp']['success']['mean']:.0f}%, normalised score "
                f"{rows['dp']['mean']:.3f} (PPO {rows['ppo']['mean']:.3f}, pursuit {rows['pursuit']['mean']:.3f} on "
                f"the same seeds).  Bound − DP return: mean {rec['dp']['bound_minus_dp']['mean']:.3f}, max "
-               f"{rec['dp']['bound_minus_dp']['max']:.3f}, so the optimum's score lies in "
-               f"[{rows['dp']['mean']:.3f}, 1].  DP − PPO: {rec['dp']['dp_minus_ppo']['mean']:+.3f} ± "
+               f"{rec['dp']['bound_minus_dp']['max']:.3f}.  The optimum's score on these seeds lies in "
+               f"[{best:.3f}, 1) (the best realised return per seed, and the strict bound).  DP − PPO: {rec['dp']['dp_minus_ppo']['mean']:+.3f} ± "
                f"{rec['dp']['dp_minus_ppo']['ci']:.3f}.  {rec['dp']['wall_s']:.0f} s."]
     # bem transfer
     if args.bem_episodes > 0:
-        ctr = {"ppo": agent, "pursuit": ctrls["pursuit"]}  # random is left out at bem: its solves cost most
+        ctr = {k: ctrls[k] for k in args.bem_controllers.split(",")}
         t3 = time.time()
         bem = compare_2d(env_id, ctr, "bem", args.bem_episodes, env_kwargs, record=0,
                          progress=not args.no_progress, max_episode_steps=args.bem_max_steps)
@@ -259,11 +274,15 @@ def main(argv=None) -> int:
     t0 = time.time()
     env_id = TASKS[args.task]
     runs = []
+    models = [None] if args.model is None else args.model.split(",")
+    if args.task == "transit" and args.model is not None and len(models) != len(args.flow_speeds.split(",")):
+        raise SystemExit("--model: give one trained run per --flow-speeds value (comma-separated, in order)")
     if args.task == "navigate":
         runs.append(run_one(env_id, {}, args, out, "navigate", "navigate"))
     else:
-        for fs in (float(v) for v in args.flow_speeds.split(",")):
-            runs.append(run_one(env_id, {"flow_speed": fs}, args, out, f"transit_flow{fs:+.3f}", "transit"))
+        for i, fs in enumerate(float(v) for v in args.flow_speeds.split(",")):
+            a = argparse.Namespace(**{**vars(args), "model": models[i] if args.model is not None else None})
+            runs.append(run_one(env_id, {"flow_speed": fs}, a, out, f"transit_flow{fs:+.3f}", "transit"))
     cmd = "python scripts/steer_job.py " + " ".join(argv if argv is not None else sys.argv[1:])
     import subprocess
 

@@ -49,3 +49,20 @@ def test_pursuit_crosses_transit_when_it_starts_aligned():
     u = env.unwrapped
     U_tall = u.model.velocity(u.H_max, u.H_max, 0.0, 0.0)[0]  # [λ/T] both rows tall, on the axis
     assert ep_p["time_to_target"] == pytest.approx((u.x_goal - 1.0) / U_tall, rel=0.15)
+
+
+def test_evaluate_model_dispatches_a_2d_run(tmp_path):
+    """agents.evaluate.evaluate_model (flagenv evaluate) hands a run on a 2-D id to steer_eval."""
+    import json
+
+    from agents.evaluate import evaluate_model
+    from agents.train import train
+
+    run = tmp_path / "run"
+    train("flagenv/Navigate-v0", "ppo", 512, run, n_envs=2, eval_freq=10**9, save_freq=10**9, progress=False,
+          overrides={"n_steps": 256, "batch_size": 256})
+    r = evaluate_model(run, episodes=2, progress=False)
+    assert "| ppo |" in r["markdown"] and "| pursuit |" in r["markdown"]
+    ev = json.loads((run / "evaluation.json").read_text())
+    assert ev["surrogate"]["episodes"]["ppo"][0]["seed"] == 100_000
+    assert len(ev["surrogate"]["bound_per_seed"]) == 2

@@ -12,20 +12,8 @@ import numpy as np
 import pytest
 
 import flagenv  # noqa: F401
-from agents.steer_oracle import SteerDP, SteerDPController, StepModel, upper_bound
+from agents.steer_oracle import SteerDP, SteerDPController, StepModel, interior_states, upper_bound
 from agents.steer_eval import rollout_2d
-
-
-def interior_states(env, n, seed=1, margin=0.15):
-    """Random (row state, x, y, θ) at least ``margin`` λ clear of the side walls."""
-    u = env.unwrapped
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < n:
-        c, x, y, th = int(rng.integers(9)), rng.uniform(1.2, 4.0), rng.uniform(-0.8, 0.8), rng.uniform(-3, 3)
-        if abs(y) <= 0.5 * u.W - u.extents(th)[1] - margin:
-            out.append((c, float(x), float(y), float(th)))
-    return out
 
 
 def test_step_model_is_the_env_step():
@@ -44,19 +32,37 @@ def test_step_model_is_the_env_step():
 
 def test_dp_interpolation_error_against_brute_force_shrinks_under_refinement():
     """W after 3 sweeps (3 macro steps of 2 control steps) at 6 interior
-    states, against brute force over all 9^3 sequences: the error falls
-    with the grid, and is below 0.01 (reward units; the values are ~1) on
-    the 49 x 17 x 48 grid."""
+    states, against brute force over all 9^3 sequences, from the solve's
+    own (optimistic) start: the error falls with the grid, and is below
+    0.01 (reward units) on the 49 x 17 x 48 grid."""
     env = gym.make("flagenv/Navigate-v0", target=(2.5, 0.2))
     env.reset(seed=0)
     states = interior_states(env, 6)
     errs = []
     for g in ((13, 5, 12), (25, 9, 24), (49, 17, 48)):
         e = SteerDP(env, nx=g[0], ny=g[1], nth=g[2]).interpolation_error(states, 3)
-        assert np.all(np.isfinite(e["bf"])) and max(abs(v) for v in e["bf"]) > 0.5  # a non-trivial comparison
+        assert np.all(np.isfinite(e["bf"]))
         errs.append(e["max"])
     assert errs[0] > errs[1] > errs[2], errs
     assert errs[2] < 0.01, errs
+
+
+def test_dp_interpolation_error_on_a_cone_shrinks_under_refinement():
+    """From the truncated start (V = 0 after 3 macro steps, so W = −10 d: a
+    cone of range ~5), at states > 1 λ from the target: the error falls
+    by > 2.5x per halving of the cells and is < 2 % of the range on
+    the 49 x 17 x 48 grid."""
+    env = gym.make("flagenv/Navigate-v0", target=(2.5, 0.2))
+    env.reset(seed=0)
+    states = [s for s in interior_states(env, 40) if math.hypot(s[1] - 2.5, s[2] - 0.2) > 1.0][:6]
+    errs, rng = [], None
+    for g in ((13, 5, 12), (25, 9, 24), (49, 17, 48)):
+        e = SteerDP(env, nx=g[0], ny=g[1], nth=g[2]).interpolation_error(states, 3, start="truncated")
+        errs.append(e["max"])
+        rng = max(e["bf"]) - min(e["bf"])
+    assert rng > 2.0  # a non-trivial function
+    assert errs[0] > 2.5 * errs[1] and errs[1] > 2.5 * errs[2], errs
+    assert errs[2] < 0.02 * rng, (errs, rng)
 
 
 @pytest.mark.slow
