@@ -66,3 +66,15 @@ def test_evaluate_model_dispatches_a_2d_run(tmp_path):
     ev = json.loads((run / "evaluation.json").read_text())
     assert ev["surrogate"]["episodes"]["ppo"][0]["seed"] == 100_000
     assert len(ev["surrogate"]["bound_per_seed"]) == 2
+
+
+def test_sac_trains_on_the_continuous_2d_ids_with_their_yaml_entries(tmp_path):
+    """train() resolves the SAC entries of the continuous ids (default algo: SAC) and takes steps."""
+    from agents.train import load_hyperparams, train
+
+    for env_id in ("flagenv/NavigateContinuous-v0", "flagenv/TransitContinuous-v0"):
+        cfg = train(env_id, None, 300, tmp_path / env_id.split("/")[1], eval_freq=10**9, save_freq=10**9,
+                    progress=False, overrides={"learning_starts": 100})
+        hp = load_hyperparams("sac", env_id)
+        assert cfg["algo"] == "sac" and cfg["num_timesteps"] == 300
+        assert cfg["hyperparams"]["gamma"] == hp["gamma"] == cfg["env_kwargs"]["gamma"]

@@ -65,7 +65,6 @@ def test_dp_interpolation_error_on_a_cone_shrinks_under_refinement():
     assert errs[2] < 0.02 * rng, (errs, rng)
 
 
-@pytest.mark.slow
 def test_dp_interpolation_error_transit():
     """As above for Transit (flow, fail on contact), away from the walls."""
     env = gym.make("flagenv/Transit-v0")
