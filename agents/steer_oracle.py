@@ -88,8 +88,10 @@ speed sqrt(U² + V²) over every node, plus the flow's largest |u|, times
 the step's length.
 
 The normalised score of ``agents.steer_eval`` uses the strict bound
-(conservative: a score of 1 is not reachable), and reports the DP
-controller's score beside it: the optimum's score lies between the two.
+(conservative: a score of 1 is not reachable); ``scripts/steer_job.py``
+reports the DP controller's score beside it.  The optimum's score lies
+between the best realised one (per seed, the best return of the DP, the
+agent and pursuit) and 1.
 """
 from __future__ import annotations
 
