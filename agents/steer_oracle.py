@@ -213,26 +213,23 @@ def upper_bound(env, start: dict) -> float:
 
 # -- interpolation kernels ---------------------------------------------------------
 @njit(cache=True, inline="always")
-def _interp3(V, c, x, y, t, x0, dx, nx, y0, dy, ny, dth, nth):
-    """Trilinear interpolation of V[c, ix, iy, it] (θ periodic of nth nodes over 2π)."""
-    u = (x - x0) / dx
+def _clamped_cell(u, n):
+    """The cell (index, fraction) of grid coordinate u on n nodes, clamped to the grid."""
     if u < 0.0:
         u = 0.0
-    elif u > nx - 1:
-        u = nx - 1.0
+    elif u > n - 1:
+        u = n - 1.0
     i = int(u)
-    if i > nx - 2:
-        i = nx - 2
-    fx = u - i
-    v = (y - y0) / dy
-    if v < 0.0:
-        v = 0.0
-    elif v > ny - 1:
-        v = ny - 1.0
-    j = int(v)
-    if j > ny - 2:
-        j = ny - 2
-    fy = v - j
+    if i > n - 2:
+        i = n - 2
+    return i, u - i
+
+
+@njit(cache=True, inline="always")
+def _interp3(V, c, x, y, t, x0, dx, nx, y0, dy, ny, dth, nth):
+    """Trilinear interpolation of V[c, ix, iy, it] (θ periodic of nth nodes over 2π)."""
+    i, fx = _clamped_cell((x - x0) / dx, nx)
+    j, fy = _clamped_cell((y - y0) / dy, ny)
     w = (t + math.pi) / dth
     w = w - nth * math.floor(w / nth)
     k = int(w)
