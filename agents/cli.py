@@ -109,6 +109,30 @@ def cmd_train(args) -> int:
     return 0
 
 
+def evaluator_for(model_path):
+    """The evaluation of a trained run: ``agents.evaluate.evaluate_model``,
+    or the stiffness modes' (``flex_eval``, the transient model is the
+    reference) or the 2-D steering tasks' (``steer_eval``, their own
+    rollout and bound), by the run's config."""
+    import json
+    from pathlib import Path
+
+    from flagenv.envs.registration import ENV_IDS_2D
+
+    from .evaluate import evaluate_model
+    from .flex_eval import evaluate_flex_model, is_flex_run
+
+    if is_flex_run(model_path):
+        return evaluate_flex_model
+    p = Path(model_path)
+    cfg = (p if p.is_dir() else p.parent) / "config.json"
+    if cfg.exists() and json.loads(cfg.read_text()).get("env_id") in ENV_IDS_2D:
+        from .steer_eval import evaluate_model_2d
+
+        return evaluate_model_2d
+    return evaluate_model
+
+
 def cmd_evaluate(args) -> int:
     from pathlib import Path
 
@@ -131,11 +155,7 @@ def cmd_evaluate(args) -> int:
     check_output("--out", out, folder=True)
     kw = dict(_kv(s) for s in args.env_kwarg)
 
-    from .evaluate import evaluate_model
-    from .flex_eval import evaluate_flex_model, is_flex_run
-
-    if is_flex_run(args.model):  # trained in a stiffness mode: the transient model is the reference
-        evaluate_model = evaluate_flex_model  # noqa: F811
+    evaluate_model = evaluator_for(args.model)
     try:
         r = evaluate_model(args.model, fidelities=fids or ["surrogate"], episodes=args.episodes, out=args.out,
                            baselines=not args.no_baselines, oracle=not args.no_oracle, fsi_Fm=args.fsi_Fm,

@@ -349,13 +349,6 @@ def evaluate_model(model_path, fidelities=("surrogate",), episodes: int = 50, ou
 
     agent = TrainedAgent(model_path)
     env_id = agent.env_id
-    from flagenv.envs.registration import ENV_IDS_2D
-
-    if env_id in ENV_IDS_2D:  # the 2-D steering tasks have their own rollout and bound (agents/steer_eval.py)
-        from .steer_eval import evaluate_model_2d
-
-        return evaluate_model_2d(model_path, fidelities, episodes, out, baselines=baselines, progress=progress,
-                                 env_kwargs=env_kwargs)
     kw = dict(agent.env_kwargs)
     if env_kwargs:
         kw.update(env_kwargs)

@@ -4,8 +4,9 @@ Same interface as ``agents.baselines``: ``reset(seed)`` at the start of an
 episode, ``action = ctrl.act(env, obs)``.
 
 * ``PursuitSteerer`` -- turn toward the target, then go: the pursuit rule
-  that ``flagenv render`` drives the 2-D ids with (``flagenv.cli.
-  _policy_action``, policy "bang-bang"), called here, not copied.  From the
+  that ``flagenv render`` drives the 2-D ids with
+  (``flagenv.envs.scripted.scripted_action``, policy "bang-bang"), called
+  here, not copied.  From the
   observation's body-frame target (obs[0], obs[1]) it takes the bearing
   β = atan2(across, along); with |β| < 0.3 rad it commands both rows tall
   (the swimmer goes +x body at ≈ 0.035 λ/T), else one row only (the lower
@@ -33,7 +34,7 @@ class PursuitSteerer:
         pass
 
     def act(self, env, obs):
-        from flagenv.cli import _policy_action
+        from flagenv.envs.scripted import scripted_action as _policy_action
 
         return _policy_action("bang-bang", env, obs)
 

@@ -294,31 +294,7 @@ def _plot_sweep(rows, axes, path, ykey):
 POLICIES = ("bang-bang", "random", "hold-max", "hold-min")
 
 
-def _policy_action(name, env, obs):
-    """A hand-written action for the render command (not a trained agent)."""
-    space = env.action_space
-    if hasattr(space, "nvec"):  # MultiDiscrete (the 2-D tasks' rows, or "both")
-        hi, lo = np.asarray(space.nvec) - 1, np.zeros_like(space.nvec)
-    else:
-        hi = space.n - 1 if hasattr(space, "n") else np.ones(space.shape, np.float32)
-        lo = 0 if hasattr(space, "n") else -np.ones(space.shape, np.float32)
-    if name == "random":
-        return space.sample()
-    if name == "hold-max":
-        return hi
-    if name == "hold-min":
-        return lo
-    from .envs.registration import ENV_IDS_2D
-
-    if env.spec is not None and env.spec.id in ENV_IDS_2D:
-        # 2-D: pursuit.  Turn toward the target with one row (the lower row alone turns the swimmer
-        # counter-clockwise), and go with both rows tall once it lies within 0.3 rad of the heading.
-        bearing = math.atan2(obs[1], obs[0])  # the target in the body frame
-        if abs(bearing) < 0.3:
-            return np.array([hi[0], hi[1]], dtype=np.asarray(hi).dtype)
-        return np.array([lo[0], hi[1]] if bearing > 0 else [hi[0], lo[1]], dtype=np.asarray(hi).dtype)
-    # bang-bang toward the target: extend (swim +x) when it lies ahead, retract otherwise
-    return hi if obs[0] > 0 else lo
+from .envs.scripted import scripted_action as _policy_action  # noqa: E402  (the render command's policies)
 
 
 def _check_video_path(path: str) -> None:

@@ -52,15 +52,18 @@ def test_pursuit_crosses_transit_when_it_starts_aligned():
 
 
 def test_evaluate_model_dispatches_a_2d_run(tmp_path):
-    """agents.evaluate.evaluate_model (flagenv evaluate) hands a run on a 2-D id to steer_eval."""
+    """flagenv evaluate (agents.cli.evaluator_for) hands a run on a 2-D id to steer_eval."""
     import json
 
-    from agents.evaluate import evaluate_model
+    from agents.cli import evaluator_for
+    from agents.steer_eval import evaluate_model_2d
     from agents.train import train
 
     run = tmp_path / "run"
     train("flagenv/Navigate-v0", "ppo", 512, run, n_envs=2, eval_freq=10**9, save_freq=10**9, progress=False,
           overrides={"n_steps": 256, "batch_size": 256})
+    evaluate_model = evaluator_for(run)
+    assert evaluate_model is evaluate_model_2d
     r = evaluate_model(run, episodes=2, progress=False)
     assert "| ppo |" in r["markdown"] and "| pursuit |" in r["markdown"]
     ev = json.loads((run / "evaluation.json").read_text())
