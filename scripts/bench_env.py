@@ -176,7 +176,8 @@ def report(rows, reps, json_path):
     for r in rows:
         tgt = f"{r['target']:>10,.0f}" if r["target"] else " " * 10
         ok = {None: "", True: "yes", False: "NO"}[r["meets_target"]]
-        print(f"{r['case']:<{w}s}  {r['median']:>12,.0f}  {r['min']:>12,.0f}  {r['max']:>12,.0f}  "
+        num = (lambda v: f"{v:>12,.0f}") if r["median"] >= 100 else (lambda v: f"{v:>12.3g}")
+        print(f"{r['case']:<{w}s}  {num(r['median'])}  {num(r['min'])}  {num(r['max'])}  "
               f"{r['unit']:<11s}  {tgt}  {ok:>3s}  {r['note']}")
     if json_path:
         with open(json_path, "w") as fh:
