@@ -115,6 +115,21 @@ def score(traces: list, models, dt: float) -> tuple:
     return scale, out
 
 
+def _score_reduced(env_id: str, kw: dict, models, fsi_U: list, ks: list, n_sequences: int, n_steps: int, seed: int,
+                   progress: bool, extra: dict | None = None) -> tuple:
+    """The reduced models run on sequences ``ks`` (of the run's
+    ``n_sequences`` drawn from ``seed``) and scored against the fsi's U per
+    step ``fsi_U`` (one list per entry of ``ks``).  ``extra`` goes to the
+    reduced envs only.  Returns (traces, beats per step, fsi RMS U, errors)."""
+    envs = {m: _make(env_id, m, kw, extra) for m in models}
+    env = next(iter(envs.values()))
+    seqs = switching_sequences(env.action_space, n_sequences, n_steps, seed)
+    traces = [{"fsi": U, **u} for U, u in zip(fsi_U, _run(envs, [seqs[k] for k in ks], progress, seeds=ks))]
+    dt = float(env.step_beats)
+    scale, errors = score(traces, models, dt)
+    return traces, dt, scale, errors
+
+
 def model_error(*, env_id: str = "flagenv/Reach-v0", models=("transient", "quasistatic"), n_sequences: int = 20,
                 n_steps: int = 100, seed: int = 12345, fsi_kwargs: dict | None = None, progress: bool = False,
                 client=None, store=None, partial: bool = False, **env_kwargs) -> dict:
@@ -140,12 +155,8 @@ def model_error(*, env_id: str = "flagenv/Reach-v0", models=("transient", "quasi
     if not ks:
         raise ValueError(f"store={store!r} holds no finished sequence of this run")
     fsi = [done[(float(k),)] for k in ks]
-    envs = {m: _make(env_id, m, kw) for m in models}
-    space = next(iter(envs.values())).action_space
-    seqs = switching_sequences(space, n_sequences, n_steps, seed)
-    traces = [{"fsi": f["U"], **u} for f, u in zip(fsi, _run(envs, [seqs[k] for k in ks], progress, seeds=ks))]
-    dt = float(next(iter(envs.values())).step_beats)
-    scale, errors = score(traces, models, dt)
+    traces, dt, scale, errors = _score_reduced(env_id, kw, models, [f["U"] for f in fsi], ks, n_sequences, n_steps,
+                                               seed, progress)
     steps, wall = sum(f["env_steps"] for f in fsi), sum(f["step_wall_s"] for f in fsi)
     return {"env_id": env_id, "env_kwargs": kw, "fsi_kwargs": fixed["fsi_kwargs"], "sequences": n_sequences,
             "sequences_scored": len(ks), "scored": ks,
@@ -161,14 +172,10 @@ def rescore(result: dict, models=("transient", "quasistatic"), progress: bool = 
     env kwargs and seed) and scored against its fsi traces, which are
     kept: the truth costs hours, the reduced models seconds.
     ``model_kwargs`` go to the reduced envs only (e.g. ``stiffness_map``)."""
-    kw = dict(result["env_kwargs"])
-    envs = {m: _make(result["env_id"], m, kw, model_kwargs) for m in models}
-    space = next(iter(envs.values())).action_space
-    seqs = switching_sequences(space, result["sequences"], result["steps"], result["seed"])
     ks = result.get("scored", list(range(result["sequences"])))
-    new = _run(envs, [seqs[k] for k in ks], progress, seeds=ks)
-    traces = [{"fsi": old["fsi"], **u} for old, u in zip(result["U_traces"], new)]
-    scale, errors = score(traces, models, result["beats_per_step"])
+    traces, _, scale, errors = _score_reduced(result["env_id"], result["env_kwargs"], models,
+                                              [old["fsi"] for old in result["U_traces"]], ks, result["sequences"],
+                                              result["steps"], result["seed"], progress, model_kwargs)
     return {**result, "models": errors, "U_traces": traces, "fsi_rms_U": scale,
             "rescored_with": {k: str(v) for k, v in model_kwargs.items()}}
 
