@@ -29,7 +29,7 @@ import time
 
 import numpy as np
 
-from .evaluate import EVAL_SEED0, make_env, mean_ci, score_with_ci, wilson
+from .evaluate import EVAL_SEED0, _fmt, make_env, mean_ci, score_with_ci, wilson
 
 
 def rollout_2d(env, ctrl, seed: int, record: bool = False) -> dict:
@@ -130,14 +130,6 @@ def compare_2d(env_id: str, controllers: dict, fidelity: str = "surrogate", epis
     out["episodes_raw"] = raw
     out["bound_raw"] = bound
     return out
-
-
-def _fmt(m, digits=3, pct=False):
-    if m is None or m.get("n", 1) == 0 or m["mean"] != m["mean"]:
-        return "–"
-    if pct:
-        return f"{100 * m['mean']:.0f}% [{100 * m['lo']:.0f}, {100 * m['hi']:.0f}]"
-    return f"{m['mean']:.{digits}f} ± {m['ci']:.{digits}f}" if m["ci"] == m["ci"] else f"{m['mean']:.{digits}f}"
 
 
 def markdown_table_2d(result: dict) -> str:
