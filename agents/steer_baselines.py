@@ -6,8 +6,8 @@ episode, ``action = ctrl.act(env, obs)``.
 * ``PursuitSteerer`` -- turn toward the target, then go: the pursuit rule
   that ``flagenv render`` drives the 2-D ids with
   (``flagenv.envs.scripted.scripted_action``, policy "bang-bang"), called
-  here, not copied.  From the
-  observation's body-frame target (obs[0], obs[1]) it takes the bearing
+  here, not copied.  From the observation's body-frame target (obs[0],
+  obs[1]) it takes the bearing
   β = atan2(across, along); with |β| < 0.3 rad it commands both rows tall
   (the swimmer goes +x body at ≈ 0.035 λ/T), else one row only (the lower
   row alone turns it counter-clockwise, the upper clockwise, Ω ≈ ∓0.018
@@ -18,6 +18,8 @@ episode, ``action = ctrl.act(env, obs)``.
   the action space, seeded per episode).
 """
 from __future__ import annotations
+
+from flagenv.envs.scripted import scripted_action
 
 from .baselines import RandomPolicy
 
@@ -34,9 +36,7 @@ class PursuitSteerer:
         pass
 
     def act(self, env, obs):
-        from flagenv.envs.scripted import scripted_action as _policy_action
-
-        return _policy_action("bang-bang", env, obs)
+        return scripted_action("bang-bang", env, obs)
 
 
 def steer_baselines(env) -> dict:

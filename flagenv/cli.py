@@ -26,6 +26,7 @@ from agents.cli import check_output, make_env_or_refuse
 from .physics.errors import NearContactError, SolverError
 from .physics.params import DOMAINS, MODES, SwimmerParams, check_int, check_range, default_n_per_hair
 from .fidelity.solve import FIDELITIES, check_rows, resolve_fidelity, swimming_velocity
+from .envs.scripted import POLICIES, scripted_action  # the render command's hand-written policies
 
 SWEEPABLE = {"A": float, "L": float, "H": float, "H_top": float, "H_bottom": float, "Nm": int, "Fm": float, "n_per_wavelength": int,
              "n_per_hair": int, "phases": int, "W": float, "y0": float, "theta": float}
@@ -291,12 +292,6 @@ def _plot_sweep(rows, axes, path, ykey):
     plt.close(fig)
 
 
-POLICIES = ("bang-bang", "random", "hold-max", "hold-min")
-
-
-from .envs.scripted import scripted_action as _policy_action  # noqa: E402  (the render command's policies)
-
-
 def _check_video_path(path: str) -> None:
     """A .gif, or an .mp4 where imageio-ffmpeg is installed."""
     check_output("--out", path)
@@ -328,7 +323,7 @@ def cmd_render(args) -> int:
     obs, _ = env.reset(seed=args.seed)
     frames = [env.render()]
     for _ in range(args.steps):
-        obs, _, term, trunc, _ = env.step(_policy_action(args.policy, env, obs))
+        obs, _, term, trunc, _ = env.step(scripted_action(args.policy, env, obs))
         frames.append(env.render())
         if term or trunc:
             break

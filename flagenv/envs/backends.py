@@ -39,9 +39,8 @@ import time
 
 import numpy as np
 
-from ..physics.fsi import STEPS_PER_CYCLE
-
 from ..physics.errors import SolverError
+from ..physics.fsi import STEPS_PER_CYCLE
 from ..fidelity.surrogate import CycleSurrogate, OutOfGridError, load_default, phase_weights
 
 _KEY_DIGITS = 9  # phases are rounded to 1e-9 T to share weight vectors

@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+POLICIES = ("bang-bang", "random", "hold-max", "hold-min")
+
 
 def scripted_action(name, env, obs):
     """A hand-written action ``name`` for ``env`` at ``obs`` (module docstring)."""

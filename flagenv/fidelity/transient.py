@@ -68,7 +68,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .surrogate import DATA_DIR
+from .surrogate import DATA_DIR, phase_weights
 
 STEP_RESPONSE = DATA_DIR / "step_response.json"
 STEP_RESPONSE_FORMAT = "flagenv-step-response/1"
@@ -184,8 +184,6 @@ def predict_U_beat(table, H_b: float, lnFm_a: float, lnFm_b: float, tau: float, 
     with ``substeps`` updates per beat as the envs take them: each substep
     reads U over its own phase window at its midpoint φ (module docstring),
     and a beat's U is the mean of its substeps."""
-    from .surrogate import phase_weights
-
     n = int(substeps)
     t_mid = (np.arange(n_beats * n, dtype=float) + 0.5) / n  # [T] substep midpoints
     phi_mid = lnFm_b + (lnFm_a - lnFm_b) * np.exp(-t_mid / tau)

@@ -17,8 +17,7 @@ import os
 import pickle
 from pathlib import Path
 
-from .fsi import STEPS_PER_CYCLE
-from .fsi import FlexibleFSI
+from .fsi import STEPS_PER_CYCLE, FlexibleFSI
 
 CACHE_VERSION = 2  # bump when the solver's numbers change (2: BDF2, root-frame velocities, Hermite load)
 LRU_SIZE = 64

@@ -10,7 +10,7 @@ from agents.steer_eval import compare_2d, markdown_table_2d, paired_difference, 
 
 def test_pursuit_is_the_render_commands_steerer():
     """One piece of code: the agent's action is flagenv render's pursuit action."""
-    from flagenv.cli import _policy_action
+    from flagenv.envs.scripted import scripted_action as _policy_action
 
     env = gym.make("flagenv/Navigate-v0")
     obs, _ = env.reset(seed=4)

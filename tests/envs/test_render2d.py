@@ -58,7 +58,8 @@ def test_cli_render_writes_a_2d_gif_with_the_pursuit_steerer(tmp_path):
     on the swimmer's left with the lower row alone)."""
     import imageio.v3 as iio
 
-    from flagenv.cli import _policy_action, main
+    from flagenv.cli import main
+    from flagenv.envs.scripted import scripted_action as _policy_action
 
     out = tmp_path / "nav.gif"
     assert main(["render", "--id", "flagenv/Navigate-v0", "--steps", "3", "--seed", "2", "--out", str(out)]) == 0
