@@ -312,6 +312,27 @@ class FSICycleResult(CycleResult):
 
 
 @dataclass
+class _NodeRate:
+    """The hair-velocity operator B of a step (``_velocity_operator``): per
+    hair node the 2×2 block (c/Δt) I + Ω S, S = [[0, −1], [1, 0]], acting on
+    interleaved (x, y) increments.  c_dt [1/T], Omega (n_hn,) [rad/T]."""
+
+    c_dt: float
+    Omega: np.ndarray
+
+    def __matmul__(self, v):
+        """B v for v (2 n_hn,) or (2 n_hn, k), or a stack (..., n_hn·2 rows
+        grouped as in v)."""
+        v = np.asarray(v)
+        x, y = v[0::2], v[1::2]
+        om = self.Omega.reshape((-1,) + (1,) * (v.ndim - 1))
+        out = np.empty_like(v)
+        out[0::2] = self.c_dt * x - om * y
+        out[1::2] = om * x + self.c_dt * y
+        return out
+
+
+@dataclass
 class StepResult:
     """One time step (BDF2 or backward Euler): the state at t [T] (dt [T]:
     the step)."""
@@ -587,10 +608,26 @@ class FlexibleFSI:
         self.dof_pos = (3 * np.arange(self.n_hn)[:, None] + np.arange(2)[None, :]).ravel()
         self.dof_rot = 3 * np.arange(self.n_hn) + 2
         self.tips = hn[:, :, -1].reshape(-1)
-        # the fluid load operator's pattern: hair-element dofs (rows, −1 at a
-        # clamped root) × the nodal tractions of its two nodes (columns)
-        self._load_rows = self.he_dofs
-        self._load_cols = np.concatenate([2 * a[:, None] + np.arange(2)[None, :], 2 * b[:, None] + np.arange(2)[None, :]], axis=1)
+        # chains: each hair side is a chain of nh free nodes whose 3 nh dofs
+        # are contiguous (nodes ordered (hair, side, i)); the fluid load of a
+        # chain involves only the tractions of its root and its own nodes
+        nc = hn.shape[0] * 2
+        if not np.array_equal(hn[:, :, 1:].reshape(nc, nh) - nf, np.arange(nc * nh).reshape(nc, nh)):
+            raise AssertionError("hair nodes are not ordered (hair, side, i)")
+        self.n_chain, m, q = nc, 3 * nh, 2 * (nh + 1)
+        chain_nodes = hn.reshape(nc, nh + 1)  # column 0: the root (a flagellum node)
+        self._chain_cols = (2 * chain_nodes[:, :, None] + np.arange(2)).reshape(nc, q)  # tractions of a chain
+        self._chain_lpos = (3 * np.arange(nh)[:, None] + np.arange(2)).ravel()  # position dofs within a chain
+        # the per-chain load blocks (nc, m, q) from the element load matrices
+        # (m_e, 6, 4): rows the element's dofs (local index m = a clamped
+        # root, dropped), columns the tractions of its two nodes
+        j = np.tile(np.arange(nh), nc)
+        ch = np.repeat(np.arange(nc), nh)
+        lrow = np.concatenate([np.where(j[:, None] == 0, m, 3 * (j[:, None] - 1) + np.arange(3)),
+                               3 * j[:, None] + np.arange(3)], axis=1)  # (m_e, 6)
+        lcol = np.concatenate([2 * j[:, None] + np.arange(2), 2 * (j[:, None] + 1) + np.arange(2)], axis=1)  # (m_e, 4)
+        self._chain_load_idx = ((ch[:, None, None] * (m + 1) + lrow[:, :, None]) * q + lcol[:, None, :]).ravel()
+        self._load_col_set = np.unique(self._chain_cols)  # the tractions that load some hair dof
 
         # candidate pairs for the crossing check: every hair element against
         # every element that shares no node with it
@@ -641,6 +678,7 @@ class FlexibleFSI:
         self.nsubsteps = 0
         self.nnewton = 0
         self.njacobian = 0  # Newton-matrix LU factorisations (also counted in nlu)
+        self.ncoupled = 0  # of those, with a contact pair joining two hair chains (a dense LU of the beam tangent)
         self.nbdf2 = 0  # steps taken with BDF2 (the rest: backward Euler)
         self.reset()
 
@@ -809,7 +847,7 @@ class FlexibleFSI:
         return pos_new, theta_new
 
     def _fluid(self, pos_geo, context):
-        """G, M, R at the fluid geometry; G's LU.  With contact on, a fluid
+        """G, its LU, R and M at the fluid geometry.  With contact on, a fluid
         geometry the quadrature refuses is a poor prediction: the step is
         halved (``_PredictorContact``) before the error is passed on."""
         try:
@@ -827,7 +865,7 @@ class FlexibleFSI:
         except (ValueError, np.linalg.LinAlgError) as exc:
             raise SolverError(f"LU of G failed at t={context}: {exc}", t=context) from exc
         self.nlu += 1
-        return lu, R, Mb
+        return G, lu, R, Mb
 
     def find_crossing(self, pos):
         """First (hair element, element) pair that properly cross at node
@@ -862,21 +900,23 @@ class FlexibleFSI:
             return np.zeros((2 * pos.shape[0], 0))
         return rigid_modes(pos, self.params.mode, self.periodic, self.bem.center(pos))
 
-    def _load_operator(self, pos):
-        """The fluid load on the hair dofs as a sparse (ndof, 2N) operator L:
-        the load on the beams is −L t for nodal tractions t on the fluid
-        (module docstring, "Time step").  ``fluid_load="hermite"``: each hair
+    def _chain_load(self, pos):
+        """The fluid load on the hair dofs, per chain: Lc (n_chain, 3 nh,
+        2 (nh + 1)), so that the load on chain c's dofs is −Lc[c] t[chain
+        c's root and nodes] for nodal tractions t on the fluid (module
+        docstring, "Time step").  ``fluid_load="hermite"``: each hair
         element's linear traction integrated against its own shape functions
         (``beam.element_load_matrix``: nodal forces and moments, issue 10
         §7); ``"linear"``: Aᵀ (M ⊗ I), the translational dofs only.  On the
         element chords at ``pos`` [λ] (the step's fluid geometry)."""
-        import scipy.sparse as sp
+        Le = element_load_matrix(pos[self.he_a], pos[self.he_b], self.fluid_load)  # (m_e, 6, 4)
+        nc, m, q = self.n_chain, 3 * self.params.n_per_hair, self._chain_cols.shape[1]
+        Lc = np.bincount(self._chain_load_idx, weights=Le.ravel(), minlength=nc * (m + 1) * q)
+        return Lc.reshape(nc, m + 1, q)[:, :m, :]
 
-        Le = element_load_matrix(pos[self.he_a], pos[self.he_b], self.fluid_load)  # (m, 6, 4)
-        rows = np.broadcast_to(self._load_rows[:, :, None], Le.shape)
-        cols = np.broadcast_to(self._load_cols[:, None, :], Le.shape)
-        keep = rows >= 0
-        return sp.csr_matrix((Le[keep], (rows[keep], cols[keep])), shape=(self.ndof, 2 * pos.shape[0]))
+    def _apply_load(self, Lc, t):
+        """L t (ndof,) for nodal tractions t (2N,)."""
+        return np.einsum("cmq,cq->cm", Lc, t[self._chain_cols]).reshape(-1)
 
     @staticmethod
     def _mkron(Mb, X):
@@ -1063,8 +1103,8 @@ class FlexibleFSI:
     def _velocity_operator(self, t_new, dt, pos0):
         """The no-slip velocity of the step as an affine function of the
         hair-node increments Δx = x_{n+1} − x_n (module docstring, "Time
-        step"): u = u0 + P_h B Δx.  Returns (u0 (2N,) [λ/T], B (2n_hn,
-        2n_hn) [1/T], scheme).
+        step"): u = u0 + P_h B Δx.  Returns (u0 (2N,) [λ/T], B (a
+        ``_NodeRate``: 2×2 blocks per hair node [1/T]), scheme).
 
         Root-frame schemes ("bdf2", "euler"): the flagellum moves with its
         prescribed velocity (exact); a hair node x = r + Q(θ_r) ρ (root
@@ -1077,11 +1117,11 @@ class FlexibleFSI:
         "euler-absolute" (the scheme before issue 10 §5): backward Euler on
         every node's body-frame position, u = (X_{n+1} − X_n)/Δt."""
         p, topo = self.params, self.topo
-        nf, nh2 = topo.n_flag, 2 * self.n_hn
+        nf = topo.n_flag
         if self.integrator == "euler-absolute":
             u0 = ((pos0 - self.pos) / dt).ravel()
             u0[self.hpos_idx] = 0.0
-            return u0, np.eye(nh2) / dt, "euler"
+            return u0, _NodeRate(1.0 / dt, np.zeros(self.n_hn)), "euler"
         w = self._bdf2_ratio(dt)
         c = 1.0 if w is None else (1.0 + 2.0 * w) / (1.0 + w)
         _, vel = body_state(p, topo, t_new)
@@ -1103,20 +1143,23 @@ class FlexibleFSI:
         # B: per hair node (c/Δt) I + Ω S, S = [[0, −1], [1, 0]]
         Omn = np.empty(self.n_hn)
         Omn[hn.reshape(-1) - nf] = Om.reshape(-1)
-        B = np.zeros((nh2, nh2))
-        i = np.arange(self.n_hn)
-        B[2 * i, 2 * i] = B[2 * i + 1, 2 * i + 1] = c / dt
-        B[2 * i, 2 * i + 1] = -Omn
-        B[2 * i + 1, 2 * i] = Omn
+        B = _NodeRate(c / dt, Omn)
         return u.ravel(), B, ("euler" if w is None else "bdf2")
 
     def _solve_step(self, t_new, dt, pos_geo, pos0, theta0):
         """Newton solve of the step to t_new = t + dt with the fluid geometry
         frozen at pos_geo.  Returns (pos, theta, traction (2N,), ξ, iterations,
-        rigid modes R, mass matrix M at pos_geo, velocity coefficient c,
-        history h (or None), scheme)."""
+        rigid modes R, mass matrix M at pos_geo, lab velocity u (2N,), scheme).
+
+        The unknowns are the hair dofs q (positions and angles) and ξ; the
+        tractions t = G⁻¹(u0 + P_h B Δx_h + R ξ) follow from them (one
+        back-substitution per residual).  Each Newton iteration solves
+        (K_t + K_D) Δq + ... = −r (module docstring, "Newton") without
+        forming K_D = L G⁻¹ P_h B: the beams are eliminated instead of the
+        fluid (``_newton_matrix``), so no multi-right-hand-side solve with G
+        is needed; the iterates are the same."""
         topo = self.topo
-        lu, R, Mb = self._fluid(pos_geo, t_new)
+        G, lu, R, Mb = self._fluid(pos_geo, t_new)
         nr = R.shape[1]
         clamp = self._clamp_angles(t_new)
         # velocity u = u0 + P_h B Δx_h with Δx_h = x_h − x_h^n
@@ -1125,47 +1168,46 @@ class FlexibleFSI:
         u0, Bv, scheme = self._velocity_operator(t_new, dt, pos0)
         hp = self.hpos_idx
         xh_old = self.pos.ravel()[hp]
-        # columns: G⁻¹ [P_h B, R, u0]
-        X = np.zeros((u0.size, hp.size + nr + 1))
-        X[hp, : hp.size] = Bv
-        X[:, hp.size : hp.size + nr] = R
-        X[:, -1] = u0
-        W = sla.lu_solve(lu, X, overwrite_b=True, check_finite=False)
-        # fluid load rows: every hair dof (L t, forces and, for the Hermite
-        # load, moments) and the net force Rᵀ (M⊗I) t (M symmetric, so
-        # Rᵀ (M⊗I) W = ((M⊗I) R)ᵀ W)
-        Fh = self._load_operator(pos_geo) @ W  # (ndof, 2n_hn + nr + 1)
-        Fr = self._mkron(Mb, R).T @ W  # (nr, ...)
-        S_hh, S_hr, s_h = Fh[:, : hp.size], Fh[:, hp.size : hp.size + nr], Fh[:, -1]
-        S_rh, S_rr, s_r = Fr[:, : hp.size], Fr[:, hp.size : hp.size + nr], Fr[:, -1]
+        Lc = self._chain_load(pos_geo)  # (n_chain, 3 nh, 2 (nh + 1))
+        MR = self._mkron(Mb, R)  # (M ⊗ I) R: the net force of t is MRᵀ t
         nd = self.ndof
         dpos, drot = self.dof_pos, self.dof_rot
-        Jfluid = np.zeros((nd + nr, nd + nr))
-        Jfluid[:nd, dpos] = S_hh  # K_D (paper Eq. (A13)), times c for BDF2
-        Jfluid[:nd, nd:] = S_hr
-        Jfluid[nd:, dpos] = S_rh
-        Jfluid[nd:, nd:] = S_rr
-        absS = (np.abs(S_hh).sum(axis=1).max(), np.abs(S_hr).max(initial=0.0), np.abs(s_h).max())
+
+        def tractions(dxh, xi):
+            u = u0 + R @ xi
+            u[hp] += Bv @ dxh
+            return sla.lu_solve(lu, u, check_finite=False), u
 
         pos = np.array(pos0)
         theta = np.array(theta0)
         dxh = pos[topo.n_flag :].ravel() - xh_old
-        # ξ consistent with the predictor (solve the force balance for ξ alone)
-        xi = np.linalg.solve(S_rr, -(s_r + S_rh @ dxh)) if nr else np.zeros(0)
+        # ξ consistent with the predictor (solve the force balance for ξ
+        # alone): t = t_x + T_r ξ with T_r = G⁻¹ R, MRᵀ t = 0
+        ux = u0.copy()
+        ux[hp] += Bv @ dxh
+        Tx = sla.lu_solve(lu, np.column_stack([ux, R]), check_finite=False)
+        xi = np.linalg.solve(MR.T @ Tx[:, 1:], -(MR.T @ Tx[:, 0])) if nr else np.zeros(0)
+        # round-off scale of the fluid force L t: the magnitudes of the
+        # traction's parts (predictor motion, rigid motion) through |L|
+        absL = np.abs(Lc)
+        fluid_scale = (self._apply_load(absL, np.abs(Tx[:, 0])).max()
+                       + (self._apply_load(absL, np.abs(Tx[:, 1:] @ xi)).max() if nr else 0.0))
         H = self.params.H
         hist_upd, hist_res, fresh = [], [], []
         converged = False
+
         def evaluate(dxh, theta, xi):
             pos = np.array(pos0)
             pos[topo.n_flag :] = (xh_old + dxh).reshape(-1, 2)
             Fint, kt = self._beam(pos, theta, clamp, tangent=False)
-            fluid_h = S_hh @ dxh + S_hr @ xi + s_h
+            trac, _ = tractions(dxh, xi)
+            fluid_h = self._apply_load(Lc, trac)
             res = np.empty(nd + nr)
             res[:nd] = Fint + fluid_h
-            res[nd:] = s_r + S_rh @ dxh + S_rr @ xi
+            res[nd:] = MR.T @ trac
             if not np.all(np.isfinite(res)):
                 raise SolverError(f"non-finite FSI residual at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
-            return pos, res, kt, fluid_h
+            return pos, res, kt, fluid_h, trac
 
         def merit(res):
             # forces [μλ/T] and moments/H, in one 2-norm
@@ -1173,15 +1215,15 @@ class FlexibleFSI:
             r[drot] /= H
             return float(np.linalg.norm(r))
 
-        pos, res, kt, fluid_h = evaluate(dxh, theta, xi)
+        pos, res, kt, fluid_h, trac = evaluate(dxh, theta, xi)
         last_alpha = 1.0
-        lu_j = None
+        newton = None
         for it in range(1, self.newton_max_iter + 1):
             # residual tolerance: relative to the fluid load, plus the
             # round-off floor of the internal force (an axial force EA·ε
             # carries an absolute error ~ EA·eps from the chord length)
             fscale = max(np.abs(fluid_h).max(), np.abs(res[nd:]).max(initial=0.0), 1e-300)
-            floor = self._res_floor + 16.0 * _EPS * (absS[0] * np.abs(dxh).max() + absS[1] * np.abs(xi).max(initial=0.0) + absS[2])
+            floor = self._res_floor + 16.0 * _EPS * fluid_scale
             rabs = np.abs(res).max()
             hist_res.append(rabs / fscale)
             # the next update, predicted from the convergence so far: after a
@@ -1207,21 +1249,14 @@ class FlexibleFSI:
             # the Newton matrix: refactorised on the first iteration, after a
             # line search that cut the step, or when the last iteration on the
             # reused matrix shrank the update by less than CHORD_MAX_RATE;
-            # else the last LU is reused (a chord step: the beam tangent
+            # else the last factors are reused (a chord step: the beam tangent
             # changes little within a step, and the fluid part is exact)
-            refresh = (lu_j is None or last_alpha < 1.0 or self._chord_policy(hist_upd, fresh))
+            refresh = (newton is None or last_alpha < 1.0 or self._chord_policy(hist_upd, fresh))
             if refresh:
-                J = Jfluid.copy()
-                J[:nd, :nd] += kt()
-                if not np.all(np.isfinite(J)):
-                    raise SolverError(f"non-finite FSI Jacobian at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
-                try:
-                    lu_j = sla.lu_factor(J, overwrite_a=True, check_finite=False)
-                except (ValueError, np.linalg.LinAlgError) as exc:
-                    raise SolverError(f"FSI Jacobian LU failed at t={t_new:.6g} T: {exc}", t=t_new, Fm=self.Fm) from exc
+                newton = self._newton_matrix(kt(), G, Lc, Bv, R, MR, t_new)
                 self.nlu += 1
                 self.njacobian += 1
-            dw = sla.lu_solve(lu_j, -res, check_finite=False)
+            dw = newton(res)
             if not np.all(np.isfinite(dw)):
                 raise SolverError(f"non-finite Newton update at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
             self.nnewton += 1
@@ -1259,7 +1294,7 @@ class FlexibleFSI:
                 hist_res.pop()
                 continue
             dxh, theta, xi = trial
-            pos, res, kt, fluid_h = out
+            pos, res, kt, fluid_h, trac = out
             last_alpha = alpha
             fresh.append(refresh)
             dd = alpha * dw[:nd].reshape(-1, 3)
@@ -1278,16 +1313,88 @@ class FlexibleFSI:
         self.last_newton = (hist_upd, fresh)  # the step's updates and which used a fresh matrix (diagnostics)
         # the iteration that confirmed convergence did not solve: count solves
         its = len(hist_upd)
-        w = np.zeros(X.shape[1])
-        w[: hp.size] = dxh
-        w[hp.size : hp.size + nr] = xi
-        w[-1] = 1.0
-        trac = W @ w
         if not (np.all(np.isfinite(trac)) and np.all(np.isfinite(pos)) and np.all(np.isfinite(theta))):
             raise SolverError(f"non-finite FSI state at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
-        u_lab = u0 + R @ xi
-        u_lab[hp] += Bv @ dxh
+        _, u_lab = tractions(dxh, xi)
         return pos, theta, trac, xi, its, R, Mb, u_lab, scheme
+
+    def _newton_matrix(self, Kt, G, Lc, Bv, R, MR, t_new):
+        """The Newton update as a function of the residual, for the beam
+        tangent Kt (ndof, ndof) and the frozen fluid geometry.
+
+        The linearised step is
+            K δq + L δt = −r_q,   G δt − P_h B E δq − R δξ = 0,   MRᵀ δt = −r_ξ
+        (E picks the hair positions out of q).  Eliminating the beams,
+        δq = −K⁻¹ (r_q + L δt), leaves the fluid-sized system
+            [G + P_h B E K⁻¹ L   −R] [δt]   [−P_h B E K⁻¹ r_q]
+            [MRᵀ                  0] [δξ] = [−r_ξ           ]
+        (2N + n_ξ unknowns).  This is the same update as the paper's
+        condensed (K_t + K_D) form (Eq. (A13)) without the solve
+        G⁻¹ [P_h B, R, u0] with 2 n_hn + n_ξ + 1 right-hand sides, which was
+        the largest cost of a step.  K couples the dofs of one chain (a
+        hair side) only, unless a contact pair joins two chains: then K⁻¹
+        comes from one dense LU instead of a block per chain."""
+        N, nr, nd = G.shape[0], R.shape[1], self.ndof
+        nc, m = Lc.shape[0], Lc.shape[1]
+        hp, cols, lpos = self.hpos_idx, self._chain_cols, self._chain_lpos
+        K4 = Kt.reshape(nc, m, nc, m)
+        ar = np.arange(nc)
+        Kb = K4[ar, :, ar, :]  # (nc, m, m) the chains' diagonal blocks
+        if not (np.all(np.isfinite(Kb)) and np.all(np.isfinite(Lc))):
+            raise SolverError(f"non-finite FSI Jacobian at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
+        C = np.zeros((N + nr, N + nr))
+        C[:N, :N] = G
+        C[:N, N:] = -R
+        C[N:, :N] = MR.T
+        if np.count_nonzero(Kt) == np.count_nonzero(Kb):  # block diagonal: one small inverse per chain
+            try:
+                Kinv = np.linalg.inv(Kb)
+            except np.linalg.LinAlgError as exc:
+                raise SolverError(f"FSI beam tangent is singular at t={t_new:.6g} T: {exc}", t=t_new, Fm=self.Fm) from exc
+            Y = Kinv @ Lc  # K⁻¹ L, chain by chain (nc, m, q)
+            D = (Bv @ Y[:, lpos, :].reshape(2 * self.n_hn, -1)).reshape(nc, len(lpos), -1)
+            rows = hp.reshape(nc, len(lpos))
+            C[rows[:, :, None], cols[:, None, :]] += D
+
+            def k_solve(r):
+                return (Kinv @ r.reshape(nc, m, 1)).reshape(-1)
+
+            def l_apply(t):
+                return self._apply_load(Lc, t)
+        else:  # contact joins chains: K⁻¹ from a dense LU
+            self.ncoupled += 1
+            Ld = np.zeros((nd, N))
+            Ld[np.arange(nd).reshape(nc, m)[:, :, None], cols[:, None, :]] = Lc
+            try:
+                lu_k = sla.lu_factor(Kt, check_finite=True)
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                raise SolverError(f"FSI beam tangent LU failed at t={t_new:.6g} T: {exc}", t=t_new, Fm=self.Fm) from exc
+            cs = self._load_col_set
+            Y = sla.lu_solve(lu_k, Ld[:, cs], check_finite=False)
+            C[np.ix_(hp, cs)] += Bv @ Y[self.dof_pos]
+
+            def k_solve(r):
+                return sla.lu_solve(lu_k, r, check_finite=False)
+
+            def l_apply(t):
+                return Ld @ t
+        if not np.all(np.isfinite(C)):
+            raise SolverError(f"non-finite FSI Jacobian at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
+        try:
+            lu_c = sla.lu_factor(C, overwrite_a=True, check_finite=False)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            raise SolverError(f"FSI Jacobian LU failed at t={t_new:.6g} T: {exc}", t=t_new, Fm=self.Fm) from exc
+        dpos = self.dof_pos
+
+        def solve(res):
+            rq, rx = res[:nd], res[nd:]
+            rhs = np.zeros(N + nr)
+            rhs[hp] = -(Bv @ k_solve(rq)[dpos])
+            rhs[N:] = -rx
+            s = sla.lu_solve(lu_c, rhs, check_finite=False)
+            return np.concatenate([-k_solve(rq + l_apply(s[:N])), s[N:]])
+
+        return solve
 
     # -- cycles --------------------------------------------------------------
     def tip_displacement(self) -> np.ndarray:
