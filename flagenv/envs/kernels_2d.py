@@ -1,8 +1,21 @@
-"""A numba kernel for the batched 2-D step (``vector_2d``): the single env's
+"""Numba kernels for the 2-D steps: the single env's
 ``SwimmerPoseEnv._advance`` arithmetic (per-row lag or rate limit, the
 surrogate's multilinear velocities with the same folding and clamping as
 ``steer_model.SurrogateModel.velocity``, exact arcs, Poiseuille flow, hard
-contact), one loop over envs and substeps, compiled once (``cache=True``).
+contact), compiled once (``cache=True``).
+
+- ``advance_one``: one env, one control step (the single env's hot path);
+- ``advance_batch``: every env of a batch, one control step (the planner's);
+- ``step_batch``: the vector env's whole step (``vector_2d``): the advance,
+  the task's reward, termination and truncation, the info columns and the
+  observations, in two loops over the envs with no temporaries;
+- ``decode_discrete`` / ``decode_continuous`` and ``obs_rows``: the vector
+  env's action decoding and the observations of envs just reset.
+
+Each step evaluates cos θ and sin θ once per substep: the values are reused
+where the argument is the same double (the fold's angle is θ itself when
+θ ∈ [−π, π]), so the results are the same to the bit as evaluating them
+where they are used.
 """
 from __future__ import annotations
 
@@ -12,6 +25,16 @@ import numpy as np
 from numba import njit
 
 KIND_FREE, KIND_WINDOW, KIND_FULL = 0, 1, 2
+
+# the scalars of the vector env's task (``task_params``), by index into ``tp``
+(TP_NAVIGATE, TP_W_POWER, TP_P_REF, TP_W_SWITCH, TP_H_MAX, TP_TOL, TP_HOLD_STEPS, TP_HOLD_BONUS, TP_W_PROGRESS,
+ TP_W_WALL, TP_GAMMA, TP_SUCCESS_BONUS, TP_X_GOAL, TP_TERMINATE_ON_CONTACT, TP_CONTACT_PENALTY, TP_MAX_STEPS,
+ TP_STEP_BEATS, TP_OBSERVE_FLOW, TP_OBS_UC, TP_OBS_FLOW_W, TP_W, TP_LENGTH, TP_D_REF, TP_V_REF, TP_OM_REF,
+ TP_V_OBS_MAX, TP_BODY_LENGTH) = range(27)
+N_TP = 27
+# the float info columns of ``step_batch`` (rows of ``fo``) and the bool ones (rows of ``bo``)
+FO_REWARD, FO_U, FO_V, FO_OMEGA, FO_POWER, FO_PROGRESS, FO_RPOWER, FO_SWITCH, FO_WALL, FO_BONUS = range(10)
+BO_TERMINATED, BO_TRUNCATED, BO_SUCCESS, BO_CONTACT = range(4)
 
 
 @njit(cache=True, inline="always")
@@ -31,18 +54,23 @@ def _rem2pi(x):
     return x - p * np.rint(x / p)
 
 
-@njit(cache=True)
-def _velocity(ht, hb, y, th, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap,
-              out):
+@njit(cache=True, inline="always")
+def _velocity(ht, hb, y, th, c_th, s_th, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win, th_win, W, m_hw, m_hl,
+              m_rc, m_gap):
+    """(U, V, Ω, P) of the surrogate at rows (ht, hb) and pose (y, θ); ``c_th``,
+    ``s_th`` = cos θ, sin θ (evaluated by the caller, which needs them too)."""
     # fold: the pose rotated by π when it points backwards
     t = _rem2pi(th)
+    same = t == th  # θ already in [-π, π]: cos t is cos θ (sin t is sin θ, or −0 for +0: only |sin t| is used)
+    ct_ = c_th if same else math.cos(t)
     yf = y
-    if math.cos(t) < 0.0:
+    if ct_ < 0.0:
         yf = -y
         t = t - math.pi if t > 0 else t + math.pi
+        same = False
     if kind == KIND_FULL or (kind == KIND_WINDOW and abs(yf) <= y_win and abs(t) <= th_win):
         if kind == KIND_FULL:
-            ym = m_hw - m_hl * abs(math.sin(t)) - m_rc * math.cos(t) - m_gap
+            ym = m_hw - m_hl * abs(s_th if same else math.sin(t)) - m_rc * (ct_ if same else math.cos(t)) - m_gap
             e = yf / ym
             if e > 1.0:
                 e = 1.0
@@ -54,8 +82,7 @@ def _velocity(ht, hb, y, th, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win, 
         i1, f1 = _cell((hb - c_lo[1]) / c_d[1], c_n[1])
         i2, f2 = _cell((e - c_lo[2]) / c_d[2], c_n[2])
         i3, f3 = _cell((t - c_lo[3]) / c_d[3], c_n[3])
-        for k in range(4):
-            out[k] = 0.0
+        o0 = o1 = o2 = o3 = 0.0
         for a in range(2):
             wa = f0 if a else 1.0 - f0
             for b in range(2):
@@ -64,51 +91,59 @@ def _velocity(ht, hb, y, th, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win, 
                     wc = wb * (f2 if c else 1.0 - f2)
                     for d in range(2):
                         w = wc * (f3 if d else 1.0 - f3)
-                        for k in range(4):
-                            out[k] += w * C[i0 + a, i1 + b, i2 + c, i3 + d, k]
-        return True
+                        o0 += w * C[i0 + a, i1 + b, i2 + c, i3 + d, 0]
+                        o1 += w * C[i0 + a, i1 + b, i2 + c, i3 + d, 1]
+                        o2 += w * C[i0 + a, i1 + b, i2 + c, i3 + d, 2]
+                        o3 += w * C[i0 + a, i1 + b, i2 + c, i3 + d, 3]
+        return o0, o1, o2, o3
     i0, f0 = _cell((ht - f_lo[0]) / f_d[0], f_n[0])
     i1, f1 = _cell((hb - f_lo[1]) / f_d[1], f_n[1])
-    for k in range(4):
-        out[k] = ((1 - f0) * (1 - f1) * F[i0, i1, k] + (1 - f0) * f1 * F[i0, i1 + 1, k]
-                  + f0 * (1 - f1) * F[i0 + 1, i1, k] + f0 * f1 * F[i0 + 1, i1 + 1, k])
-    return False
+    w00, w01, w10, w11 = (1 - f0) * (1 - f1), (1 - f0) * f1, f0 * (1 - f1), f0 * f1
+    return (w00 * F[i0, i1, 0] + w01 * F[i0, i1 + 1, 0] + w10 * F[i0 + 1, i1, 0] + w11 * F[i0 + 1, i1 + 1, 0],
+            w00 * F[i0, i1, 1] + w01 * F[i0, i1 + 1, 1] + w10 * F[i0 + 1, i1, 1] + w11 * F[i0 + 1, i1 + 1, 1],
+            w00 * F[i0, i1, 2] + w01 * F[i0, i1 + 1, 2] + w10 * F[i0 + 1, i1, 2] + w11 * F[i0 + 1, i1 + 1, 2],
+            w00 * F[i0, i1, 3] + w01 * F[i0, i1 + 1, 3] + w10 * F[i0 + 1, i1, 3] + w11 * F[i0 + 1, i1 + 1, 3])
+
+
+@njit(cache=True, inline="always")
+def _hair(h, cmd, lag, decay, rate_dH):
+    """The row height after one substep toward ``cmd``: first-order lag or rate limit [λ]."""
+    if lag:
+        return cmd + (h - cmd) * decay
+    d = cmd - h
+    return cmd if abs(d) <= rate_dH else h + math.copysign(rate_dH, d)
 
 
 @njit(cache=True)
-def advance_batch(x, y, th, Ht, Hb, ct, cb, n_sub, dt, lag, decay, rate_dH, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n,
-                  kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap, flow_uc, flow_B, hw, r, hl, ell):
-    """Advance every env by one control step, in place on x, y, th, Ht, Hb.
-    Returns (U, V, Ω means over the substeps, energy E [μλ²/T], contacts,
-    side-wall hit, end-stop hit)."""
-    n = x.size
-    U_m = np.zeros(n)
-    V_m = np.zeros(n)
-    W_m = np.zeros(n)
-    E = np.zeros(n)
-    ncon = np.zeros(n, np.int64)
-    side = np.zeros(n, np.bool_)
-    end = np.zeros(n, np.bool_)
-    v = np.zeros(4)
-    for i in range(n):
+def _advance_into(skip, x, y, th, cth, sth, Ht, Hb, ct, cb, n_sub, dt, lag, decay, rate_dH, C, c_lo, c_d, c_n, F,
+                  f_lo, f_d, f_n, kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap, flow_uc, flow_B, hw, r, hl, ell,
+                  xo, yo, tho, ctho, stho, Hto, Hbo, U_m, V_m, W_m, E, ncon, side, end):
+    """Every env not in ``skip`` by one control step of ``n_sub`` substeps of
+    ``dt`` [T], from (x, y, θ, rows) toward the commands (ct, cb) [λ]; ``cth``,
+    ``sth`` = cos θ, sin θ.  The new pose (θ in [-π, π], its cos and sin) and
+    rows into xo … Hbo (which may be the inputs), the
+    U, V, Ω means over the substeps [λ/T, rad/T], energy E [μλ²/T],
+    contacts, side-wall and end-stop hits into the rest.  One loop (a call
+    per env would cost more than the env's arithmetic)."""
+    for i in range(x.size):
+        if skip[i]:
+            continue
         xi, yi, ti, h1, h2 = x[i], y[i], th[i], Ht[i], Hb[i]
+        cti, cbi = ct[i], cb[i]
+        sU = sV = sW = Ei = 0.0
+        nc = 0
+        sd = en = False
+        c, s = cth[i], sth[i]
         for _ in range(n_sub):
-            if lag:
-                g1 = ct[i] + (h1 - ct[i]) * decay
-                g2 = cb[i] + (h2 - cb[i]) * decay
-            else:
-                d1 = ct[i] - h1
-                g1 = ct[i] if abs(d1) <= rate_dH else h1 + math.copysign(rate_dH, d1)
-                d2 = cb[i] - h2
-                g2 = cb[i] if abs(d2) <= rate_dH else h2 + math.copysign(rate_dH, d2)
-            _velocity(0.5 * (h1 + g1), 0.5 * (h2 + g2), yi, ti, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win,
-                      th_win, W, m_hw, m_hl, m_rc, m_gap, v)
+            g1 = _hair(h1, cti, lag, decay, rate_dH)
+            g2 = _hair(h2, cbi, lag, decay, rate_dH)
+            U, V, Om, P = _velocity(0.5 * (h1 + g1), 0.5 * (h2 + g2), yi, ti, c, s, C, c_lo, c_d, c_n, F, f_lo,
+                                    f_d, f_n, kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap)
             h1, h2 = g1, g2
-            U, V, Om, P = v[0], v[1], v[2], v[3]
-            U_m[i] += U
-            V_m[i] += V
-            W_m[i] += Om
-            E[i] += P * dt
+            sU += U
+            sV += V
+            sW += Om
+            Ei += P * dt
             uf = 0.0
             wf = 0.0
             if flow_uc != 0.0:
@@ -125,33 +160,58 @@ def advance_batch(x, y, th, Ht, Hb, ct, cb, n_sub, dt, lag, decay, rate_dH, C, c
             else:
                 bx = (U - 0.5 * V * a) * dt
                 by = (V + 0.5 * U * a) * dt
-            c, s = math.cos(ti), math.sin(ti)
             xi += c * bx - s * by + uf * dt
             yi += s * bx + c * by
             ti += a
-            cab, sab = abs(math.cos(ti)), abs(math.sin(ti))
+            c, s = math.cos(ti), math.sin(ti)  # also the next substep's
+            cab, sab = abs(c), abs(s)
             lim = hw - (hl * sab + r * cab)
             ex = hl * cab + r * sab
             if yi > lim:
                 yi = lim
-                side[i] = True
-                ncon[i] += 1
+                sd = True
+                nc += 1
             elif yi < -lim:
                 yi = -lim
-                side[i] = True
-                ncon[i] += 1
+                sd = True
+                nc += 1
             if xi < ex:
                 xi = ex
-                end[i] = True
-                ncon[i] += 1
+                en = True
+                nc += 1
             elif xi > ell - ex:
                 xi = ell - ex
-                end[i] = True
-                ncon[i] += 1
-        x[i], y[i], th[i], Ht[i], Hb[i] = xi, yi, _rem2pi(ti), h1, h2
-        U_m[i] /= n_sub
-        V_m[i] /= n_sub
-        W_m[i] /= n_sub
+                en = True
+                nc += 1
+        tf = _rem2pi(ti)
+        if tf != ti or tf == 0.0:  # (0: the sign of sin ±0)
+            c, s = math.cos(tf), math.sin(tf)
+        xo[i], yo[i], tho[i], ctho[i], stho[i], Hto[i], Hbo[i] = xi, yi, tf, c, s, h1, h2
+        U_m[i], V_m[i], W_m[i], E[i] = sU / n_sub, sV / n_sub, sW / n_sub, Ei
+        ncon[i], side[i], end[i] = nc, sd, en
+
+
+@njit(cache=True)
+def advance_batch(x, y, th, Ht, Hb, ct, cb, n_sub, dt, lag, decay, rate_dH, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n,
+                  kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap, flow_uc, flow_B, hw, r, hl, ell):
+    """Advance every env by one control step, in place on x, y, th, Ht, Hb.
+    Returns (U, V, Ω means over the substeps, energy E [μλ²/T], contacts,
+    side-wall hit, end-stop hit)."""
+    n = x.size
+    U_m = np.empty(n)
+    V_m = np.empty(n)
+    W_m = np.empty(n)
+    E = np.empty(n)
+    ncon = np.empty(n, np.int64)
+    side = np.empty(n, np.bool_)
+    end = np.empty(n, np.bool_)
+    cth = np.empty(n)
+    sth = np.empty(n)
+    for i in range(n):
+        cth[i], sth[i] = math.cos(th[i]), math.sin(th[i])
+    _advance_into(np.zeros(n, np.bool_), x, y, th, cth, sth, Ht, Hb, ct, cb, n_sub, dt, lag, decay, rate_dH, C, c_lo,
+                  c_d, c_n, F, f_lo, f_d, f_n, kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap, flow_uc, flow_B, hw, r,
+                  hl, ell, x, y, th, cth, sth, Ht, Hb, U_m, V_m, W_m, E, ncon, side, end)
     return U_m, V_m, W_m, E, ncon, side, end
 
 
@@ -166,22 +226,15 @@ def advance_one(x, y, th, Ht, Hb, ct, cb, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, 
     kind, y_win, th_win, W = int(prm[5]), prm[6], prm[7], prm[8]
     m_hw, m_hl, m_rc, m_gap = prm[9], prm[10], prm[11], prm[12]
     flow_uc, flow_B, hw, r, hl, ell = prm[13], prm[14], prm[15], prm[16], prm[17], prm[18]
-    v = np.zeros(4)
     sU = sV = sW = E = 0.0
     h1, h2 = Ht, Hb
+    c, s = math.cos(th), math.sin(th)
     for j in range(n_sub):
-        if lag:
-            g1 = ct + (h1 - ct) * decay
-            g2 = cb + (h2 - cb) * decay
-        else:
-            d1 = ct - h1
-            g1 = ct if abs(d1) <= rate_dH else h1 + math.copysign(rate_dH, d1)
-            d2 = cb - h2
-            g2 = cb if abs(d2) <= rate_dH else h2 + math.copysign(rate_dH, d2)
-        _velocity(0.5 * (h1 + g1), 0.5 * (h2 + g2), y, th, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win,
-                  th_win, W, m_hw, m_hl, m_rc, m_gap, v)
+        g1 = _hair(h1, ct, lag, decay, rate_dH)
+        g2 = _hair(h2, cb, lag, decay, rate_dH)
+        U, V, Om, P = _velocity(0.5 * (h1 + g1), 0.5 * (h2 + g2), y, th, c, s, C, c_lo, c_d, c_n, F, f_lo, f_d,
+                                f_n, kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap)
         h1, h2 = g1, g2
-        U, V, Om, P = v[0], v[1], v[2], v[3]
         sU += U
         sV += V
         sW += Om
@@ -202,11 +255,11 @@ def advance_one(x, y, th, Ht, Hb, ct, cb, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, 
         else:
             bx = (U - 0.5 * V * a) * dt
             by = (V + 0.5 * U * a) * dt
-        c, s = math.cos(th), math.sin(th)
         x += c * bx - s * by + uf * dt
         y += s * bx + c * by
         th += a
-        cab, sab = abs(math.cos(th)), abs(math.sin(th))
+        c, s = math.cos(th), math.sin(th)  # also the next substep's
+        cab, sab = abs(c), abs(s)
         lim = hw - (hl * sab + r * cab)
         ex = hl * cab + r * sab
         code = 0
@@ -229,11 +282,49 @@ def advance_one(x, y, th, Ht, Hb, ct, cb, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, 
     return x, y, _rem2pi(th), h1, h2, sU / n_sub, sV / n_sub, sW / n_sub, E
 
 
+# -- the vector env's step -----------------------------------------------------------------------------------------
 @njit(cache=True)
-def obs_batch(out, x, y, th, tx, ty, vU, vV, vW, Ht, Hb, ct, cb, W, H_max, d_ref, v_ref, om_ref):
-    """The first 12 observation columns (``SwimmerPoseEnv._obs``) into ``out`` (n, ≥ 12) float32."""
+def decode_discrete(a, levels, ct, cb):
+    """Row commands [λ] from level indices ``a`` (n, 2) into ``ct``, ``cb``;
+    False (nothing written) when an index is outside ``levels``."""
+    n_lv = levels.size
+    for i in range(a.shape[0]):
+        if a[i, 0] < 0 or a[i, 0] >= n_lv or a[i, 1] < 0 or a[i, 1] >= n_lv:
+            return False
+    for i in range(a.shape[0]):
+        ct[i] = levels[a[i, 0]]
+        cb[i] = levels[a[i, 1]]
+    return True
+
+
+@njit(cache=True)
+def decode_continuous(a, H_max, ct, cb):
+    """Row commands 0.5 (a + 1) H_max [λ] from ``a`` (n, 2) in [-1, 1] into
+    ``ct``, ``cb``; False (nothing written) when a value is outside [-1, 1] or NaN."""
+    for i in range(a.shape[0]):
+        for j in range(2):
+            v = np.float64(a[i, j])
+            if not (v >= -1.0 and v <= 1.0):
+                return False
+    for i in range(a.shape[0]):
+        ct[i] = 0.5 * (np.float64(a[i, 0]) + 1.0) * H_max
+        cb[i] = 0.5 * (np.float64(a[i, 1]) + 1.0) * H_max
+    return True
+
+
+@njit(cache=True)
+def _obs_into(out, skip, x, y, cth, sth, tx, ty, vU, vV, vW, Ht, Hb, ct, cb, hold, tp):
+    """The observation rows (``SwimmerPoseEnv._obs`` and the task's last
+    column) of the envs not in ``skip`` into ``out`` (n, 13 or 14) float32;
+    ``cth``, ``sth`` = cos θ, sin θ."""
+    H_max, d_ref, v_ref, om_ref, W = tp[TP_H_MAX], tp[TP_D_REF], tp[TP_V_REF], tp[TP_OM_REF], tp[TP_W]
+    observe_flow, navigate = tp[TP_OBSERVE_FLOW] != 0.0, tp[TP_NAVIGATE] != 0.0
+    u_c, W_flow, hold_steps, length = tp[TP_OBS_UC], tp[TP_OBS_FLOW_W], tp[TP_HOLD_STEPS], tp[TP_LENGTH]
+    k = 13 if observe_flow else 12
     for i in range(x.size):
-        c, s = math.cos(th[i]), math.sin(th[i])
+        if skip[i]:
+            continue
+        c, s = cth[i], sth[i]
         dx, dy = tx[i] - x[i], ty[i] - y[i]
         out[i, 0] = (c * dx + s * dy) / d_ref
         out[i, 1] = (-s * dx + c * dy) / d_ref
@@ -247,16 +338,151 @@ def obs_batch(out, x, y, th, tx, ty, vU, vV, vW, Ht, Hb, ct, cb, W, H_max, d_ref
         out[i, 9] = Hb[i] / H_max
         out[i, 10] = ct[i] / H_max
         out[i, 11] = cb[i] / H_max
+        if observe_flow:  # the local flow u(y) = u_c (1 − (2y/W)²) / V_REF
+            sf = 2.0 * y[i] / W_flow
+            out[i, 12] = u_c * (1.0 - sf * sf) / v_ref
+        if navigate:
+            out[i, k] = min(1.0, hold[i] / hold_steps)
+        else:
+            out[i, k] = min(max(x[i] / length, 0.0), 1.0)
+
+
+@njit(cache=True)
+def obs_rows(out, idx, x, y, th, cth, sth, tx, ty, vU, vV, vW, Ht, Hb, ct, cb, hold, tp):
+    """The observation rows ``idx`` into ``out`` (the envs just reset, or
+    all), and cos θ, sin θ of those envs into ``cth``, ``sth`` (the state
+    ``step_batch`` starts from)."""
+    skip = np.ones(x.size, np.bool_)
+    for i in idx:
+        skip[i] = False
+        cth[i], sth[i] = math.cos(th[i]), math.sin(th[i])
+    _obs_into(out, skip, x, y, cth, sth, tx, ty, vU, vV, vW, Ht, Hb, ct, cb, hold, tp)
+
+
+@njit(cache=True)
+def step_batch(resetting, ctn, cbn, x, y, th, cth, sth, Ht, Hb, ct, cb, vU, vV, vW, n_steps, hold, d, tx, ty, C,
+               c_lo, c_d, c_n, F, f_lo, f_d, f_n, prm, tp, sc, obs, fo, bo, ncon):
+    """The vector env's step, in place on the state (x … d, with ``cth``,
+    ``sth`` = cos θ, sin θ; ``tx``, ``ty`` the targets), for the envs not
+    ``resetting`` (those are left alone: the caller resets them and writes
+    their observation rows with ``obs_rows``).  ``ctn``, ``cbn``: the new row
+    commands [λ]; ``prm``: ``step_params``; ``tp``: ``task_params``; ``sc``
+    (11, n) float64 scratch.  Writes the
+    observations ``obs``, the float columns ``fo`` (FO_*: reward, U, V, Ω,
+    power, the reward terms), the bool ones ``bo`` (BO_*: terminated,
+    truncated, success, contact) and the contact counts ``ncon`` (all zero
+    for resetting envs).  Returns 0, or 1 (state untouched) when a step
+    is not finite or faster than V_OBS_MAX."""
+    n = x.size
+    n_sub = int(prm[0])
+    dt, lag, decay, rate_dH = prm[1], prm[2] != 0.0, prm[3], prm[4]
+    kind, y_win, th_win, W = int(prm[5]), prm[6], prm[7], prm[8]
+    m_hw, m_hl, m_rc, m_gap = prm[9], prm[10], prm[11], prm[12]
+    flow_uc, flow_B, hw, r, hl, ell = prm[13], prm[14], prm[15], prm[16], prm[17], prm[18]
+    v_max, bl = tp[TP_V_OBS_MAX], tp[TP_BODY_LENGTH]
+    side = bo[BO_TRUNCATED]  # scratch until the second loop (side- and end-wall hits)
+    end = bo[BO_SUCCESS]
+    # 1. advance into the scratch, and check
+    _advance_into(resetting, x, y, th, cth, sth, Ht, Hb, ctn, cbn, n_sub, dt, lag, decay, rate_dH, C, c_lo, c_d, c_n,
+                  F, f_lo, f_d, f_n, kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap, flow_uc, flow_B, hw, r, hl, ell,
+                  sc[0], sc[1], sc[2], sc[9], sc[10], sc[3], sc[4], sc[5], sc[6], sc[7], sc[8], ncon, side, end)
+    bad = False
+    for i in range(n):
+        if not resetting[i] and (not (math.isfinite(sc[0, i]) and math.isfinite(sc[1, i])) or abs(sc[5, i]) > v_max
+                                 or abs(sc[6, i]) > v_max or abs(sc[7, i]) * bl > v_max):
+            bad = True
+    if bad:
+        return 1
+    # 2. commit, reward, termination, observations
+    navigate = tp[TP_NAVIGATE] != 0.0
+    w_power, P_ref, w_switch, H_max = tp[TP_W_POWER], tp[TP_P_REF], tp[TP_W_SWITCH], tp[TP_H_MAX]
+    tol, hold_steps, hold_bonus = tp[TP_TOL], tp[TP_HOLD_STEPS], tp[TP_HOLD_BONUS]
+    w_progress, w_wall, gamma, success_bonus = tp[TP_W_PROGRESS], tp[TP_W_WALL], tp[TP_GAMMA], tp[TP_SUCCESS_BONUS]
+    x_goal, term_contact, contact_penalty = tp[TP_X_GOAL], tp[TP_TERMINATE_ON_CONTACT] != 0.0, tp[TP_CONTACT_PENALTY]
+    max_steps, step_beats = int(tp[TP_MAX_STEPS]), tp[TP_STEP_BEATS]
+    for i in range(n):
+        if resetting[i]:
+            for k in range(10):
+                fo[k, i] = 0.0
+            for k in range(4):
+                bo[k, i] = False
+            ncon[i] = 0
+            continue
+        x0 = x[i]
+        Ei = sc[8, i]
+        dcmd = abs(ctn[i] - ct[i]) + abs(cbn[i] - cb[i])
+        x[i], y[i], th[i], Ht[i], Hb[i] = sc[0, i], sc[1, i], sc[2, i], sc[3, i], sc[4, i]
+        cth[i], sth[i] = sc[9, i], sc[10, i]
+        ct[i], cb[i] = ctn[i], cbn[i]
+        vU[i], vV[i], vW[i] = sc[5, i], sc[6, i], sc[7, i]
+        n_steps[i] += 1
+        r_power = -w_power * Ei / P_ref
+        r_switch = -w_switch * dcmd / H_max
+        sd, en = side[i], end[i]
+        if navigate:
+            di = math.hypot(tx[i] - x[i], ty[i] - y[i])
+            hold_prev = hold[i]
+            hi = hold_prev + 1 if di <= tol else 0
+            success = hi >= hold_steps
+            phi = 0.0 if success else hold_bonus * hi
+            r_prog = w_progress * (d[i] - di)
+            r_wall = -w_wall if ncon[i] > 0 else 0.0
+            r_bonus = gamma * phi - hold_bonus * hold_prev + (success_bonus if success else 0.0)
+            hold[i] = hi
+            d[i] = di
+            terminated = success
+        else:
+            success = x[i] >= x_goal
+            failed = sd and term_contact and not success
+            r_prog = w_progress * (x[i] - x0)
+            r_wall = (-contact_penalty if sd else 0.0) - (w_wall if en else 0.0)
+            r_bonus = success_bonus if success else 0.0
+            terminated = success or failed
+        fo[FO_REWARD, i] = r_prog + r_power + r_switch + r_wall + r_bonus
+        fo[FO_U, i], fo[FO_V, i], fo[FO_OMEGA, i] = vU[i], vV[i], vW[i]
+        fo[FO_POWER, i] = Ei / step_beats
+        fo[FO_PROGRESS, i], fo[FO_RPOWER, i], fo[FO_SWITCH, i] = r_prog, r_power, r_switch
+        fo[FO_WALL, i], fo[FO_BONUS, i] = r_wall, r_bonus
+        bo[BO_TERMINATED, i] = terminated
+        bo[BO_TRUNCATED, i] = max_steps >= 0 and not terminated and n_steps[i] >= max_steps
+        bo[BO_SUCCESS, i] = success
+        bo[BO_CONTACT, i] = ncon[i] > 0
+    _obs_into(obs, resetting, x, y, cth, sth, tx, ty, vU, vV, vW, Ht, Hb, ct, cb, hold, tp)
+    return 0
 
 
 def step_params(env) -> np.ndarray:
-    """The scalars ``advance_one`` takes, from a ``SwimmerPoseEnv``."""
+    """The scalars ``advance_one`` and ``step_batch`` take, from a ``SwimmerPoseEnv``."""
     a = model_args(env.model)
     fl = env.flow
     return np.array([env.n_substeps, env.dt, 1.0 if env.switch_model == "lag" else 0.0, env._lag_decay,
                      env._rate_dH, a[8], a[9], a[10], a[11], a[12], a[13], a[14], a[15],
                      0.0 if fl is None else fl.u_c, 0.0 if fl is None else fl.B, 0.5 * env.W, env.r_contact,
                      0.5 * env.body_length, env.length], dtype=np.float64)
+
+
+def task_params(env, max_episode_steps, d_ref, v_ref, om_ref, v_obs_max) -> np.ndarray:
+    """The task's scalars ``step_batch`` and ``obs_rows`` take (TP_*), from a
+    ``NavigateEnv`` or ``TransitEnv``; ``max_episode_steps`` None: no limit."""
+    tp = np.zeros(N_TP)
+    nav = hasattr(env, "hold_steps")
+    fl = env.flow
+    tp[TP_NAVIGATE] = 1.0 if nav else 0.0
+    tp[TP_W_POWER], tp[TP_P_REF], tp[TP_W_SWITCH], tp[TP_H_MAX] = env.w_power, env._P_ref, env.w_switch, env.H_max
+    tp[TP_W_PROGRESS], tp[TP_W_WALL], tp[TP_SUCCESS_BONUS] = env.w_progress, env.w_wall, env.success_bonus
+    if nav:
+        tp[TP_TOL], tp[TP_HOLD_STEPS], tp[TP_HOLD_BONUS], tp[TP_GAMMA] = (env.tolerance, env.hold_steps,
+                                                                          env.hold_bonus, env.gamma)
+    else:
+        tp[TP_X_GOAL], tp[TP_CONTACT_PENALTY] = env.x_goal, env.contact_penalty
+        tp[TP_TERMINATE_ON_CONTACT] = 1.0 if env.terminate_on_contact else 0.0
+    tp[TP_MAX_STEPS] = -1.0 if max_episode_steps is None else float(max_episode_steps)
+    tp[TP_STEP_BEATS] = env.step_beats
+    tp[TP_OBSERVE_FLOW] = 1.0 if env.observe_flow else 0.0
+    tp[TP_OBS_UC], tp[TP_OBS_FLOW_W] = (0.0, 1.0) if fl is None else (fl.u_c, fl.W)
+    tp[TP_W], tp[TP_LENGTH], tp[TP_BODY_LENGTH] = env.W, env.length, env.body_length
+    tp[TP_D_REF], tp[TP_V_REF], tp[TP_OM_REF], tp[TP_V_OBS_MAX] = d_ref, v_ref, om_ref, v_obs_max
+    return tp
 
 
 def model_args(model) -> tuple:
@@ -286,4 +512,5 @@ def model_args(model) -> tuple:
     return (C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win, th_win, model.W) + m
 
 
-__all__ = ["advance_batch", "advance_one", "obs_batch", "model_args", "step_params"]
+__all__ = ["advance_batch", "advance_one", "decode_continuous", "decode_discrete", "model_args", "obs_rows",
+           "step_batch", "step_params", "task_params"]

@@ -27,7 +27,8 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from .base import V_OBS_MAX, V_REF, EnvSolverError
-from .kernels_2d import advance_batch, model_args, obs_batch
+from . import kernels_2d as K
+from .kernels_2d import decode_continuous, decode_discrete, model_args, obs_rows, step_batch, step_params, task_params
 from .navigate import NavigateEnv
 from .pose import D_REF_2D, OMEGA_REF
 from .transit import TransitEnv
@@ -65,6 +66,7 @@ class SwimmerPoseVectorEnv(SwimmerChannelVectorEnv):
         self._rngs = [None] * n
         z = lambda: np.zeros(n)  # noqa: E731
         self.x, self.y, self.theta = z(), z(), z()
+        self.cth, self.sth = z(), z()  # cos θ, sin θ (set with the observations: obs_rows, step_batch)
         self.tx, self.ty = z(), z()
         self.Ht, self.Hb, self.ct, self.cb = z(), z(), z(), z()
         self.vU, self.vV, self.vW = z(), z(), z()
@@ -73,6 +75,11 @@ class SwimmerPoseVectorEnv(SwimmerChannelVectorEnv):
         self.d = z()
         self._needs_reset = np.ones(n, bool)
         self._margs = model_args(t.model)
+        self._prm = step_params(t)
+        self._tp = task_params(t, self.max_episode_steps, D_REF_2D, V_REF, OMEGA_REF, V_OBS_MAX)
+        self._levels = np.asarray(t._levels, np.float64) if t.action_type == "discrete" else np.zeros(0)
+        self._cmd = np.zeros((2, n))  # the step's decoded row commands [λ]
+        self._scratch = np.zeros((11, n))  # step_batch's new state before it is committed
 
     # -- reset ----------------------------------------------------------------------
     def _reset_one(self, i: int) -> None:
@@ -97,105 +104,55 @@ class SwimmerPoseVectorEnv(SwimmerChannelVectorEnv):
         return {}
 
     # -- step ---------------------------------------------------------------------------
-    def _decode(self, actions):
+    def _decode(self, actions) -> None:
+        """The row commands [λ] of ``actions`` into ``self._cmd`` (2, n); the
+        action is refused before any state changes."""
         t = self.template
         a = np.asarray(actions)
         if a.shape != (self.num_envs, 2):
             raise ValueError(f"actions of shape {a.shape} are not in {self.action_space}")
         if t.action_type == "discrete":
-            if a.dtype.kind not in "iu" or a.min() < 0 or a.max() >= t.n_levels:
+            if a.dtype.kind not in "iu" or not decode_discrete(a, self._levels, self._cmd[0], self._cmd[1]):
                 raise ValueError(f"actions are not in {self.action_space}")
-            lv = np.asarray(t._levels)
-            return lv[a[:, 0]], lv[a[:, 1]]
-        a = a.astype(np.float64)
-        if not (np.all(a >= -1.0) and np.all(a <= 1.0)):
+        elif not decode_continuous(a.astype(np.float64, copy=False), t.H_max, self._cmd[0], self._cmd[1]):
             raise ValueError(f"actions are not in {self.action_space}: values must lie in [-1, 1]")
-        return 0.5 * (a[:, 0] + 1.0) * t.H_max, 0.5 * (a[:, 1] + 1.0) * t.H_max
 
     def step(self, actions):
-        t = self.template
+        """One step of every env: one ``kernels_2d.step_batch`` call (advance,
+        commit, reward, termination, observations), then the resets of the
+        envs whose episode ended in the previous step (NEXT_STEP autoreset:
+        their action is ignored, their reward is 0)."""
         n = self.num_envs
-        resetting = self._needs_reset.copy()
-        ct, cb = self._decode(actions)
-        ct = np.where(resetting, 0.0, ct)
-        cb = np.where(resetting, 0.0, cb)
-        x, y, th = self.x.copy(), self.y.copy(), self.theta.copy()
-        x0 = x.copy()
-        Ht, Hb = self.Ht.copy(), self.Hb.copy()
-        fl = t.flow
-        U, V, Om, E, n_contacts, side, end = advance_batch(
-            x, y, th, Ht, Hb, np.ascontiguousarray(ct, float), np.ascontiguousarray(cb, float), t.n_substeps, t.dt,
-            t.switch_model == "lag", t._lag_decay, t._rate_dH, *self._margs,
-            0.0 if fl is None else fl.u_c, 0.0 if fl is None else fl.B, 0.5 * t.W, t.r_contact, 0.5 * t.body_length,
-            t.length)
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))) or \
-                max(np.abs(U).max(), np.abs(V).max(), np.abs(Om).max() * t.body_length) > V_OBS_MAX:
+        self._decode(actions)
+        resetting = self._needs_reset
+        obs = np.empty((n, self.single_observation_space.shape[0]), np.float32)
+        fo, bo, nc = np.empty((10, n)), np.empty((4, n), bool), np.empty(n, np.int64)
+        if step_batch(resetting, self._cmd[0], self._cmd[1], self.x, self.y, self.theta, self.cth, self.sth, self.Ht,
+                      self.Hb, self.ct, self.cb, self.vU, self.vV, self.vW, self.n_steps, self.hold, self.d, self.tx,
+                      self.ty, *self._margs[:8], self._prm, self._tp, self._scratch, obs, fo, bo, nc):
             raise EnvSolverError("surrogate gave an unphysical batched step", {"task": self.task})
-        # commit (resetting envs keep their reset state)
-        keep = ~resetting
-        dcmd = np.abs(ct - self.ct) + np.abs(cb - self.cb)
-        self.x = np.where(keep, x, self.x)
-        self.y = np.where(keep, y, self.y)
-        self.theta = np.where(keep, th, self.theta)
-        self.Ht = np.where(keep, Ht, self.Ht)
-        self.Hb = np.where(keep, Hb, self.Hb)
-        self.ct = np.where(keep, ct, self.ct)
-        self.cb = np.where(keep, cb, self.cb)
-        self.vU, self.vV, self.vW = np.where(keep, U, 0.0), np.where(keep, V, 0.0), np.where(keep, Om, 0.0)
-        self.n_steps += keep
-        contact = n_contacts > 0
-        r_power = -t.w_power * E / t._P_ref
-        r_switch = -t.w_switch * dcmd / t.H_max
-        if self.task == "navigate":
-            d = np.hypot(self.tx - self.x, self.ty - self.y)
-            hold_prev = self.hold
-            hold = np.where(d <= t.tolerance, hold_prev + 1, 0)
-            success = hold >= t.hold_steps
-            phi = np.where(success, 0.0, t.hold_bonus * hold)
-            r_prog = t.w_progress * (self.d - d)
-            r_wall = np.where(contact, -t.w_wall, 0.0)
-            r_bonus = t.gamma * phi - t.hold_bonus * hold_prev + np.where(success, t.success_bonus, 0.0)
-            self.hold = np.where(keep, hold, self.hold)
-            self.d = np.where(keep, d, self.d)
-            terminated = success
-        else:
-            success = self.x >= t.x_goal
-            failed = side & t.terminate_on_contact & ~success
-            r_prog = t.w_progress * (self.x - np.where(keep, x0, self.x))
-            r_wall = np.where(side, -t.contact_penalty, 0.0) - np.where(end, t.w_wall, 0.0)
-            r_bonus = np.where(success, t.success_bonus, 0.0)
-            terminated = success | failed
-        reward = r_prog + r_power + r_switch + r_wall + r_bonus
-        reward = np.where(resetting, 0.0, reward)
-        terminated = terminated & keep
-        truncated = np.zeros(n, bool)
-        if self.max_episode_steps is not None:
-            truncated = keep & ~terminated & (self.n_steps >= self.max_episode_steps)
-        for i in np.flatnonzero(resetting):
+        idx = np.flatnonzero(resetting)
+        for i in idx:
             self._reset_one(i)
+        if idx.size:
+            self._obs_into(obs, idx)
+        terminated, truncated = bo[K.BO_TERMINATED], bo[K.BO_TRUNCATED]
         self._needs_reset = terminated | truncated
         m = np.ones(n, bool)
-        info = {"is_success": success & keep, "wall_contact": contact & keep, "n_contacts": n_contacts * keep,
-                "U": self.vU, "V": self.vV, "Omega": self.vW, "power": np.where(keep, E / t.step_beats, 0.0),
-                "reward_progress": np.where(keep, r_prog, 0.0), "reward_power": np.where(keep, r_power, 0.0),
-                "reward_switch": np.where(keep, r_switch, 0.0), "reward_wall": np.where(keep, r_wall, 0.0),
-                "reward_bonus": np.where(keep, r_bonus, 0.0)}
+        info = {"is_success": bo[K.BO_SUCCESS], "wall_contact": bo[K.BO_CONTACT], "n_contacts": nc,
+                "U": fo[K.FO_U], "V": fo[K.FO_V], "Omega": fo[K.FO_OMEGA], "power": fo[K.FO_POWER],
+                "reward_progress": fo[K.FO_PROGRESS], "reward_power": fo[K.FO_RPOWER],
+                "reward_switch": fo[K.FO_SWITCH], "reward_wall": fo[K.FO_WALL], "reward_bonus": fo[K.FO_BONUS]}
         info.update({"_" + k: m for k in list(info)})
-        return self._obs(), reward, terminated, truncated, info
+        return obs, fo[K.FO_REWARD], terminated, truncated, info
+
+    def _obs_into(self, o: np.ndarray, idx: np.ndarray) -> None:
+        obs_rows(o, idx, self.x, self.y, self.theta, self.cth, self.sth, self.tx, self.ty, self.vU, self.vV, self.vW,
+                 self.Ht, self.Hb, self.ct, self.cb, self.hold, self._tp)
 
     def _obs(self) -> np.ndarray:
-        t = self.template
         o = np.empty((self.num_envs, self.single_observation_space.shape[0]), np.float32)
-        obs_batch(o, self.x, self.y, self.theta, self.tx, self.ty, self.vU, self.vV, self.vW, self.Ht, self.Hb,
-                  self.ct, self.cb, t.W, t.H_max, D_REF_2D, V_REF, OMEGA_REF)
-        k = 12
-        if t.observe_flow:
-            o[:, k] = (t.flow.u(self.y) if t.flow is not None else 0.0) / V_REF
-            k += 1
-        if self.task == "navigate":
-            o[:, k] = np.minimum(1.0, self.hold / t.hold_steps)
-        else:
-            o[:, k] = np.clip(self.x / t.length, 0.0, 1.0)
+        self._obs_into(o, np.arange(self.num_envs))
         return o
 
 
