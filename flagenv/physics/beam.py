@@ -71,7 +71,7 @@ def wrap_angle(a):
     return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
 
 
-def element_state(p1, p2, th1, th2, l0, beta0, th10, th20, EA, EI):
+def element_state(p1, p2, th1, th2, l0, beta0, th10, th20, EA, EI, tangent=True):
     """Internal force and consistent tangent of corotational beam elements.
 
     All arguments broadcast over a leading element axis (shape (m,) or (m, 2)
@@ -85,11 +85,13 @@ def element_state(p1, p2, th1, th2, l0, beta0, th10, th20, EA, EI):
             is straight when unloaded).
         EA: axial rigidity E h per unit depth [μλ/T]; EI: bending rigidity per
             unit depth [μλ³/T] (scalars or (m,)).
+        tangent: False skips K (returned as None): a Newton iteration on a
+            reused matrix needs the forces only.
 
     Returns:
         f: (m, 6) internal nodal forces [μλ/T] and moments [μλ²/T] on the
             dofs (x1, y1, θ1, x2, y2, θ2) (the f_int of Eq. (A7)).
-        K: (m, 6, 6) tangent ∂f/∂d_e (the K_e of Eq. (A7)).
+        K: (m, 6, 6) tangent ∂f/∂d_e (the K_e of Eq. (A7)), or None.
         P: (m,) axial force EA ε [μλ/T]; M1, M2: (m,) end moments [μλ²/T].
     """
     p1 = np.asarray(p1, dtype=float)
@@ -116,13 +118,6 @@ def element_state(p1, p2, th1, th2, l0, beta0, th10, th20, EA, EI):
     fq = np.stack([P, P * l0 * g[:, 1] + M1, P * l0 * g[:, 2] + M2], axis=1)
 
     m = l.size
-    Kq = np.broadcast_to(EA * l0, (m,))[:, None, None] * g[:, :, None] * g[:, None, :]
-    geo = P * l0 / 30.0  # geometric stiffness P ∫Bvᵀ Bv dx, rotation block
-    Kq[:, 1, 1] += 4.0 * kb + 4.0 * geo
-    Kq[:, 1, 2] += 2.0 * kb - geo
-    Kq[:, 2, 1] += 2.0 * kb - geo
-    Kq[:, 2, 2] += 4.0 * kb + 4.0 * geo
-
     r = np.zeros((m, 6))  # ∂u/∂d = ∂l/∂d
     r[:, 0], r[:, 1], r[:, 3], r[:, 4] = -c, -s, c, s
     z = np.zeros((m, 6))  # l ∂β/∂d
@@ -136,6 +131,14 @@ def element_state(p1, p2, th1, th2, l0, beta0, th10, th20, EA, EI):
     B[:, 2, 5] += 1.0
     BT = np.swapaxes(B, 1, 2)
     f = (BT @ fq[:, :, None])[:, :, 0]
+    if not tangent:
+        return f, None, P, M1, M2
+    Kq = np.broadcast_to(EA * l0, (m,))[:, None, None] * g[:, :, None] * g[:, None, :]
+    geo = P * l0 / 30.0  # geometric stiffness P ∫Bvᵀ Bv dx, rotation block
+    Kq[:, 1, 1] += 4.0 * kb + 4.0 * geo
+    Kq[:, 1, 2] += 2.0 * kb - geo
+    Kq[:, 2, 1] += 2.0 * kb - geo
+    Kq[:, 2, 2] += 4.0 * kb + 4.0 * geo
     K = BT @ Kq @ B
     # second derivatives of q: ∂²u/∂d² = z zᵀ/l, ∂²β/∂d² = -(r zᵀ + z rᵀ)/l²,
     # so ∂²φ_i/∂d² = +(r zᵀ + z rᵀ)/l²

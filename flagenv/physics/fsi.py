@@ -227,6 +227,8 @@ INTEGRATORS = ("bdf2", "euler", "euler-absolute")
 BDF2_MAX_RATIO = 10.0  # a step longer than this times the previous one is taken by backward Euler
 CHORD_MAX_UPDATE = 1e-3  # [H, rad] after an update larger than this the Newton matrix is refactorised
 CHORD_MAX_RATE = 0.2  # a Newton iteration on a reused matrix must shrink the update by this factor
+FAST_START_MAX_UPDATE = 0.02  # [H, rad] a step's first Newton update up to this is taken in full ...
+FAST_START_MAX_RESIDUAL = 0.5  # ... if it leaves a residual (merit) below this fraction of the fluid load's
 CYCLE_METHODS = ("periodic", "march")
 # FSI time steps per beat by default: BDF2 at 64 is within 2.1e-4 λ/T of 256 at the envs' swimmer, Fm = 1
 # (README, "time step"); the envs, the tables and the benchmarks all default to it
@@ -678,6 +680,7 @@ class FlexibleFSI:
         self.nsubsteps = 0
         self.nnewton = 0
         self.njacobian = 0  # Newton-matrix LU factorisations (also counted in nlu)
+        self.nslow_start = 0  # steps whose first Newton update was not taken in full (one LU of G each)
         self.ncoupled = 0  # of those, with a contact pair joining two hair chains (a dense LU of the beam tangent)
         self.nbdf2 = 0  # steps taken with BDF2 (the rest: backward Euler)
         self.reset()
@@ -795,12 +798,13 @@ class FlexibleFSI:
         th_b = theta[b - nf]
         th_a = np.where(self.he_first, clamp[self.he_hair, self.he_side], theta[np.maximum(a - nf, 0)])
         z = np.zeros(a.size)
-        f, K, *_ = element_state(pos[a], pos[b], th_a, th_b, self.l0, z, z, z, self.EA, self.EI)
+        f, *_ = element_state(pos[a], pos[b], th_a, th_b, self.l0, z, z, z, self.EA, self.EI, tangent=False)
         F = beam_assemble_force(f, self.he_dofs, self.ndof)
         if self.contact is not None:
             self.contact.add_forces(pos, F, None)
 
         def kt():
+            K = element_state(pos[a], pos[b], th_a, th_b, self.l0, z, z, z, self.EA, self.EI)[1]
             Kt = beam_assemble_tangent(K, self.he_dofs, self.ndof)
             if self.contact is not None:
                 self.contact.add_forces(pos, np.zeros(self.ndof), Kt)
@@ -847,7 +851,7 @@ class FlexibleFSI:
         return pos_new, theta_new
 
     def _fluid(self, pos_geo, context):
-        """G, its LU, R and M at the fluid geometry.  With contact on, a fluid
+        """G, R and M at the fluid geometry.  With contact on, a fluid
         geometry the quadrature refuses is a poor prediction: the step is
         halved (``_PredictorContact``) before the error is passed on."""
         try:
@@ -857,15 +861,19 @@ class FlexibleFSI:
                 raise _PredictorContact(f"FSI step to t={context:.6g} T: {exc}", t=context, Fm=self.Fm,
                                         params=self.params) from exc
             raise NearContactError(f"FSI step to t={context:.6g} T: {exc}") from exc
+        if not np.all(np.isfinite(G)):
+            raise SolverError(f"non-finite single-layer matrix at t={context}", t=context)
         self.nassemble += 1
-        R = self._modes(pos_geo)
-        Mb = mass_matrix(self.topo, pos_geo)
+        return G, self._modes(pos_geo), mass_matrix(self.topo, pos_geo)
+
+    def _lu_G(self, G, context):
+        """LU of G (only for a step whose first Newton update is not taken in full)."""
         try:
-            lu = sla.lu_factor(G, check_finite=True)
+            lu = sla.lu_factor(G, check_finite=False)
         except (ValueError, np.linalg.LinAlgError) as exc:
             raise SolverError(f"LU of G failed at t={context}: {exc}", t=context) from exc
         self.nlu += 1
-        return G, lu, R, Mb
+        return lu
 
     def find_crossing(self, pos):
         """First (hair element, element) pair that properly cross at node
@@ -1151,16 +1159,29 @@ class FlexibleFSI:
         frozen at pos_geo.  Returns (pos, theta, traction (2N,), ξ, iterations,
         rigid modes R, mass matrix M at pos_geo, lab velocity u (2N,), scheme).
 
-        The unknowns are the hair dofs q (positions and angles) and ξ; the
-        tractions t = G⁻¹(u0 + P_h B Δx_h + R ξ) follow from them (one
-        back-substitution per residual).  Each Newton iteration solves
-        (K_t + K_D) Δq + ... = −r (module docstring, "Newton") without
-        forming K_D = L G⁻¹ P_h B: the beams are eliminated instead of the
-        fluid (``_newton_matrix``), so no multi-right-hand-side solve with G
-        is needed; the iterates are the same."""
+        The unknowns are the hair dofs q (positions and angles), ξ and the
+        tractions t.  Each Newton iteration solves the linearised step
+        (``_newton_matrix``: the beams are eliminated, not the fluid, so no
+        multi-right-hand-side solve with G is needed).  The no-slip and
+        force-balance equations are linear, so after one full update they
+        hold (to round-off) at every later iterate, and t follows from the
+        updates: Newton on the beams with t eliminated exactly, the paper's
+        (K_t + K_D) form (Eq. (A13)), with the same iterates.
+
+        Start.  The first update is solved from the predictor with any
+        tractions (zero), which leaves the same first iterate as a start
+        from the predictor's consistent tractions.  It is taken in full,
+        with no line search, when it is small (≤ FAST_START_MAX_UPDATE in H
+        and rad), its path is clear of contact, and the residual after it is
+        at most FAST_START_MAX_RESIDUAL of the fluid load (the residual at
+        the predictor, which this skips, is about the fluid load: measured
+        within 10 % at Fm = 1e-4 … 100 on the environments' swimmer).
+        Otherwise the step starts again from the
+        predictor with its consistent tractions (one LU of G) and the
+        backtracking line search from the first iteration on."""
         topo = self.topo
-        G, lu, R, Mb = self._fluid(pos_geo, t_new)
-        nr = R.shape[1]
+        G, R, Mb = self._fluid(pos_geo, t_new)
+        nr, N = R.shape[1], G.shape[0]
         clamp = self._clamp_angles(t_new)
         # velocity u = u0 + P_h B Δx_h with Δx_h = x_h − x_h^n
         # (``_velocity_operator``).  (Increments rather than positions keep
@@ -1172,42 +1193,24 @@ class FlexibleFSI:
         MR = self._mkron(Mb, R)  # (M ⊗ I) R: the net force of t is MRᵀ t
         nd = self.ndof
         dpos, drot = self.dof_pos, self.dof_rot
+        H = self.params.H
 
-        def tractions(dxh, xi):
+        def velocity(dxh, xi):
             u = u0 + R @ xi
             u[hp] += Bv @ dxh
-            return sla.lu_solve(lu, u, check_finite=False), u
+            return u
 
-        pos = np.array(pos0)
-        theta = np.array(theta0)
-        dxh = pos[topo.n_flag :].ravel() - xh_old
-        # ξ consistent with the predictor (solve the force balance for ξ
-        # alone): t = t_x + T_r ξ with T_r = G⁻¹ R, MRᵀ t = 0
-        ux = u0.copy()
-        ux[hp] += Bv @ dxh
-        Tx = sla.lu_solve(lu, np.column_stack([ux, R]), check_finite=False)
-        xi = np.linalg.solve(MR.T @ Tx[:, 1:], -(MR.T @ Tx[:, 0])) if nr else np.zeros(0)
-        # round-off scale of the fluid force L t: the magnitudes of the
-        # traction's parts (predictor motion, rigid motion) through |L|
-        absL = np.abs(Lc)
-        fluid_scale = (self._apply_load(absL, np.abs(Tx[:, 0])).max()
-                       + (self._apply_load(absL, np.abs(Tx[:, 1:] @ xi)).max() if nr else 0.0))
-        H = self.params.H
-        hist_upd, hist_res, fresh = [], [], []
-        converged = False
-
-        def evaluate(dxh, theta, xi):
+        def evaluate(dxh, theta, xi, trac):
             pos = np.array(pos0)
             pos[topo.n_flag :] = (xh_old + dxh).reshape(-1, 2)
             Fint, kt = self._beam(pos, theta, clamp, tangent=False)
-            trac, _ = tractions(dxh, xi)
             fluid_h = self._apply_load(Lc, trac)
             res = np.empty(nd + nr)
             res[:nd] = Fint + fluid_h
             res[nd:] = MR.T @ trac
             if not np.all(np.isfinite(res)):
                 raise SolverError(f"non-finite FSI residual at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
-            return pos, res, kt, fluid_h, trac
+            return pos, res, kt, fluid_h
 
         def merit(res):
             # forces [μλ/T] and moments/H, in one 2-norm
@@ -1215,9 +1218,59 @@ class FlexibleFSI:
             r[drot] /= H
             return float(np.linalg.norm(r))
 
-        pos, res, kt, fluid_h, trac = evaluate(dxh, theta, xi)
+        def update_size(dw):
+            dd = dw[:nd].reshape(-1, 3)
+            return max(np.abs(dd[:, :2]).max() / H, np.abs(dd[:, 2]).max())
+
+        def contact_step(pos, dw):
+            """The largest fraction of the update dw whose path from pos meets no contact."""
+            if self.contact is None:
+                return 1.0
+            dpos_n = np.zeros_like(pos)
+            dpos_n[topo.n_flag :] = dw[:nd].reshape(-1, 3)[:, :2]
+            return self.contact.safe_step(pos, dpos_n)
+
+        dxh = pos0[topo.n_flag :].ravel() - xh_old
+        theta = np.array(theta0)
+        pos, res, kt, fluid_h = evaluate(dxh, theta, np.zeros(nr), np.zeros(N))
+        newton = self._newton_matrix(kt(), G, Lc, Bv, R, MR, t_new)
+        self.nlu += 1
+        self.njacobian += 1
+        # the first update from zero tractions (the no-slip residual −u)
+        dw, dtr = newton(res, -velocity(dxh, np.zeros(nr)))
+        if not (np.all(np.isfinite(dw)) and np.all(np.isfinite(dtr))):
+            raise SolverError(f"non-finite Newton update at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
+        self.nnewton += 1
+        u1 = update_size(dw)
+        fast = u1 <= FAST_START_MAX_UPDATE and contact_step(pos, dw) >= 1.0
+        if fast:
+            trial = (dxh + dw[dpos], theta + dw[drot], dw[nd:], dtr)
+            out = evaluate(*trial)
+            # the Armijo test, with the fluid load in place of the unknown
+            # residual at the predictor (the two agree to O(update))
+            fast = merit(out[1]) <= FAST_START_MAX_RESIDUAL * merit(np.concatenate([out[3], np.zeros(nr)]))
+        if fast:
+            dxh, theta, xi, trac = trial
+            pos, res, kt, fluid_h = out
+            hist_upd, fresh = [u1], [True]
+        else:
+            # the start from the predictor's consistent tractions: ξ from the
+            # force balance alone, t = G⁻¹ u; the first Newton iteration then
+            # reuses the matrix just built (it is the one it would build)
+            self.nslow_start += 1
+            lu = self._lu_G(G, t_new)
+            Tx = sla.lu_solve(lu, np.column_stack([velocity(dxh, np.zeros(nr)), R]), check_finite=False)
+            xi = np.linalg.solve(MR.T @ Tx[:, 1:], -(MR.T @ Tx[:, 0])) if nr else np.zeros(0)
+            trac = Tx[:, 0] + Tx[:, 1:] @ xi
+            pos, res, kt, fluid_h = evaluate(dxh, theta, xi, trac)
+            hist_upd, fresh = [], []
+        # round-off scale of the fluid force L t: the tractions and the first
+        # update's change through |L|
+        fluid_scale = self._apply_load(np.abs(Lc), np.abs(trac) + np.abs(dtr)).max()
+        hist_res = []
+        converged = False
         last_alpha = 1.0
-        newton = None
+        reuse_first = not fast  # the slow start's first iteration uses the matrix built above
         for it in range(1, self.newton_max_iter + 1):
             # residual tolerance: relative to the fluid load, plus the
             # round-off floor of the internal force (an axial force EA·ε
@@ -1237,7 +1290,7 @@ class FlexibleFSI:
                 else:
                     rho = hist_upd[-1] / hist_upd[-2]
                     pred = hist_upd[-1] * rho / (1.0 - rho) if rho < 1.0 else np.inf
-            if it > 1 and (hist_upd[-1] < self.newton_tol or pred < 0.1 * self.newton_tol):
+            if hist_upd and (hist_upd[-1] < self.newton_tol or pred < 0.1 * self.newton_tol):
                 if rabs <= self.newton_tol * fscale + floor:
                     converged = True
                     break
@@ -1251,13 +1304,14 @@ class FlexibleFSI:
             # reused matrix shrank the update by less than CHORD_MAX_RATE;
             # else the last factors are reused (a chord step: the beam tangent
             # changes little within a step, and the fluid part is exact)
-            refresh = (newton is None or last_alpha < 1.0 or self._chord_policy(hist_upd, fresh))
-            if refresh:
+            refresh = reuse_first or last_alpha < 1.0 or self._chord_policy(hist_upd, fresh)
+            if refresh and not reuse_first:
                 newton = self._newton_matrix(kt(), G, Lc, Bv, R, MR, t_new)
                 self.nlu += 1
                 self.njacobian += 1
-            dw = newton(res)
-            if not np.all(np.isfinite(dw)):
+            reuse_first = False
+            dw, dtr = newton(res)
+            if not (np.all(np.isfinite(dw)) and np.all(np.isfinite(dtr))):
                 raise SolverError(f"non-finite Newton update at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
             self.nnewton += 1
             # globalisation: backtracking on the residual norm (Armijo).  The
@@ -1265,17 +1319,13 @@ class FlexibleFSI:
             # poor (a rotated node stretches its element to second order),
             # so a full step can overshoot far from the solution.
             m0 = merit(res)
-            alpha = 1.0
-            if self.contact is not None:
-                # start the line search short of the first contact on the path
-                dpos_n = np.zeros_like(pos)
-                dpos_n[topo.n_flag :] = dw[: nd].reshape(-1, 3)[:, :2]
-                alpha = self.contact.safe_step(pos, dpos_n)
-                if not alpha > 0.0:
-                    raise ConvergenceError(f"Newton update at t={t_new:.6g} T runs straight into contact",
-                                           t=t_new, Fm=self.Fm, params=self.params)
+            # start the line search short of the first contact on the path
+            alpha = contact_step(pos, dw)
+            if not alpha > 0.0:
+                raise ConvergenceError(f"Newton update at t={t_new:.6g} T runs straight into contact",
+                                       t=t_new, Fm=self.Fm, params=self.params)
             for _ls in range(NEWTON_MAX_HALVINGS + 1):
-                trial = (dxh + alpha * dw[dpos], theta + alpha * dw[drot], xi + alpha * dw[nd:])
+                trial = (dxh + alpha * dw[dpos], theta + alpha * dw[drot], xi + alpha * dw[nd:], trac + alpha * dtr)
                 try:
                     out = evaluate(*trial)
                     m1 = merit(out[1])
@@ -1293,12 +1343,11 @@ class FlexibleFSI:
                 last_alpha = 0.0  # discard the chord update; the next iteration refactorises
                 hist_res.pop()
                 continue
-            dxh, theta, xi = trial
-            pos, res, kt, fluid_h, trac = out
+            dxh, theta, xi, trac = trial
+            pos, res, kt, fluid_h = out
             last_alpha = alpha
             fresh.append(refresh)
-            dd = alpha * dw[:nd].reshape(-1, 3)
-            hist_upd.append(max(np.abs(dd[:, :2]).max() / H, np.abs(dd[:, 2]).max()))
+            hist_upd.append(alpha * update_size(dw))
         if not converged:
             raise ConvergenceError(
                 f"Newton did not converge in {self.newton_max_iter} iterations at t={t_new:.6g} T "
@@ -1315,8 +1364,7 @@ class FlexibleFSI:
         its = len(hist_upd)
         if not (np.all(np.isfinite(trac)) and np.all(np.isfinite(pos)) and np.all(np.isfinite(theta))):
             raise SolverError(f"non-finite FSI state at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
-        _, u_lab = tractions(dxh, xi)
-        return pos, theta, trac, xi, its, R, Mb, u_lab, scheme
+        return pos, theta, trac, xi, its, R, Mb, velocity(dxh, xi), scheme
 
     def _newton_matrix(self, Kt, G, Lc, Bv, R, MR, t_new):
         """The Newton update as a function of the residual, for the beam
@@ -1386,13 +1434,18 @@ class FlexibleFSI:
             raise SolverError(f"FSI Jacobian LU failed at t={t_new:.6g} T: {exc}", t=t_new, Fm=self.Fm) from exc
         dpos = self.dof_pos
 
-        def solve(res):
+        def solve(res, res_fluid=None):
+            """(δq and δξ (ndof + n_ξ,), δt (2N,)) for the residual (beam
+            dofs, force balance) and, if given, the no-slip residual
+            G t − u (2N,)."""
             rq, rx = res[:nd], res[nd:]
             rhs = np.zeros(N + nr)
             rhs[hp] = -(Bv @ k_solve(rq)[dpos])
+            if res_fluid is not None:
+                rhs[:N] -= res_fluid
             rhs[N:] = -rx
             s = sla.lu_solve(lu_c, rhs, check_finite=False)
-            return np.concatenate([-k_solve(rq + l_apply(s[:N])), s[N:]])
+            return np.concatenate([-k_solve(rq + l_apply(s[:N])), s[N:]]), s[:N]
 
         return solve
 
