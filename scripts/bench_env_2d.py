@@ -7,7 +7,8 @@
 - surrogate, single env: env.step with pre-drawn random actions (steps/s),
   Navigate and Transit, discrete; TimeLimit wrapper included (gymnasium.make);
 - surrogate, vector entry point: num_envs (default 1024) envs per call,
-  env-steps/s = num_envs × calls / s;
+  env-steps/s = num_envs × calls / s, the median of ``--repeats`` runs of
+  ``--calls`` calls (each run's value is kept);
 - bem: steps/s with a cold cache (every step may solve) and warm (the same
   episode replayed: every bin cached), and the bin error: the binned answer
   against an unbinned solve at random poses (max |ΔU|, |ΔV| [λ/T], |ΔΩ| [rad/T]).
@@ -49,19 +50,23 @@ def bench_single(env_id: str, steps: int, seed: int = 0, **kw) -> dict:
             "steps_per_s": round(steps / wall)}
 
 
-def bench_vector(env_id: str, num_envs: int, calls: int, seed: int = 0, **kw) -> dict:
+def bench_vector(env_id: str, num_envs: int, calls: int, repeats: int = 5, seed: int = 0, **kw) -> dict:
     vec = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kw)
     vec.reset(seed=seed)
     rng = np.random.default_rng(seed)
     acts = [rng.integers(0, 3, (num_envs, 2)) for _ in range(min(calls, 64))]
     vec.step(acts[0])  # warm-up
-    t0 = time.perf_counter()
-    for k in range(calls):
-        vec.step(acts[k % len(acts)])
-    wall = time.perf_counter() - t0
+    walls = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for k in range(calls):
+            vec.step(acts[k % len(acts)])
+        walls.append(time.perf_counter() - t0)
     vec.close()
-    return {"id": env_id, "num_envs": num_envs, "calls": calls, "wall_s": round(wall, 3),
-            "env_steps_per_s": round(num_envs * calls / wall)}
+    wall = float(np.median(walls))
+    return {"id": env_id, "num_envs": num_envs, "calls": calls, "repeats": repeats, "wall_s": round(wall, 3),
+            "env_steps_per_s": round(num_envs * calls / wall),
+            "env_steps_per_s_runs": [round(num_envs * calls / w) for w in walls]}
 
 
 def bench_bem(steps: int, seed: int = 0) -> dict:
@@ -115,7 +120,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=50000, help="single-env steps")
     ap.add_argument("--num-envs", type=int, default=1024)
-    ap.add_argument("--calls", type=int, default=300, help="vector steps")
+    ap.add_argument("--calls", type=int, default=300, help="vector steps per run")
+    ap.add_argument("--repeats", type=int, default=5, help="vector runs (the median is reported)")
     ap.add_argument("--bem-steps", type=int, default=20)
     ap.add_argument("--bin-points", type=int, default=6, help="poses for the bem bin error (0: skip)")
     ap.add_argument("--skip-bem", action="store_true")
@@ -127,8 +133,8 @@ def main(argv=None) -> int:
     res["single"] = [bench_single("flagenv/Navigate-v0", args.steps),
                      bench_single("flagenv/Transit-v0", args.steps),
                      bench_single("flagenv/Navigate-v0", args.steps, walls="free")]
-    res["vector"] = [bench_vector("flagenv/Navigate-v0", args.num_envs, args.calls),
-                     bench_vector("flagenv/Transit-v0", args.num_envs, args.calls)]
+    res["vector"] = [bench_vector("flagenv/Navigate-v0", args.num_envs, args.calls, args.repeats),
+                     bench_vector("flagenv/Transit-v0", args.num_envs, args.calls, args.repeats)]
     if not args.skip_bem:
         res["bem"] = bench_bem(args.bem_steps)
         if args.bin_points:

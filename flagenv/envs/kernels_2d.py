@@ -114,7 +114,7 @@ def _hair(h, cmd, lag, decay, rate_dH):
     return cmd if abs(d) <= rate_dH else h + math.copysign(rate_dH, d)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _advance_into(skip, x, y, th, cth, sth, Ht, Hb, ct, cb, n_sub, dt, lag, decay, rate_dH, C, c_lo, c_d, c_n, F,
                   f_lo, f_d, f_n, kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap, flow_uc, flow_B, hw, r, hl, ell,
                   xo, yo, tho, ctho, stho, Hto, Hbo, U_m, V_m, W_m, E, ncon, side, end):
@@ -124,7 +124,9 @@ def _advance_into(skip, x, y, th, cth, sth, Ht, Hb, ct, cb, n_sub, dt, lag, deca
     rows into xo … Hbo (which may be the inputs), the
     U, V, Ω means over the substeps [λ/T, rad/T], energy E [μλ²/T],
     contacts, side-wall and end-stop hits into the rest.  One loop (a call
-    per env would cost more than the env's arithmetic)."""
+    per env would cost more than the env's arithmetic).  ``error_model=
+    "numpy"``: no zero-divisor checks (a division by zero, which the geometry
+    rules out, would give a non-finite pose, which ``step_batch`` refuses)."""
     for i in range(x.size):
         if skip[i]:
             continue
@@ -312,7 +314,7 @@ def decode_continuous(a, H_max, ct, cb):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _obs_into(out, skip, x, y, cth, sth, tx, ty, vU, vV, vW, Ht, Hb, ct, cb, hold, tp):
     """The observation rows (``SwimmerPoseEnv._obs`` and the task's last
     column) of the envs not in ``skip`` into ``out`` (n, 13 or 14) float32;
@@ -359,7 +361,7 @@ def obs_rows(out, idx, x, y, th, cth, sth, tx, ty, vU, vV, vW, Ht, Hb, ct, cb, h
     _obs_into(out, skip, x, y, cth, sth, tx, ty, vU, vV, vW, Ht, Hb, ct, cb, hold, tp)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step_batch(resetting, ctn, cbn, x, y, th, cth, sth, Ht, Hb, ct, cb, vU, vV, vW, n_steps, hold, d, tx, ty, C,
                c_lo, c_d, c_n, F, f_lo, f_d, f_n, prm, tp, sc, obs, fo, bo, ncon):
     """The vector env's step, in place on the state (x … d, with ``cth``,
