@@ -268,6 +268,11 @@ class ContactModel:
             return np.where(base[:, None] >= 0, base[:, None] + np.arange(2)[None, :], -1)
 
         self.dofs = np.concatenate([dofs(self.P), dofs(self.A), dofs(self.B)], axis=1)  # (m, 6)
+        # pairs that join two hair chains (hair–hair between different hair
+        # sides): only these couple the chains' blocks of the beam tangent
+        ch = np.stack([node_chain[self.P], node_chain[self.A], node_chain[self.B]], axis=1)
+        first = np.max(ch, axis=1)
+        self.joins_chains = np.any((ch >= 0) & (ch != first[:, None]), axis=1)
         self.n_pairs = self.P.size
         self.skin = SKIN_PER_H * params.H  # [λ]
         self._ref_pos = None  # neighbour list: reference node positions [λ] ...
@@ -337,14 +342,30 @@ class ContactModel:
         and K (ndof, ndof) in place (K None: the force only); only the pairs
         of the neighbour list are evaluated.  Returns the number of active
         pairs (d < δ)."""
+        out = self._active_terms(pos, F, K is not None)
+        if out is None:
+            return 0
+        n_act, uk, Ku, _ = out
+        if K is not None:
+            K[np.ix_(uk, uk)] += Ku
+        return n_act
+
+    def tangent_terms(self, pos, ndof):
+        """The barrier's tangent as (dofs uk, their block Ku (len(uk),
+        len(uk)), whether an active pair joins two hair chains), or None
+        with no active pair."""
+        out = self._active_terms(pos, np.zeros(ndof), True)
+        return None if out is None else out[1:]
+
+    def _active_terms(self, pos, F, tangent):
         ndof = F.size
         cand = self.near(pos)
         if cand.size == 0:
-            return 0
+            return None
         d_c = self._distances(pos, cand)
         act = cand[d_c < self.delta]
         if act.size == 0:
-            return 0
+            return None
         if d_c.min() <= 0.0:
             raise FloatingPointError("contact: a gap has closed (d <= 0)")
         p = pos[self.P[act]]
@@ -362,8 +383,8 @@ class ContactModel:
         keep = u < ndof
         uk = u[keep]
         F[uk] += np.bincount(inv.ravel(), weights=f.ravel(), minlength=nu)[keep]
-        if K is None:
-            return int(act.size)
+        if not tangent:
+            return int(act.size), uk, None, None
         Kp = (wk * b2)[:, None, None] * g[:, :, None] * g[:, None, :] + (wk * b1)[:, None, None] * H
         if self.psd:
             # each pair's Hessian projected onto its positive semi-definite
@@ -375,8 +396,7 @@ class ContactModel:
         # scatter onto the dofs the active pairs touch
         Ku = np.bincount((inv[:, :, None] * nu + inv[:, None, :]).ravel(), weights=Kp.ravel(),
                          minlength=nu * nu).reshape(nu, nu)
-        K[np.ix_(uk, uk)] += Ku[np.ix_(keep, keep)]
-        return int(act.size)
+        return int(act.size), uk, Ku[np.ix_(keep, keep)], bool(self.joins_chains[act].any())
 
     def first_contact(self, pos, dpos) -> float:
         """Continuous collision test on the linear path pos + α dpos, α ∈

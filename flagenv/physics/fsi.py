@@ -208,6 +208,7 @@ import scipy.linalg as sla
 from .beam import assemble_force as beam_assemble_force
 from .beam import assemble_tangent as beam_assemble_tangent
 from .beam import LOADS, element_load_matrix, element_state
+from ._beam_numba import element_state_compiled
 from .bem import CycleResult, RigidBEM, blas_threads, rigid_modes
 from .contact import STIFFNESS, ContactModel
 from .errors import ConvergenceError, NearContactError, SolverError
@@ -630,6 +631,8 @@ class FlexibleFSI:
         lcol = np.concatenate([2 * j[:, None] + np.arange(2), 2 * (j[:, None] + 1) + np.arange(2)], axis=1)  # (m_e, 4)
         self._chain_load_idx = ((ch[:, None, None] * (m + 1) + lrow[:, :, None]) * q + lcol[:, None, :]).ravel()
         self._load_col_set = np.unique(self._chain_cols)  # the tractions that load some hair dof
+        # the same for the element tangents (m_e, 6, 6) → the chains' diagonal blocks (nc, m, m)
+        self._chain_K_idx = ((ch[:, None, None] * (m + 1) + lrow[:, :, None]) * (m + 1) + lrow[:, None, :]).ravel()
 
         # candidate pairs for the crossing check: every hair element against
         # every element that shares no node with it
@@ -798,7 +801,8 @@ class FlexibleFSI:
         th_b = theta[b - nf]
         th_a = np.where(self.he_first, clamp[self.he_hair, self.he_side], theta[np.maximum(a - nf, 0)])
         z = np.zeros(a.size)
-        f, *_ = element_state(pos[a], pos[b], th_a, th_b, self.l0, z, z, z, self.EA, self.EI, tangent=False)
+        # the compiled twin of beam.element_state (same formulas, tested to round-off)
+        f, *_ = element_state_compiled(pos[a], pos[b], th_a, th_b, self.l0, z, z, z, self.EA, self.EI, tangent=False)
         F = beam_assemble_force(f, self.he_dofs, self.ndof)
         if self.contact is not None:
             self.contact.add_forces(pos, F, None)
@@ -810,7 +814,28 @@ class FlexibleFSI:
                 self.contact.add_forces(pos, np.zeros(self.ndof), Kt)
             return Kt
 
-        return (F, kt()) if tangent else (F, kt)
+        def kt_chains():
+            # the tangent as the chains' diagonal blocks (n_chain, 3 nh, 3 nh),
+            # or, when a contact pair joins two chains, the dense (ndof, ndof)
+            K = element_state_compiled(pos[a], pos[b], th_a, th_b, self.l0, z, z, z, self.EA, self.EI)[1]
+            nc, m = self.n_chain, 3 * self.params.n_per_hair
+            Kb = np.bincount(self._chain_K_idx, weights=K.ravel(), minlength=nc * (m + 1) * (m + 1))
+            Kb = Kb.reshape(nc, m + 1, m + 1)[:, :m, :m]
+            terms = None if self.contact is None else self.contact.tangent_terms(pos, self.ndof)
+            if terms is None:
+                return Kb
+            uk, Ku, joins = terms
+            if joins:
+                return kt()
+            ci, li = np.divmod(uk, m)
+            same = ci[:, None] == ci[None, :]
+            I, J = np.nonzero(same)
+            Kb[ci[I], li[I], li[J]] += Ku[I, J]
+            return Kb
+
+        if tangent:
+            return F, kt()
+        return F, kt_chains
 
     # -- one step ------------------------------------------------------------
     def _root_relative(self, pos, theta, t):
@@ -1380,21 +1405,20 @@ class FlexibleFSI:
         condensed (K_t + K_D) form (Eq. (A13)) without the solve
         G⁻¹ [P_h B, R, u0] with 2 n_hn + n_ξ + 1 right-hand sides, which was
         the largest cost of a step.  K couples the dofs of one chain (a
-        hair side) only, unless a contact pair joins two chains: then K⁻¹
-        comes from one dense LU instead of a block per chain."""
+        hair side) only, unless a contact pair joins two chains: Kt is then
+        given dense (ndof, ndof) and K⁻¹ comes from one dense LU, else as
+        the chains' blocks (n_chain, 3 nh, 3 nh)."""
         N, nr, nd = G.shape[0], R.shape[1], self.ndof
         nc, m = Lc.shape[0], Lc.shape[1]
         hp, cols, lpos = self.hpos_idx, self._chain_cols, self._chain_lpos
-        K4 = Kt.reshape(nc, m, nc, m)
-        ar = np.arange(nc)
-        Kb = K4[ar, :, ar, :]  # (nc, m, m) the chains' diagonal blocks
-        if not (np.all(np.isfinite(Kb)) and np.all(np.isfinite(Lc))):
+        if not (np.all(np.isfinite(Kt)) and np.all(np.isfinite(Lc))):
             raise SolverError(f"non-finite FSI Jacobian at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
         C = np.zeros((N + nr, N + nr))
         C[:N, :N] = G
         C[:N, N:] = -R
         C[N:, :N] = MR.T
-        if np.count_nonzero(Kt) == np.count_nonzero(Kb):  # block diagonal: one small inverse per chain
+        if Kt.ndim == 3:  # the chains' blocks: one small inverse per chain
+            Kb = Kt
             try:
                 Kinv = np.linalg.inv(Kb)
             except np.linalg.LinAlgError as exc:

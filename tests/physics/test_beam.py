@@ -52,6 +52,34 @@ def test_tangent_matches_finite_differences():
     assert np.allclose(f[:, 0] + f[:, 3], 0, atol=1e-12) and np.allclose(f[:, 1] + f[:, 4], 0, atol=1e-12)
 
 
+def test_compiled_element_matches_numpy_reference():
+    """The FSI's compiled element kernel (_beam_numba) is the numpy
+    element_state to round-off: forces, tangent and axial force, over random
+    shapes, reference angles and per-element rigidities, and angles that
+    wrap past ±π; the force-only call skips the tangent."""
+    from flagenv.physics._beam_numba import element_state_compiled
+
+    rng = np.random.default_rng(7)
+    m = 40
+    p1 = rng.normal(size=(m, 2))
+    p2 = p1 + 0.3 * rng.normal(size=(m, 2))
+    th1, th2 = 4.0 * rng.normal(size=m), 4.0 * rng.normal(size=m)
+    l0 = rng.uniform(0.05, 0.4, m)
+    b0, t10, t20 = rng.normal(size=m), rng.normal(size=m), rng.normal(size=m)
+    EA, EI = rng.uniform(1.0, 1e4, m), rng.uniform(1e-3, 1.0, m)
+    f, K, P, _, _ = element_state(p1, p2, th1, th2, l0, b0, t10, t20, EA, EI)
+    fc, Kc, Pc = element_state_compiled(p1, p2, th1, th2, l0, b0, t10, t20, EA, EI)
+    assert np.abs(fc - f).max() <= 1e-12 * np.abs(f).max()
+    assert np.abs(Kc - K).max() <= 1e-12 * np.abs(K).max()
+    assert np.abs(Pc - P).max() <= 1e-12 * np.abs(P).max()
+    f0, K0, _ = element_state_compiled(p1, p2, th1, th2, l0, b0, t10, t20, 30.0, 2.0, tangent=False)
+    assert K0 is None and np.abs(f0 - element_state(p1, p2, th1, th2, l0, b0, t10, t20, 30.0, 2.0)[0]).max() < 1e-10
+    p_bad = p1.copy()
+    p_bad[3] = p2[3]
+    with pytest.raises(ValueError, match="zero length"):
+        element_state_compiled(p_bad, p2, th1, th2, l0, b0, t10, t20, EA, EI)
+
+
 def test_rigid_rotation_is_stress_free():
     """A rigidly rotated element carries no force (corotational exactness)."""
     z = np.zeros(4)

@@ -343,3 +343,60 @@ def test_step_power_is_the_consistent_dissipation():
     Mb = mass_matrix(f.topo, r.pos)
     P = t[0::2] @ (Mb @ u_lab[0::2]) + t[1::2] @ (Mb @ u_lab[1::2])
     assert P == pytest.approx(r.power, rel=1e-2)
+
+
+# --- the Newton solve's linear algebra ---------------------------------------
+
+
+def test_newton_update_chain_blocks_equal_dense_tangent():
+    """``_newton_matrix`` gives the same update from the chains' diagonal
+    blocks of the beam tangent as from the dense tangent (the path taken when
+    a contact pair joins two chains), and that update solves the linearised
+    step: K δq + L δt = −r_q, G δt − P_h B δx − R δξ = −r_F, MRᵀ δt = −r_ξ."""
+    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16)
+    f.advance(0.5)
+    t_new = f.t + f.dt
+    pos, theta = f._predict(t_new)
+    G, R, Mb = f._fluid(pos, t_new)
+    Lc = f._chain_load(pos)
+    _, Bv, _ = f._velocity_operator(t_new, f.dt, pos)
+    MR = f._mkron(Mb, R)
+    F, kt_chains = f._beam(pos, theta, f._clamp_angles(t_new), tangent=False)
+    Kb = kt_chains()
+    Kd = f._beam(pos, theta, f._clamp_angles(t_new), tangent=True)[1]
+    assert Kb.ndim == 3 and Kd.ndim == 2
+    nc, m = Kb.shape[:2]
+    assert np.allclose(Kd.reshape(nc, m, nc, m)[np.arange(nc), :, np.arange(nc), :], Kb, rtol=0, atol=1e-12 * np.abs(Kb).max())
+    rng = np.random.default_rng(3)
+    res = rng.normal(size=f.ndof + R.shape[1])
+    rF = rng.normal(size=G.shape[0])
+    dw_b, dt_b = f._newton_matrix(Kb, G, Lc, Bv, R, MR, t_new)(res, rF)
+    dw_d, dt_d = f._newton_matrix(Kd, G, Lc, Bv, R, MR, t_new)(res, rF)
+    assert np.allclose(dw_b, dw_d, rtol=1e-9, atol=1e-12 * np.abs(dw_d).max())
+    assert np.allclose(dt_b, dt_d, rtol=1e-9, atol=1e-12 * np.abs(dt_d).max())
+    nd = f.ndof
+    dq, dxi = dw_d[:nd], dw_d[nd:]
+    assert np.allclose(Kd @ dq + f._apply_load(Lc, dt_d), -res[:nd], atol=1e-8 * np.abs(res).max())
+    u = R @ dxi
+    u[f.hpos_idx] += Bv @ dq[f.dof_pos]
+    assert np.allclose(G @ dt_d - u, -rF, atol=1e-8 * np.abs(rF).max())
+    assert np.allclose(MR.T @ dt_d, -res[nd:], atol=1e-8 * np.abs(res).max())
+
+
+def test_fast_start_gives_the_consistent_start_trajectory(monkeypatch):
+    """A step's first Newton update taken in full from zero tractions (no LU
+    of G) gives the trajectory of the start from the predictor's consistent
+    tractions (forced here for every step) to Newton's tolerance, and the
+    fast start is what the default steps use."""
+    import flagenv.physics.fsi as fsi_mod
+
+    runs = {}
+    for label, cap in (("fast", fsi_mod.FAST_START_MAX_UPDATE), ("consistent", 0.0)):
+        monkeypatch.setattr(fsi_mod, "FAST_START_MAX_UPDATE", cap)
+        f = FlexibleFSI(COARSE, 2.0)
+        r = f.advance(1.0)
+        runs[label] = (r.U_t, f.pos.copy(), f.nslow_start, f.nsteps)
+    (U_f, pos_f, slow_f, n), (U_c, pos_c, slow_c, _) = runs["fast"], runs["consistent"]
+    assert slow_c == n and slow_f < n // 2, (slow_f, slow_c, n)
+    assert np.abs(U_f - U_c).max() < 1e-9
+    assert np.abs(pos_f - pos_c).max() < 1e-8 * COARSE.H
