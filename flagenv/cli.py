@@ -28,7 +28,8 @@ from .physics.params import DOMAINS, MODES, SwimmerParams, check_int, check_rang
 from .fidelity.solve import FIDELITIES, check_rows, resolve_fidelity, swimming_velocity
 from .envs.scripted import POLICIES, scripted_action  # the render command's hand-written policies
 
-SWEEPABLE = {"A": float, "L": float, "H": float, "H_top": float, "H_bottom": float, "Nm": int, "Fm": float, "n_per_wavelength": int,
+SWEEPABLE = {"A": float, "L": float, "H": float, "H_top": float, "H_bottom": float, "Nm": int, "Fm": float,
+             "Fm_top": float, "Fm_bottom": float, "n_per_wavelength": int,
              "n_per_hair": int, "phases": int, "W": float, "y0": float, "theta": float}
 # units of the result columns (velocity print-out, sweep plot); the columns --y can plot
 UNITS = {"U": "λ/T", "U_smooth": "λ/T", "U_star": "U/U_smooth", "V": "λ/T", "Omega": "rad/T", "power": "μλ²/T²",
@@ -36,7 +37,8 @@ UNITS = {"U": "λ/T", "U_smooth": "λ/T", "U_star": "U/U_smooth", "V": "λ/T", "
 # axis labels where "NAME [UNIT]" does not say it
 LABELS = {"U_star": "U* = U/U_smooth", "A": "A* = A/λ", "L": "L* = L/λ", "H": "H* = H/λ",
           "H_top": "H_top* = H_top/λ (upper row)", "H_bottom": "H_bottom* = H_bottom/λ (lower row)", "Nm": "Nm [hairs per λ]",
-          "Fm": "Fm (flexibility number)", "n_per_wavelength": "n_per_wavelength [elements per λ]",
+          "Fm": "Fm (flexibility number)", "Fm_top": "Fm_top (upper row)", "Fm_bottom": "Fm_bottom (lower row)",
+          "n_per_wavelength": "n_per_wavelength [elements per λ]",
           "n_per_hair": "n_per_hair [elements per hair side]", "phases": "phases [per beat]",
           "W": "W* = W/λ (channel width)", "y0": "y0/λ (offset from the centre line)", "theta": "theta [rad]",
           "Q": "Q, flux through the channel [λ²/T]", "dp": "Δp over the cell [μ/T]"}
@@ -76,6 +78,10 @@ def _add_swimmer_args(ap: argparse.ArgumentParser) -> None:
                    help="open ends: the channel's length [λ] between two reservoirs at equal pressure "
                         "(default: closed ends, no net flux)")
     g.add_argument("--Fm", type=float, default=None, help="flexibility number; > 0 selects the FSI solver")
+    g.add_argument("--Fm-top", type=float, default=None,
+                   help="the upper row's Fm (FSI; with --Fm-bottom, rows of different rigidity and one height)")
+    g.add_argument("--Fm-bottom", type=float, default=None,
+                   help="the lower row's Fm (FSI; with --Fm-top, or with --Fm for the upper row)")
     g.add_argument("--fidelity", default=None,
                    help=f"one of {FIDELITIES} or auto (default: fsi if Fm > 0 else bem)")
     g.add_argument("--tolerance", type=float, default=None,
@@ -114,6 +120,17 @@ def _prepare(ns: dict):
     """Check the arguments of one solve without solving: (params, fidelity, options)."""
     p = _params_from(ns)
     opts = {}
+    if ns.get("Fm_top") is not None or ns.get("Fm_bottom") is not None:
+        if ns.get("Fm") is not None and ns.get("Fm_top") is not None:
+            raise CLIError("give --Fm (both rows) or --Fm-top (the upper row), not both")
+        top = ns["Fm_top"] if ns.get("Fm_top") is not None else ns.get("Fm")
+        if top is None or ns.get("Fm_bottom") is None:
+            raise CLIError("--Fm-top and --Fm-bottom go together (or --Fm for the upper row with --Fm-bottom)")
+        check_range("Fm_top", top, 0.0, math.inf, lo_open=True)
+        check_range("Fm_bottom", ns["Fm_bottom"], 0.0, math.inf, lo_open=True)
+        ns = {**ns, "Fm": top}
+        if ns["Fm_bottom"] != top:
+            opts["Fm_bottom"] = ns["Fm_bottom"]
     if ns.get("Fm") is not None:
         check_range("Fm", ns["Fm"], 0.0, math.inf)  # 0 means rigid
         opts["Fm"] = ns["Fm"]

@@ -47,6 +47,12 @@ ROWS = [
     (["velocity", "--mode", "free", "--H-top", "0.1", "--Fm", "1"], "FSI"),
     (["velocity", "--mode", "free", "--H-top", "0.1", "--fidelity", "auto"], "auto"),
     (["velocity", "--H-top", "high"], "--H-top"),
+    # two rows of different rigidity (FSI only; one height)
+    (["velocity", "--H", "0.125", "--Nm", "8", "--Fm-bottom", "10"], "--Fm-top and --Fm-bottom"),
+    (["velocity", "--H", "0.125", "--Nm", "8", "--Fm", "1", "--Fm-top", "2", "--Fm-bottom", "10"], "not both"),
+    (["velocity", "--H", "0.125", "--Nm", "8", "--Fm-top", "-1", "--Fm-bottom", "10"], "Fm_top"),
+    (["velocity", "--H", "0.125", "--Nm", "8", "--Fm-top", "1", "--Fm-bottom", "0"], "Fm_bottom"),
+    (["velocity", "--H", "0.125", "--Nm", "8", "--Fm-top", "1", "--Fm-bottom", "10", "--fidelity", "bem"], "fsi"),
     (["sweep", "--vary", "H_top=0,0.1", "--fidelity", "envelope", "--csv", "{tmp}/s.csv"], "envelope"),
     # sweep: every point, and the outputs, are checked before the first is solved
     (SWEEP[:-2] + ["--csv", "/no/such/dir/s.csv"], "--csv"),

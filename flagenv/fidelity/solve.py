@@ -71,6 +71,8 @@ def make_solver(params: SwimmerParams, fidelity: str = "bem", **options):
     except ImportError as exc:  # a rung not built in this version
         raise ValueError(f"fidelity={fidelity!r} is not available in this installation ({exc})") from exc
     check_rows(params, fidelity)  # FlexibleFSI bends one hair height both sides
+    if options.get("Fm_bottom") is not None and fidelity != "fsi":
+        raise ValueError(f"Fm_bottom={options['Fm_bottom']}: rows of different rigidity need fidelity 'fsi', not {fidelity!r}")
     if fidelity == "bem":
         Fm = options.pop("Fm", None)
         if Fm:  # a rigid-hair solver asked for flexible hairs
@@ -143,7 +145,7 @@ def swimming_velocity(params: SwimmerParams, fidelity: str | None = None, *, pro
     if choice is not None:
         out["auto_choice"] = {"fidelity": choice.fidelity, "resolution": choice.resolution, "scene": choice.scene,
                               "rel_err": choice.rel_err, "reason": choice.reason}
-    for extra in ("Fm", "cycles", "converged", "newton_iterations_max", "steps_per_cycle",
+    for extra in ("Fm", "Fm_bottom", "cycles", "converged", "newton_iterations_max", "steps_per_cycle",
                   "Q", "dp", "method", "cell_length", "n_wall_nodes"):
         if hasattr(res, extra):
             out[extra] = getattr(res, extra)

@@ -255,11 +255,13 @@ def bending_rigidity(params: SwimmerParams, Fm: float) -> float:
 class FSICycleResult(CycleResult):
     """``CycleResult`` of the flexible solver, plus its convergence record.
 
-    Fm: flexibility number; cycles: beat cycles run; converged: whether the
+    Fm: flexibility number (of the upper row when ``Fm_bottom`` is set, the
+    lower row's); cycles: beat cycles run; converged: whether the
     cycle-to-cycle change met its tolerance; cycle_change: the final
     |ΔU| [λ/T]; U_cycles: cycle-averaged U of every cycle [λ/T];
     newton_iterations_max / newton_iterations_mean: per step, over all steps;
-    steps_per_cycle; dt [T]; EI [μλ³/T], EA [μλ/T]; tip_deflection_max:
+    steps_per_cycle; dt [T]; EI [μλ³/T], EA [μλ/T] (of the upper row);
+    tip_deflection_max:
     the largest distance [λ] of a hair tip from where a rigid hair's tip would
     be, over the last cycle (0 for rigid hairs); tip_deflection_mean: the
     largest magnitude [λ] of a tip's cycle-mean displacement in its root's
@@ -276,6 +278,7 @@ class FSICycleResult(CycleResult):
     """
 
     Fm: float = float("nan")
+    Fm_bottom: float | None = None
     cycles: int = 0
     converged: bool = False
     cycle_change: float = float("nan")
@@ -302,6 +305,7 @@ class FSICycleResult(CycleResult):
             "Omega": self.Omega,
             "power": self.power,
             "Fm": self.Fm,
+            **({} if self.Fm_bottom is None else {"Fm_bottom": self.Fm_bottom}),
             "cycles": self.cycles,
             "converged": self.converged,
             "cycle_change": self.cycle_change,
@@ -444,7 +448,11 @@ class FlexibleFSI:
     Args:
         params: the swimmer (must have hairs: H > 0, Nm > 0).
         Fm: flexibility number, 12 μ k A ω H³/(E h³) (> 0; Fm → 0 is rigid,
-            use ``RigidBEM`` for exactly rigid hairs).
+            use ``RigidBEM`` for exactly rigid hairs), of both rows, or of
+            the upper row (s > 0) when ``Fm_bottom`` is given.
+        Fm_bottom: the lower row's flexibility number (issue 13: the two
+            rows switched apart; default None, the same as Fm).  The rows
+            keep one height H.
         steps_per_cycle: time steps per beat, Δt = T/steps_per_cycle.
         thickness_ratio: h/H, sets the axial rigidity EA = 12 EI/h².
         axial_floor: EA ≥ axial_floor · μ ω A H (inextensible hairs at
@@ -495,6 +503,7 @@ class FlexibleFSI:
         Fm: float,
         steps_per_cycle: int = STEPS_PER_CYCLE,
         *,
+        Fm_bottom: float | None = None,
         thickness_ratio: float = 0.1,
         axial_floor: float = 1000.0,
         newton_tol: float = 1e-9,
@@ -529,6 +538,7 @@ class FlexibleFSI:
         if isinstance(Fm, (int, float, np.floating, np.integer)) and not isinstance(Fm, bool) and Fm == 0:
             raise ValueError("Fm=0 means rigid mastigonemes: use RigidBEM (the FSI needs 0 < Fm <= 1e6)")
         self.Fm = _check_number("Fm", Fm, FM_MIN, FM_MAX)
+        self.Fm_bottom = self._row_Fm(Fm_bottom)
         self.steps_per_cycle = _check_int("steps_per_cycle", steps_per_cycle, 2, 100000)
         self.thickness_ratio = _check_number("thickness_ratio", thickness_ratio, 1e-4, 0.5)
         self.axial_floor = _check_number("axial_floor", axial_floor, 0.0, 1e9)
@@ -665,7 +675,7 @@ class FlexibleFSI:
             gap = d - 0.5 * (hi_[I] - lo[I]) - 0.5 * (hi_[Jx] - lo[Jx])
         near = gap <= 1e-9
         self._pairs = (I[near], Jx[near])
-        self._set_rigidity(self.Fm)
+        self._set_rigidity(self.Fm, self.Fm_bottom)
         # steric repulsion between non-neighbouring elements (contact.py)
         hair_dof = np.full(topo.n_nodes, -1)
         hair_dof[nf:] = 3 * np.arange(self.n_hn)
@@ -689,22 +699,45 @@ class FlexibleFSI:
         self.reset()
 
     # -- state -------------------------------------------------------------
-    def _set_rigidity(self, Fm: float):
+    def _row_Fm(self, Fm_bottom):
+        """The lower row's Fm, or None when it is the upper row's."""
+        if Fm_bottom is None:
+            return None
+        Fm_bottom = _check_number("Fm_bottom", Fm_bottom, FM_MIN, FM_MAX)
+        return None if Fm_bottom == self.Fm else Fm_bottom
+
+    def _set_rigidity(self, Fm: float, Fm_bottom: float | None = None):
         """EI [μλ³/T] from Fm (paper, "Dimensional analysis"), EA = 12 EI/h²
         [μλ/T] with h = thickness_ratio · H, and the round-off floor of the
-        internal forces that the Newton test allows [μλ/T]."""
+        internal forces that the Newton test allows [μλ/T].  With rows of
+        different Fm, EI and EA are per hair element (the lower row's from
+        Fm_bottom); ``EI_rows`` and ``EA_rows`` hold (upper, lower)."""
         self.Fm = float(Fm)
-        self.EI = bending_rigidity(self.params, self.Fm)  # [μλ³/T]
+        self.Fm_bottom = self._row_Fm(Fm_bottom)
         h = self.thickness_ratio * self.params.H
-        # [μλ/T], with the inextensibility floor (module docstring, "Rigidity")
-        self.EA = max(12.0 * self.EI / h**2, self.axial_floor * OMEGA * self.params.A * self.params.H)
-        self._res_floor = 16.0 * _EPS * (self.EA + self.EI / self.l0.min() ** 2)  # [μλ/T]
 
-    def set_Fm(self, Fm: float):
-        """Change the flexibility number now: the new rigidity acts on the
-        current shape from the next step on (the hairs are straight when
-        unloaded, so the shape itself is not touched)."""
-        self._set_rigidity(_check_number("Fm", Fm, FM_MIN, FM_MAX))
+        def rigidities(F):
+            EI = bending_rigidity(self.params, F)  # [μλ³/T]
+            # [μλ/T], with the inextensibility floor (module docstring, "Rigidity")
+            return EI, max(12.0 * EI / h**2, self.axial_floor * OMEGA * self.params.A * self.params.H)
+
+        top = rigidities(self.Fm)
+        bot = top if self.Fm_bottom is None else rigidities(self.Fm_bottom)
+        self.EI_rows, self.EA_rows = (top[0], bot[0]), (top[1], bot[1])
+        if self.Fm_bottom is None:
+            self.EI, self.EA = top
+        else:
+            lower = self.he_side == 1
+            self.EI = np.where(lower, bot[0], top[0])
+            self.EA = np.where(lower, bot[1], top[1])
+        self._res_floor = 16.0 * _EPS * (max(self.EA_rows) + max(self.EI_rows) / self.l0.min() ** 2)  # [μλ/T]
+
+    def set_Fm(self, Fm: float, Fm_bottom: float | None = None):
+        """Change the flexibility number now (of both rows, or with
+        ``Fm_bottom`` of the upper and the lower row): the new rigidity acts
+        on the current shape from the next step on (the hairs are straight
+        when unloaded, so the shape itself is not touched)."""
+        self._set_rigidity(_check_number("Fm", Fm, FM_MIN, FM_MAX), Fm_bottom)
 
     def reset(self, t: float = 0.0):
         """Straight (rigid-shaped) hairs at time t [T]."""
@@ -720,7 +753,8 @@ class FlexibleFSI:
         time, the predictor's previous shape, Fm and the swimmer (H)."""
         prev_rel, prev_ang = (None, None) if self._prev is None else (self._prev[0].copy(), self._prev[1].copy())
         return FSIState(params=self.params, Fm=self.Fm, t=self.t, pos=self.pos.copy(), theta=self.theta.copy(),
-                        prev_rel=prev_rel, prev_ang=prev_ang, prev_dt=self._prev_dt, nsince=self._nsince)
+                        prev_rel=prev_rel, prev_ang=prev_ang, prev_dt=self._prev_dt, nsince=self._nsince,
+                        Fm_bottom=self.Fm_bottom)
 
     @property
     def state(self) -> FSIState:
@@ -747,8 +781,9 @@ class FlexibleFSI:
         arrays = [state.pos, state.theta] + ([] if state.prev_rel is None else [state.prev_rel, state.prev_ang])
         if not all(np.all(np.isfinite(a)) for a in arrays) or not (math.isfinite(state.t) and state.prev_dt > 0):
             raise ValueError("state holds non-finite numbers")
-        if state.Fm != self.Fm:
-            self.set_Fm(state.Fm)
+        Fm_bottom = getattr(state, "Fm_bottom", None)  # (absent from states pickled before per-row Fm)
+        if (state.Fm, Fm_bottom) != (self.Fm, self.Fm_bottom):
+            self.set_Fm(state.Fm, Fm_bottom)
         self.t = float(state.t)
         self.pos = np.array(state.pos, dtype=float)
         self.theta = np.array(state.theta, dtype=float)
@@ -770,10 +805,12 @@ class FlexibleFSI:
         if keep not in ("Fm", "EI"):
             raise ValueError(f"keep={keep!r} is not one of ('Fm', 'EI')")
         p_new = self.params.replace(H=float(H))
-        Fm_new = self.Fm if keep == "Fm" else self.Fm * (p_new.H / self.params.H) ** 3
-        Fm_new = _check_number("Fm", Fm_new, FM_MIN, FM_MAX)
+        scale = 1.0 if keep == "Fm" else (p_new.H / self.params.H) ** 3
+        Fm_new = _check_number("Fm", self.Fm * scale, FM_MIN, FM_MAX)
+        Fm_bot = None if self.Fm_bottom is None else _check_number("Fm_bottom", self.Fm_bottom * scale, FM_MIN, FM_MAX)
         st = rescale_height(self.get_state(), p_new, Fm_new)
-        twin = FlexibleFSI(p_new, Fm_new, self.steps_per_cycle, **self._options)
+        st.Fm_bottom = Fm_bot
+        twin = FlexibleFSI(p_new, Fm_new, self.steps_per_cycle, Fm_bottom=Fm_bot, **self._options)
         twin.set_state(st)
         return twin
 
@@ -1529,7 +1566,7 @@ class FlexibleFSI:
         th_a = np.where(self.he_first, clamp[self.he_hair, self.he_side], theta[np.maximum(a - nf, 0)])
         z = np.zeros(a.size)
         _, _, P, _, _ = element_state(pos[a], pos[b], th_a, theta[b - nf], self.l0, z, z, z, self.EA, self.EI)
-        return float(np.abs(P).max() / self.EA)
+        return float(np.abs(P / self.EA).max())
 
     def cycle(self, progress: bool = False, keep_snapshots: bool = False, *, method: str | None = None,
               state: FSIState | None = None) -> FSICycleResult:
@@ -1608,6 +1645,7 @@ class FlexibleFSI:
             wall_time_s=time.perf_counter() - t0,
             counters=counters,
             Fm=self.Fm,
+            Fm_bottom=self.Fm_bottom,
             cycles=int(phi.beats),
             converged=bool(converged),
             cycle_change=change,
@@ -1616,8 +1654,8 @@ class FlexibleFSI:
             newton_iterations_mean=float(its_all.mean()),
             steps_per_cycle=self.steps_per_cycle,
             dt=self.dt,
-            EI=self.EI,
-            EA=self.EA,
+            EI=self.EI_rows[0],
+            EA=self.EA_rows[0],
             tip_deflection_max=rec.tip_deflection_max,
             tip_deflection_mean=rec.tip_deflection_mean,
             snapshots=rec.snapshots,

@@ -69,6 +69,7 @@ class FSIState:
     prev_ang: np.ndarray | None  # (n_hairs, 2, n_per_hair) [rad], relative to the root tangent
     prev_dt: float  # [T]
     nsince: int
+    Fm_bottom: float | None = None  # the lower row's Fm when the rows differ (issue 13), else None
 
     @property
     def H(self) -> float:
@@ -87,7 +88,8 @@ class FSIState:
         """Bit-for-bit equality of every field."""
         if not isinstance(other, FSIState):
             return False
-        if (self.params, self.Fm, self.t, self.prev_dt, self.nsince) != (other.params, other.Fm, other.t, other.prev_dt, other.nsince):
+        if ((self.params, self.Fm, self.Fm_bottom, self.t, self.prev_dt, self.nsince)
+                != (other.params, other.Fm, other.Fm_bottom, other.t, other.prev_dt, other.nsince)):
             return False
         for a, b in ((self.pos, other.pos), (self.theta, other.theta), (self.prev_rel, other.prev_rel), (self.prev_ang, other.prev_ang)):
             if (a is None) != (b is None):

@@ -110,7 +110,7 @@ def state_from_vector(fsi, x: np.ndarray, t: float = 0.0) -> FSIState:
     pang = x[o + n_rel:].reshape(n_h, 2, nh)
     pos0, _ = body_state(p, topo, t)
     pos, theta = place_hairs(p, topo, pos0, rel, ang, t)
-    return FSIState(params=p, Fm=fsi.Fm, t=float(t), pos=pos, theta=theta, prev_rel=prel, prev_ang=pang,
+    return FSIState(params=p, Fm=fsi.Fm, Fm_bottom=fsi.Fm_bottom, t=float(t), pos=pos, theta=theta, prev_rel=prel, prev_ang=pang,
                     prev_dt=fsi.dt, nsince=2)
 
 

@@ -400,3 +400,50 @@ def test_fast_start_gives_the_consistent_start_trajectory(monkeypatch):
     assert slow_c == n and slow_f < n // 2, (slow_f, slow_c, n)
     assert np.abs(U_f - U_c).max() < 1e-9
     assert np.abs(pos_f - pos_c).max() < 1e-8 * COARSE.H
+
+
+# --- rows of different rigidity (issue 13 §1) -------------------------------
+
+FREE_COARSE = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8, mode="free", n_per_wavelength=32, n_per_hair=3)
+
+
+def test_row_rigidity_options_and_state():
+    """Fm_bottom: validated, equal rows collapse to the symmetric solver bit
+    for bit, the lower row's elements get the lower row's EI, and states,
+    set_Fm and with_height carry it."""
+    with pytest.raises(ValueError, match="Fm_bottom"):
+        FlexibleFSI(COARSE, 1.0, Fm_bottom=-1.0)
+    with pytest.raises(ValueError, match="Fm_bottom"):
+        FlexibleFSI(COARSE, 1.0, Fm_bottom=float("nan"))
+    same = FlexibleFSI(COARSE, 1.0, Fm_bottom=1.0, steps_per_cycle=16)
+    plain = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16)
+    assert same.Fm_bottom is None
+    assert np.array_equal(same.advance(0.5).U_t, plain.advance(0.5).U_t)
+    f = FlexibleFSI(COARSE, 0.1, Fm_bottom=10.0, steps_per_cycle=16)
+    lower = f.he_side == 1
+    assert np.allclose(f.EI[~lower], bending_rigidity(COARSE, 0.1)) and np.allclose(f.EI[lower], bending_rigidity(COARSE, 10.0))
+    f.advance(0.25)
+    st = f.get_state()
+    assert st.Fm_bottom == 10.0
+    g = FlexibleFSI(COARSE, 0.1, steps_per_cycle=16)
+    g.set_state(st)  # the state brings the lower row's rigidity with it
+    assert g.Fm_bottom == 10.0 and np.array_equal(g.advance(0.25).U_t, f.advance(0.25).U_t)
+    g.set_Fm(2.0)
+    assert g.Fm == 2.0 and g.Fm_bottom is None and np.ndim(g.EI) == 0
+    h = f.with_height(COARSE.H / 2, keep="EI")
+    assert h.Fm == pytest.approx(0.1 / 8) and h.Fm_bottom == pytest.approx(10.0 / 8)
+
+
+@pytest.mark.slow
+def test_rows_of_different_rigidity_turn_with_mirror_symmetry():
+    """A stiff upper row and a floppy lower row turn the free swimmer;
+    swapping them keeps U and flips V and Ω (periodic gaits, to the state
+    tolerance); equal rows give Ω = 0.  Measured (coarse mesh, 32 steps):
+    U = 0.050365, V = ±0.0020709, Ω = ∓0.060350 rad/T."""
+    runs = {ab: FlexibleFSI(FREE_COARSE, ab[0], Fm_bottom=ab[1], steps_per_cycle=32).cycle()
+            for ab in ((0.01, 10.0), (10.0, 0.01), (1.0, 1.0))}
+    a, b, s = runs[(0.01, 10.0)], runs[(10.0, 0.01)], runs[(1.0, 1.0)]
+    assert abs(a.Omega) > 0.01, a.Omega
+    assert a.U == pytest.approx(b.U, abs=1e-6)
+    assert a.V == pytest.approx(-b.V, abs=1e-6) and a.Omega == pytest.approx(-b.Omega, abs=1e-6)
+    assert abs(s.Omega) < 1e-8 and abs(s.V) < 1e-8
