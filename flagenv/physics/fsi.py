@@ -102,8 +102,17 @@ form (K_t + K_D) Δd = −F_int with the drag stiffness
 
     K_D = L G⁻¹ P_h B                        (paper Eq. (A13): A (M⊗I) G⁻¹ A/Δt)
 
-plus the swimming unknowns and their force balance, and this condensed system
-is what each Newton iteration solves.
+plus the swimming unknowns and their force balance.  Each Newton iteration
+solves this linearised system, but not in this form: forming K_D takes a
+solve with G for every hair dof (2 n_hn + n_ξ + 1 right-hand sides), which
+was the largest cost of a step.  ``_newton_matrix`` eliminates the beams
+instead, δq = −K⁻¹(r_q + L δt), with K the beam tangent, block-diagonal per
+hair side (a chain of 3 nh dofs; a contact pair joining two chains makes it
+dense), and solves one (2N + n_ξ)-sized system for δt and δξ: the same
+update, at about the cost of one LU of the fluid's size.  The tractions then
+follow from the updates (the no-slip equation is linear), so G itself is
+factorised only when a step's first update cannot be taken in full
+(``_solve_step``, "Start").
 
 Fluid geometry.  G, M and R depend on the configuration.  They are built
 ONCE PER STEP, at a predicted configuration X*: the flagellum at t_{n+1}
@@ -121,8 +130,8 @@ BDF2 both errors are second order.  (Carrying the last shape rigidly, ``extrapol
 and at 32 steps per cycle lets floppy hairs (Fm = 2) fold over onto the
 flagellum within ~10 cycles, which neither 64 steps nor the implicit geometry
 do: a lag instability, not physics.)  Why not per Newton iteration: the G
-assembly, its LU and the multi-right-hand-side solve G⁻¹ [P_h B, R, u0] are
-the dominant cost, and with G frozen the fluid part
+assembly and the LU of the Newton matrix are the dominant cost, and with G
+frozen the fluid part
 of the residual is linear, so Newton with the consistent beam tangent is
 exact.  ``fluid_geometry="implicit"`` instead rebuilds G at the converged
 configuration and repeats the Newton solve until the configuration stops
@@ -132,9 +141,9 @@ Newton.  Each iteration solves the condensed system with the consistent
 tangent (refactorised while the last update exceeded CHORD_MAX_UPDATE =
 1e-3 [H, rad], after a line search that cut the step, or when an iteration
 on the reused matrix shrank the update by less than CHORD_MAX_RATE = 0.2;
-else the last LU is reused, a chord step, which near convergence converges
-about as fast and saves one LU of the (ndof + n_ξ)² matrix per step), then
-backtracks (halving, Armijo on the residual 2-norm with
+else the last factors are reused, a chord step, which near convergence
+converges about as fast and saves one LU of the (2N + n_ξ)² matrix per
+step), then backtracks (halving, Armijo on the residual 2-norm with
 moments divided by H) because the axial stiffness makes the Newton model of
 a large rotation poor.  Converged when the largest update, or the next one
 predicted from quadratic convergence (u_k³/u_{k-1}², after a full step; on
