@@ -3,6 +3,7 @@
     python scripts/bench_fsi_speed.py              # everything (several minutes on one core)
     python scripts/bench_fsi_speed.py --quick      # fewer repeats, Δt table at Fm = 1 only
     python scripts/bench_fsi_speed.py --no-conv    # timings only
+    python scripts/bench_fsi_speed.py --geometry   # Δt error: predicted vs implicit fluid geometry
 
 Three tables, each measured in this one process on one BLAS thread, so the
 ratios compare like with like on a loaded machine (read ratios, not
@@ -137,6 +138,26 @@ def dt_table_periodic(p, Fm, Ss, S_ref=256, schemes=SCHEMES):
     return out
 
 
+def dt_table_geometry(p, Fm, Ss, S_ref=256):
+    """Which part of the Δt error is the predicted fluid geometry: the
+    periodic gait's U with G built once per step at the predictor (the
+    default) and with the fully implicit geometry (``fluid_geometry=
+    "implicit"``: G rebuilt until the configuration settles), both BDF2,
+    against the predictor at S_ref steps per beat.  If the predictor's
+    geometry error dominated, the implicit column would be much smaller."""
+    seed = FlexibleFSI(p, Fm, steps_per_cycle=64).cycle().state
+    ref = FlexibleFSI(p, Fm, steps_per_cycle=S_ref).cycle(state=seed).U
+    print(f"\nΔt error and the fluid geometry: periodic gait, {p}, Fm={Fm:g}, BDF2; |U − U(predictor, S={S_ref})| [λ/T]",
+          flush=True)
+    print("| fluid geometry | " + " | ".join(f"S={S}" for S in Ss) + " | orders |")
+    print("|---|" + "---|" * len(Ss) + "---|")
+    for geo in ("predictor", "implicit"):
+        t0 = time.perf_counter()
+        e = [abs(FlexibleFSI(p, Fm, steps_per_cycle=S, fluid_geometry=geo).cycle(state=seed).U - ref) for S in Ss]
+        print(f"| {geo} | " + " | ".join(f"{x:.2e}" for x in e) + " | " + ", ".join(f"{o:.2f}" for o in orders(e))
+              + f" | ({time.perf_counter() - t0:.0f} s)", flush=True)
+
+
 def dt_table_switch(p, Fm_a, Fm_b, Ss, S_ref=256, beats=2, schemes=SCHEMES):
     """Per-beat mean U after a switch Fm_a → Fm_b at t = 0 of the settled
     gait at Fm_a (each S from its own settled state)."""
@@ -172,10 +193,15 @@ def main(argv=None):
                     help="fewer repeats; beats/s after two spin-up beats instead of the settled state; Δt tables at Fm = 1 only")
     ap.add_argument("--no-conv", action="store_true", help="timings only")
     ap.add_argument("--conv-only", action="store_true", help="Δt tables only")
+    ap.add_argument("--geometry", action="store_true",
+                    help="only the table of the Δt error with the predicted against the implicit fluid geometry (Fm = 1)")
     ap.add_argument("--steps-per-cycle", type=int, default=DEFAULT_S)
     ap.add_argument("--conv-Fm", type=float, nargs="*", default=None, help="Fm of the periodic Δt table (default 1 10)")
     args = ap.parse_args(argv)
     S = args.steps_per_cycle
+    if args.geometry:
+        dt_table_geometry(ENV, 1.0, (16, 32, 64))
+        return
     blocks, per_block, beats = (5, 4, 3) if args.quick else (9, 6, 5)
     print(f"bench_fsi_speed: default steps per beat {DEFAULT_S}; timings at S={S}; one BLAS thread", flush=True)
     if not args.conv_only:
@@ -197,6 +223,8 @@ def main(argv=None):
         for Fm in (args.conv_Fm if args.conv_Fm is not None else ([1.0] if args.quick else [1.0, 10.0])):
             dt_table_periodic(ENV, Fm, Ss)
         dt_table_switch(ENV, 0.1, 10.0, Ss, schemes=("euler-absolute", "bdf2") if args.quick else SCHEMES)
+        if not args.quick:
+            dt_table_geometry(ENV, 1.0, (16, 32, 64))
 
 
 if __name__ == "__main__":
