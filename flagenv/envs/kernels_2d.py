@@ -14,8 +14,11 @@ contact), compiled once (``cache=True``).
 
 Each step evaluates cos θ and sin θ once per substep: the values are reused
 where the argument is the same double (the fold's angle is θ itself when
-θ ∈ [−π, π]), so the results are the same to the bit as evaluating them
-where they are used.
+θ ∈ [−π, π]; the vector env keeps those of its state, set by ``obs_rows``
+and ``step_batch``), so the results are the same to the bit as evaluating
+them where they are used.  The loop over envs is inside one function
+(``_advance_into``): a numba call per env, with its ~40 array arguments,
+cost more than the env's arithmetic.
 """
 from __future__ import annotations
 

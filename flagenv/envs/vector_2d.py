@@ -1,12 +1,15 @@
-"""Batched numpy implementation of the 2-D tasks at surrogate fidelity, for
+"""Batched implementation of the 2-D tasks at surrogate fidelity, for
 
     gymnasium.make_vec("flagenv/Navigate-v0", num_envs=1024, vectorization_mode="vector_entry_point")
 
 It steps all envs at once with the arithmetic of the single env
 (``pose.SwimmerPoseEnv._advance``: per-row lag, the surrogate's velocities,
-exact arcs, the flow, hard contact; one numba kernel, ``kernels_2d``), and gives the same
-trajectories as ``num_envs`` single envs seeded ``seed, seed + 1, ...``
-(the resets are the single env's own ``_task_reset`` on a template).
+exact arcs, the flow, hard contact), and gives the same trajectories
+as ``num_envs`` single envs seeded ``seed, seed + 1, ...`` (the resets are
+the single env's own ``_task_reset`` on a template).
+A step is one numba kernel, ``kernels_2d.step_batch`` (the advance, the
+reward, termination and truncation, the info columns and the observations,
+in place on the state), then the resets in Python.
 Autoreset is Gymnasium's ``NEXT_STEP``: the step after an episode ends
 resets that env, ignores its action and returns its first observation
 with reward 0.  ``max_episode_steps`` is applied inside, as ``TimeLimit``.
@@ -26,8 +29,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from .base import V_OBS_MAX, V_REF, EnvSolverError
 from . import kernels_2d as K
+from .base import V_OBS_MAX, V_REF, EnvSolverError
 from .kernels_2d import decode_continuous, decode_discrete, model_args, obs_rows, step_batch, step_params, task_params
 from .navigate import NavigateEnv
 from .pose import D_REF_2D, OMEGA_REF
