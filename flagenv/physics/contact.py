@@ -97,6 +97,7 @@ STIFFNESS = 100.0  # k_c: barrier pressure at d = δ/2 is ~1.2 k_c μ ω A
 SAFE_FRACTION = 0.8  # a line search starts at this fraction of the first contact along the update
 SKIN_PER_H = 0.1  # [H] the neighbour list is rebuilt once a node has moved this far from its reference
 _LIST_SLACK = 1e-9  # [λ] added to the neighbour-list bounds (round-off in d_ref)
+_NO_PAIRS = np.zeros(0, dtype=np.intp)
 
 
 def default_delta(params) -> float:
@@ -292,8 +293,11 @@ class ContactModel:
         if self._ref_pos is None or self._ref_pos.shape != pos.shape or not m <= self.skin:
             self._ref_pos = np.array(pos, dtype=float)
             self._ref_d = self._distances(self._ref_pos, None)
+            self._ref_dmin = float(self._ref_d.min()) if self._ref_d.size else np.inf
             self.nrebuild += 1
             m = 0.0
+        if self._ref_dmin - 2.0 * (m + reach) >= rng + _LIST_SLACK:  # no pair can be that close
+            return _NO_PAIRS
         return np.nonzero(self._ref_d - 2.0 * (m + reach) < rng + _LIST_SLACK)[0]
 
     def _distances(self, pos, idx):
