@@ -72,7 +72,7 @@ def plot(rows, fixed, path):
     axes[1].set_ylabel("turning rate Ω [rad/T] (> 0 counter-clockwise)")
     R = [radius(r["U"], r["Omega"]) for r in line]
     axes[2].semilogx(F, R, "o-", color="tab:green")
-    axes[2].set_ylabel("turning radius U/Ω [λ]")
+    axes[2].set_ylabel("turning radius U/Ω [λ] (clipped at ±8)")
     axes[2].set_ylim(-8, 8)
     for ax in axes:
         ax.set_xlabel(f"Fm_bottom (lower row); upper row Fm_top = {FM_STIFF:g}")
