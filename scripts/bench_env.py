@@ -19,8 +19,9 @@ With ``--stiffness`` (issue 11, section 4), rows for the stiffness modes:
 * transient reduced model, one env through ``gymnasium.make``, "stiffness" and "both": ≥ 20,000 steps/s
 * transient, vector entry point, 1024 envs, "stiffness" (and "both", quasistatic): ≥ 1,000,000 env-steps/s
 * fsi in the loop, the envs' swimmer, one beat per step: ≥ 1 step/s
-  (``--fsi-steps N`` steps after a reset from the cached settled state;
-  the reset is timed separately; 0 skips the row)
+  (``--fsi-steps N`` steps after a reset from the cached settled state,
+  N / n_levels at each stiffness level in turn, a row per level and one for
+  all; the reset is timed separately; 0 skips the rows)
 
 Each repeat steps a fixed action sequence (levels cycled every 20 steps);
 episode ends reset the env inside the timing, as in training.
@@ -28,6 +29,7 @@ episode ends reset the env inside the timing, as in training.
 from __future__ import annotations
 
 import argparse
+import math
 import json
 import platform
 import statistics
@@ -144,12 +146,21 @@ def stiffness_rows(add, n, nv, reps, fsi_steps):
         env.reset(seed=0)
         t_reset = time.perf_counter() - t0
         u = env.unwrapped
-        for a in actions_for(env.action_space, fsi_steps):
-            env.step(a)
+        n_lev = env.action_space.n
+        per_level = max(1, fsi_steps // n_lev)
+        walls = {}
+        for level in range(n_lev):  # every stiffness level in turn, per_level steps each
+            for _ in range(per_level):
+                t0 = time.perf_counter()
+                env.step(level)
+                walls.setdefault(level, []).append(time.perf_counter() - t0)
         st = u.solver_stats()
-        add("fsi in the loop, envs' swimmer, 1 beat/step", [st["steps_per_s"]], "steps/s", 1,
-            note=f"{fsi_steps} steps (levels cycled every 20); reset {t_reset:.1f} s (settled state, cached after "
-                 f"the first run)")
+        for level, w in walls.items():
+            add(f"fsi in the loop, envs' swimmer, 1 beat/step, level {level} (Fm = {math.exp(u._S_levels[level]):.3g})",
+                [1.0 / x for x in w], "steps/s", 1, note=f"{len(w)} steps at this level, after the previous level's")
+        add("fsi in the loop, envs' swimmer, 1 beat/step, all levels", [st["steps_per_s"]], "steps/s", 1,
+            note=f"{per_level} steps at each of {n_lev} levels in turn; reset {t_reset:.1f} s (settled state, "
+                 "cached after the first run)")
 
 
 def height_rows(add, n, nv, reps, skip_solvers, quick):
