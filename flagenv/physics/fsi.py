@@ -886,8 +886,18 @@ class FlexibleFSI:
     # -- one step ------------------------------------------------------------
     def _root_relative(self, pos, theta, t):
         """Hair nodes in their root's frame: (rel (n_hairs, 2, nh, 2) [λ],
-        angle relative to the root tangent (n_hairs, 2, nh) [rad])."""
-        return root_relative(self.params, self.topo, pos, theta, t)
+        angle relative to the root tangent (n_hairs, 2, nh) [rad]).  The
+        current state's is asked for three times a step (predictor, velocity,
+        history): it is kept for the arrays it was computed from (held, so
+        their ids cannot be reused; the solver replaces self.pos and
+        self.theta, never writes into them)."""
+        memo = getattr(self, "_rel_memo", None)
+        if memo is not None and memo[0] is pos and memo[1] is theta and memo[2] == t:
+            return memo[3]
+        out = root_relative(self.params, self.topo, pos, theta, t)
+        if pos is self.pos and theta is self.theta:
+            self._rel_memo = (pos, theta, t, out)
+        return out
 
     def _admissible_prediction(self, pos_pred) -> bool:
         """A predicted configuration is used only if the straight path to it
@@ -1437,6 +1447,16 @@ class FlexibleFSI:
             raise SolverError(f"non-finite FSI state at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
         return pos, theta, trac, xi, its, R, Mb, velocity(dxh, xi), scheme
 
+    def _newton_block_index(self, n):
+        """Flat indices into an (n, n) matrix of each chain's hair-velocity
+        rows × its traction columns, (n_chain, 2 nh, 2 (nh + 1)) raveled
+        (cached per n)."""
+        if getattr(self, "_nb_idx", (None,))[0] != n:
+            nc, lpos = self.n_chain, self._chain_lpos
+            rows = self.hpos_idx.reshape(nc, len(lpos))
+            self._nb_idx = (n, (rows[:, :, None] * n + self._chain_cols[:, None, :]).ravel())
+        return self._nb_idx[1]
+
     def _newton_matrix(self, Kt, G, Lc, Bv, R, MR, t_new):
         """The Newton update as a function of the residual, for the beam
         tangent Kt (ndof, ndof) and the frozen fluid geometry.
@@ -1459,10 +1479,11 @@ class FlexibleFSI:
         hp, cols, lpos = self.hpos_idx, self._chain_cols, self._chain_lpos
         if not (np.all(np.isfinite(Kt)) and np.all(np.isfinite(Lc))):
             raise SolverError(f"non-finite FSI Jacobian at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
-        C = np.zeros((N + nr, N + nr))
+        C = np.empty((N + nr, N + nr))
         C[:N, :N] = G
         C[:N, N:] = -R
         C[N:, :N] = MR.T
+        C[N:, N:] = 0.0
         if Kt.ndim == 3:  # the chains' blocks: one small inverse per chain
             Kb = Kt
             try:
@@ -1471,8 +1492,9 @@ class FlexibleFSI:
                 raise SolverError(f"FSI beam tangent is singular at t={t_new:.6g} T: {exc}", t=t_new, Fm=self.Fm) from exc
             Y = Kinv @ Lc  # K⁻¹ L, chain by chain (nc, m, q)
             D = (Bv @ Y[:, lpos, :].reshape(2 * self.n_hn, -1)).reshape(nc, len(lpos), -1)
-            rows = hp.reshape(nc, len(lpos))
-            C[rows[:, :, None], cols[:, None, :]] += D
+            # the hair rows × the chain's traction columns (distinct (row, column) pairs)
+            idx = self._newton_block_index(N + nr)
+            C.ravel()[idx] += D.ravel()
 
             def k_solve(r):
                 return (Kinv @ r.reshape(nc, m, 1)).reshape(-1)
