@@ -4,6 +4,7 @@ long marching until the hair state is truly periodic (issue 10, section 2).
 
     python scripts/periodic_state.py                      # Fm = 0.1 1 2 10 100
     python scripts/periodic_state.py --Fm 10 --json out.json
+    python scripts/periodic_state.py --Fm 100 --max-periodic 400 --check-beats 40   # is the gait stable?
 
 Scene: the paper's Fig. 6 swimmer, A* = 0.1, L* = 1, H* = 1/8, Nm = 8, at
 the default mesh (64 elements per wavelength, 4 per hair) and 64 steps per
@@ -31,18 +32,34 @@ import math
 import time
 import warnings
 
+import numpy as np
+
 from flagenv.physics import SwimmerParams
 from flagenv.physics.errors import NearContactError, SolverError
 from flagenv.physics.fsi import FlexibleFSI
 from flagenv.physics.periodic import BeatMap, march_fixed_point, state_vector
 
 
-def periodic_solve(p, Fm, S, tol, max_beats):
+def periodic_solve(p, Fm, S, tol, max_beats, check_beats=0):
+    """The Anderson solve; with ``check_beats`` > 0 also that many plain
+    beats marched on from its state (U and the state residual per beat): a
+    stable gait stays, an unstable one drifts away."""
     t0 = time.perf_counter()
-    r = FlexibleFSI(p, Fm, steps_per_cycle=S, state_tol=tol, max_cycles=max_beats, strict=False).cycle()
+    fsi = FlexibleFSI(p, Fm, steps_per_cycle=S, state_tol=tol, max_cycles=max_beats, strict=False)
+    r = fsi.cycle()
     c = r.counters
-    return {"U": r.U, "beats": c["beats"], "residual": c["state_residual"], "converged": r.converged,
-            "eig": c["leading_eigenvalue"], "restarts": c["restarts"], "wall_s": time.perf_counter() - t0}
+    out = {"U": r.U, "beats": c["beats"], "residual": c["state_residual"], "converged": r.converged,
+           "eig": c["leading_eigenvalue"], "restarts": c["restarts"], "wall_s": time.perf_counter() - t0}
+    if check_beats > 0:
+        phi, x = BeatMap(fsi), state_vector(fsi, r.state)
+        Us, res = [], []
+        for _ in range(check_beats):
+            fx, rec = phi(x)
+            Us.append(float(rec.U))
+            res.append(float(np.abs(fx - x).max()))
+            x = fx
+        out["check"] = {"U_beats": Us, "residuals": res}
+    return out
 
 
 def long_march(p, Fm, S, tol, max_beats):
@@ -66,6 +83,9 @@ def main(argv=None):
     ap.add_argument("--max-periodic", type=int, default=200)
     ap.add_argument("--max-march", type=int, default=3000)
     ap.add_argument("--no-march", action="store_true")
+    ap.add_argument("--check-beats", type=int, default=0,
+                    help="march this many beats on from the periodic solve's state and print U and the residual "
+                         "(is that gait stable?)")
     ap.add_argument("--json", default=None, help="write every number (and the march's history) here")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore", RuntimeWarning)
@@ -79,7 +99,7 @@ def main(argv=None):
     for Fm in args.Fm:
         row = {"Fm": Fm}
         try:
-            row["periodic"] = a = periodic_solve(p, Fm, S, args.tol, args.max_periodic)
+            row["periodic"] = a = periodic_solve(p, Fm, S, args.tol, args.max_periodic, args.check_beats)
         except (NearContactError, SolverError) as exc:
             row["periodic"] = a = {"error": f"{type(exc).__name__}: {str(exc)[:200]}"}
         m = None
@@ -103,6 +123,11 @@ def main(argv=None):
         for d in (a, m):
             if d and "error" in d:
                 print(f"    {d['error']}", flush=True)
+        if "check" in a:
+            ck = a["check"]
+            print(f"    marched on from the periodic state, {len(ck['U_beats'])} beats: U {ck['U_beats'][0]:.7f} → "
+                  f"{ck['U_beats'][-1]:.7f} λ/T (max |U − U_periodic| {max(abs(u - a['U']) for u in ck['U_beats']):.1e}), "
+                  f"residual {ck['residuals'][0]:.1e} → {ck['residuals'][-1]:.1e}", flush=True)
         if args.json:
             with open(args.json, "w") as fh:
                 json.dump({"params": p.as_dict(), "steps_per_cycle": S, "tol": args.tol, "rows": rows}, fh, indent=1)
