@@ -209,6 +209,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -282,8 +283,9 @@ class FSICycleResult(CycleResult):
     ‖Φ(x) − x‖_∞ of that beat [H, rad]; leading_eigenvalue: the estimated
     modulus of the beat map's leading eigenvalue; method: "periodic" or
     "march".  ``counters`` holds these too (beats, state_residual,
-    leading_eigenvalue, settling_beats = −1/ln ρ), so the CLI's JSON reports
-    them.
+    leading_eigenvalue, settling_beats = −1/ln ρ, and gait_unstable: a
+    periodic solve that converged where |λ| > 1, a gait marching would leave,
+    which also warns), so the CLI's JSON reports them.
     """
 
     Fm: float = float("nan")
@@ -323,6 +325,7 @@ class FSICycleResult(CycleResult):
             "wall_time_s": self.wall_time_s,
             "state_residual": self.state_residual,
             "leading_eigenvalue": self.leading_eigenvalue,
+            "gait_unstable": bool(self.counters.get("gait_unstable", False)),
             "method": self.method,
         }
 
@@ -1653,6 +1656,18 @@ class FlexibleFSI:
         its_all = np.concatenate([r.newton_iterations for r in phi.records])
         lam = sol.leading_eigenvalue
         rho = float(abs(lam))
+        # Anderson (like Newton) converges to a fixed point of Φ whether or not
+        # the beat map contracts there: |λ| > 1 is a periodic gait that
+        # marching would leave (seen at Fm = 100, H* = 1/8, Nm = 8, A* = 0.1:
+        # |λ| ≈ 1.12, and the residual of beats marched on from it grows
+        # about 7 % a beat; marching from straight hairs settles on another
+        # gait, U 1.4e-4 λ/T away)
+        unstable = bool(method == "periodic" and converged and rho > 1.0)
+        if unstable:
+            warnings.warn(
+                f"FSI periodic gait at Fm={self.Fm} ({p}) has an estimated leading eigenvalue |λ| = {rho:.3f} > 1: "
+                "it is a periodic solution that marching would leave, not the attractor; cycle_method='march' "
+                "(or scripts/periodic_state.py) finds the stable gait", RuntimeWarning, stacklevel=2)
         counters = {
             "nassemble": self.nassemble, "nlu": self.nlu, "nsteps": self.nsteps, "nsubsteps": self.nsubsteps,
             "nnewton": self.nnewton, "beats": int(phi.beats), "state_residual": float(sol.residual),
@@ -1660,6 +1675,7 @@ class FlexibleFSI:
             "leading_eigenvalue_arg": float(np.angle(lam)) if np.isfinite(rho) else float("nan"),
             "settling_beats": float(sol.settling_beats) if np.isfinite(rho) else float("nan"),
             "cycle_method": method, "restarts": int(sol.restarts), "pulled_back": int(sol.pulled_back),
+            "gait_unstable": unstable,
             "axial_strain_max": float(rec.axial_strain_max),
             **({"min_gap": float(self.min_gap)} if math.isfinite(self.min_gap) else {}),
         }

@@ -182,3 +182,32 @@ def test_floppy_periodic_gait_with_contact():
         gaps.append(f.min_gap)
         assert f.find_crossing(f.pos) is None
     assert 0 < min(gaps) < f.contact.delta, min(gaps) / f.contact.delta  # in contact, and not crossed
+
+
+def test_anderson_lands_on_an_unstable_fixed_point_and_its_estimate_says_so(monkeypatch):
+    """Anderson converges to a fixed point whether or not Φ contracts there
+    (here |λ| = 1.15, which marching leaves), and the Ritz estimate sees
+    |λ| > 1.  The FSI's cycle() then flags the gait (counters and the
+    result's dict) and warns; a contracting gait is not flagged."""
+    phi, xs, _ = _linear_map(rho=1.15, seed=2)
+    a = anderson_fixed_point(phi, np.zeros_like(xs), tol=1e-10, max_beats=300)
+    assert a.converged and np.abs(a.x - xs).max() < 1e-8
+    assert abs(a.leading_eigenvalue) > 1.0
+    m = march_fixed_point(phi, xs + 1e-9, tol=1e-12, max_beats=40)
+    assert not m.converged  # marching moves away from it
+
+    import flagenv.physics.fsi as fsi_mod
+
+    real = fsi_mod.anderson_fixed_point
+
+    def with_unstable_estimate(*args, **kw):
+        sol = real(*args, **kw)
+        sol.leading_eigenvalue = 1.12 + 0.0j
+        return sol
+
+    res = FlexibleFSI(COARSE, 0.1, steps_per_cycle=S).cycle()
+    assert res.counters["gait_unstable"] is False and res.as_dict()["gait_unstable"] is False
+    monkeypatch.setattr(fsi_mod, "anderson_fixed_point", with_unstable_estimate)
+    with pytest.warns(RuntimeWarning, match="leading eigenvalue"):
+        res = FlexibleFSI(COARSE, 0.1, steps_per_cycle=S).cycle()
+    assert res.counters["gait_unstable"] is True and res.as_dict()["gait_unstable"] is True
