@@ -190,3 +190,27 @@ def first_crossing_numba(a, b, elems, period):
             if 0.0 <= t <= 1.0 and 0.0 <= u <= 1.0:
                 return i, j
     return -1, -1
+
+
+@nb.njit(cache=True)
+def first_pair_crossing_numba(P, Q, I, J, period):
+    """Compiled twin of ``FlexibleFSI.find_crossing``: the index k of the
+    first listed element pair (I[k], J[k]) that properly cross (strict
+    orientation tests on both segments), or -1.  P, Q: (n_elems, 2) element
+    end points; period > 0: compare against the nearest periodic image."""
+    for k in range(I.size):
+        i, j = I[k], J[k]
+        px, py = P[i, 0], P[i, 1]
+        rx, ry = Q[i, 0] - px, Q[i, 1] - py
+        qx, qy = P[j, 0], P[j, 1]
+        sx, sy = Q[j, 0] - qx, Q[j, 1] - qy
+        if period > 0:
+            mid = 0.5 * (px + Q[i, 0]) - 0.5 * (qx + Q[j, 0])
+            qx += period * np.round(mid / period)
+        o1 = rx * (qy - py) - ry * (qx - px)
+        o2 = rx * (qy + sy - py) - ry * (qx + sx - px)
+        o3 = sx * (py - qy) - sy * (px - qx)
+        o4 = sx * (py + ry - qy) - sy * (px + rx - qx)
+        if o1 * o2 < 0.0 and o3 * o4 < 0.0:
+            return k
+    return -1

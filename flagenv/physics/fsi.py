@@ -218,6 +218,7 @@ import scipy.linalg as sla
 from .beam import assemble_force as beam_assemble_force
 from .beam import assemble_tangent as beam_assemble_tangent
 from .beam import LOADS, element_load_matrix, element_state
+from ._assembly_numba import first_pair_crossing_numba
 from ._beam_numba import element_state_compiled
 from .bem import CycleResult, RigidBEM, blas_threads, rigid_modes
 from .contact import STIFFNESS, ContactModel
@@ -697,7 +698,7 @@ class FlexibleFSI:
                 contact_delta = _check_number("contact_delta", contact_delta, 1e-8, 0.5 * params.H)
             contact_stiffness = _check_number("contact_stiffness", contact_stiffness, 1e-6, 1e6)
             self.contact = ContactModel(topo, params, hair_dof, delta=contact_delta, stiffness=contact_stiffness)
-        self.min_gap = float("inf")  # smallest contact-pair gap [λ] at the last converged step
+        self._gap_pos = None  # the node positions of the last converged step (for ``min_gap``)
         self.ncontact_refused = 0  # predictions refused because they would pass through contact
         self.nassemble = 0
         self.nlu = 0
@@ -709,6 +710,16 @@ class FlexibleFSI:
         self.ncoupled = 0  # of those, with a contact pair joining two hair chains (a dense LU of the beam tangent)
         self.nbdf2 = 0  # steps taken with BDF2 (the rest: backward Euler)
         self.reset()
+
+    @property
+    def min_gap(self) -> float:
+        """The smallest contact-pair gap [λ] at the last converged step (inf
+        without contact or before the first step); computed when asked."""
+        if self.contact is None or self._gap_pos is None:
+            return float("inf")
+        if self._gap is None:
+            self._gap = self.contact.min_distance(self._gap_pos)
+        return self._gap
 
     # -- state -------------------------------------------------------------
     def _row_Fm(self, Fm_bottom):
@@ -964,7 +975,17 @@ class FlexibleFSI:
         positions ``pos``, or None.  Orientation tests with strict signs, so
         collinear neighbours (the upper and lower hair of a rigid pair) and
         touching ends are not crossings; those are near-contacts, which the
-        quadrature refuses on its own."""
+        quadrature refuses on its own.  (Compiled: ``_assembly_numba.
+        first_pair_crossing_numba``; ``_find_crossing_numpy`` is its
+        reference, tested to agree.)"""
+        I, J = self._pairs
+        P = pos[self.topo.elems[:, 0]]
+        Q = pos[self.topo.elems[:, 1]] + self.topo.elem_shift
+        k = first_pair_crossing_numba(P, Q, I, J, self.topo.period if self.periodic else -1.0)
+        return None if k < 0 else (int(I[k]), int(J[k]))
+
+    def _find_crossing_numpy(self, pos):
+        """The vectorised reference of ``find_crossing``."""
         I, J = self._pairs
         P = pos[self.topo.elems[:, 0]]
         Q = pos[self.topo.elems[:, 1]] + self.topo.elem_shift
@@ -1165,7 +1186,7 @@ class FlexibleFSI:
                 "n_per_wavelength / n_per_hair or contact_delta",
                 t=t_new, Fm=self.Fm, params=self.params, power=power)
         if self.contact is not None:
-            self.min_gap = self.contact.min_distance(pos)
+            self._gap_pos, self._gap = pos, None
         self._prev = self._root_relative(self.pos, self.theta, self.t)
         self._prev_dt = dt
         self._nsince += 1

@@ -447,3 +447,20 @@ def test_rows_of_different_rigidity_turn_with_mirror_symmetry():
     assert a.U == pytest.approx(b.U, abs=1e-6)
     assert a.V == pytest.approx(-b.V, abs=1e-6) and a.Omega == pytest.approx(-b.Omega, abs=1e-6)
     assert abs(s.Omega) < 1e-8 and abs(s.V) < 1e-8
+
+
+@pytest.mark.parametrize("domain", ["finite", "periodic"])
+def test_compiled_crossing_check_matches_numpy_reference(domain):
+    """The compiled crossing test gives the numpy reference's answer (the
+    same first pair, or None) on shapes with and without crossings."""
+    p = COARSE if domain == "finite" else COARSE.replace(domain="periodic")
+    f = FlexibleFSI(p, 1.0, steps_per_cycle=16)
+    rng = np.random.default_rng(11)
+    hits = 0
+    for scale in (0.0, 0.02, 0.05, 0.1, 0.2, 0.4) * 3:
+        pos = f.pos.copy()
+        pos[f.topo.n_flag:] += scale * p.H * rng.normal(size=(f.n_hn, 2))
+        got, ref_ = f.find_crossing(pos), f._find_crossing_numpy(pos)
+        assert got == ref_
+        hits += got is not None
+    assert hits >= 3  # the large perturbations do cross
