@@ -225,7 +225,7 @@ from .contact import STIFFNESS, ContactModel
 from .errors import ConvergenceError, NearContactError, SolverError
 from .fsi_state import FSIState, rescale_height, root_relative
 from .periodic import BeatMap, BeatRecord, FixedPointResult, anderson_fixed_point, state_from_vector, state_vector
-from .geometry import K_WAVE, OMEGA, Topology, body_state, mass_matrix, root_frames
+from .geometry import K_WAVE, OMEGA, MassOperator, Topology, body_state, root_frames
 from .kernels import make_kernel
 from .params import SwimmerParams
 
@@ -839,8 +839,28 @@ class FlexibleFSI:
 
     def _clamp_angles(self, t):
         """(n_hairs, 2) clamp angles [rad]: θ + 90° (upper), θ − 90° (lower)."""
-        _, _, th, _ = root_frames(self.params, self.topo, t)
+        _, _, th, _ = self._root_frames(t)
         return np.stack([th + 0.5 * np.pi, th - 0.5 * np.pi], axis=1)
+
+    def _body_state(self, t):
+        """``geometry.body_state`` at t, kept for the last two times asked
+        (a step asks for the same t_new in the predictor and the velocity;
+        callers only read the arrays)."""
+        return self._prescribed(t)[0]
+
+    def _root_frames(self, t):
+        """``geometry.root_frames`` at t, kept like ``_body_state``."""
+        return self._prescribed(t)[1]
+
+    def _prescribed(self, t):
+        memo = self.__dict__.setdefault("_presc_memo", {})
+        out = memo.get(t)
+        if out is None:
+            out = (body_state(self.params, self.topo, t), root_frames(self.params, self.topo, t))
+            if len(memo) >= 2:
+                memo.pop(next(iter(memo)))
+            memo[t] = out
+        return out
 
     def _rigid_angles(self, t):
         clamp = self._clamp_angles(t)
@@ -928,16 +948,16 @@ class FlexibleFSI:
         linearly from the last two steps (a rigid carry on the first step),
         then placed on the root frame at t_new.  Exact for rigid hairs;
         O(Δt²) in the hair's own deformation otherwise."""
-        p, topo = self.params, self.topo
+        topo = self.topo
         pos_new = np.array(self.pos)
-        flag_new, _ = body_state(p, topo, t_new)
+        flag_new, _ = self._body_state(t_new)
         pos_new[topo.flag_nodes] = flag_new[topo.flag_nodes]
         rel, ang = self._root_relative(self.pos, self.theta, self.t)
         if extrapolate and self._prev is not None and self.extrapolate and self._nsince >= 2:
             rel_p, ang_p = self._prev
             w = (t_new - self.t) / self._prev_dt
             rel, ang = rel + w * (rel - rel_p), ang + w * (ang - ang_p)
-        r1, _, th1, _ = root_frames(p, topo, t_new)
+        r1, _, th1, _ = self._root_frames(t_new)
         hn = topo.hair_nodes[:, :, 1:]
         c, s = np.cos(th1)[:, None, None], np.sin(th1)[:, None, None]
         pos_new[hn, 0] = r1[:, None, None, 0] + c * rel[..., 0] - s * rel[..., 1]
@@ -959,7 +979,7 @@ class FlexibleFSI:
         if not np.all(np.isfinite(G)):
             raise SolverError(f"non-finite single-layer matrix at t={context}", t=context)
         self.nassemble += 1
-        return G, self._modes(pos_geo), mass_matrix(self.topo, pos_geo)
+        return G, self._modes(pos_geo), MassOperator(self.topo, pos_geo)
 
     def _lu_G(self, G, context):
         """LU of G (only for a step whose first Newton update is not taken in full)."""
@@ -1229,7 +1249,7 @@ class FlexibleFSI:
         hairs (ρ̇ = 0) then move exactly as in ``RigidBEM``.
         "euler-absolute" (the scheme before issue 10 §5): backward Euler on
         every node's body-frame position, u = (X_{n+1} − X_n)/Δt."""
-        p, topo = self.params, self.topo
+        topo = self.topo
         nf = topo.n_flag
         if self.integrator == "euler-absolute":
             u0 = ((pos0 - self.pos) / dt).ravel()
@@ -1237,10 +1257,10 @@ class FlexibleFSI:
             return u0, _NodeRate(1.0 / dt, np.zeros(self.n_hn)), "euler"
         w = self._bdf2_ratio(dt)
         c = 1.0 if w is None else (1.0 + 2.0 * w) / (1.0 + w)
-        _, vel = body_state(p, topo, t_new)
+        _, vel = self._body_state(t_new)
         u = np.zeros((topo.n_nodes, 2))
         u[topo.flag_nodes] = vel[topo.flag_nodes]
-        r1, rdot, th1, om = root_frames(p, topo, t_new)
+        r1, rdot, th1, om = self._root_frames(t_new)
         hn = topo.hair_nodes[:, :, 1:]  # (n_hairs, 2, nh)
         cs, sn = np.cos(th1)[:, None, None], np.sin(th1)[:, None, None]
         rel_n, _ = self._root_relative(self.pos, self.theta, self.t)  # ρ_n

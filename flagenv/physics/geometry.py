@@ -250,6 +250,27 @@ def mass_matrix(topo: Topology, pos: np.ndarray):
     return sp.csr_matrix((vals, (rows, cols)), shape=(topo.n_nodes, topo.n_nodes))
 
 
+class MassOperator:
+    """The consistent mass matrix of ``mass_matrix`` as an operator: M @ x
+    for x (n_nodes,) or (n_nodes, k), from the element lengths, without
+    building the sparse matrix (the FSI applies M a few times per step)."""
+
+    def __init__(self, topo: Topology, pos: np.ndarray):
+        a, b = element_endpoints(topo, pos)
+        self.le = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])  # [λ]
+        self.i, self.j = topo.elems[:, 0], topo.elems[:, 1]
+        self.n = topo.n_nodes
+
+    def __matmul__(self, x):
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 2:
+            return np.stack([self @ x[:, c] for c in range(x.shape[1])], axis=1) if x.shape[1] else x.copy()
+        xi, xj = x[self.i], x[self.j]
+        w3, w6 = self.le / 3.0, self.le / 6.0
+        return (np.bincount(self.i, w3 * xi + w6 * xj, self.n)
+                + np.bincount(self.j, w6 * xi + w3 * xj, self.n))
+
+
 def find_crossing(topo: Topology, pos: np.ndarray, backend: str | None = None):
     """First pair of elements that share no node but intersect, or None.
 
