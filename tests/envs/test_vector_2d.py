@@ -8,6 +8,13 @@ from flagenv.envs.register_2d import register_2d
 register_2d()
 
 
+def _random_actions(rng, env_id, n):
+    """A batch of n random actions for the discrete or the continuous variant."""
+    if "Continuous" in env_id:
+        return rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+    return rng.integers(0, 3, (n, 2))
+
+
 @pytest.mark.parametrize("env_id", ["flagenv/Navigate-v0", "flagenv/NavigateContinuous-v0", "flagenv/Transit-v0"])
 def test_vector_matches_single_envs(env_id):
     n, steps = 4, 120
@@ -20,10 +27,7 @@ def test_vector_matches_single_envs(env_id):
     rng = np.random.default_rng(0)
     done = np.zeros(n, bool)
     for k in range(steps):
-        if "Continuous" in env_id:
-            acts = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
-        else:
-            acts = rng.integers(0, 3, (n, 2))
+        acts = _random_actions(rng, env_id, n)
         obs_v, r_v, te_v, tr_v, info = vec.step(acts)
         for i, e in enumerate(singles):
             if done[i]:
@@ -67,10 +71,7 @@ def test_vector_autoreset_matches_single_envs(env_id, kw, max_steps):
     done = np.zeros(n, bool)
     ends = {"terminated": 0, "truncated": 0}
     for k in range(steps):
-        if "Continuous" in env_id:
-            acts = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
-        else:
-            acts = rng.integers(0, 3, (n, 2))
+        acts = _random_actions(rng, env_id, n)
         obs_v, r_v, te_v, tr_v, info = vec.step(acts)
         for i, e in enumerate(singles):
             if done[i]:
