@@ -188,7 +188,7 @@ def main(argv=None):
     ax.set_xlabel("H* = H/λ")
     ax.set_ylabel("U* = U / U_smooth")
     ax.set_title("Flexible mastigonemes, Nm = 8, A* = 0.1, L* = 1")
-    ax.legend(loc="upper right", fontsize=7, title="x on U* = 0: run stopped with an error" if any(
+    ax.legend(loc="center right", fontsize=7, title="x on U* = 0: run stopped with an error" if any(
         not np.isfinite(r["Ustar"]) for rows in data["sweep"].values() for r in rows) else None, title_fontsize=7)
     ins = ax.inset_axes([0.1, 0.1, 0.34, 0.3])
     ins.semilogx(inset_Fm, [data["inset"][str(f)]["Ustar"] for f in inset_Fm], "ks-", ms=3)
