@@ -83,7 +83,7 @@ u = (X_{n+1} − X_n)/Δt (also for the flagellum), which in the rigid limit
 errs at O(Δt²) in the velocity amplitude and lags by Δt/2.  Measured Δt
 errors: ``scripts/bench_fsi_speed.py``.
 
-Load (``_load_operator``, issue 10 §7).  L maps the nodal tractions to the
+Load (``_chain_load``, issue 10 §7).  L maps the nodal tractions to the
 work-equivalent load on every hair dof: on each hair element the linear
 traction is integrated against the beam's own shape functions, linear
 axially and cubic Hermite transversally (paper Eq. (A6);
@@ -707,7 +707,7 @@ class FlexibleFSI:
         self.nnewton = 0
         self.njacobian = 0  # Newton-matrix LU factorisations (also counted in nlu)
         self.nslow_start = 0  # steps whose first Newton update was not taken in full (one LU of G each)
-        self.ncoupled = 0  # of those, with a contact pair joining two hair chains (a dense LU of the beam tangent)
+        self.ncoupled = 0  # Newton matrices built with a contact pair joining two hair chains (a dense LU of the beam tangent)
         self.nbdf2 = 0  # steps taken with BDF2 (the rest: backward Euler)
         self.reset()
 
@@ -1310,7 +1310,7 @@ class FlexibleFSI:
         clamp = self._clamp_angles(t_new)
         # velocity u = u0 + P_h B Δx_h with Δx_h = x_h − x_h^n
         # (``_velocity_operator``).  (Increments rather than positions keep
-        # the fluid force free of the cancellation S_hh x_h − S_hh x_h^n.)
+        # the fluid force free of the cancellation L G⁻¹ (B x_h − B x_h^n).)
         u0, Bv, scheme = self._velocity_operator(t_new, dt, pos0)
         hp = self.hpos_idx
         xh_old = self.pos.ravel()[hp]
