@@ -32,8 +32,6 @@ import math
 import time
 import warnings
 
-import numpy as np
-
 from flagenv.physics import SwimmerParams
 from flagenv.physics.errors import NearContactError, SolverError
 from flagenv.physics.fsi import FlexibleFSI
@@ -50,15 +48,10 @@ def periodic_solve(p, Fm, S, tol, max_beats, check_beats=0):
     c = r.counters
     out = {"U": r.U, "beats": c["beats"], "residual": c["state_residual"], "converged": r.converged,
            "eig": c["leading_eigenvalue"], "restarts": c["restarts"], "wall_s": time.perf_counter() - t0}
-    if check_beats > 0:
-        phi, x = BeatMap(fsi), state_vector(fsi, r.state)
-        Us, res = [], []
-        for _ in range(check_beats):
-            fx, rec = phi(x)
-            Us.append(float(rec.U))
-            res.append(float(np.abs(fx - x).max()))
-            x = fx
-        out["check"] = {"U_beats": Us, "residuals": res}
+    if check_beats > 0:  # plain marching (tol 0: every one of the beats)
+        ck = march_fixed_point(BeatMap(fsi), state_vector(fsi, r.state), tol=0.0, max_beats=check_beats)
+        out["check"] = {"U_beats": [float(u) for u in ck.U_beats], "residuals": [float(x) for x in ck.residuals],
+                        "rate": float(abs(ck.leading_eigenvalue))}
     return out
 
 
@@ -127,7 +120,7 @@ def main(argv=None):
             ck = a["check"]
             print(f"    marched on from the periodic state, {len(ck['U_beats'])} beats: U {ck['U_beats'][0]:.7f} → "
                   f"{ck['U_beats'][-1]:.7f} λ/T (max |U − U_periodic| {max(abs(u - a['U']) for u in ck['U_beats']):.1e}), "
-                  f"residual {ck['residuals'][0]:.1e} → {ck['residuals'][-1]:.1e}", flush=True)
+                  f"residual {ck['residuals'][0]:.1e} → {ck['residuals'][-1]:.1e} (last rate per beat {ck['rate']:.3f})", flush=True)
         if args.json:
             with open(args.json, "w") as fh:
                 json.dump({"params": p.as_dict(), "steps_per_cycle": S, "tol": args.tol, "rows": rows}, fh, indent=1)
