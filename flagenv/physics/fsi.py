@@ -698,7 +698,10 @@ class FlexibleFSI:
                 contact_delta = _check_number("contact_delta", contact_delta, 1e-8, 0.5 * params.H)
             contact_stiffness = _check_number("contact_stiffness", contact_stiffness, 1e-6, 1e6)
             self.contact = ContactModel(topo, params, hair_dof, delta=contact_delta, stiffness=contact_stiffness)
-        self._gap_pos = None  # the node positions of the last converged step (for ``min_gap``)
+        self._gap_pos, self._gap = None, None  # the last converged step's node positions, and their min_gap
+        self._rel_memo = None  # (pos, theta, t, root-frame shape) of the current state (``_root_relative``)
+        self._presc_memo = {}  # t -> (body_state, root_frames), the last two times (``_prescribed``)
+        self._nb_idx = (None, None)  # (matrix size, flat indices) of the Newton matrix's hair blocks
         self.ncontact_refused = 0  # predictions refused because they would pass through contact
         self.nassemble = 0
         self.nlu = 0
@@ -853,7 +856,7 @@ class FlexibleFSI:
         return self._prescribed(t)[1]
 
     def _prescribed(self, t):
-        memo = self.__dict__.setdefault("_presc_memo", {})
+        memo = self._presc_memo
         out = memo.get(t)
         if out is None:
             out = (body_state(self.params, self.topo, t), root_frames(self.params, self.topo, t))
@@ -887,8 +890,9 @@ class FlexibleFSI:
         if self.contact is not None:
             self.contact.add_forces(pos, F, None)
 
-        def kt():
-            K = element_state(pos[a], pos[b], th_a, th_b, self.l0, z, z, z, self.EA, self.EI)[1]
+        def kt(K=None):
+            if K is None:
+                K = element_state_compiled(pos[a], pos[b], th_a, th_b, self.l0, z, z, z, self.EA, self.EI)[1]
             Kt = beam_assemble_tangent(K, self.he_dofs, self.ndof)
             if self.contact is not None:
                 self.contact.add_forces(pos, np.zeros(self.ndof), Kt)
@@ -906,7 +910,7 @@ class FlexibleFSI:
                 return Kb
             uk, Ku, joins = terms
             if joins:
-                return kt()
+                return kt(K)
             ci, li = np.divmod(uk, m)
             same = ci[:, None] == ci[None, :]
             I, J = np.nonzero(same)
@@ -925,7 +929,7 @@ class FlexibleFSI:
         history): it is kept for the arrays it was computed from (held, so
         their ids cannot be reused; the solver replaces self.pos and
         self.theta, never writes into them)."""
-        memo = getattr(self, "_rel_memo", None)
+        memo = self._rel_memo
         if memo is not None and memo[0] is pos and memo[1] is theta and memo[2] == t:
             return memo[3]
         out = root_relative(self.params, self.topo, pos, theta, t)
@@ -1298,10 +1302,12 @@ class FlexibleFSI:
         from the predictor's consistent tractions.  It is taken in full,
         with no line search, when it is small (≤ FAST_START_MAX_UPDATE in H
         and rad), its path is clear of contact, and the residual after it is
-        at most FAST_START_MAX_RESIDUAL of the fluid load (the residual at
-        the predictor, which this skips, is about the fluid load: measured
-        within 10 % at Fm = 1e-4 … 100 on the environments' swimmer).
-        Otherwise the step starts again from the
+        at most FAST_START_MAX_RESIDUAL of the fluid load.  That stands in
+        for Armijo's test against the residual at the predictor, which this
+        start never computes; the two are of the same size (0.4–1.4 times,
+        in a one-off check at Fm = 1e-4 … 100 on the environments' swimmer),
+        so the test is looser than Armijo's, and the line search of the
+        later iterations is what globalises.  Otherwise the step starts again from the
         predictor with its consistent tractions (one LU of G) and the
         backtracking line search from the first iteration on."""
         topo = self.topo
@@ -1371,8 +1377,8 @@ class FlexibleFSI:
         if fast:
             trial = (dxh + dw[dpos], theta + dw[drot], dw[nd:], dtr)
             out = evaluate(*trial)
-            # the Armijo test, with the fluid load in place of the unknown
-            # residual at the predictor (the two agree to O(update))
+            # Armijo's test with the fluid load in place of the residual at
+            # the predictor, which is not computed (the two are of one size)
             fast = merit(out[1]) <= FAST_START_MAX_RESIDUAL * merit(np.concatenate([out[3], np.zeros(nr)]))
         if fast:
             dxh, theta, xi, trac = trial
@@ -1495,7 +1501,7 @@ class FlexibleFSI:
         """Flat indices into an (n, n) matrix of each chain's hair-velocity
         rows × its traction columns, (n_chain, 2 nh, 2 (nh + 1)) raveled
         (cached per n)."""
-        if getattr(self, "_nb_idx", (None,))[0] != n:
+        if self._nb_idx[0] != n:
             nc, lpos = self.n_chain, self._chain_lpos
             rows = self.hpos_idx.reshape(nc, len(lpos))
             self._nb_idx = (n, (rows[:, :, None] * n + self._chain_cols[:, None, :]).ravel())
@@ -1529,9 +1535,8 @@ class FlexibleFSI:
         C[N:, :N] = MR.T
         C[N:, N:] = 0.0
         if Kt.ndim == 3:  # the chains' blocks: one small inverse per chain
-            Kb = Kt
             try:
-                Kinv = np.linalg.inv(Kb)
+                Kinv = np.linalg.inv(Kt)
             except np.linalg.LinAlgError as exc:
                 raise SolverError(f"FSI beam tangent is singular at t={t_new:.6g} T: {exc}", t=t_new, Fm=self.Fm) from exc
             Y = Kinv @ Lc  # K⁻¹ L, chain by chain (nc, m, q)
