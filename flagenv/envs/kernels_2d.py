@@ -117,6 +117,64 @@ def _hair(h, cmd, lag, decay, rate_dH):
     return cmd if abs(d) <= rate_dH else h + math.copysign(rate_dH, d)
 
 
+@njit(cache=True, inline="always")
+def _substep(x, y, th, c, s, h1, h2, cti, cbi, rows, tab, walls):
+    """One substep of ``dt`` [T] of one env: the rows toward the commands, the
+    body-frame velocities at the rows' midpoint, the pose integrated exactly
+    over the step at constant (U, V, Ω + flow vorticity) plus the flow's
+    advection, then the hard walls (the swimmer slides along them).
+    ``c``, ``s`` = cos θ, sin θ.  Returns the new (x, y, θ, cos θ, sin θ,
+    H_top, H_bottom), the substep's U, V, Ω [λ/T, rad/T] and power P, and
+    the contact code (1 top, 2 bottom, 4 left, 8 right; 0 none).  The
+    constants come packed (``rows``: the switching model; ``tab``: the
+    tables; ``walls``: the flow and the walls), which keeps the call under
+    the argument count that numba's inliner takes."""
+    dt, lag, decay, rate_dH = rows
+    C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap = tab
+    flow_uc, flow_B, hw, r, hl, ell = walls
+    g1 = _hair(h1, cti, lag, decay, rate_dH)
+    g2 = _hair(h2, cbi, lag, decay, rate_dH)
+    U, V, Om, P = _velocity(0.5 * (h1 + g1), 0.5 * (h2 + g2), y, th, c, s, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n,
+                            kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap)
+    uf = 0.0
+    wf = 0.0
+    if flow_uc != 0.0:
+        s_ = 2.0 * y / W
+        gam = -8.0 * flow_uc * y / (W * W)
+        uf = flow_uc * (1.0 - s_ * s_)
+        wf = -0.5 * gam * (1.0 - flow_B * math.cos(2.0 * th))
+    k = Om + wf
+    a = k * dt
+    if abs(a) > 1e-9:
+        sa, ca = math.sin(a), math.cos(a)
+        bx = (U * sa - V * (1.0 - ca)) / k
+        by = (U * (1.0 - ca) + V * sa) / k
+    else:
+        bx = (U - 0.5 * V * a) * dt
+        by = (V + 0.5 * U * a) * dt
+    x += c * bx - s * by + uf * dt
+    y += s * bx + c * by
+    th += a
+    c, s = math.cos(th), math.sin(th)  # also the next substep's
+    cab, sab = abs(c), abs(s)
+    lim = hw - (hl * sab + r * cab)
+    ex = hl * cab + r * sab
+    code = 0
+    if y > lim:
+        y = lim
+        code += 1
+    elif y < -lim:
+        y = -lim
+        code += 2
+    if x < ex:
+        x = ex
+        code += 4
+    elif x > ell - ex:
+        x = ell - ex
+        code += 8
+    return x, y, th, c, s, g1, g2, U, V, Om, P, code
+
+
 @njit(cache=True, error_model="numpy")
 def _advance_into(skip, x, y, th, cth, sth, Ht, Hb, ct, cb, n_sub, dt, lag, decay, rate_dH, C, c_lo, c_d, c_n, F,
                   f_lo, f_d, f_n, kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap, flow_uc, flow_B, hw, r, hl, ell,
@@ -130,6 +188,9 @@ def _advance_into(skip, x, y, th, cth, sth, Ht, Hb, ct, cb, n_sub, dt, lag, deca
     per env would cost more than the env's arithmetic).  ``error_model=
     "numpy"``: no zero-divisor checks (a division by zero, which the geometry
     rules out, would give a non-finite pose, which ``step_batch`` refuses)."""
+    rows = (dt, lag, decay, rate_dH)
+    tab = (C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap)
+    walls = (flow_uc, flow_B, hw, r, hl, ell)
     for i in range(x.size):
         if skip[i]:
             continue
@@ -140,52 +201,16 @@ def _advance_into(skip, x, y, th, cth, sth, Ht, Hb, ct, cb, n_sub, dt, lag, deca
         sd = en = False
         c, s = cth[i], sth[i]
         for _ in range(n_sub):
-            g1 = _hair(h1, cti, lag, decay, rate_dH)
-            g2 = _hair(h2, cbi, lag, decay, rate_dH)
-            U, V, Om, P = _velocity(0.5 * (h1 + g1), 0.5 * (h2 + g2), yi, ti, c, s, C, c_lo, c_d, c_n, F, f_lo,
-                                    f_d, f_n, kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap)
-            h1, h2 = g1, g2
+            xi, yi, ti, c, s, h1, h2, U, V, Om, P, code = _substep(xi, yi, ti, c, s, h1, h2, cti, cbi, rows, tab,
+                                                                   walls)
             sU += U
             sV += V
             sW += Om
             Ei += P * dt
-            uf = 0.0
-            wf = 0.0
-            if flow_uc != 0.0:
-                s_ = 2.0 * yi / W
-                gam = -8.0 * flow_uc * yi / (W * W)
-                uf = flow_uc * (1.0 - s_ * s_)
-                wf = -0.5 * gam * (1.0 - flow_B * math.cos(2.0 * ti))
-            k = Om + wf
-            a = k * dt
-            if abs(a) > 1e-9:
-                sa, ca = math.sin(a), math.cos(a)
-                bx = (U * sa - V * (1.0 - ca)) / k
-                by = (U * (1.0 - ca) + V * sa) / k
-            else:
-                bx = (U - 0.5 * V * a) * dt
-                by = (V + 0.5 * U * a) * dt
-            xi += c * bx - s * by + uf * dt
-            yi += s * bx + c * by
-            ti += a
-            c, s = math.cos(ti), math.sin(ti)  # also the next substep's
-            cab, sab = abs(c), abs(s)
-            lim = hw - (hl * sab + r * cab)
-            ex = hl * cab + r * sab
-            if yi > lim:
-                yi = lim
+            if code & 3:
                 sd = True
                 nc += 1
-            elif yi < -lim:
-                yi = -lim
-                sd = True
-                nc += 1
-            if xi < ex:
-                xi = ex
-                en = True
-                nc += 1
-            elif xi > ell - ex:
-                xi = ell - ex
+            if code & 12:
                 en = True
                 nc += 1
         tf = _rem2pi(ti)
@@ -231,55 +256,18 @@ def advance_one(x, y, th, Ht, Hb, ct, cb, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, 
     kind, y_win, th_win, W = int(prm[5]), prm[6], prm[7], prm[8]
     m_hw, m_hl, m_rc, m_gap = prm[9], prm[10], prm[11], prm[12]
     flow_uc, flow_B, hw, r, hl, ell = prm[13], prm[14], prm[15], prm[16], prm[17], prm[18]
+    rows = (dt, lag, decay, rate_dH)
+    tab = (C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap)
+    walls = (flow_uc, flow_B, hw, r, hl, ell)
     sU = sV = sW = E = 0.0
     h1, h2 = Ht, Hb
     c, s = math.cos(th), math.sin(th)
     for j in range(n_sub):
-        g1 = _hair(h1, ct, lag, decay, rate_dH)
-        g2 = _hair(h2, cb, lag, decay, rate_dH)
-        U, V, Om, P = _velocity(0.5 * (h1 + g1), 0.5 * (h2 + g2), y, th, c, s, C, c_lo, c_d, c_n, F, f_lo, f_d,
-                                f_n, kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap)
-        h1, h2 = g1, g2
+        x, y, th, c, s, h1, h2, U, V, Om, P, code = _substep(x, y, th, c, s, h1, h2, ct, cb, rows, tab, walls)
         sU += U
         sV += V
         sW += Om
         E += P * dt
-        uf = 0.0
-        wf = 0.0
-        if flow_uc != 0.0:
-            s_ = 2.0 * y / W
-            gam = -8.0 * flow_uc * y / (W * W)
-            uf = flow_uc * (1.0 - s_ * s_)
-            wf = -0.5 * gam * (1.0 - flow_B * math.cos(2.0 * th))
-        k = Om + wf
-        a = k * dt
-        if abs(a) > 1e-9:
-            sa, ca = math.sin(a), math.cos(a)
-            bx = (U * sa - V * (1.0 - ca)) / k
-            by = (U * (1.0 - ca) + V * sa) / k
-        else:
-            bx = (U - 0.5 * V * a) * dt
-            by = (V + 0.5 * U * a) * dt
-        x += c * bx - s * by + uf * dt
-        y += s * bx + c * by
-        th += a
-        c, s = math.cos(th), math.sin(th)  # also the next substep's
-        cab, sab = abs(c), abs(s)
-        lim = hw - (hl * sab + r * cab)
-        ex = hl * cab + r * sab
-        code = 0
-        if y > lim:
-            y = lim
-            code += 1
-        elif y < -lim:
-            y = -lim
-            code += 2
-        if x < ex:
-            x = ex
-            code += 4
-        elif x > ell - ex:
-            x = ell - ex
-            code += 8
         rec[j, 0] = code
         rec[j, 1] = x
         rec[j, 2] = y
