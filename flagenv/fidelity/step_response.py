@@ -62,6 +62,9 @@ U_JUMP_MIN = 1e-4  # [λ/T] a smaller jump in U is not fitted (rate_U = NaN)
 # the environments' swimmer (issue 10, section 4)
 ENV_SWIMMER = dict(A=0.05, L=1.0, Nm=16, H=0.125)
 FM_LEVELS = (0.01, 0.1, 1.0, 2.0, 10.0)
+# the stiffness action's five discrete levels (flagenv.envs.base: ln-uniform over 0.01 … 10), the
+# switches the environments actually make; the transient model is calibrated on them too
+ENV_FM_LEVELS = tuple(float(10.0 ** e) for e in np.linspace(-2.0, 1.0, 5))
 
 
 def _params(swimmer: dict, H: float):
@@ -174,9 +177,10 @@ def run_step(swimmer: dict, row: dict, *, steps_per_cycle: int = STEPS_PER_CYCLE
 def default_rows(swimmer: dict | None = None) -> list[dict]:
     """The table's switches at the environments' swimmer: Fm steps at H*
     = 1/8 from the stiff end (0.01) to 1 and 10, and 0.1 ↔ 2, 1 ↔ 10, 2 ↔ 10
-    (every level of 0.01 … 10 appears), both directions; and H steps for a
-    hair of fixed material (Fm ∝ H³), H* = 1/8 ↔ 1/16 with Fm(1/8) = 1 and
-    10, both directions.  Fm = 100 is left out: at this swimmer its periodic
+    (every level of 0.01 … 10 appears), both directions; every ordered pair
+    of the environments' five stiffness levels ``ENV_FM_LEVELS``; and H
+    steps for a hair of fixed material (Fm ∝ H³), H* = 1/8 ↔ 1/16 with
+    Fm(1/8) = 1 and 10, both directions.  Fm = 100 is left out: at this swimmer its periodic
     gait is not found (``cycle()`` raises ConvergenceError after 200 beats,
     state residual 0.18), and the environments' Fm range ends at 10."""
     sw = dict(ENV_SWIMMER if swimmer is None else swimmer)
@@ -186,6 +190,12 @@ def default_rows(swimmer: dict | None = None) -> list[dict]:
     for a, b in pairs:
         rows.append({"kind": "Fm", "H_a": H, "H_b": H, "Fm_a": a, "Fm_b": b})
         rows.append({"kind": "Fm", "H_a": H, "H_b": H, "Fm_a": b, "Fm_b": a})
+    have = {(r["Fm_a"], r["Fm_b"]) for r in rows}
+    for a in ENV_FM_LEVELS:
+        for b in ENV_FM_LEVELS:
+            if a != b and not any(math.isclose(a, x, rel_tol=1e-9) and math.isclose(b, y, rel_tol=1e-9)
+                                  for x, y in have):
+                rows.append({"kind": "Fm", "H_a": H, "H_b": H, "Fm_a": a, "Fm_b": b})
     for Fm_top in (1.0, 10.0):
         lo = H / 2
         Fm_lo = Fm_top * (lo / H) ** 3

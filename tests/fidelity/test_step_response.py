@@ -56,9 +56,13 @@ def test_an_H_step_must_keep_the_material():
 def test_the_default_table_covers_every_level_both_ways():
     rows = sr.default_rows()
     fm = [r for r in rows if r["kind"] == "Fm"]
-    assert {r["Fm_a"] for r in fm} | {r["Fm_b"] for r in fm} == set(sr.FM_LEVELS)
+    assert {r["Fm_a"] for r in fm} | {r["Fm_b"] for r in fm} == set(sr.FM_LEVELS) | set(sr.ENV_FM_LEVELS)
     pairs = {(r["Fm_a"], r["Fm_b"]) for r in fm}
+    assert len(pairs) == len(fm)  # no switch twice
     assert all((b, a) in pairs for a, b in pairs)
+    # every ordered pair of the environments' levels, which run from 0.01 to 10 ln-uniformly
+    assert sr.ENV_FM_LEVELS[0] == pytest.approx(0.01) and sr.ENV_FM_LEVELS[-1] == pytest.approx(10.0)
+    assert all((a, b) in pairs for a in sr.ENV_FM_LEVELS for b in sr.ENV_FM_LEVELS if a != b)
     for r in rows:
         if r["kind"] == "H":
             assert r["Fm_b"] == pytest.approx(r["Fm_a"] * (r["H_b"] / r["H_a"]) ** 3)
