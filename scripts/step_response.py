@@ -60,11 +60,11 @@ def table_text(rows) -> str:
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if "error" in r:
-            lines.append(f"| {r['kind']} | {r['H_a']:.4g}→{r['H_b']:.4g} | {r['Fm_a']:g}→{r['Fm_b']:.4g} | "
+            lines.append(f"| {r['kind']} | {r['H_a']:.4g}→{r['H_b']:.4g} | {r['Fm_a']:.3g}→{r['Fm_b']:.4g} | "
                          f"failed: {r['error'][:80]} |||||||||")
             continue
         lines.append(
-            f"| {r['kind']} {r['direction']} | {r['H_a']:.4g}→{r['H_b']:.4g} | {r['Fm_a']:g}→{r['Fm_b']:.4g} | "
+            f"| {r['kind']} {r['direction']} | {r['H_a']:.4g}→{r['H_b']:.4g} | {r['Fm_a']:.3g}→{r['Fm_b']:.4g} | "
             f"{r['U_a']:+.5f} | {r['U_b']:+.5f} | {r['beats_to_90']:g} | {r['rate']:.3f} | {r['tau_beats']:.1f} | "
             f"{r['leading_eigenvalue_b']:.3f} | {r['beats']} | {'yes' if r['settled'] else 'no'} |")
     return "\n".join(lines)
@@ -83,13 +83,13 @@ def plot(table, path: Path):
     groups = (([r for r in rows if r["kind"] == "Fm" and r["direction"] == "softening"], "softening (Fm up), H* = 1/8"),
               ([r for r in rows if r["kind"] == "Fm" and r["direction"] == "stiffening"], "stiffening (Fm down), H* = 1/8"),
               ([r for r in rows if r["kind"] == "H"], "height step, fixed material (Fm ∝ H³)"))
-    fig, axes = plt.subplots(2, 3, figsize=(15, 7.5), sharex="col")
+    fig, axes = plt.subplots(2, 3, figsize=(16, 9))
     for col, (group, title) in enumerate(groups):
         top, bot = axes[0, col], axes[1, col]
         for k, r in enumerate(group):
-            color = f"C{k}"
+            color = plt.cm.tab20(k % 20)
             n = np.arange(1, len(r["U_beat"]) + 1)
-            lab = (f"Fm {r['Fm_a']:g}→{r['Fm_b']:g}" if r["kind"] == "Fm"
+            lab = (f"Fm {r['Fm_a']:.3g}→{r['Fm_b']:.3g}" if r["kind"] == "Fm"
                    else f"H {r['H_a']:g}→{r['H_b']:g}, Fm {r['Fm_a']:.3g}→{r['Fm_b']:.3g}")
             tau = f", τ = {r['tau_beats']:.1f}" if np.isfinite(r["tau_beats"]) else ""
             top.plot(np.r_[0, n], np.r_[r["U_a"], r["U_beat"]], ".-", ms=3, color=color,
@@ -98,6 +98,7 @@ def plot(table, path: Path):
             bot.semilogy(n, r["state_dist"], ".-", ms=3, color=color, label=f"{lab}{tau}"
                          + ("" if r["settled"] else ", not settled"))
         bot.axhline(table["provenance"]["settle_tol"], color="0.5", lw=0.8, ls="--")
+        top.set_xlim(-0.5, 15.5)  # U settles within a few beats; the state's long tail is in the panel below
         top.set_title(title, fontsize=10)
         top.set_ylabel("cycle-mean U per beat [λ/T]")
         bot.set_ylabel("‖x_n − x_b‖∞ (hair state to settled b) [H, rad]")
