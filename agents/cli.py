@@ -183,7 +183,7 @@ def register(sub) -> None:
                         "ppo_lstm, sb3-contrib's RecurrentPPO) for the stiffness modes' hidden hair state")
     t.add_argument("--mode", choices=("height", "stiffness", "both"), default=None,
                    help="action mode: the YAML entry <env>:<mode> (default: height); pass the data with "
-                        "--env-kwarg stiffness_map=\"PATH\" --env-kwarg step_response=\"PATH\"")
+                        "--env-kwarg stiffness_map=\"PATH\" --env-kwarg transient_model=\"PATH\"")
     t.add_argument("--timesteps", type=int, default=None, help="total steps of the run (default: the YAML's)")
     t.add_argument("--out", default="runs/ppo_reach", help="run directory (default runs/ppo_reach)")
     t.add_argument("--resume", action="store_true", help="continue from the newest checkpoint in --out")

@@ -18,7 +18,7 @@ its φ tracked on the model (the FSI's hidden state is a hair shape); the
 gap is the agent's fsi score minus its transient score on the same seeds.
 
 Every function takes the data paths through ``env_kwargs``
-(``stiffness_map``, ``step_response``), so that the synthetic test tables
+(``stiffness_map``, ``transient_model``), so that the synthetic test tables
 and the shipped ones go through the same code.
 """
 from __future__ import annotations
@@ -96,7 +96,7 @@ def transfer(env_id: str, ctrls: dict, env_kwargs: dict, episodes: int = 5, fsi_
     "truncate", so a failure ends the episode and is counted)."""
     kw = dict(env_kwargs, on_solver_error="truncate")
     kw.pop("stiffness_map", None)
-    kw.pop("step_response", None)
+    kw.pop("transient_model", None)
     if fsi_options:
         kw["fsi_options"] = dict(fsi_options)
     return evaluate_flex(env_id, fsi_controllers(ctrls), kw, episodes, "fsi", progress=progress)

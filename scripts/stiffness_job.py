@@ -25,9 +25,9 @@
    trajectories_*.png (coloured by the material's stiffness: red stiff,
    swims +x; blue floppy) and returns.png.
 
-Data: the stiffness map and the step responses (default: the shipped
-flagenv/fidelity/data/stiffness_map.json and step_response.json; other files
-with ``--stiffness-map`` / ``--step-response``).  A missing file stops the
+Data: the stiffness map and the transient model (default: the shipped
+flagenv/fidelity/data/stiffness_map.json and transient_model.json; other
+files with ``--stiffness-map`` / ``--transient-model``).  A missing file stops the
 job at once with a one-line message naming it (exit status 2).
 
 Options: --out DIR, --modes stiffness[,both], --algos ppo,recurrent_ppo,
@@ -55,23 +55,24 @@ TARGET_SCORE = 0.9
 TARGET_GAP = 0.05  # the quasi-static bang-bang must be at least this far below the oracle
 
 
-def check_data(stiffness_map, step_response) -> dict:
+def check_data(stiffness_map, transient_model) -> dict:
     """The data paths (defaults: the shipped files); raises MissingDataError
     naming a missing file and the command that builds it."""
     from flagenv.fidelity.stiffness_map import load_default
-    from flagenv.fidelity.transient import load_step_response
+    from flagenv.fidelity.transient import load_transient_model
 
     table = load_default(stiffness_map)
-    sr = load_step_response(step_response)
+    tm = load_transient_model(transient_model)
     kw = {}
     if stiffness_map is not None:
         kw["stiffness_map"] = str(stiffness_map)
-    if step_response is not None:
-        kw["step_response"] = str(step_response)
+    if transient_model is not None:
+        kw["transient_model"] = str(transient_model)
     prov = {"stiffness_map": {k: table.provenance.get(k) for k in ("source_fidelity", "build_command", "git_commit",
                                                                      "version") if k in table.provenance},
-            "step_response": (sr.get("provenance") or {})}
-    return {"env_kwargs": kw, "provenance": prov, "stiffness_map_path": stiffness_map, "step_response_path": sr["path"]}
+            "transient_model": {k: v for k, v in tm.provenance.items() if k != "calibrated_on"}}
+    return {"env_kwargs": kw, "provenance": prov, "stiffness_map_path": stiffness_map,
+            "transient_model_path": tm.provenance["path"]}
 
 
 def _train_one(args) -> dict:
@@ -121,7 +122,7 @@ def main(argv=None) -> int:
     ap.add_argument("--timesteps", type=int, default=None, help="per run (default: the YAML's n_timesteps)")
     ap.add_argument("--episodes", type=int, default=50, help="held-out evaluation episodes per controller")
     ap.add_argument("--stiffness-map", default=None, help="default: flagenv/fidelity/data/stiffness_map.json")
-    ap.add_argument("--step-response", default=None, help="default: flagenv/fidelity/data/step_response.json")
+    ap.add_argument("--transient-model", default=None, help="default: flagenv/fidelity/data/transient_model.json")
     ap.add_argument("--fsi-episodes", type=int, default=0, help="episodes on fidelity fsi in the loop (0: skipped)")
     ap.add_argument("--fsi-options", default=None, help="JSON dict of fsi_options (default: the envs' swimmer)")
     ap.add_argument("--fsi-controllers", default=None,
@@ -148,7 +149,7 @@ def main(argv=None) -> int:
 
     # 0. the data, before any work
     try:
-        data = check_data(a.stiffness_map, a.step_response)
+        data = check_data(a.stiffness_map, a.transient_model)
     except FileNotFoundError as exc:  # MissingDataError: one line naming the file and its build command
         print(f"stiffness_job: {exc}", file=sys.stderr)
         return 2
@@ -204,7 +205,7 @@ def main(argv=None) -> int:
             if (run / "cpu.json").exists():
                 runs[f"{algo}_{mode}"]["cpu"] = json.loads((run / "cpu.json").read_text())
         kw = dict(next(iter(agents.values())).env_kwargs) if agents else {"action_mode": mode}
-        for k in ("stiffness_map", "step_response"):  # evaluate on the data given now (default: the shipped files)
+        for k in ("stiffness_map", "transient_model"):  # evaluate on the data given now (default: the shipped files)
             kw.pop(k, None)
         kw.update(data["env_kwargs"])
         t0 = time.time()
@@ -255,8 +256,8 @@ def main(argv=None) -> int:
     load1 = os.getloadavg()
 
     md = ["# flagenv stiffness job: agents through the hairs' memory", "",
-          f"{ENV_ID}; data: stiffness map `{data['stiffness_map_path'] or 'shipped'}`, step responses "
-          f"`{data['step_response_path']}`.", "",
+          f"{ENV_ID}; data: stiffness map `{data['stiffness_map_path'] or 'shipped'}`, transient model "
+          f"`{data['transient_model_path']}`.", "",
           "Provenance: " + json.dumps(data["provenance"], default=str), ""]
     for mode, rr in results.items():
         md += [f"## action_mode {mode}", ""]

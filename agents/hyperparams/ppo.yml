@@ -59,8 +59,8 @@ flagenv/Shuttle-v0:
 # material's rigidity).  Keyed <env id>:<action mode>; agents/train.py picks
 # them with --mode, the zoo through the conf modules
 # agents.hyperparams.ppo_stiffness / ppo_both (each maps the env id to its
-# entry).  The data paths are not set here (the shipped stiffness map and step
-# responses are the default); pass stiffness_map / step_response with
+# entry).  The data paths are not set here (the shipped stiffness map and
+# transient model are the default); pass stiffness_map / transient_model with
 # --env-kwarg (flagenv train) or --env-kwargs (the zoo) to use other files.
 # The hidden hair state is not observed: an MLP sees only the material's
 # rigidity, its command and the last step's velocity (see recurrent_ppo.yml

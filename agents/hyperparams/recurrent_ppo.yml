@@ -5,7 +5,7 @@
 #   flagenv train --env flagenv/Reach-v0 --algo recurrent_ppo --mode stiffness   (agents/train.py)
 #   python -m rl_zoo3.train --algo ppo_lstm --env flagenv/Reach-v0 --gym-packages flagenv \
 #       --conf-file agents.hyperparams.recurrent_ppo_stiffness --num-threads 1   (the zoo)
-# Data paths: pass stiffness_map / step_response as env kwargs (see ppo.yml).
+# Data paths: pass stiffness_map / transient_model as env kwargs (see ppo.yml).
 # Measured on the synthetic test tables (not physics): 40k steps give a
 # normalised score of 0.989 on 20 held-out seeds (PPO at 60k: 0.975); the LSTM
 # makes it ~5x slower per step than PPO.  "both": not measured yet.

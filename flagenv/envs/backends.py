@@ -269,15 +269,15 @@ FLEX_FIDELITIES = ("transient", "quasistatic", "fsi")
 
 
 class TableHairBackend:
-    """The steady (H, Fm) table with the hidden hair state φ = ln Fm_eff
+    """The steady (H, Fm) table with the hidden hair state φ
     (``flagenv.fidelity.transient``): ``model="transient"`` relaxes φ at the
-    calibrated rates, ``"quasistatic"`` sets it to the material's ln Fm at
-    once.  Batched over envs (``substep_batch``)."""
+    calibrated rates and adds the hairs' rate term, ``"quasistatic"`` sets
+    φ to the material's ln Fm at once.  Batched over envs (``substep_batch``)."""
 
-    def __init__(self, table, model: str, rates=None, rigid_table: CycleSurrogate | None = None):
+    def __init__(self, table, model: str, params=None, rigid_table: CycleSurrogate | None = None):
         from ..fidelity.transient import HairModel
 
-        self.hair = HairModel(table, model, rates)
+        self.hair = HairModel(table, model, params)
         self.table = table
         self.fidelity = model
         self.model = model
@@ -326,16 +326,21 @@ class TableHairBackend:
         self.phi = float(self.hair.target(lnFm))
 
     def substep(self, H_mid: float, lnFm_mid: float, key: tuple, dt: float):
+        """(U, P) over one substep: the steady gait at the material's ln Fm
+        plus the hairs' rate term (``transient.HairModel.step``)."""
         tb = self._tables.get(key) or self.tables(key)
-        mid, self.phi = self.hair.relax(self.phi, lnFm_mid if lnFm_mid > self._lo else self._lo, dt)
-        return tb(mid) if self._H_fixed is not None else tb(H_mid, mid)
+        tgt = lnFm_mid if lnFm_mid > self._lo else self._lo
+        dU, self.phi = self.hair.step(self.phi, tgt, dt)
+        U, P = tb(tgt) if self._H_fixed is not None else tb(H_mid, tgt)
+        return U + dU, P
 
     def substep_batch(self, phi: np.ndarray, H_mid: np.ndarray, lnFm_mid: np.ndarray, key: tuple, dt: float):
         """Batched ``substep``: returns (U, P, φ at the end)."""
         tb = self._tables.get(key) or self.tables(key)
-        mid, end = self.hair.relax(phi, np.maximum(lnFm_mid, self._lo), dt)
-        U, P = tb.batch(mid) if self._H_fixed is not None else tb.batch(H_mid, mid)
-        return U, P, end
+        tgt = np.maximum(lnFm_mid, self._lo)
+        dU, end = self.hair.step(phi, tgt, dt)
+        U, P = tb.batch(tgt) if self._H_fixed is not None else tb.batch(H_mid, tgt)
+        return U + dU, P, end
 
     def hidden(self) -> dict:
         return {"Fm_eff": math.exp(self.phi)}
@@ -349,8 +354,8 @@ class TableHairBackend:
     def diagnostics(self) -> dict:
         d = {"backend": "table", "model": self.model, "phases": self.phases,
              "table_commit": self.table.provenance.get("git_commit")}
-        if self.hair.rates is not None:
-            d["rates"] = self.hair.rates.source
+        if self.hair.params is not None:
+            d["transient_model"] = self.hair.params.provenance.get("path", "")
         return d
 
     def stats(self) -> dict:
@@ -462,7 +467,7 @@ class FSILoopBackend:
                 "starts": self.starts}
 
 
-def make_flex_backend(fidelity: str, *, stiffness_map=None, step_response=None, hair_quantum: float | None = 0.003125,
+def make_flex_backend(fidelity: str, *, stiffness_map=None, transient_model=None, hair_quantum: float | None = 0.003125,
                       fsi_options: dict | None = None, H_ref: float = 0.125, surrogate_path=None):
     """The backend of action_mode "stiffness"/"both": ``transient`` (the
     default once its data ship), ``quasistatic`` or ``fsi``.  A missing data
@@ -484,19 +489,18 @@ def make_flex_backend(fidelity: str, *, stiffness_map=None, step_response=None, 
         fixed["phases"] = steps
         return FSILoopBackend(fixed, steps_per_cycle=steps, hair_quantum=hair_quantum, options=opts, H_ref=H_ref)
     table = SM.load_default(stiffness_map)
-    rates = None
+    params = None
     if fidelity == "transient":
-        from ..fidelity.transient import fit_rates, load_step_response
+        from ..fidelity.transient import load_transient_model
 
-        sr = load_step_response(step_response)
-        _check_same_swimmer(sr.get("swimmer") or {}, table.fixed, sr["path"])
-        rates = fit_rates(sr, table=table)
-    return TableHairBackend(table, fidelity, rates, rigid_table=rigid)
+        params = load_transient_model(transient_model)
+        _check_same_swimmer(params.provenance.get("swimmer") or {}, table.fixed, params.provenance["path"])
+    return TableHairBackend(table, fidelity, params, rigid_table=rigid)
 
 
 def _check_same_swimmer(swimmer: dict, fixed: dict, path: str) -> None:
-    """The step responses must be of the table's swimmer (A, L, Nm, mode)."""
+    """The transient model must be calibrated on the table's swimmer (A, L, Nm, mode)."""
     for k in ("A", "L", "Nm", "mode"):
         if k in swimmer and k in fixed and swimmer[k] != fixed[k]:
-            raise ValueError(f"step_response={path}: its swimmer has {k}={swimmer[k]!r}, the stiffness map's "
+            raise ValueError(f"transient_model={path}: its swimmer has {k}={swimmer[k]!r}, the stiffness map's "
                              f"{k}={fixed[k]!r}; calibrate on the map's swimmer")

@@ -46,7 +46,7 @@ SOLVER_ERROR_MODES = ("raise", "truncate")
 # the defaults of the stiffness modes' own arguments (EzPickle records only those changed, so that
 # action_mode="height" envs pickle and report exactly as before)
 FLEX_DEFAULTS = {"Fm_range": (0.01, 10.0), "n_stiffness_levels": None, "H_fixed": None, "H_ref": None,
-                 "H_min": 0.0, "stiffness_time": 1.0, "stiffness_map": None, "step_response": None,
+                 "H_min": 0.0, "stiffness_time": 1.0, "stiffness_map": None, "transient_model": None,
                  "fsi_options": None, "on_solver_error": "raise"}
 ACTION_TYPES = ("discrete", "continuous")
 SWITCH_MODELS = ("lag", "rate")
@@ -130,7 +130,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         H_min: float = 0.0,
         stiffness_time: float = 1.0,
         stiffness_map: str | None = None,
-        step_response: str | None = None,
+        transient_model: str | None = None,
         fsi_options: dict | None = None,
         on_solver_error: str = "raise",
     ):
@@ -138,7 +138,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             fidelity = "surrogate" if action_mode == "height" else "transient"
         flex_kw = dict(Fm_range=Fm_range, n_stiffness_levels=n_stiffness_levels, H_fixed=H_fixed, H_ref=H_ref,
                        H_min=H_min, stiffness_time=stiffness_time, stiffness_map=stiffness_map,
-                       step_response=step_response, fsi_options=fsi_options, on_solver_error=on_solver_error)
+                       transient_model=transient_model, fsi_options=fsi_options, on_solver_error=on_solver_error)
         changed = {k: v for k, v in flex_kw.items() if not _same(v, FLEX_DEFAULTS[k])}
         EzPickle.__init__(
             self, action_mode=action_mode, action_type=action_type, n_levels=n_levels, H_max=H_max,
@@ -170,7 +170,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         if self._flex:
             # fsi solves a lagging height on the hair_quantum grid; a fixed height (stiffness) as it is
             quantum = c["hair_quantum"] if c["action_mode"] == "both" else None
-            self.backend = make_flex_backend(c["fidelity"], stiffness_map=stiffness_map, step_response=step_response,
+            self.backend = make_flex_backend(c["fidelity"], stiffness_map=stiffness_map, transient_model=transient_model,
                                              hair_quantum=quantum, fsi_options=c["fsi_options"],
                                              H_ref=c["H_ref"], surrogate_path=surrogate_path)
         else:

@@ -180,6 +180,54 @@ def rescore(result: dict, models=("transient", "quasistatic"), progress: bool = 
             "rescored_with": {k: str(v) for k, v in model_kwargs.items()}}
 
 
+def sequence_drive(result: dict, weight: float = 1.0, name: str = "training sequences"):
+    """A saved result's sequences as a calibration drive for the transient
+    model (``flagenv.fidelity.transient.Drive``): the material's ln Fm at
+    every substep, recorded from the env itself (its material lag and
+    substeps) by replaying the actions on the quasi-static model, and the
+    fsi's U per step.  Stiffness mode at one height, a whole beat per step."""
+    from ..fidelity.transient import Drive, table_lines
+
+    kw = result["env_kwargs"]
+    if kw.get("action_mode", "stiffness") != "stiffness":
+        raise ValueError(f"a drive needs action_mode 'stiffness' (one height), got {kw.get('action_mode')!r}")
+    env = _make(result["env_id"], "quasistatic", kw)
+    if float(env.step_beats) != 1.0:
+        raise ValueError(f"a drive needs one beat per step, got step_beats={env.step_beats}")
+    seqs = switching_sequences(env.action_space, result["sequences"], result["steps"], result["seed"])
+    ks = result.get("scored", list(range(result["sequences"])))
+    b = env.backend
+    record = []
+    inner = b.substep
+
+    def substep(H_mid, lnFm_mid, key, dt):
+        record.append((lnFm_mid, key))
+        return inner(H_mid, lnFm_mid, key, dt)
+
+    b.substep = substep
+    targets, keys, phi0 = [], None, []
+    try:
+        for k in ks:
+            record.clear()
+            env.reset(seed=k)
+            phi0.append(float(b.get_hidden()))
+            for a in seqs[k]:
+                env.step(a)
+            targets.append([max(v, b._lo) for v, _ in record])
+            kk = [key for _, key in record[:env.n_substeps]]
+            if keys is not None and kk != keys:
+                raise ValueError("the substeps' phase windows differ between sequences")
+            keys = kk
+    finally:
+        del b.substep
+    n = env.n_substeps
+    if [(round(k[0] * n, 9), round(k[1] * n, 9)) for k in keys] != [(j, 1.0) for j in range(n)]:
+        raise ValueError(f"a drive needs the beat's substeps in order from phase 0, got keys {keys}")
+    U = np.array([t["fsi"] for t in result["U_traces"]], float)
+    return Drive(name, np.array(phi0), np.array(targets), table_lines(b.table, env.H_fixed, env.n_substeps), U,
+                 float(env.dt), weight)
+
+
 def table(result: dict) -> str:
     """The result as a markdown table."""
     lines = ["| model | RMS U error [λ/T] (mean, max) | relative to fsi RMS U | distance error (mean, max) |",
@@ -191,20 +239,32 @@ def table(result: dict) -> str:
 
 
 def plot(result: dict, path, n_sequences: int = 2) -> None:
-    """U per step of fsi and of each model on the first sequences."""
+    """U per step of fsi and of each model on the first sequences, each with
+    a panel of the models' error (model − fsi) below it."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     n = min(n_sequences, len(result["U_traces"]))
-    fig, axes = plt.subplots(n, 1, figsize=(9, 2.6 * n), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(2 * n, 1, figsize=(9, 3.6 * n), sharex=True, squeeze=False,
+                             gridspec_kw={"height_ratios": [2, 1] * n})
     styles = {"fsi": dict(color="k", lw=2.0), "transient": dict(color="C0", lw=1.2),
               "quasistatic": dict(color="C3", lw=1.0, ls="--")}
-    for k, ax in enumerate(axes[:, 0]):
-        for name, U in result["U_traces"][k].items():
-            ax.plot(np.arange(1, len(U) + 1), U, label=name, **styles.get(name, {}))
+    for k in range(n):
+        ax, err = axes[2 * k, 0], axes[2 * k + 1, 0]
+        tr = result["U_traces"][k]
+        ref = np.asarray(tr["fsi"])
+        steps = np.arange(1, ref.size + 1)
+        for name, U in tr.items():
+            ax.plot(steps, U, label=name, **styles.get(name, {}))
+            if name != "fsi":
+                e = np.asarray(U) - ref
+                err.plot(steps, e, label=f"{name} (RMS {np.sqrt(np.mean(e ** 2)):.2g})", **styles.get(name, {}))
+        err.axhline(0.0, color="k", lw=0.6)
         ax.set_ylabel("U per step [λ/T]")
+        err.set_ylabel("model − fsi [λ/T]")
+        err.legend(fontsize=7, ncol=2, loc="lower right")
         ax.set_title(f"sequence {k}", fontsize=9)
     axes[0, 0].legend(fontsize=8, ncol=3)
     axes[-1, 0].set_xlabel(f"control step ({result['beats_per_step']:g} beat each)")
@@ -238,7 +298,7 @@ def main(argv=None) -> int:
     if args.from_json:
         with open(args.from_json) as fh:
             res = json.load(fh)
-        if args.rescore:
+        if args.rescore or "models" not in res:  # a file of fsi traces only (the shipped ones) is always rescored
             res = rescore(res, progress=not args.quiet)
             if args.json:
                 with open(args.json, "w") as fh:

@@ -118,7 +118,7 @@ class ReachEnv(SwimmerChannelEnv):
     | `H_fixed` | `H_max` [λ] | stiffness mode: the fixed height |
     | `H_ref`, `H_min` | `H_max`, 0 [λ] | both mode: the height at which Fm_ref is the hair's Fm (fixed material, Fm = Fm_ref (H/H_ref)³), and the lowest commanded height |
     | `stiffness_time` | 1 [T] | stiffness modes: the material's own lag (time constant); the hairs' response is the backend's physics |
-    | `stiffness_map`, `step_response` | None | stiffness modes: data paths (default: the shipped files) |
+    | `stiffness_map`, `transient_model` | None | stiffness modes: data paths (default: the shipped files) |
     | `fsi_options` | None | fidelity `"fsi"` in the stiffness modes: mesh (`n_per_wavelength`, `n_per_hair`, `Nm`), `steps_per_cycle`, FlexibleFSI keywords |
     | `on_solver_error` | `"raise"` | stiffness modes: `"truncate"` ends the episode on a solver failure (`info["solver_failure"]`) instead of raising `EnvSolverError` |
     | `channel_length` | 3 [λ] | channel length, end wall to end wall |

@@ -1,60 +1,67 @@
 """The transient reduced model of the flexible hairs: the steady table over
 (H, Fm) (``stiffness_map.StiffnessMap``) plus one hidden hair state per
-swimmer that relaxes toward its steady value at measured rates, different
-for softening and stiffening.
+swimmer that relaxes toward the material's rigidity, and a velocity term
+from the hairs' own change of shape.
 
 Units: H [λ], times [T] (beats), U [λ/T], power [μλ²/T²]; Fm and ln Fm are
-dimensionless.
+dimensionless; k (below) is in λ.
 
-The hidden state
-----------------
-φ = ln Fm_eff: the flexibility number whose *steady* gait the hairs'
-current shape looks like.  The swimmer's velocity and power are read from
-the steady table at (H, Fm_eff), not at the material's own Fm.  When the
-material's rigidity changes (its Fm, ``φ* = ln Fm``, set by the env's
-material lag), the hairs do not follow at once: made floppy they bend over
-several to tens of beats, made stiff they straighten at their own rate.  The
-model is a first-order relaxation
+The model
+---------
+φ: the hidden hair state, in units of ln Fm (the flexibility number whose
+steady gait the hairs' shape is relaxing toward is φ* = ln Fm of the
+material, set by the env's material lag).  It relaxes at a rate that
+depends on the direction and on the target:
 
-    dφ/dt = −(φ − φ*) / τ_d(φ*)        [τ in beats T]
+    dφ/dt = −(φ − φ*) / τ_d(φ*)                       [τ in beats T]
 
-with d = "softening" when φ* > φ (Fm rising toward the target) and
-"stiffening" when φ* < φ.  τ depends on the direction and on the target
-ln Fm* (the rate at which a gait settles is that of the state it settles
-into: the beat map's leading eigenvalue there); it is tabulated from the
-step-response rows and interpolated linearly in ln Fm*, held at the end
-values outside the calibrated range (``RelaxationRates.calibrated_range``
-says where).  Over a time step Δt the update is exact for a fixed target:
+with d = "softening" when φ* > φ and "stiffening" when φ* < φ.  The
+swimmer's velocity is the steady gait's at the material's own Fm, plus a
+term in the rate at which the hairs change shape:
 
-    φ(t + Δt) = φ* + (φ(t) − φ*) exp(−Δt / τ)
+    U = U_ss(H, φ*) + k_d(φ) dφ/dt                    [λ/T]
+    P = P_ss(H, φ*)                                    (quasi-static power)
 
-and the step's U and P are read at the midpoint value
-φ* + (φ(t) − φ*) exp(−Δt / 2τ).  A height change carries φ over unchanged
-(``rescale_height`` stretches each hair's shape along its length, so the
-shape keeps looking like the same Fm) while the target moves with the
-fixed-material rule Fm = Fm_ref (H/H_ref)³.
+The second term is the propulsion of the hairs' own motion relative to the
+flagellum: hairs that fold (softening, dφ/dt > 0) or unfold (stiffening)
+sweep fluid, and the swimmer moves with it for as long as they move.  The
+step responses show it directly: a switch 1 → 10 gives U = −0.0080 λ/T in
+the first beat, below every steady value between the two (−0.0027 …
+−0.0065), and 10 → 1 gives +0.0016 against steady values below −0.0027
+(``data/step_response.json``).  A model that reads U at a relaxing
+"effective Fm" alone cannot leave the range of the steady gaits; the
+previous model did so, and was no better than the quasi-static one on
+held-out sequences (4.3 % against 4.4 % RMS U, docs/envs.md).
 
-The **quasi-static** model is the same table with φ = φ* at every instant
-(``rates=None``): the hairs answer at once.  The two are selectable so that
-their errors against the FSI can be compared.
+τ_d and k_d are piecewise linear on nodes in ln Fm (τ in the target φ*,
+k in φ), held at the end values outside.  Over a substep Δt with a fixed
+target the updates are exact: φ(t + Δt) = φ* + (φ(t) − φ*) exp(−Δt/τ), the
+substep's mean dφ/dt is (φ(t + Δt) − φ(t))/Δt, and k is read at the
+midpoint value φ* + (φ(t) − φ*) exp(−Δt/2τ).
+
+The **quasi-static** model is the same table with the hairs at their
+steady shape at every instant: φ = φ*, no rate term (``params=None``).
 
 Calibration
 -----------
-The step-response table (``data/step_response.json``, format
-``flagenv-step-response/1``) holds one row per switch a → b of Fm (kind
-"Fm", H fixed) or of H at fixed material (kind "H"): the steady U at a and
-b, the cycle-mean U of each beat after the switch (``U_beat``), and the
-fitted per-beat contraction ρ of U_beat − U_b (``rate``, ``tau_beats =
-−1/ln ρ``).  ``fit_rates(rows)`` takes τ = tau_beats per row (else −1/ln rate, else
-beats_to_90/ln 10 for a response too short for a rate fit); with a table
-(``fit_rates(rows, table=...)``, what the environments do) it instead fits
-τ per row so that this model's per-beat U (the same discrete updates as
-the envs, ``SUBSTEPS_PER_BEAT`` substeps per beat, each read over its own
-phase window) matches ``U_beat`` in least squares, which also accounts for
-U being nonlinear in ln Fm (a fit with one update per beat gave τ that, in
-the envs' four substeps, lagged the FSI: 7.2 % RMS U error against 4.2 %
-on the first two held-out model-error sequences); a row outside the table falls back to its own
-fits.  Rows with the same (direction, Fm_b) are averaged in ln τ.
+``fit_transient`` fits ln τ and k at the nodes by least squares to
+per-beat U of the FSI, from *drives* (``Drive``): the hidden state's start,
+the material's ln Fm at every substep and the steady table's lines at the
+substeps' phase windows.  Two kinds of drive enter the shipped fit
+(``data/transient_model.json``, built by ``scripts/fit_transient.py``):
+
+* the step-response table's Fm switches (``row_drive``: a switch at beat
+  phase 0, the material jumping at once), the first ``beats`` beats;
+* fsi in the loop on random switching sequences of the env itself (the
+  env's material lag included), drawn with a seed of their own
+  (``data/fsi_training_sequences.json``); the model-error table is scored
+  on other sequences (``flagenv.envs.model_error``).
+
+The step responses alone do not constrain the model where the envs use
+it: a fit on them was worse than the quasi-static model on the held-out
+sequences (the material's lag makes every switch a ramp over several
+substeps, which no row samples).  Both fits are in the data file's
+"fit" block with their residuals.
 
 Importable without gymnasium.
 """
@@ -72,9 +79,14 @@ from .surrogate import DATA_DIR, phase_weights
 
 STEP_RESPONSE = DATA_DIR / "step_response.json"
 STEP_RESPONSE_FORMAT = "flagenv-step-response/1"
+TRANSIENT_MODEL = DATA_DIR / "transient_model.json"
+TRANSIENT_FORMAT = "flagenv-transient-model/1"
+TRAINING_SEQUENCES = DATA_DIR / "fsi_training_sequences.json"
 DIRECTIONS = ("softening", "stiffening")
 MODELS = ("transient", "quasistatic")
 STEP_RESPONSE_COMMAND = "python scripts/step_response.py"
+TRANSIENT_COMMAND = "python scripts/fit_transient.py"
+SUBSTEPS_PER_BEAT = 4  # the envs' solver substeps per beat (solver_dt = 0.25 T): the fit uses the same updates
 _ROW_KEYS = ("kind", "H_a", "H_b", "Fm_a", "Fm_b", "direction", "U_a", "U_b", "U_beat")
 
 
@@ -106,167 +118,105 @@ def load_step_response(path=None) -> dict:
     return d
 
 
-@dataclass
-class RelaxationRates:
-    """τ [beats] per direction as a function of the target ln Fm*:
-    ``lnFm[d]`` ascending, ``tau[d]`` at those points (piecewise linear in
-    between, the end values outside).  ``rows`` records what each row gave."""
+def _interp_scalar(x: list, y: list, v: float) -> float:
+    """np.interp for one float on short lists (the single env's hot path)."""
+    if v <= x[0]:
+        return y[0]
+    if v >= x[-1]:
+        return y[-1]
+    i = bisect.bisect_right(x, v) - 1
+    return y[i] + (y[i + 1] - y[i]) * (v - x[i]) / (x[i + 1] - x[i])
 
-    lnFm: dict
+
+@dataclass
+class TransientParams:
+    """The calibrated model (module docstring): nodes ``lnFm`` (ascending),
+    ``tau[d]`` [T] at the target nodes, ``k[d]`` [λ] at the state nodes,
+    per direction d.  ``provenance`` and ``fit`` say where they come from."""
+
+    lnFm: np.ndarray
     tau: dict
-    source: str = ""
-    method: str = ""
-    rows: list = field(default_factory=list)
-    skipped: list = field(default_factory=list)
+    k: dict
+    provenance: dict = field(default_factory=dict)
+    fit: dict = field(default_factory=dict)
 
     def __post_init__(self):
+        self.lnFm = np.asarray(self.lnFm, float)
+        if self.lnFm.ndim != 1 or self.lnFm.size < 2 or np.any(np.diff(self.lnFm) <= 0):
+            raise ValueError(f"lnFm nodes must be ascending, at least two, got {self.lnFm}")
         for d in DIRECTIONS:
-            if d not in self.lnFm or len(self.lnFm[d]) == 0:
-                raise ValueError(f"no usable step-response rows for direction {d!r}: the transient model needs "
-                                 "both softening and stiffening rates")
-            self.lnFm[d] = np.asarray(self.lnFm[d], float)
+            if d not in self.tau or d not in self.k:
+                raise ValueError(f"the transient model needs tau and k for {d!r}")
             self.tau[d] = np.asarray(self.tau[d], float)
+            self.k[d] = np.asarray(self.k[d], float)
+            if self.tau[d].shape != self.lnFm.shape or self.k[d].shape != self.lnFm.shape:
+                raise ValueError(f"tau[{d!r}] and k[{d!r}] need one value per node ({self.lnFm.size})")
             if not (np.all(np.isfinite(self.tau[d])) and np.all(self.tau[d] > 0)):
                 raise ValueError(f"relaxation times for {d!r} must be finite and > 0, got {self.tau[d]}")
-        # fast paths: tables for the scalar and the batched lookup
-        self._soft = (self.lnFm["softening"], self.tau["softening"])
-        self._stiff = (self.lnFm["stiffening"], self.tau["stiffening"])
-        self._lists = {d: (self.lnFm[d].tolist(), self.tau[d].tolist()) for d in DIRECTIONS}
-
-    def tau_scalar(self, softening: bool, lnFm_target: float) -> float:
-        """``tau_at`` for one float (pure Python, the single env's hot path)."""
-        x, y = self._lists["softening" if softening else "stiffening"]
-        if lnFm_target <= x[0]:
-            return y[0]
-        if lnFm_target >= x[-1]:
-            return y[-1]
-        k = bisect.bisect_right(x, lnFm_target) - 1
-        return y[k] + (y[k + 1] - y[k]) * (lnFm_target - x[k]) / (x[k + 1] - x[k])
-
-    def calibrated_range(self) -> dict:
-        """direction -> (Fm*_min, Fm*_max) covered by the rows."""
-        return {d: (float(np.exp(self.lnFm[d][0])), float(np.exp(self.lnFm[d][-1]))) for d in DIRECTIONS}
+            if not np.all(np.isfinite(self.k[d])):
+                raise ValueError(f"k[{d!r}] must be finite, got {self.k[d]}")
+        x = self.lnFm.tolist()
+        self._lists = {d: (x, self.tau[d].tolist(), self.k[d].tolist()) for d in DIRECTIONS}
 
     def tau_at(self, direction: str, lnFm_target):
-        """τ [beats] for ``direction`` at the target ln Fm* (scalar or array)."""
-        x, y = self._soft if direction == "softening" else self._stiff
-        return np.interp(lnFm_target, x, y)
+        """τ [T] for ``direction`` at the target ln Fm* (scalar or array)."""
+        return np.interp(lnFm_target, self.lnFm, self.tau[direction])
+
+    def k_at(self, direction: str, phi):
+        """k [λ] for ``direction`` at the state φ (scalar or array)."""
+        return np.interp(phi, self.lnFm, self.k[direction])
 
     def as_dict(self) -> dict:
-        return {"source": self.source, "method": self.method,
-                "Fm_target": {d: np.exp(self.lnFm[d]).tolist() for d in DIRECTIONS},
-                "tau_beats": {d: self.tau[d].tolist() for d in DIRECTIONS}, "skipped": self.skipped}
+        return {"format": TRANSIENT_FORMAT, "Fm_nodes": np.exp(self.lnFm).tolist(),
+                "tau_beats": {d: self.tau[d].tolist() for d in DIRECTIONS},
+                "k_lambda": {d: self.k[d].tolist() for d in DIRECTIONS},
+                "units": {"tau_beats": "T, at the target ln Fm* nodes",
+                          "k_lambda": "λ, at the state φ nodes: U term k dφ/dt [λ/T]"},
+                "provenance": self.provenance, "fit": self.fit}
+
+    @classmethod
+    def from_dict(cls, d: dict, path: str = "") -> "TransientParams":
+        if d.get("format") != TRANSIENT_FORMAT:
+            raise ValueError(f"{path}: not a {TRANSIENT_FORMAT} file (format={d.get('format')!r})")
+        try:
+            return cls(np.log(np.asarray(d["Fm_nodes"], float)), dict(d["tau_beats"]), dict(d["k_lambda"]),
+                       provenance=d.get("provenance", {}), fit=d.get("fit", {}))
+        except KeyError as exc:
+            raise ValueError(f"{path}: lacks {exc}") from None
+
+    def save(self, path) -> None:
+        Path(path).write_text(json.dumps(self.as_dict(), indent=1))
 
 
-def _row_tau(r: dict) -> tuple[float | None, str]:
-    """τ [beats] from a row's own fits: tau_beats, else −1/ln rate, else
-    beats_to_90 / ln 10 (an exponential reaches 90 % at τ ln 10; a response
-    that settles within a beat or two is too short for a rate fit)."""
-    tau = r.get("tau_beats")
-    if tau is not None and math.isfinite(tau) and tau > 0:
-        return float(tau), "tau_beats"
-    rho = r.get("rate")
-    if rho is not None and math.isfinite(rho) and 0.0 < rho < 1.0:
-        return -1.0 / math.log(rho), "rate"
-    b90 = r.get("beats_to_90")
-    if b90 is not None and math.isfinite(b90) and b90 > 0:
-        return float(b90) / math.log(10.0), "beats_to_90"
-    return None, ""
+def load_transient_model(path=None) -> TransientParams:
+    """The calibrated transient model at ``path`` (default: the shipped one)."""
+    path = Path(path) if path is not None else TRANSIENT_MODEL
+    if not path.exists():
+        from .stiffness_map import MissingDataError
 
-
-SUBSTEPS_PER_BEAT = 4  # the envs' solver substeps per beat (solver_dt = 0.25 T): the fit uses the same updates
-
-
-def predict_U_beat(table, H_b: float, lnFm_a: float, lnFm_b: float, tau: float, n_beats: int,
-                   substeps: int = SUBSTEPS_PER_BEAT) -> np.ndarray:
-    """The model's cycle-mean U [λ/T] of beats 1..n after a switch whose
-    hidden state starts at ln Fm_a and relaxes toward ln Fm_b at height H_b,
-    with ``substeps`` updates per beat as the envs take them: each substep
-    reads U over its own phase window at its midpoint φ (module docstring),
-    and a beat's U is the mean of its substeps."""
-    n = int(substeps)
-    t_mid = (np.arange(n_beats * n, dtype=float) + 0.5) / n  # [T] substep midpoints
-    phi_mid = lnFm_b + (lnFm_a - lnFm_b) * np.exp(-t_mid / tau)
-    U_t = table.interpolate("U_t", H=np.full(t_mid.size, H_b), Fm=np.exp(phi_mid))  # (substeps, phases)
-    # substep j reads the mean of U over its window [j/n, (j+1)/n) of the beat, as the envs do
-    W = np.stack([phase_weights(table.phases, j / n, 1.0 / n) for j in range(n)])  # (n, phases)
-    per_sub = np.einsum("bjp,jp->bj", U_t.reshape(n_beats, n, -1), W)
-    return per_sub.mean(axis=1)
-
-
-def _inside(table, r: dict) -> bool:
-    (F0, F1), (H0, H1) = table.bounds("Fm"), table.bounds("H")
-    return all(F0 <= r[k] <= F1 for k in ("Fm_a", "Fm_b")) and H0 <= r["H_b"] <= H1
-
-
-def _fit_row_tau(table, r: dict) -> float | None:
-    """τ fitted to the row's U_beat through ``table`` (None when the row
-    lies outside the table or has no finite record)."""
-    from scipy.optimize import minimize_scalar
-
-    U = np.asarray(r["U_beat"], float)
-    if U.size < 1 or not np.all(np.isfinite(U)) or not _inside(table, r):
-        return None
-    la, lb = math.log(r["Fm_a"]), math.log(r["Fm_b"])
-
-    def loss(ltau):
-        return float(np.sum((predict_U_beat(table, r["H_b"], la, lb, math.exp(ltau), U.size) - U) ** 2))
-
-    res = minimize_scalar(loss, bounds=(math.log(0.05), math.log(500.0)), method="bounded",
-                          options={"xatol": 1e-6})
-    return float(math.exp(res.x)) if res.success else None
-
-
-def fit_rates(rows, table=None, *, source: str = "") -> RelaxationRates:
-    """Relaxation times per direction from step-response rows (module
-    docstring, "Calibration").  ``rows``: the rows, or a loaded table (dict
-    with "rows").  With ``table`` (a StiffnessMap) τ is fitted per row to
-    ``U_beat``; without, it is the row's ``tau_beats`` (or −1/ln ``rate``)."""
-    if isinstance(rows, dict):
-        source = source or rows.get("path", "")
-        rows = rows["rows"]
-    per: dict = {d: {} for d in DIRECTIONS}
-    used, skipped = [], []
-    for i, r in enumerate(rows):
-        tau = _fit_row_tau(table, r) if table is not None else None
-        how = "least squares on U_beat" if tau is not None else ""
-        if tau is None:
-            tau, how = _row_tau(r)
-        if tau is None:
-            skipped.append({"row": i, "why": "no decay to fit (no tau_beats, rate outside (0, 1), no beats_to_90)"})
-            continue
-        key = round(math.log(float(r["Fm_b"])), 9)
-        per[r["direction"]].setdefault(key, []).append(math.log(tau))
-        used.append({"row": i, "kind": r["kind"], "direction": r["direction"], "Fm_b": r["Fm_b"], "H_b": r["H_b"],
-                     "tau_beats": tau, "from": how, "tau_beats_row": r.get("tau_beats")})
-    lnFm, tau = {}, {}
-    for d in DIRECTIONS:
-        ks = sorted(per[d])
-        lnFm[d] = ks
-        tau[d] = [math.exp(float(np.mean(per[d][k]))) for k in ks]
-    return RelaxationRates(lnFm, tau, source=source,
-                           method="least squares on U_beat through the steady table (rows inside it), else the "
-                                  "rows' tau_beats / rate / beats_to_90" if table is not None
-                           else "the rows' tau_beats, else -1/ln rate, else beats_to_90 / ln 10", rows=used,
-                           skipped=skipped)
+        raise MissingDataError(f"transient model {path} not found: build it with {TRANSIENT_COMMAND} "
+                               "(or pass transient_model=PATH, or fidelity='quasistatic')")
+    with open(path) as fh:
+        d = json.load(fh)
+    p = TransientParams.from_dict(d, str(path))
+    p.provenance.setdefault("path", str(path))
+    return p
 
 
 class HairModel:
-    """The hidden-state dynamics and the table lookups, batched over envs.
+    """The hidden-state dynamics, batched over envs.  ``model="transient"``
+    relaxes φ and adds the rate term with ``params``; ``"quasistatic"`` sets
+    φ = φ* at once and adds nothing.  Stateless: the caller keeps φ (a float
+    or an array, one per env) and reads the steady table at the target."""
 
-    ``model="transient"`` relaxes φ = ln Fm_eff with ``rates``;
-    ``"quasistatic"`` sets φ = φ* at once.  Stateless: the caller keeps φ
-    (a float or an array, one per env).
-    """
-
-    def __init__(self, table, model: str = "transient", rates: RelaxationRates | None = None):
+    def __init__(self, table, model: str = "transient", params: TransientParams | None = None):
         if model not in MODELS:
             raise ValueError(f"model={model!r} is not one of {MODELS}")
-        if model == "transient" and rates is None:
-            raise ValueError("the transient model needs relaxation rates (fit_rates)")
+        if model == "transient" and params is None:
+            raise ValueError("the transient model needs its calibrated parameters (load_transient_model)")
         self.table = table
         self.model = model
-        self.rates = rates if model == "transient" else None
+        self.params = params if model == "transient" else None
         self.lnFm_lo = float(table.lnFm[0])
         self.lnFm_hi = float(table.lnFm[-1])
 
@@ -277,22 +227,134 @@ class HairModel:
         return np.maximum(lnFm_material, self.lnFm_lo) if isinstance(lnFm_material, np.ndarray) \
             else max(lnFm_material, self.lnFm_lo)
 
-    def relax(self, phi, phi_target, dt: float):
-        """(φ at the step's midpoint, φ at its end) after dt [T] toward
-        φ_target (module docstring)."""
-        if self.rates is None:
-            return phi_target, phi_target
+    def step(self, phi, phi_target, dt: float):
+        """(the rate term k dφ/dt [λ/T], φ at the end) over dt [T] toward
+        φ_target (module docstring); scalars or arrays."""
+        p = self.params
+        if p is None:
+            return (np.zeros_like(phi_target) if isinstance(phi_target, np.ndarray) else 0.0), phi_target
         if isinstance(phi, np.ndarray) or isinstance(phi_target, np.ndarray):
             phi = np.asarray(phi, float)
             soft = phi_target > phi
-            tau = np.where(soft, self.rates.tau_at("softening", phi_target),
-                           self.rates.tau_at("stiffening", phi_target))
+            tau = np.where(soft, p.tau_at("softening", phi_target), p.tau_at("stiffening", phi_target))
             d = phi - phi_target
-            return phi_target + d * np.exp(-0.5 * dt / tau), phi_target + d * np.exp(-dt / tau)
-        e = math.exp(-0.5 * dt / self.rates.tau_scalar(phi_target > phi, phi_target))
+            e = np.exp(-0.5 * dt / tau)
+            mid = phi_target + d * e
+            end = phi_target + d * e * e
+            k = np.where(soft, p.k_at("softening", mid), p.k_at("stiffening", mid))
+            return k * (end - phi) / dt, end
+        x, tau_y, k_y = p._lists["softening" if phi_target > phi else "stiffening"]
+        e = math.exp(-0.5 * dt / _interp_scalar(x, tau_y, phi_target))
         d = (phi - phi_target) * e
-        return phi_target + d, phi_target + d * e
+        end = phi_target + d * e
+        return _interp_scalar(x, k_y, phi_target + d) * (end - phi) / dt, end
 
 
-__all__ = ["HairModel", "RelaxationRates", "fit_rates", "load_step_response", "predict_U_beat", "STEP_RESPONSE",
-           "STEP_RESPONSE_FORMAT", "MODELS", "DIRECTIONS"]
+# -- calibration ---------------------------------------------------------------
+
+@dataclass
+class Drive:
+    """What the FSI was driven with and what it answered, for the fit:
+    ``phi0`` (n,) the hidden state at the start (the settled gait: the
+    material's ln Fm), ``targets`` (n, T) the material's ln Fm at each
+    substep (floored at the table's lowest), ``lines`` one steady-table line
+    per substep of a beat (``PairLine``: ln Fm -> (U, P) over that
+    substep's phase window), ``U_beat`` (n, T / substeps) the FSI's
+    cycle-mean U per beat [λ/T]."""
+
+    name: str
+    phi0: np.ndarray
+    targets: np.ndarray
+    lines: list
+    U_beat: np.ndarray
+    dt: float
+    weight: float = 1.0
+
+    def simulate(self, model: HairModel) -> np.ndarray:
+        """The model's U per beat [λ/T], (n, beats): the backends' substep."""
+        n, T = self.targets.shape
+        m = len(self.lines)
+        phi = np.array(self.phi0, float)
+        U = np.zeros((n, T))
+        for t in range(T):
+            tgt = self.targets[:, t]
+            dU, phi = model.step(phi, tgt, self.dt)
+            U[:, t] = self.lines[t % m].batch(tgt)[0] + dU
+        return U.reshape(n, -1, m).mean(axis=2)
+
+
+def table_lines(table, H: float, substeps: int = SUBSTEPS_PER_BEAT) -> list:
+    """The steady table at height H as lines in ln Fm over each substep's
+    phase window [j/substeps, (j+1)/substeps) of the beat (the envs' keys)."""
+    return [table.projected_pair(phase_weights(table.phases, j / substeps, 1.0 / substeps)).at_height(H)
+            for j in range(substeps)]
+
+
+def row_drive(table, rows, beats: int, substeps: int = SUBSTEPS_PER_BEAT, weight: float = 1.0) -> Drive:
+    """The step-response rows of kind "Fm" at one height as a drive: the
+    material jumps from Fm_a to Fm_b at beat phase 0; a row recorded for
+    fewer beats (it settled) continues at its settled U_b."""
+    rows = [r for r in rows if r["kind"] == "Fm" and "error" not in r]
+    if not rows:
+        raise ValueError("no Fm rows to fit")
+    Hs = {float(r["H_b"]) for r in rows}
+    if len(Hs) != 1:
+        raise ValueError(f"the rows must share one height, got {sorted(Hs)}")
+    lo = float(table.lnFm[0])
+    phi0 = np.array([max(math.log(r["Fm_a"]), lo) for r in rows])
+    tgt = np.array([max(math.log(r["Fm_b"]), lo) for r in rows])
+    U = np.array([(list(r["U_beat"]) + [r["U_b"]] * beats)[:beats] for r in rows], float)
+    return Drive("step responses", phi0, np.repeat(tgt[:, None], beats * substeps, axis=1),
+                 table_lines(table, Hs.pop(), substeps), U, 1.0 / substeps, weight)
+
+
+def _params_from_vector(nodes: np.ndarray, v: np.ndarray, provenance=None, fit=None) -> TransientParams:
+    n = nodes.size
+    return TransientParams(nodes, {"softening": np.exp(v[:n]), "stiffening": np.exp(v[n:2 * n])},
+                           {"softening": v[2 * n:3 * n] * K_SCALE, "stiffening": v[3 * n:] * K_SCALE},
+                           provenance=provenance or {}, fit=fit or {})
+
+
+K_SCALE = 1e-3  # [λ] the fit's unit of k (the U it moves is ~1e-3 λ/T)
+TAU_BOUNDS = (0.02, 100.0)  # [T]
+K_BOUND = 0.06  # [λ]
+
+
+def fit_transient(table, drives, nodes, *, tau0: float = 0.3, progress: bool = False) -> tuple:
+    """Least squares of the model's per-beat U against each drive's U_beat
+    (residuals times the drive's weight), over ln τ and k at ``nodes`` (ln
+    Fm), τ in ``TAU_BOUNDS`` and |k| ≤ ``K_BOUND``.  Returns (params,
+    report): the report has each drive's RMS U error for the fit and for
+    the quasi-static model, and the optimiser's status."""
+    from scipy.optimize import least_squares
+
+    nodes = np.asarray(nodes, float)
+    n = nodes.size
+    qs = HairModel(table, "quasistatic")
+
+    def resid(v):
+        m = HairModel(table, "transient", _params_from_vector(nodes, v))
+        return np.concatenate([d.weight * (d.simulate(m) - d.U_beat).ravel() for d in drives])
+
+    v0 = np.concatenate([np.full(2 * n, math.log(tau0)), np.zeros(2 * n)])
+    lb = np.concatenate([np.full(2 * n, math.log(TAU_BOUNDS[0])), np.full(2 * n, -K_BOUND / K_SCALE)])
+    ub = np.concatenate([np.full(2 * n, math.log(TAU_BOUNDS[1])), np.full(2 * n, K_BOUND / K_SCALE)])
+    res = least_squares(resid, v0, bounds=(lb, ub), diff_step=1e-3, verbose=2 if progress else 0)
+    params = _params_from_vector(nodes, res.x)
+    m = HairModel(table, "transient", params)
+    report = {"optimizer": {"status": int(res.status), "message": str(res.message), "nfev": int(res.nfev),
+                            "cost": float(res.cost)},
+              "drives": {d.name: {"weight": d.weight, "records": int(d.U_beat.shape[0]),
+                                  "beats": int(d.U_beat.shape[1]),
+                                  "rms_U_transient": float(np.sqrt(np.mean((d.simulate(m) - d.U_beat) ** 2))),
+                                  "rms_U_quasistatic": float(np.sqrt(np.mean((d.simulate(qs) - d.U_beat) ** 2)))}
+                         for d in drives}}
+    if not res.success:
+        raise RuntimeError(f"the transient fit did not converge: {res.message}")
+    params.fit = report
+    return params, report
+
+
+__all__ = ["HairModel", "TransientParams", "Drive", "fit_transient", "row_drive", "table_lines",
+           "load_step_response", "load_transient_model", "STEP_RESPONSE", "STEP_RESPONSE_FORMAT", "TRANSIENT_MODEL",
+           "TRANSIENT_FORMAT", "TRAINING_SEQUENCES", "MODELS", "DIRECTIONS", "SUBSTEPS_PER_BEAT"]

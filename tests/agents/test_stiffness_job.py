@@ -32,11 +32,11 @@ def test_job_fails_clearly_without_the_data(tmp_path, capsys):
     assert str(missing) in err[0] and "build_stiffness_map.py" in err[0]
     (tmp_path / "syn").mkdir()
     data = write_synthetic_flex_data(tmp_path / "syn")
-    missing_sr = tmp_path / "no_step_response.json"
-    rc = job.main(["--out", str(tmp_path / "out"), "--stiffness-map", data["stiffness_map"], "--step-response",
-                   str(missing_sr), "--quiet"])
+    missing_tm = tmp_path / "no_transient_model.json"
+    rc = job.main(["--out", str(tmp_path / "out"), "--stiffness-map", data["stiffness_map"], "--transient-model",
+                   str(missing_tm), "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 2 and len(err) == 1 and str(missing_sr) in err[0] and "step_response.py" in err[0]
+    assert rc == 2 and len(err) == 1 and str(missing_tm) in err[0] and "fit_transient.py" in err[0]
     assert not (tmp_path / "out" / "results.md").exists()  # nothing ran
     assert job.main(["--modes", "hairs", "--quiet"]) == 2
 
@@ -54,8 +54,8 @@ def test_job_end_to_end_on_synthetic_data(tmp_path):
     data = write_synthetic_flex_data(tmp_path / "syn")
     job = _load_job()
     out = tmp_path / "out"
-    rc = job.main(["--out", str(out), "--stiffness-map", data["stiffness_map"], "--step-response",
-                   data["step_response"], "--timesteps", "512", "--episodes", "3", "--quiet"])
+    rc = job.main(["--out", str(out), "--stiffness-map", data["stiffness_map"], "--transient-model",
+                   data["transient_model"], "--timesteps", "512", "--episodes", "3", "--quiet"])
     assert rc == 0
     md = (out / "results.md").read_text()
     for s in ("| ppo |", "| recurrent_ppo |", "| oracle |", "| qs-bang-bang |", "| random |",

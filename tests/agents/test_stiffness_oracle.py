@@ -115,7 +115,10 @@ def test_oracle_value_interpolation_against_brute_force_from_a_soft_hidden_state
     memory dimension is interpolated, not assumed settled."""
     H = 5
     env = _short_env(flex_data, H)
-    oracle = FlexReachOracle(env, nx=201, ns=9, nphi=17, nb=21, lookahead=1)
+    # nx = 401: with the hairs' rate term the start (1.62, floppy material, stiff hairs) lies where V
+    # steps in x, and at nx = 201 the x interpolation alone is 0.12 off (checked: nphi 17 -> 33 changes
+    # nothing, nx 201 -> 401 brings it to 0.006)
+    oracle = FlexReachOracle(env, nx=401, ns=9, nphi=17, nb=21, lookahead=1)
     m = oracle.model
     for (target, x0), (S0, phi0) in itertools.product([(0.75, 0.68), (1.5, 1.62)],
                                                       [(m.S_lo, m.S_hi - 0.3), (m.S_hi, m.S_lo + 0.7)]):
@@ -169,9 +172,10 @@ def test_oracle_reads_the_hidden_state_and_its_tracking_copy_estimates_it(flex_d
         tr._last = (u.x, u.H, u.S, st[4], a)
         env.step(a)
     # the hidden state matters: the same observation (a floppy material, target in -x) with hairs still
-    # stiff (just softened: they bend over tau = 3 beats) is worth less than with hairs already bent
-    # (with 10 steps to go: the Reach return's progress term telescopes, so given time both succeed)
+    # stiff (just softened: they bend over tau = 3 beats, and the synthetic rate term k = +2e-3 λ carries
+    # the swimmer k Δφ = 0.014 λ away from the target while they do) is worth less than with hairs already
+    # bent (with 10 steps to go: the Reach return's progress term telescopes, so given time both succeed)
     p = oracle.plan(1.5)
     v_bent = p.value(10, np.array([1.8]), u.H_fixed, u.S_hi, u.S_hi, 4, 0)[0]
     v_straight = p.value(10, np.array([1.8]), u.H_fixed, u.S_hi, u.S_lo, 4, 0)[0]
-    assert math.isfinite(v_bent) and v_bent > v_straight + 1.0, (v_bent, v_straight)
+    assert math.isfinite(v_bent) and v_bent > v_straight + 0.05, (v_bent, v_straight)

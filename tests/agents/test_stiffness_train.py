@@ -100,7 +100,7 @@ def test_ppo_trains_in_stiffness_mode(tmp_path, flex_data):
 @pytest.mark.slow
 def test_zoo_trains_recurrent_ppo_in_stiffness_mode(tmp_path, flex_data):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    kw = [f"stiffness_map:'{flex_data['stiffness_map']}'", f"step_response:'{flex_data['step_response']}'"]
+    kw = [f"stiffness_map:'{flex_data['stiffness_map']}'", f"transient_model:'{flex_data['transient_model']}'"]
     r = subprocess.run([sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo_lstm", "--env", "flagenv/Reach-v0",
                         "--gym-packages", "flagenv", "--conf-file", "agents.hyperparams.recurrent_ppo_stiffness",
                         "--num-threads", "1", "-n", "128", "--seed", "0", "-f", str(tmp_path / "logs"),
@@ -118,7 +118,7 @@ def test_cli_trains_and_evaluates_in_stiffness_mode(tmp_path, flex_data, capsys)
 
     out = tmp_path / "run"
     data = [f"--env-kwarg=stiffness_map=\"{flex_data['stiffness_map']}\"",
-            f"--env-kwarg=step_response=\"{flex_data['step_response']}\""]
+            f"--env-kwarg=transient_model=\"{flex_data['transient_model']}\""]
     assert main(["train", "--algo", "recurrent_ppo", "--mode", "stiffness", "--timesteps", "64", "--n-envs", "2",
                  "--out", str(out), "--quiet", *data]) == 0
     assert main(["evaluate", "--model", str(out), "--episodes", "2", "--quiet"]) == 0

@@ -1,5 +1,3 @@
-import math
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -39,18 +37,20 @@ __all__ = ["rollout", "sample_actions", "gym", "np"]
 # -- synthetic (H, Fm) data for the stiffness modes ---------------------------
 # TEST DATA ONLY, not physics: a stiffness map made from the shipped rigid table,
 # U_t(H, Fm) = U_t(0) + (U_t(H) - U_t(0)) / (1 + Fm) (floppy hairs lose the hairs'
-# effect), and a step-response table with tau = 3 beats softening, 1 beat
-# stiffening.  It exercises the code paths until the FSI-built data ship.
+# effect), and a transient model with tau = 3 beats softening, 1 beat stiffening
+# and a constant rate term k (SYN_K).  It exercises the code paths with numbers
+# the tests can predict in closed form.
 
 SYN_TAU = {"softening": 3.0, "stiffening": 1.0}
+SYN_K = {"softening": 2e-3, "stiffening": -1e-3}  # [λ]
 
 
 def write_synthetic_flex_data(folder):
-    import json
     from pathlib import Path
 
     from flagenv.fidelity.stiffness_map import StiffnessMap
     from flagenv.fidelity.surrogate import load_default
+    from flagenv.fidelity.transient import TransientParams
 
     folder = Path(folder)
     rigid = load_default()
@@ -64,21 +64,11 @@ def write_synthetic_flex_data(folder):
     table = StiffnessMap({"H": H, "Fm": Fm}, {**rigid.fixed, "fsi": {}}, rigid.phases, data,
                          {"source_fidelity": "synthetic (tests only)", "build_command": "tests/envs/conftest.py"})
     table.save(folder / "stiffness_map.json")
-    from flagenv.fidelity.transient import predict_U_beat
-
-    rows = []
-    for a, b in ((0.01, 10.0), (10.0, 0.01), (0.1, 1.0), (1.0, 0.1)):
-        d = "softening" if b > a else "stiffening"
-        tau = SYN_TAU[d]
-        U_beat = predict_U_beat(table, 0.125, math.log(a), math.log(b), tau, 20).tolist()  # the model's own answer
-        rows.append({"kind": "Fm", "H_a": 0.125, "H_b": 0.125, "Fm_a": a, "Fm_b": b, "direction": d,
-                     "U_a": table.cycle(H=0.125, Fm=a)["U"], "U_b": table.cycle(H=0.125, Fm=b)["U"], "U_beat": U_beat,
-                     "beats_to_90": tau * math.log(10.0), "rate": math.exp(-1.0 / tau), "tau_beats": tau})
+    nodes = np.log([0.01, 10.0])
     sw = {k: rigid.fixed[k] for k in ("A", "L", "Nm", "mode")}
-    sr = {"format": "flagenv-step-response/1", "provenance": {"source": "synthetic (tests only)"},
-          "swimmer": sw, "steps_per_cycle": rigid.phases, "rows": rows}
-    (folder / "step_response.json").write_text(json.dumps(sr))
-    return {"stiffness_map": str(folder / "stiffness_map.json"), "step_response": str(folder / "step_response.json")}
+    TransientParams(nodes, {d: np.full(2, SYN_TAU[d]) for d in SYN_TAU}, {d: np.full(2, SYN_K[d]) for d in SYN_K},
+                    provenance={"source": "synthetic (tests only)", "swimmer": sw}).save(folder / "transient_model.json")
+    return {"stiffness_map": str(folder / "stiffness_map.json"), "transient_model": str(folder / "transient_model.json")}
 
 
 @pytest.fixture(scope="session")

@@ -16,7 +16,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from flagenv.envs import ENV_IDS, EnvSolverError
 from flagenv.physics.errors import ConvergenceError, SolverError
 
-from .conftest import SYN_TAU
+from .conftest import SYN_K, SYN_TAU
 
 # a coarse swimmer for fsi in the loop: 16 elements/λ, 3 per hair, Nm = 8, 16 steps per beat
 FSI_COARSE = {"n_per_wavelength": 16, "n_per_hair": 3, "Nm": 8, "steps_per_cycle": 16}
@@ -126,15 +126,18 @@ def test_two_clocks_material_lag_and_hair_relaxation(flex_data):
     """The material reaches its new rigidity with stiffness_time (env
     parameter); the hairs follow with the calibrated tau (physics).  With a
     fast material the transient model's hidden state relaxes as
-    exp(-t/tau_softening); the quasi-static model follows the material."""
+    exp(-t/tau_softening), and its U is the quasi-static U plus k dφ/dt,
+    which over a whole step is k Δφ / T_step (k constant in the synthetic
+    model); the quasi-static model follows the material."""
     kw = dict(action_mode="stiffness", channel_length=40.0, stiffness_time=1e-6, **flex_data)
     tr = make(fidelity="transient", **kw).unwrapped
     qs = make(fidelity="quasistatic", **kw).unwrapped
     a, b = math.log(0.01), math.log(10.0)
     for e in (tr, qs):
         e.reset(seed=0)
-    for d in ("softening", "stiffening"):  # the rates fitted through the table are the synthetic ones
-        assert tr.backend.hair.rates.tau_at(d, 0.0) == pytest.approx(SYN_TAU[d], rel=1e-4)
+    for d in ("softening", "stiffening"):
+        assert tr.backend.hair.params.tau_at(d, 0.0) == pytest.approx(SYN_TAU[d], rel=1e-12)
+    phi_prev = a
     for n in range(1, 6):
         _, _, _, _, it = tr.step(4)  # softening: 0.01 -> 10
         _, _, _, _, iq = qs.step(4)
@@ -142,27 +145,32 @@ def test_two_clocks_material_lag_and_hair_relaxation(flex_data):
         phi = b + (a - b) * math.exp(-n / SYN_TAU["softening"])
         assert math.log(it["hidden"]["Fm_eff"]) == pytest.approx(phi, rel=1e-4)
         assert iq["hidden"]["Fm_eff"] == pytest.approx(10.0)
-        assert it["U"] > iq["U"] + 1e-4  # the stiff-looking hairs still push +x
+        assert it["U"] - iq["U"] == pytest.approx(SYN_K["softening"] * (phi - phi_prev), rel=1e-4)
+        phi_prev = phi
     # a slow material: its own lag sets the pace, the hairs follow it (both models)
     slow = make(fidelity="quasistatic", **{**kw, "stiffness_time": 5.0}).unwrapped
     slow.reset(seed=0)
     _, _, _, _, i1 = slow.step(4)
     assert math.log(i1["Fm_ref"]) == pytest.approx(b + (a - b) * math.exp(-1 / 5.0), rel=1e-9)
-    # stiffening is faster than softening in the synthetic rates
+    # stiffening is faster than softening in the synthetic rates, with its own k
     for _ in range(30):
         _, _, _, _, it = tr.step(4)
     phi0 = math.log(it["hidden"]["Fm_eff"])
     _, _, _, _, back = tr.step(0)
-    assert math.log(back["hidden"]["Fm_eff"]) == pytest.approx(a + (phi0 - a) * math.exp(-1 / SYN_TAU["stiffening"]),
-                                                               rel=1e-4)
+    _, _, _, _, bq = qs.step(0)
+    phi1 = a + (phi0 - a) * math.exp(-1 / SYN_TAU["stiffening"])
+    assert math.log(back["hidden"]["Fm_eff"]) == pytest.approx(phi1, rel=1e-4)
+    assert back["U"] - bq["U"] == pytest.approx(SYN_K["stiffening"] * (phi1 - phi0), rel=1e-4)
 
 
-def test_calibration_model_is_the_envs_transient(flex_data):
-    """The step-response fit (transient.predict_U_beat) predicts the env's
-    own U per beat after a switch: the same substeps, phase windows and
-    midpoint rule (with a fast material the switch is a step in Fm).  A fit
-    through another discretisation calibrates another model."""
-    from flagenv.fidelity.transient import predict_U_beat
+def test_the_fit_simulates_the_envs_own_steps(flex_data):
+    """The calibration's drives (transient.Drive) reproduce the env's U per
+    step exactly: a step response (a fast material: the switch is a step in
+    Fm) through ``row_drive``, and a switching sequence with the material's
+    lag through ``model_error.sequence_drive``.  A fit through another
+    discretisation would calibrate another model."""
+    from flagenv.envs.model_error import sequence_drive, switching_sequences
+    from flagenv.fidelity.transient import row_drive
 
     env = make(action_mode="stiffness", fidelity="transient", channel_length=40.0, stiffness_time=1e-9,
                **flex_data).unwrapped
@@ -171,11 +179,24 @@ def test_calibration_model_is_the_envs_transient(flex_data):
         env.step(0)  # settled at Fm = 0.01
     U = np.array([env.step(4)[4]["U"] for _ in range(6)])  # softening to 10
     b = env.backend
-    tau = float(b.hair.rates.tau_at("softening", math.log(10.0)))
-    pred = predict_U_beat(b.table, env.H_max, math.log(0.01), math.log(10.0), tau, 6)
-    np.testing.assert_allclose(U, pred, rtol=1e-6, atol=1e-9)
-    one = predict_U_beat(b.table, env.H_max, math.log(0.01), math.log(10.0), tau, 6, substeps=1)
-    assert np.max(np.abs(one - U)) > 100 * np.max(np.abs(pred - U))  # one update per beat is another model
+    row = {"kind": "Fm", "H_a": env.H_fixed, "H_b": env.H_fixed, "Fm_a": 0.01, "Fm_b": 10.0, "U_b": 0.0,
+           "U_beat": [0.0] * 6}
+    d = row_drive(b.table, [row], 6)
+    # the material's lag of 1e-9 T leaves 4e-9 of the jump in the first substep: agreement to ~1e-9
+    np.testing.assert_allclose(d.simulate(b.hair)[0], U, rtol=1e-7, atol=1e-15)
+    # a sequence with a slow material
+    kw = dict(action_mode="stiffness", channel_length=1000.0, stiffness_time=1.0, **flex_data)
+    e2 = make(fidelity="transient", **kw).unwrapped
+    seqs = switching_sequences(e2.action_space, 2, 15, seed=3)
+    U2 = []
+    for k, acts in enumerate(seqs):
+        e2.reset(seed=k)
+        U2.append([e2.step(a)[4]["U"] for a in acts])
+    res = {"env_id": "flagenv/Reach-v0", "env_kwargs": kw, "sequences": 2, "steps": 15, "seed": 3,
+           "U_traces": [{"fsi": u} for u in U2]}
+    d2 = sequence_drive(res)
+    np.testing.assert_allclose(d2.simulate(e2.backend.hair), np.array(U2), rtol=1e-12, atol=1e-15)
+    assert d2.targets.shape == (2, 15 * e2.n_substeps)
 
 
 def test_fsi_reset_is_the_settled_gait():
@@ -335,8 +356,8 @@ def test_every_task_id_takes_the_modes(flex_data):
 @pytest.mark.slow
 def test_reduced_models_against_fsi_in_the_loop_coarse(tmp_path):
     """End to end on a coarse swimmer: the (H, Fm) map from the FSI, the
-    step responses from the FSI (flagenv.fidelity.step_response), and the
-    transient and quasi-static models against fsi in the loop on random
+    step responses from the FSI (flagenv.fidelity.step_response), a
+    transient model fitted to them, and the transient and quasi-static models against fsi in the loop on random
     switching sequences: per-beat U within 10 % of the FSI's RMS U and the
     distance within 2 % of the path (on this swimmer, at Fm <= 1, the hairs
     settle within a beat, so the two models are close; the shipped data
@@ -358,13 +379,18 @@ def test_reduced_models_against_fsi_in_the_loop_coarse(tmp_path):
                         max_beats=30) for a, b in ((0.05, 1.0), (1.0, 0.05))]
     import json
 
-    (tmp_path / "sr.json").write_text(json.dumps({"format": "flagenv-step-response/1", "provenance": {},
-                                                  "swimmer": sw, "steps_per_cycle": 16, "rows": rows}))
+    from flagenv.fidelity.transient import fit_transient, row_drive
+
+    params, report = fit_transient(table, [row_drive(table, rows, 8)], np.log([0.05, 1.0]))
+    rep = report["drives"]["step responses"]
+    assert rep["rms_U_transient"] <= rep["rms_U_quasistatic"]  # the fit starts from no rate term, so never worse
+    params.provenance = {"swimmer": sw}
+    params.save(tmp_path / "tm.json")
     from flagenv.envs.model_error import model_error, rescore, table as error_table
 
     args = dict(n_sequences=2, n_steps=20, seed=1, fsi_kwargs={"fsi_options": dict(FSI_COARSE)},
                 Fm_range=(0.05, 1.0), n_stiffness_levels=3, stiffness_time=0.25,
-                stiffness_map=str(tmp_path / "map.json"), step_response=str(tmp_path / "sr.json"))
+                stiffness_map=str(tmp_path / "map.json"), transient_model=str(tmp_path / "tm.json"))
     res = model_error(store=str(tmp_path / "fsi.jsonl"), **args)
     again = model_error(store=str(tmp_path / "fsi.jsonl"), **args)  # the fsi sequences come from the store
     assert (again["fsi_stats"]["sequences_reused"], again["fsi_stats"]["sequences_solved"]) == (2, 0)
@@ -386,15 +412,15 @@ def test_reduced_models_against_fsi_in_the_loop_coarse(tmp_path):
     assert same["U_traces"][1]["fsi"] == res["U_traces"][1]["fsi"]
 
 
-def test_step_responses_of_another_swimmer_are_refused(flex_data, tmp_path):
+def test_a_transient_model_of_another_swimmer_is_refused(flex_data, tmp_path):
     import json
 
-    d = json.loads(open(flex_data["step_response"]).read())
-    d["swimmer"]["Nm"] = 8
-    p = tmp_path / "sr.json"
+    d = json.loads(open(flex_data["transient_model"]).read())
+    d["provenance"]["swimmer"]["Nm"] = 8
+    p = tmp_path / "tm.json"
     p.write_text(json.dumps(d))
-    with pytest.raises(ValueError, match=r"Nm=8.*Nm=16"):
-        make(action_mode="stiffness", stiffness_map=flex_data["stiffness_map"], step_response=str(p))
+    with pytest.raises(ValueError, match=r"transient_model=.*Nm=8.*Nm=16"):
+        make(action_mode="stiffness", stiffness_map=flex_data["stiffness_map"], transient_model=str(p))
 
 
 def test_fsi_env_pickles_with_its_fsi_state():

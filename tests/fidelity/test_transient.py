@@ -1,8 +1,8 @@
 """The transient reduced model of the flexible hairs
-(flagenv/fidelity/transient.py): calibration from a step-response table (a
-small synthetic file in a tmp dir, in the format the FSI step responses are
-written in), the relaxation law, softening vs stiffening, the quasi-static
-limit and the batched path."""
+(flagenv/fidelity/transient.py): the relaxation law and the rate term in
+closed form, softening vs stiffening, the quasi-static limit, the batched
+path, the parameter file, and the calibration recovering known parameters
+from data its own model made (a synthetic steady table, test data only)."""
 import json
 import math
 
@@ -24,105 +24,139 @@ def synthetic_map():
     return StiffnessMap({"H": H, "Fm": Fm}, fixed, 8, {"U_t": U, "power_t": P}, {"source_fidelity": "synthetic"})
 
 
-def row(Fm_a, Fm_b, tau, *, table=None, H=0.125, n=12, kind="Fm"):
-    d = "softening" if Fm_b > Fm_a else "stiffening"
-    U_beat = (TR.predict_U_beat(table, H, math.log(Fm_a), math.log(Fm_b), tau, n).tolist()
-              if table is not None else [0.0] * n)
-    return {"kind": kind, "H_a": H, "H_b": H, "Fm_a": Fm_a, "Fm_b": Fm_b, "direction": d, "U_a": 0.0, "U_b": 0.0,
-            "U_beat": U_beat, "beats_to_90": tau * math.log(10), "rate": math.exp(-1 / tau), "tau_beats": tau}
+NODES = np.log([0.01, 0.1, 1.0, 10.0])
 
 
-def write(tmp_path, rows):
-    p = tmp_path / "step_response.json"
-    p.write_text(json.dumps({"format": TR.STEP_RESPONSE_FORMAT, "provenance": {"source": "synthetic"},
-                             "swimmer": {}, "steps_per_cycle": 64, "rows": rows}))
-    return p
+def params(tau_s=(2.0, 3.0, 4.0, 6.0), tau_t=(0.5, 0.7, 1.0, 1.5), k_s=(1e-3, 2e-3, -1e-3, -4e-3),
+           k_t=(-5e-4, 0.0, 1e-3, 3e-3)):
+    return TR.TransientParams(NODES, {"softening": np.array(tau_s), "stiffening": np.array(tau_t)},
+                              {"softening": np.array(k_s), "stiffening": np.array(k_t)})
 
 
-def test_rates_from_rows_per_direction_and_target(tmp_path):
-    rows = [row(0.01, 10.0, 8.0), row(0.01, 1.0, 4.0), row(10.0, 0.01, 1.5), row(1.0, 0.01, 2.5),
-            row(0.1, 0.01, 2.0)]
-    rates = TR.fit_rates(TR.load_step_response(write(tmp_path, rows)))
-    assert rates.tau_at("softening", math.log(10.0)) == pytest.approx(8.0)
-    assert rates.tau_at("softening", math.log(1.0)) == pytest.approx(4.0)
-    assert rates.tau_at("softening", 0.5 * (math.log(1.0) + math.log(10.0))) == pytest.approx(6.0)  # linear in ln Fm*
-    # three stiffening rows to the same Fm_b: averaged in ln tau
-    assert rates.tau_at("stiffening", math.log(0.01)) == pytest.approx((1.5 * 2.5 * 2.0) ** (1 / 3))
-    assert rates.tau_at("softening", math.log(100.0)) == pytest.approx(8.0)  # held at the end value
-    assert rates.calibrated_range()["softening"] == pytest.approx((1.0, 10.0))
-
-
-def test_rate_only_rows_and_undecayed_rows(tmp_path):
-    r1 = {**row(0.01, 10.0, 5.0), "tau_beats": float("nan")}  # tau from the rate
-    r2 = {**row(10.0, 0.01, 2.0), "tau_beats": None, "rate": 1.0, "beats_to_90": None}  # no decay: skipped
-    r3 = row(1.0, 0.1, 2.0)
-    # settled within two beats: too short for a rate fit, tau from beats_to_90 = tau ln 10
-    r4 = {**row(0.1, 0.01, 9.0), "tau_beats": float("nan"), "rate": float("nan"), "beats_to_90": 2.0}
-    rates = TR.fit_rates([r1, r2, r3, r4])
-    assert rates.tau_at("softening", 0.0) == pytest.approx(5.0)
-    assert len(rates.skipped) == 1 and rates.skipped[0]["row"] == 1
-    assert rates.tau_at("stiffening", math.log(0.01)) == pytest.approx(2.0 / math.log(10.0))
-    assert [r["from"] for r in rates.rows] == ["rate", "tau_beats", "beats_to_90"]
-    with pytest.raises(ValueError, match="stiffening"):
-        TR.fit_rates([r1])
-
-
-def test_fit_through_the_table_recovers_tau():
-    """Rows whose U_beat this model made with tau = 6 (softening) and 1.5
-    (stiffening): the least-squares fit through the table gives them back,
-    even though the rows' own tau_beats say otherwise."""
+def test_relaxation_law_and_rate_term_scalar_and_batched():
     table = synthetic_map()
-    rows = [{**row(0.01, 10.0, 6.0, table=table), "tau_beats": 99.0},
-            {**row(10.0, 0.01, 1.5, table=table), "tau_beats": 99.0}]
-    outside = {**row(0.01, 100.0, 7.0), "U_beat": [0.0] * 3}  # beyond the table's Fm: its own tau
-    rates = TR.fit_rates(rows + [outside], table=table)
-    assert rates.tau_at("softening", math.log(100.0)) == pytest.approx(7.0)
-    assert rates.tau_at("softening", math.log(10.0)) == pytest.approx(6.0, rel=1e-4)
-    assert rates.tau_at("stiffening", math.log(0.01)) == pytest.approx(1.5, rel=1e-4)
-    assert "least squares" in rates.method
-
-
-def test_prediction_reaches_the_table_end_without_leaving_it():
-    """A softening into the table's last Fm (10): after many beats the
-    hidden state is ln 10 to rounding, and exp(ln 10) > 10 in floating
-    point.  The prediction must still answer (it once raised OutOfGridError
-    while fitting the shipped step responses) and equal the table's gait."""
-    table = synthetic_map()
-    k = np.arange(80.0)
-    phi = math.log(10.0) + (math.log(1.0) - math.log(10.0)) * np.exp(-(k + 0.5) / 2.0)
-    assert np.exp(phi).max() > 10.0  # the rounding this test is about
-    U = TR.predict_U_beat(table, 0.125, math.log(1.0), math.log(10.0), 2.0, 80)
-    assert np.all(np.isfinite(U))
-    assert U[-1] == pytest.approx(table.interpolate("U_t", H=0.125, Fm=10.0).mean(), rel=1e-12)
-    rates = TR.fit_rates([row(1.0, 10.0, 2.0, table=table, n=80), row(10.0, 1.0, 1.0, table=table)], table=table)
-    assert rates.tau_at("softening", math.log(10.0)) == pytest.approx(2.0, rel=1e-3)
-
-
-def test_relaxation_law_scalar_and_batched():
-    table = synthetic_map()
-    rates = TR.fit_rates([row(0.01, 10.0, 4.0), row(10.0, 0.01, 1.0)])
-    m = TR.HairModel(table, "transient", rates)
+    p = params(tau_s=(4.0,) * 4, tau_t=(1.0,) * 4, k_s=(2e-3,) * 4, k_t=(-1e-3,) * 4)
+    m = TR.HairModel(table, "transient", p)
     a, b = math.log(0.01), math.log(10.0)
-    phi = a
+    phi, travelled = a, 0.0
     for _ in range(8):  # eight quarter beats toward the floppy end
-        mid, phi = m.relax(phi, b, 0.25)
+        dU, phi = m.step(phi, b, 0.25)
+        travelled += dU * 0.25
     assert phi == pytest.approx(b + (a - b) * math.exp(-2.0 / 4.0), rel=1e-12)
-    # stiffening is faster here, and takes the stiffening rate
-    _, back = m.relax(b, a, 1.0)
+    # with k constant the rate term integrates to k Δφ exactly
+    assert travelled == pytest.approx(2e-3 * (phi - a), rel=1e-12)
+    dU, back = m.step(b, a, 1.0)  # stiffening takes the stiffening rate and k
     assert back == pytest.approx(a + (b - a) * math.exp(-1.0), rel=1e-12)
-    # batched: each env its own direction
-    ph = np.array([a, b, 0.0])
-    tg = np.array([b, a, 0.0])
-    mid, end = m.relax(ph, tg, 1.0)
-    np.testing.assert_allclose(end, [b + (a - b) * math.exp(-0.25), a + (b - a) * math.exp(-1.0), 0.0], rtol=1e-12)
-    np.testing.assert_allclose(mid[:2], [b + (a - b) * math.exp(-0.125), a + (b - a) * math.exp(-0.5)], rtol=1e-12)
-    # the quasi-static model answers at once; the target is floored at the table's stiffest Fm
+    assert dU == pytest.approx(-1e-3 * (back - b), rel=1e-12)
+    # batched: each env its own direction; equal to the scalar path
+    ph = np.array([a, b, 0.0, -1.0])
+    tg = np.array([b, a, 0.0, 1.5])
+    dUb, end = m.step(ph, tg, 0.25)
+    for i in range(ph.size):
+        dUi, ei = m.step(float(ph[i]), float(tg[i]), 0.25)
+        assert dUb[i] == pytest.approx(dUi, rel=1e-12, abs=1e-18) and end[i] == pytest.approx(ei, rel=1e-12)
+    assert dUb[2] == 0.0 and end[2] == 0.0  # at the target: no motion, no term
+
+
+def test_tau_and_k_are_read_at_target_and_midpoint():
+    """τ at the target φ*, k at the substep's midpoint φ, both piecewise
+    linear in ln Fm and held at the end values outside the nodes."""
+    table = synthetic_map()
+    p = params()
+    m = TR.HairModel(table, "transient", p)
+    phi, tgt, dt = math.log(0.05), math.log(3.0), 0.5
+    tau = np.interp(tgt, NODES, p.tau["softening"])
+    e = math.exp(-0.5 * dt / tau)
+    mid, end = tgt + (phi - tgt) * e, tgt + (phi - tgt) * e * e
+    dU, end1 = m.step(phi, tgt, dt)
+    assert end1 == pytest.approx(end, rel=1e-12)
+    assert dU == pytest.approx(np.interp(mid, NODES, p.k["softening"]) * (end - phi) / dt, rel=1e-12)
+    assert p.tau_at("softening", math.log(1e4)) == pytest.approx(6.0)
+    assert p.k_at("stiffening", math.log(1e-5)) == pytest.approx(-5e-4)
+
+
+def test_the_quasistatic_model_answers_at_once():
+    table = synthetic_map()
     q = TR.HairModel(table, "quasistatic")
-    assert q.relax(a, b, 0.25) == (b, b)
-    assert q.target(-math.inf) == pytest.approx(math.log(0.01))
+    a, b = math.log(0.01), math.log(10.0)
+    assert q.step(a, b, 0.25) == (0.0, b)
+    dU, end = q.step(np.array([a, b]), np.array([b, a]), 0.25)
+    assert np.all(dU == 0.0) and np.all(end == [b, a])
+    assert q.target(-math.inf) == pytest.approx(math.log(0.01))  # floored at the table's stiffest Fm
     np.testing.assert_allclose(q.target(np.array([-50.0, 0.0])), [math.log(0.01), 0.0])
-    with pytest.raises(ValueError, match="rates"):
+    with pytest.raises(ValueError, match="calibrated parameters"):
         TR.HairModel(table, "transient")
+    with pytest.raises(ValueError, match="model="):
+        TR.HairModel(table, "lagged")
+
+
+def test_parameter_file_round_trip_and_bad_files(tmp_path):
+    p = params()
+    p.provenance = {"swimmer": {"Nm": 16}}
+    p.save(tmp_path / "tm.json")
+    q = TR.load_transient_model(tmp_path / "tm.json")
+    np.testing.assert_allclose(q.lnFm, p.lnFm, rtol=1e-15)
+    for d in TR.DIRECTIONS:
+        assert q.tau[d].tolist() == p.tau[d].tolist() and q.k[d].tolist() == p.k[d].tolist()
+    assert q.provenance["swimmer"] == {"Nm": 16} and q.provenance["path"] == str(tmp_path / "tm.json")
+    with pytest.raises(FileNotFoundError, match=r"fit_transient\.py"):
+        TR.load_transient_model(tmp_path / "nope.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "other"}))
+    with pytest.raises(ValueError, match="format"):
+        TR.load_transient_model(bad)
+    d = p.as_dict()
+    d["tau_beats"]["softening"][1] = -1.0
+    bad.write_text(json.dumps(d))
+    with pytest.raises(ValueError, match="> 0"):
+        TR.load_transient_model(bad)
+    d = p.as_dict()
+    del d["k_lambda"]
+    bad.write_text(json.dumps(d))
+    with pytest.raises(ValueError, match="lacks"):
+        TR.load_transient_model(bad)
+    with pytest.raises(ValueError, match="ascending"):
+        TR.TransientParams(NODES[::-1], p.tau, p.k)
+
+
+def _synthetic_drive(table, truth, n_beats=12):
+    """Switches between the nodes and a ramped (lagging) material, answered
+    by the truth model itself."""
+    lines = TR.table_lines(table, 0.125)
+    pairs = [(a, b) for a in NODES for b in NODES if a != b]
+    T = n_beats * TR.SUBSTEPS_PER_BEAT
+    t = (np.arange(T) + 0.5) / TR.SUBSTEPS_PER_BEAT
+    ramp = np.array([b + (a - b) * np.exp(-t / 1.0) for a, b in pairs])  # a material lag of 1 T
+    phi0 = np.array([a for a, _ in pairs])
+    d = TR.Drive("synthetic", phi0, ramp, lines, np.zeros((len(pairs), n_beats)), 1.0 / TR.SUBSTEPS_PER_BEAT)
+    d.U_beat = d.simulate(TR.HairModel(table, "transient", truth))
+    return d
+
+
+def test_the_fit_recovers_the_parameters_that_made_the_data():
+    table = synthetic_map()
+    truth = params()
+    d = _synthetic_drive(table, truth)
+    fit, report = TR.fit_transient(table, [d], NODES)
+    r = report["drives"]["synthetic"]
+    assert r["rms_U_transient"] < 1e-3 * r["rms_U_quasistatic"]
+    for dd in TR.DIRECTIONS:
+        np.testing.assert_allclose(fit.tau[dd], truth.tau[dd], rtol=2e-2)
+        np.testing.assert_allclose(fit.k[dd], truth.k[dd], rtol=2e-2, atol=2e-5)
+    assert fit.fit is report and report["optimizer"]["nfev"] > 1
+
+
+def test_row_drive_continues_a_settled_record_at_U_b():
+    table = synthetic_map()
+    rows = [{"kind": "Fm", "H_a": 0.125, "H_b": 0.125, "Fm_a": 0.01, "Fm_b": 1.0, "U_b": -0.01, "U_beat": [0.02, 0.0]},
+            {"kind": "H", "H_a": 0.0625, "H_b": 0.125, "Fm_a": 0.1, "Fm_b": 0.8, "U_b": 0.0, "U_beat": [0.0]}]
+    d = TR.row_drive(table, rows, 4)
+    assert d.U_beat.tolist() == [[0.02, 0.0, -0.01, -0.01]]  # the H row is not an Fm switch: left out
+    assert d.targets.shape == (1, 4 * TR.SUBSTEPS_PER_BEAT) and np.all(d.targets == math.log(1.0))
+    with pytest.raises(ValueError, match="one height"):
+        TR.row_drive(table, [rows[0], {**rows[0], "H_a": 0.1, "H_b": 0.1}], 4)
+    with pytest.raises(ValueError, match="no Fm rows"):
+        TR.row_drive(table, rows[1:], 4)
 
 
 def test_bad_or_missing_step_response(tmp_path):
@@ -135,3 +169,13 @@ def test_bad_or_missing_step_response(tmp_path):
     p.write_text(json.dumps({"format": TR.STEP_RESPONSE_FORMAT, "rows": [{"kind": "Fm"}]}))
     with pytest.raises(ValueError, match="lacks"):
         TR.load_step_response(p)
+
+
+def test_the_shipped_model_is_calibrated_and_better_than_quasistatic_on_its_data():
+    """The shipped file: the environments' swimmer and levels, and on both
+    of its drives a smaller U error than the quasi-static model."""
+    p = TR.load_transient_model()
+    assert p.provenance["swimmer"]["Nm"] == 16 and p.provenance["swimmer"]["A"] == 0.05
+    np.testing.assert_allclose(np.exp(p.lnFm), [0.01, 10 ** -1.25, 10 ** -0.5, 10 ** 0.25, 10.0], rtol=1e-9)
+    for name, r in p.fit["drives"].items():
+        assert r["rms_U_transient"] < r["rms_U_quasistatic"], name

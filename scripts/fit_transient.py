@@ -1,0 +1,89 @@
+"""Calibrate the transient reduced model of the flexible hairs
+(``flagenv.fidelity.transient``): ln τ and k at the environments' five
+stiffness levels, by least squares to the FSI's per-beat U on
+
+* the step-response table's Fm switches at H* = 1/8 (``data/step_response.json``,
+  the first ``--row-beats`` beats of each), and
+* fsi in the loop on random switching sequences of the Reach env in
+  stiffness mode (``data/fsi_training_sequences.json``, seed 777; the
+  model-error table is scored on other sequences, seed 12345).
+
+    python scripts/fit_transient.py              # writes flagenv/fidelity/data/transient_model.json
+
+The training sequences come from
+    python -m flagenv.envs.model_error --sequences 10 --beats 100 --seed 777 --json FILE
+(hours of fsi; ``--training FILE`` fits on another such file).
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+
+def main(argv=None) -> int:
+    from flagenv.fidelity import stiffness_map as SM
+    from flagenv.fidelity import transient as TR
+    from flagenv.fidelity._build import git_commit, package_tree_clean
+    from flagenv.fidelity.step_response import ENV_FM_LEVELS
+    from flagenv.envs.model_error import sequence_drive
+
+    argv = sys.argv[1:] if argv is None else argv
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--step-response", default=None, help="step-response table (default: the shipped one)")
+    ap.add_argument("--training", default=str(TR.TRAINING_SEQUENCES), help="fsi training sequences (model_error JSON)")
+    ap.add_argument("--row-beats", type=int, default=10, help="beats of each step response in the fit")
+    ap.add_argument("--row-weight", type=float, default=1.0, help="weight of the step responses' residuals")
+    ap.add_argument("--out", default=str(TR.TRANSIENT_MODEL))
+    ap.add_argument("--verbose", action="store_true", help="the optimiser's progress")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    table = SM.load_default()
+    sr = TR.load_step_response(args.step_response)
+    H = sr["swimmer"]["H"]
+    rows = [r for r in sr["rows"] if r["kind"] == "Fm" and r["H_b"] == H]
+    with open(args.training) as fh:
+        train = json.load(fh)
+    drives = [TR.row_drive(table, rows, args.row_beats, weight=args.row_weight), sequence_drive(train)]
+    nodes = np.log(np.asarray(ENV_FM_LEVELS))
+    params, report = TR.fit_transient(table, drives, nodes, progress=args.verbose)
+    sw = {k: table.fixed[k] for k in ("A", "L", "Nm", "mode")}
+    params.provenance = {
+        "model": "flagenv.fidelity.transient (relaxing hidden state, U = U_ss(H, ln Fm*) + k dφ/dt)",
+        "swimmer": {**sw, "H": H},
+        "calibrated_on": {
+            "step_response": {"path": sr["path"], "git_commit": sr["provenance"].get("git_commit"),
+                              "rows": len(rows), "beats_per_row": args.row_beats, "weight": args.row_weight},
+            "training_sequences": {"path": args.training, "env_id": train["env_id"], "env_kwargs": train["env_kwargs"],
+                                   "seed": train["seed"], "sequences": len(train["U_traces"]), "steps": train["steps"],
+                                   "command": train.get("provenance", {}).get("command"),
+                                   "git_commit": train.get("provenance", {}).get("git_commit")}},
+        "stiffness_map_commit": table.provenance.get("git_commit"),
+        "git_commit": git_commit(), "package_tree_clean": package_tree_clean(),
+        "build_command": "python scripts/fit_transient.py " + " ".join(argv),
+        "built_utc": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+        "fit_wall_s": round(time.perf_counter() - t0, 1)}
+    params.save(args.out)
+    print("| drive | records × beats | RMS U, transient [λ/T] | RMS U, quasi-static [λ/T] |")
+    print("|---|---|---|---|")
+    for name, d in report["drives"].items():
+        print(f"| {name} | {d['records']} × {d['beats']} | {d['rms_U_transient']:.3g} | {d['rms_U_quasistatic']:.3g} |")
+    print("| Fm node | τ softening [T] | τ stiffening [T] | k softening [λ] | k stiffening [λ] |")
+    print("|---|---|---|---|---|")
+    for i, F in enumerate(np.exp(nodes)):
+        print(f"| {F:.3g} | {params.tau['softening'][i]:.3g} | {params.tau['stiffening'][i]:.3g} | "
+              f"{params.k['softening'][i]:+.2e} | {params.k['stiffening'][i]:+.2e} |")
+    print(f"wrote {args.out} ({report['optimizer']['nfev']} evaluations, {params.provenance['fit_wall_s']} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
