@@ -90,17 +90,23 @@ SUBSTEPS_PER_BEAT = 4  # the envs' solver substeps per beat (solver_dt = 0.25 T)
 _ROW_KEYS = ("kind", "H_a", "H_b", "Fm_a", "Fm_b", "direction", "U_a", "U_b", "U_beat")
 
 
-def load_step_response(path=None) -> dict:
-    """The step-response table at ``path`` (default: the shipped one),
-    checked for its format and row keys."""
-    path = Path(path) if path is not None else STEP_RESPONSE
+def _read_data(path, default: Path, what: str, command: str, alternative: str) -> tuple:
+    """(path, parsed JSON) of a data file; a missing one raises
+    MissingDataError naming it and the command that builds it."""
+    path = Path(path) if path is not None else default
     if not path.exists():
         from .stiffness_map import MissingDataError
 
-        raise MissingDataError(f"step-response table {path} not found: build it with {STEP_RESPONSE_COMMAND} "
-                               "(or pass step_response=PATH, or fidelity='quasistatic')")
+        raise MissingDataError(f"{what} {path} not found: build it with {command} ({alternative})")
     with open(path) as fh:
-        d = json.load(fh)
+        return path, json.load(fh)
+
+
+def load_step_response(path=None) -> dict:
+    """The step-response table at ``path`` (default: the shipped one),
+    checked for its format and row keys."""
+    path, d = _read_data(path, STEP_RESPONSE, "step-response table", STEP_RESPONSE_COMMAND,
+                         "or pass --step-response PATH")
     if d.get("format") != STEP_RESPONSE_FORMAT:
         raise ValueError(f"{path}: not a {STEP_RESPONSE_FORMAT} file (format={d.get('format')!r})")
     rows = d.get("rows")
@@ -190,14 +196,8 @@ class TransientParams:
 
 def load_transient_model(path=None) -> TransientParams:
     """The calibrated transient model at ``path`` (default: the shipped one)."""
-    path = Path(path) if path is not None else TRANSIENT_MODEL
-    if not path.exists():
-        from .stiffness_map import MissingDataError
-
-        raise MissingDataError(f"transient model {path} not found: build it with {TRANSIENT_COMMAND} "
-                               "(or pass transient_model=PATH, or fidelity='quasistatic')")
-    with open(path) as fh:
-        d = json.load(fh)
+    path, d = _read_data(path, TRANSIENT_MODEL, "transient model", TRANSIENT_COMMAND,
+                         "or pass transient_model=PATH, or fidelity='quasistatic'")
     p = TransientParams.from_dict(d, str(path))
     p.provenance.setdefault("path", str(path))
     return p

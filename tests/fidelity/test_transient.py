@@ -99,12 +99,7 @@ def test_parameter_file_round_trip_and_bad_files(tmp_path):
     for d in TR.DIRECTIONS:
         assert q.tau[d].tolist() == p.tau[d].tolist() and q.k[d].tolist() == p.k[d].tolist()
     assert q.provenance["swimmer"] == {"Nm": 16} and q.provenance["path"] == str(tmp_path / "tm.json")
-    with pytest.raises(FileNotFoundError, match=r"fit_transient\.py"):
-        TR.load_transient_model(tmp_path / "nope.json")
-    bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"format": "other"}))
-    with pytest.raises(ValueError, match="format"):
-        TR.load_transient_model(bad)
+    bad = _missing_and_foreign_files_are_refused(TR.load_transient_model, tmp_path, r"fit_transient\.py")
     d = p.as_dict()
     d["tau_beats"]["softening"][1] = -1.0
     bad.write_text(json.dumps(d))
@@ -159,13 +154,20 @@ def test_row_drive_continues_a_settled_record_at_U_b():
         TR.row_drive(table, rows[1:], 4)
 
 
-def test_bad_or_missing_step_response(tmp_path):
-    with pytest.raises(FileNotFoundError, match=r"step_response\.py"):
-        TR.load_step_response(tmp_path / "nope.json")
-    p = tmp_path / "bad.json"
-    p.write_text(json.dumps({"format": "other"}))
+def _missing_and_foreign_files_are_refused(load, tmp_path, command):
+    """A missing file names the command that builds it; a file of another
+    format is refused.  Returns the path of the foreign file, to reuse."""
+    with pytest.raises(FileNotFoundError, match=command):
+        load(tmp_path / "nope.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "other"}))
     with pytest.raises(ValueError, match="format"):
-        TR.load_step_response(p)
+        load(bad)
+    return bad
+
+
+def test_bad_or_missing_step_response(tmp_path):
+    p = _missing_and_foreign_files_are_refused(TR.load_step_response, tmp_path, r"step_response\.py")
     p.write_text(json.dumps({"format": TR.STEP_RESPONSE_FORMAT, "rows": [{"kind": "Fm"}]}))
     with pytest.raises(ValueError, match="lacks"):
         TR.load_step_response(p)
