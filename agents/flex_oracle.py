@@ -354,8 +354,10 @@ class FlexReachOracle:
     name = "oracle"
 
     # grid defaults per action mode: "both" has a 4-D grid and 25 commands, so it is coarser there
-    # (about 1.5 min per target station on a loaded 2-core machine) and looks ahead 2 steps (625 sequences)
-    DEFAULTS = {"stiffness": dict(nx=201, nh=7, ns=9, nphi=17, nb=41, lookahead=3),
+    # (about 1.5 min per target station on a loaded 2-core machine) and looks ahead 2 steps (625 sequences).
+    # nphi = 33 in stiffness mode: with the hairs' rate term the φ interpolation at 17 nodes let the
+    # quasi-static planner beat the oracle by up to 0.018 on 5 of 50 held-out seeds (0.006 at 33)
+    DEFAULTS = {"stiffness": dict(nx=201, nh=7, ns=9, nphi=33, nb=41, lookahead=3),
                 "both": dict(nx=101, nh=5, ns=5, nphi=9, nb=21, lookahead=2)}
 
     def __init__(self, env, *, nx: int | None = None, nh: int | None = None, ns: int | None = None,
