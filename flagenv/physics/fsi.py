@@ -139,13 +139,16 @@ changing (a fully implicit step, several times dearer).
 
 Newton.  Each iteration solves the condensed system with the consistent
 tangent (refactorised while the last update exceeded CHORD_MAX_UPDATE =
-1e-3 [H, rad], after a line search that cut the step, or when an iteration
+0.02 [H, rad], after a line search that cut the step, or when an iteration
 on the reused matrix shrank the update by less than CHORD_MAX_RATE = 0.2;
-else the last factors are reused, a chord step, which near convergence
-converges about as fast and saves one LU of the (2N + n_ξ)² matrix per
-step), then backtracks (halving, Armijo on the residual 2-norm with
-moments divided by H) because the axial stiffness makes the Newton model of
-a large rotation poor.  Converged when the largest update, or the next one
+else the last factors are reused, a chord step).  In the common step the
+first update (the fast start, at most 0.02) is followed by chord steps on
+its own matrix: one LU of the (2N + n_ξ)² matrix per step instead of two,
+for 1–3 more residual evaluations (``scripts/bench_fsi_speed.py``; the
+answer moves by ~1e-14 λ/T, within the Newton tolerance).  Each update
+then backtracks (halving, Armijo on the residual 2-norm with moments
+divided by H) because the axial stiffness makes the Newton model of a large
+rotation poor.  Converged when the largest update, or the next one
 predicted from quadratic convergence (u_k³/u_{k-1}², after a full step; on
 a reused matrix the remaining error u_k ρ/(1 − ρ), ρ = u_k/u_{k−1}), is
 below ``newton_tol`` (resp. a tenth of it) (hair positions measured in H,
@@ -237,7 +240,7 @@ NEWTON_MAX_HALVINGS = 8  # line-search step halvings per Newton iteration
 FLUID_GEOMETRIES = ("predictor", "implicit")
 INTEGRATORS = ("bdf2", "euler", "euler-absolute")
 BDF2_MAX_RATIO = 10.0  # a step longer than this times the previous one is taken by backward Euler
-CHORD_MAX_UPDATE = 1e-3  # [H, rad] after an update larger than this the Newton matrix is refactorised
+CHORD_MAX_UPDATE = 0.02  # [H, rad] after an update larger than this the Newton matrix is refactorised
 CHORD_MAX_RATE = 0.2  # a Newton iteration on a reused matrix must shrink the update by this factor
 FAST_START_MAX_UPDATE = 0.02  # [H, rad] a step's first Newton update up to this is taken in full ...
 FAST_START_MAX_RESIDUAL = 0.5  # ... if it leaves a residual (merit) below this fraction of the fluid load's
