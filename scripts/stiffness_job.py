@@ -35,11 +35,12 @@ Options: --out DIR, --modes stiffness[,both], --algos ppo,recurrent_ppo,
 --fsi-episodes N, --fsi-options JSON, --fsi-controllers LIST, --seed S, --jobs N (training runs in
 parallel, default 2), --reuse, --quiet.
 
-Budget: "both" mode's oracle plans a 4-D grid (H, S, φ, x) with 25 commands,
-about 1.5 min per target station on a loaded 2-core machine (5 stations), so
-``--modes stiffness,both`` does not fit the 10-minute budget; the default
-(stiffness, PPO 60k steps and RecurrentPPO 40k steps trained in parallel)
-does.
+Budget (quiet 2-core machine, 2026-12-15): the default (stiffness, PPO 60k
+steps and RecurrentPPO 40k steps trained in parallel) took 182 s;
+``--modes both`` alone took 430 s (training 309 s; "both" mode's oracle
+plans a 4-D grid (H, S, φ, x) with 25 commands).  ``--modes stiffness,both``
+would take about 10 minutes, at the edge of the budget, so the default is
+stiffness only.
 """
 from __future__ import annotations
 
