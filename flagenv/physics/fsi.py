@@ -139,13 +139,17 @@ changing (a fully implicit step, several times dearer).
 
 Newton.  Each iteration solves the condensed system with the consistent
 tangent (refactorised while the last update exceeded CHORD_MAX_UPDATE =
-0.02 [H, rad], after a line search that cut the step, or when an iteration
-on the reused matrix shrank the update by less than CHORD_MAX_RATE = 0.2;
-else the last factors are reused, a chord step).  In the common step the
-first update (the fast start, at most 0.02) is followed by chord steps on
-its own matrix: one LU of the (2N + n_ξ)² matrix per step instead of two,
-for 1–3 more residual evaluations (``scripts/bench_fsi_speed.py``; the
-answer moves by ~1e-14 λ/T, within the Newton tolerance).  Each update
+0.02 [H, rad], after a line search that cut the step, when an iteration on
+the reused matrix shrank the update by less than CHORD_MAX_RATE = 0.2, or
+when at its rate more than CHORD_MAX_MORE = 5 iterations would remain; else
+the last factors are reused, a chord step).  In the common step the first
+update (the fast start, at most 0.02) is followed by chord steps on its own
+matrix: one LU of the (2N + n_ξ)² matrix per step instead of two on the
+environments' swimmer, for 1–3 more residual evaluations; the answer moves
+by ~1e-14 λ/T, within the Newton tolerance.  Interleaved against the
+previous policy (refactorise after any update above 1e-3): 0.76–0.87 of the
+wall per beat on the environments' swimmer, 0.89–1.02 on the reference
+scene (Fm = 0.1, 1, 10; one core, 2026-12-15).  Each update
 then backtracks (halving, Armijo on the residual 2-norm with moments
 divided by H) because the axial stiffness makes the Newton model of a large
 rotation poor.  Converged when the largest update, or the next one
@@ -242,6 +246,7 @@ INTEGRATORS = ("bdf2", "euler", "euler-absolute")
 BDF2_MAX_RATIO = 10.0  # a step longer than this times the previous one is taken by backward Euler
 CHORD_MAX_UPDATE = 0.02  # [H, rad] after an update larger than this the Newton matrix is refactorised
 CHORD_MAX_RATE = 0.2  # a Newton iteration on a reused matrix must shrink the update by this factor
+CHORD_MAX_MORE = 5  # ... and reach convergence within this many more iterations at its rate
 FAST_START_MAX_UPDATE = 0.02  # [H, rad] a step's first Newton update up to this is taken in full ...
 FAST_START_MAX_RESIDUAL = 0.5  # ... if it leaves a residual (merit) below this fraction of the fluid load's
 CYCLE_METHODS = ("periodic", "march")
@@ -1226,10 +1231,22 @@ class FlexibleFSI:
         return StepResult(t=t_new, U=U, V=V, Omega=Om, power=power, newton_iterations=its_total, traction=trac.reshape(-1, 2), pos=pos)
 
     def _chord_policy(self, hist_upd, fresh) -> bool:
-        """Whether the next Newton iteration refactorises its matrix."""
+        """Whether the next Newton iteration refactorises its matrix: after
+        an update above CHORD_MAX_UPDATE, or when the last chord iteration
+        contracted by less than CHORD_MAX_RATE, or when at its rate ρ more
+        than CHORD_MAX_MORE chord iterations would still be needed to reach
+        the convergence test (the remaining error u ρ/(1 − ρ) below a tenth
+        of newton_tol); a refactorisation costs about as much as that many
+        chord iterations."""
         if hist_upd[-1] > CHORD_MAX_UPDATE:
             return True
-        return len(hist_upd) >= 2 and not fresh[-1] and hist_upd[-1] > CHORD_MAX_RATE * hist_upd[-2]
+        if len(hist_upd) < 2 or fresh[-1]:
+            return False
+        u, rho = hist_upd[-1], hist_upd[-1] / hist_upd[-2] if hist_upd[-2] > 0 else 0.0
+        if rho > CHORD_MAX_RATE:
+            return True
+        goal = 0.1 * self.newton_tol * (1.0 - rho)
+        return 0.0 < rho and u > goal and math.log(goal / u) / math.log(rho) > CHORD_MAX_MORE
 
     def _bdf2_ratio(self, dt):
         """ω = Δt/Δt_prev if this step may use BDF2 (the previous step is a
