@@ -73,6 +73,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numba as nb
 import numpy as np
 
 from .surrogate import DATA_DIR, phase_weights
@@ -134,6 +135,37 @@ def _interp_scalar(x: list, y: list, v: float) -> float:
     return y[i] + (y[i + 1] - y[i]) * (v - x[i]) / (x[i + 1] - x[i])
 
 
+@nb.njit(cache=True, inline="always")
+def _interp_row(x, Y, d, v):
+    """np.interp(v, x, Y[d]) on short node lists, for the compiled batch step."""
+    n = x.size
+    if v <= x[0]:
+        return Y[d, 0]
+    if v >= x[n - 1]:
+        return Y[d, n - 1]
+    i = 0
+    while v >= x[i + 1]:
+        i += 1
+    return Y[d, i] + (Y[d, i + 1] - Y[d, i]) * (v - x[i]) / (x[i + 1] - x[i])
+
+
+@nb.njit(cache=True)
+def _step_batch(phi, tgt, dt, x, TAU, K):
+    """``HairModel.step`` for arrays, one loop over the envs (the same
+    formulas as the scalar path).  ``TAU``, ``K``: (2, nodes), row 0
+    softening, row 1 stiffening.  Returns (k dφ/dt [λ/T], φ at the end)."""
+    n = phi.size
+    dU = np.empty(n)
+    end = np.empty(n)
+    for j in range(n):
+        d = 0 if tgt[j] > phi[j] else 1
+        e = math.exp(-0.5 * dt / _interp_row(x, TAU, d, tgt[j]))
+        half = (phi[j] - tgt[j]) * e
+        end[j] = tgt[j] + half * e
+        dU[j] = _interp_row(x, K, d, tgt[j] + half) * (end[j] - phi[j]) / dt
+    return dU, end
+
+
 @dataclass
 class TransientParams:
     """The calibrated model (module docstring): nodes ``lnFm`` (ascending),
@@ -163,6 +195,8 @@ class TransientParams:
                 raise ValueError(f"k[{d!r}] must be finite, got {self.k[d]}")
         x = self.lnFm.tolist()
         self._lists = {d: (x, self.tau[d].tolist(), self.k[d].tolist()) for d in DIRECTIONS}
+        self._TAU = np.ascontiguousarray([self.tau[d] for d in DIRECTIONS])  # rows in DIRECTIONS order
+        self._K = np.ascontiguousarray([self.k[d] for d in DIRECTIONS])
 
     def tau_at(self, direction: str, lnFm_target):
         """τ [T] for ``direction`` at the target ln Fm* (scalar or array)."""
@@ -234,15 +268,10 @@ class HairModel:
         if p is None:
             return (np.zeros_like(phi_target) if isinstance(phi_target, np.ndarray) else 0.0), phi_target
         if isinstance(phi, np.ndarray) or isinstance(phi_target, np.ndarray):
-            phi = np.asarray(phi, float)
-            soft = phi_target > phi
-            tau = np.where(soft, p.tau_at("softening", phi_target), p.tau_at("stiffening", phi_target))
-            d = phi - phi_target
-            e = np.exp(-0.5 * dt / tau)
-            mid = phi_target + d * e
-            end = phi_target + d * e * e
-            k = np.where(soft, p.k_at("softening", mid), p.k_at("stiffening", mid))
-            return k * (end - phi) / dt, end
+            phi, tgt = np.broadcast_arrays(np.asarray(phi, float), np.asarray(phi_target, float))
+            dU, end = _step_batch(np.ascontiguousarray(phi).ravel(), np.ascontiguousarray(tgt).ravel(), float(dt),
+                                  p.lnFm, p._TAU, p._K)
+            return dU.reshape(phi.shape), end.reshape(phi.shape)
         x, tau_y, k_y = p._lists["softening" if phi_target > phi else "stiffening"]
         e = math.exp(-0.5 * dt / _interp_scalar(x, tau_y, phi_target))
         d = (phi - phi_target) * e
