@@ -443,3 +443,25 @@ def test_fsi_stiffness_mode_solves_the_fixed_height_itself():
     s = e.backend.solver
     assert s.params.H == 0.1234
     assert s.Fm == pytest.approx(math.sqrt(0.05 * 0.5), rel=1e-6)  # level 2 of 5 between 0.05 and 0.5 in ln Fm
+
+
+def test_the_shipped_transient_model_beats_quasistatic_on_held_out_fsi_sequences():
+    """The shipped model against the shipped fsi traces of the 20 held-out
+    switching sequences (seed 12345, not in the fit): replayed through the
+    env's own substeps, its RMS U error is under half the quasi-static
+    model's on every sequence (docs/envs.md: 1.4 % against 4.4 %)."""
+    import json
+
+    from flagenv.envs.model_error import sequence_drive
+    from flagenv.fidelity.transient import DATA_DIR, HairModel, load_transient_model
+
+    with open(DATA_DIR / "fsi_heldout_sequences.json") as fh:
+        res = json.load(fh)
+    assert res["seed"] != load_transient_model().provenance["calibrated_on"]["training_sequences"]["seed"]
+    d = sequence_drive(res)
+    env = make(action_mode="stiffness", fidelity="transient").unwrapped
+    rms = {}
+    for name, model in (("transient", env.backend.hair), ("quasistatic", HairModel(env.backend.table, "quasistatic"))):
+        rms[name] = np.sqrt(np.mean((d.simulate(model) - d.U_beat) ** 2, axis=1))
+    assert rms["transient"].shape == (20,)
+    assert np.all(rms["transient"] < 0.5 * rms["quasistatic"]), rms
