@@ -38,6 +38,7 @@ import math
 import time
 from pathlib import Path
 
+import numba as nb
 import numpy as np
 
 from . import _build
@@ -124,6 +125,31 @@ class Table2D:
         return (1 - f) * ((1 - g) * V[a] + g * V[a + 1]) + f * ((1 - g) * V[a + n] + g * V[a + n + 1])
 
 
+@nb.njit(cache=True)
+def _pair_bilinear(H, L, H0, dH, nH, L0, dL, nL, fU, fP):
+    """``PairTable2D.batch`` as one compiled loop (the same operations in
+    the same order per point, so the same numbers as the numpy version).
+    Returns (U, P, inside); ``inside`` is False if any point is off the grid
+    (or NaN), and then U, P are not to be used."""
+    n = L.size
+    U = np.empty(n)
+    P = np.empty(n)
+    for k in range(n):
+        u = (H[k] - H0) / dH
+        v = (L[k] - L0) / dL
+        if not (u >= 0.0 and u <= nH - 1 + 1e-9 and v >= -1e-9 and v <= nL - 1 + 1e-9):
+            return U, P, False
+        i = min(int(u), nH - 2)
+        j = min(max(int(v), 0), nL - 2)
+        f, g = u - i, v - j
+        a = i * nL + j
+        b = a + nL
+        w00, w01, w10, w11 = (1 - f) * (1 - g), (1 - f) * g, f * (1 - g), f * g
+        U[k] = w00 * fU[a] + w01 * fU[a + 1] + w10 * fU[b] + w11 * fU[b + 1]
+        P[k] = w00 * fP[a] + w01 * fP[a + 1] + w10 * fP[b] + w11 * fP[b + 1]
+    return U, P, True
+
+
 class PairTable2D:
     """U and P together on the grid of ``Table2D`` (one index computation
     for both; the environments' hot path), and ``at_height(H)``: the same
@@ -149,20 +175,13 @@ class PairTable2D:
                 (1 - f) * ((1 - g) * c[j] + g * c[j + 1]) + f * ((1 - g) * d[j] + g * d[j + 1]))
 
     def batch(self, H: np.ndarray, lnFm: np.ndarray):
-        u = (H - self.H0) / self.dH
-        v = (lnFm - self.L0) / self.dL
-        if not (u.min() >= 0.0 and u.max() <= self.nH - 1 + 1e-9 and v.min() >= -1e-9
-                and v.max() <= self.nL - 1 + 1e-9):  # also catches NaN
-            self.U.batch(np.broadcast_to(H, v.shape), np.broadcast_to(lnFm, u.shape))  # raises naming the point
-        i = np.minimum(u.astype(np.int64), self.nH - 2)
-        j = np.clip(v.astype(np.int64), 0, self.nL - 2)
-        f, g = u - i, v - j
-        a = i * self.nL + j
-        b = a + self.nL
-        w00, w01, w10, w11 = (1 - f) * (1 - g), (1 - f) * g, f * (1 - g), f * g
-        U, P = self._fU, self._fP
-        return (w00 * U[a] + w01 * U[a + 1] + w10 * U[b] + w11 * U[b + 1],
-                w00 * P[a] + w01 * P[a + 1] + w10 * P[b] + w11 * P[b + 1])
+        H, L = np.broadcast_arrays(np.asarray(H, float), np.asarray(lnFm, float))
+        shape = H.shape
+        U, P, inside = _pair_bilinear(np.ascontiguousarray(H).ravel(), np.ascontiguousarray(L).ravel(), self.H0,
+                                      self.dH, self.nH, self.L0, self.dL, self.nL, self._fU, self._fP)
+        if not inside:  # also catches NaN
+            self.U.batch(H, L)  # raises naming the point
+        return U.reshape(shape), P.reshape(shape)
 
     def at_height(self, H: float) -> "PairLine":
         Ls = self.L0 + self.dL * np.arange(self.nL)

@@ -268,7 +268,10 @@ class HairModel:
         if p is None:
             return (np.zeros_like(phi_target) if isinstance(phi_target, np.ndarray) else 0.0), phi_target
         if isinstance(phi, np.ndarray) or isinstance(phi_target, np.ndarray):
-            phi, tgt = np.broadcast_arrays(np.asarray(phi, float), np.asarray(phi_target, float))
+            phi, tgt = np.asarray(phi, float), np.asarray(phi_target, float)
+            if phi.ndim == 1 and phi.shape == tgt.shape:  # the vector envs' case, without copies
+                return _step_batch(phi, tgt, float(dt), p.lnFm, p._TAU, p._K)
+            phi, tgt = np.broadcast_arrays(phi, tgt)
             dU, end = _step_batch(np.ascontiguousarray(phi).ravel(), np.ascontiguousarray(tgt).ravel(), float(dt),
                                   p.lnFm, p._TAU, p._K)
             return dU.reshape(phi.shape), end.reshape(phi.shape)
