@@ -42,6 +42,8 @@ def main(argv=None) -> int:
     ap.add_argument("--training", default=str(TR.TRAINING_SEQUENCES), help="fsi training sequences (model_error JSON)")
     ap.add_argument("--row-beats", type=int, default=10, help="beats of each step response in the fit")
     ap.add_argument("--row-weight", type=float, default=1.0, help="weight of the step responses' residuals")
+    ap.add_argument("--no-training", action="store_true",
+                    help="fit on the step responses alone (a comparison; write it with --out elsewhere)")
     ap.add_argument("--out", default=str(TR.TRANSIENT_MODEL))
     ap.add_argument("--verbose", action="store_true", help="the optimiser's progress")
     args = ap.parse_args(argv)
@@ -52,7 +54,9 @@ def main(argv=None) -> int:
     rows = [r for r in sr["rows"] if r["kind"] == "Fm" and r["H_b"] == H]
     with open(args.training) as fh:
         train = json.load(fh)
-    drives = [TR.row_drive(table, rows, args.row_beats, weight=args.row_weight), sequence_drive(train)]
+    drives = [TR.row_drive(table, rows, args.row_beats, weight=args.row_weight)]
+    if not args.no_training:
+        drives.append(sequence_drive(train))
     nodes = np.log(np.asarray(ENV_FM_LEVELS))
     params, report = TR.fit_transient(table, drives, nodes, progress=args.verbose)
     sw = {k: table.fixed[k] for k in ("A", "L", "Nm", "mode")}
@@ -62,7 +66,7 @@ def main(argv=None) -> int:
         "calibrated_on": {
             "step_response": {"path": sr["path"], "git_commit": sr["provenance"].get("git_commit"),
                               "rows": len(rows), "beats_per_row": args.row_beats, "weight": args.row_weight},
-            "training_sequences": {"path": args.training, "env_id": train["env_id"], "env_kwargs": train["env_kwargs"],
+            "training_sequences": None if args.no_training else {"path": args.training, "env_id": train["env_id"], "env_kwargs": train["env_kwargs"],
                                    "seed": train["seed"], "sequences": len(train["U_traces"]), "steps": train["steps"],
                                    "command": train.get("provenance", {}).get("command"),
                                    "git_commit": train.get("provenance", {}).get("git_commit")}},

@@ -293,13 +293,16 @@ def main(argv=None) -> int:
     ap.add_argument("--rescore", action="store_true",
                     help="with --from-json: rerun the reduced models (today's tables) against its fsi traces; "
                          "--json writes the rescored result")
+    ap.add_argument("--transient-model", default=None,
+                    help="with --from-json: rescore the transient model of this file (default: the shipped one)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     if args.from_json:
         with open(args.from_json) as fh:
             res = json.load(fh)
-        if args.rescore or "models" not in res:  # a file of fsi traces only (the shipped ones) is always rescored
-            res = rescore(res, progress=not args.quiet)
+        if args.rescore or "models" not in res or args.transient_model:  # fsi traces only: always rescored
+            extra = {"transient_model": args.transient_model} if args.transient_model else {}
+            res = rescore(res, progress=not args.quiet, **extra)
             if args.json:
                 with open(args.json, "w") as fh:
                     json.dump(res, fh, indent=1)

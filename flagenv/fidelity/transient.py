@@ -57,11 +57,12 @@ substeps' phase windows.  Two kinds of drive enter the shipped fit
   (``data/fsi_training_sequences.json``); the model-error table is scored
   on other sequences (``flagenv.envs.model_error``).
 
-The step responses alone do not constrain the model where the envs use
-it: a fit on them was worse than the quasi-static model on the held-out
-sequences (the material's lag makes every switch a ramp over several
-substeps, which no row samples).  Both fits are in the data file's
-"fit" block with their residuals.
+The step responses alone constrain the model poorly where the envs use
+it: fitted on them alone (``scripts/fit_transient.py --no-training``) it
+scores 3.3 % RMS U on the held-out sequences, against 1.4 % with the
+training sequences and 4.4 % for the quasi-static model (the material's lag
+makes every switch in the envs a ramp over several substeps, which no row
+samples).  The data file's "fit" block holds each drive's residuals.
 
 Importable without gymnasium.
 """
