@@ -52,11 +52,16 @@ def main(argv=None) -> int:
     sr = TR.load_step_response(args.step_response)
     H = sr["swimmer"]["H"]
     rows = [r for r in sr["rows"] if r["kind"] == "Fm" and r["H_b"] == H]
-    with open(args.training) as fh:
-        train = json.load(fh)
     drives = [TR.row_drive(table, rows, args.row_beats, weight=args.row_weight)]
+    training = None
     if not args.no_training:
+        with open(args.training) as fh:
+            train = json.load(fh)
         drives.append(sequence_drive(train))
+        prov = train.get("provenance", {})
+        training = {"path": args.training, "env_id": train["env_id"], "env_kwargs": train["env_kwargs"],
+                    "seed": train["seed"], "sequences": len(train["U_traces"]), "steps": train["steps"],
+                    "command": prov.get("command"), "git_commit": prov.get("git_commit")}
     nodes = np.log(np.asarray(ENV_FM_LEVELS))
     params, report = TR.fit_transient(table, drives, nodes, progress=args.verbose)
     sw = {k: table.fixed[k] for k in ("A", "L", "Nm", "mode")}
@@ -66,10 +71,7 @@ def main(argv=None) -> int:
         "calibrated_on": {
             "step_response": {"path": sr["path"], "git_commit": sr["provenance"].get("git_commit"),
                               "rows": len(rows), "beats_per_row": args.row_beats, "weight": args.row_weight},
-            "training_sequences": None if args.no_training else {"path": args.training, "env_id": train["env_id"], "env_kwargs": train["env_kwargs"],
-                                   "seed": train["seed"], "sequences": len(train["U_traces"]), "steps": train["steps"],
-                                   "command": train.get("provenance", {}).get("command"),
-                                   "git_commit": train.get("provenance", {}).get("git_commit")}},
+            "training_sequences": training},
         "stiffness_map_commit": table.provenance.get("git_commit"),
         "git_commit": git_commit(), "package_tree_clean": package_tree_clean(),
         "build_command": "python scripts/fit_transient.py " + " ".join(argv),

@@ -68,7 +68,6 @@ Importable without gymnasium.
 """
 from __future__ import annotations
 
-import bisect
 import json
 import math
 from dataclasses import dataclass, field
@@ -126,19 +125,9 @@ def load_step_response(path=None) -> dict:
     return d
 
 
-def _interp_scalar(x: list, y: list, v: float) -> float:
-    """np.interp for one float on short lists (the single env's hot path)."""
-    if v <= x[0]:
-        return y[0]
-    if v >= x[-1]:
-        return y[-1]
-    i = bisect.bisect_right(x, v) - 1
-    return y[i] + (y[i + 1] - y[i]) * (v - x[i]) / (x[i + 1] - x[i])
-
-
 @nb.njit(cache=True, inline="always")
 def _interp_row(x, Y, d, v):
-    """np.interp(v, x, Y[d]) on short node lists, for the compiled batch step."""
+    """np.interp(v, x, Y[d]) on short node lists."""
     n = x.size
     if v <= x[0]:
         return Y[d, 0]
@@ -150,20 +139,25 @@ def _interp_row(x, Y, d, v):
     return Y[d, i] + (Y[d, i + 1] - Y[d, i]) * (v - x[i]) / (x[i + 1] - x[i])
 
 
+@nb.njit(cache=True, inline="always")
+def _step_one(phi, tgt, dt, x, TAU, K):
+    """One env's hair step (module docstring): (k dφ/dt [λ/T], φ at the
+    end).  ``TAU``, ``K``: (2, nodes), row 0 softening, row 1 stiffening."""
+    d = 0 if tgt > phi else 1
+    e = math.exp(-0.5 * dt / _interp_row(x, TAU, d, tgt))
+    half = (phi - tgt) * e
+    end = tgt + half * e
+    return _interp_row(x, K, d, tgt + half) * (end - phi) / dt, end
+
+
 @nb.njit(cache=True)
 def _step_batch(phi, tgt, dt, x, TAU, K):
-    """``HairModel.step`` for arrays, one loop over the envs (the same
-    formulas as the scalar path).  ``TAU``, ``K``: (2, nodes), row 0
-    softening, row 1 stiffening.  Returns (k dφ/dt [λ/T], φ at the end)."""
+    """``_step_one`` over the envs (1-D arrays)."""
     n = phi.size
     dU = np.empty(n)
     end = np.empty(n)
     for j in range(n):
-        d = 0 if tgt[j] > phi[j] else 1
-        e = math.exp(-0.5 * dt / _interp_row(x, TAU, d, tgt[j]))
-        half = (phi[j] - tgt[j]) * e
-        end[j] = tgt[j] + half * e
-        dU[j] = _interp_row(x, K, d, tgt[j] + half) * (end[j] - phi[j]) / dt
+        dU[j], end[j] = _step_one(phi[j], tgt[j], dt, x, TAU, K)
     return dU, end
 
 
@@ -194,8 +188,6 @@ class TransientParams:
                 raise ValueError(f"relaxation times for {d!r} must be finite and > 0, got {self.tau[d]}")
             if not np.all(np.isfinite(self.k[d])):
                 raise ValueError(f"k[{d!r}] must be finite, got {self.k[d]}")
-        x = self.lnFm.tolist()
-        self._lists = {d: (x, self.tau[d].tolist(), self.k[d].tolist()) for d in DIRECTIONS}
         self._TAU = np.ascontiguousarray([self.tau[d] for d in DIRECTIONS])  # rows in DIRECTIONS order
         self._K = np.ascontiguousarray([self.k[d] for d in DIRECTIONS])
 
@@ -253,7 +245,6 @@ class HairModel:
         self.model = model
         self.params = params if model == "transient" else None
         self.lnFm_lo = float(table.lnFm[0])
-        self.lnFm_hi = float(table.lnFm[-1])
 
     def target(self, lnFm_material):
         """φ*: the material's ln Fm, floored at the table's lowest Fm (below
@@ -276,11 +267,7 @@ class HairModel:
             dU, end = _step_batch(np.ascontiguousarray(phi).ravel(), np.ascontiguousarray(tgt).ravel(), float(dt),
                                   p.lnFm, p._TAU, p._K)
             return dU.reshape(phi.shape), end.reshape(phi.shape)
-        x, tau_y, k_y = p._lists["softening" if phi_target > phi else "stiffening"]
-        e = math.exp(-0.5 * dt / _interp_scalar(x, tau_y, phi_target))
-        d = (phi - phi_target) * e
-        end = phi_target + d * e
-        return _interp_scalar(x, k_y, phi_target + d) * (end - phi) / dt, end
+        return _step_one(float(phi), float(phi_target), float(dt), p.lnFm, p._TAU, p._K)
 
 
 # -- calibration ---------------------------------------------------------------
@@ -341,11 +328,10 @@ def row_drive(table, rows, beats: int, substeps: int = SUBSTEPS_PER_BEAT, weight
                  table_lines(table, Hs.pop(), substeps), U, 1.0 / substeps, weight)
 
 
-def _params_from_vector(nodes: np.ndarray, v: np.ndarray, provenance=None, fit=None) -> TransientParams:
+def _params_from_vector(nodes: np.ndarray, v: np.ndarray) -> TransientParams:
     n = nodes.size
     return TransientParams(nodes, {"softening": np.exp(v[:n]), "stiffening": np.exp(v[n:2 * n])},
-                           {"softening": v[2 * n:3 * n] * K_SCALE, "stiffening": v[3 * n:] * K_SCALE},
-                           provenance=provenance or {}, fit=fit or {})
+                           {"softening": v[2 * n:3 * n] * K_SCALE, "stiffening": v[3 * n:] * K_SCALE})
 
 
 K_SCALE = 1e-3  # [λ] the fit's unit of k (the U it moves is ~1e-3 λ/T)
