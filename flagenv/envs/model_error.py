@@ -213,7 +213,7 @@ def sequence_drive(result: dict, weight: float = 1.0, name: str = "training sequ
             phi0.append(float(b.get_hidden()))
             for a in seqs[k]:
                 env.step(a)
-            targets.append([max(v, b._lo) for v, _ in record])
+            targets.append([b.hair.target(v) for v, _ in record])
             kk = [key for _, key in record[:env.n_substeps]]
             if keys is not None and kk != keys:
                 raise ValueError("the substeps' phase windows differ between sequences")
