@@ -4,6 +4,7 @@
     python scripts/bench_fsi_speed.py --quick      # fewer repeats, Δt table at Fm = 1 only
     python scripts/bench_fsi_speed.py --no-conv    # timings only
     python scripts/bench_fsi_speed.py --geometry   # Δt error: predicted vs implicit fluid geometry
+    python scripts/bench_fsi_speed.py --chord-ab   # the Newton chord policy against the previous one
 
 Three tables, each measured in this one process on one BLAS thread, so the
 ratios compare like with like on a loaded machine (read ratios, not
@@ -187,6 +188,42 @@ def dt_table_switch(p, Fm_a, Fm_b, Ss, S_ref=256, beats=2, schemes=SCHEMES):
                   + ", ".join(f"{o:.2f}" for o in orders(e)) + " |", flush=True)
 
 
+CHORD_POLICIES = {"previous (refactorise after an update > 1e-3)": (1e-3, float("inf")),
+                  "current": None}  # None: the module's constants
+
+
+def chord_ab(reps: int = 4) -> None:
+    """The wall per beat of the current Newton chord policy against the
+    previous one (CHORD_MAX_UPDATE = 1e-3, no CHORD_MAX_MORE), both scenes,
+    Fm = 0.1, 1, 10: one solver per policy from the same settled start,
+    half-beats timed in alternation in this process (the policies are
+    module constants, set before each block)."""
+    import flagenv.physics.fsi as F
+
+    current = (F.CHORD_MAX_UPDATE, F.CHORD_MAX_MORE)
+    print("\n| scene | Fm | previous policy [s/beat] | current / previous |")
+    print("|---|---|---|---|")
+    try:
+        for name, p in (("reference A*=0.1 Nm=8", REF), ("env A*=0.05 Nm=16", ENV)):
+            for Fm in (0.1, 1.0, 10.0):
+                walls = {}
+                solvers = {}
+                for label, pol in CHORD_POLICIES.items():
+                    F.CHORD_MAX_UPDATE, F.CHORD_MAX_MORE = pol or current
+                    solvers[label] = FlexibleFSI(p, Fm, DEFAULT_S)
+                    solvers[label].advance(3.0)
+                for _ in range(reps):
+                    for label, pol in CHORD_POLICIES.items():
+                        F.CHORD_MAX_UPDATE, F.CHORD_MAX_MORE = pol or current
+                        t0 = time.perf_counter()
+                        solvers[label].advance(0.5)
+                        walls.setdefault(label, []).append(2.0 * (time.perf_counter() - t0))
+                old, new = (statistics.median(walls[k]) for k in CHORD_POLICIES)
+                print(f"| {name} | {Fm:g} | {old:.3f} | {new / old:.2f} |", flush=True)
+    finally:
+        F.CHORD_MAX_UPDATE, F.CHORD_MAX_MORE = current
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true",
@@ -195,12 +232,17 @@ def main(argv=None):
     ap.add_argument("--conv-only", action="store_true", help="Δt tables only")
     ap.add_argument("--geometry", action="store_true",
                     help="only the table of the Δt error with the predicted against the implicit fluid geometry (Fm = 1)")
+    ap.add_argument("--chord-ab", action="store_true",
+                    help="only the wall per beat of the Newton chord policy against the previous one")
     ap.add_argument("--steps-per-cycle", type=int, default=DEFAULT_S)
     ap.add_argument("--conv-Fm", type=float, nargs="*", default=None, help="Fm of the periodic Δt table (default 1 10)")
     args = ap.parse_args(argv)
     S = args.steps_per_cycle
     if args.geometry:
         dt_table_geometry(ENV, 1.0, (16, 32, 64))
+        return
+    if args.chord_ab:
+        chord_ab()
         return
     blocks, per_block, beats = (5, 4, 3) if args.quick else (9, 6, 5)
     print(f"bench_fsi_speed: default steps per beat {DEFAULT_S}; timings at S={S}; one BLAS thread", flush=True)

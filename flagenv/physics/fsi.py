@@ -147,9 +147,10 @@ update (the fast start, at most 0.02) is followed by chord steps on its own
 matrix: one LU of the (2N + n_ξ)² matrix per step instead of two on the
 environments' swimmer, for 1–3 more residual evaluations; the answer moves
 by ~1e-14 λ/T, within the Newton tolerance.  Interleaved against the
-previous policy (refactorise after any update above 1e-3): 0.76–0.87 of the
-wall per beat on the environments' swimmer, 0.89–1.02 on the reference
-scene (Fm = 0.1, 1, 10; one core, 2026-12-15).  Each update
+previous policy (refactorise after any update above 1e-3;
+``scripts/bench_fsi_speed.py --chord-ab``, two runs, one core, 2026-12-15):
+0.77–0.87 of the wall per beat on the environments' swimmer, 0.87–1.00 on
+the reference scene (Fm = 0.1, 1, 10).  Each update
 then backtracks (halving, Armijo on the residual 2-norm with moments
 divided by H) because the axial stiffness makes the Newton model of a large
 rotation poor.  Converged when the largest update, or the next one
