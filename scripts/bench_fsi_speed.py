@@ -5,6 +5,7 @@
     python scripts/bench_fsi_speed.py --no-conv    # timings only
     python scripts/bench_fsi_speed.py --geometry   # Δt error: predicted vs implicit fluid geometry
     python scripts/bench_fsi_speed.py --chord-ab   # the Newton chord policy against the previous one
+    python scripts/bench_fsi_speed.py --against REV  # this tree's FSI against commit REV's, interleaved
 
 Three tables, each measured in this one process on one BLAS thread, so the
 ratios compare like with like on a loaded machine (read ratios, not
@@ -44,6 +45,7 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse
 import statistics
+import sys
 import time
 
 import numpy as np
@@ -224,6 +226,100 @@ def chord_ab(reps: int = 4) -> None:
         F.CHORD_MAX_UPDATE, F.CHORD_MAX_MORE = current
 
 
+# One timing worker per source tree (``--against``): it imports flagenv from
+# its own tree (PYTHONPATH) and answers commands on stdin, so the two trees'
+# beats can be timed in alternation on the same core.  Only public API, so an
+# older tree runs it too.
+_WORKER = r"""
+import os, sys, time
+for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ[v] = "1"
+from flagenv.physics import SwimmerParams
+from flagenv.physics.fsi import FlexibleFSI
+from flagenv.physics.bem import RigidBEM
+from flagenv.physics.geometry import body_state
+p = SwimmerParams(A=0.05, L=1.0, H=0.125, Nm=16)
+bem = RigidBEM(p)
+fsi = None
+for line in sys.stdin:
+    cmd = line.split()
+    if cmd[0] == "init":
+        Fm, S = float(cmd[1]), int(cmd[2])
+        fsi = FlexibleFSI(p, Fm, steps_per_cycle=S)
+        fsi.advance(2.0)
+        states = [body_state(p, bem.topo, k / S) for k in range(S)]
+        bem.solve_state(0.0, *states[0])
+        print("ok", flush=True)
+    elif cmd[0] == "beat":
+        n0, t0 = fsi.nnewton, time.perf_counter()
+        r = fsi.advance(1.0)
+        w = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        for k in range(0, S, 4):
+            bem.solve_state(k / S, *states[k])
+        tr = (time.perf_counter() - t1) / len(range(0, S, 4))
+        print(w, tr, (fsi.nnewton - n0) / S, repr(r.U), flush=True)
+"""
+
+
+def against(rev: str, Fms=(0.1, 1.0, 10.0), rounds: int = 5, S: int = DEFAULT_S) -> None:
+    """Beats per second of the environments' swimmer with this tree's FSI
+    against commit ``rev``'s (a temporary git worktree), one worker process
+    per tree, each beat timed in alternation (the order swapped every round)
+    so both see the same machine; after each beat the worker also times a
+    rigid phase (``RigidBEM.solve_state``) on the same mesh: how fast the
+    machine was then.  Prints the medians and the median of the paired
+    ratios, and the largest difference of the beats' mean U (the trees
+    should agree to the Newton tolerance unless the physics changed)."""
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parents[1]
+    tmp = Path(tempfile.mkdtemp(prefix="bench_against_"))
+    wt = tmp / "tree"
+    subprocess.run(["git", "-C", str(here), "worktree", "add", "--detach", "-q", str(wt), rev], check=True)
+    trees = {rev: wt, "this tree": here}
+    procs = {}
+    try:
+        for label, tree in trees.items():
+            env = dict(os.environ, PYTHONPATH=str(tree))
+            procs[label] = subprocess.Popen([sys.executable, "-c", _WORKER], cwd=str(tree), env=env, text=True,
+                                            stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        print(f"\nenvironments' swimmer, S={S} steps per beat, one core each, beats timed in alternation ({rounds} rounds)")
+        print(f"| Fm | beats/s, {rev} | beats/s, this tree | this / {rev} (wall per beat, median of pairs) "
+              f"| rigid phase [ms] | Newton its/step ({rev}, this) | max abs ΔU [λ/T] |")
+        print("|---|---|---|---|---|---|---|")
+
+        def ask(label, msg):
+            procs[label].stdin.write(msg + "\n")
+            procs[label].stdin.flush()
+            out = procs[label].stdout.readline()
+            if not out:
+                raise RuntimeError(f"the {label} worker died")
+            return out.split()
+
+        for Fm in Fms:
+            for label in trees:
+                ask(label, f"init {Fm} {S}")
+            rec = {label: [] for label in trees}
+            for r in range(rounds):
+                for label in (list(trees) if r % 2 == 0 else list(trees)[::-1]):
+                    w, tr, its, U = ask(label, "beat")
+                    rec[label].append((float(w), float(tr), float(its), float(U)))
+            old, new = rec[rev], rec["this tree"]
+            ratio = statistics.median(b[0] / a[0] for a, b in zip(old, new))
+            dU = max(abs(a[3] - b[3]) for a, b in zip(old, new))
+            rig = statistics.median(x[1] for x in old + new)
+            print(f"| {Fm:g} | {1 / statistics.median(x[0] for x in old):.2f} | {1 / statistics.median(x[0] for x in new):.2f} "
+                  f"| {ratio:.2f} | {1e3 * rig:.2f} | {statistics.median(x[2] for x in old):.2f}, "
+                  f"{statistics.median(x[2] for x in new):.2f} | {dU:.1e} |", flush=True)
+    finally:
+        for pr in procs.values():
+            pr.kill()
+        subprocess.run(["git", "-C", str(here), "worktree", "remove", "--force", str(wt)], check=False)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true",
@@ -234,6 +330,9 @@ def main(argv=None):
                     help="only the table of the Δt error with the predicted against the implicit fluid geometry (Fm = 1)")
     ap.add_argument("--chord-ab", action="store_true",
                     help="only the wall per beat of the Newton chord policy against the previous one")
+    ap.add_argument("--against", metavar="REV", default=None,
+                    help="only: this tree's beats/s against commit REV's, interleaved (a temporary git worktree)")
+    ap.add_argument("--rounds", type=int, default=5, help="beats per tree and Fm for --against")
     ap.add_argument("--steps-per-cycle", type=int, default=DEFAULT_S)
     ap.add_argument("--conv-Fm", type=float, nargs="*", default=None, help="Fm of the periodic Δt table (default 1 10)")
     args = ap.parse_args(argv)
@@ -243,6 +342,9 @@ def main(argv=None):
         return
     if args.chord_ab:
         chord_ab()
+        return
+    if args.against:
+        against(args.against, rounds=args.rounds, S=S)
         return
     blocks, per_block, beats = (5, 4, 3) if args.quick else (9, 6, 5)
     print(f"bench_fsi_speed: default steps per beat {DEFAULT_S}; timings at S={S}; one BLAS thread", flush=True)

@@ -91,6 +91,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._contact_numba import pair_distances_numba
+
 DELTA_PER_H = 0.05  # δ / H: the barrier's range as a fraction of the hair height
 DELTA_PER_ELEMENT = 0.4  # ... and at least this many flagellum elements (1/n_per_wavelength)
 STIFFNESS = 100.0  # k_c: barrier pressure at d = δ/2 is ~1.2 k_c μ ω A
@@ -275,6 +277,8 @@ class ContactModel:
         first = np.max(ch, axis=1)
         self.joins_chains = np.any((ch >= 0) & (ch != first[:, None]), axis=1)
         self.n_pairs = self.P.size
+        self._Ashift_c = np.ascontiguousarray(self.Ashift, dtype=float)  # (the compiled sweep's layout)
+        self._Bshift_c = np.ascontiguousarray(self.Bshift, dtype=float)
         self.skin = SKIN_PER_H * params.H  # [λ]
         self._ref_pos = None  # neighbour list: reference node positions [λ] ...
         self._ref_d = None  # ... and every pair's distance there [λ]
@@ -300,7 +304,10 @@ class ContactModel:
             return _NO_PAIRS
         return np.nonzero(self._ref_d - 2.0 * (m + reach) < rng + _LIST_SLACK)[0]
 
-    def _distances(self, pos, idx):
+    def _distances(self, pos, idx, compiled=True):
+        if idx is None and compiled:  # the full sweep (a rebuild of the list): compiled
+            return pair_distances_numba(np.ascontiguousarray(pos, dtype=float), self.P, self.A, self.B,
+                                        self._Ashift_c, self._Bshift_c)
         P, A, B = (self.P, self.A, self.B) if idx is None else (self.P[idx], self.A[idx], self.B[idx])
         As, Bs = (self.Ashift, self.Bshift) if idx is None else (self.Ashift[idx], self.Bshift[idx])
         p, a, b = pos[P], pos[A] + As, pos[B] + Bs
@@ -319,6 +326,18 @@ class ContactModel:
         ub = float(self._ref_d.min()) + 2.0 * m
         idx = np.nonzero(self._ref_d - 2.0 * m <= ub + _LIST_SLACK)[0]
         return float(self._distances(pos, idx).min())
+
+    def gap_at_least(self, pos, gap: float) -> bool:
+        """Whether every pair distance at ``pos`` is at least ``gap`` [λ]:
+        ``min_distance(pos) >= gap``, decided from the neighbour list's lower
+        bound d_ref − 2m alone where that suffices (no pair is evaluated)."""
+        if self.n_pairs == 0:
+            return True
+        self.near(pos, rng=0.0)  # refreshes the list if needed
+        m = float(np.sqrt(np.max(np.einsum("ij,ij->i", pos - self._ref_pos, pos - self._ref_pos))))
+        if self._ref_dmin - 2.0 * m >= gap:
+            return True
+        return self.min_distance(pos) >= gap
 
     def distances(self, pos):
         """Distance [λ] of every candidate pair at node positions ``pos``."""

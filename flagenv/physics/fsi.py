@@ -502,6 +502,11 @@ class FlexibleFSI:
         extrapolate: predict each hair's shape (in its root frame) linearly
             from the last two steps (default) instead of carrying the last
             shape rigidly; see "Fluid geometry" above.
+        quadratic_start: start each step's Newton iteration from the
+            shape extrapolated quadratically from the last three steps
+            (default; ``_predict``), not from the fluid geometry's linear
+            prediction.  The step's answer is the same to ``newton_tol``;
+            only the iterations differ.
 
         contact: the steric barrier between non-neighbouring elements
             (default on; ``contact.py``); contact_delta: its range δ [λ]
@@ -539,6 +544,7 @@ class FlexibleFSI:
         strict: bool = True,
         isolate_hair: int | None = None,
         extrapolate: bool = True,
+        quadratic_start: bool = True,
         max_substep_depth: int = 3,
         cycle_method: str = "periodic",
         state_tol: float = 1e-7,
@@ -578,6 +584,7 @@ class FlexibleFSI:
         self.implicit_max_iter = _check_int("implicit_max_iter", implicit_max_iter, 1, 1000)
         self.strict = bool(strict)
         self.extrapolate = bool(extrapolate)
+        self.quadratic_start = bool(quadratic_start)
         self.max_substep_depth = _check_int("max_substep_depth", max_substep_depth, 0, 10)
         if cycle_method not in CYCLE_METHODS:
             raise ValueError(f"cycle_method={cycle_method!r} is not one of {CYCLE_METHODS}")
@@ -597,7 +604,7 @@ class FlexibleFSI:
             cycle_rtol=self.cycle_rtol, cycle_atol=self.cycle_atol, min_cycles=self.min_cycles,
             max_cycles=self.max_cycles, fluid_geometry=self.fluid_geometry, implicit_max_iter=self.implicit_max_iter,
             strict=self.strict, isolate_hair=isolate_hair, extrapolate=self.extrapolate,
-            max_substep_depth=self.max_substep_depth,
+            quadratic_start=self.quadratic_start, max_substep_depth=self.max_substep_depth,
         )
 
         self.params = params
@@ -719,6 +726,7 @@ class FlexibleFSI:
         self.nnewton = 0
         self.njacobian = 0  # Newton-matrix LU factorisations (also counted in nlu)
         self.nslow_start = 0  # steps whose first Newton update was not taken in full (one LU of G each)
+        self.nquadratic_start = 0  # steps whose Newton iteration started from the quadratic extrapolation
         self.ncoupled = 0  # Newton matrices built with a contact pair joining two hair chains (a dense LU of the beam tangent)
         self.nbdf2 = 0  # steps taken with BDF2 (the rest: backward Euler)
         self.reset()
@@ -781,15 +789,18 @@ class FlexibleFSI:
         self.theta = self._rigid_angles(self.t)
         self._prev = None  # the previous step's hair shape in the root frames
         self._prev_dt = self.dt
+        self._prev2 = None  # ... and the one before (the Newton start's quadratic extrapolation)
+        self._prev2_dt = None
         self._nsince = 0  # steps since the reset (the first step is a jump from straight hairs)
 
     def get_state(self) -> FSIState:
         """A copy of the current state (``fsi_state.FSIState``): hair dofs,
         time, the predictor's previous shape, Fm and the swimmer (H)."""
         prev_rel, prev_ang = (None, None) if self._prev is None else (self._prev[0].copy(), self._prev[1].copy())
+        p2_rel, p2_ang = (None, None) if self._prev2 is None else (self._prev2[0].copy(), self._prev2[1].copy())
         return FSIState(params=self.params, Fm=self.Fm, t=self.t, pos=self.pos.copy(), theta=self.theta.copy(),
                         prev_rel=prev_rel, prev_ang=prev_ang, prev_dt=self._prev_dt, nsince=self._nsince,
-                        Fm_bottom=self.Fm_bottom)
+                        Fm_bottom=self.Fm_bottom, prev2_rel=p2_rel, prev2_ang=p2_ang, prev2_dt=self._prev2_dt)
 
     @property
     def state(self) -> FSIState:
@@ -813,8 +824,16 @@ class FlexibleFSI:
             raise ValueError("state.prev_rel and state.prev_ang must both be set or both be None")
         if state.prev_rel is not None and (state.prev_rel.shape != shape + (2,) or state.prev_ang.shape != shape):
             raise ValueError("state.prev_rel / prev_ang have the wrong shape")
+        # (the shape two steps back is absent from states pickled before it was kept: then None)
+        p2_rel, p2_ang, p2_dt = (getattr(state, k, None) for k in ("prev2_rel", "prev2_ang", "prev2_dt"))
+        if (p2_rel is None) != (p2_ang is None) or (p2_rel is None) != (p2_dt is None):
+            raise ValueError("state.prev2_rel, prev2_ang and prev2_dt must all be set or all be None")
+        if p2_rel is not None and (p2_rel.shape != shape + (2,) or p2_ang.shape != shape):
+            raise ValueError("state.prev2_rel / prev2_ang have the wrong shape")
         arrays = [state.pos, state.theta] + ([] if state.prev_rel is None else [state.prev_rel, state.prev_ang])
-        if not all(np.all(np.isfinite(a)) for a in arrays) or not (math.isfinite(state.t) and state.prev_dt > 0):
+        arrays += [] if p2_rel is None else [p2_rel, p2_ang]
+        if (not all(np.all(np.isfinite(a)) for a in arrays) or not (math.isfinite(state.t) and state.prev_dt > 0)
+                or not (p2_dt is None or p2_dt > 0)):
             raise ValueError("state holds non-finite numbers")
         Fm_bottom = getattr(state, "Fm_bottom", None)  # (absent from states pickled before per-row Fm)
         if (state.Fm, Fm_bottom) != (self.Fm, self.Fm_bottom):
@@ -824,6 +843,8 @@ class FlexibleFSI:
         self.theta = np.array(state.theta, dtype=float)
         self._prev = None if state.prev_rel is None else (np.array(state.prev_rel, dtype=float), np.array(state.prev_ang, dtype=float))
         self._prev_dt = float(state.prev_dt)
+        self._prev2 = None if p2_rel is None else (np.array(p2_rel, dtype=float), np.array(p2_ang, dtype=float))
+        self._prev2_dt = None if p2_dt is None else float(p2_dt)
         self._nsince = int(state.nsince)
 
     def solver_options(self) -> dict:
@@ -953,30 +974,57 @@ class FlexibleFSI:
         c = self.contact
         if c.first_contact(self.pos, pos_pred - self.pos) <= 1.0:
             return False
-        return not c.n_pairs or c.min_distance(pos_pred) >= PREDICTOR_MIN_GAP * c.delta
+        return c.gap_at_least(pos_pred, PREDICTOR_MIN_GAP * c.delta)
 
-    def _predict(self, t_new, extrapolate=True):
+    def _predict(self, t_new, extrapolate=True, start=False):
         """Predicted configuration at t_new: the flagellum exactly (it is
         prescribed); each hair's shape in its root's frame extrapolated
         linearly from the last two steps (a rigid carry on the first step),
         then placed on the root frame at t_new.  Exact for rigid hairs;
-        O(Δt²) in the hair's own deformation otherwise."""
+        O(Δt²) in the hair's own deformation otherwise.  This is the fluid
+        geometry of the step.
+
+        With ``start``, returns also the Newton iteration's starting guess
+        (None where it would equal the prediction): the shape extrapolated
+        quadratically from the last three steps (Lagrange in time, variable
+        steps), O(Δt³), once three shapes after the start are known and the
+        steps' ratios are at most BDF2_MAX_RATIO.  It is only where Newton
+        starts: the step's equations, hence its answer to ``newton_tol``, do
+        not depend on it (its first update was 4–10 times smaller than from
+        the linear prediction on the environments' swimmer)."""
         topo = self.topo
         pos_new = np.array(self.pos)
         flag_new, _ = self._body_state(t_new)
         pos_new[topo.flag_nodes] = flag_new[topo.flag_nodes]
         rel, ang = self._root_relative(self.pos, self.theta, self.t)
+        rel_q = None
         if extrapolate and self._prev is not None and self.extrapolate and self._nsince >= 2:
             rel_p, ang_p = self._prev
-            w = (t_new - self.t) / self._prev_dt
+            h, h1 = t_new - self.t, self._prev_dt
+            if start and self._prev2 is not None and self._nsince >= 3:
+                h2 = self._prev2_dt
+                if h <= BDF2_MAX_RATIO * h1 and h1 <= BDF2_MAX_RATIO * h2:
+                    # Lagrange weights of the shapes at −h1 − h2, −h1, 0, evaluated at h
+                    l0 = h * (h + h1) / (h2 * (h1 + h2))
+                    l1 = -h * (h + h1 + h2) / (h1 * h2)
+                    l2 = 1.0 - l0 - l1
+                    rel_q = (l2 * rel + l1 * rel_p + l0 * self._prev2[0], l2 * ang + l1 * ang_p + l0 * self._prev2[1])
+            w = h / h1
             rel, ang = rel + w * (rel - rel_p), ang + w * (ang - ang_p)
         r1, _, th1, _ = self._root_frames(t_new)
         hn = topo.hair_nodes[:, :, 1:]
         c, s = np.cos(th1)[:, None, None], np.sin(th1)[:, None, None]
-        pos_new[hn, 0] = r1[:, None, None, 0] + c * rel[..., 0] - s * rel[..., 1]
-        pos_new[hn, 1] = r1[:, None, None, 1] + s * rel[..., 0] + c * rel[..., 1]
-        theta_new = (ang + th1[:, None, None]).reshape(-1)
-        return pos_new, theta_new
+
+        def place(rel, ang):
+            out = np.array(pos_new)
+            out[hn, 0] = r1[:, None, None, 0] + c * rel[..., 0] - s * rel[..., 1]
+            out[hn, 1] = r1[:, None, None, 1] + s * rel[..., 0] + c * rel[..., 1]
+            return out, (ang + th1[:, None, None]).reshape(-1)
+
+        pred = place(rel, ang)
+        if not start:
+            return pred
+        return pred, (None if rel_q is None else place(*rel_q))
 
     def _fluid(self, pos_geo, context):
         """G, R and M at the fluid geometry.  With contact on, a fluid
@@ -1161,19 +1209,29 @@ class FlexibleFSI:
 
     def _advance(self, t_new) -> StepResult:
         dt = t_new - self.t
-        pos_pred, theta_pred = self._predict(t_new)
+        if self.quadratic_start and self.fluid_geometry == "predictor":
+            (pos_pred, theta_pred), start = self._predict(t_new, start=True)
+        else:
+            (pos_pred, theta_pred), start = self._predict(t_new), None
         if self.contact is not None and not self._admissible_prediction(pos_pred):
             # the predicted shape cannot be reached without contact, or comes
             # closer than PREDICTOR_MIN_GAP δ: carry the last shape rigidly on
             # the root frames instead, or halve the step
             self.ncontact_refused += 1
             pos_pred, theta_pred = self._predict(t_new, extrapolate=False)
+            start = None
             if not self._admissible_prediction(pos_pred):
                 raise _PredictorContact(
                     f"FSI step to t={t_new:.6g} T: the predicted configuration passes through contact",
                     t=t_new, Fm=self.Fm, params=self.params)
         pos_geo = pos_pred
         pos, theta = pos_pred, theta_pred
+        if start is not None and (self.contact is None
+                                  or self.contact.first_contact(pos_pred, start[0] - pos_pred) > 1.0):
+            # Newton starts from the quadratic extrapolation (reached from the
+            # admissible prediction without contact); the geometry stays
+            pos, theta = start
+            self.nquadratic_start += 1
         its_total = 0
         outer = 1 if self.fluid_geometry == "predictor" else self.implicit_max_iter
         for k_outer in range(outer):
@@ -1220,6 +1278,7 @@ class FlexibleFSI:
                 t=t_new, Fm=self.Fm, params=self.params, power=power)
         if self.contact is not None:
             self._gap_pos, self._gap = pos, None
+        self._prev2, self._prev2_dt = (self._prev, self._prev_dt) if self._prev is not None else (None, None)
         self._prev = self._root_relative(self.pos, self.theta, self.t)
         self._prev_dt = dt
         self._nsince += 1
@@ -1565,6 +1624,7 @@ class FlexibleFSI:
             # the hair rows × the chain's traction columns (distinct (row, column) pairs)
             idx = self._newton_block_index(N + nr)
             C.ravel()[idx] += D.ravel()
+            finite = bool(np.all(np.isfinite(D)))  # (G is checked where it is built; R and MR are geometry)
 
             def k_solve(r):
                 return (Kinv @ r.reshape(nc, m, 1)).reshape(-1)
@@ -1588,10 +1648,14 @@ class FlexibleFSI:
 
             def l_apply(t):
                 return Ld @ t
-        if not np.all(np.isfinite(C)):
+            finite = bool(np.all(np.isfinite(C)))
+        if not finite:
             raise SolverError(f"non-finite FSI Jacobian at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
         try:
-            lu_c = sla.lu_factor(C, overwrite_a=True, check_finite=False)
+            # LU of Cᵀ: the transpose of a C-ordered array is Fortran-ordered,
+            # so LAPACK factorises it in place; solves then use trans=1
+            # (one copy of C saved: 1.76 against 2.67 ms at 389², one core)
+            lu_c = sla.lu_factor(C.T, overwrite_a=True, check_finite=False)
         except (ValueError, np.linalg.LinAlgError) as exc:
             raise SolverError(f"FSI Jacobian LU failed at t={t_new:.6g} T: {exc}", t=t_new, Fm=self.Fm) from exc
         dpos = self.dof_pos
@@ -1606,7 +1670,7 @@ class FlexibleFSI:
             if res_fluid is not None:
                 rhs[:N] -= res_fluid
             rhs[N:] = -rx
-            s = sla.lu_solve(lu_c, rhs, check_finite=False)
+            s = sla.lu_solve(lu_c, rhs, trans=1, check_finite=False)
             return np.concatenate([-k_solve(rq + l_apply(s[:N])), s[N:]]), s[:N]
 
         return solve

@@ -21,6 +21,13 @@ Everything the backward-Euler march of ``FlexibleFSI`` (paper Eqs. (A11)–
   ``prev_rel`` is None right after straight hairs or a change of H that did
   not carry it (the predictor then carries the current shape rigidly for one
   step, as after ``reset``).
+* ``prev2_rel``, ``prev2_ang``, ``prev2_dt`` [λ, rad, T]: the shape two
+  steps earlier and the length of the step after it (None until three
+  shapes are known).  Only the Newton iteration's starting guess uses them
+  (a quadratic extrapolation, ``FlexibleFSI._newton_start``); the fluid
+  geometry and the time discretisation do not, so the answer does not
+  depend on them beyond the Newton tolerance.  They are state so that a
+  restore reproduces the trajectory bit for bit.
 * ``nsince``: steps taken since the shape was set (the predictor extrapolates
   and BDF2 differences only from the second step on; before, a step is
   backward Euler with a rigid carry of the shape).
@@ -37,8 +44,8 @@ Changing H
 ``rescale_height(state, params_new)`` changes the mastigoneme height to
 ``params_new.H``: every hair node keeps its position *relative to its root,
 in the root's frame, scaled by H_new/H* and its angle relative to the root
-tangent; the predictor's previous shape is scaled the same way.  The hair is
-stretched uniformly along its length, so its shape (the angle as a function
+tangent; the previous shapes (``prev_rel``, ``prev2_rel``) are scaled the
+same way.  The hair is stretched uniformly along its length, so its shape (the angle as a function
 of s/H) is unchanged and its elements keep their reference lengths exactly
 (the tip-graded mesh scales with H, ``geometry.hair_node_distances``): no
 axial strain is created, and as H_new → H the new state tends to the old one
@@ -70,6 +77,9 @@ class FSIState:
     prev_dt: float  # [T]
     nsince: int
     Fm_bottom: float | None = None  # the lower row's Fm when the rows differ (issue 13), else None
+    prev2_rel: np.ndarray | None = None  # (n_hairs, 2, n_per_hair, 2) [λ], root frames, two steps earlier
+    prev2_ang: np.ndarray | None = None  # (n_hairs, 2, n_per_hair) [rad]
+    prev2_dt: float | None = None  # [T] the step from prev2 to prev
 
     @property
     def H(self) -> float:
@@ -88,10 +98,11 @@ class FSIState:
         """Bit-for-bit equality of every field."""
         if not isinstance(other, FSIState):
             return False
-        if ((self.params, self.Fm, self.Fm_bottom, self.t, self.prev_dt, self.nsince)
-                != (other.params, other.Fm, other.Fm_bottom, other.t, other.prev_dt, other.nsince)):
+        if ((self.params, self.Fm, self.Fm_bottom, self.t, self.prev_dt, self.nsince, self.prev2_dt)
+                != (other.params, other.Fm, other.Fm_bottom, other.t, other.prev_dt, other.nsince, other.prev2_dt)):
             return False
-        for a, b in ((self.pos, other.pos), (self.theta, other.theta), (self.prev_rel, other.prev_rel), (self.prev_ang, other.prev_ang)):
+        for a, b in ((self.pos, other.pos), (self.theta, other.theta), (self.prev_rel, other.prev_rel), (self.prev_ang, other.prev_ang),
+                     (self.prev2_rel, other.prev2_rel), (self.prev2_ang, other.prev2_ang)):
             if (a is None) != (b is None):
                 return False
             if a is not None and not (a.shape == b.shape and np.array_equal(a, b)):
@@ -159,4 +170,6 @@ def rescale_height(state: FSIState, params_new: SwimmerParams, Fm_new: float | N
     out.pos, out.theta = place_hairs(params_new, topo_new, state.pos, s * rel, ang, state.t)
     if state.prev_rel is not None:
         out.prev_rel = s * state.prev_rel
+    if getattr(state, "prev2_rel", None) is not None:
+        out.prev2_rel = s * state.prev2_rel
     return out

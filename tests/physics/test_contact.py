@@ -192,6 +192,8 @@ def test_neighbour_list_gives_the_full_sweep():
         assert np.allclose(F, F_ref, rtol=1e-12, atol=1e-12 * np.abs(F_ref).max(initial=1.0))
         assert np.allclose(K, K_ref, rtol=1e-10, atol=1e-10 * np.abs(K_ref).max(initial=1.0))
         assert dmin == dmin_ref
+        for g in (0.5 * dmin_ref, dmin_ref, 1.5 * dmin_ref, 0.0):  # the cheap bound decides as the sweep does
+            assert c.gap_at_least(pos, g) == (dmin_ref >= g)
         dpos = np.zeros_like(pos)
         tip = hn[1, 0, -1]
         dpos[tip] = 3.0 * (0.5 * (A + B) - pos[tip])
@@ -203,3 +205,16 @@ def test_neighbour_list_gives_the_full_sweep():
         assert c.first_contact(pos, dpos) == c_near
         c.skin, c._ref_pos = skin, None
     assert c.nrebuild > rebuilds
+
+
+def test_compiled_full_sweep_matches_numpy_reference():
+    """The neighbour list's rebuild (every pair's distance) runs compiled;
+    it equals the numpy form to round-off, on a deformed configuration."""
+    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16)
+    c = f.contact
+    rng = np.random.default_rng(3)
+    pos = f.pos.copy()
+    pos[f.topo.n_flag:] += 0.3 * COARSE.H * rng.uniform(-1, 1, size=(pos.shape[0] - f.topo.n_flag, 2))
+    d_c, d_np = c._distances(pos, None), c._distances(pos, None, compiled=False)
+    assert d_c.shape == (c.n_pairs,) and c.n_pairs > 100
+    assert np.allclose(d_c, d_np, rtol=1e-13, atol=1e-15)

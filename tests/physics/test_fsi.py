@@ -402,6 +402,44 @@ def test_fast_start_gives_the_consistent_start_trajectory(monkeypatch):
     assert np.abs(pos_f - pos_c).max() < 1e-8 * COARSE.H
 
 
+def test_quadratic_newton_start_changes_iterations_not_the_answer():
+    """Newton started from the quadratic extrapolation of the last three
+    shapes (the default) reaches the same trajectory as from the fluid
+    geometry's linear prediction, to Newton's tolerance, in fewer
+    iterations; the quadratic weights reproduce a quadratic in time exactly
+    on unequal steps."""
+    runs = {}
+    for q in (True, False):
+        f = FlexibleFSI(COARSE, 2.0, quadratic_start=q)
+        f.advance(0.37)  # ends with a shortened step: unequal steps in the history
+        r = f.advance(1.0)
+        runs[q] = (r.U_t, f.pos.copy(), f.nnewton, f.nquadratic_start, f.nsteps)
+    (U_q, pos_q, it_q, nq, n), (U_l, pos_l, it_l, nl, _) = runs[True], runs[False]
+    assert nl == 0 and nq >= n - 4, (nq, n)
+    assert it_q < 0.95 * it_l, (it_q, it_l)  # (443 against 504 when written)
+    assert np.abs(U_q - U_l).max() < 1e-9
+    assert np.abs(pos_q - pos_l).max() < 1e-8 * COARSE.H
+    # the weights: a shape moving as a quadratic in time is extrapolated exactly
+    f = FlexibleFSI(COARSE, 2.0)
+    rel, ang = f._root_relative(f.pos, f.theta, f.t)
+    c0, c1, c2 = rel, 0.01 * np.ones_like(rel), -0.2 * np.ones_like(rel)
+    shape = lambda t: c0 + c1 * t + c2 * t * t  # noqa: E731
+    h2, h1, h = 0.03, 0.05, 0.02
+    t0 = f.t
+    f._prev2, f._prev2_dt = (shape(-h1 - h2), ang), h2
+    f._prev, f._prev_dt = (shape(-h1), ang), h1
+    f.pos, f.theta = _place(f, shape(0.0), ang, t0)
+    f._rel_memo, f._nsince = None, 5
+    _, start = f._predict(t0 + h, start=True)
+    rel_s, _ = f._root_relative(start[0], start[1], t0 + h)
+    assert np.abs(rel_s - shape(h)).max() < 1e-13
+
+
+def _place(f, rel, ang, t):
+    from flagenv.physics.fsi_state import place_hairs
+    return place_hairs(f.params, f.topo, f.pos, rel, ang, t)
+
+
 # --- rows of different rigidity (issue 13 §1) -------------------------------
 
 FREE_COARSE = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8, mode="free", n_per_wavelength=32, n_per_hair=3)

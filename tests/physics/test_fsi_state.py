@@ -28,7 +28,7 @@ def test_restore_after_pickle_reproduces_the_trajectory_bit_for_bit():
     f = _solver()
     f.advance(0.5)
     saved = pickle.loads(pickle.dumps(f.get_state()))
-    assert saved.same_as(f.get_state()) and saved.t == 0.5 and saved.prev_rel is not None
+    assert saved.same_as(f.get_state()) and saved.t == 0.5 and saved.prev_rel is not None and saved.prev2_rel is not None
     rec_a = f.advance(0.75)
     end_a = f.get_state()
     g = _solver()  # a fresh solver
