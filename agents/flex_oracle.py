@@ -40,8 +40,15 @@ controller can beat it on a seed by that error, and ``agents.evaluate``
 reports how often (``vs_oracle``).
 
 Scope: ``ReachEnv`` in action mode "stiffness" or "both", fidelity
-``transient`` or ``quasistatic``, a whole number of beats per control step,
-``drift_speed=0``.  Continuous actions are optimised over ``n_actions``
+``transient`` or ``quasistatic``, ``drift_speed=0``, and a control step
+whose beat phase repeats within ``MAX_PHASE_PERIOD`` steps: a whole number
+of beats, or a fraction such as 1/2, 1/4 (``beats_per_step`` · P a whole
+number for some P ≤ 16).  Episodes start at phase 0 and step k starts at
+phase k · beats_per_step mod 1, so the phase is a function of the step count,
+not a state: the model's substep phase keys depend on the step index mod P
+(``FlexModel.keys_at``), and the backward induction uses the transitions of
+the phase class of each time to go (the values are then P-periodic in the
+time to go once they have converged).  Continuous actions are optimised over ``n_actions``
 evenly spaced commands per commanded quantity (a lower bound on the
 continuous optimum).  At fidelity ``fsi`` it is the transient model's plan in
 closed loop on the FSI's states, with the hidden φ taken as the transient
@@ -53,11 +60,29 @@ from __future__ import annotations
 import itertools
 import math
 
+import numba as nb
 import numpy as np
 
 
 def _unwrap(env):
     return env.unwrapped if hasattr(env, "unwrapped") else env
+
+
+MAX_PHASE_PERIOD = 16  # control steps: longer phase patterns would need as many transition tables
+
+
+def phase_period(beats_per_step: float) -> int:
+    """The number of control steps after which the beat phase at the start
+    of a step repeats: the least P with P · beats_per_step a whole number
+    (1 for whole beats, 4 for a quarter beat); ValueError beyond
+    ``MAX_PHASE_PERIOD``."""
+    b = float(beats_per_step)
+    for P in range(1, MAX_PHASE_PERIOD + 1):
+        if abs(P * b - round(P * b)) < 1e-9:
+            return P
+    raise ValueError(f"beats_per_step={b!r}: the beat phase at the start of a control step does not repeat within "
+                     f"{MAX_PHASE_PERIOD} steps, and the oracle plans a phase that is a function of the step index "
+                     "mod a short period (a whole number of beats, or 1/2, 1/4, ... of a beat)")
 
 
 class FlexModel:
@@ -74,8 +99,7 @@ class FlexModel:
                              "height mode: agents.oracle.ReachOracle")
         if c["drift_speed"] != 0.0:
             raise ValueError("the oracle needs drift_speed=0: a drift of random phase is not known in advance")
-        if u.observe_phase:
-            raise ValueError("the oracle needs a whole number of beats per control step (beats_per_step)")
+        self.period = phase_period(u.step_beats)  # ValueError when the phase pattern does not repeat
         b = backend if backend is not None else u.backend
         if not hasattr(b, "substep_batch"):
             raise ValueError(f"the oracle plans on the transient/quasistatic model; this env's backend is "
@@ -85,7 +109,12 @@ class FlexModel:
         self.c = c
         self.backend = b
         self.both = c["action_mode"] == "both"
-        self.keys = [phase_key(j * u.dt, u.dt) for j in range(u.n_substeps)]
+        # the substep phase keys of a control step by its phase class, n_step mod period; built like the
+        # env's SwimmerChannelEnv._flex_keys (t0 = n_step * beats_per_step), and checked against it (check_keys)
+        self.step_beats = u.step_beats
+        self.phase_keys = [[phase_key(i * u.step_beats + j * u.dt, u.dt) for j in range(u.n_substeps)]
+                           for i in range(self.period)]
+        self.keys = self.phase_keys[0]  # the first step's (every step's for a whole number of beats)
         self.dt = u.dt
         self.x_lo, self.x_hi = u.x_lo, u.x_hi
         self.H_max, self.H_min, self.H_ref, self.H_fixed = u.H_max, u.H_min, u.H_ref, u.H_fixed
@@ -132,9 +161,23 @@ class FlexModel:
         with np.errstate(divide="ignore"):
             return np.where(H > 0, S + 3.0 * np.log(np.maximum(H, 1e-300) / self.H_ref), -np.inf)
 
-    def advance(self, x, H, S, phi, a):
-        """One control step from arrays (x, H, S, φ) under action index/indices
-        ``a``: returns (x', H', S', φ', energy)."""
+    def keys_at(self, n_step: int) -> list:
+        """The substep phase keys of control step ``n_step`` of an episode."""
+        return self.phase_keys[int(n_step) % self.period]
+
+    def check_keys(self, env, n_steps: int) -> None:
+        """Raise if the keys of steps 0 .. n_steps-1 differ from the env's own
+        (``SwimmerChannelEnv._flex_keys``)."""
+        u = _unwrap(env)
+        for n in range(int(n_steps)):
+            if list(u._flex_keys(n)) != list(self.keys_at(n)):
+                raise ValueError(f"the oracle's substep phases at step {n} ({self.keys_at(n)}) are not the env's "
+                                 f"({u._flex_keys(n)}); beats_per_step={self.step_beats!r}")
+
+    def advance(self, x, H, S, phi, a, n_step: int = 0):
+        """One control step (the episode's step ``n_step``, which sets the beat
+        phase) from arrays (x, H, S, φ) under action index/indices ``a``:
+        returns (x', H', S', φ', energy)."""
         a = np.asarray(a)
         shape = np.broadcast(x, H, S, phi, a).shape
         x, H, S, phi = (np.broadcast_to(np.asarray(v, dtype=float), shape).copy() for v in (x, H, S, phi))
@@ -143,7 +186,7 @@ class FlexModel:
         E = np.zeros(shape)
         sub = self.backend.substep_batch
         dt = self.dt
-        for key in self.keys:
+        for key in self.keys_at(n_step):
             H1 = self.hair_step(H, Hc) if self.both else H
             S1 = Sc + (S - Sc) * self.S_decay
             Hm = 0.5 * (H + H1)
@@ -163,10 +206,10 @@ class FlexModel:
         hb = self.hold_bonus
         return np.where(done, self.success_bonus, self.gamma * hb * hold1) - hb * hold
 
-    def step(self, target, x, H, S, phi, c_prev, hold, a):
-        """Full step from arrays; ``c_prev``, ``a`` action indices: returns
-        (x', H', S', φ', reward, hold', terminated)."""
-        x1, H1, S1, phi1, E = self.advance(x, H, S, phi, a)
+    def step(self, target, x, H, S, phi, c_prev, hold, a, n_step: int = 0):
+        """Full step (the episode's step ``n_step``) from arrays; ``c_prev``,
+        ``a`` action indices: returns (x', H', S', φ', reward, hold', terminated)."""
+        x1, H1, S1, phi1, E = self.advance(x, H, S, phi, a, n_step)
         r = self.base_reward(target, x, x1, E) - self.c["w_switch"] * self.sw[np.asarray(a), np.asarray(c_prev)]
         inside = np.abs(x1 - target) <= self.tol
         hold = np.asarray(hold)
@@ -227,19 +270,91 @@ class _Grid:
         return np.stack(flats), np.stack(ws)
 
 
-def _interp(V, links):
-    """V[..., flat] interpolated at the links (flat indices, weights)."""
-    flat, w = links
-    return np.sum(V[..., flat] * w, axis=-2)
+@nb.njit(cache=True)
+def _backup_nb(V0, Vb, LFf, WFf, LFb, WFb, rF, iF, LBf, WBf, LBb, WBb, rB, iB, sw, hb, g, sb):
+    """One backward-induction step (``_FlexPlan._backup``).  V0 (c, full
+    nodes), Vb (c, band nodes, k − 1) the values with m − 1 steps to go; per
+    action a the links of the full grid's nodes into the full and the band
+    grid (LFf, WFf, LFb, WFb: (a, 2^D, nodes)), their reward without the
+    bonus and switch terms rF and whether they land in the band iF, and the
+    same for the band grid's nodes (LB*, rB, iB); sw (a, c) the weighted
+    switch cost.  Returns (V0, Vb) with m steps to go."""
+    na, Nf = V0.shape
+    Nb, K1 = Vb.shape[1], Vb.shape[2]
+    K = K1 + 1
+    D = LFf.shape[1]
+    V0n = np.full((na, Nf), -np.inf)
+    Vbn = np.full((na, Nb, K1), -np.inf)
+    tmp = np.zeros(max(K1, 1))
+    for a in range(na):
+        for i in range(Nf):
+            s = 0.0
+            if iF[a, i]:  # enters the band: hold 1 (or success when K = 1)
+                if K1 > 0:
+                    for d in range(D):
+                        s += Vb[a, LFb[a, d, i], 0] * WFb[a, d, i]
+                    s += g * hb
+                else:
+                    s = sb
+            else:
+                for d in range(D):
+                    s += V0[a, LFf[a, d, i]] * WFf[a, d, i]
+            q = rF[a, i] + s
+            for c in range(na):
+                t = q - sw[a, c]
+                if t > V0n[c, i]:
+                    V0n[c, i] = t
+        for i in range(Nb):
+            if iB[a, i]:  # stays: hold k -> k + 1, success at K
+                for r in range(K1):
+                    tmp[r] = 0.0
+                for d in range(D):
+                    j = LBb[a, d, i]
+                    w = WBb[a, d, i]
+                    for r in range(K1 - 1):
+                        tmp[r] += Vb[a, j, r + 1] * w
+                for r in range(K1):
+                    k = r + 1
+                    if k + 1 >= K:
+                        tmp[r] = sb - hb * k
+                    else:
+                        tmp[r] += g * hb * (k + 1) - hb * k
+            else:  # leaves: hold 0, the potential taken back
+                s = 0.0
+                for d in range(D):
+                    s += V0[a, LBf[a, d, i]] * WBf[a, d, i]
+                for r in range(K1):
+                    tmp[r] = s - hb * (r + 1)
+            for r in range(K1):
+                q = rB[a, i] + tmp[r]
+                for c in range(na):
+                    t = q - sw[a, c]
+                    if t > Vbn[c, i, r]:
+                        Vbn[c, i, r] = t
+    return V0n, Vbn
 
 
 class _FlexPlan:
-    """Backward induction for one target station."""
+    """Backward induction for one target station.
+
+    The values: ``V0`` (c, full grid) for hold count 0 and ``Vb`` (c, band
+    grid, k − 1) for the hold counts k = 1 .. K − 1, c the last command.  The
+    step taken with m steps to go is the episode's step ``horizon − m``, whose
+    phase class (mod ``model.period``) picks the transitions.  A V_m equal to
+    V_{m−P} (P the period) to ``store_tol`` is stored once; the backups stop
+    when V_m equals V_{m−P} to ``converge_tol`` (after that the values repeat
+    with the period)."""
+
+    store_tol = 1e-5  # a stored float32 array is reused for a V_m within this of it (no accumulation)
 
     def __init__(self, model: FlexModel, target: float, horizon: int, nx: int, nh: int, ns: int, nphi: int,
                  nb: int, converge_tol: float):
+        from collections import deque
+
         m = model
         self.model, self.target = m, float(target)
+        self.horizon = int(horizon)
+        self.period = P = m.period
         lo, hi, tol = m.x_lo, m.x_hi, m.tol
         self.band = np.linspace(max(lo, target - tol), min(hi, target + tol), nb)
         self.xf = np.unique(np.concatenate([np.linspace(lo, hi, nx), self.band[[0, -1]]]))
@@ -258,70 +373,81 @@ class _FlexPlan:
         self.bandg = _Grid(cont + [phi_axis, self.band])
         na, K = len(m.actions), m.hold_steps
         self.na, self.K = na, K
-        self.trans = {}
-        for name, g in (("full", self.full), ("band", self.bandg)):
+        # the transitions of each phase class (the step index mod the period)
+        self.trans = [self._transitions(cls, target, tol) for cls in range(P)]
+        V0 = np.zeros((na, self.full.size))
+        Vb = np.zeros((na, self.bandg.size, max(K - 1, 0)))
+        stored = (V0.astype(np.float32), Vb.astype(np.float32))
+        self.values = [stored]
+        hist = deque([(V0, Vb)], maxlen=P)  # the float64 V_{m-P+1} .. V_m
+        self.converged_at = None
+        for mm in range(1, self.horizon + 1):
+            V0n, Vbn = self._backup(V0, Vb, self.trans[(self.horizon - mm) % P])
+            if mm >= P:  # against the values of the same phase class, V_{mm-P}
+                V0p, Vbp = hist[0]
+                delta = max(np.max(np.abs(V0n - V0p)), np.max(np.abs(Vbn - Vbp)) if Vb.size else 0.0)
+                s0, sb = self.values[mm - P]
+                s0 = s0 if np.max(np.abs(V0n - s0)) <= self.store_tol else V0n.astype(np.float32)
+                sb = sb if (not Vb.size or np.max(np.abs(Vbn - sb)) <= self.store_tol) else Vbn.astype(np.float32)
+            else:
+                delta = math.inf
+                s0, sb = V0n.astype(np.float32), Vbn.astype(np.float32)
+            V0, Vb = V0n, Vbn
+            hist.append((V0, Vb))
+            self.values.append((s0, sb))
+            if delta < converge_tol:
+                self.converged_at = mm
+                break
+
+    def _transitions(self, cls: int, target: float, tol: float) -> tuple:
+        """The links, rewards and band arrivals of every node of the full and
+        the band grid under every action, at phase class ``cls``
+        (``_backup_nb``'s arguments after V0, Vb)."""
+        m = self.model
+        out = []
+        for g in (self.full, self.bandg):
             pts = g.points()
             if m.both:
                 Hh, Ss, Pp, X = pts
             else:
                 Ss, Pp, X = pts
                 Hh = np.full_like(X, m.H_fixed)
-            per_a = []
-            for a in range(na):
-                x1, H1, S1, phi1, E = m.advance(X, Hh, Ss, Pp, a)
+            Lf, Wf, Lb, Wb, rpp, inside = [], [], [], [], [], []
+            for a in range(self.na):
+                x1, H1, S1, phi1, E = m.advance(X, Hh, Ss, Pp, a, cls)
                 # the next state's φ for the quasi-static model is its own (no memory): grid of one node
                 c1 = [H1, S1] if m.both else [S1]
                 lf = self.full.weights(c1 + [phi1, x1])
                 lb = self.bandg.weights(c1 + [phi1, x1])
-                per_a.append(dict(full=(lf[0].astype(np.int32), lf[1].astype(np.float32)),
-                                  band=(lb[0].astype(np.int32), lb[1].astype(np.float32)),
-                                  rpp=m.base_reward(target, X, x1, E),
-                                  inside=np.abs(x1 - target) <= tol))
-            self.trans[name] = per_a
-        V0 = np.zeros((na, self.full.size))
-        Vb = np.zeros((max(K - 1, 0), na, self.bandg.size))
-        self.values = [(V0.astype(np.float32), Vb.astype(np.float32))]
-        self.converged_at = None
-        for mm in range(1, horizon + 1):
-            V0n, Vbn = self._backup(V0, Vb)
-            delta = max(np.max(np.abs(V0n - V0)), np.max(np.abs(Vbn - Vb)) if Vb.size else 0.0)
-            V0, Vb = V0n, Vbn
-            self.values.append((V0.astype(np.float32), Vb.astype(np.float32)))
-            if delta < converge_tol:
-                self.converged_at = mm
-                break
+                Lf.append(lf[0].astype(np.int32))
+                Wf.append(lf[1].astype(np.float32))
+                Lb.append(lb[0].astype(np.int32))
+                Wb.append(lb[1].astype(np.float32))
+                rpp.append(m.base_reward(target, X, x1, E))
+                inside.append(np.abs(x1 - target) <= tol)
+            out += [np.stack(Lf), np.stack(Wf), np.stack(Lb), np.stack(Wb), np.stack(rpp), np.stack(inside)]
+        return tuple(out)
 
-    def _cont(self, L, a, k, V0, Vb):
-        m = self.model
-        out_val = m.bonus(k, 0, False) + _interp(V0[a], L["full"])
-        if k + 1 >= self.K:
-            in_val = np.full_like(out_val, m.bonus(k, k + 1, True))
-        else:
-            in_val = m.bonus(k, k + 1, False) + _interp(Vb[k, a], L["band"])
-        return np.where(L["inside"], in_val, out_val)
-
-    def _backup(self, V0, Vb):
+    def _backup(self, V0, Vb, trans):
         m = self.model
         sw = m.c["w_switch"] * m.sw  # (a, c)
-        V0n = np.full_like(V0, -np.inf)
-        Vbn = np.full_like(Vb, -np.inf)
-        for a in range(self.na):
-            Lf = self.trans["full"][a]
-            q0 = Lf["rpp"] + self._cont(Lf, a, 0, V0, Vb)
-            np.maximum(V0n, q0[None, :] - sw[a][:, None], out=V0n)
-            if Vb.size:
-                Lb = self.trans["band"][a]
-                for k in range(1, self.K):
-                    qk = Lb["rpp"] + self._cont(Lb, a, k, V0, Vb)
-                    np.maximum(Vbn[k - 1], qk[None, :] - sw[a][:, None], out=Vbn[k - 1])
-        return V0n, Vbn
+        return _backup_nb(V0, Vb, *trans, sw, float(m.hold_bonus), float(m.gamma), float(m.success_bonus))
+
+    def _index(self, steps_left: int) -> int:
+        """The stored V for ``steps_left`` steps to go: beyond the last one
+        computed, the one of the same phase class."""
+        last = len(self.values) - 1
+        if steps_left <= last:
+            return steps_left
+        P = self.period
+        return steps_left - P * (-(-(steps_left - last) // P))
 
     def value(self, steps_left, x, H, S, phi, c, k):
         """Interpolated V_{steps_left} at the states (arrays)."""
         x = np.atleast_1d(np.asarray(x, dtype=float))
         if steps_left <= 0:
             return np.zeros(x.shape)
-        V0, Vb = self.values[min(steps_left, len(self.values) - 1)]
+        V0, Vb = self.values[self._index(steps_left)]
         H, S, phi = (np.broadcast_to(np.asarray(v, dtype=float), x.shape) for v in (H, S, phi))
         c = np.broadcast_to(np.asarray(c), x.shape)
         k = np.minimum(np.broadcast_to(np.asarray(k), x.shape), self.K - 1)
@@ -334,7 +460,7 @@ class _FlexPlan:
         if np.any(~z):
             nz = ~z
             flat, w = self.bandg.weights([v[nz] for v in cont] + [phi[nz], x[nz]])
-            out[nz] = np.sum(Vb[k[nz][None, :] - 1, c[nz][None, :], flat] * w, axis=0)
+            out[nz] = np.sum(Vb[c[nz][None, :], flat, k[nz][None, :] - 1] * w, axis=0)
         return out
 
 
@@ -366,6 +492,8 @@ class FlexReachOracle:
         u = _unwrap(env)
         pe = _unwrap(plan_env) if plan_env is not None else u
         self.model = FlexModel(pe, n_actions=n_actions)
+        if pe is not u and abs(pe.step_beats - u.step_beats) > 1e-12:
+            raise ValueError(f"plan_env has beats_per_step={pe.step_beats!r}, the env {u.step_beats!r}")
         d = self.DEFAULTS["both" if self.model.both else "stiffness"]
         nx, nh, ns, nphi, nb, lookahead = (d[k] if v is None else v for k, v in (
             ("nx", nx), ("nh", nh), ("ns", ns), ("nphi", nphi), ("nb", nb), ("lookahead", lookahead)))
@@ -376,6 +504,7 @@ class FlexReachOracle:
             if horizon is None:
                 raise ValueError("the env has no max_episode_steps; pass horizon=")
         self.horizon = int(horizon)
+        self.model.check_keys(pe, self.horizon)  # the phase of every step is the env's
         self.grid = dict(nx=nx, nh=nh, ns=ns, nphi=nphi, nb=nb, converge_tol=converge_tol)
         self.lookahead = int(lookahead)
         if not 1 <= self.lookahead <= 4:
@@ -417,17 +546,20 @@ class FlexReachOracle:
             if self._phi is None or u.n_steps == 0:
                 self._phi = float(m.backend.hair.target(float(m.lnFm(np.array(u.H), np.array(u.S)))))
             elif self._last is not None:
-                x0, H0, S0, phi0, a0 = self._last
+                x0, H0, S0, phi0, a0, n0 = self._last
                 self._phi = float(m.advance(np.array([x0]), np.array([H0]), np.array([S0]), np.array([phi0]),
-                                            np.array([a0]))[3][0])
+                                            np.array([a0]), n0)[3][0])
             phi = self._phi
         return (u.target, u.x, u.H, u.S, phi, m.command_index(u.H_cmd, u.S_cmd), u.hold_count,
                 self.horizon - u.n_steps)
 
     def q_values(self, target, x, H, S, phi, c, hold, steps_left):
         """Per first action: the exact rewards of the best continuation over
-        the next ``lookahead`` steps plus the interpolated value of where it ends."""
+        the next ``lookahead`` steps plus the interpolated value of where it
+        ends.  The step now is the episode's step ``horizon - steps_left``
+        (its beat phase)."""
         m = self.model
+        n0 = self.horizon - int(steps_left)
         p = self.plan(target)
         na = len(m.actions)
         L = max(1, min(self.lookahead, steps_left))
@@ -441,7 +573,7 @@ class FlexReachOracle:
         R = np.zeros(n)
         for t in range(L):
             a = seq[:, t]
-            x1, H1, S1, P1, r, k1, d = m.step(target, xs, Hs, Ss, Ps, cs, ks, a)
+            x1, H1, S1, P1, r, k1, d = m.step(target, xs, Hs, Ss, Ps, cs, ks, a, n0 + t)
             live = ~done
             R += np.where(live, r, 0.0)
             xs, Hs, Ss, Ps = (np.where(live, new, old) for new, old in ((x1, xs), (H1, Hs), (S1, Ss), (P1, Ps)))
@@ -456,16 +588,17 @@ class FlexReachOracle:
         q = self.q_values(*st)
         a = int(np.argmax(q))
         u = _unwrap(env)
-        self._last = (u.x, u.H, u.S, st[4], a)
+        self._last = (u.x, u.H, u.S, st[4], a, u.n_steps)
         return self.model.actions[a]
 
     def predicted_return(self, env) -> float:
         return float(np.max(self.q_values(*self.state_of(env))))
 
 
-def brute_force_best(model: FlexModel, target, x0, H0, S0, phi0, c0, hold0, horizon: int):
+def brute_force_best(model: FlexModel, target, x0, H0, S0, phi0, c0, hold0, horizon: int, n0: int = 0):
     """Best undiscounted return over every action sequence of length
-    ``horizon`` (an episode ends at success): (best return, best sequence)."""
+    ``horizon`` from the episode's step ``n0`` (its beat phase; an episode
+    ends at success): (best return, best sequence)."""
     na = len(model.actions)
     n = na ** horizon
     if n > 2_000_000:
@@ -477,7 +610,7 @@ def brute_force_best(model: FlexModel, target, x0, H0, S0, phi0, c0, hold0, hori
     R = np.zeros(n)
     for t in range(horizon):
         a = seq[:, t]
-        x1, H1, S1, P1, r, k1, d = model.step(target, x, H, S, phi, c, k, a)
+        x1, H1, S1, P1, r, k1, d = model.step(target, x, H, S, phi, c, k, a, n0 + t)
         live = ~done
         R = R + np.where(live, r, 0.0)
         x, H, S, phi = (np.where(live, new, old) for new, old in ((x1, x), (H1, H), (S1, S), (P1, phi)))
@@ -487,4 +620,4 @@ def brute_force_best(model: FlexModel, target, x0, H0, S0, phi0, c0, hold0, hori
     return float(R[i]), seq[i]
 
 
-__all__ = ["FlexModel", "FlexReachOracle", "brute_force_best"]
+__all__ = ["FlexModel", "FlexReachOracle", "brute_force_best", "phase_period"]

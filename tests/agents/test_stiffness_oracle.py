@@ -12,7 +12,7 @@ import pytest
 import flagenv  # noqa: F401
 from agents.baselines import QuasiStaticBangBang, RandomPolicy
 from agents.evaluate import rollout
-from agents.flex_oracle import FlexModel, FlexReachOracle, _Grid, brute_force_best
+from agents.flex_oracle import FlexModel, FlexReachOracle, _Grid, brute_force_best, phase_period
 from tests.envs.conftest import write_synthetic_flex_data
 
 
@@ -32,6 +32,12 @@ def _state(m, u):
     ("stiffness", "discrete", "transient", {"stiffness_time": 2.5, "beats_per_step": 2.0}),
     ("both", "discrete", "transient", {}),
     ("both", "continuous", "transient", {"switch_model": "rate", "H_min": 0.03}),
+    # fractions of a beat: the step's phase is the step index's (k · beats_per_step mod 1)
+    ("stiffness", "discrete", "transient", {"beats_per_step": 0.25}),
+    ("stiffness", "continuous", "transient", {"beats_per_step": 0.5, "stiffness_time": 0.5}),
+    ("stiffness", "discrete", "quasistatic", {"beats_per_step": 0.25}),
+    ("stiffness", "discrete", "transient", {"beats_per_step": 1.5}),
+    ("both", "discrete", "transient", {"beats_per_step": 0.25}),
 ])
 def test_model_reproduces_env_steps(flex_data, mode, action_type, fidelity, extra):
     env = gym.make("flagenv/Reach-v0", action_mode=mode, action_type=action_type, fidelity=fidelity,
@@ -44,7 +50,7 @@ def test_model_reproduces_env_steps(flex_data, mode, action_type, fidelity, extr
         for _ in range(50):
             s = _state(m, u)
             ia = int(rng.integers(len(m.actions)))
-            x1, H1, S1, phi1, r, k1, d = m.step(*[np.array([v]) for v in s], np.array([ia]))
+            x1, H1, S1, phi1, r, k1, d = m.step(*[np.array([v]) for v in s], np.array([ia]), u.n_steps)
             _, rew, term, trunc, _ = env.step(m.actions[ia])
             assert x1[0] == pytest.approx(u.x, abs=1e-12)
             assert H1[0] == pytest.approx(u.H, abs=1e-13) and S1[0] == pytest.approx(u.S, abs=1e-12)
@@ -55,7 +61,55 @@ def test_model_reproduces_env_steps(flex_data, mode, action_type, fidelity, extr
                 break
 
 
+@pytest.mark.parametrize("bps", [0.25, 0.125])
+def test_model_at_a_fraction_of_a_beat_follows_the_env_over_an_episode_from_every_phase(flex_data, bps):
+    """beats_per_step = 0.25 and 0.125: x and the reward of the model's step
+    equal the env's to 1e-12 over a whole episode, the model started from
+    the env's state at every step, so at every phase class (the step index
+    mod 1/beats_per_step), and the keys of every step of a long episode are
+    the env's.  At an eighth of a beat the phase matters on the synthetic
+    table (the same state an eighth of a beat later moves the swimmer
+    differently); its quarter-beat windows are all alike (the rigid table it
+    is made from repeats every quarter beat), so at 0.25 that is not checked."""
+    P = round(1 / bps)
+    env = gym.make("flagenv/Reach-v0", action_mode="stiffness", beats_per_step=bps, max_episode_steps=40 * P,
+                   **flex_data)
+    m = FlexModel(env)
+    u = env.unwrapped
+    assert m.period == P and u.observe_phase
+    m.check_keys(env, 300 * P)
+    assert len({tuple(m.keys_at(n)) for n in range(P)}) == P
+    rng = np.random.default_rng(5)
+    env.reset(seed=11)
+    seen, phase_moves = set(), []
+    for _ in range(40 * P):
+        s = [np.array([v]) for v in _state(m, u)]
+        ia = int(rng.integers(len(m.actions)))
+        n = u.n_steps
+        seen.add(n % P)
+        x1, _, _, phi1, r, k1, d = m.step(*s, np.array([ia]), n)
+        x_wrong = m.step(*s, np.array([ia]), n + 1)[0]
+        _, rew, term, trunc, _ = env.step(m.actions[ia])
+        assert x1[0] == pytest.approx(u.x, abs=1e-12) and r[0] == pytest.approx(rew, abs=1e-12)
+        assert phi1[0] == pytest.approx(u.backend.get_hidden(), abs=1e-12)
+        assert k1[0] == u.hold_count and bool(d[0]) == term
+        phase_moves.append(abs(x_wrong[0] - x1[0]))
+        if term or trunc:
+            break
+    assert seen == set(range(P))
+    if bps == 0.125:
+        assert max(phase_moves) > 1e-4  # a model that ignored the phase would not pass the checks above
+
+
+def test_phase_period():
+    assert [phase_period(b) for b in (1.0, 2.0, 0.5, 0.25, 0.125, 1.5, 0.75)] == [1, 1, 2, 4, 8, 2, 4]
+    with pytest.raises(ValueError, match="does not repeat"):
+        phase_period(0.37)
+
+
 def test_model_refuses_what_it_cannot_plan(flex_data):
+    with pytest.raises(ValueError, match="does not repeat"):
+        FlexModel(gym.make("flagenv/Reach-v0", action_mode="stiffness", beats_per_step=0.37, **flex_data))
     with pytest.raises(ValueError, match="stiffness"):
         FlexModel(gym.make("flagenv/Reach-v0"))
     with pytest.raises(ValueError, match="drift"):
@@ -129,6 +183,47 @@ def test_oracle_value_interpolation_against_brute_force_from_a_soft_hidden_state
         assert V == pytest.approx(best, abs=0.03), (target, x0, S0, phi0, V, best)
 
 
+@pytest.mark.parametrize("bps, hold_beats, cases", [
+    (0.5, 1.0, [(0.75, 0.8), (1.5, 1.45), (2.25, 2.2)]),
+    (0.125, 0.25, [(0.75, 0.78), (1.5, 1.475), (2.25, 2.225)]),  # the phase matters here (see above)
+])
+def test_oracle_at_a_fraction_of_a_beat_matches_brute_force(flex_data, bps, hold_beats, cases):
+    """beats_per_step = 0.5 and 0.125 (2 and 8 phase classes): the plan's
+    value V_m at the episode's steps 0 .. 3 (so at different phases), and
+    the return of the oracle acting on the env, against the exhaustive
+    optimum over every action sequence from the same step."""
+    H = 6
+    env = _short_env(flex_data, H, beats_per_step=bps, hold_beats=hold_beats)
+    oracle = FlexReachOracle(env, nx=401, ns=9, nphi=17, nb=21, lookahead=2)
+    m = oracle.model
+    u = env.unwrapped
+    assert m.period == round(1 / bps) and m.hold_steps == 2
+    for target, x0 in cases:
+        p = oracle.plan(target)
+        for n0 in range(4):
+            V = float(p.value(H - n0, np.array([x0]), m.H_fixed, m.S_lo, m.S_lo, 0, 0)[0])
+            best, _ = brute_force_best(m, target, x0, m.H_fixed, m.S_lo, m.S_lo, 0, 0, H - n0, n0)
+            assert V == pytest.approx(best, abs=0.02), (target, x0, n0, V, best)
+        env.reset(seed=0)
+        u.target, u.x = target, x0
+        R = 0.0
+        while True:
+            _, r, term, trunc, _ = env.step(oracle.act(env))
+            R += r
+            if term or trunc:
+                break
+        best, _ = brute_force_best(m, target, x0, m.H_fixed, m.S_lo, m.S_lo, 0, 0, H)
+        assert best - 0.02 <= R <= best + 1e-9
+
+
+def test_plan_values_repeat_with_the_phase_period_after_convergence(flex_data):
+    env = _short_env(flex_data, 9, beats_per_step=0.5)
+    oracle = FlexReachOracle(env, nx=51, ns=5, nphi=5, nb=11, lookahead=1, converge_tol=1e9)
+    p = oracle.plan(1.5)
+    assert p.converged_at == 2 and len(p.values) == 3  # V_0, V_1, V_2: stops at the first comparison
+    assert [p._index(m) for m in (1, 2, 3, 4, 5, 8, 9)] == [1, 2, 1, 2, 1, 2, 1]
+
+
 def test_brute_force_is_exhaustive(flex_data):
     env = _short_env(flex_data, 3, hold_beats=1)
     m = FlexModel(env)
@@ -169,7 +264,7 @@ def test_oracle_reads_the_hidden_state_and_its_tracking_copy_estimates_it(flex_d
     for a in (4, 4, 4, 0, 0, 2):
         st = tr.state_of(env)
         assert st[4] == pytest.approx(u.backend.get_hidden(), abs=1e-12)  # φ tracked on the same model
-        tr._last = (u.x, u.H, u.S, st[4], a)
+        tr._last = (u.x, u.H, u.S, st[4], a, u.n_steps)
         env.step(a)
     # the hidden state matters: the same observation (a floppy material, target in -x) with hairs still
     # stiff (just softened: they bend over tau = 3 beats, and the synthetic rate term k = +2e-3 λ carries
