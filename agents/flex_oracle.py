@@ -340,15 +340,23 @@ class _FlexPlan:
     The values: ``V0`` (c, full grid) for hold count 0 and ``Vb`` (c, band
     grid, k − 1) for the hold counts k = 1 .. K − 1, c the last command.  The
     step taken with m steps to go is the episode's step ``horizon − m``, whose
-    phase class (mod ``model.period``) picks the transitions.  A V_m equal to
-    V_{m−P} (P the period) to ``store_tol`` is stored once; the backups stop
-    when V_m equals V_{m−P} to ``converge_tol`` (after that the values repeat
-    with the period)."""
+    phase class (mod ``model.period``) picks the transitions.  The backups
+    stop when V_m equals V_{m−P} (P the period) to ``converge_tol`` (after
+    that the values repeat with the period).
+
+    Storage: when every V_m fits in ``max_store_mb`` they are all kept
+    (float32; a V_m equal to the stored V_{m−P} to ``store_tol`` is stored
+    once).  Otherwise (sub-beat steps: 4× the steps and 4× the hold counts
+    at a quarter beat) only every C-th V_m is kept, C ≈ 2 √horizon, and a
+    segment of C values is recomputed from its checkpoint when it is first
+    asked for (``values_at``; an episode walks down the times to go, so that
+    costs about one backup per step).  ``values[m]`` is None for a value not
+    kept."""
 
     store_tol = 1e-5  # a stored float32 array is reused for a V_m within this of it (no accumulation)
 
     def __init__(self, model: FlexModel, target: float, horizon: int, nx: int, nh: int, ns: int, nphi: int,
-                 nb: int, converge_tol: float):
+                 nb: int, converge_tol: float, max_store_mb: float = 2048.0):
         from collections import deque
 
         m = model
@@ -378,6 +386,12 @@ class _FlexPlan:
         V0 = np.zeros((na, self.full.size))
         Vb = np.zeros((na, self.bandg.size, max(K - 1, 0)))
         stored = (V0.astype(np.float32), Vb.astype(np.float32))
+        self.value_mb = (V0.size + Vb.size) * 4 / 2**20  # one stored V_m
+        C = 1
+        if self.value_mb * (self.horizon + 1) > max_store_mb:
+            C = max(2, int(math.ceil(2 * math.sqrt(self.horizon))))
+        self.checkpoint_every = C
+        self._segment = None  # (m0, the values m0+1 .. m0+C-1) recomputed from the checkpoint m0
         self.values = [stored]
         hist = deque([(V0, Vb)], maxlen=P)  # the float64 V_{m-P+1} .. V_m
         self.converged_at = None
@@ -386,15 +400,20 @@ class _FlexPlan:
             if mm >= P:  # against the values of the same phase class, V_{mm-P}
                 V0p, Vbp = hist[0]
                 delta = max(np.max(np.abs(V0n - V0p)), np.max(np.abs(Vbn - Vbp)) if Vb.size else 0.0)
+            else:
+                delta = math.inf
+            if C > 1:
+                entry = (V0n.astype(np.float32), Vbn.astype(np.float32)) if mm % C == 0 else None
+            elif mm >= P:
                 s0, sb = self.values[mm - P]
                 s0 = s0 if np.max(np.abs(V0n - s0)) <= self.store_tol else V0n.astype(np.float32)
                 sb = sb if (not Vb.size or np.max(np.abs(Vbn - sb)) <= self.store_tol) else Vbn.astype(np.float32)
+                entry = (s0, sb)
             else:
-                delta = math.inf
-                s0, sb = V0n.astype(np.float32), Vbn.astype(np.float32)
+                entry = (V0n.astype(np.float32), Vbn.astype(np.float32))
             V0, Vb = V0n, Vbn
             hist.append((V0, Vb))
-            self.values.append((s0, sb))
+            self.values.append(entry)
             if delta < converge_tol:
                 self.converged_at = mm
                 break
@@ -433,6 +452,28 @@ class _FlexPlan:
         sw = m.c["w_switch"] * m.sw  # (a, c)
         return _backup_nb(V0, Vb, *trans, sw, float(m.hold_bonus), float(m.gamma), float(m.success_bonus))
 
+    def values_at(self, m: int) -> tuple:
+        """(V0, Vb) with ``m`` steps to go (m < len(values)), recomputed from
+        its checkpoint when not kept."""
+        e = self.values[m]
+        if e is not None:
+            return e
+        C = self.checkpoint_every
+        m0 = (m // C) * C
+        if self._segment is None or self._segment[0] != m0:
+            self._segment = None  # free the old one first
+            V0, Vb = (np.asarray(v, dtype=float) for v in self.values[m0])
+            seg = []
+            for mm in range(m0 + 1, min(m0 + C, len(self.values))):
+                V0, Vb = self._backup(V0, Vb, self.trans[(self.horizon - mm) % self.period])
+                seg.append((V0.astype(np.float32), Vb.astype(np.float32)))
+            self._segment = (m0, seg)
+        return self._segment[1][m - m0 - 1]
+
+    def drop_segment(self) -> None:
+        """Free the recomputed segment (the oracle does when it plans another target)."""
+        self._segment = None
+
     def _index(self, steps_left: int) -> int:
         """The stored V for ``steps_left`` steps to go: beyond the last one
         computed, the one of the same phase class."""
@@ -447,7 +488,7 @@ class _FlexPlan:
         x = np.atleast_1d(np.asarray(x, dtype=float))
         if steps_left <= 0:
             return np.zeros(x.shape)
-        V0, Vb = self.values[self._index(steps_left)]
+        V0, Vb = self.values_at(self._index(steps_left))
         H, S, phi = (np.broadcast_to(np.asarray(v, dtype=float), x.shape) for v in (H, S, phi))
         c = np.broadcast_to(np.asarray(c), x.shape)
         k = np.minimum(np.broadcast_to(np.asarray(k), x.shape), self.K - 1)
@@ -475,6 +516,9 @@ class FlexReachOracle:
     ``plan_env``: a transient (or quasistatic) copy of the env to plan on when
     ``env`` itself runs another fidelity (fsi); the oracle then tracks φ with
     the plan's model along the episode instead of reading it.
+
+    ``max_store_mb``: the most memory one target's values may take before the
+    plan keeps checkpoints only and recomputes between them (``_FlexPlan``).
     """
 
     name = "oracle"
@@ -488,7 +532,8 @@ class FlexReachOracle:
 
     def __init__(self, env, *, nx: int | None = None, nh: int | None = None, ns: int | None = None,
                  nphi: int | None = None, nb: int | None = None, n_actions: int = 5, lookahead: int | None = None,
-                 converge_tol: float = 1e-7, horizon: int | None = None, plan_env=None):
+                 converge_tol: float = 1e-7, horizon: int | None = None, plan_env=None,
+                 max_store_mb: float = 2048.0):
         u = _unwrap(env)
         pe = _unwrap(plan_env) if plan_env is not None else u
         self.model = FlexModel(pe, n_actions=n_actions)
@@ -505,7 +550,7 @@ class FlexReachOracle:
                 raise ValueError("the env has no max_episode_steps; pass horizon=")
         self.horizon = int(horizon)
         self.model.check_keys(pe, self.horizon)  # the phase of every step is the env's
-        self.grid = dict(nx=nx, nh=nh, ns=ns, nphi=nphi, nb=nb, converge_tol=converge_tol)
+        self.grid = dict(nx=nx, nh=nh, ns=ns, nphi=nphi, nb=nb, converge_tol=converge_tol, max_store_mb=max_store_mb)
         self.lookahead = int(lookahead)
         if not 1 <= self.lookahead <= 4:
             raise ValueError("lookahead must be 1..4 (the exact search grows as n_actions**lookahead)")
@@ -516,6 +561,9 @@ class FlexReachOracle:
     def plan(self, target: float) -> _FlexPlan:
         key = round(float(target), 12)
         p = self.plans.get(key)
+        for k, q in self.plans.items():  # one recomputed segment at a time (sub-beat steps' checkpoints)
+            if k != key:
+                q.drop_segment()
         if p is None:
             p = _FlexPlan(self.model, target, self.horizon, **self.grid)
             self.plans[key] = p

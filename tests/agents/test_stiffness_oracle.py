@@ -224,6 +224,20 @@ def test_plan_values_repeat_with_the_phase_period_after_convergence(flex_data):
     assert [p._index(m) for m in (1, 2, 3, 4, 5, 8, 9)] == [1, 2, 1, 2, 1, 2, 1]
 
 
+def test_checkpointed_plan_equals_the_stored_one(flex_data):
+    """A plan over its memory budget keeps every C-th V_m and recomputes the
+    rest from the checkpoints: the same values (float32) at every time to go."""
+    env = _short_env(flex_data, 30, beats_per_step=0.25, hold_beats=1)
+    kw = dict(nx=51, ns=5, nphi=5, nb=11, lookahead=1)
+    full = FlexReachOracle(env, **kw).plan(1.5)
+    chk = FlexReachOracle(env, max_store_mb=0.0, **kw).plan(1.5)
+    assert full.checkpoint_every == 1 and chk.checkpoint_every == 11
+    assert sum(v is not None for v in chk.values) == 3 and len(chk.values) == len(full.values)
+    for m in list(range(len(full.values))) + [3, 25, 12]:  # and back to an earlier segment
+        for a, b in zip(full.values_at(m), chk.values_at(m)):
+            np.testing.assert_allclose(a, b, atol=1e-5)
+
+
 def test_brute_force_is_exhaustive(flex_data):
     env = _short_env(flex_data, 3, hold_beats=1)
     m = FlexModel(env)
