@@ -84,7 +84,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .bem import CycleResult, PhaseResult, RigidBEM, blas_threads, lu_factorise, phase_times
+from .bem import CycleResult, PhaseResult, RigidBEM, blas_threads, lu_factorise, lu_solve_factors, phase_times
 from .errors import NearContactError, SolverError
 from .geometry import body_state, element_endpoints, find_crossing, mass_matrix
 from .kernels import FreeSpaceKernel, PeriodicKernel, free_space
@@ -862,7 +862,7 @@ class ChannelBEM(RigidBEM):
         n2 = 2 * ns
         rhs = np.zeros(lu[0].shape[0])
         rhs[:n2] = vel_shape.ravel()
-        z = sla.lu_solve(lu, rhs, check_finite=False)
+        z = lu_solve_factors(lu, rhs)
         self.nsolve += 1
         if not np.all(np.isfinite(z)):
             raise SolverError(f"non-finite solution at t={t} for {self.params}", t=t, params=self.params)
