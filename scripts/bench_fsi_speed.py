@@ -267,8 +267,9 @@ def against(rev: str, Fms=(0.1, 1.0, 10.0), rounds: int = 5, S: int = DEFAULT_S)
     against commit ``rev``'s (a temporary git worktree), one worker process
     per tree, each beat timed in alternation (the order swapped every round)
     so both see the same machine; after each beat the worker also times a
-    rigid phase (``RigidBEM.solve_state``) on the same mesh: how fast the
-    machine was then.  Prints the medians and the median of the paired
+    rigid phase (``RigidBEM.solve_state``) on the same mesh with its own
+    tree's code: how fast the machine was then (and, where the trees'
+    rigid solvers differ, how much that changed).  Prints the medians and the median of the paired
     ratios, and the largest difference of the beats' mean U (the trees
     should agree to the Newton tolerance unless the physics changed)."""
     import subprocess
@@ -288,7 +289,7 @@ def against(rev: str, Fms=(0.1, 1.0, 10.0), rounds: int = 5, S: int = DEFAULT_S)
                                             stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         print(f"\nenvironments' swimmer, S={S} steps per beat, one core each, beats timed in alternation ({rounds} rounds)")
         print(f"| Fm | beats/s, {rev} | beats/s, this tree | this / {rev} (wall per beat, median of pairs) "
-              f"| rigid phase [ms] | Newton its/step ({rev}, this) | max abs ΔU [λ/T] |")
+              f"| rigid phase [ms] ({rev}, this) | Newton its/step ({rev}, this) | max abs ΔU [λ/T] |")
         print("|---|---|---|---|---|---|---|")
 
         def ask(label, msg):
@@ -310,9 +311,9 @@ def against(rev: str, Fms=(0.1, 1.0, 10.0), rounds: int = 5, S: int = DEFAULT_S)
             old, new = rec[rev], rec["this tree"]
             ratio = statistics.median(b[0] / a[0] for a, b in zip(old, new))
             dU = max(abs(a[3] - b[3]) for a, b in zip(old, new))
-            rig = statistics.median(x[1] for x in old + new)
+            rig_old, rig_new = (statistics.median(x[1] for x in r) for r in (old, new))
             print(f"| {Fm:g} | {1 / statistics.median(x[0] for x in old):.2f} | {1 / statistics.median(x[0] for x in new):.2f} "
-                  f"| {ratio:.2f} | {1e3 * rig:.2f} | {statistics.median(x[2] for x in old):.2f}, "
+                  f"| {ratio:.2f} | {1e3 * rig_old:.2f}, {1e3 * rig_new:.2f} | {statistics.median(x[2] for x in old):.2f}, "
                   f"{statistics.median(x[2] for x in new):.2f} | {dU:.1e} |", flush=True)
     finally:
         for pr in procs.values():

@@ -150,7 +150,16 @@ by ~1e-14 λ/T, within the Newton tolerance.  Interleaved against the
 previous policy (refactorise after any update above 1e-3;
 ``scripts/bench_fsi_speed.py --chord-ab``, two runs, one core, 2026-12-15):
 0.77–0.87 of the wall per beat on the environments' swimmer, 0.87–1.00 on
-the reference scene (Fm = 0.1, 1, 10).  Each update
+the reference scene (Fm = 0.1, 1, 10).  The iteration starts from the
+hair shape extrapolated quadratically from the last three steps
+(``quadratic_start``, default on; ``_predict``), not from the fluid
+geometry's linear prediction: the first update is smaller and a step takes
+4.3 / 4.0 / 3.0 iterations instead of 6.5 / 6.4 / 4.3 at Fm = 0.1 / 1 / 10
+on the environments' swimmer (``bench_fsi_speed.py --against 2969b3e``),
+with the same answer (the equations do not involve the start; U moved by
+≤ 1.1e-13 λ/T).  The Newton matrix is factorised in place as its
+transpose (a C-ordered array read in Fortran order), which saves LAPACK's
+wrapper a copy.  Each update
 then backtracks (halving, Armijo on the residual 2-norm with moments
 divided by H) because the axial stiffness makes the Newton model of a large
 rotation poor.  Converged when the largest update, or the next one
@@ -251,8 +260,8 @@ CHORD_MAX_MORE = 5  # ... and reach convergence within this many more iterations
 FAST_START_MAX_UPDATE = 0.02  # [H, rad] a step's first Newton update up to this is taken in full ...
 FAST_START_MAX_RESIDUAL = 0.5  # ... if it leaves a residual (merit) below this fraction of the fluid load's
 CYCLE_METHODS = ("periodic", "march")
-# FSI time steps per beat by default: BDF2 at 64 is within 2.1e-4 λ/T of 256 at the envs' swimmer, Fm = 1
-# (README, "time step"); the envs, the tables and the benchmarks all default to it
+# FSI time steps per beat by default: BDF2 at 64 is within 5.0e-5 λ/T of 256 at the envs' swimmer, Fm = 1
+# (2.1e-4 at 32; README, "time step"); the envs, the tables and the benchmarks all default to it
 STEPS_PER_CYCLE = 64
 
 
