@@ -49,6 +49,10 @@ def main(argv=None) -> int:
     ap.add_argument("--per-beat-shaping", action="store_true",
                     help="hold_bonus = 0.1 B and gamma = 0.99^B: the hold bonus's potential and discount per "
                          "beat of B = 1 (without it, at B < 1 being truncated inside the band beats succeeding)")
+    ap.add_argument("--nx", type=int, default=None, help="the oracle's and the planner's x grid (default: "
+                    "FlexReachOracle.DEFAULTS, 201)")
+    ap.add_argument("--nphi", type=int, default=None, help="the oracle's φ grid (default 33)")
+    ap.add_argument("--ns", type=int, default=None, help="the oracle's and the planner's S grid (default 9)")
     args = ap.parse_args(argv)
     from agents.flex_eval import evaluate_flex, flex_controllers, gap_to_oracle
 
@@ -63,12 +67,14 @@ def main(argv=None) -> int:
         kw["hold_bonus"] = 0.1 * B
         kw["gamma"] = 0.99 ** B
     t0 = time.time()
-    ctrls = flex_controllers("flagenv/Reach-v0", kw)
+    grid = {k: v for k, v in (("nx", args.nx), ("nphi", args.nphi), ("ns", args.ns)) if v is not None}
+    ctrls = flex_controllers("flagenv/Reach-v0", kw, oracle_kwargs=grid)
     r = evaluate_flex("flagenv/Reach-v0", ctrls, kw, args.episodes, "transient", progress=True)
     print(f"Reach-v0 stiffness, tolerance {args.tolerance} λ, stiffness_time {args.stiffness_time} T, "
           f"w_switch {kw.get('w_switch', 'default')}, beats_per_step {B} "
           f"({kw.get('max_episode_steps', 300)} steps), hold_bonus {kw.get('hold_bonus', 'default')}, "
-          f"gamma {kw.get('gamma', 'default')}, {args.episodes} held-out seeds ({time.time() - t0:.0f} s; "
+          f"gamma {kw.get('gamma', 'default')}, grid {grid or 'default'}, "
+          f"{args.episodes} held-out seeds ({time.time() - t0:.0f} s; "
           + ", ".join(f"{n} {w:.0f} s" for n, w in r["wall_s"].items()) + ")")
     print("| controller | normalised score | return | success | steps | time to target [T] | above the oracle |")
     print("|---|---|---|---|---|---|---|")

@@ -8,7 +8,7 @@ from agents.baselines import default_baselines, BangBang, FixedGait
 from agents.evaluate import rollout
 from agents.oracle import ReachOracle, SurrogateModel, brute_force_best
 
-from .conftest import REACH_KW
+from .conftest import return_from
 
 
 @pytest.mark.parametrize("kw", [{}, {"switch_model": "rate", "switch_time": 2.0},
@@ -52,16 +52,8 @@ def test_oracle_matches_brute_force_on_short_horizons(hold_bonus):
     H = 6
     env = gym.make("flagenv/Reach-v0", hold_bonus=hold_bonus, hold_beats=2, tolerance=0.02, max_episode_steps=H)
     oracle = ReachOracle(env, nx=201, nh=21, nb=21)
-    u = env.unwrapped
     for target, x0 in CASES:
-        env.reset(seed=0)
-        u.target, u.x = target, x0
-        R = 0.0
-        while True:
-            _, r, term, trunc, _ = env.step(oracle.act(env))
-            R += r
-            if term or trunc:
-                break
+        R = return_from(env, oracle, target, x0)
         best, _ = brute_force_best(oracle.model, target, x0, 0.0, 0.0, 0, H)
         assert R <= best + 1e-9  # brute force is the exact optimum
         assert R >= best - 0.02, (target, x0, R, best)

@@ -15,6 +15,8 @@ from agents.evaluate import rollout
 from agents.flex_oracle import FlexModel, FlexReachOracle, _Grid, brute_force_best, phase_period
 from tests.envs.conftest import write_synthetic_flex_data
 
+from .conftest import return_from
+
 
 @pytest.fixture(scope="module")
 def flex_data(tmp_path_factory):
@@ -149,14 +151,7 @@ def test_oracle_matches_brute_force_on_short_horizons(flex_data, kw):
     u = env.unwrapped
     gaps = []
     for target, x0 in CASES:
-        env.reset(seed=0)
-        u.target, u.x = target, x0
-        R = 0.0
-        while True:
-            _, r, term, trunc, _ = env.step(oracle.act(env))
-            R += r
-            if term or trunc:
-                break
+        R = return_from(env, oracle, target, x0)
         best, _ = brute_force_best(oracle.model, target, x0, u.H_fixed, u.S_lo, u.S_lo, 0, 0, H)
         assert R <= best + 1e-9  # brute force is the exact optimum
         gaps.append(best - R)
@@ -196,7 +191,6 @@ def test_oracle_at_a_fraction_of_a_beat_matches_brute_force(flex_data, bps, hold
     env = _short_env(flex_data, H, beats_per_step=bps, hold_beats=hold_beats)
     oracle = FlexReachOracle(env, nx=401, ns=9, nphi=17, nb=21, lookahead=2)
     m = oracle.model
-    u = env.unwrapped
     assert m.period == round(1 / bps) and m.hold_steps == 2
     for target, x0 in cases:
         p = oracle.plan(target)
@@ -204,14 +198,7 @@ def test_oracle_at_a_fraction_of_a_beat_matches_brute_force(flex_data, bps, hold
             V = float(p.value(H - n0, np.array([x0]), m.H_fixed, m.S_lo, m.S_lo, 0, 0)[0])
             best, _ = brute_force_best(m, target, x0, m.H_fixed, m.S_lo, m.S_lo, 0, 0, H - n0, n0)
             assert V == pytest.approx(best, abs=0.02), (target, x0, n0, V, best)
-        env.reset(seed=0)
-        u.target, u.x = target, x0
-        R = 0.0
-        while True:
-            _, r, term, trunc, _ = env.step(oracle.act(env))
-            R += r
-            if term or trunc:
-                break
+        R = return_from(env, oracle, target, x0)
         best, _ = brute_force_best(m, target, x0, m.H_fixed, m.S_lo, m.S_lo, 0, 0, H)
         assert best - 0.02 <= R <= best + 1e-9
 
