@@ -214,7 +214,12 @@ acceleration (``flagenv.physics.periodic``), from straight hairs at t = 0:
 converged when the hair state after a beat equals the one before to
 ``state_tol`` (positions in H, angles in rad), within ``max_cycles`` beats;
 it reports the beats used, the final state residual and the estimated
-leading eigenvalue of Φ (the slowest decay rate per beat).
+leading eigenvalue of Φ (the slowest decay rate per beat).  Anderson finds
+fixed points whether or not Φ contracts there; where it lands on one with
+|λ| > 1 (a gait marching would leave, seen at Fm = 100) or does not
+converge, ``periodic_fallback`` (default on) marches with the same state
+criterion, on from the kicked gait or from straight hairs, and the result
+says so (``fallback`` and the Anderson solve's U, beats, residual, |λ|).
 ``cycle_method="march"`` marches beat after beat until the cycle-averaged U
 changes by at most max(cycle_rtol·|U|, cycle_atol) between successive beats
 (at least ``min_cycles``), the rule of issue 3, which a slow drift of the
@@ -241,7 +246,8 @@ from .bem import CycleResult, RigidBEM, blas_threads, rigid_modes
 from .contact import STIFFNESS, ContactModel
 from .errors import ConvergenceError, NearContactError, SolverError
 from .fsi_state import FSIState, rescale_height, root_relative
-from .periodic import BeatMap, BeatRecord, FixedPointResult, anderson_fixed_point, state_from_vector, state_vector
+from .periodic import (BeatMap, BeatRecord, FixedPointResult, anderson_fixed_point, march_fixed_point,
+                       state_from_vector, state_vector)
 from .geometry import K_WAVE, OMEGA, MassOperator, Topology, body_state, root_frames
 from .kernels import make_kernel
 from .params import SwimmerParams
@@ -260,6 +266,7 @@ CHORD_MAX_MORE = 5  # ... and reach convergence within this many more iterations
 FAST_START_MAX_UPDATE = 0.02  # [H, rad] a step's first Newton update up to this is taken in full ...
 FAST_START_MAX_RESIDUAL = 0.5  # ... if it leaves a residual (merit) below this fraction of the fluid load's
 CYCLE_METHODS = ("periodic", "march")
+FALLBACK_KICK = 1e-4  # [H, rad] the kick off an unstable periodic gait before marching on from it
 # FSI time steps per beat by default: BDF2 at 64 is within 5.0e-5 λ/T of 256 at the envs' swimmer, Fm = 1
 # (2.1e-4 at 32; README, "time step"); the envs, the tables and the benchmarks all default to it
 STEPS_PER_CYCLE = 64
@@ -304,7 +311,11 @@ class FSICycleResult(CycleResult):
     "march".  ``counters`` holds these too (beats, state_residual,
     leading_eigenvalue, settling_beats = −1/ln ρ, and gait_unstable: a
     periodic solve that converged where |λ| > 1, a gait marching would leave,
-    which also warns), so the CLI's JSON reports them.
+    which also warns; set only with ``periodic_fallback=False``), so the CLI's
+    JSON reports them.  Where the periodic fallback marched, ``counters``
+    (and the JSON) also hold ``fallback`` (why) and the abandoned Anderson
+    solve's ``periodic_U``, ``periodic_beats``, ``periodic_residual`` and
+    ``periodic_eigenvalue``; ``cycles`` / ``beats`` count both.
     """
 
     Fm: float = float("nan")
@@ -346,6 +357,10 @@ class FSICycleResult(CycleResult):
             "leading_eigenvalue": self.leading_eigenvalue,
             "gait_unstable": bool(self.counters.get("gait_unstable", False)),
             "method": self.method,
+            **({} if not self.counters.get("fallback") else {
+                "fallback": self.counters["fallback"],
+                **{k: self.counters[k] for k in ("periodic_U", "periodic_beats", "periodic_residual",
+                                                 "periodic_eigenvalue") if k in self.counters}}),
         }
 
 
@@ -494,9 +509,16 @@ class FlexibleFSI:
             Anderson-accelerated) or "march" (beats until U settles).
         state_tol: [H, rad] the state residual of a periodic gait.
         anderson_depth: the Anderson mixing depth m.
-        max_cycles: the most beats ``cycle()`` runs (either method).  400:
-            at Fm = 100 (H* = 1/8, Nm = 8, A* = 0.1) the periodic solve
-            needs 215 beats (ρ = 0.98) and marching 399.
+        max_cycles: the most beats ``cycle()`` runs (either method; the
+            periodic fallback below may march as many again).  400: at
+            Fm = 100 (H* = 1/8, Nm = 8, A* = 0.1) the periodic solve needs
+            215 beats (ρ = 0.98) and marching 399.
+        periodic_fallback: with ``cycle_method="periodic"``, march (with
+            the same state criterion) when the Anderson solve lands on an
+            unstable gait (|λ| > 1: march on from it, kicked by
+            FALLBACK_KICK along its residual) or does not converge (march
+            from straight hairs); default on.  Off: the unstable gait is
+            returned with a warning and ``gait_unstable``.
         cycle_rtol, cycle_atol [λ/T], min_cycles: the march's
             cycle-to-cycle stopping rule for U.
         fluid_geometry: "predictor" (G once per step, default) or "implicit".
@@ -558,6 +580,7 @@ class FlexibleFSI:
         cycle_method: str = "periodic",
         state_tol: float = 1e-7,
         anderson_depth: int = 4,
+        periodic_fallback: bool = True,
         contact: bool = True,
         contact_delta: float | None = None,
         contact_stiffness: float = STIFFNESS,
@@ -600,6 +623,7 @@ class FlexibleFSI:
         self.cycle_method = cycle_method
         self.state_tol = _check_number("state_tol", state_tol, 1e-14, 1.0)
         self.anderson_depth = _check_int("anderson_depth", anderson_depth, 1, 100)
+        self.periodic_fallback = bool(periodic_fallback)
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator={integrator!r} is not one of {INTEGRATORS}")
         self.integrator = integrator
@@ -608,6 +632,7 @@ class FlexibleFSI:
         self.fluid_load = fluid_load
         self._options = dict(integrator=self.integrator, fluid_load=self.fluid_load,
             cycle_method=self.cycle_method, state_tol=self.state_tol, anderson_depth=self.anderson_depth,
+            periodic_fallback=self.periodic_fallback,
             contact=bool(contact), contact_delta=contact_delta, contact_stiffness=contact_stiffness,
             thickness_ratio=self.thickness_ratio, axial_floor=self.axial_floor, newton_tol=self.newton_tol, newton_max_iter=self.newton_max_iter,
             cycle_rtol=self.cycle_rtol, cycle_atol=self.cycle_atol, min_cycles=self.min_cycles,
@@ -1772,6 +1797,7 @@ class FlexibleFSI:
             if self.t != 0.0:
                 raise ValueError(f"cycle(state=...) needs a state at a whole beat, got t={state.t}")
         bar = None
+        fallback = None
         if progress:
             from tqdm import tqdm
 
@@ -1783,6 +1809,9 @@ class FlexibleFSI:
                 sol = anderson_fixed_point(phi, x0, tol=self.state_tol, max_beats=self.max_cycles,
                                            depth=self.anderson_depth, feasible=phi.feasible)
                 converged = sol.converged
+                if self.periodic_fallback:
+                    sol, fallback = self._periodic_fallback(phi, x0, sol)
+                    converged = sol.converged
             else:
                 sol = self._march_U_rule(phi, x0)
                 converged = sol.converged
@@ -1802,12 +1831,13 @@ class FlexibleFSI:
         # |λ| ≈ 1.12, and the residual of beats marched on from it grows
         # about 7 % a beat; marching from straight hairs settles on another
         # gait, U 1.4e-4 λ/T away)
-        unstable = bool(method == "periodic" and converged and rho > 1.0)
+        # (with the periodic fallback on, such a gait has been marched on from)
+        unstable = bool(method == "periodic" and converged and rho > 1.0 and fallback is None)
         if unstable:
             warnings.warn(
                 f"FSI periodic gait at Fm={self.Fm} ({p}) has an estimated leading eigenvalue |λ| = {rho:.3f} > 1: "
-                "it is a periodic solution that marching would leave, not the attractor; cycle_method='march' "
-                "(or scripts/periodic_state.py) finds the stable gait", RuntimeWarning, stacklevel=2)
+                "it is a periodic solution that marching would leave, not the attractor; periodic_fallback=True "
+                "(the default) or cycle_method='march' finds the stable gait", RuntimeWarning, stacklevel=2)
         counters = {
             "nassemble": self.nassemble, "nlu": self.nlu, "nsteps": self.nsteps, "nsubsteps": self.nsubsteps,
             "nnewton": self.nnewton, "beats": int(phi.beats), "state_residual": float(sol.residual),
@@ -1816,6 +1846,8 @@ class FlexibleFSI:
             "settling_beats": float(sol.settling_beats) if np.isfinite(rho) else float("nan"),
             "cycle_method": method, "restarts": int(sol.restarts), "pulled_back": int(sol.pulled_back),
             "gait_unstable": unstable,
+            "fallback": None if fallback is None else fallback["why"],
+            **({} if fallback is None else {"periodic_" + k: v for k, v in fallback.items() if k != "why"}),
             "axial_strain_max": float(rec.axial_strain_max),
             **({"min_gap": float(self.min_gap)} if math.isfinite(self.min_gap) else {}),
         }
@@ -1863,6 +1895,34 @@ class FlexibleFSI:
                 params=p,
             )
         return res
+
+    def _periodic_fallback(self, phi, x0, sol):
+        """The periodic solve's result, or a march with the same state
+        criterion (``march_fixed_point``, up to max_cycles more beats) where
+        the Anderson solve (``sol``) is no answer: a converged gait with
+        |λ| > 1 (periodic but unstable: Anderson converges to fixed points of
+        Φ whether or not Φ contracts there, seen at Fm = 100) is left by
+        marching on from it, kicked by FALLBACK_KICK along its residual
+        Φ(x) − x (mostly the slowest modes, the unstable one among them); a
+        solve that did not converge is replaced by marching from straight
+        hairs (x0).  Marching converges only to a gait that attracts.
+        Returns (result, None) or (the march's result, a dict of why and the
+        periodic solve's U, beats, residual and |λ|)."""
+        rho = float(abs(sol.leading_eigenvalue))
+        if sol.converged and not rho > 1.0:
+            return sol, None
+        info = {"U": float(sol.record.U), "beats": int(sol.beats), "residual": float(sol.residual), "eigenvalue": rho}
+        if sol.converged:
+            g = sol.fx - sol.x
+            start = sol.x + FALLBACK_KICK * g / max(float(np.abs(g).max()), 1e-300)
+            if not phi.feasible(start):
+                start = sol.fx
+            info["why"] = f"periodic gait unstable (|λ| = {rho:.3f}): marched on from it"
+        else:
+            start = x0
+            info["why"] = "periodic solve did not converge: marched from straight hairs"
+        march = march_fixed_point(phi, start, tol=self.state_tol, max_beats=self.max_cycles)
+        return march, info
 
     def _march_U_rule(self, phi, x0):
         """March beat after beat until the cycle-averaged U changes by at most

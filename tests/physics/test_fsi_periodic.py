@@ -151,10 +151,18 @@ def test_march_method_reports_its_state_residual():
 
 
 def test_periodic_nonconvergence_raises_with_the_result():
+    """Not converged in max_cycles: without the fallback after max_cycles
+    beats; with it (default) after as many more beats of marching, and the
+    result says that the march was the fallback."""
+    with pytest.raises(ConvergenceError, match="periodic") as exc:
+        FlexibleFSI(COARSE, 1.0, steps_per_cycle=S, max_cycles=2, periodic_fallback=False).cycle()
+    res = exc.value.state["result"]
+    assert not res.converged and res.cycles == 2 and res.state_residual > 1e-7 and np.isfinite(res.U)
     with pytest.raises(ConvergenceError, match="periodic") as exc:
         FlexibleFSI(COARSE, 1.0, steps_per_cycle=S, max_cycles=2).cycle()
     res = exc.value.state["result"]
-    assert not res.converged and res.cycles == 2 and res.state_residual > 1e-7 and np.isfinite(res.U)
+    assert not res.converged and res.cycles == 4 and res.state_residual > 1e-7 and np.isfinite(res.U)
+    assert res.as_dict()["fallback"].startswith("periodic solve did not converge")
 
 
 @pytest.mark.slow
@@ -187,8 +195,10 @@ def test_floppy_periodic_gait_with_contact():
 def test_anderson_lands_on_an_unstable_fixed_point_and_its_estimate_says_so(monkeypatch):
     """Anderson converges to a fixed point whether or not Φ contracts there
     (here |λ| = 1.15, which marching leaves), and the Ritz estimate sees
-    |λ| > 1.  The FSI's cycle() then flags the gait (counters and the
-    result's dict) and warns; a contracting gait is not flagged."""
+    |λ| > 1.  With ``periodic_fallback=False`` the FSI's cycle() then flags
+    the gait (counters and the result's dict) and warns; a contracting gait
+    is not flagged.  By default it marches on from the gait instead (here
+    the gait really contracts, so the march comes back to it: the same U)."""
     phi, xs, _ = _linear_map(rho=1.15, seed=2)
     a = anderson_fixed_point(phi, np.zeros_like(xs), tol=1e-10, max_beats=300)
     assert a.converged and np.abs(a.x - xs).max() < 1e-8
@@ -209,5 +219,40 @@ def test_anderson_lands_on_an_unstable_fixed_point_and_its_estimate_says_so(monk
     assert res.counters["gait_unstable"] is False and res.as_dict()["gait_unstable"] is False
     monkeypatch.setattr(fsi_mod, "anderson_fixed_point", with_unstable_estimate)
     with pytest.warns(RuntimeWarning, match="leading eigenvalue"):
-        res = FlexibleFSI(COARSE, 0.1, steps_per_cycle=S).cycle()
-    assert res.counters["gait_unstable"] is True and res.as_dict()["gait_unstable"] is True
+        flagged = FlexibleFSI(COARSE, 0.1, steps_per_cycle=S, periodic_fallback=False).cycle()
+    assert flagged.counters["gait_unstable"] is True and flagged.as_dict()["gait_unstable"] is True
+    assert "fallback" not in flagged.as_dict()
+
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        fell = FlexibleFSI(COARSE, 0.1, steps_per_cycle=S).cycle()
+    d = fell.as_dict()
+    assert d["gait_unstable"] is False and d["fallback"].startswith("periodic gait unstable")
+    assert fell.converged and d["state_residual"] < 1e-7
+    assert d["periodic_beats"] == flagged.cycles and d["periodic_eigenvalue"] == pytest.approx(1.12)
+    assert fell.cycles > flagged.cycles  # the Anderson beats and the march's, counted together
+    assert d["periodic_U"] == pytest.approx(flagged.U, abs=1e-12)
+    assert abs(fell.U - flagged.U) < 1e-6
+    assert fell.leading_eigenvalue < 1.0  # the march's own estimate: the gait attracts
+
+
+def test_periodic_fallback_marches_from_straight_hairs_when_anderson_fails(monkeypatch):
+    """A periodic solve that does not converge (here cut off after 1 beat)
+    is replaced by marching from straight hairs, which lands on the same
+    gait as the plain periodic solve."""
+    import flagenv.physics.fsi as fsi_mod
+
+    real = fsi_mod.anderson_fixed_point
+    ref = FlexibleFSI(COARSE, 0.1, steps_per_cycle=S).cycle()
+    monkeypatch.setattr(fsi_mod, "anderson_fixed_point", lambda *a, **kw: real(*a, **{**kw, "max_beats": 1}))
+    res = FlexibleFSI(COARSE, 0.1, steps_per_cycle=S).cycle()
+    d = res.as_dict()
+    assert d["fallback"].startswith("periodic solve did not converge") and d["periodic_beats"] == 1
+    assert d["periodic_residual"] > 1e-7
+    assert res.converged and d["state_residual"] < 1e-7
+    assert abs(res.U - ref.U) < 1e-6
+    off = FlexibleFSI(COARSE, 0.1, steps_per_cycle=S, periodic_fallback=False)
+    with pytest.raises(ConvergenceError):
+        off.cycle()
