@@ -138,7 +138,11 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--snapshot-Fm", type=str, default="0.01,10", help="rigid-like and floppy Fm of panel (b)")
     ap.add_argument("--from-json", type=Path, default=None, help="re-plot the sweep from a JSON this script wrote; only (b) is recomputed")
+    ap.add_argument("--recompute-failed", action="store_true", help="with --from-json: solve again the points "
+                    "that JSON records as failed (NaN) and put the new results in their place")
     args = ap.parse_args(argv)
+    if args.recompute_failed and args.from_json is None:
+        ap.error("--recompute-failed needs --from-json")
 
     import matplotlib
 
@@ -163,11 +167,31 @@ def main(argv=None):
         U_smooth = data["U_smooth"]
     points = [(Fm, H) for Fm in Fms for H in Hs] + [(Fm, 0.125) for Fm in inset_Fm + snap_Fm]
     store = args.store or ROOT / "runs" / "fig6" / f"points_{'fine' if args.fine else 'coarse'}_S{S}.jsonl"
-    if args.from_json is not None:  # only panel (b) is solved
+    failed = []
+    if args.from_json is not None:  # only panel (b) is solved, and the failed points if asked
         points = [(Fm, 0.125) for Fm in snap_Fm]
+        if args.recompute_failed:
+            failed = [(float(k), r["H"]) for k, rows in data["sweep"].items() for r in rows if not np.isfinite(r["U"])]
+            failed += [(float(k), 0.125) for k, r in data["inset"].items() if not np.isfinite(r["U"])]
+            print(f"recomputing {len(failed)} failed points: {failed}", flush=True)
     results = run_points(points, base, S, store, args.dask)
+    if failed:  # their own store: the main one may hold the failures being retried (delete it to retry again)
+        results.update(run_points(failed, base, S, store.with_name(store.stem + "_recomputed.jsonl"), args.dask))
     if args.from_json is None:
         data = sweep(results, Fms, Hs, inset_Fm, U_smooth, S, mesh)
+    for Fm, H in failed:
+        new = {k: v for k, v in results[(Fm, H)].items() if k != "pos_t0"}
+        new["Ustar"] = new["U"] / U_smooth
+        new["recomputed"] = "--recompute-failed"
+        rows = data["sweep"].get(str(Fm), [])
+        for i, r in enumerate(rows):
+            if r["H"] == H:
+                rows[i] = new
+        if H == 0.125 and str(Fm) in data["inset"]:
+            data["inset"][str(Fm)] = new
+        print(f"Fm={Fm:<6g} H*={H:<7g} U*={new['Ustar']:+.4f} beats={new.get('beats')} {new.get('error', '')}")
+    if failed:
+        data["Fm_reversal_lost"] = zero_crossing_log(inset_Fm, [data["inset"][str(f)]["Ustar"] for f in inset_Fm])
     Fm_lost = data["Fm_reversal_lost"]
     print(f"reversal at H*=1/8 lost at Fm ≈ {Fm_lost}", flush=True)
     snaps = {Fm: results[(Fm, 0.125)] for Fm in snap_Fm}
