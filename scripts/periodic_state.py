@@ -43,7 +43,10 @@ def periodic_solve(p, Fm, S, tol, max_beats, check_beats=0):
     beats marched on from its state (U and the state residual per beat): a
     stable gait stays, an unstable one drifts away."""
     t0 = time.perf_counter()
-    fsi = FlexibleFSI(p, Fm, steps_per_cycle=S, state_tol=tol, max_cycles=max_beats, strict=False)
+    # the Anderson solve alone: cycle()'s periodic fallback (a march where the solve fails or lands on an
+    # unstable gait) would mix the two methods this script compares
+    fsi = FlexibleFSI(p, Fm, steps_per_cycle=S, state_tol=tol, max_cycles=max_beats, strict=False,
+                      periodic_fallback=False)
     r = fsi.cycle()
     c = r.counters
     out = {"U": r.U, "beats": c["beats"], "residual": c["state_residual"], "converged": r.converged,

@@ -73,7 +73,8 @@ def test_rigidity_from_Fm():
 def test_result_interface_and_snapshots():
     """The CycleResult fields of RigidBEM plus the FSI's record (issue 3 JSON:
     Fm, cycles, converged, newton_iterations_max, steps_per_cycle)."""
-    res = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16, max_cycles=2, strict=False).cycle(keep_snapshots=True)
+    res = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16, max_cycles=2, strict=False,
+                      periodic_fallback=False).cycle(keep_snapshots=True)
     d = res.as_dict()
     for k in ("U", "V", "Omega", "power", "Fm", "cycles", "converged", "newton_iterations_max", "steps_per_cycle"):
         assert k in d
