@@ -5,6 +5,7 @@ long marching until the hair state is truly periodic (issue 10, section 2).
     python scripts/periodic_state.py                      # Fm = 0.1 1 2 10 100
     python scripts/periodic_state.py --Fm 10 --json out.json
     python scripts/periodic_state.py --Fm 100 --max-periodic 400 --check-beats 40   # is the gait stable?
+    python scripts/periodic_state.py --Fm 2 --anderson-depth 1 2 4 8 16             # the mixing depth
 
 Scene: the paper's Fig. 6 swimmer, A* = 0.1, L* = 1, H* = 1/8, Nm = 8, at
 the default mesh (64 elements per wavelength, 4 per hair) and 64 steps per
@@ -38,7 +39,7 @@ from flagenv.physics.fsi import FlexibleFSI
 from flagenv.physics.periodic import BeatMap, march_fixed_point, state_vector
 
 
-def periodic_solve(p, Fm, S, tol, max_beats, check_beats=0):
+def periodic_solve(p, Fm, S, tol, max_beats, check_beats=0, depth=None):
     """The Anderson solve; with ``check_beats`` > 0 also that many plain
     beats marched on from its state (U and the state residual per beat): a
     stable gait stays, an unstable one drifts away."""
@@ -46,7 +47,7 @@ def periodic_solve(p, Fm, S, tol, max_beats, check_beats=0):
     # the Anderson solve alone: cycle()'s periodic fallback (a march where the solve fails or lands on an
     # unstable gait) would mix the two methods this script compares
     fsi = FlexibleFSI(p, Fm, steps_per_cycle=S, state_tol=tol, max_cycles=max_beats, strict=False,
-                      periodic_fallback=False)
+                      periodic_fallback=False, **({} if depth is None else {"anderson_depth": depth}))
     r = fsi.cycle()
     c = r.counters
     out = {"U": r.U, "beats": c["beats"], "residual": c["state_residual"], "converged": r.converged,
@@ -79,6 +80,9 @@ def main(argv=None):
     ap.add_argument("--max-periodic", type=int, default=200)
     ap.add_argument("--max-march", type=int, default=3000)
     ap.add_argument("--no-march", action="store_true")
+    ap.add_argument("--anderson-depth", type=int, nargs="+", default=[None], metavar="M",
+                    help="Anderson mixing depth(s) of the periodic solve (default: FlexibleFSI's, 4); several "
+                         "give a row each (the march runs once per Fm)")
     ap.add_argument("--check-beats", type=int, default=0,
                     help="march this many beats on from the periodic solve's state and print U and the residual "
                          "(is that gait stable?)")
@@ -93,40 +97,43 @@ def main(argv=None):
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|", flush=True)
     rows = []
     for Fm in args.Fm:
-        row = {"Fm": Fm}
-        try:
-            row["periodic"] = a = periodic_solve(p, Fm, S, args.tol, args.max_periodic, args.check_beats)
-        except (NearContactError, SolverError) as exc:
-            row["periodic"] = a = {"error": f"{type(exc).__name__}: {str(exc)[:200]}"}
         m = None
-        if not args.no_march:
+        for k_depth, depth in enumerate(args.anderson_depth):
+            row = {"Fm": Fm, **({} if depth is None else {"anderson_depth": depth})}
             try:
-                row["march"] = m = long_march(p, Fm, S, args.tol, args.max_march)
+                row["periodic"] = a = periodic_solve(p, Fm, S, args.tol, args.max_periodic, args.check_beats, depth)
             except (NearContactError, SolverError) as exc:
-                row["march"] = m = {"error": f"{type(exc).__name__}: {str(exc)[:200]}"}
-        rows.append(row)
+                row["periodic"] = a = {"error": f"{type(exc).__name__}: {str(exc)[:200]}"}
+            if not args.no_march and k_depth == 0:
+                try:
+                    m = long_march(p, Fm, S, args.tol, args.max_march)
+                except (NearContactError, SolverError) as exc:
+                    m = {"error": f"{type(exc).__name__}: {str(exc)[:200]}"}
+            if m is not None:
+                row["march"] = m
+            rows.append(row)
 
-        def g(d, k, fmt):
-            return "-" if d is None or k not in d else format(d[k], fmt)
+            def g(d, k, fmt):
+                return "-" if d is None or k not in d else format(d[k], fmt)
 
-        dU = abs(a["U"] - m["U"]) if (m and "U" in m and "U" in a) else float("nan")
-        ratio = (a["beats"] / m["beats"]) if (m and "beats" in m and "beats" in a) else float("nan")
-        rho = (m or {}).get("eig", a.get("eig", float("nan")))
-        settle = -1.0 / math.log(rho) if 0 < rho < 1 else float("nan")
-        print(f"| {Fm:g} | {g(a, 'U', '.7f')} | {g(m, 'U', '.7f')} | {dU:.1e} | {g(a, 'beats', 'd')} | {g(m, 'beats', 'd')} "
-              f"| {ratio:.2f} | {g(a, 'residual', '.1e')} | {g(m, 'residual', '.1e')} | {g(a, 'eig', '.4f')} "
-              f"| {g(m, 'eig', '.4f')} | {settle:.1f} | {g(a, 'wall_s', '.0f')} / {g(m, 'wall_s', '.0f')} |", flush=True)
-        for d in (a, m):
-            if d and "error" in d:
-                print(f"    {d['error']}", flush=True)
-        if "check" in a:
-            ck = a["check"]
-            print(f"    marched on from the periodic state, {len(ck['U_beats'])} beats: U {ck['U_beats'][0]:.7f} → "
-                  f"{ck['U_beats'][-1]:.7f} λ/T (max |U − U_periodic| {max(abs(u - a['U']) for u in ck['U_beats']):.1e}), "
-                  f"residual {ck['residuals'][0]:.1e} → {ck['residuals'][-1]:.1e} (last rate per beat {ck['rate']:.3f})", flush=True)
-        if args.json:
-            with open(args.json, "w") as fh:
-                json.dump({"params": p.as_dict(), "steps_per_cycle": S, "tol": args.tol, "rows": rows}, fh, indent=1)
+            dU = abs(a["U"] - m["U"]) if (m and "U" in m and "U" in a) else float("nan")
+            ratio = (a["beats"] / m["beats"]) if (m and "beats" in m and "beats" in a) else float("nan")
+            rho = (m or {}).get("eig", a.get("eig", float("nan")))
+            settle = -1.0 / math.log(rho) if 0 < rho < 1 else float("nan")
+            print(f"| {Fm:g}{'' if depth is None else f' (depth {depth})'} | {g(a, 'U', '.7f')} | {g(m, 'U', '.7f')} | {dU:.1e} | {g(a, 'beats', 'd')} | {g(m, 'beats', 'd')} "
+                  f"| {ratio:.2f} | {g(a, 'residual', '.1e')} | {g(m, 'residual', '.1e')} | {g(a, 'eig', '.4f')} "
+                  f"| {g(m, 'eig', '.4f')} | {settle:.1f} | {g(a, 'wall_s', '.0f')} / {g(m, 'wall_s', '.0f')} |", flush=True)
+            for d in (a, m):
+                if d and "error" in d:
+                    print(f"    {d['error']}", flush=True)
+            if "check" in a:
+                ck = a["check"]
+                print(f"    marched on from the periodic state, {len(ck['U_beats'])} beats: U {ck['U_beats'][0]:.7f} → "
+                      f"{ck['U_beats'][-1]:.7f} λ/T (max |U − U_periodic| {max(abs(u - a['U']) for u in ck['U_beats']):.1e}), "
+                      f"residual {ck['residuals'][0]:.1e} → {ck['residuals'][-1]:.1e} (last rate per beat {ck['rate']:.3f})", flush=True)
+            if args.json:
+                with open(args.json, "w") as fh:
+                    json.dump({"params": p.as_dict(), "steps_per_cycle": S, "tol": args.tol, "rows": rows}, fh, indent=1)
 
 
 if __name__ == "__main__":
