@@ -173,6 +173,7 @@ def main(argv=None):
         if args.recompute_failed:
             failed = [(float(k), r["H"]) for k, rows in data["sweep"].items() for r in rows if not np.isfinite(r["U"])]
             failed += [(float(k), 0.125) for k, r in data["inset"].items() if not np.isfinite(r["U"])]
+            failed = list(dict.fromkeys(failed))  # an inset point can be a sweep point too
             print(f"recomputing {len(failed)} failed points: {failed}", flush=True)
     results = run_points(points, base, S, store, args.dask)
     if failed:  # their own store: the main one may hold the failures being retried (delete it to retry again)
