@@ -104,17 +104,13 @@ class FlexModel:
         if not hasattr(b, "substep_batch"):
             raise ValueError(f"the oracle plans on the transient/quasistatic model; this env's backend is "
                              f"{u.fidelity!r} (plan on a transient copy of the env, then act on the other fidelity)")
-        from flagenv.envs.backends import phase_key
-
         self.c = c
         self.backend = b
         self.both = c["action_mode"] == "both"
-        # the substep phase keys of a control step by its phase class, n_step mod period; built like the
-        # env's SwimmerChannelEnv._flex_keys (t0 = n_step * beats_per_step), and checked against it (check_keys)
+        # the substep phase keys of a control step by its phase class, n_step mod period: the env's own
+        # (SwimmerChannelEnv._flex_keys) for the first period; check_keys checks that they repeat
         self.step_beats = u.step_beats
-        self.phase_keys = [[phase_key(i * u.step_beats + j * u.dt, u.dt) for j in range(u.n_substeps)]
-                           for i in range(self.period)]
-        self.keys = self.phase_keys[0]  # the first step's (every step's for a whole number of beats)
+        self.phase_keys = [list(u._flex_keys(i)) for i in range(self.period)]
         self.dt = u.dt
         self.x_lo, self.x_hi = u.x_lo, u.x_hi
         self.H_max, self.H_min, self.H_ref, self.H_fixed = u.H_max, u.H_min, u.H_ref, u.H_fixed

@@ -105,14 +105,20 @@ def zero_crossing_log(xs, ys):
     return None
 
 
+def figure_record(result: dict, U_smooth: float) -> dict:
+    """A point's record in the figure JSON: its solve without the node
+    positions, plus U* = U / U_smooth."""
+    r = {k: v for k, v in result.items() if k != "pos_t0"}
+    r["Ustar"] = r["U"] / U_smooth
+    return r
+
+
 def sweep(results, Fms, Hs, inset_Fm, U_smooth, S, mesh):
     """Fig. 6a data: U* over H* for each Fm, and U* over Fm at H* = 1/8."""
     data = {"U_smooth": U_smooth, "steps_per_cycle": S, "mesh": mesh or "default", "sweep": {}, "inset": {}}
 
     def rec(Fm, H):
-        r = {k: v for k, v in results[(Fm, H)].items() if k != "pos_t0"}
-        r["Ustar"] = r["U"] / U_smooth
-        return r
+        return figure_record(results[(Fm, H)], U_smooth)
 
     for Fm in Fms:
         data["sweep"][str(Fm)] = [rec(Fm, H) for H in Hs]
@@ -181,9 +187,7 @@ def main(argv=None):
     if args.from_json is None:
         data = sweep(results, Fms, Hs, inset_Fm, U_smooth, S, mesh)
     for Fm, H in failed:
-        new = {k: v for k, v in results[(Fm, H)].items() if k != "pos_t0"}
-        new["Ustar"] = new["U"] / U_smooth
-        new["recomputed"] = "--recompute-failed"
+        new = {**figure_record(results[(Fm, H)], U_smooth), "recomputed": "--recompute-failed"}
         rows = data["sweep"].get(str(Fm), [])
         for i, r in enumerate(rows):
             if r["H"] == H:

@@ -69,6 +69,32 @@ def long_march(p, Fm, S, tol, max_beats):
             "U_beats": [float(u) for u in sol.U_beats], "residuals": [float(x) for x in sol.residuals]}
 
 
+def _cell(d, k, fmt):
+    return "-" if d is None or k not in d else format(d[k], fmt)
+
+
+def print_row(Fm, depth, a, m):
+    """The table row of one periodic solve ``a`` against the march ``m`` (either may hold an error)."""
+    dU = abs(a["U"] - m["U"]) if (m and "U" in m and "U" in a) else float("nan")
+    ratio = (a["beats"] / m["beats"]) if (m and "beats" in m and "beats" in a) else float("nan")
+    rho = (m or {}).get("eig", a.get("eig", float("nan")))
+    settle = -1.0 / math.log(rho) if 0 < rho < 1 else float("nan")
+    g = _cell
+    print(f"| {Fm:g}{'' if depth is None else f' (depth {depth})'} | {g(a, 'U', '.7f')} | {g(m, 'U', '.7f')} | {dU:.1e} "
+          f"| {g(a, 'beats', 'd')} | {g(m, 'beats', 'd')} | {ratio:.2f} | {g(a, 'residual', '.1e')} "
+          f"| {g(m, 'residual', '.1e')} | {g(a, 'eig', '.4f')} | {g(m, 'eig', '.4f')} | {settle:.1f} "
+          f"| {g(a, 'wall_s', '.0f')} / {g(m, 'wall_s', '.0f')} |", flush=True)
+    for d in (a, m):
+        if d and "error" in d:
+            print(f"    {d['error']}", flush=True)
+    if "check" in a:
+        ck = a["check"]
+        print(f"    marched on from the periodic state, {len(ck['U_beats'])} beats: U {ck['U_beats'][0]:.7f} → "
+              f"{ck['U_beats'][-1]:.7f} λ/T (max |U − U_periodic| {max(abs(u - a['U']) for u in ck['U_beats']):.1e}), "
+              f"residual {ck['residuals'][0]:.1e} → {ck['residuals'][-1]:.1e} (last rate per beat {ck['rate']:.3f})",
+              flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--Fm", type=float, nargs="+", default=[0.1, 1.0, 2.0, 10.0, 100.0])
@@ -112,25 +138,7 @@ def main(argv=None):
             if m is not None:
                 row["march"] = m
             rows.append(row)
-
-            def g(d, k, fmt):
-                return "-" if d is None or k not in d else format(d[k], fmt)
-
-            dU = abs(a["U"] - m["U"]) if (m and "U" in m and "U" in a) else float("nan")
-            ratio = (a["beats"] / m["beats"]) if (m and "beats" in m and "beats" in a) else float("nan")
-            rho = (m or {}).get("eig", a.get("eig", float("nan")))
-            settle = -1.0 / math.log(rho) if 0 < rho < 1 else float("nan")
-            print(f"| {Fm:g}{'' if depth is None else f' (depth {depth})'} | {g(a, 'U', '.7f')} | {g(m, 'U', '.7f')} | {dU:.1e} | {g(a, 'beats', 'd')} | {g(m, 'beats', 'd')} "
-                  f"| {ratio:.2f} | {g(a, 'residual', '.1e')} | {g(m, 'residual', '.1e')} | {g(a, 'eig', '.4f')} "
-                  f"| {g(m, 'eig', '.4f')} | {settle:.1f} | {g(a, 'wall_s', '.0f')} / {g(m, 'wall_s', '.0f')} |", flush=True)
-            for d in (a, m):
-                if d and "error" in d:
-                    print(f"    {d['error']}", flush=True)
-            if "check" in a:
-                ck = a["check"]
-                print(f"    marched on from the periodic state, {len(ck['U_beats'])} beats: U {ck['U_beats'][0]:.7f} → "
-                      f"{ck['U_beats'][-1]:.7f} λ/T (max |U − U_periodic| {max(abs(u - a['U']) for u in ck['U_beats']):.1e}), "
-                      f"residual {ck['residuals'][0]:.1e} → {ck['residuals'][-1]:.1e} (last rate per beat {ck['rate']:.3f})", flush=True)
+            print_row(Fm, depth, a, m)
             if args.json:
                 with open(args.json, "w") as fh:
                     json.dump({"params": p.as_dict(), "steps_per_cycle": S, "tol": args.tol, "rows": rows}, fh, indent=1)

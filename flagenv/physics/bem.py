@@ -118,8 +118,7 @@ def lu_factorise(S: np.ndarray, t: float, params) -> tuple:
     ``lu_solve_factors``."""
     try:
         with blas_threads(S.shape[0]):
-            A = S.T if S.flags.c_contiguous else np.asfortranarray(S).T
-            return sla.lu_factor(A, overwrite_a=True, check_finite=True)
+            return sla.lu_factor(np.ascontiguousarray(S).T, overwrite_a=True, check_finite=True)
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise SolverError(f"LU factorisation failed at t={t}: {exc}", t=t, params=params) from exc
 

@@ -242,7 +242,7 @@ from .beam import assemble_tangent as beam_assemble_tangent
 from .beam import LOADS, element_load_matrix, element_state
 from ._assembly_numba import first_pair_crossing_numba
 from ._beam_numba import element_state_compiled
-from .bem import CycleResult, RigidBEM, blas_threads, rigid_modes
+from .bem import CycleResult, RigidBEM, blas_threads, lu_solve_factors, rigid_modes
 from .contact import STIFFNESS, ContactModel
 from .errors import ConvergenceError, NearContactError, SolverError
 from .fsi_state import FSIState, rescale_height, root_relative
@@ -1704,7 +1704,7 @@ class FlexibleFSI:
             if res_fluid is not None:
                 rhs[:N] -= res_fluid
             rhs[N:] = -rx
-            s = sla.lu_solve(lu_c, rhs, trans=1, check_finite=False)
+            s = lu_solve_factors(lu_c, rhs)
             return np.concatenate([-k_solve(rq + l_apply(s[:N])), s[N:]]), s[:N]
 
         return solve

@@ -24,7 +24,7 @@ Everything the backward-Euler march of ``FlexibleFSI`` (paper Eqs. (A11)–
 * ``prev2_rel``, ``prev2_ang``, ``prev2_dt`` [λ, rad, T]: the shape two
   steps earlier and the length of the step after it (None until three
   shapes are known).  Only the Newton iteration's starting guess uses them
-  (a quadratic extrapolation, ``FlexibleFSI._newton_start``); the fluid
+  (a quadratic extrapolation, ``FlexibleFSI._predict(..., start=True)``); the fluid
   geometry and the time discretisation do not, so the answer does not
   depend on them beyond the Newton tolerance.  They are state so that a
   restore reproduces the trajectory bit for bit.
