@@ -26,3 +26,45 @@ def pair_distances_numba(pos, P, A, B, Ashift, Bshift):
         tau = min(1.0, max(0.0, tau))
         out[k] = math.hypot(rx - tau * ex, ry - tau * ey)
     return out
+
+
+@nb.njit(cache=True, error_model="numpy")
+def first_contact_numba(pos, dpos, P, A, B, Ashift, Bshift, k):
+    """Compiled twin of ``contact.ContactModel.first_contact`` over the
+    listed pairs k: the smallest α in [0, 1] at which node P reaches
+    segment [A, B] on the path pos + α dpos (a root of the quadratic
+    (p − a) × (b − a) = 0 whose projection τ lies in [0, 1]), or inf.  The
+    same formulas, in the same order, as the numpy form (its reference)."""
+    best = np.inf
+    for kk in range(k.size):
+        i = k[kk]
+        p, a, b = P[i], A[i], B[i]
+        ax, ay = pos[a, 0] + Ashift[i, 0], pos[a, 1] + Ashift[i, 1]
+        r0x, r0y = pos[p, 0] - ax, pos[p, 1] - ay
+        e0x, e0y = pos[b, 0] + Bshift[i, 0] - ax, pos[b, 1] + Bshift[i, 1] - ay
+        drx, dry = dpos[p, 0] - dpos[a, 0], dpos[p, 1] - dpos[a, 1]
+        dex, dey = dpos[b, 0] - dpos[a, 0], dpos[b, 1] - dpos[a, 1]
+        c0 = r0x * e0y - r0y * e0x
+        c1 = (r0x * dey - r0y * dex) + (drx * e0y - dry * e0x)
+        c2 = drx * dey - dry * dex
+        disc = c1 * c1 - 4.0 * c2 * c0
+        scale = abs(c0) + abs(c1) + abs(c2) + 1e-300
+        quad = abs(c2) > 1e-12 * scale
+        sq = math.sqrt(max(disc, 0.0))
+        qq = -0.5 * (c1 + math.copysign(sq, c1))
+        ok_disc = (not quad) or disc >= 0
+        for root in range(2):
+            if root == 0:
+                al = qq / c2 if quad else -c0 / c1
+            else:
+                al = c0 / qq if quad else np.inf
+            if not (ok_disc and math.isfinite(al)):
+                continue
+            if not (al >= 0.0 and al <= 1.0):
+                continue
+            rx, ry = r0x + al * drx, r0y + al * dry
+            ex, ey = e0x + al * dex, e0y + al * dey
+            tau = (rx * ex + ry * ey) / (ex * ex + ey * ey)
+            if tau >= 0.0 and tau <= 1.0 and al < best:
+                best = al
+    return best

@@ -91,7 +91,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._contact_numba import pair_distances_numba
+from ._contact_numba import first_contact_numba, pair_distances_numba
 
 DELTA_PER_H = 0.05  # δ / H: the barrier's range as a fraction of the hair height
 DELTA_PER_ELEMENT = 0.4  # ... and at least this many flagellum elements (1/n_per_wavelength)
@@ -421,7 +421,7 @@ class ContactModel:
                          minlength=nu * nu).reshape(nu, nu)
         return int(act.size), uk, Ku[np.ix_(keep, keep)], bool(self.joins_chains[act].any())
 
-    def first_contact(self, pos, dpos) -> float:
+    def first_contact(self, pos, dpos, compiled=True) -> float:
         """Continuous collision test on the linear path pos + α dpos, α ∈
         [0, 1] (dpos (n_nodes, 2) [λ]): the smallest α at which a node
         reaches a segment of its pairs, or inf if none does.  For a node p and
@@ -437,6 +437,9 @@ class ContactModel:
         k = self.near(pos, reach=reach, rng=0.0)
         if k.size == 0:
             return float("inf")
+        if compiled:  # (``_contact_numba.first_contact_numba``: the same formulas; the numpy form below is its reference)
+            return float(first_contact_numba(np.ascontiguousarray(pos, dtype=float), np.ascontiguousarray(dpos, dtype=float),
+                                             self.P, self.A, self.B, self._Ashift_c, self._Bshift_c, k))
         P, A, B = self.P[k], self.A[k], self.B[k]
         p0, a0, b0 = pos[P], pos[A] + self.Ashift[k], pos[B] + self.Bshift[k]
         dp, da, db = dpos[P], dpos[A], dpos[B]

@@ -22,6 +22,7 @@ they would pass through contact).
 """
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 
@@ -159,6 +160,7 @@ class FSIStepper:
         self.max_substep_depth = max_substep_depth
         self._gap_pos, self._gap = None, None  # the last converged step's node positions, and their min_gap
         self._rel_memo = None  # (pos, theta, t, root-frame shape) of the current state (``root_relative``)
+        self._blas_held = False  # inside ``blas_scope``
         self.ncontact_refused = 0
         self.nsteps = 0
         self.nsubsteps = 0
@@ -394,6 +396,21 @@ class FSIStepper:
         return t_next
 
     # -- stepping ------------------------------------------------------------------
+    @contextlib.contextmanager
+    def blas_scope(self):
+        """The dense solves on one BLAS thread (``bem.blas_threads``) for a
+        run of steps: the limit is set once for the run instead of once per
+        step (threadpoolctl, ~10 µs a use)."""
+        if self._blas_held:
+            yield
+            return
+        with blas_threads(2 * self.problem.topo.n_nodes + self.problem.ndof):
+            self._blas_held = True
+            try:
+                yield
+            finally:
+                self._blas_held = False
+
     def step(self, t_new: float | None = None) -> StepResult:
         """Advance by one time step to the next grid point, or to ``t_new``
         [T] (``FlexibleFSI.step``); a failed step leaves the state as it
@@ -404,8 +421,11 @@ class FSIStepper:
         t_start = self.t
         saved = self.get_state()
         try:
-            with blas_threads(2 * self.problem.topo.n_nodes + self.problem.ndof):
+            if self._blas_held:  # inside advance / run_beat, which limit the threads once
                 r = self.step_adaptive(t_new, 0)
+            else:
+                with blas_threads(2 * self.problem.topo.n_nodes + self.problem.ndof):
+                    r = self.step_adaptive(t_new, 0)
         except Exception:
             self.set_state(saved)  # a failed step leaves the state where it was
             raise
@@ -418,11 +438,12 @@ class FSIStepper:
         span = check_number("span", span, 0.0, 1e7)
         t_end = self.snap(self.t + span)
         rec, snaps = [], []
-        while self.t < t_end - self.GRID_TOL * self.dt:
-            r = self.step(self.next_time(t_end))
-            rec.append((r.t, r.dt, r.U, r.V, r.Omega, r.power, r.newton_iterations))
-            if keep_snapshots:
-                snaps.append(self.pos.copy())
+        with self.blas_scope():
+            while self.t < t_end - self.GRID_TOL * self.dt:
+                r = self.step(self.next_time(t_end))
+                rec.append((r.t, r.dt, r.U, r.V, r.Omega, r.power, r.newton_iterations))
+                if keep_snapshots:
+                    snaps.append(self.pos.copy())
         self.t = t_end if rec else self.t
         a = np.array(rec, dtype=float).reshape(-1, 7)
         return AdvanceResult(
@@ -576,16 +597,17 @@ class FSIStepper:
         defl = 0.0
         strain = 0.0
         dsum = np.zeros((p.tips.size, 2))
-        for k in range(S):
-            r = self.step(t_end if k == S - 1 else None)
-            strain = max(strain, p.axial_strain(self.pos, self.theta, self.t))
-            rec[:, k] = (r.U, r.V, r.Omega, r.power)
-            its[k] = r.newton_iterations
-            if keep_snapshots:
-                snaps[k] = self.pos
-            dtip = self.tip_displacement()
-            dsum += dtip
-            defl = max(defl, float(np.hypot(*dtip.T).max()))
+        with self.blas_scope():
+            for k in range(S):
+                r = self.step(t_end if k == S - 1 else None)
+                strain = max(strain, p.axial_strain(self.pos, self.theta, self.t))
+                rec[:, k] = (r.U, r.V, r.Omega, r.power)
+                its[k] = r.newton_iterations
+                if keep_snapshots:
+                    snaps[k] = self.pos
+                dtip = self.tip_displacement()
+                dsum += dtip
+                defl = max(defl, float(np.hypot(*dtip.T).max()))
         return BeatRecord(U_t=rec[0], V_t=rec[1], Omega_t=rec[2], power_t=rec[3], newton_iterations=its,
                           tip_deflection_max=defl, tip_deflection_mean=float(np.hypot(*(dsum / S).T).max()),
                           snapshots=snaps, axial_strain_max=strain)

@@ -11,7 +11,7 @@ docstring ("Newton"); units: hair positions in H, angles in rad, forces
 [μλ/T].
 
 * ``LinearSolver``: factorises a square matrix and solves with the factors.
-  ``DenseLU`` (LAPACK's getrf/getrs through scipy) is the one today; a
+  ``DenseLU`` (LAPACK's getrf/getrs) is the one today; a
   solver that reuses an older factorisation as a preconditioner would plug
   in here.
 * ``NewtonSolver``: the iteration.  Counters: ``nnewton`` (linear solves),
@@ -28,7 +28,6 @@ from typing import Protocol
 import numpy as np
 import scipy.linalg as sla
 
-from .bem import lu_solve_factors
 from .errors import ConvergenceError, SolverError
 
 _EPS = float(np.finfo(float).eps)
@@ -59,36 +58,51 @@ class LinearSolver(Protocol):
 
 
 class _LUFactors:
-    __slots__ = ("lu", "trans")
+    """LAPACK getrf factors (lu, piv) of A, or of Aᵀ (``trans``: then A x =
+    b is LAPACK's transposed solve).  ``solve`` calls getrs directly: the
+    numbers of ``scipy.linalg.lu_solve`` (the same routine and arguments)
+    without its argument checks, a tenth of a small solve's time."""
 
-    def __init__(self, lu, trans):
-        self.lu, self.trans = lu, trans
+    __slots__ = ("lu", "piv", "trans")
+
+    def __init__(self, lu, piv, trans):
+        self.lu, self.piv, self.trans = lu, piv, int(trans)
 
     def solve(self, b):
-        if self.trans:
-            return lu_solve_factors(self.lu, b)
-        return sla.lu_solve(self.lu, b, check_finite=False)
+        x, info = _GETRS(self.lu, self.piv, b, trans=self.trans)
+        if info != 0:
+            raise ValueError(f"illegal value in argument {-info} of getrs")
+        return x
+
+
+_GETRF, _GETRS = sla.get_lapack_funcs(("getrf", "getrs"), (np.zeros((1, 1)),))
 
 
 class DenseLU:
-    """Dense LU with partial pivoting (scipy ``lu_factor``).  A matrix given
-    away (``overwrite``) is factorised in place as its transpose (a
-    C-ordered array read in Fortran order, solved with trans=1: one copy
-    saved, 1.76 against 2.67 ms at 389², one core); else a copy of A is."""
+    """Dense LU with partial pivoting (LAPACK getrf, as scipy's
+    ``lu_factor``, called directly).  A matrix given away (``overwrite``) is
+    factorised in place as its transpose (a C-ordered array read in Fortran
+    order, solved with trans=1: one copy saved, 1.76 against 2.67 ms at
+    389², one core); else a copy of A is.  An exactly singular matrix
+    raises ``SolverError``."""
 
     def __init__(self):
         self.nfactor = 0
 
     def factorize(self, A, *, overwrite=False, context="", **info):
-        try:
-            if overwrite:
-                f = _LUFactors(sla.lu_factor(A.T, overwrite_a=True, check_finite=False), True)
-            else:
-                f = _LUFactors(sla.lu_factor(A, check_finite=False), False)
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            raise SolverError(f"{context}: {exc}", **info) from exc
+        if A.dtype != np.float64 or A.ndim != 2 or A.shape[0] != A.shape[1]:
+            raise ValueError(f"{context}: DenseLU factorises square float64 matrices, got {A.dtype} {A.shape}")
+        if overwrite and A.flags.c_contiguous:
+            lu, piv, code = _GETRF(A.T, overwrite_a=1)
+            trans = True
+        else:
+            lu, piv, code = _GETRF(A, overwrite_a=0)
+            trans = False
+        if code != 0:
+            why = f"U[{code - 1}, {code - 1}] is exactly zero (singular matrix)" if code > 0 else f"getrf argument {-code}"
+            raise SolverError(f"{context}: {why}", **info)
         self.nfactor += 1
-        return f
+        return _LUFactors(lu, piv, trans)
 
 
 class NewtonSolver:

@@ -34,11 +34,10 @@ from typing import Protocol
 import numpy as np
 import scipy.linalg as sla
 
-from .beam import assemble_force as beam_assemble_force
 from .beam import assemble_tangent as beam_assemble_tangent
 from .beam import LOADS, element_load_matrix, element_state
 from ._assembly_numba import first_pair_crossing_numba
-from ._beam_numba import element_state_compiled
+from ._beam_numba import element_state_compiled, element_state_numba
 from .bem import RigidBEM, rigid_modes
 from .contact import STIFFNESS, ContactModel
 from .errors import ConvergenceError, NearContactError, SolverError
@@ -230,6 +229,16 @@ class FSIProblem:
         self._load_col_set = np.unique(self._chain_cols)  # the tractions that load some hair dof
         # the same for the element tangents (m_e, 6, 6) → the chains' diagonal blocks (nc, m, m)
         self._chain_K_idx = ((ch[:, None, None] * (m + 1) + lrow[:, :, None]) * (m + 1) + lrow[:, None, :]).ravel()
+        # the beams' kernel inputs that do not change (``beam``): the angle
+        # index of every element's first node (0 for a clamped root, which
+        # takes the clamp angle), the force scatter (``beam.assemble_force``'s
+        # indices: a clamped dof goes to the dropped slot ndof), zero rest
+        # angles
+        self._he_theta_a = np.maximum(a - nf, 0)
+        self._he_theta_b = b - nf
+        self._he_force_idx = np.where(self.he_dofs < 0, self.ndof, self.he_dofs).ravel()
+        self._he_zeros = np.zeros(a.size)
+        self._l0_c = np.ascontiguousarray(self.l0, dtype=float)
 
     def _crossing_pairs(self):
         """Candidate pairs for the crossing check: every hair element against
@@ -299,6 +308,9 @@ class FSIProblem:
             self.EI = np.where(lower, bot[0], top[0])
             self.EA = np.where(lower, bot[1], top[1])
         self.res_floor = 16.0 * _EPS * (max(self.EA_rows) + max(self.EI_rows) / self.l0.min() ** 2)  # [μλ/T]
+        m = self.he_a.size
+        self._EA_c = np.ascontiguousarray(np.broadcast_to(self.EA, (m,)), dtype=float)
+        self._EI_c = np.ascontiguousarray(np.broadcast_to(self.EI, (m,)), dtype=float)
 
     # -- prescribed kinematics ----------------------------------------------
     def prescribed(self, t):
@@ -327,41 +339,54 @@ class FSIProblem:
 
     # -- beams ---------------------------------------------------------------
     def _clamped_angles(self, theta, clamp):
-        nf = self.topo.n_flag
-        return np.where(self.he_first, clamp[self.he_hair, self.he_side], theta[np.maximum(self.he_a - nf, 0)])
+        return np.where(self.he_first, clamp[self.he_hair, self.he_side], theta[self._he_theta_a])
+
+    def _elements(self, p1, p2, th_a, th_b, tangent):
+        """The hair elements' forces f (m_e, 6) and, with ``tangent``, their
+        tangents K (m_e, 6, 6) (the compiled ``beam.element_state``: the
+        same numbers as ``_beam_numba.element_state_compiled``, called with
+        the arrays this problem keeps contiguous)."""
+        m = p1.shape[0]
+        f = np.empty((m, 6))
+        K = np.empty((m, 6, 6)) if tangent else np.empty((0, 6, 6))
+        z = self._he_zeros
+        bad = element_state_numba(p1, p2, th_a, th_b, self._l0_c, z, z, z, self._EA_c, self._EI_c, tangent, f, K,
+                                  np.empty(m))
+        if bad >= 0:
+            raise ValueError("a beam element has collapsed to zero length")
+        return f, K
 
     def beam(self, pos, theta, clamp, tangent=True):
         """Internal force F_int (ndof,) of the hair beams plus the contact
         barrier (paper Eq. (A8)), and their tangent K_t (ndof, ndof), or,
         with ``tangent=False``, a function that assembles K_t when called (a
         Newton iteration on a reused Jacobian needs only F_int)."""
-        nf = self.topo.n_flag
-        a, b = self.he_a, self.he_b
-        th_b = theta[b - nf]
+        nd = self.ndof
+        p1, p2 = pos[self.he_a], pos[self.he_b]
+        th_b = theta[self._he_theta_b]
         th_a = self._clamped_angles(theta, clamp)
-        z = np.zeros(a.size)
-        # the compiled twin of beam.element_state (same formulas, tested to round-off)
-        f, *_ = element_state_compiled(pos[a], pos[b], th_a, th_b, self.l0, z, z, z, self.EA, self.EI, tangent=False)
-        F = beam_assemble_force(f, self.he_dofs, self.ndof)
+        f, _ = self._elements(p1, p2, th_a, th_b, False)
+        # ``beam.assemble_force`` with its scatter indices kept
+        F = np.bincount(self._he_force_idx, weights=f.ravel(), minlength=nd + 1)[:nd]
         if self.contact is not None:
             self.contact.add_forces(pos, F, None)
 
         def kt(K=None):
             if K is None:
-                K = element_state_compiled(pos[a], pos[b], th_a, th_b, self.l0, z, z, z, self.EA, self.EI)[1]
-            Kt = beam_assemble_tangent(K, self.he_dofs, self.ndof)
+                K = self._elements(p1, p2, th_a, th_b, True)[1]
+            Kt = beam_assemble_tangent(K, self.he_dofs, nd)
             if self.contact is not None:
-                self.contact.add_forces(pos, np.zeros(self.ndof), Kt)
+                self.contact.add_forces(pos, np.zeros(nd), Kt)
             return Kt
 
         def kt_chains():
             # the tangent as the chains' diagonal blocks (n_chain, 3 nh, 3 nh),
             # or, when a contact pair joins two chains, the dense (ndof, ndof)
-            K = element_state_compiled(pos[a], pos[b], th_a, th_b, self.l0, z, z, z, self.EA, self.EI)[1]
+            K = self._elements(p1, p2, th_a, th_b, True)[1]
             nc, m = self.n_chain, 3 * self.params.n_per_hair
             Kb = np.bincount(self._chain_K_idx, weights=K.ravel(), minlength=nc * (m + 1) * (m + 1))
             Kb = Kb.reshape(nc, m + 1, m + 1)[:, :m, :m]
-            terms = None if self.contact is None else self.contact.tangent_terms(pos, self.ndof)
+            terms = None if self.contact is None else self.contact.tangent_terms(pos, nd)
             if terms is None:
                 return Kb
             uk, Ku, joins = terms
