@@ -68,3 +68,43 @@ def first_contact_numba(pos, dpos, P, A, B, Ashift, Bshift, k):
             if tau >= 0.0 and tau <= 1.0 and al < best:
                 best = al
     return best
+
+
+@nb.njit(cache=True)
+def max_displacement_numba(pos, ref):
+    """max_i |pos_i − ref_i| [λ] over the rows (NaN if any row is NaN):
+    the neighbour list's largest node displacement (``ContactModel.near``)."""
+    best = 0.0
+    for i in range(pos.shape[0]):
+        dx, dy = pos[i, 0] - ref[i, 0], pos[i, 1] - ref[i, 1]
+        v = dx * dx + dy * dy
+        if v != v:
+            return np.nan
+        if v > best:
+            best = v
+    return math.sqrt(best)
+
+
+@nb.njit(cache=True)
+def max_norm_numba(d):
+    """max_i |d_i| over the rows (NaN if any row is NaN)."""
+    best = 0.0
+    for i in range(d.shape[0]):
+        v = d[i, 0] * d[i, 0] + d[i, 1] * d[i, 1]
+        if v != v:
+            return np.nan
+        if v > best:
+            best = v
+    return math.sqrt(best)
+
+
+@nb.njit(cache=True)
+def pairs_below_numba(ref_d, shift, bound):
+    """Indices k with ref_d[k] − shift < bound (``np.nonzero`` of it)."""
+    out = np.empty(ref_d.size, dtype=np.intp)
+    n = 0
+    for k in range(ref_d.size):
+        if ref_d[k] - shift < bound:
+            out[n] = k
+            n += 1
+    return out[:n].copy()

@@ -91,7 +91,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._contact_numba import first_contact_numba, pair_distances_numba
+from ._contact_numba import (first_contact_numba, max_displacement_numba, max_norm_numba, pair_distances_numba,
+                             pairs_below_numba)
 
 DELTA_PER_H = 0.05  # δ / H: the barrier's range as a fraction of the hair height
 DELTA_PER_ELEMENT = 0.4  # ... and at least this many flagellum elements (1/n_per_wavelength)
@@ -292,8 +293,9 @@ class ContactModel:
         docstring, "Neighbour list")."""
         rng = self.delta if rng is None else float(rng)
         m = 0.0
+        pos = np.ascontiguousarray(pos, dtype=float)
         if self._ref_pos is not None and self._ref_pos.shape == pos.shape:
-            m = float(np.sqrt(np.max(np.einsum("ij,ij->i", pos - self._ref_pos, pos - self._ref_pos))))
+            m = self._displacement(pos)
         if self._ref_pos is None or self._ref_pos.shape != pos.shape or not m <= self.skin:
             self._ref_pos = np.array(pos, dtype=float)
             self._ref_d = self._distances(self._ref_pos, None)
@@ -302,7 +304,12 @@ class ContactModel:
             m = 0.0
         if self._ref_dmin - 2.0 * (m + reach) >= rng + _LIST_SLACK:  # no pair can be that close
             return _NO_PAIRS
-        return np.nonzero(self._ref_d - 2.0 * (m + reach) < rng + _LIST_SLACK)[0]
+        return pairs_below_numba(self._ref_d, 2.0 * (m + reach), rng + _LIST_SLACK)
+
+    def _displacement(self, pos) -> float:
+        """The largest node displacement [λ] from the list's reference
+        (compiled: ``_contact_numba.max_displacement_numba``)."""
+        return float(max_displacement_numba(np.ascontiguousarray(pos, dtype=float), self._ref_pos))
 
     def _distances(self, pos, idx, compiled=True):
         if idx is None and compiled:  # the full sweep (a rebuild of the list): compiled
@@ -322,7 +329,7 @@ class ContactModel:
         if self.n_pairs == 0:
             return float("inf")
         self.near(pos, rng=0.0)  # refreshes the list if needed
-        m = float(np.sqrt(np.max(np.einsum("ij,ij->i", pos - self._ref_pos, pos - self._ref_pos))))
+        m = self._displacement(pos)
         ub = float(self._ref_d.min()) + 2.0 * m
         idx = np.nonzero(self._ref_d - 2.0 * m <= ub + _LIST_SLACK)[0]
         return float(self._distances(pos, idx).min())
@@ -334,7 +341,7 @@ class ContactModel:
         if self.n_pairs == 0:
             return True
         self.near(pos, rng=0.0)  # refreshes the list if needed
-        m = float(np.sqrt(np.max(np.einsum("ij,ij->i", pos - self._ref_pos, pos - self._ref_pos))))
+        m = self._displacement(pos)
         if self._ref_dmin - 2.0 * m >= gap:
             return True
         return self.min_distance(pos) >= gap
@@ -433,7 +440,8 @@ class ContactModel:
             return float("inf")
         # only pairs that can close along the path (neighbour list, reach
         # = the largest node displacement of the update)
-        reach = float(np.sqrt(np.max(np.einsum("ij,ij->i", dpos, dpos))))
+        dpos = np.ascontiguousarray(dpos, dtype=float)
+        reach = float(max_norm_numba(dpos))
         k = self.near(pos, reach=reach, rng=0.0)
         if k.size == 0:
             return float("inf")

@@ -31,8 +31,8 @@ import numpy as np
 from .bem import blas_threads
 from .errors import ConvergenceError, NearContactError, SolverError
 from .fsi_problem import FM_MAX, FM_MIN, FSIProblem, PredictorContact, check_number
-from .fsi_state import FSIState, root_relative
-from .geometry import body_state, root_frames
+from .fsi_state import FSIState
+from .geometry import body_state
 from .periodic import BeatRecord
 
 FLUID_GEOMETRIES = ("predictor", "implicit")
@@ -257,7 +257,13 @@ class FSIStepper:
         memo = self._rel_memo
         if memo is not None and memo[0] is pos and memo[1] is theta and memo[2] == t:
             return memo[3]
-        out = root_relative(self.problem.params, self.problem.topo, pos, theta, t)
+        # ``fsi_state.root_relative``, with the root frames the problem keeps for t
+        r, _, th, _ = self.problem.prescribed(t)[1]
+        hn = self.problem.topo.hair_nodes[:, :, 1:]
+        d = pos[hn] - r[:, None, None, :]
+        c, s = np.cos(th)[:, None, None], np.sin(th)[:, None, None]
+        rel = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+        out = (rel, theta.reshape(hn.shape) - th[:, None, None])
         if pos is self.pos and theta is self.theta:
             self._rel_memo = (pos, theta, t, out)
         return out
@@ -576,9 +582,8 @@ class FSIStepper:
         rigid hair's tip would be now, in the root's frame (components along
         the local flagellum tangent and normal), ordered (hair, side)."""
         p = self.problem
-        rig = body_state(p.params, p.topo, self.t)[0]
+        (rig, _), (_, _, th, _) = p.prescribed(self.t)  # (``geometry.body_state``, ``geometry.root_frames``)
         d = self.pos[p.tips] - rig[p.tips]
-        _, _, th, _ = root_frames(p.params, p.topo, self.t)
         th = np.repeat(th, 2)
         c, s = np.cos(th), np.sin(th)
         return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)

@@ -35,7 +35,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .beam import assemble_tangent as beam_assemble_tangent
-from .beam import LOADS, element_load_matrix, element_state
+from .beam import HERMITE_LOAD, LOADS, element_load_matrix, element_state
 from ._assembly_numba import first_pair_crossing_numba
 from ._beam_numba import element_state_compiled, element_state_numba
 from .bem import RigidBEM, rigid_modes
@@ -47,6 +47,8 @@ from .params import SwimmerParams
 
 FM_MIN, FM_MAX = 1e-8, 1e6
 _EPS = float(np.finfo(float).eps)
+# the Hermite load's coefficients (``beam.HERMITE_LOAD``) as (node i, node j) arrays
+_LOAD_AX, _LOAD_TR, _LOAD_MO = (np.array(HERMITE_LOAD[k]) for k in ("axial", "transverse", "moment"))
 
 
 class PredictorContact(ConvergenceError):
@@ -235,6 +237,7 @@ class FSIProblem:
         # indices: a clamped dof goes to the dropped slot ndof), zero rest
         # angles
         self._he_theta_a = np.maximum(a - nf, 0)
+        self._he_clamp = 2 * self.he_hair + self.he_side  # into the (n_hairs, 2) clamp angles, raveled
         self._he_theta_b = b - nf
         self._he_force_idx = np.where(self.he_dofs < 0, self.ndof, self.he_dofs).ravel()
         self._he_zeros = np.zeros(a.size)
@@ -339,7 +342,7 @@ class FSIProblem:
 
     # -- beams ---------------------------------------------------------------
     def _clamped_angles(self, theta, clamp):
-        return np.where(self.he_first, clamp[self.he_hair, self.he_side], theta[self._he_theta_a])
+        return np.where(self.he_first, clamp.ravel()[self._he_clamp], theta[self._he_theta_a])
 
     def _elements(self, p1, p2, th_a, th_b, tangent):
         """The hair elements' forces f (m_e, 6) and, with ``tangent``, their
@@ -447,10 +450,31 @@ class FSIProblem:
         (A6)); ``"linear"``: Aᵀ (M ⊗ I), the translational dofs only (paper
         Eq. (A11)).  On the element chords at ``pos`` [λ] (the step's fluid
         geometry)."""
-        Le = element_load_matrix(pos[self.he_a], pos[self.he_b], self.fluid_load)  # (m_e, 6, 4)
+        Le = self.element_loads(pos[self.he_a], pos[self.he_b])  # (m_e, 6, 4)
         nc, m, q = self.n_chain, 3 * self.params.n_per_hair, self._chain_cols.shape[1]
         Lc = np.bincount(self._chain_load_idx, weights=Le.ravel(), minlength=nc * (m + 1) * q)
         return Lc.reshape(nc, m + 1, q)[:, :m, :]
+
+    def element_loads(self, p1, p2):
+        """``beam.element_load_matrix`` (m_e, 6, 4) of the hair elements with
+        ends p1, p2 [λ] for this problem's load; the Hermite load with the
+        four node blocks at once (the same products, in the same order, as
+        ``element_load_matrix``, which builds them one block at a time)."""
+        if self.fluid_load != "hermite":
+            return element_load_matrix(p1, p2, self.fluid_load)
+        d = p2 - p1
+        l = np.hypot(d[:, 0], d[:, 1])
+        e = d / l[:, None]
+        n = np.stack([-e[:, 1], e[:, 0]], axis=1)
+        Pe = e[:, :, None] * e[:, None, :]
+        Pn = n[:, :, None] * n[:, None, :]
+        # (element, node i, node j, force component, traction component)
+        blk = _LOAD_AX[None, :, :, None, None] * Pe[:, None, None] + _LOAD_TR[None, :, :, None, None] * Pn[:, None, None]
+        m = l.size
+        out = np.empty((m, 2, 3, 2, 2))  # (element, node i, dof (fx, fy, moment), node j, traction component)
+        out[:, :, :2] = (l[:, None, None, None, None] * blk).transpose(0, 1, 3, 2, 4)
+        out[:, :, 2] = (_LOAD_MO[None] * l[:, None, None] * l[:, None, None])[..., None] * n[:, None, None, :]
+        return out.reshape(m, 6, 4)
 
     def apply_load(self, Lc, t):
         """L t (ndof,) for nodal tractions t (2N,)."""
@@ -635,6 +659,7 @@ class StepSystem:
         self.MR = p.mkron(self.Mb, self.R)  # (M ⊗ I) R: the net force of t is MRᵀ t
         self.nd = p.ndof
         self.H = p.params.H
+        self._merit_memo = None
 
     def velocity(self, dxh, xi):
         """The no-slip velocity u (2N,) [λ/T] at hair increments dxh and ξ."""
@@ -658,10 +683,17 @@ class StepSystem:
         return pos, res, kt, fluid_h
 
     def merit(self, res):
-        """The residual's 2-norm, forces [μλ/T] and moments/H together."""
+        """The residual's 2-norm, forces [μλ/T] and moments/H together
+        (kept for the last residual asked: the line search asks for each
+        iterate's twice; a residual is never written after ``evaluate``)."""
+        memo = self._merit_memo
+        if memo is not None and memo[0] is res:
+            return memo[1]
         r = res.copy()
         r[self.problem.dof_rot] /= self.H
-        return float(np.linalg.norm(r))
+        m = float(np.linalg.norm(r))
+        self._merit_memo = (res, m)
+        return m
 
     def update_size(self, dw):
         """The largest hair update, positions in H and angles in rad."""
