@@ -228,50 +228,97 @@ def chord_ab(reps: int = 4) -> None:
 
 # One timing worker per source tree (``--against``): it imports flagenv from
 # its own tree (PYTHONPATH) and answers commands on stdin, so the two trees'
-# beats can be timed in alternation on the same core.  Only public API, so an
+# work can be timed in alternation on the same core.  Only public API, so an
 # older tree runs it too.
 _WORKER = r"""
-import os, sys, time
+import os, sys, time, statistics
 for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
     os.environ[v] = "1"
 from flagenv.physics import SwimmerParams
 from flagenv.physics.fsi import FlexibleFSI
 from flagenv.physics.bem import RigidBEM
 from flagenv.physics.geometry import body_state
-p = SwimmerParams(A=0.05, L=1.0, H=0.125, Nm=16)
-bem = RigidBEM(p)
-fsi = None
+SCENES = {"env": SwimmerParams(A=0.05, L=1.0, H=0.125, Nm=16), "ref": SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8)}
+fsi = env = None
+k = 0
 for line in sys.stdin:
     cmd = line.split()
-    if cmd[0] == "init":
-        Fm, S = float(cmd[1]), int(cmd[2])
-        fsi = FlexibleFSI(p, Fm, steps_per_cycle=S)
-        fsi.advance(2.0)
-        states = [body_state(p, bem.topo, k / S) for k in range(S)]
+    if cmd[0] == "init":  # init SCENE Fm S: a solver after one beat of spin-up, and the rigid phases of its mesh
+        p, Fm, S = SCENES[cmd[1]], float(cmd[2]), int(cmd[3])
+        bem = RigidBEM(p)
+        states = [body_state(p, bem.topo, j / S) for j in range(S)]
         bem.solve_state(0.0, *states[0])
+        fsi = FlexibleFSI(p, Fm, steps_per_cycle=S)
+        fsi.advance(1.0)
+        k = 0
         print("ok", flush=True)
-    elif cmd[0] == "beat":
+    elif cmd[0] == "steps":  # steps n: n FSI steps, each followed by a fresh rigid phase
+        n, ws, rs, n0 = int(cmd[1]), [], [], fsi.nnewton
+        for _ in range(n):
+            t0 = time.perf_counter()
+            r = fsi.step()
+            ws.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            bem.solve_state(k / S, *states[k % S])
+            rs.append(time.perf_counter() - t0)
+            k += 1
+        print(statistics.median(ws), statistics.median(rs), statistics.median(a / b for a, b in zip(ws, rs)),
+              (fsi.nnewton - n0) / n, repr(r.U), flush=True)
+    elif cmd[0] == "beat":  # beat: advance(1.0), then a rigid phase every 4th step's phase
         n0, t0 = fsi.nnewton, time.perf_counter()
         r = fsi.advance(1.0)
         w = time.perf_counter() - t0
         t1 = time.perf_counter()
-        for k in range(0, S, 4):
-            bem.solve_state(k / S, *states[k])
+        for j in range(0, S, 4):
+            bem.solve_state(j / S, *states[j])
         tr = (time.perf_counter() - t1) / len(range(0, S, 4))
-        print(w, tr, (fsi.nnewton - n0) / S, repr(r.U), flush=True)
+        print(w, tr, w / S / tr, (fsi.nnewton - n0) / S, repr(r.U), flush=True)
+    elif cmd[0] == "reach_init":  # Reach, stiffness steering, fsi in the loop, from reset(seed=0)
+        import gymnasium as gym
+        import flagenv
+        env = gym.make("flagenv/Reach-v0", action_mode="stiffness", fidelity="fsi", channel_length=1000.0)
+        env.reset(seed=0)
+        level, nlev, episode = 0, env.action_space.n, 0
+        print("ok", nlev, flush=True)
+    elif cmd[0] == "reach":  # reach n: n env steps at the next stiffness level (resets, untimed, on episode ends)
+        n, ws = int(cmd[1]), []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            obs, rew, term, trunc, info = env.step(level)
+            ws.append(time.perf_counter() - t0)
+            if term or trunc:
+                episode += 1
+                env.reset(seed=episode)
+        level = (level + 1) % nlev
+        print(statistics.median(ws), 0.0, 0.0, 0.0, repr(float(obs[0])), flush=True)
 """
 
 
-def against(rev: str, Fms=(0.1, 1.0, 10.0), rounds: int = 5, S: int = DEFAULT_S) -> None:
-    """Beats per second of the environments' swimmer with this tree's FSI
-    against commit ``rev``'s (a temporary git worktree), one worker process
-    per tree, each beat timed in alternation (the order swapped every round)
-    so both see the same machine; after each beat the worker also times a
-    rigid phase (``RigidBEM.solve_state``) on the same mesh with its own
-    tree's code: how fast the machine was then (and, where the trees'
-    rigid solvers differ, how much that changed).  Prints the medians and the median of the paired
-    ratios, and the largest difference of the beats' mean U (the trees
-    should agree to the Newton tolerance unless the physics changed)."""
+def against(rev: str, rounds: int = 5, S: int = DEFAULT_S, parts=("steps", "beats", "reach"),
+            Fms=(0.1, 1.0, 10.0), step_block: int = 16, reach_steps: int = 4) -> None:
+    """This tree's FSI against commit ``rev``'s (a temporary git worktree),
+    one worker process per tree, their work timed in alternation (the order
+    swapped every round) so that both see the same machine.
+
+    * "steps": one FSI step (``FlexibleFSI.step`` after a beat of spin-up)
+      against a fresh rigid phase (``RigidBEM.solve_state``) on the same
+      mesh, each step followed by one rigid phase, in blocks of
+      ``step_block`` steps; the environments' swimmer and the reference
+      scene, Fm = 1.  Per tree the median step, rigid phase and the median
+      over blocks of the block's median step/rigid ratio.
+    * "beats": beats per second of the environments' swimmer
+      (``advance(1.0)``) at ``Fms``, with a rigid phase timed after each
+      beat (how fast the machine was then).
+    * "reach": fsi in the loop: Reach-v0, action_mode="stiffness",
+      fidelity="fsi", one beat per step, ``reach_steps`` env steps per
+      stiffness level, the levels in turn; steps per second (the median
+      over blocks of each block's median step).
+
+    The ratio column is this tree's over ``rev``'s (wall per beat or per
+    step: the median of the paired rounds; for the step rows the step/rigid
+    ratios).  The last column is the largest difference of the paired
+    results (U [λ/T], or the env's first observation): the trees agree to
+    the Newton tolerance unless the physics changed."""
     import subprocess
     import tempfile
     from pathlib import Path
@@ -282,15 +329,13 @@ def against(rev: str, Fms=(0.1, 1.0, 10.0), rounds: int = 5, S: int = DEFAULT_S)
     subprocess.run(["git", "-C", str(here), "worktree", "add", "--detach", "-q", str(wt), rev], check=True)
     trees = {rev: wt, "this tree": here}
     procs = {}
+    med = statistics.median
     try:
         for label, tree in trees.items():
-            env = dict(os.environ, PYTHONPATH=str(tree))
+            # both trees read and write one settled-state cache (the FSI's numbers are the trees' to compare)
+            env = dict(os.environ, PYTHONPATH=str(tree), FLAGENV_FSI_CACHE=os.environ.get("FLAGENV_FSI_CACHE", str(tmp / "cache")))
             procs[label] = subprocess.Popen([sys.executable, "-c", _WORKER], cwd=str(tree), env=env, text=True,
                                             stdin=subprocess.PIPE, stdout=subprocess.PIPE)
-        print(f"\nenvironments' swimmer, S={S} steps per beat, one core each, beats timed in alternation ({rounds} rounds)")
-        print(f"| Fm | beats/s, {rev} | beats/s, this tree | this / {rev} (wall per beat, median of pairs) "
-              f"| rigid phase [ms] ({rev}, this) | Newton its/step ({rev}, this) | max abs ΔU [λ/T] |")
-        print("|---|---|---|---|---|---|---|")
 
         def ask(label, msg):
             procs[label].stdin.write(msg + "\n")
@@ -300,21 +345,54 @@ def against(rev: str, Fms=(0.1, 1.0, 10.0), rounds: int = 5, S: int = DEFAULT_S)
                 raise RuntimeError(f"the {label} worker died")
             return out.split()
 
-        for Fm in Fms:
-            for label in trees:
-                ask(label, f"init {Fm} {S}")
+        def alternate(msg):
             rec = {label: [] for label in trees}
             for r in range(rounds):
                 for label in (list(trees) if r % 2 == 0 else list(trees)[::-1]):
-                    w, tr, its, U = ask(label, "beat")
-                    rec[label].append((float(w), float(tr), float(its), float(U)))
-            old, new = rec[rev], rec["this tree"]
-            ratio = statistics.median(b[0] / a[0] for a, b in zip(old, new))
-            dU = max(abs(a[3] - b[3]) for a, b in zip(old, new))
-            rig_old, rig_new = (statistics.median(x[1] for x in r) for r in (old, new))
-            print(f"| {Fm:g} | {1 / statistics.median(x[0] for x in old):.2f} | {1 / statistics.median(x[0] for x in new):.2f} "
-                  f"| {ratio:.2f} | {1e3 * rig_old:.2f}, {1e3 * rig_new:.2f} | {statistics.median(x[2] for x in old):.2f}, "
-                  f"{statistics.median(x[2] for x in new):.2f} | {dU:.1e} |", flush=True)
+                    rec[label].append(tuple(float(x) for x in ask(label, msg)))
+            return rec[rev], rec["this tree"]
+
+        print(f"\none core per tree, timed in alternation ({rounds} rounds); {rev} against this tree; "
+              f"load average {os.getloadavg()[0]:.2f}")
+        if "steps" in parts:
+            print(f"\n| scene (Fm = 1, S = {S}) | step [ms] ({rev}, this) | rigid phase [ms] ({rev}, this) "
+                  f"| step / rigid phase ({rev}) | step / rigid phase (this tree) | Newton solves/step | max abs ΔU [λ/T] |")
+            print("|---|---|---|---|---|---|---|")
+            for scene, name in (("env", "environments' swimmer (A*=0.05, Nm=16)"), ("ref", "reference scene (A*=0.1, Nm=8)")):
+                for label in trees:
+                    ask(label, f"init {scene} 1.0 {S}")
+                old, new = alternate(f"steps {step_block}")
+                dU = max(abs(a[4] - b[4]) for a, b in zip(old, new))
+                print(f"| {name} | {1e3 * med(x[0] for x in old):.2f}, {1e3 * med(x[0] for x in new):.2f} "
+                      f"| {1e3 * med(x[1] for x in old):.2f}, {1e3 * med(x[1] for x in new):.2f} "
+                      f"| {med(x[2] for x in old):.2f} | {med(x[2] for x in new):.2f} "
+                      f"| {med(x[3] for x in old):.2f}, {med(x[3] for x in new):.2f} | {dU:.1e} |", flush=True)
+        if "beats" in parts:
+            print(f"\nenvironments' swimmer, S={S} steps per beat, beats timed in alternation")
+            print(f"| Fm | beats/s, {rev} | beats/s, this tree | this / {rev} (wall per beat, median of pairs) "
+                  f"| step / rigid phase ({rev}, this) | Newton its/step ({rev}, this) | max abs ΔU [λ/T] |")
+            print("|---|---|---|---|---|---|---|")
+            for Fm in Fms:
+                for label in trees:
+                    ask(label, f"init env {Fm} {S}")
+                old, new = alternate("beat")
+                ratio = med(b[0] / a[0] for a, b in zip(old, new))
+                dU = max(abs(a[4] - b[4]) for a, b in zip(old, new))
+                print(f"| {Fm:g} | {1 / med(x[0] for x in old):.2f} | {1 / med(x[0] for x in new):.2f} "
+                      f"| {ratio:.2f} | {med(x[2] for x in old):.2f}, {med(x[2] for x in new):.2f} "
+                      f"| {med(x[3] for x in old):.2f}, {med(x[3] for x in new):.2f} | {dU:.1e} |", flush=True)
+        if "reach" in parts:
+            nlev = 0
+            for label in trees:
+                nlev = int(ask(label, "reach_init")[1])
+            old, new = alternate(f"reach {reach_steps}")
+            ratio = med(a[0] / b[0] for a, b in zip(old, new))
+            d = max(abs(a[4] - b[4]) for a, b in zip(old, new))
+            print(f"\n| fsi in the loop (Reach-v0, stiffness, 1 beat/step, {reach_steps} steps per level, {nlev} levels in turn) "
+                  f"| steps/s, {rev} | steps/s, this tree | this / {rev} (steps/s, median of pairs) | max abs Δobs |")
+            print("|---|---|---|---|---|")
+            print(f"| {rounds} blocks | {1 / med(x[0] for x in old):.2f} | {1 / med(x[0] for x in new):.2f} | {ratio:.2f} "
+                  f"| {d:.1e} |", flush=True)
     finally:
         for pr in procs.values():
             pr.kill()
@@ -333,7 +411,12 @@ def main(argv=None):
                     help="only the wall per beat of the Newton chord policy against the previous one")
     ap.add_argument("--against", metavar="REV", default=None,
                     help="only: this tree's beats/s against commit REV's, interleaved (a temporary git worktree)")
-    ap.add_argument("--rounds", type=int, default=5, help="beats per tree and Fm for --against")
+    ap.add_argument("--rounds", type=int, default=5, help="--against: blocks per tree and row")
+    ap.add_argument("--parts", default="steps,beats,reach",
+                    help="--against: which rows, of steps (step / rigid phase, both scenes), beats (env swimmer "
+                         "beats/s at Fm = 0.1, 1, 10), reach (fsi in the loop, Reach stiffness steps/s)")
+    ap.add_argument("--step-block", type=int, default=16, help="--against steps: FSI steps per block")
+    ap.add_argument("--reach-steps", type=int, default=4, help="--against reach: env steps per block (one level)")
     ap.add_argument("--steps-per-cycle", type=int, default=DEFAULT_S)
     ap.add_argument("--conv-Fm", type=float, nargs="*", default=None, help="Fm of the periodic Δt table (default 1 10)")
     args = ap.parse_args(argv)
@@ -345,7 +428,8 @@ def main(argv=None):
         chord_ab()
         return
     if args.against:
-        against(args.against, rounds=args.rounds, S=S)
+        against(args.against, rounds=args.rounds, S=S, parts=tuple(args.parts.split(",")), step_block=args.step_block,
+                reach_steps=args.reach_steps)
         return
     blocks, per_block, beats = (5, 4, 3) if args.quick else (9, 6, 5)
     print(f"bench_fsi_speed: default steps per beat {DEFAULT_S}; timings at S={S}; one BLAS thread", flush=True)

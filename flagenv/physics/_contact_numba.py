@@ -108,3 +108,20 @@ def pairs_below_numba(ref_d, shift, bound):
             out[n] = k
             n += 1
     return out[:n].copy()
+
+
+@nb.njit(cache=True)
+def listed_distances_numba(pos, P, A, B, Ashift, Bshift, idx):
+    """``pair_distances_numba`` for the listed pairs idx only."""
+    n = idx.size
+    out = np.empty(n)
+    for kk in range(n):
+        k = idx[kk]
+        px, py = pos[P[k], 0], pos[P[k], 1]
+        ax, ay = pos[A[k], 0] + Ashift[k, 0], pos[A[k], 1] + Ashift[k, 1]
+        ex, ey = pos[B[k], 0] + Bshift[k, 0] - ax, pos[B[k], 1] + Bshift[k, 1] - ay
+        rx, ry = px - ax, py - ay
+        tau = (rx * ex + ry * ey) / (ex * ex + ey * ey)
+        tau = min(1.0, max(0.0, tau))
+        out[kk] = math.hypot(rx - tau * ex, ry - tau * ey)
+    return out

@@ -91,8 +91,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._contact_numba import (first_contact_numba, max_displacement_numba, max_norm_numba, pair_distances_numba,
-                             pairs_below_numba)
+from ._contact_numba import (first_contact_numba, listed_distances_numba, max_displacement_numba, max_norm_numba,
+                             pair_distances_numba, pairs_below_numba)
 
 DELTA_PER_H = 0.05  # δ / H: the barrier's range as a fraction of the hair height
 DELTA_PER_ELEMENT = 0.4  # ... and at least this many flagellum elements (1/n_per_wavelength)
@@ -312,9 +312,12 @@ class ContactModel:
         return float(max_displacement_numba(np.ascontiguousarray(pos, dtype=float), self._ref_pos))
 
     def _distances(self, pos, idx, compiled=True):
-        if idx is None and compiled:  # the full sweep (a rebuild of the list): compiled
-            return pair_distances_numba(np.ascontiguousarray(pos, dtype=float), self.P, self.A, self.B,
-                                        self._Ashift_c, self._Bshift_c)
+        if compiled:  # the full sweep (a rebuild of the list) or the listed pairs: compiled, the same numbers
+            pos = np.ascontiguousarray(pos, dtype=float)
+            if idx is None:
+                return pair_distances_numba(pos, self.P, self.A, self.B, self._Ashift_c, self._Bshift_c)
+            return listed_distances_numba(pos, self.P, self.A, self.B, self._Ashift_c, self._Bshift_c,
+                                          np.asarray(idx, dtype=np.intp))
         P, A, B = (self.P, self.A, self.B) if idx is None else (self.P[idx], self.A[idx], self.B[idx])
         As, Bs = (self.Ashift, self.Bshift) if idx is None else (self.Ashift[idx], self.Bshift[idx])
         p, a, b = pos[P], pos[A] + As, pos[B] + Bs

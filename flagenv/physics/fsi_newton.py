@@ -28,6 +28,7 @@ from typing import Protocol
 import numpy as np
 import scipy.linalg as sla
 
+from ._fsi_numba import all_finite, max_abs
 from .errors import ConvergenceError, SolverError
 
 _EPS = float(np.finfo(float).eps)
@@ -158,7 +159,7 @@ class NewtonSolver:
         return newton
 
     def _check_update(self, sys, dw, dtr):
-        if not (np.all(np.isfinite(dw)) and np.all(np.isfinite(dtr))):
+        if not (all_finite(dw) and all_finite(dtr)):
             p = sys.problem
             raise SolverError(f"non-finite Newton update at t={sys.t_new:.6g} T (Fm={p.Fm})", t=sys.t_new, Fm=p.Fm, params=p.params)
         self.nnewton += 1
@@ -296,9 +297,9 @@ class NewtonSolver:
             # residual tolerance: relative to the fluid load, plus the
             # round-off floor of the internal force (an axial force EA·ε
             # carries an absolute error ~ EA·eps from the chord length)
-            fscale = max(np.abs(fluid_h).max(), np.abs(res[nd:]).max(initial=0.0), 1e-300)
+            fscale = max(max_abs(fluid_h), max_abs(res[nd:]), 1e-300)
             floor = p.res_floor + 16.0 * _EPS * fluid_scale
-            rabs = np.abs(res).max()
+            rabs = max_abs(res)
             hist_res.append(rabs / fscale)
             if self.converged(hist_upd, fresh, last_alpha, rabs, fscale, floor):
                 converged = True

@@ -38,6 +38,7 @@ from .beam import assemble_tangent as beam_assemble_tangent
 from .beam import HERMITE_LOAD, LOADS, element_load_matrix, element_state
 from ._assembly_numba import first_pair_crossing_numba
 from ._beam_numba import element_state_compiled, element_state_numba
+from ._fsi_numba import all_finite, update_size
 from .bem import RigidBEM, rigid_modes
 from .contact import STIFFNESS, ContactModel
 from .errors import ConvergenceError, NearContactError, SolverError
@@ -174,6 +175,7 @@ class FSIProblem:
             self.contact = ContactModel(topo, params, hair_dof, delta=contact_delta, stiffness=contact_stiffness)
         self._presc_memo = {}  # t -> (body_state, root_frames), the last two times (``prescribed``)
         self._nb_idx = (None, None)  # (matrix size, flat indices) of the Newton matrix's hair blocks
+        self._modes = None  # the rigid modes when they do not depend on the configuration (``modes``)
         self.nassemble = 0
         self.ncoupled = 0
 
@@ -435,10 +437,17 @@ class FSIProblem:
         return G, self.modes(pos_geo), MassOperator(self.topo, pos_geo)
 
     def modes(self, pos):
-        """Rigid modes of the swimming unknowns (none for an isolated hair)."""
+        """Rigid modes of the swimming unknowns (none for an isolated hair).
+        Without a rotation mode (paper mode, or the periodic domain) they do
+        not depend on the configuration: built once and kept (read-only)."""
         if not self.swimming:
             return np.zeros((2 * pos.shape[0], 0))
-        return rigid_modes(pos, self.params.mode, self.periodic, self.bem.center(pos))
+        if self.params.mode == "free" and not self.periodic:
+            return rigid_modes(pos, self.params.mode, self.periodic, self.bem.center(pos))
+        if self._modes is None or self._modes.shape[0] != 2 * pos.shape[0]:
+            self._modes = rigid_modes(pos, self.params.mode, self.periodic, self.bem.center(pos))
+            self._modes.flags.writeable = False
+        return self._modes
 
     def chain_load(self, pos):
         """The fluid load on the hair dofs, per chain: Lc (n_chain, 3 nh,
@@ -678,7 +687,7 @@ class StepSystem:
         res = np.empty(nd + self.nr)
         res[:nd] = Fint + fluid_h
         res[nd:] = self.MR.T @ trac
-        if not np.all(np.isfinite(res)):
+        if not all_finite(res):
             raise SolverError(f"non-finite FSI residual at t={self.t_new:.6g} T (Fm={p.Fm})", t=self.t_new, Fm=p.Fm, params=p.params)
         return pos, res, kt, fluid_h
 
@@ -697,8 +706,8 @@ class StepSystem:
 
     def update_size(self, dw):
         """The largest hair update, positions in H and angles in rad."""
-        dd = dw[:self.nd].reshape(-1, 3)
-        return max(np.abs(dd[:, :2]).max() / self.H, np.abs(dd[:, 2]).max())
+        # (compiled: ``_fsi_numba.update_size``, the numpy form's number)
+        return float(update_size(dw, self.nd, self.H))
 
     def contact_step(self, pos, dw):
         """The largest fraction of the update dw whose path from pos meets no contact."""

@@ -1,0 +1,110 @@
+"""The FSI step's compiled twins and shortcuts give their numpy forms'
+numbers bit for bit (the shipped FSI numbers depend on it: the regression
+record holds them to 1e-12 and the leading eigenvalue of the beat map
+amplifies any round-off): ``_fsi_numba``, the contact kernels of
+``_contact_numba``, ``DenseLU``'s direct LAPACK calls, the Hermite load's
+blocks and the kept rigid modes."""
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from flagenv.physics import SwimmerParams
+from flagenv.physics._fsi_numba import all_finite, max_abs, update_size
+from flagenv.physics.beam import element_load_matrix
+from flagenv.physics.bem import rigid_modes
+from flagenv.physics.errors import SolverError
+from flagenv.physics.fsi import FlexibleFSI
+from flagenv.physics.fsi_newton import DenseLU
+
+COARSE = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8, n_per_wavelength=32, n_per_hair=3)
+
+
+def _deformed(f, rng, scale):
+    """Node positions with the hair nodes moved by up to ``scale`` H."""
+    pos = f.pos.copy()
+    pos[f.topo.n_flag:] += scale * COARSE.H * rng.uniform(-1, 1, size=(pos.shape[0] - f.topo.n_flag, 2))
+    return pos
+
+
+def test_small_kernels_equal_their_numpy_forms():
+    rng = np.random.default_rng(0)
+    for n in (3, 30, 300):
+        x = rng.standard_normal(n) * 10.0 ** rng.integers(-9, 3, n)
+        assert max_abs(x) == np.abs(x).max()
+        assert all_finite(x)
+        H = 0.125
+        dd = x.reshape(-1, 3)
+        assert update_size(x, x.size, H) == max(np.abs(dd[:, :2]).max() / H, np.abs(dd[:, 2]).max())
+        for bad in (np.nan, np.inf, -np.inf):
+            y = x.copy()
+            y[n // 2] = bad
+            assert not all_finite(y)
+        y = x.copy()
+        y[1] = np.nan
+        assert np.isnan(max_abs(y))
+    assert max_abs(np.zeros(0)) == 0.0  # np.abs(x).max(initial=0.0) of an empty residual block
+
+
+def test_contact_kernels_equal_the_numpy_forms():
+    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16)
+    c = f.contact
+    rng = np.random.default_rng(1)
+    for scale in (0.05, 0.3, 1.0):
+        pos = _deformed(f, rng, scale)
+        idx = np.sort(rng.choice(c.n_pairs, size=c.n_pairs // 3, replace=False))
+        assert np.array_equal(c._distances(pos, idx), c._distances(pos, idx, compiled=False))
+        assert np.array_equal(c._distances(pos, None), c._distances(pos, None, compiled=False))
+        # the continuous collision test along an update that reaches some pairs
+        dpos = np.zeros_like(pos)
+        dpos[f.topo.n_flag:] = 0.5 * COARSE.H * rng.uniform(-1, 1, size=(pos.shape[0] - f.topo.n_flag, 2))
+        a_c, a_np = c.first_contact(pos, dpos), c.first_contact(pos, dpos, compiled=False)
+        assert a_c == a_np
+        assert np.isfinite(a_c) or scale < 1.0
+        # the neighbour list's bound: the largest displacement from the reference, and the filter
+        c.near(pos)
+        ref = c._ref_pos
+        moved = pos + 0.01 * rng.uniform(-1, 1, size=pos.shape)
+        m = c._displacement(moved)
+        assert m == float(np.sqrt(np.max(np.einsum("ij,ij->i", moved - ref, moved - ref))))
+        from flagenv.physics._contact_numba import pairs_below_numba
+
+        bound = np.median(c._ref_d)
+        assert np.array_equal(pairs_below_numba(c._ref_d, 2.0 * m, bound), np.nonzero(c._ref_d - 2.0 * m < bound)[0])
+
+
+def test_dense_lu_solves_as_scipy_does():
+    rng = np.random.default_rng(2)
+    A = rng.standard_normal((40, 40)) + 8.0 * np.eye(40)
+    b = rng.standard_normal(40)
+    B = rng.standard_normal((40, 3))
+    lu = DenseLU()
+    keep = A.copy()
+    f_copy = lu.factorize(A)  # A kept
+    assert np.array_equal(A, keep)
+    assert np.array_equal(f_copy.solve(b), sla.lu_solve(sla.lu_factor(keep), b))
+    assert np.array_equal(f_copy.solve(B), sla.lu_solve(sla.lu_factor(keep), B))
+    f_in = lu.factorize(A.copy(), overwrite=True)  # factorised in place as Aᵀ, solved transposed
+    ref = sla.lu_solve(sla.lu_factor(keep.T), b, trans=1)
+    assert np.array_equal(f_in.solve(b), ref)
+    assert np.allclose(keep @ ref, b, rtol=0, atol=1e-12)
+    assert lu.nfactor == 2
+    S = keep.copy()
+    S[:, 5] = 0.0
+    with pytest.raises(SolverError, match="singular"):
+        lu.factorize(S, context="test")
+
+
+def test_hermite_load_blocks_and_kept_modes_are_the_reference_numbers():
+    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16)
+    p = f.problem
+    pos = _deformed(f, np.random.default_rng(3), 0.3)
+    p1, p2 = pos[p.he_a], pos[p.he_b]
+    assert np.array_equal(p.element_loads(p1, p2), element_load_matrix(p1, p2, "hermite"))
+    # paper mode: U alone, a mode that does not depend on the shape, built once and read-only
+    R = p.modes(pos)
+    assert np.array_equal(R, rigid_modes(pos, "paper", False, pos[p.topo.flag_nodes].mean(axis=0)))
+    assert p.modes(f.pos) is R and not R.flags.writeable
+    g = FlexibleFSI(COARSE.replace(mode="free"), 1.0, steps_per_cycle=16).problem
+    Rf = g.modes(pos)  # the rotation mode turns about the flagellum's centroid: rebuilt per shape
+    assert np.array_equal(Rf, rigid_modes(pos, "free", False, pos[g.topo.flag_nodes].mean(axis=0)))
+    assert not np.array_equal(Rf, g.modes(f.pos))
