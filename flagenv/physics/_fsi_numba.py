@@ -53,3 +53,35 @@ def max_abs(x):
         if v > best:
             best = v
     return best
+
+
+@nb.njit(cache=True)
+def hair_velocity(pos, hn, r1, rdot, cs, sn, om, rel_n, prev, wcoef, c, dt, u, Omn, nf):
+    """The hair nodes' part of ``FSIStepper.velocity_operator`` (root-frame
+    schemes), written into u (n_nodes, 2) [λ/T] and Omn (n_hn,) [rad/T]:
+    per hair node x on its root's frame (r1, θ_r: cos cs, sin sn, rate om
+    [rad/T], root velocity rdot [λ/T]), with ρ_n = rel_n and, if
+    ``wcoef`` ≠ 0, the previous shape prev,
+
+        drho = −c ρ_n − wcoef (ρ_n − ρ_{n−1}),   x_n − r = pos − r1,
+        u = (ṙ + Ω S (x_n − r)) + (c (x_n − r) + Q drho) / Δt.
+
+    The numpy form's operations in its order (``velocity_operator``)."""
+    nh, ns, nn = hn.shape
+    for j in range(nh):
+        for s in range(ns):
+            for i in range(nn):
+                node = hn[j, s, i]
+                d0 = -c * rel_n[j, s, i, 0]
+                d1 = -c * rel_n[j, s, i, 1]
+                if wcoef != 0.0:
+                    d0 = d0 - wcoef * (rel_n[j, s, i, 0] - prev[j, s, i, 0])
+                    d1 = d1 - wcoef * (rel_n[j, s, i, 1] - prev[j, s, i, 1])
+                x0 = pos[node, 0] - r1[j, 0]
+                x1 = pos[node, 1] - r1[j, 1]
+                q0 = cs[j] * d0 - sn[j] * d1
+                q1 = sn[j] * d0 + cs[j] * d1
+                o = om[j]
+                u[node, 0] = (rdot[j, 0] + o * -x1) + (c * x0 + q0) / dt
+                u[node, 1] = (rdot[j, 1] + o * x0) + (c * x1 + q1) / dt
+                Omn[node - nf] = o

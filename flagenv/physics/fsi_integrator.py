@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .bem import blas_threads
+from ._fsi_numba import hair_velocity
 from .errors import ConvergenceError, NearContactError, SolverError
 from .fsi_problem import FM_MAX, FM_MIN, FSIProblem, PredictorContact, check_number
 from .fsi_state import FSIState
@@ -366,20 +367,13 @@ class FSIStepper:
         u = np.zeros((topo.n_nodes, 2))
         u[topo.flag_nodes] = vel[topo.flag_nodes]
         hn = topo.hair_nodes[:, :, 1:]  # (n_hairs, 2, nh)
-        cs, sn = np.cos(th1)[:, None, None], np.sin(th1)[:, None, None]
         rel_n, _ = self.root_relative(self.pos, self.theta, self.t)  # ρ_n
-        drho = -c * rel_n  # the terms of ρ̇ Δt not proportional to ρ_{n+1}
-        if w is not None:
-            drho = drho - (w * w / (1.0 + w)) * (rel_n - self._prev[0])
-        # Q (c ρ_{n+1} + drho)/Δt with Q ρ_{n+1} = x_{n+1} − r, at Δx = 0
-        xn = self.pos[hn] - r1[:, None, None, :]  # x_n − r_{n+1}
-        qd = np.stack([cs * drho[..., 0] - sn * drho[..., 1], sn * drho[..., 0] + cs * drho[..., 1]], axis=-1)
-        Om = np.broadcast_to(om[:, None, None], hn.shape)
-        u[hn] = (rdot[:, None, None, :] + Om[..., None] * np.stack([-xn[..., 1], xn[..., 0]], axis=-1)
-                 + (c * xn + qd) / dt)
-        # B: per hair node (c/Δt) I + Ω S, S = [[0, −1], [1, 0]]
+        # u at Δx = 0: ṙ + Ω S (x_n − r_{n+1}) + Q (c ρ_{n+1} + drho)/Δt with Q ρ_{n+1} = x_{n+1} − r and
+        # drho = −c ρ_n − ω²/(1 + ω) (ρ_n − ρ_{n−1}) the terms of ρ̇ Δt not proportional to ρ_{n+1};
+        # B: per hair node (c/Δt) I + Ω S, S = [[0, −1], [1, 0]] (compiled: ``_fsi_numba.hair_velocity``)
         Omn = np.empty(p.n_hn)
-        Omn[hn.reshape(-1) - nf] = Om.reshape(-1)
+        hair_velocity(self.pos, hn, r1, rdot, np.cos(th1), np.sin(th1), om, rel_n,
+                      rel_n if w is None else self._prev[0], 0.0 if w is None else w * w / (1.0 + w), c, dt, u, Omn, nf)
         B = NodeRate(c / dt, Omn)
         return u.ravel(), B, ("euler" if w is None else "bdf2")
 
