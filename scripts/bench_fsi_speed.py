@@ -238,6 +238,7 @@ from flagenv.physics import SwimmerParams
 from flagenv.physics.fsi import FlexibleFSI
 from flagenv.physics.bem import RigidBEM
 from flagenv.physics.geometry import body_state
+now = time.process_time if os.environ.get("BENCH_CLOCK") == "cpu" else time.perf_counter
 SCENES = {"env": SwimmerParams(A=0.05, L=1.0, H=0.125, Nm=16), "ref": SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8)}
 fsi = env = None
 k = 0
@@ -255,23 +256,23 @@ for line in sys.stdin:
     elif cmd[0] == "steps":  # steps n: n FSI steps, each followed by a fresh rigid phase
         n, ws, rs, n0 = int(cmd[1]), [], [], fsi.nnewton
         for _ in range(n):
-            t0 = time.perf_counter()
+            t0 = now()
             r = fsi.step()
-            ws.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
+            ws.append(now() - t0)
+            t0 = now()
             bem.solve_state(k / S, *states[k % S])
-            rs.append(time.perf_counter() - t0)
+            rs.append(now() - t0)
             k += 1
-        print(statistics.median(ws), statistics.median(rs), statistics.median(a / b for a, b in zip(ws, rs)),
-              (fsi.nnewton - n0) / n, repr(r.U), flush=True)
+        print(statistics.median(ws), statistics.median(rs), sum(ws) / sum(rs), (fsi.nnewton - n0) / n, repr(r.U),
+              flush=True)
     elif cmd[0] == "beat":  # beat: advance(1.0), then a rigid phase every 4th step's phase
-        n0, t0 = fsi.nnewton, time.perf_counter()
+        n0, t0 = fsi.nnewton, now()
         r = fsi.advance(1.0)
-        w = time.perf_counter() - t0
-        t1 = time.perf_counter()
+        w = now() - t0
+        t1 = now()
         for j in range(0, S, 4):
             bem.solve_state(j / S, *states[j])
-        tr = (time.perf_counter() - t1) / len(range(0, S, 4))
+        tr = (now() - t1) / len(range(0, S, 4))
         print(w, tr, w / S / tr, (fsi.nnewton - n0) / S, repr(r.U), flush=True)
     elif cmd[0] == "reach_init":  # Reach, stiffness steering, fsi in the loop, from reset(seed=0)
         import gymnasium as gym
@@ -283,9 +284,9 @@ for line in sys.stdin:
     elif cmd[0] == "reach":  # reach n: n env steps at the next stiffness level (resets, untimed, on episode ends)
         n, ws = int(cmd[1]), []
         for _ in range(n):
-            t0 = time.perf_counter()
+            t0 = now()
             obs, rew, term, trunc, info = env.step(level)
-            ws.append(time.perf_counter() - t0)
+            ws.append(now() - t0)
             if term or trunc:
                 episode += 1
                 env.reset(seed=episode)
@@ -295,7 +296,7 @@ for line in sys.stdin:
 
 
 def against(rev: str, rounds: int = 5, S: int = DEFAULT_S, parts=("steps", "beats", "reach"),
-            Fms=(0.1, 1.0, 10.0), step_block: int = 16, reach_steps: int = 4) -> None:
+            Fms=(0.1, 1.0, 10.0), step_block: int = 16, reach_steps: int = 4, clock: str = "wall") -> None:
     """This tree's FSI against commit ``rev``'s (a temporary git worktree),
     one worker process per tree, their work timed in alternation (the order
     swapped every round) so that both see the same machine.
@@ -305,7 +306,8 @@ def against(rev: str, rounds: int = 5, S: int = DEFAULT_S, parts=("steps", "beat
       mesh, each step followed by one rigid phase, in blocks of
       ``step_block`` steps; the environments' swimmer and the reference
       scene, Fm = 1.  Per tree the median step, rigid phase and the median
-      over blocks of the block's median step/rigid ratio.
+      over blocks of the block's ratio (its steps' total time over its
+      rigid phases').
     * "beats": beats per second of the environments' swimmer
       (``advance(1.0)``) at ``Fms``, with a rigid phase timed after each
       beat (how fast the machine was then).
@@ -318,7 +320,11 @@ def against(rev: str, rounds: int = 5, S: int = DEFAULT_S, parts=("steps", "beat
     step: the median of the paired rounds; for the step rows the step/rigid
     ratios).  The last column is the largest difference of the paired
     results (U [λ/T], or the env's first observation): the trees agree to
-    the Newton tolerance unless the physics changed."""
+    the Newton tolerance unless the physics changed.
+
+    ``clock="cpu"``: the workers time with their CPU time
+    (``time.process_time``), which leaves out the time slices of other
+    processes on a shared machine; "wall": ``time.perf_counter``."""
     import subprocess
     import tempfile
     from pathlib import Path
@@ -333,7 +339,8 @@ def against(rev: str, rounds: int = 5, S: int = DEFAULT_S, parts=("steps", "beat
     try:
         for label, tree in trees.items():
             # both trees read and write one settled-state cache (the FSI's numbers are the trees' to compare)
-            env = dict(os.environ, PYTHONPATH=str(tree), FLAGENV_FSI_CACHE=os.environ.get("FLAGENV_FSI_CACHE", str(tmp / "cache")))
+            env = dict(os.environ, PYTHONPATH=str(tree), BENCH_CLOCK=clock,
+                       FLAGENV_FSI_CACHE=os.environ.get("FLAGENV_FSI_CACHE", str(tmp / "cache")))
             procs[label] = subprocess.Popen([sys.executable, "-c", _WORKER], cwd=str(tree), env=env, text=True,
                                             stdin=subprocess.PIPE, stdout=subprocess.PIPE)
 
@@ -352,7 +359,7 @@ def against(rev: str, rounds: int = 5, S: int = DEFAULT_S, parts=("steps", "beat
                     rec[label].append(tuple(float(x) for x in ask(label, msg)))
             return rec[rev], rec["this tree"]
 
-        print(f"\none core per tree, timed in alternation ({rounds} rounds); {rev} against this tree; "
+        print(f"\none core per tree, timed in alternation ({rounds} rounds, {clock} clock); {rev} against this tree; "
               f"load average {os.getloadavg()[0]:.2f}")
         if "steps" in parts:
             print(f"\n| scene (Fm = 1, S = {S}) | step [ms] ({rev}, this) | rigid phase [ms] ({rev}, this) "
@@ -417,6 +424,9 @@ def main(argv=None):
                          "beats/s at Fm = 0.1, 1, 10), reach (fsi in the loop, Reach stiffness steps/s)")
     ap.add_argument("--step-block", type=int, default=16, help="--against steps: FSI steps per block")
     ap.add_argument("--reach-steps", type=int, default=4, help="--against reach: env steps per block (one level)")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="--against: wall (time.perf_counter) or the workers' CPU time (time.process_time: leaves "
+                         "out other processes' time slices on a shared machine)")
     ap.add_argument("--steps-per-cycle", type=int, default=DEFAULT_S)
     ap.add_argument("--conv-Fm", type=float, nargs="*", default=None, help="Fm of the periodic Δt table (default 1 10)")
     args = ap.parse_args(argv)
@@ -429,7 +439,7 @@ def main(argv=None):
         return
     if args.against:
         against(args.against, rounds=args.rounds, S=S, parts=tuple(args.parts.split(",")), step_block=args.step_block,
-                reach_steps=args.reach_steps)
+                reach_steps=args.reach_steps, clock=args.clock)
         return
     blocks, per_block, beats = (5, 4, 3) if args.quick else (9, 6, 5)
     print(f"bench_fsi_speed: default steps per beat {DEFAULT_S}; timings at S={S}; one BLAS thread", flush=True)

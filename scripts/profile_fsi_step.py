@@ -3,6 +3,7 @@
     python scripts/profile_fsi_step.py                  # both scenes, Fm = 1, two beats each
     python scripts/profile_fsi_step.py --Fm 0.1 10 --beats 3
     python scripts/profile_fsi_step.py --markdown       # the table as Markdown
+    python scripts/profile_fsi_step.py --against 5be18ff  # beside another commit's, in alternation
 
 For the environments' swimmer (A* = 0.05, L* = 1, H* = 1/8, Nm = 16) and the
 reference scene (A* = 0.1, L* = 1, H* = 1/8, Nm = 8), default mesh and steps
@@ -34,6 +35,10 @@ functions for the timed steps only, so the solver itself carries no
 instrumentation; their own cost (about a microsecond per wrapped call) is
 inside the step's total, which is printed beside the median of untimed
 steps taken in alternation.  One BLAS thread and one numba thread.
+
+``--against REV`` profiles commit REV's solver beside this tree's: one
+worker process per tree, blocks of steps timed in alternation (the order
+swapped every round), so that both see the same machine.
 """
 from __future__ import annotations
 
@@ -49,7 +54,8 @@ import sys
 import time
 from collections import defaultdict
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+if "--worker" not in sys.argv:  # a worker imports the tree on its PYTHONPATH (``--against``)
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from flagenv.physics import SwimmerParams  # noqa: E402
 from flagenv.physics.bem import RigidBEM  # noqa: E402
@@ -73,6 +79,10 @@ PARTS = [
     ("contact", "barrier, collision tests, crossing"),
     ("bookkeeping", "predictor, velocity, state, power"),
 ]
+
+
+RIGID_LU = "LU (rigid phase)"
+NOW = time.perf_counter  # the clock of every timer (``--clock``)
 
 
 class Clock:
@@ -100,12 +110,12 @@ class Clock:
             if not clock.on:
                 return fn(*a, **k)
             name = part(a, k) if callable(part) else part
-            t0 = time.perf_counter()
+            t0 = NOW()
             clock._stack.append(0.0)
             try:
                 out = fn(*a, **k)
             finally:
-                dt = time.perf_counter() - t0
+                dt = NOW() - t0
                 inner = clock._stack.pop()
                 clock.acc[name] += dt - inner
                 clock.calls[name] += 1
@@ -138,6 +148,8 @@ def instrument(clock: Clock):
     BEAM, CONTACT, BOOK = PARTS[7][1], PARTS[8][1], PARTS[9][1]
 
     patch(bem.RigidBEM, "single_layer", G_)
+    if hasattr(bem, "lu_factorise"):  # the rigid phase's LU
+        bem.lu_factorise = clock.timed(RIGID_LU, bem.lu_factorise)
     # the LU of the Newton matrix is given away (overwrite=True); G's is not
     patch(fn.DenseLU, "factorize", lambda a, k: LU_N if k.get("overwrite") else LU_G)
     patch(fn._LUFactors, "solve", SOLVE)
@@ -168,101 +180,229 @@ def instrument(clock: Clock):
     patch(fp.StepSystem, "contact_step", CONTACT)
 
 
-def profile(p, Fm, beats, S=None):
-    """Per-step part times [s] (list of dicts), step walls [s], untimed
-    step walls [s], rigid phases [s], Newton solves and LUs per step."""
-    clock = CLOCK
-    fsi = FlexibleFSI(p, Fm) if S is None else FlexibleFSI(p, Fm, S)
-    S = fsi.steps_per_cycle
-    bem = RigidBEM(p)
-    states = [body_state(p, bem.topo, k / S) for k in range(S)]
-    bem.solve_state(0.0, *states[0])  # compile / warm up
-    fsi.advance(1.0)  # a beat of spin-up
-    twin = FlexibleFSI(p, Fm, S)  # untimed steps, in alternation
-    twin.set_state(fsi.get_state())
-    rows, walls, plain, rigid = [], [], [], []
-    n0, j0, l0, s0 = fsi.nnewton, fsi.njacobian, fsi.nlu, fsi.nsteps
-    for k in range(beats * S):
-        clock.reset()
-        clock.on = True
-        t0 = time.perf_counter()
-        fsi.step()
-        w = time.perf_counter() - t0
-        clock.on = False
-        rows.append(dict(clock.acc))
-        walls.append(w)
-        t0 = time.perf_counter()
-        twin.step()
-        plain.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        bem.solve_state(k / S, *states[k % S])
-        rigid.append(time.perf_counter() - t0)
-    ns = fsi.nsteps - s0
-    counts = {"solves": (fsi.nnewton - n0) / ns, "newton_lu": (fsi.njacobian - j0) / ns,
-              "lu": (fsi.nlu - l0) / ns}
-    return rows, walls, plain, rigid, counts
+class Session:
+    """One scene's solver after a beat of spin-up, its untimed twin and the
+    rigid phases of its mesh; ``block(n)`` times n more steps."""
+
+    def __init__(self, p, Fm, S=None):
+        self.fsi = FlexibleFSI(p, Fm) if S is None else FlexibleFSI(p, Fm, S)
+        self.S = S = self.fsi.steps_per_cycle
+        self.bem = RigidBEM(p)
+        self.states = [body_state(p, self.bem.topo, k / S) for k in range(S)]
+        self.bem.solve_state(0.0, *self.states[0])  # compile / warm up
+        self.fsi.advance(1.0)  # a beat of spin-up
+        self.twin = FlexibleFSI(p, Fm, S)  # untimed steps, in alternation
+        self.twin.set_state(self.fsi.get_state())
+        self.k = 0
+
+    def block(self, n):
+        """Per-step part times [s] (list of dicts), step walls [s], untimed
+        step walls [s], rigid phases [s], and the work counters' increments
+        (Newton solves, Newton-matrix LUs, all LUs, steps)."""
+        clock, fsi, S = CLOCK, self.fsi, self.S
+        rows, walls, plain, rigid, rigid_rows = [], [], [], [], []
+        n0, j0, l0, s0 = fsi.nnewton, fsi.njacobian, fsi.nlu, fsi.nsteps
+        for _ in range(n):
+            clock.reset()
+            clock.on = True
+            t0 = NOW()
+            fsi.step()
+            w = NOW() - t0
+            clock.on = False
+            rows.append(dict(clock.acc))
+            walls.append(w)
+            t0 = NOW()
+            self.twin.step()
+            plain.append(NOW() - t0)
+            clock.reset()
+            clock.on = True
+            t0 = NOW()
+            self.bem.solve_state(self.k / S, *self.states[self.k % S])
+            rigid.append(NOW() - t0)
+            clock.on = False
+            rigid_rows.append(dict(clock.acc))
+            self.k += 1
+        counts = {"solves": fsi.nnewton - n0, "newton_lu": fsi.njacobian - j0, "lu": fsi.nlu - l0,
+                  "steps": fsi.nsteps - s0}
+        return {"rows": rows, "walls": walls, "plain": plain, "rigid": rigid, "rigid_rows": rigid_rows, "counts": counts}
 
 
-def table(name, Fm, rows, walls, plain, rigid, counts, markdown):
+def merge(blocks):
+    out = {"rows": [], "walls": [], "plain": [], "rigid": [], "rigid_rows": [], "counts": defaultdict(int)}
+    for b in blocks:
+        for k in ("rows", "walls", "plain", "rigid", "rigid_rows"):
+            out[k] += b[k]
+        for k, v in b["counts"].items():
+            out["counts"][k] += v
+    return out
+
+
+def summary(rec):
+    """(the parts' medians [s] in PARTS' order, the step as the sum of its
+    parts' medians [s], the rigid phase as the sum of its parts' medians
+    (G, LU, the rest) [s], their ratio, the median step wall [s], the median
+    untimed step wall [s], the median rigid phase wall [s], solves/step,
+    Newton LUs/step, LUs of G/step).  A sum of medians is the robust
+    measure on a loaded machine: a step that the scheduler preempts has
+    its wall stretched by the time slices of other processes, which lands
+    in one part, whose median it does not move."""
     med = statistics.median
-    wall, rig = med(walls), med(rigid)
-    out = []
-    if markdown:
-        out.append(f"\n**{name}, Fm = {Fm:g}** ({len(walls)} steps)\n")
-        out.append("| part | | ms | % of step |")
-        out.append("|---|---|---|---|")
-    else:
-        out.append(f"\n{name}, Fm = {Fm:g}: {len(walls)} steps")
-    parts_sum = [sum(r.values()) for r in rows]
-    for group, part in PARTS:
-        if part == PARTS[-1][1]:
-            vals = [w - s + r.get(part, 0.0) for w, s, r in zip(walls, parts_sum, rows)]
+    rows, walls = rec["rows"], rec["walls"]
+    sums = [sum(r.values()) for r in rows]
+    parts = []
+    for _, part in PARTS:
+        if part == PARTS[-1][1]:  # bookkeeping: the step's wall less the timed parts
+            vals = [w - s + r.get(part, 0.0) for w, s, r in zip(walls, sums, rows)]
         else:
             vals = [r.get(part, 0.0) for r in rows]
-        m = med(vals)
-        label = part + (f" ({counts['solves']:.2f} per step)" if part == "linear solves" else "")
-        label += f" ({counts['newton_lu']:.2f} per step)" if part == "LU of the Newton matrix" else ""
-        label += f" ({counts['lu'] - counts['newton_lu']:.2f} per step)" if part == "LU of G" else ""
-        if markdown:
-            out.append(f"| {group} | {label} | {1e3 * m:.2f} | {100 * m / wall:.0f} |")
-        else:
-            out.append(f"  {group:18s} {label:48s} {1e3 * m:7.2f} ms {100 * m / wall:5.1f} %")
-    ratio = med(w / r for w, r in zip(plain, rigid))
-    lines = [("one FSI step (timed)", wall), ("one FSI step (untimed, in alternation)", med(plain)),
-             ("a fresh rigid phase (RigidBEM.solve_state)", rig)]
-    for label, v in lines:
-        if markdown:
-            out.append(f"| total | {label} | {1e3 * v:.2f} | {100 * v / wall:.0f} |")
-        else:
-            out.append(f"  {'total':18s} {label:48s} {1e3 * v:7.2f} ms")
+        parts.append(med(vals))
+    rr = rec["rigid_rows"]
+    g = med(r.get(PARTS[0][1], 0.0) for r in rr)
+    lu = med(r.get(RIGID_LU, 0.0) for r in rr)
+    rest = med(w - sum(r.values()) for w, r in zip(rec["rigid"], rr))
+    step, rigid = sum(parts), g + lu + rest
+    c, ns = rec["counts"], rec["counts"]["steps"]
+    return {"parts": parts, "step": step, "rigid": rigid, "rigid_parts": (g, lu, rest), "ratio": step / rigid,
+            "wall": med(walls), "plain": med(rec["plain"]), "rigid_wall": med(rec["rigid"]),
+            "solves": c["solves"] / ns, "newton_lu": c["newton_lu"] / ns, "lu_G": (c["lu"] - c["newton_lu"]) / ns}
+
+
+def table(name, Fm, recs, markdown):
+    """The profile of each tree in ``recs`` ({label: merged record}), side by side."""
+    labels = list(recs)
+    sm = {k: summary(v) for k, v in recs.items()}
+    nsteps = len(next(iter(recs.values()))["walls"])
+    out = []
     if markdown:
-        out.append(f"| ratio | untimed step / rigid phase (median of pairs) | {ratio:.2f}× | |")
+        out.append(f"\n**{name}, Fm = {Fm:g}** ({nsteps} steps per tree)\n")
+        out.append("| | part | " + " | ".join(f"{lab} [ms] | {lab} [% of step]" for lab in labels) + " |")
+        out.append("|---|---|" + "---|---|" * len(labels))
     else:
-        out.append(f"  untimed step / rigid phase (median of pairs): {ratio:.2f}x")
+        out.append(f"\n{name}, Fm = {Fm:g}: {nsteps} steps per tree; ms and % of the step: " + ", ".join(labels))
+
+    def row(group, label, cells):
+        if markdown:
+            out.append(f"| {group} | {label} | " + " | ".join(f"{a} | {b}" for a, b in cells) + " |")
+        else:
+            out.append(f"  {group:18s} {label:56s} " + "  ".join(f"{a:>7s} ms {b:>5s} %" for a, b in cells))
+
+    for i, (group, part) in enumerate(PARTS):
+        label = part
+        extra = {"linear solves": "solves", "LU of the Newton matrix": "newton_lu", "LU of G": "lu_G"}.get(part)
+        if extra:
+            label += " (" + ", ".join(f"{sm[k][extra]:.2f}" for k in labels) + " per step)"
+        row(group, label, [(f"{1e3 * sm[k]['parts'][i]:.2f}", f"{100 * sm[k]['parts'][i] / sm[k]['step']:.0f}")
+                           for k in labels])
+    row("**step**", "one FSI step: the sum of the parts", [(f"**{1e3 * sm[k]['step']:.2f}**", "100") for k in labels])
+    row("rigid phase", "a fresh rigid phase: G + LU + the rest (" + ", ".join(
+        "/".join(f"{1e3 * x:.2f}" for x in sm[k]["rigid_parts"]) for k in labels) + " ms)",
+        [(f"{1e3 * sm[k]['rigid']:.2f}", f"{100 * sm[k]['rigid'] / sm[k]['step']:.0f}") for k in labels])
+    row("**ratio**", "FSI step / fresh rigid phase", [(f"**{sm[k]['ratio']:.2f}×**", "") for k in labels])
+    row("walls", "median walls: step timed, untimed, rigid phase (" + ", ".join(
+        "/".join(f"{1e3 * sm[k][x]:.2f}" for x in ("wall", "plain", "rigid_wall")) for k in labels) + " ms)",
+        [("", "") for k in labels])
     print("\n".join(out), flush=True)
 
 
 CLOCK = Clock()
 
 
+def worker():
+    """Answer ``init SCENE Fm S`` and ``block n`` on stdin (one JSON line
+    each): the timing worker of ``--against``, in the tree on PYTHONPATH."""
+    import json
+
+    instrument(CLOCK)
+    sess = None
+    for line in sys.stdin:
+        cmd = line.split()
+        if cmd[0] == "init":
+            sess = Session(ENV if cmd[1] == "env" else REF, float(cmd[2]), int(cmd[3]) if cmd[3] != "-" else None)
+            print(json.dumps({"ok": True}), flush=True)
+        elif cmd[0] == "block":
+            print(json.dumps(sess.block(int(cmd[1]))), flush=True)
+
+
+def against(rev, scenes, Fms, beats, block, markdown, clock):
+    """This tree's profile beside commit ``rev``'s: one worker process per
+    tree (``rev`` unpacked by ``git archive`` into a temporary folder),
+    blocks of ``block`` steps in alternation, the order swapped every
+    round."""
+    import json
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parents[1]
+    tmp = Path(tempfile.mkdtemp(prefix="profile_fsi_"))
+    arch = subprocess.run(["git", "-C", str(here), "archive", rev, "flagenv"], check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tmp)], input=arch, check=True)
+    trees = {rev: tmp, "this tree": here}
+    procs = {}
+    try:
+        for label, tree in trees.items():
+            env = dict(os.environ, PYTHONPATH=str(tree))
+            procs[label] = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--worker", "--clock", clock], env=env,
+                                            text=True, stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+
+        def ask(label, msg):
+            procs[label].stdin.write(msg + "\n")
+            procs[label].stdin.flush()
+            out = procs[label].stdout.readline()
+            if not out:
+                raise RuntimeError(f"the {label} worker died")
+            return json.loads(out)
+
+        for name, key in scenes:
+            for Fm in Fms:
+                for label in trees:
+                    ask(label, f"init {key} {Fm} -")
+                S = FlexibleFSI.__init__.__defaults__[0]
+                rounds = max(1, beats * S // block)
+                got = {label: [] for label in trees}
+                for r in range(rounds):
+                    for label in (list(trees) if r % 2 == 0 else list(trees)[::-1]):
+                        got[label].append(ask(label, f"block {block}"))
+                table(name, Fm, {label: merge(b) for label, b in got.items()}, markdown)
+    finally:
+        for pr in procs.values():
+            pr.kill()
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--Fm", type=float, nargs="+", default=[1.0])
-    ap.add_argument("--beats", type=int, default=2, help="beats timed after the spin-up beat")
+    ap.add_argument("--beats", type=int, default=2, help="beats timed (per tree) after the spin-up beat")
     ap.add_argument("--scene", choices=("env", "ref", "both"), default="both")
     ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--against", metavar="REV", default=None,
+                    help="profile this tree and commit REV's in alternation (blocks of --block steps)")
+    ap.add_argument("--block", type=int, default=8, help="--against: steps per block")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="wall: time.perf_counter; cpu: the thread's CPU time (time.thread_time, ~0.4 µs a read), "
+                         "which leaves out the time slices of other processes on a shared machine")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    instrument(CLOCK)
+    global NOW
+    NOW = time.thread_time if args.clock == "cpu" else time.perf_counter
+    if args.worker:
+        worker()
+        return
     try:
         load = os.getloadavg()[0]
     except OSError:
         load = float("nan")
-    print(f"profile_fsi_step: one BLAS and numba thread; load average {load:.2f}")
-    for name, p in SCENES.items():
-        if args.scene != "both" and (p is ENV) != (args.scene == "env"):
-            continue
+    print(f"profile_fsi_step: one BLAS and numba thread; {args.clock} clock; load average {load:.2f}")
+    scenes = [(name, "env" if p is ENV else "ref") for name, p in SCENES.items()
+              if args.scene == "both" or (p is ENV) == (args.scene == "env")]
+    if args.against:
+        against(args.against, scenes, args.Fm, args.beats, args.block, args.markdown, args.clock)
+        return
+    instrument(CLOCK)
+    for name, key in scenes:
         for Fm in args.Fm:
-            table(name, Fm, *profile(p, Fm, args.beats), args.markdown)
+            sess = Session(ENV if key == "env" else REF, Fm)
+            table(name, Fm, {"this tree": merge([sess.block(args.beats * sess.S)])}, args.markdown)
 
 
 if __name__ == "__main__":
