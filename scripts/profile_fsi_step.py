@@ -128,19 +128,26 @@ class Clock:
 
 def instrument(clock: Clock):
     """Install the timers on the solver's classes (whatever of them this
-    tree has: the script also profiles older trees)."""
+    tree has: the script also profiles older trees).  Returns a function
+    that takes them off again."""
     import flagenv.physics.fsi_newton as fn
     import flagenv.physics.fsi_problem as fp
     import flagenv.physics.fsi_integrator as fi
     from flagenv.physics import bem, contact
 
-    def patch(owner, name, part, result=None, static=False):
+    undo = []
+
+    def setattr_kept(owner, name, value):
+        undo.append((owner, name, owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)))
+        setattr(owner, name, value)
+
+    def patch(owner, name, part, result=None):
         f = owner.__dict__.get(name)
         if f is None:
             return
         raw = f.__func__ if isinstance(f, staticmethod) else f
         w = clock.timed(part, raw, result)
-        setattr(owner, name, staticmethod(w) if isinstance(f, staticmethod) else w)
+        setattr_kept(owner, name, staticmethod(w) if isinstance(f, staticmethod) else w)
 
     G_, GEO, NM = PARTS[0][1], PARTS[1][1], PARTS[2][1]
     LU_N, LU_G = PARTS[3][1], PARTS[4][1]
@@ -149,14 +156,14 @@ def instrument(clock: Clock):
 
     patch(bem.RigidBEM, "single_layer", G_)
     if hasattr(bem, "lu_factorise"):  # the rigid phase's LU
-        bem.lu_factorise = clock.timed(RIGID_LU, bem.lu_factorise)
+        setattr_kept(bem, "lu_factorise", clock.timed(RIGID_LU, bem.lu_factorise))
     # the LU of the Newton matrix is given away (overwrite=True); G's is not
     patch(fn.DenseLU, "factorize", lambda a, k: LU_N if k.get("overwrite") else LU_G)
     patch(fn._LUFactors, "solve", SOLVE)
     for name in ("fluid", "chain_load", "modes", "mkron"):
         patch(fp.FSIProblem, name, GEO)
     if hasattr(fp, "MassOperator"):
-        fp.MassOperator = clock.timed(GEO, fp.MassOperator)
+        setattr_kept(fp, "MassOperator", clock.timed(GEO, fp.MassOperator))
     patch(fp.StepSystem, "__init__", GEO)
 
     def wrap_solve(solve):
@@ -178,6 +185,12 @@ def instrument(clock: Clock):
     patch(fp.FSIProblem, "find_crossing", CONTACT)
     patch(fi.FSIStepper, "admissible_prediction", CONTACT)
     patch(fp.StepSystem, "contact_step", CONTACT)
+
+    def restore():
+        for owner, name, value in reversed(undo):
+            setattr(owner, name, value)
+
+    return restore
 
 
 class Session:
