@@ -176,6 +176,7 @@ class FSIProblem:
         self._presc_memo = {}  # t -> (body_state, root_frames), the last two times (``prescribed``)
         self._nb_idx = (None, None)  # (matrix size, flat indices) of the Newton matrix's hair blocks
         self._modes = None  # the rigid modes when they do not depend on the configuration (``modes``)
+        self._buf, self._buf_gen = None, 0  # the Newton matrix's buffer (``_newton_buffer``)
         self.nassemble = 0
         self.ncoupled = 0
 
@@ -546,6 +547,19 @@ class FSIProblem:
             self._nb_idx = (n, (rows[:, :, None] * n + self._chain_cols[:, None, :]).ravel())
         return self._nb_idx[1]
 
+    def _newton_buffer(self, n):
+        """The (n, n) buffer of the Newton matrix, which its LU overwrites
+        with the factors: kept, so that a step's matrix (1.2 MB on the
+        environments' swimmer) is not a fresh allocation, whose page faults
+        cost more than the copy of G into it (measured in a run of steps:
+        0.58 against 0.20 ms to build the matrix, one core).  Only the last
+        matrix's factors are valid (Newton uses no other); the solve of an
+        older one refuses to run.  Returns (buffer, generation)."""
+        if self._buf is None or self._buf.shape != (n, n):
+            self._buf = np.empty((n, n))
+        self._buf_gen += 1
+        return self._buf, self._buf_gen
+
     def newton_matrix(self, Kt, G, Lc, Bv, R, MR, t_new, linear):
         """The Newton update as a function of the residual, for the beam
         tangent Kt and the frozen fluid geometry; the condensed matrix is
@@ -573,7 +587,7 @@ class FSIProblem:
         hp, cols, lpos = self.hpos_idx, self._chain_cols, self._chain_lpos
         if not (np.all(np.isfinite(Kt)) and np.all(np.isfinite(Lc))):
             raise SolverError(f"non-finite FSI Jacobian at t={t_new:.6g} T (Fm={self.Fm})", t=t_new, Fm=self.Fm, params=self.params)
-        C = np.empty((N + nr, N + nr))
+        C, gen = self._newton_buffer(N + nr)
         C[:N, :N] = G
         C[:N, N:] = -R
         C[N:, :N] = MR.T
@@ -622,6 +636,8 @@ class FSIProblem:
             """(δq and δξ (ndof + n_ξ,), δt (2N,)) for the residual (beam
             dofs, force balance) and, if given, the no-slip residual
             G t − u (2N,)."""
+            if self._buf_gen != gen:
+                raise RuntimeError("these Newton-matrix factors were overwritten by a later newton_matrix")
             rq, rx = res[:nd], res[nd:]
             rhs = np.zeros(N + nr)
             rhs[hp] = -(Bv @ k_solve(rq)[dpos])

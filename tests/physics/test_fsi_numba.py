@@ -108,3 +108,28 @@ def test_hermite_load_blocks_and_kept_modes_are_the_reference_numbers():
     Rf = g.modes(pos)  # the rotation mode turns about the flagellum's centroid: rebuilt per shape
     assert np.array_equal(Rf, rigid_modes(pos, "free", False, pos[g.topo.flag_nodes].mean(axis=0)))
     assert not np.array_equal(Rf, g.modes(f.pos))
+
+
+def test_newton_matrix_buffer_is_reused_and_stale_factors_refuse():
+    """The Newton matrix is built in one kept buffer (its LU overwrites it):
+    the factors of the last matrix solve; an older one's solve raises
+    instead of using overwritten factors."""
+    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16)
+    f.advance(0.25)
+    t_new = f.t + f.dt
+    pos, theta = f._predict(t_new)
+    G, R, Mb = f._fluid(pos, t_new)
+    Lc = f._chain_load(pos)
+    _, Bv, _ = f._velocity_operator(t_new, f.dt, pos)
+    MR = f._mkron(Mb, R)
+    Kb = f._beam(pos, theta, f._clamp_angles(t_new), tangent=False)[1]()
+    res = np.random.default_rng(4).normal(size=f.ndof + R.shape[1])
+    first = f._newton_matrix(Kb, G, Lc, Bv, R, MR, t_new)
+    dw1, _ = first(res)
+    buf = f.problem._buf
+    second = f._newton_matrix(Kb, G, Lc, Bv, R, MR, t_new)
+    assert f.problem._buf is buf  # the same memory, factorised again
+    dw2, _ = second(res)
+    assert np.array_equal(dw1, dw2)  # the same matrix gives the same update
+    with pytest.raises(RuntimeError, match="overwritten"):
+        first(res)
