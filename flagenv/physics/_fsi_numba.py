@@ -85,3 +85,35 @@ def hair_velocity(pos, hn, r1, rdot, cs, sn, om, rel_n, prev, wcoef, c, dt, u, O
                 u[node, 0] = (rdot[j, 0] + o * -x1) + (c * x0 + q0) / dt
                 u[node, 1] = (rdot[j, 1] + o * x0) + (c * x1 + q1) / dt
                 Omn[node - nf] = o
+
+
+@nb.njit(cache=True)
+def hermite_chain_load(p1, p2, AX, TR, MO, idx, size):
+    """The chains' load blocks (raveled, ``size`` long) of the Hermite
+    load: each element's (6, 4) load matrix (``beam.element_load_matrix``,
+    ends p1, p2 (m_e, 2) [λ]; coefficients AX, TR, MO (2, 2) of
+    ``beam.HERMITE_LOAD``) scattered to ``idx`` as ``np.bincount`` does
+    (the element's entries in C order, each added in turn), with the
+    numpy forms' products in their order (``FSIProblem.element_loads``)."""
+    out = np.zeros(size)
+    m = p1.shape[0]
+    for k in range(m):
+        d0, d1 = p2[k, 0] - p1[k, 0], p2[k, 1] - p1[k, 1]
+        l = math.hypot(d0, d1)
+        e0, e1 = d0 / l, d1 / l
+        n0, n1 = -e1, e0
+        base = 24 * k
+        for i in range(2):
+            for comp in range(3):
+                for j in range(2):
+                    for b in range(2):
+                        if comp < 2:
+                            ea = e0 if comp == 0 else e1
+                            na = n0 if comp == 0 else n1
+                            eb = e0 if b == 0 else e1
+                            nb_ = n0 if b == 0 else n1
+                            v = l * (AX[i, j] * (ea * eb) + TR[i, j] * (na * nb_))
+                        else:
+                            v = MO[i, j] * l * l * (n0 if b == 0 else n1)
+                        out[idx[base + (3 * i + comp) * 4 + 2 * j + b]] += v
+    return out

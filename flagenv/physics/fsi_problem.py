@@ -38,7 +38,7 @@ from .beam import assemble_tangent as beam_assemble_tangent
 from .beam import HERMITE_LOAD, LOADS, element_load_matrix, element_state
 from ._assembly_numba import first_pair_crossing_numba
 from ._beam_numba import element_state_compiled, element_state_numba
-from ._fsi_numba import all_finite, update_size
+from ._fsi_numba import all_finite, hermite_chain_load, update_size
 from .bem import RigidBEM, rigid_modes
 from .contact import STIFFNESS, ContactModel
 from .errors import ConvergenceError, NearContactError, SolverError
@@ -460,9 +460,13 @@ class FSIProblem:
         (A6)); ``"linear"``: Aᵀ (M ⊗ I), the translational dofs only (paper
         Eq. (A11)).  On the element chords at ``pos`` [λ] (the step's fluid
         geometry)."""
-        Le = self.element_loads(pos[self.he_a], pos[self.he_b])  # (m_e, 6, 4)
         nc, m, q = self.n_chain, 3 * self.params.n_per_hair, self._chain_cols.shape[1]
-        Lc = np.bincount(self._chain_load_idx, weights=Le.ravel(), minlength=nc * (m + 1) * q)
+        if self.fluid_load == "hermite":  # compiled: ``element_loads`` and the bincount below in one pass
+            Lc = hermite_chain_load(pos[self.he_a], pos[self.he_b], _LOAD_AX, _LOAD_TR, _LOAD_MO,
+                                    self._chain_load_idx, nc * (m + 1) * q)
+        else:
+            Le = self.element_loads(pos[self.he_a], pos[self.he_b])  # (m_e, 6, 4)
+            Lc = np.bincount(self._chain_load_idx, weights=Le.ravel(), minlength=nc * (m + 1) * q)
         return Lc.reshape(nc, m + 1, q)[:, :m, :]
 
     def element_loads(self, p1, p2):

@@ -133,3 +133,15 @@ def test_newton_matrix_buffer_is_reused_and_stale_factors_refuse():
     assert np.array_equal(dw1, dw2)  # the same matrix gives the same update
     with pytest.raises(RuntimeError, match="overwritten"):
         first(res)
+
+
+def test_compiled_chain_load_equals_element_loads_and_bincount():
+    """``FSIProblem.chain_load`` (compiled for the Hermite load) is
+    ``element_load_matrix`` scattered by ``np.bincount``, bit for bit."""
+    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16)
+    p = f.problem
+    pos = _deformed(f, np.random.default_rng(5), 0.3)
+    Le = element_load_matrix(pos[p.he_a], pos[p.he_b], "hermite")
+    nc, m, q = p.n_chain, 3 * COARSE.n_per_hair, p._chain_cols.shape[1]
+    ref = np.bincount(p._chain_load_idx, weights=Le.ravel(), minlength=nc * (m + 1) * q).reshape(nc, m + 1, q)[:, :m, :]
+    assert np.array_equal(p.chain_load(pos), ref)
