@@ -1,10 +1,18 @@
-"""Compiled twin of the contact neighbour list's full sweep
-(``contact.ContactModel._distances`` over every pair): the distance [λ] from
-each pair's node p to its segment [a, b], d = |p − a − τ (b − a)| with
-τ = clamp((p − a)·(b − a) / |b − a|², 0, 1).  The numpy form is the
-reference (``tests/physics/test_contact.py`` compares the two); this one
-makes no (n_pairs, 2) temporaries, which made a rebuild of the list cost
-about as much as a Newton iteration on the environments' swimmer."""
+"""Compiled twins of the contact model's sweeps (``contact.ContactModel``),
+each with the numpy form's formulas in their order, so the same numbers
+(``tests/physics/test_contact.py``, ``tests/physics/test_fsi_numba.py``):
+
+* ``pair_distances_numba`` (every pair: a rebuild of the neighbour list)
+  and ``listed_distances_numba`` (the listed pairs): the distance [λ] from
+  each pair's node p to its segment [a, b], d = |p − a − τ (b − a)| with
+  τ = clamp((p − a)·(b − a) / |b − a|², 0, 1);
+* ``first_contact_numba``: the continuous collision test along an update;
+* ``max_displacement_numba``, ``max_norm_numba``, ``pairs_below_numba``:
+  the neighbour list's bound (the largest node displacement) and filter.
+
+They make no (n_pairs, 2) temporaries: in numpy a rebuild of the list cost
+about as much as a Newton iteration on the environments' swimmer, and the
+per-call cost of the small sweeps was a tenth of an FSI step."""
 from __future__ import annotations
 
 import math

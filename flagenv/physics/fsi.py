@@ -187,9 +187,14 @@ geometry's linear prediction: the first update is smaller and a step takes
 4.3 / 4.0 / 3.0 iterations instead of 6.5 / 6.4 / 4.3 at Fm = 0.1 / 1 / 10
 on the environments' swimmer (``bench_fsi_speed.py --against 2969b3e``),
 with the same answer (the equations do not involve the start; U moved by
-≤ 1.1e-13 λ/T).  The Newton matrix is factorised in place as its
+≤ 1.1e-13 λ/T).  The Newton matrix is built in a buffer the problem
+keeps (no fresh allocation per step) and factorised there in place as its
 transpose (a C-ordered array read in Fortran order), which saves LAPACK's
-wrapper a copy.  Each update
+wrapper a copy.  The step's small sweeps (the contact tests, the chain
+load, the hair velocity, Newton's update norms) run compiled
+(``_fsi_numba``, ``_contact_numba``), each the numpy form's arithmetic in
+its order, so the numbers are the same to the last bit
+(``docs/speed.md``, "The FSI step").  Each update
 then backtracks (halving, Armijo on the residual 2-norm with moments
 divided by H) because the axial stiffness makes the Newton model of a large
 rotation poor.  Converged when the largest update, or the next one
