@@ -5,7 +5,9 @@
     python scripts/bench_fsi_speed.py --no-conv    # timings only
     python scripts/bench_fsi_speed.py --geometry   # Δt error: predicted vs implicit fluid geometry
     python scripts/bench_fsi_speed.py --chord-ab   # the Newton chord policy against the previous one
-    python scripts/bench_fsi_speed.py --against REV  # this tree's FSI against commit REV's, interleaved
+    python scripts/bench_fsi_speed.py --against REV  # this tree's FSI against commit REV's, interleaved:
+        # step / rigid phase (both scenes), beats/s (env swimmer), fsi in the loop (Reach, stiffness) steps/s;
+        # --parts steps,beats,reach picks rows, --clock cpu times CPU time (a shared machine)
 
 Three tables, each measured in this one process on one BLAS thread, so the
 ratios compare like with like on a loaded machine (read ratios, not
