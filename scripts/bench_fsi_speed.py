@@ -202,7 +202,7 @@ def chord_ab(reps: int = 4) -> None:
     Fm = 0.1, 1, 10: one solver per policy from the same settled start,
     half-beats timed in alternation in this process (the policies are
     module constants, set before each block)."""
-    import flagenv.physics.fsi as F
+    import flagenv.physics.fsi_newton as F  # (the policy's constants live in the Newton solver's module)
 
     current = (F.CHORD_MAX_UPDATE, F.CHORD_MAX_MORE)
     print("\n| scene | Fm | previous policy [s/beat] | current / previous |")
