@@ -72,6 +72,73 @@ def _gauss_sum(tx, ty, ax, ay, bx, by, le, xs, ws, panels, period, kper, regular
             out[5] += wb * kyy
 
 
+@nb.njit(cache=True, inline="always")
+def _pair(i, e, targets, target_nodes, a, b, elems, period, kper, x_far, w_far, x_near, w_near, x_touch, w_touch,
+          far_ratio, panel_ratio, min_ratio, buf, counts, worst, worst_e):
+    """The integrals of target i against element e into buf[0:6] (4πμ G times
+    N_a, N_b; the rules of ``quadrature.py``), the pair counted in counts[i]
+    and the near pair's distance ratio kept in worst[i].  False when the pair
+    lies below min_ratio (not integrated: the caller raises)."""
+    ax = a[e, 0]
+    ay = a[e, 1]
+    bx = b[e, 0]
+    by = b[e, 1]
+    ex = bx - ax
+    ey = by - ay
+    le = math.sqrt(ex * ex + ey * ey)
+    tx = targets[i, 0]
+    ty = targets[i, 1]
+    if period > 0:
+        mid = 0.5 * (ax + bx)
+        d = tx - mid
+        tx = mid + d - period * np.round(d / period)
+    na = elems[e, 0]
+    nbn = elems[e, 1]
+    tn = target_nodes[i]
+    for c in range(6):
+        buf[c] = 0.0
+    if tn == na or tn == nbn:
+        counts[i, 0] += 1
+        lg = math.log(le)
+        near_int = le * (-0.5 * lg + 0.75)
+        far_int = le * (-0.5 * lg + 0.25)
+        la = near_int if tn == na else far_int
+        lb = far_int if tn == na else near_int
+        tx_ = ex / le
+        ty_ = ey / le
+        half = 0.5 * le
+        buf[0] = la + half * tx_ * tx_
+        buf[1] = half * tx_ * ty_
+        buf[2] = la + half * ty_ * ty_
+        buf[3] = lb + half * tx_ * tx_
+        buf[4] = half * tx_ * ty_
+        buf[5] = lb + half * ty_ * ty_
+        if period > 0:
+            _gauss_sum(tx, ty, ax, ay, bx, by, le, x_touch, w_touch, 1, period, kper, True, buf)
+        return True
+    l2 = le * le
+    tau = ((tx - ax) * ex + (ty - ay) * ey) / l2
+    tau = min(1.0, max(0.0, tau))
+    qx = tx - ax - tau * ex
+    qy = ty - ay - tau * ey
+    ratio = math.sqrt(qx * qx + qy * qy) / le
+    if ratio >= far_ratio:
+        counts[i, 2] += 1
+        _gauss_sum(tx, ty, ax, ay, bx, by, le, x_far, w_far, 1, period, kper, False, buf)
+        return True
+    counts[i, 1] += 1
+    if ratio < worst[i]:
+        worst[i] = ratio
+        worst_e[i] = e
+    if ratio < min_ratio:
+        return False
+    panels = 1
+    if ratio < panel_ratio:
+        panels = 1 << int(math.ceil(math.log2(panel_ratio / ratio)))
+    _gauss_sum(tx, ty, ax, ay, bx, by, le, x_near, w_near, panels, period, kper, False, buf)
+    return True
+
+
 @nb.njit(cache=True, parallel=True)
 def assemble_numba(targets, target_nodes, a, b, elems, n_nodes, period,
                    x_far, w_far, x_near, w_near, x_touch, w_touch,
@@ -89,63 +156,11 @@ def assemble_numba(targets, target_nodes, a, b, elems, n_nodes, period,
     for i in nb.prange(T):
         buf = np.zeros(6)
         for e in range(M):
-            ax = a[e, 0]
-            ay = a[e, 1]
-            bx = b[e, 0]
-            by = b[e, 1]
-            ex = bx - ax
-            ey = by - ay
-            le = math.sqrt(ex * ex + ey * ey)
-            tx = targets[i, 0]
-            ty = targets[i, 1]
-            if period > 0:
-                mid = 0.5 * (ax + bx)
-                d = tx - mid
-                tx = mid + d - period * np.round(d / period)
+            if not _pair(i, e, targets, target_nodes, a, b, elems, period, kper, x_far, w_far, x_near, w_near,
+                         x_touch, w_touch, far_ratio, panel_ratio, min_ratio, buf, counts, worst, worst_e):
+                continue
             na = elems[e, 0]
             nbn = elems[e, 1]
-            tn = target_nodes[i]
-            for c in range(6):
-                buf[c] = 0.0
-            if tn == na or tn == nbn:
-                counts[i, 0] += 1
-                lg = math.log(le)
-                near_int = le * (-0.5 * lg + 0.75)
-                far_int = le * (-0.5 * lg + 0.25)
-                la = near_int if tn == na else far_int
-                lb = far_int if tn == na else near_int
-                tx_ = ex / le
-                ty_ = ey / le
-                half = 0.5 * le
-                buf[0] = la + half * tx_ * tx_
-                buf[1] = half * tx_ * ty_
-                buf[2] = la + half * ty_ * ty_
-                buf[3] = lb + half * tx_ * tx_
-                buf[4] = half * tx_ * ty_
-                buf[5] = lb + half * ty_ * ty_
-                if period > 0:
-                    _gauss_sum(tx, ty, ax, ay, bx, by, le, x_touch, w_touch, 1, period, kper, True, buf)
-            else:
-                l2 = le * le
-                tau = ((tx - ax) * ex + (ty - ay) * ey) / l2
-                tau = min(1.0, max(0.0, tau))
-                qx = tx - ax - tau * ex
-                qy = ty - ay - tau * ey
-                ratio = math.sqrt(qx * qx + qy * qy) / le
-                if ratio >= far_ratio:
-                    counts[i, 2] += 1
-                    _gauss_sum(tx, ty, ax, ay, bx, by, le, x_far, w_far, 1, period, kper, False, buf)
-                else:
-                    counts[i, 1] += 1
-                    if ratio < worst[i]:
-                        worst[i] = ratio
-                        worst_e[i] = e
-                    if ratio < min_ratio:
-                        continue
-                    panels = 1
-                    if ratio < panel_ratio:
-                        panels = 1 << int(math.ceil(math.log2(panel_ratio / ratio)))
-                    _gauss_sum(tx, ty, ax, ay, bx, by, le, x_near, w_near, panels, period, kper, False, buf)
             r0 = 2 * i
             G[r0, 2 * na] += buf[0]
             G[r0, 2 * na + 1] += buf[1]
@@ -161,6 +176,81 @@ def assemble_numba(targets, target_nodes, a, b, elems, n_nodes, period,
                 G[2 * i + 1, 2 * j + 1] += log_shift * w_nodes[j]
     G *= _INV_4PI
     return G, worst, worst_e, counts
+
+
+@nb.njit(cache=True, parallel=True)
+def assemble_numba_update(targets, target_nodes, a, b, elems, n_nodes, period,
+                          x_far, w_far, x_near, w_near, x_touch, w_touch,
+                          far_ratio, panel_ratio, min_ratio, log_shift, w_nodes,
+                          Gof, ldo, row_src, col_src, dirty_elems, Gf, ld):
+    """``assemble_numba`` for a geometry of which most is an earlier one
+    translated (``assembly_reuse``): the entry (target i, node j) is copied
+    from G_old[row_src[i], col_src[j]] when both are >= 0, and integrated
+    otherwise.  A column with col_src[j] < 0 gets the integrals of the
+    elements in ``dirty_elems`` (which must hold every element touching such
+    a node); a row with row_src[i] < 0 is integrated in full.  Integrated
+    entries are summed in the same order as ``assemble_numba`` (the skipped
+    elements add exact zeros), so they equal its entries bit for bit.
+    G_old and the output G (2T × 2N each, in separate memory) are given as
+    flat buffers with their row strides: G[r, c] = Gf[r * ld + c] (one
+    compiled signature whether G is a matrix of its own or the block of a
+    larger system).  Every entry of G is written, so it needs no clearing: resident
+    buffers reused from phase to phase save the page faults of a fresh
+    array (≈ 0.1 s per 134 MB).  Returns (worst, worst_e, counts) as ``assemble_numba``
+    (G filled in place); the counts cover the integrated pairs only."""
+    T = targets.shape[0]
+    M = a.shape[0]
+    kper = 2.0 * math.pi / period if period > 0 else 0.0
+    worst = np.full(T, np.inf)
+    worst_e = np.full(T, -1)
+    counts = np.zeros((T, 3), dtype=np.int64)
+    nd = dirty_elems.size
+    for i in nb.prange(T):
+        buf = np.zeros(6)
+        r0 = 2 * i
+        ri = row_src[i]
+        full = ri < 0
+        s0 = 2 * ri
+        for j in range(n_nodes):
+            cj = col_src[j]
+            if full or cj < 0:
+                Gf[(r0) * ld + 2 * j] = 0.0
+                Gf[(r0) * ld + 2 * j + 1] = 0.0
+                Gf[(r0 + 1) * ld + 2 * j] = 0.0
+                Gf[(r0 + 1) * ld + 2 * j + 1] = 0.0
+            else:
+                Gf[(r0) * ld + 2 * j] = Gof[(s0) * ldo + 2 * cj]
+                Gf[(r0) * ld + 2 * j + 1] = Gof[(s0) * ldo + 2 * cj + 1]
+                Gf[(r0 + 1) * ld + 2 * j] = Gof[(s0 + 1) * ldo + 2 * cj]
+                Gf[(r0 + 1) * ld + 2 * j + 1] = Gof[(s0 + 1) * ldo + 2 * cj + 1]
+        n_e = M if full else nd
+        for k in range(n_e):
+            e = k if full else dirty_elems[k]
+            if not _pair(i, e, targets, target_nodes, a, b, elems, period, kper, x_far, w_far, x_near, w_near,
+                         x_touch, w_touch, far_ratio, panel_ratio, min_ratio, buf, counts, worst, worst_e):
+                continue
+            na = elems[e, 0]
+            nbn = elems[e, 1]
+            if full or col_src[na] < 0:
+                Gf[(r0) * ld + 2 * na] += buf[0]
+                Gf[(r0) * ld + 2 * na + 1] += buf[1]
+                Gf[(r0 + 1) * ld + 2 * na] += buf[1]
+                Gf[(r0 + 1) * ld + 2 * na + 1] += buf[2]
+            if full or col_src[nbn] < 0:
+                Gf[(r0) * ld + 2 * nbn] += buf[3]
+                Gf[(r0) * ld + 2 * nbn + 1] += buf[4]
+                Gf[(r0 + 1) * ld + 2 * nbn] += buf[4]
+                Gf[(r0 + 1) * ld + 2 * nbn + 1] += buf[5]
+        for j in range(n_nodes):
+            if full or col_src[j] < 0:
+                if log_shift != 0.0:
+                    Gf[(r0) * ld + 2 * j] += log_shift * w_nodes[j]
+                    Gf[(r0 + 1) * ld + 2 * j + 1] += log_shift * w_nodes[j]
+                Gf[(r0) * ld + 2 * j] *= _INV_4PI
+                Gf[(r0) * ld + 2 * j + 1] *= _INV_4PI
+                Gf[(r0 + 1) * ld + 2 * j] *= _INV_4PI
+                Gf[(r0 + 1) * ld + 2 * j + 1] *= _INV_4PI
+    return worst, worst_e, counts
 
 
 @nb.njit(cache=True)

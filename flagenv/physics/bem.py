@@ -41,6 +41,14 @@ from .kernels import make_kernel
 from .params import SwimmerParams
 from .quadrature import single_layer_matrix
 
+# Unknowns (2 N_nodes + rigid modes) from which ``RigidBEM(reuse="auto")``
+# solves its phases on the reuse path (``RigidBEM`` docstring); below it, the
+# exact LU path.  Chosen from ``scripts/bench_scaling.py``'s crossover table.
+REUSE_MIN_UNKNOWNS = 1500
+# Earlier phases the reuse path looks back to for a translate: 2 covers hairs
+# spaced two phases' travel apart (Nm = 16 at 32 phases and 64 elements per λ).
+REUSE_LOOKBACK = 2
+
 
 VELOCITY_FRAME = "body"  # the frame of every (U, V) a solver returns (docs: BRIEF "Frames")
 
@@ -184,13 +192,34 @@ class RigidBEM:
     """Stokeslet boundary-element solver for a flagellum with rigid hairs.
 
     Counters (scipy-style): ``nassemble`` matrix assemblies, ``nlu`` LU
-    factorisations, ``nsolve`` triangular solves.
+    factorisations, ``nsolve`` triangular solves (LU path) or right-hand
+    sides solved (reuse path); on the reuse path also ``linear``'s
+    (``linsolve.ReusedLU``) ``niter`` FGMRES iterations and ``nlevel``
+    low-rank updates, and ``nreuse_assemble`` assemblies that copied most
+    of the previous phase's matrix.
+
+    Two ways to solve a phase (``solve_phase``):
+
+    * the LU path: assemble G (``quadrature``), LU-factorise the saddle-point
+      system, solve;
+    * the reuse path (``reuse=True``, or "auto" from ``REUSE_MIN_UNKNOWNS``
+      unknowns): the phases of a cycle are solved in turn, each from the one
+      before.  The travelling wave makes a phase's body-frame shape the
+      previous one translated along x, except at the ends, so G copies the
+      previous phase's entries and integrates only the rows and columns at
+      the ends (``assembly_reuse``); and the system is solved by FGMRES
+      preconditioned by an earlier LU updated by the same rows and columns
+      (``linsolve.ReusedLU``, relabelled low-rank levels), to a relative
+      residual of ``linsolve.RTOL``.  A scene without the symmetry (or a
+      phase asked out of order) falls back on a full assembly and on the
+      plain stale-LU preconditioner.  The answers equal the LU path's within
+      the bound in ``linsolve`` (``tests/physics/test_linsolve.py``).
     """
 
     supports_walls = False  # domain="channel" is ``channel.ChannelBEM``
 
     def __init__(self, params: SwimmerParams, *, backend: str | None = None, cache_phases: bool = True,
-                 cache_bytes: float = 512e6):
+                 cache_bytes: float = 512e6, reuse="auto"):
         params.check_hair_resolution()
         if params.domain == "channel" and not self.supports_walls:
             raise ValueError("RigidBEM has no walls: domain='channel' is flagenv.physics.channel.ChannelBEM "
@@ -209,16 +238,40 @@ class RigidBEM:
         self.nassemble = 0
         self.nlu = 0
         self.nsolve = 0
+        self.nreuse_assemble = 0
         self.quad_stats = {}
+        if reuse not in ("auto", True, False):
+            raise ValueError(f"reuse={reuse!r} is not one of ('auto', True, False)")
+        self.reuse = reuse
+        self.linear = None  # the reuse path's linsolve.ReusedLU, made on first use
+        self._reuse_state = None
+        self._solution_cache: dict = {}
+
+    @property
+    def n_unknowns(self) -> int:
+        """2 N_nodes tractions + the rigid modes (the system's size)."""
+        nr = 1 if self.params.mode != "free" else (2 if self.periodic else 3)
+        return 2 * self.topo.n_nodes + nr
+
+    @property
+    def reuse_active(self) -> bool:
+        """Whether ``solve_phase`` takes the reuse path (class docstring).
+        Never for a solver with walls (its own system, ``channel.ChannelBEM``)."""
+        if self.supports_walls:
+            return False
+        if self.reuse == "auto":
+            return self.n_unknowns >= REUSE_MIN_UNKNOWNS
+        return bool(self.reuse)
 
     # -- building blocks -------------------------------------------------
-    def single_layer(self, pos: np.ndarray) -> np.ndarray:
-        """Dense G (2N × 2N) at node positions ``pos``."""
+    def single_layer(self, pos: np.ndarray, *, reuse=None) -> np.ndarray:
+        """Dense G (2N × 2N) at node positions ``pos`` (``reuse``: see
+        ``quadrature.single_layer_matrix``)."""
         topo = self.topo
         a, b = element_endpoints(topo, pos)
         G, self.quad_stats = single_layer_matrix(
             pos, np.arange(topo.n_nodes), a, b, topo.elems, topo.n_nodes, self.kernel,
-            backend=self.backend, context=f"{self.params}", log_length=self.params.log_length,
+            backend=self.backend, context=f"{self.params}", log_length=self.params.log_length, reuse=reuse,
         )
         self.nassemble += 1
         return G
@@ -259,6 +312,11 @@ class RigidBEM:
         rhs[:n2] = vel_shape.ravel()
         z = lu_solve_factors(lu, rhs)
         self.nsolve += 1
+        return self._phase_result(t, pos, vel_shape, z, R, Mb)
+
+    def _phase_result(self, t, pos, vel_shape, z, R, Mb) -> PhaseResult:
+        """The phase's result from the solution z = (tractions, ξ)."""
+        n2 = 2 * pos.shape[0]
         if not np.all(np.isfinite(z)):
             raise SolverError(f"non-finite solution at t={t} for {self.params}", t=t, params=self.params)
         trac = z[:n2].reshape(-1, 2)
@@ -283,6 +341,8 @@ class RigidBEM:
         """Solve at phase t [T] (rigid hairs, prescribed kinematics)."""
         pos, vel = body_state(self.params, self.topo, t)
         key = round(float(t) % 1.0, 12)
+        if self.reuse_active:
+            return self._solve_phase_reuse(t, key, pos, vel)
         cached = self._phase_cache.get(key) if self.cache_phases else None
         if cached is not None:
             return self.solve_state(t, pos, vel, factors=cached)
@@ -299,6 +359,97 @@ class RigidBEM:
             self._phase_cache[key] = factors
         return self.solve_state(t, pos, vel, factors=factors)
 
+    def _check_crossing(self, t, pos):
+        if self.params.has_hairs:
+            hit = find_crossing(self.topo, pos)
+            if hit is not None:
+                raise NearContactError(
+                    f"elements {hit[0]} and {hit[1]} intersect at t={t:.4g}: rigid mastigonemes cross each other "
+                    f"or the flagellum ({self.params.heights_text()}, Nm={self.params.Nm}, A={self.params.A}); "
+                    "lower H, Nm or A"
+                )
+
+    def _solve_phase_reuse(self, t: float, key: float, pos: np.ndarray, vel: np.ndarray) -> PhaseResult:
+        """The reuse path (class docstring): G from the previous phase's,
+        the system by ``linsolve.ReusedLU`` with a relabelled low-rank level."""
+        from .assembly_reuse import ShiftReuse
+        from .linsolve import ReusedLU
+
+        cached = self._solution_cache.get(key) if self.cache_phases else None
+        if cached is not None:
+            self.nsolve += 1
+            return self._phase_result(t, pos, vel, *cached)
+        self._check_crossing(t, pos)
+        n = self.topo.n_nodes
+        n2 = 2 * n
+        N = self.n_unknowns
+        st = self._reuse_state
+        if st is None:
+            self.linear = ReusedLU()
+            st = self._reuse_state = {"planner": ShiftReuse(self.topo), "bufs": [None] * (REUSE_LOOKBACK + 1),
+                                      "history": []}
+        # the phases solved last, newest last: (t, pos, buffer index, factorization)
+        history = st["history"]
+        i_new = min(set(range(REUSE_LOOKBACK + 1)) - {h[2] for h in history})
+        if st["bufs"][i_new] is None:
+            st["bufs"][i_new] = np.empty((N, N))
+        S = st["bufs"][i_new]
+        plan, src = None, None
+        for h in reversed(history):  # the earlier phase of which most maps onto this one
+            dt = (float(t) - h[0]) % 1.0  # [T]; the wave travels λ/T along x (paper Eq. (1))
+            cand = st["planner"].plan(h[1], pos, [[dt, 0.0], [dt - 1.0, 0.0]])
+            if cand is not None and (plan is None or cand.n_mapped > plan.n_mapped):
+                plan, src = cand, h
+        if plan is not None:
+            S_old = st["bufs"][src[2]]
+            self.single_layer(pos, reuse=(S_old[:n2, :n2], plan.node_src, plan.col_src, plan.dirty_elems,
+                                          S[:n2, :n2]))
+            self.nreuse_assemble += 1
+        else:
+            S[:n2, :n2] = self.single_layer(pos)
+        R = rigid_modes(pos, self.params.mode, self.periodic, self.center(pos))
+        Mb = mass_matrix(self.topo, pos)
+        nr = R.shape[1]
+        MR = np.empty_like(R)
+        MR[0::2] = Mb @ R[0::2]
+        MR[1::2] = Mb @ R[1::2]
+        S[:n2, n2:] = -R
+        S[n2:, :n2] = MR.T
+        S[n2:, n2:] = 0.0
+        kw = {}
+        if plan is not None:
+            relabel = np.full(N, -1, dtype=np.int64)
+            m = plan.node_src >= 0
+            ids = np.nonzero(m)[0]
+            relabel[2 * ids] = 2 * plan.node_src[m]
+            relabel[2 * ids + 1] = 2 * plan.node_src[m] + 1
+            rigid = np.arange(n2, N)
+            relabel[rigid] = rigid  # the rigid modes' rows and columns change with the centroid: marked changed
+            dirty = np.nonzero(plan.col_src < 0)[0]
+            kw = {"relabel": relabel, "like": src[3], "changed_rows": rigid,
+                  "changed_cols": np.concatenate([2 * dirty, 2 * dirty + 1, rigid])}
+        nf = self.linear.nfactor
+        fac = self.linear.factorize(S, context=f"reuse-path solve at t={t} for {self.params}", t=t,
+                                    params=self.params, keep=True, **kw)
+        rhs = np.zeros(N)
+        rhs[:n2] = vel.ravel()
+        z = fac.solve(rhs)
+        self.nlu += self.linear.nfactor - nf
+        self.nsolve += 1
+        history.append((float(t), pos, i_new, fac))
+        del history[:-REUSE_LOOKBACK]
+        if self.cache_phases:
+            self._solution_cache[key] = (z, R, Mb)
+        return self._phase_result(t, pos, vel, z, R, Mb)
+
+    def counters(self) -> dict:
+        """The work counters (class docstring) as a dict."""
+        out = {"nassemble": self.nassemble, "nlu": self.nlu, "nsolve": self.nsolve}
+        if self.linear is not None:
+            out.update(nreuse_assemble=self.nreuse_assemble, niter=self.linear.niter, nlevel=self.linear.nlevel,
+                       nfallback=self.linear.nfallback)
+        return out
+
     def cycle(self, progress: bool = False) -> CycleResult:
         """Cycle-averaged U, V, Ω and power over ``params.phases`` phases."""
         p = self.params
@@ -306,7 +457,7 @@ class RigidBEM:
         res = [self.solve_phase(float(t)) for t in phase_times(p.phases, progress)]
         return CycleResult.from_phases(
             p, [r.U for r in res], [r.V for r in res], [r.Omega for r in res], [r.power for r in res],
-            time.perf_counter() - t0, {"nassemble": self.nassemble, "nlu": self.nlu, "nsolve": self.nsolve},
+            time.perf_counter() - t0, self.counters(),
         )
 
     def field_velocity(self, phase: PhaseResult, points: np.ndarray) -> np.ndarray:

@@ -208,8 +208,19 @@ def _numba_available() -> bool:
 BACKEND = "numba" if _numba_available() else "numpy"
 
 
+def _flat_rows(X: np.ndarray):
+    """(flat, ld): a 1-D view of the float64 matrix X (rows contiguous, row
+    stride ld elements: X[r, c] = flat[r * ld + c]), e.g. a block of a
+    C-ordered system matrix."""
+    if X.dtype != np.float64 or X.ndim != 2 or X.strides[1] != 8 or X.strides[0] % 8:
+        raise ValueError("reuse: G_old and out must be float64 matrices with contiguous rows")
+    ld = X.strides[0] // 8
+    size = (X.shape[0] - 1) * ld + X.shape[1]
+    return np.lib.stride_tricks.as_strided(X, shape=(size,), strides=(8,), writeable=X.flags.writeable), ld
+
+
 def single_layer_matrix(targets, target_nodes, a, b, elems, n_nodes, kernel, *, backend=None, context="geometry",
-                        log_length: float = 1.0):
+                        log_length: float = 1.0, reuse=None):
     """Dense single-layer matrix G (2T × 2N), u(x_i) = G t, by the rules in
     the module docstring.  ``backend`` is "numba" (compiled, fused scatter) or
     "numpy" (the vectorised reference); both give the same numbers.
@@ -217,6 +228,12 @@ def single_layer_matrix(targets, target_nodes, a, b, elems, n_nodes, kernel, *, 
     ``log_length`` ℓ [λ] turns -ln R into -ln(R/ℓ): it adds ln(ℓ) ∫N_j ds to
     the diagonal blocks of every column (free space only; see
     ``SwimmerParams.log_length``).
+
+    ``reuse`` = (G_old, row_src, col_src, dirty_elems, out) copies the
+    entries of an earlier, translated geometry instead of integrating them
+    (``assembly_reuse``), writing G into ``out`` (2T × 2N, may be a view;
+    not G_old's memory); numba backend only.  The stats then count the
+    integrated pairs.
 
     Returns (G, stats) with stats the counts of touching / near / far pairs.
     """
@@ -235,7 +252,7 @@ def single_layer_matrix(targets, target_nodes, a, b, elems, n_nodes, kernel, *, 
         raise ValueError(f"backend={backend!r} is not one of ('numba', 'numpy')")
     import numba
 
-    from ._assembly_numba import assemble_numba
+    from ._assembly_numba import assemble_numba, assemble_numba_update
 
     # Threads pay off only for large matrices: below PARALLEL_MIN_PAIRS the
     # spin-up and the spinning OpenMP workers cost more than they save (FSI
@@ -248,7 +265,7 @@ def single_layer_matrix(targets, target_nodes, a, b, elems, n_nodes, kernel, *, 
     xn, wn = gauss01(N_NEAR)
     xt, wt = gauss01(N_TOUCH)
     period = -1.0 if kernel.period is None else float(kernel.period)
-    G, worst, worst_e, counts = assemble_numba(
+    args = (
         np.ascontiguousarray(targets, dtype=float),
         np.ascontiguousarray(target_nodes, dtype=np.int64),
         np.ascontiguousarray(a, dtype=float),
@@ -259,6 +276,19 @@ def single_layer_matrix(targets, target_nodes, a, b, elems, n_nodes, kernel, *, 
         xf, wf, xn, wn, xt, wt,
         FAR_RATIO, PANEL_RATIO, MIN_RATIO, log_shift, w_nodes,
     )
+    if reuse is None:
+        G, worst, worst_e, counts = assemble_numba(*args)
+    else:
+        G_old, row_src, col_src, dirty, out = reuse
+        shape = (2 * targets.shape[0], 2 * n_nodes)
+        if G_old.shape != shape or out.shape != shape or np.shares_memory(G_old, out):
+            raise ValueError(f"reuse: need G_old and out of shape {shape} in separate memory, got {G_old.shape}, "
+                             f"{out.shape}")
+        G = out
+        (Gof, ldo), (Gf, ld) = _flat_rows(G_old), _flat_rows(out)
+        worst, worst_e, counts = assemble_numba_update(
+            *args, Gof, ldo, np.ascontiguousarray(row_src, dtype=np.int64),
+            np.ascontiguousarray(col_src, dtype=np.int64), np.ascontiguousarray(dirty, dtype=np.int64), Gf, ld)
     if worst.size and worst.min() < MIN_RATIO:
         i = int(np.argmin(worst))
         e = int(worst_e[i])
