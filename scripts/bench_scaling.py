@@ -114,12 +114,41 @@ def assembly_options(p, repeat=3):
     return float(np.median(t_full)), float(np.median(t_up)), integrated
 
 
+def depth_table(depths=(2, 4, 8, 16), periods=2):
+    """Mean reuse-path phase at L*=4, Nm=32 over ``periods`` refactorisation
+    periods (max_depth + 1 phases each) for each max_depth, in alternation
+    with a bare LU of the same matrix."""
+    p = scene(4.0, 32, 7)
+    print(f"{'max_depth':>9} {'mean phase [s]':>14} {'bare LU [s]':>11} {'ratio':>6}")
+    for d in depths:
+        s = RigidBEM(p, reuse=True, cache_phases=False, linear=linsolve.ReusedLU(max_depth=d))
+        s.solve_phase(0.0)
+        n = periods * (d + 1)
+        t_re, t_bare = [], []
+        for k in range(1, n + 1):
+            t0 = time.perf_counter()
+            s.solve_phase(k / p.phases)
+            t_re.append(time.perf_counter() - t0)
+            if k % (d + 1) == 1 or d >= 8 and k % 4 == 1:
+                pos, _ = body_state(p, s.topo, k / p.phases)
+                A = s.system(pos)[0]
+                t0 = time.perf_counter()
+                sla.lu_factor(A, overwrite_a=True, check_finite=False)
+                t_bare.append(time.perf_counter() - t0)
+        m, b = float(np.mean(t_re)), float(np.median(t_bare))
+        print(f"{d:>9d} {m:>14.4f} {b:>11.4f} {m / b:>6.2f}", flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--phases-per-row", type=int, default=linsolve.MAX_DEPTH + 1)
     ap.add_argument("--out", default="docs/figures/scaling.png")
     ap.add_argument("--max-L", type=float, default=6.0, help="leave out scenes longer than this [λ]")
+    ap.add_argument("--depth-table", action="store_true",
+                    help="only: the steady phase at L*=4, Nm=32 against linsolve's max_depth")
     args = ap.parse_args(argv)
+    if args.depth_table:
+        return depth_table()
     rows = []
     print(f"one BLAS thread; {args.phases_per_row} phases per scene; REUSE_MIN_UNKNOWNS = {REUSE_MIN_UNKNOWNS}")
     print(f"{'scene':>18} {'N':>6} {'LU path [s]':>11} {'reuse [s]':>10} {'(median)':>9} {'bare LU [s]':>11} "

@@ -43,8 +43,9 @@ from .quadrature import single_layer_matrix
 
 # Unknowns (2 N_nodes + rigid modes) from which ``RigidBEM(reuse="auto")``
 # solves its phases on the reuse path (``RigidBEM`` docstring); below it, the
-# exact LU path.  Chosen from ``scripts/bench_scaling.py``'s crossover table.
-REUSE_MIN_UNKNOWNS = 1500
+# exact LU path.  From ``scripts/bench_scaling.py``'s crossover table: the
+# reuse path was 1.9x slower at 387 unknowns and 0.58x the LU path at 771.
+REUSE_MIN_UNKNOWNS = 750
 # Earlier phases the reuse path looks back to for a translate: 2 covers hairs
 # spaced two phases' travel apart (Nm = 16 at 32 phases and 64 elements per λ).
 REUSE_LOOKBACK = 2
@@ -219,7 +220,7 @@ class RigidBEM:
     supports_walls = False  # domain="channel" is ``channel.ChannelBEM``
 
     def __init__(self, params: SwimmerParams, *, backend: str | None = None, cache_phases: bool = True,
-                 cache_bytes: float = 512e6, reuse="auto"):
+                 cache_bytes: float = 512e6, reuse="auto", linear=None):
         params.check_hair_resolution()
         if params.domain == "channel" and not self.supports_walls:
             raise ValueError("RigidBEM has no walls: domain='channel' is flagenv.physics.channel.ChannelBEM "
@@ -243,7 +244,7 @@ class RigidBEM:
         if reuse not in ("auto", True, False):
             raise ValueError(f"reuse={reuse!r} is not one of ('auto', True, False)")
         self.reuse = reuse
-        self.linear = None  # the reuse path's linsolve.ReusedLU, made on first use
+        self.linear = linear  # the reuse path's linsolve.ReusedLU (default one made on first use)
         self._reuse_state = None
         self._solution_cache: dict = {}
 
@@ -385,7 +386,8 @@ class RigidBEM:
         N = self.n_unknowns
         st = self._reuse_state
         if st is None:
-            self.linear = ReusedLU()
+            if self.linear is None:
+                self.linear = ReusedLU()
             st = self._reuse_state = {"planner": ShiftReuse(self.topo), "bufs": [None] * (REUSE_LOOKBACK + 1),
                                       "history": []}
         # the phases solved last, newest last: (t, pos, buffer index, factorization)

@@ -12,6 +12,15 @@ matrix, converges in a few tens of iterations.  When a solve needs more than
 ``stale_iters`` iterations the kept factors have gone stale, and the next
 ``factorize`` factorises afresh.
 
+Relabelled low-rank levels.  When the caller knows that the new matrix is an
+earlier one with its indices relabelled, except in a few rows R and columns C
+(a rigid phase against the phase before: ``bem.RigidBEM``'s reuse path),
+A = Pπ A_prev Pπᵀ + U Vᵀ with U, V of rank |R| + |C|, and the Woodbury
+formula turns the kept inverse of A_prev into that of A for |R| + |C|
+triangular solves (one block, BLAS-3) and a small dense LU.  The levels stack
+(each on an earlier one), so FGMRES on A converges in one or two iterations
+for as long as ``max_depth`` levels, after which A is factorised afresh.
+
 Tolerance.  FGMRES minimises the true residual ‖b − A x‖₂ over its Krylov
 space; the solve stops at ‖b − A x‖₂ ≤ ``rtol`` ‖b‖₂ and the residual is then
 recomputed from A (one extra product) and checked before the answer is

@@ -138,3 +138,31 @@ def test_big_scene_reuse_path_equals_the_lu_path():
         a, b = lu.solve_phase(k / 32), re.solve_phase(k / 32)
         assert abs(a.U - b.U) <= 1e-10
     assert re.nreuse_assemble == 9 and re.linear.nlevel >= 8
+
+
+def test_reused_lu_plugs_into_the_fsi_newton_solve():
+    """``ReusedLU`` as the FSI's linear solver (``fsi_newton.LinearSolver``):
+    the same U step by step within 1e-10 λ/T, with fewer factorisations."""
+    from flagenv.physics.fsi import FlexibleFSI
+
+    p = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8, n_per_wavelength=32, n_per_hair=3)
+    ref, new = FlexibleFSI(p, Fm=1.0, steps_per_cycle=32), FlexibleFSI(p, Fm=1.0, steps_per_cycle=32)
+    new.newton.linear = ReusedLU()
+    for _ in range(8):
+        assert abs(ref.step().U - new.step().U) <= 1e-10
+    assert new.newton.linear.niter > 0
+    assert new.newton.linear.nfactor < ref.newton.linear.nfactor
+
+
+def test_single_precision_factors_still_reach_rtol():
+    n = 120
+    rng = np.random.default_rng(11)
+    A0 = _matrix(n, 12)
+    ls = ReusedLU(precision="single")
+    for k in range(3):
+        A = A0 + 0.05 * k * rng.standard_normal((n, n))
+        b = rng.standard_normal(n)
+        x = ls.factorize(A).solve(b)
+        assert np.linalg.norm(b - A @ x) <= 1.0001 * RTOL * np.linalg.norm(b)
+        assert ls.last_iterations >= 1  # float32 factors are never exact: FGMRES always iterates
+    assert ls.nfactor == 1 and ls.nfallback == 0
