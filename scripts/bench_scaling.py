@@ -150,7 +150,8 @@ def main(argv=None):
     if args.depth_table:
         return depth_table()
     rows = []
-    print(f"one BLAS thread; {args.phases_per_row} phases per scene; REUSE_MIN_UNKNOWNS = {REUSE_MIN_UNKNOWNS}")
+    print(f"one BLAS thread; {args.phases_per_row} phases per scene; REUSE_MIN_UNKNOWNS = {REUSE_MIN_UNKNOWNS}; "
+          f"load average {os.getloadavg()[0]:.1f}")
     print(f"{'scene':>18} {'N':>6} {'LU path [s]':>11} {'reuse [s]':>10} {'(median)':>9} {'bare LU [s]':>11} "
           f"{'LU/bare':>8} {'reuse/bare':>10} {'max|dU| [λ/T]':>14} {'bound':>9}")
     for fam, L, Nm, nph in SCENES:
@@ -177,6 +178,7 @@ def main(argv=None):
         full, up, share = assembly_options(scene(4.0, 32, 7))
         print(f"  G: full assembly {full:.3f} s, update from the phase before {up:.3f} s ({up / full:.2f}x; "
               f"{100 * share:.1f} % of the target-element pairs integrated)")
+    print(f"load average at the end {os.getloadavg()[0]:.1f}")
     if args.out:
         plot(rows, args.out)
         print("wrote", args.out)

@@ -211,9 +211,9 @@ class RigidBEM:
       the ends (``assembly_reuse``); and the system is solved by FGMRES
       preconditioned by an earlier LU updated by the same rows and columns
       (``linsolve.ReusedLU``, relabelled low-rank levels), to a relative
-      residual of ``linsolve.RTOL``.  A scene without the symmetry (or a
-      phase asked out of order) falls back on a full assembly and on the
-      plain stale-LU preconditioner.  The answers equal the LU path's within
+      residual of ``linsolve.RTOL``.  A phase that no earlier one maps onto
+      (a scene without the symmetry, a periodic cell, a phase asked out of
+      order) is assembled in full and LU-factorised afresh.  The answers equal the LU path's within
       the bound in ``linsolve`` (``tests/physics/test_linsolve.py``).
     """
 
@@ -430,6 +430,12 @@ class RigidBEM:
             dirty = np.nonzero(plan.col_src < 0)[0]
             kw = {"relabel": relabel, "like": src[3], "changed_rows": rigid,
                   "changed_cols": np.concatenate([2 * dirty, 2 * dirty + 1, rigid])}
+        else:
+            # no earlier phase maps onto this one (a phase step that is not a
+            # whole number of elements and hair spacings, a periodic cell, the
+            # first phase): a fresh LU, as on the LU path -- the plain stale
+            # preconditioner was measured slower than that at 1/8 and 1/12 T steps
+            self.linear.reset()
         nf = self.linear.nfactor
         fac = self.linear.factorize(S, context=f"reuse-path solve at t={t} for {self.params}", t=t,
                                     params=self.params, keep=True, **kw)

@@ -166,3 +166,11 @@ def test_single_precision_factors_still_reach_rtol():
         assert np.linalg.norm(b - A @ x) <= 1.0001 * RTOL * np.linalg.norm(b)
         assert ls.last_iterations >= 1  # float32 factors are never exact: FGMRES always iterates
     assert ls.nfactor == 1 and ls.nfallback == 0
+
+
+def test_a_phase_step_without_the_symmetry_is_factorised_afresh():
+    p = _SCENE.replace(phases=6)  # the wave travels 32/6 elements per phase: no node maps
+    lu = RigidBEM(p, reuse=False).cycle()
+    re = RigidBEM(p, reuse=True).cycle()
+    assert re.counters["nreuse_assemble"] == 0 and re.counters["nlu"] == p.phases and re.counters["niter"] == 0
+    np.testing.assert_allclose(re.U_t, lu.U_t, rtol=0, atol=1e-12)
