@@ -44,7 +44,7 @@ from .quadrature import single_layer_matrix
 # Unknowns (2 N_nodes + rigid modes) from which ``RigidBEM(reuse="auto")``
 # solves its phases on the reuse path (``RigidBEM`` docstring); below it, the
 # exact LU path.  From ``scripts/bench_scaling.py``'s crossover table: the
-# reuse path was 1.9x slower at 387 unknowns and 0.58x the LU path at 771.
+# reuse path was 2.3x slower than the LU path at 387 unknowns and 0.61x it at 771.
 REUSE_MIN_UNKNOWNS = 750
 # Earlier phases the reuse path looks back to for a translate: 2 covers hairs
 # spaced two phases' travel apart (Nm = 16 at 32 phases and 64 elements per λ).
