@@ -65,7 +65,6 @@ def test_velocity_reports_the_two_rows_and_the_turn(capsys):
     (CH + ["--W", "2", "--y0", "5"], "y0"),
     (CH + ["--W", "2", "--theta", "4"], "theta"),
     (CH + ["--W", "2", "--fidelity", "rft"], "no channel walls"),
-    (CH + ["--W", "2", "--theta", "0.1", "--Fm", "1", "--H", "0.1"], "theta = 0 only"),
     (CH + ["--W", "2", "--channel-length", "3"], "channel_length"),  # shorter than the computational cell
 ])
 def test_channel_bad_input_is_one_line_exit_2(args, word, capsys):

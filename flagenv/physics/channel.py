@@ -106,6 +106,16 @@ PROXY_TOL = 1e-7  # max relative interpolation error of the proxy kernel (checke
 PROXY_MAX = 32  # Chebyshev points per direction, at most (set-up ~ (2·PROXY_MAX²)² memory)
 CLEARANCE_PHASES = 64  # phases of the beat sampled for the clearance checks
 MAX_WALL_NODES = 4000  # a wall mesh finer than this (a near-touching swimmer) is refused
+# The method of the FSI's fluid operator between walls (``ChannelBEM(flexible=True)`` with method="auto"):
+# "direct" (the exact Schur complement per step), "auto" (the proxy where it meets PROXY_TOL over the box
+# the hairs can reach, else direct) or "proxy".  Read when the operator is built (set it before building
+# a FlexibleFSI); docs/walls.md, "Flexible hairs between walls", measures both.
+FLEXIBLE_METHOD = "auto"
+# the proxy's tolerance for flexible hairs: tight enough that the FSI's answer is the direct one's to round-off
+# (measured at the regression record's channel scene: per-step U within 1e-14 λ/T, power within 2e-13 μλ²/T²,
+# against 3e-10 and 7e-9 at PROXY_TOL; docs/walls.md)
+FLEXIBLE_PROXY_TOL = 1e-11
+FLEXIBLE_STRETCH = 1.05  # the proxy's box holds every point within this many H of a hair root (stretched hairs)
 _INV_4PI = 1.0 / (4.0 * math.pi)
 
 
@@ -525,13 +535,17 @@ class ChannelBEM(RigidBEM):
             swimmer's x extent + CELL_PAD_W·W.
         wall_n_per_wavelength, wall_ratio: the wall mesh (module constants).
         method: "auto", "direct" or "proxy" (module docstring).
+        proxy_tol: the proxy's largest relative interpolation error;
+            default PROXY_TOL, or FLEXIBLE_PROXY_TOL with flexible hairs.
         kernel_constant: a constant added to the kernel's K_xx (testing only:
             the answer must not depend on it).
         net_force_row: False drops u₀ and the zero-net-force row (testing
             only, ``ChannelWalls``).
-        flexible: the hairs bend (the FSI uses ``single_layer``): the
-            clearance is checked with every hair's reach H round its root,
-            and only θ = 0 (the FSI reports body-frame velocities).
+        flexible: the hairs bend (the FSI uses ``single_layer``, in the
+            body frame, at any pose (y₀, θ) that fits): the clearance is
+            checked with every hair's reach H round its root, and every
+            call checks that no node has left the channel.  With
+            method="auto" the operator's method is ``FLEXIBLE_METHOD``.
 
     Counters: those of RigidBEM, and ``nschur`` Schur complements formed.
     """
@@ -543,7 +557,7 @@ class ChannelBEM(RigidBEM):
                  channel_length: float | None = None, cell_length: float | None = None,
                  wall_n_per_wavelength: int = WALL_N_PER_WAVELENGTH, wall_ratio: float = WALL_RATIO,
                  method: str = "auto", kernel_constant: float = 0.0, backend: str | None = None,
-                 cache_phases: bool = True, cache_bytes: float = 512e6, proxy_tol: float = PROXY_TOL,
+                 cache_phases: bool = True, cache_bytes: float = 512e6, proxy_tol: float | None = None,
                  net_force_row: bool = True, flexible: bool = False):
         super().__init__(params, backend=backend, cache_phases=cache_phases, cache_bytes=cache_bytes)
         self.sheet = params.domain == "periodic"
@@ -560,11 +574,6 @@ class ChannelBEM(RigidBEM):
             raise ValueError(f"method={method!r} is not one of {METHODS}")
         self.y0, self.theta = float(y0), float(theta)
         self.flexible = bool(flexible)
-        if self.flexible:
-            params.require_symmetric_rows("flexible hairs in the channel (the FSI)")
-        if self.flexible and self.theta != 0.0:
-            raise ValueError(f"theta={self.theta:g}: flexible hairs run in the channel at theta = 0 only "
-                             "(the FSI reports body-frame velocities)")
         if self.sheet and self.theta != 0.0:
             raise ValueError("an infinite sheet lies along the walls: theta must be 0")
         if walls_y is None:
@@ -583,7 +592,7 @@ class ChannelBEM(RigidBEM):
         self.far_field = far_field
         self.method_requested = method
         self.kernel_constant = float(kernel_constant)
-        self.proxy_tol = proxy_tol
+        self.proxy_tol = (FLEXIBLE_PROXY_TOL if self.flexible else PROXY_TOL) if proxy_tol is None else float(proxy_tol)
 
         # the beat's envelope in the lab frame (clearance, wall mesh, proxy box)
         env = self._sweep_positions()
@@ -639,6 +648,9 @@ class ChannelBEM(RigidBEM):
         self.kernel = self.scene.kernel
         self.nlu += 1
         self.nschur = 0
+        self.nproxy = 0  # single_layer calls by the proxy
+        self.nproxy_outside = 0  # single_layer calls that left the proxy's box (direct instead)
+        self._wall_above = tuple(yw >= self.envelope[3] for yw in walls_y)
         self.method = self._choose_method(method)
 
     # -- scene set-up ----------------------------------------------------
@@ -734,7 +746,9 @@ class ChannelBEM(RigidBEM):
 
     # -- proxy -----------------------------------------------------------
     def _choose_method(self, method: str) -> str:
-        if method == "direct" or self.sheet or self.flexible:
+        if self.flexible and method == "auto":
+            method = FLEXIBLE_METHOD
+        if method == "direct" or self.sheet:
             return "direct"
         ok, err = self._build_proxy()
         self.proxy_error = err
@@ -750,7 +764,11 @@ class ChannelBEM(RigidBEM):
         until the interpolant meets ``proxy_tol`` at random check pairs."""
         x_lo, x_hi, y_lo, y_hi = self.envelope
         pad = 1e-3 * max(x_hi - x_lo, 1e-3)
+        if self.flexible and self.params.has_hairs:
+            # the envelope holds the points within H of a root; a stretched hair reaches a little further
+            pad += (FLEXIBLE_STRETCH - 1.0) * self.params.H
         box = (x_lo - pad, x_hi + pad, y_lo - pad, y_hi + pad)
+        self.proxy_box = box
         rng = np.random.default_rng(12)
         n_chk = 24
         chk_t = np.stack([rng.uniform(box[0], box[1], n_chk), rng.uniform(box[2], box[3], n_chk)], axis=1)
@@ -760,7 +778,12 @@ class ChannelBEM(RigidBEM):
         # Chebyshev interpolation of a function whose nearest singularity lies
         # δ from an interval of half-length a converges like ρ^-n with
         # ρ = δ/a + sqrt(1 + (δ/a)²); the walls' images of the box lie δ = 2·gap away.
-        delta = 2.0 * max(self._gap_min, 1e-9)
+        gap = self._gap_min
+        if self.flexible:  # the box is padded beyond the envelope: measure its own gap
+            gap = min(box[2] - yw if yw <= box[2] else (yw - box[3] if yw >= box[3] else -1.0) for yw in self.walls_y)
+            if not gap > 0.0:
+                return False, np.inf  # the box reaches a wall: no proxy
+        delta = 2.0 * max(gap, 1e-9)
 
         def n_for(half):
             rho = delta / half + math.sqrt(1.0 + (delta / half) ** 2)
@@ -804,6 +827,15 @@ class ChannelBEM(RigidBEM):
     def _system_proxy(self, pos):
         R, Ms, A, q = self._swimmer_parts(pos)
         ns = pos.shape[0]
+        A[:2 * ns, :2 * ns] = self._proxy_matrix(pos)
+        self.nschur += 1
+        return A, R, Ms, q, None
+
+    def _proxy_matrix(self, pos):
+        """The swimmer's single layer with the walls and the images by the
+        proxy: the free-space matrix plus the rank-r interpolated correction
+        (2N × 2N), lab frame."""
+        ns = pos.shape[0]
         topo = self.topo
         a_s, b_s = element_endpoints(topo, pos)
         G_free, self.quad_stats = single_layer_matrix(
@@ -825,10 +857,8 @@ class ChannelBEM(RigidBEM):
         left[0::2], left[1::2] = Lt @ Uk[0::2], Lt @ Uk[1::2]
         right = np.empty((2 * ns, Vk.shape[1]))
         right[0::2], right[1::2] = Ls @ Vk[0::2], Ls @ Vk[1::2]
-        A[:2 * ns, :2 * ns] = G_free
-        A[:2 * ns, :2 * ns] += left @ right.T
-        self.nschur += 1
-        return A, R, Ms, q, None
+        G_free += left @ right.T
+        return G_free
 
     # -- solve -------------------------------------------------------------
     def system(self, pos):
@@ -861,8 +891,20 @@ class ChannelBEM(RigidBEM):
         Δ = -R_out q·f/(R_out q_G + 1); so S_eff = S - c g qᵀ."""
         pos, _ = self.to_lab(pos_body, np.zeros_like(pos_body))
         ns = pos.shape[0]
+        if self.flexible:
+            self._check_inside(pos)
         with blas_threads(2 * ns):
-            S, _ = self.scene.schur(pos, self.topo, mass_matrix(self.topo, pos))
+            S = None
+            if self.method == "proxy":
+                x0, x1, y0, y1 = self.proxy_box
+                if (pos[:, 0].min() >= x0 and pos[:, 0].max() <= x1 and pos[:, 1].min() >= y0
+                        and pos[:, 1].max() <= y1):
+                    S = self._proxy_matrix(pos)
+                    self.nproxy += 1
+                else:  # a node outside the proxy's box: this call takes the exact Schur complement
+                    self.nproxy_outside += 1
+            if S is None:
+                S, _ = self.scene.schur(pos, self.topo, mass_matrix(self.topo, pos))
             if self.has_G:
                 yy = pos[:, 1] - self.y_c
                 g = np.zeros(2 * ns)
@@ -872,10 +914,30 @@ class ChannelBEM(RigidBEM):
                 S -= c * np.outer(g, self._flux_weights(pos))
         self.nassemble += 1
         if self.theta != 0.0 and not self.sheet:
-            cs, sn = math.cos(self.theta), math.sin(self.theta)
-            Rm = np.array([[cs, -sn], [sn, cs]])  # u_lab = Rm u_body per node
-            S = np.einsum("ai,jakb,bl->jikl", Rm, S.reshape(ns, 2, ns, 2), Rm).reshape(2 * ns, 2 * ns)
+            S = _rotate_to_body(S, self.theta)
         return S
+
+    def _check_inside(self, pos):
+        """Every node [λ, lab frame] on the swimmer's side of every wall, off
+        it (flexible hairs move; the clearance was checked for hairs within H
+        of their roots): NearContactError otherwise."""
+        y_lo, y_hi = pos[:, 1].min(), pos[:, 1].max()
+        for yw, above in zip(self.walls_y, self._wall_above):
+            gap = yw - y_hi if above else y_lo - yw
+            if not gap > 0.0:
+                raise NearContactError(
+                    f"a node of the swimmer reaches the wall y={yw:g} (gap {gap:.3g} λ; y0={self.y0:g}, "
+                    f"theta={self.theta:g}): the hairs bend or stretch beyond the clearance")
+
+    def set_method(self, method: str) -> None:
+        """Switch the operator to method "direct", "proxy" or "auto"
+        (module docstring); "proxy" raises ValueError where it misses its
+        tolerance.  The phase cache of the rigid solver is cleared."""
+        if method not in METHODS:
+            raise ValueError(f"method={method!r} is not one of {METHODS}")
+        self._phase_cache.clear()
+        self.method_requested = method
+        self.method = self._choose_method(method)
 
     def field_velocity(self, phase, points):
         """Fluid velocity [λ/T] at field points (M, 2) [λ] in the lab frame
@@ -969,6 +1031,22 @@ class ChannelBEM(RigidBEM):
         out.cell_length = self.cell_length
         out.n_wall_nodes = self.walls.n_nodes
         return out
+
+
+def _rotate_to_body(S: np.ndarray, theta: float) -> np.ndarray:
+    """Rᵀ S R for the block-diagonal rotation R (u_lab = R(θ) u_body per
+    node, interleaved (x, y) components): a lab-frame operator in the body
+    frame."""
+    c, s = math.cos(theta), math.sin(theta)
+    out = np.empty_like(S)
+    # columns: f_lab = R f_body
+    out[:, 0::2] = c * S[:, 0::2] + s * S[:, 1::2]
+    out[:, 1::2] = c * S[:, 1::2] - s * S[:, 0::2]
+    # rows: u_body = Rᵀ u_lab
+    ux, uy = out[0::2].copy(), out[1::2].copy()
+    out[0::2] = c * ux + s * uy
+    out[1::2] = c * uy - s * ux
+    return out
 
 
 def _scatter_rows(elems, Ea, Eb, n_nodes):

@@ -434,5 +434,3 @@ def test_flexible_hairs_run_in_the_channel_and_tend_to_the_rigid_answer():
     assert abs(runs[1].V) < 0.2 * abs(runs[0].V)
     finer = FlexibleFSI(p, 0.01, steps_per_cycle=64).cycle()
     assert abs(finer.U - runs[0].U) < 0.1 * dU[0]
-    with pytest.raises(ValueError, match="theta = 0 only"):
-        FlexibleFSI(p.replace(theta=0.1), 0.01)

@@ -316,11 +316,13 @@ def test_the_fsi_itself_refuses_rows():
 
 
 def test_flexible_hairs_in_the_channel_refuse_rows():
-    from flagenv.physics.channel import ChannelBEM
+    """The channel's operator takes unequal rows (its clearance pads every
+    root by the taller row's reach); the refusal is the FSI's own."""
+    from flagenv.physics.fsi import FlexibleFSI
 
     p = SwimmerParams(**SWIMMER, H_top=0.125, H_bottom=0.0, domain="channel", W=1.0)
-    with pytest.raises(ValueError, match="flexible hairs in the channel"):
-        ChannelBEM(p, flexible=True)
+    with pytest.raises(ValueError, match="H_top=0.125, H_bottom=0.0: the FSI"):
+        FlexibleFSI(p, 1.0)
 
 
 def test_channel_fit_sees_each_row():
