@@ -3,7 +3,9 @@ of different rigidity: validation, convergence and speed of ``FlexibleFSI``
 on ``ChannelBEM.single_layer`` (docs/walls.md, "Flexible hairs between walls").
 
     python scripts/channel_fsi.py --validate      # rigid limit, mirror, periodic state
+    python scripts/channel_fsi.py --heights       # rows of different height, rigid limit
     python scripts/channel_fsi.py --convergence   # time-step and mesh table of the periodic gait
+    python scripts/channel_fsi.py --convergence --fine   # with a fourth mesh level
     python scripts/channel_fsi.py --speed         # a channel FSI step against the free-space one, alternated
     python scripts/channel_fsi.py --all           # all three
 
@@ -110,11 +112,38 @@ def validate(quick: bool = False) -> dict:
     return out
 
 
+def heights() -> dict:
+    """Rows of different height (H_top = 1/8, H_bottom = 1/16) in the rigid
+    limit: the second beat from straight hairs (16 steps) against the rigid
+    solver at the same 16 phases, in the channel at (0.3, 0.4) and in free
+    space (coarse: 16 elements per λ, 3 per hair)."""
+    from flagenv.physics.bem import RigidBEM
+
+    base = dict(A=0.05, L=1.0, H_top=0.125, H_bottom=0.0625, Nm=8, n_per_wavelength=16, n_per_hair=3,
+                mode="free", phases=16)
+    out = []
+    print("rows of different height (H_top, H_bottom) = (0.125, 0.0625): second beat (16 steps) - rigid solver",
+          flush=True)
+    for dom in ("channel", "finite"):
+        kw = dict(domain="channel", W=2.0, y0=0.3, theta=0.4) if dom == "channel" else {}
+        p = SwimmerParams(**base, **kw)
+        rig = (ChannelBEM(p, flexible=True, method="direct") if dom == "channel" else RigidBEM(p)).cycle()
+        for Fm in (0.01, 0.001):
+            f = FlexibleFSI(p, Fm, steps_per_cycle=16)
+            f.advance(1.0)
+            r = f.advance(1.0)
+            d = np.abs(_vec(r) - _vec(rig))
+            out.append(dict(domain=dom, Fm=Fm, U_rigid=rig.U, dU=d[0], dV=d[1], dOmega=d[2], max=d.max()))
+            print(f"  {dom:8s} Fm = {Fm:6.3g}: U_rigid = {rig.U:.6f}, |dU| = {d[0]:.2e}, |dV| = {d[1]:.2e}, "
+                  f"|dOmega| = {d[2]:.2e}, max = {d.max():.2e}", flush=True)
+    return out
+
+
 def _order(e):
     return [math.log2(a / b) if a > 0 and b > 0 else float("nan") for a, b in zip(e[:-1], e[1:])]
 
 
-def convergence(quick: bool = False) -> dict:
+def convergence(quick: bool = False, fine: bool = False) -> dict:
     """The periodic gait of ROWS at (0.3, 0.4), W = 2: against Δt at the
     middle mesh and against the mesh at 64 steps per beat."""
     out = {"dt": [], "mesh": []}
@@ -139,7 +168,7 @@ def convergence(quick: bool = False) -> dict:
               f"{w:7.1f}", flush=True)
     eU = [x["dU"] for x in out["dt"][:-1]]
     print("  observed order (U):", " ".join(f"{o:.2f}" for o in _order(eU)), flush=True)
-    meshes = ((16, 2), (32, 4)) if quick else ((16, 2), (32, 4), (64, 8))
+    meshes = ((16, 2), (32, 4)) if quick else ((16, 2), (32, 4), (64, 8)) + (((128, 8),) if fine else ())
     res = []
     for n, nh in meshes:
         p = base.replace(n_per_wavelength=n, n_per_hair=nh)
@@ -218,20 +247,25 @@ def main(argv=None):
     ap.add_argument("--validate", action="store_true")
     ap.add_argument("--convergence", action="store_true")
     ap.add_argument("--speed", action="store_true")
+    ap.add_argument("--heights", action="store_true", help="rows of different height in the rigid limit (~20 s)")
     ap.add_argument("--all", action="store_true")
     ap.add_argument("--quick", action="store_true", help="one pose, fewer levels")
+    ap.add_argument("--fine", action="store_true", help="--convergence: a fourth mesh level, (128, 8) (~10 min)")
     ap.add_argument("--blocks", type=int, default=8)
     ap.add_argument("--per-block", type=int, default=4)
     ap.add_argument("--json", metavar="FILE", help="write the numbers as JSON")
     args = ap.parse_args(argv)
-    if not (args.validate or args.convergence or args.speed or args.all):
-        ap.error("give --validate, --convergence, --speed or --all")
+    if not (args.validate or args.convergence or args.speed or args.heights or args.all):
+        ap.error("give --validate, --heights, --convergence, --speed or --all")
     rec = {}
+    if args.heights or args.all:
+        rec["heights"] = heights()
+        print()
     if args.validate or args.all:
         rec["validate"] = validate(args.quick)
         print()
     if args.convergence or args.all:
-        rec["convergence"] = convergence(args.quick)
+        rec["convergence"] = convergence(args.quick, args.fine)
         print()
     if args.speed or args.all:
         rec["speed"] = speed(args.blocks, args.per_block)

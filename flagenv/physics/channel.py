@@ -77,6 +77,9 @@ kernel over the box the swimmer sweeps during the beat, tabulated once per
 scene at Chebyshev points and interpolated per phase: a rank-2P update of the
 free-space matrix.  ``method="auto"`` takes the proxy where its measured
 interpolation error is below ``PROXY_TOL`` and the direct method otherwise.
+With flexible hairs (the FSI's operator, ``single_layer``) the proxy's box is
+the one the hairs can reach and its tolerance ``FLEXIBLE_PROXY_TOL``; a call
+with a node outside the box takes the direct method (``FLEXIBLE_METHOD``).
 """
 from __future__ import annotations
 
@@ -107,9 +110,9 @@ PROXY_MAX = 32  # Chebyshev points per direction, at most (set-up ~ (2·PROXY_MA
 CLEARANCE_PHASES = 64  # phases of the beat sampled for the clearance checks
 MAX_WALL_NODES = 4000  # a wall mesh finer than this (a near-touching swimmer) is refused
 # The method of the FSI's fluid operator between walls (``ChannelBEM(flexible=True)`` with method="auto"):
-# "direct" (the exact Schur complement per step), "auto" (the proxy where it meets PROXY_TOL over the box
-# the hairs can reach, else direct) or "proxy".  Read when the operator is built (set it before building
-# a FlexibleFSI); docs/walls.md, "Flexible hairs between walls", measures both.
+# "direct" (the exact Schur complement per step), "auto" (the proxy where it meets FLEXIBLE_PROXY_TOL over
+# the box the hairs can reach, else direct) or "proxy".  Read when the operator is built (set it before
+# building a FlexibleFSI); docs/walls.md, "Flexible hairs between walls at any pose", measures both.
 FLEXIBLE_METHOD = "auto"
 # the proxy's tolerance for flexible hairs: tight enough that the FSI's answer is the direct one's to round-off
 # (measured at the regression record's channel scene: per-step U within 1e-14 λ/T, power within 2e-13 μλ²/T²,

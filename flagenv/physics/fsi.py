@@ -328,8 +328,9 @@ class FlexibleFSI:
             use ``RigidBEM`` for exactly rigid hairs), of both rows, or of
             the upper row (s > 0) when ``Fm_bottom`` is given.
         Fm_bottom: the lower row's flexibility number (the two rows
-            switched apart; default None, the same as Fm).  The rows keep
-            one height H.
+            switched apart; default None, the same as Fm).  The rows may
+            differ in height too (``params.H_top`` / ``H_bottom``, both > 0):
+            each row's Fm is then of its own height, Fm = μ k A ω H_row³/EI.
         steps_per_cycle: time steps per beat, Δt = T/steps_per_cycle.
         thickness_ratio: h/H, sets the axial rigidity EA = 12 EI/h².
         axial_floor: EA ≥ axial_floor · μ ω A H (inextensible hairs at
@@ -504,7 +505,9 @@ class FlexibleFSI:
                 f"FlexibleFSI needs mastigonemes (H > 0 and Nm > 0), got H={params.H}, Nm={params.Nm}; "
                 "use RigidBEM for a smooth flagellum"
             )
-        params.require_symmetric_rows("the FSI (flexible hairs)")
+        if min(params.row_heights) == 0.0:  # rows may differ in height, but each needs its beams
+            raise ValueError(f"{params.heights_text()}: the FSI needs hairs in both rows (a row of height 0 has "
+                             "no beams); give both rows a height, or use RigidBEM for rigid hairs")
         if isinstance(Fm, (int, float, np.floating, np.integer)) and not isinstance(Fm, bool) and Fm == 0:
             raise ValueError("Fm=0 means rigid mastigonemes: use RigidBEM (the FSI needs 0 < Fm <= 1e6)")
         Fm = check_number("Fm", Fm, FM_MIN, FM_MAX)
@@ -606,6 +609,9 @@ class FlexibleFSI:
         (Fm = μ k A ω H³ / EI)."""
         if keep not in ("Fm", "EI"):
             raise ValueError(f"keep={keep!r} is not one of ('Fm', 'EI')")
+        if not self.params.rows_symmetric:
+            raise ValueError(f"with_height: {self.params.heights_text()}: rows of different height have no one H "
+                             "to change")
         p_new = self.params.replace(H=float(H))
         scale = 1.0 if keep == "Fm" else (p_new.H / self.params.H) ** 3
         Fm_new = check_number("Fm", self.Fm * scale, FM_MIN, FM_MAX)

@@ -199,7 +199,8 @@ class FSIProblem:
         self.he_hair = np.repeat(np.arange(hn.shape[0]), 2 * nh)
         # reference element lengths [λ] from the node distances (the hair mesh
         # may be graded towards the tip)
-        self.l0 = np.tile(np.diff(topo.hair_s), hn.shape[0] * 2)
+        # (each row its own: rows of different height are graded over their own H)
+        self.l0 = np.tile(np.concatenate([np.diff(topo.row_s(0)), np.diff(topo.row_s(1))]), hn.shape[0])
         dof_a = np.where(self.he_first[:, None], -1, 3 * (a - nf)[:, None] + np.arange(3)[None, :])
         dof_b = 3 * (b - nf)[:, None] + np.arange(3)[None, :]
         self.he_dofs = np.concatenate([dof_a, dof_b], axis=1)
@@ -278,21 +279,24 @@ class FSIProblem:
         """EI [μλ³/T] from Fm (paper, "Dimensional analysis"), EA = 12 EI/h²
         [μλ/T] with h = thickness_ratio · H, and the round-off floor of the
         internal forces that the Newton test allows [μλ/T].  With rows of
-        different Fm, EI and EA are per hair element (the lower row's from
-        Fm_bottom); ``EI_rows`` and ``EA_rows`` hold (upper, lower)."""
+        different Fm or height, EI and EA are per hair element (the lower
+        row's from Fm_bottom; each row's Fm, h and axial floor of its own
+        height); ``EI_rows`` and ``EA_rows`` hold (upper, lower)."""
         self.Fm = float(Fm)
         self.Fm_bottom = self.row_Fm(Fm_bottom)
-        h = self.thickness_ratio * self.params.H
+        H_top, H_bot = self.params.row_heights  # [λ]; each row's Fm is of its own height
 
-        def rigidities(F):
-            EI = bending_rigidity(self.params, F)  # [μλ³/T]
+        def rigidities(F, H):
+            EI = K_WAVE * self.params.A * OMEGA * H**3 / F  # [μλ³/T] (``bending_rigidity`` at height H)
+            h = self.thickness_ratio * H
             # [μλ/T], with the inextensibility floor (``fsi`` module docstring, "Rigidity")
-            return EI, max(12.0 * EI / h**2, self.axial_floor * OMEGA * self.params.A * self.params.H)
+            return EI, max(12.0 * EI / h**2, self.axial_floor * OMEGA * self.params.A * H)
 
-        top = rigidities(self.Fm)
-        bot = top if self.Fm_bottom is None else rigidities(self.Fm_bottom)
+        top = rigidities(self.Fm, H_top)
+        same = self.Fm_bottom is None and H_bot == H_top
+        bot = top if same else rigidities(self.Fm if self.Fm_bottom is None else self.Fm_bottom, H_bot)
         self.EI_rows, self.EA_rows = (top[0], bot[0]), (top[1], bot[1])
-        if self.Fm_bottom is None:
+        if same:
             self.EI, self.EA = top
         else:
             lower = self.he_side == 1

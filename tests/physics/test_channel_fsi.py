@@ -119,13 +119,18 @@ def test_a_pose_that_does_not_fit_is_refused():
         op.single_layer(pos)
 
 
-def test_mirror_swaps_the_rows_and_flips_v_and_omega_step_by_step(direct_fsi):
-    # rows of different rigidity at (y0, θ) from straight hairs at t = 0, and
-    # the swapped rows at (−y0, −θ) from straight hairs at t = 1/2: the
-    # second is the mirror image of the first, so per step U_B = U_A,
-    # V_B = −V_A, Ω_B = −Ω_A (to the Newton tolerance).
-    a = FlexibleFSI(COARSE, 0.1, steps_per_cycle=S, Fm_bottom=3.0)
-    b = FlexibleFSI(COARSE.replace(y0=-COARSE.y0, theta=-COARSE.theta), 3.0, steps_per_cycle=S, Fm_bottom=0.1)
+@pytest.mark.parametrize("heights", [None, (0.125, 0.0625)], ids=["one-height", "two-heights"])
+def test_mirror_swaps_the_rows_and_flips_v_and_omega_step_by_step(direct_fsi, heights):
+    # rows of different rigidity (and height) at (y0, θ) from straight hairs
+    # at t = 0, and the swapped rows at (−y0, −θ) from straight hairs at
+    # t = 1/2: the second is the mirror image of the first, so per step
+    # U_B = U_A, V_B = −V_A, Ω_B = −Ω_A (to the Newton tolerance).
+    pa = COARSE if heights is None else COARSE.replace(H_top=heights[0], H_bottom=heights[1])
+    pb = pa.replace(y0=-pa.y0, theta=-pa.theta)
+    if heights is not None:
+        pb = pb.replace(H_top=heights[1], H_bottom=heights[0])
+    a = FlexibleFSI(pa, 0.1, steps_per_cycle=S, Fm_bottom=3.0)
+    b = FlexibleFSI(pb, 3.0, steps_per_cycle=S, Fm_bottom=0.1)
     b.reset(0.5)
     ra, rb = a.advance(0.75), b.advance(0.75)
     scale = np.abs(ra.U_t).max()
@@ -134,7 +139,7 @@ def test_mirror_swaps_the_rows_and_flips_v_and_omega_step_by_step(direct_fsi):
     assert np.abs(rb.V_t + ra.V_t).max() < 1e-7 * scale
     assert np.abs(rb.Omega_t + ra.Omega_t).max() < 1e-7 * scale
     # not symmetric without the swap: the same rows at the mirrored pose turn the other way by a different amount
-    c = FlexibleFSI(COARSE.replace(y0=-COARSE.y0, theta=-COARSE.theta), 0.1, steps_per_cycle=S, Fm_bottom=3.0)
+    c = FlexibleFSI(pa.replace(y0=-pa.y0, theta=-pa.theta), 0.1, steps_per_cycle=S, Fm_bottom=3.0)
     c.reset(0.5)
     rc = c.advance(0.75)
     assert np.abs(rc.Omega_t + ra.Omega_t).max() > 1e3 * np.abs(rb.Omega_t + ra.Omega_t).max()
@@ -153,6 +158,31 @@ def test_stiff_hairs_match_the_rigid_channel_solver(direct_fsi):
     f = fsi.advance(1.0)
     for a, b in ((f.U, rig.U), (f.V, rig.V), (f.Omega, rig.Omega)):
         assert abs(a - b) < 0.005 * abs(rig.U), (f.U, f.V, f.Omega, rig.U, rig.V, rig.Omega)
+
+
+def test_rows_of_different_height_tend_to_the_rigid_channel_solver(direct_fsi):
+    # H_top = 1/8, H_bottom = 1/16 (each row graded over its own height, its
+    # Fm of its own H) at θ = 0.4, y0 = 0.3: the second beat's means against
+    # the rigid solver fall with Fm.  Measured: max |Δ(U, V, Ω)| = 4.0e-5 and
+    # 3.9e-6 at Fm = 0.01 and 0.001 (U = 0.0157 λ/T).  A row meshed with the
+    # other row's rest lengths would be stretched at rest and miss by O(U).
+    p = COARSE.replace(H_top=0.125, H_bottom=0.0625, phases=S)
+    rig = ChannelBEM(p, flexible=True, method="direct").cycle()
+    err = []
+    for Fm in (0.01, 0.001):
+        fsi = FlexibleFSI(p, Fm, steps_per_cycle=S)
+        fsi.advance(1.0)
+        f = fsi.advance(1.0)
+        err.append(max(abs(f.U - rig.U), abs(f.V - rig.V), abs(f.Omega - rig.Omega)))
+    assert err[0] < 0.005 * abs(rig.U) and err[1] < 0.2 * err[0], err
+
+
+def test_fsi_refuses_a_row_without_hairs_and_a_height_change_of_unequal_rows(direct_fsi):
+    with pytest.raises(ValueError, match="H_top=0.125, H_bottom=0.0: the FSI needs hairs in both rows"):
+        FlexibleFSI(COARSE.replace(H_top=0.125, H_bottom=0.0), 1.0)
+    f = FlexibleFSI(COARSE.replace(H_top=0.125, H_bottom=0.0625), 1.0, steps_per_cycle=S)
+    with pytest.raises(ValueError, match="rows of different height"):
+        f.with_height(0.1)
 
 
 # -- slow: periodic gaits ------------------------------------------------------
@@ -175,6 +205,23 @@ def test_rigid_limit_of_the_periodic_gait_shrinks_with_fm():
         err.append(np.abs(np.array([r.U, r.V, r.Omega]) - ref))
     assert err[0].max() < 0.005 * abs(rig.U)
     assert err[1].max() < 0.2 * err[0].max()
+
+
+@pytest.mark.slow
+def test_rows_of_different_height_in_free_space_tend_to_the_rigid_solver():
+    # the same rows in free space against RigidBEM (measured 2.6e-5, 2.4e-6)
+    from flagenv.physics import RigidBEM
+
+    p = SwimmerParams(A=0.05, L=1.0, H_top=0.125, H_bottom=0.0625, Nm=8, n_per_wavelength=16, n_per_hair=3,
+                      mode="free", phases=S)
+    rig = RigidBEM(p).cycle()
+    err = []
+    for Fm in (0.01, 0.001):
+        fsi = FlexibleFSI(p, Fm, steps_per_cycle=S)
+        fsi.advance(1.0)
+        f = fsi.advance(1.0)
+        err.append(max(abs(f.U - rig.U), abs(f.V - rig.V), abs(f.Omega - rig.Omega)))
+    assert err[0] < 0.005 * abs(rig.U) and err[1] < 0.2 * err[0], err
 
 
 @pytest.mark.slow
