@@ -4,6 +4,7 @@ on ``ChannelBEM.single_layer`` (docs/walls.md, "Flexible hairs between walls").
 
     python scripts/channel_fsi.py --validate      # rigid limit, mirror, periodic state
     python scripts/channel_fsi.py --heights       # rows of different height, rigid limit
+    python scripts/channel_fsi.py --proxy         # the proxy's tolerance against the exact operator
     python scripts/channel_fsi.py --convergence   # time-step and mesh table of the periodic gait
     python scripts/channel_fsi.py --convergence --fine   # with a fourth mesh level
     python scripts/channel_fsi.py --speed         # a channel FSI step against the free-space one, alternated
@@ -139,6 +140,35 @@ def heights() -> dict:
     return out
 
 
+def proxy_tolerance() -> dict:
+    """The proxy's tolerance against the exact Schur complement on the FSI
+    regression record's channel scene (A* = 0.1, Nm = 8, 32 elements per λ,
+    3 per hair, W = 2, y0 = 0.3, θ = 0, Fm = 1, 16 steps): one beat from
+    straight hairs, the largest per-step |ΔU| [λ/T] and |Δpower| [μλ²/T²]."""
+    p = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8, n_per_wavelength=32, n_per_hair=3, domain="channel", W=2.0,
+                      y0=0.3)
+    saved = channel.FLEXIBLE_METHOD
+    channel.FLEXIBLE_METHOD = "direct"
+    try:
+        ref = FlexibleFSI(p, 1.0, steps_per_cycle=16).advance(1.0)
+    finally:
+        channel.FLEXIBLE_METHOD = saved
+    out = []
+    print("proxy tolerance vs the exact Schur complement (the regression record's channel scene, one beat)",
+          flush=True)
+    for tol in (channel.PROXY_TOL, 1e-9, channel.FLEXIBLE_PROXY_TOL):
+        f = FlexibleFSI(p, 1.0, steps_per_cycle=16)
+        f.bem.proxy_tol = tol
+        f.bem.set_method("proxy")
+        r = f.advance(1.0)
+        row = dict(tol=tol, grid=f.bem.proxy_shape, dU=float(np.abs(r.U_t - ref.U_t).max()),
+                   dpower=float(np.abs(r.power_t - ref.power_t).max()))
+        out.append(row)
+        print(f"  tol {tol:.0e}: grid/rank {row['grid']}, max |dU| = {row['dU']:.1e} λ/T, max |dpower| = "
+              f"{row['dpower']:.1e}", flush=True)
+    return out
+
+
 def _order(e):
     return [math.log2(a / b) if a > 0 and b > 0 else float("nan") for a, b in zip(e[:-1], e[1:])]
 
@@ -248,6 +278,7 @@ def main(argv=None):
     ap.add_argument("--convergence", action="store_true")
     ap.add_argument("--speed", action="store_true")
     ap.add_argument("--heights", action="store_true", help="rows of different height in the rigid limit (~20 s)")
+    ap.add_argument("--proxy", action="store_true", help="the proxy's tolerance against the exact operator (~20 s)")
     ap.add_argument("--all", action="store_true")
     ap.add_argument("--quick", action="store_true", help="one pose, fewer levels")
     ap.add_argument("--fine", action="store_true", help="--convergence: a fourth mesh level, (128, 8) (~10 min)")
@@ -255,9 +286,12 @@ def main(argv=None):
     ap.add_argument("--per-block", type=int, default=4)
     ap.add_argument("--json", metavar="FILE", help="write the numbers as JSON")
     args = ap.parse_args(argv)
-    if not (args.validate or args.convergence or args.speed or args.heights or args.all):
-        ap.error("give --validate, --heights, --convergence, --speed or --all")
+    if not (args.validate or args.convergence or args.speed or args.heights or args.proxy or args.all):
+        ap.error("give --validate, --heights, --proxy, --convergence, --speed or --all")
     rec = {}
+    if args.proxy or args.all:
+        rec["proxy"] = proxy_tolerance()
+        print()
     if args.heights or args.all:
         rec["heights"] = heights()
         print()
