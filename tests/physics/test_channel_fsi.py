@@ -33,13 +33,13 @@ from flagenv.physics.geometry import body_state, mass_matrix
 COARSE = SwimmerParams(A=0.05, L=1.0, H=0.125, Nm=8, n_per_wavelength=16, n_per_hair=3, mode="free",
                        domain="channel", W=2.0, y0=0.3, theta=0.4, phases=16)
 S = 16  # FSI steps per beat in the default suite
+FRAME = COARSE.replace(y0=0.15)  # the operator's tests: nearer the centre line, a smaller proxy table (~1 s)
 
 
 @pytest.fixture(scope="module")
 def proxy_op():
-    """The FSI's default operator on COARSE: the proxy at FLEXIBLE_PROXY_TOL
-    (its set-up, ~2 s here, is the cost of the default suite)."""
-    return ChannelBEM(COARSE, flexible=True)
+    """The FSI's default operator on FRAME: the proxy at FLEXIBLE_PROXY_TOL."""
+    return ChannelBEM(FRAME, flexible=True)
 
 
 @pytest.fixture
@@ -73,27 +73,26 @@ def test_fluid_operator_is_the_channel_in_the_body_frame(method, proxy_op):
     # the FSI's operator (walls and Δ eliminated, turned to the body frame)
     # against the rigid solver's own system (lab-frame modes, Δ kept, the
     # direct Schur complement) on the same walls (``flexible=True`` sizes the
-    # wall mesh for the hairs' reach): one phase at θ = 0.4, off the centre
-    # line.  A frame error (a lab-frame G or the wrong sense of turn) misses
+    # wall mesh for the hairs' reach): one phase at θ = 0.4, y0 = 0.15.  A frame error (a lab-frame G or the wrong sense of turn) misses
     # by O(θ) of U.
-    rig = ChannelBEM(COARSE, flexible=True, method="direct")
+    rig = ChannelBEM(FRAME, flexible=True, method="direct")
     op = rig if method == "direct" else proxy_op
     assert op.method == method
     for t in (0.1, 0.35):
         ph = rig.solve_phase(t)
-        got = _rigid_solve_with(op, COARSE, t)
+        got = _rigid_solve_with(op, FRAME, t)
         ref = np.array([ph.U, ph.V, ph.Omega])
         # direct: the same equations eliminated in another order (round-off); proxy: its 1e-11 kernel tolerance
         assert np.abs(got - ref).max() < 1e-9 * abs(ph.U), (got, ref)
     # the same swimmer turned the other way is not the same answer (the test sees θ's sign)
-    other = ChannelBEM(COARSE.replace(theta=-0.4), flexible=True, method="direct")
-    assert abs(_rigid_solve_with(other, COARSE, 0.1)[2] - _rigid_solve_with(op, COARSE, 0.1)[2]) > 1e-4
+    other = ChannelBEM(FRAME.replace(theta=-0.4), flexible=True, method="direct")
+    assert abs(_rigid_solve_with(other, FRAME, 0.1)[2] - _rigid_solve_with(op, FRAME, 0.1)[2]) > 1e-4
 
 
 def test_flexible_operator_defaults_to_the_proxy_where_it_meets_its_tolerance(proxy_op):
     op = proxy_op
     assert op.method == "proxy" and op.proxy_error <= op.proxy_tol == channel.FLEXIBLE_PROXY_TOL
-    pos, _ = body_state(COARSE, op.topo, 0.2)
+    pos, _ = body_state(FRAME, op.topo, 0.2)
     n0, out0 = op.nproxy, op.nproxy_outside
     op.single_layer(pos)
     assert op.nproxy == n0 + 1 and op.nproxy_outside == out0
@@ -103,7 +102,7 @@ def test_flexible_operator_defaults_to_the_proxy_where_it_meets_its_tolerance(pr
     far[-1, 0] += 0.3
     S_far = op.single_layer(far)
     assert op.nproxy_outside == out0 + 1
-    assert np.allclose(S_far, ChannelBEM(COARSE, flexible=True, method="direct").single_layer(far), rtol=0, atol=1e-14)
+    assert np.allclose(S_far, ChannelBEM(FRAME, flexible=True, method="direct").single_layer(far), rtol=0, atol=1e-14)
 
 
 def test_a_pose_that_does_not_fit_is_refused():
