@@ -27,14 +27,14 @@ body's axis, V across it [λ/T], Ω [rad/T].  Fm → 0 is rigid.
   free mode, Fm = 1) in their channel (W = 2) against free space, one step
   each in turn after a quarter beat of spin-up (blocks of ``--per-block``
   steps, ``--blocks`` rounds); the median step [s], the median of the
-  per-round ratios, and beats/s at 64 steps per beat.  One BLAS thread.
+  per-round ratios, and beats/s at 64 steps per beat.  One thread (BLAS and numba).
 """
 from __future__ import annotations
 
 import os
 
-for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_v, "1")
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")  # one core: BLAS and the compiled assembly (numba) on one thread
 
 import argparse
 import json
