@@ -838,13 +838,29 @@ class ChannelBEM(RigidBEM):
         """The swimmer's single layer with the walls and the images by the
         proxy: the free-space matrix plus the rank-r interpolated correction
         (2N × 2N), lab frame."""
-        ns = pos.shape[0]
+        G_free = self._free_matrix(pos)
+        left, right = self._proxy_factors(pos)
+        G_free += left @ right.T
+        return G_free
+
+    def _free_matrix(self, pos):
+        """The free-space single layer (2N × 2N) at node positions ``pos``
+        (any frame: the kernel -ln r δ + r r/r² is invariant under turns and
+        shifts)."""
         topo = self.topo
         a_s, b_s = element_endpoints(topo, pos)
         G_free, self.quad_stats = single_layer_matrix(
             pos, np.arange(topo.n_nodes), a_s, b_s, topo.elems, topo.n_nodes, _FREE, backend=self.backend,
             context=f"{self.params}", log_length=1.0)
         self.nassemble += 1
+        return G_free
+
+    def _proxy_factors(self, pos):
+        """(left, right), each (2N × r): the proxy's correction to the
+        free-space single layer is left rightᵀ (lab frame, nodes at ``pos``)."""
+        ns = pos.shape[0]
+        topo = self.topo
+        a_s, b_s = element_endpoints(topo, pos)
         px, py, Uk, Vk = self._proxy
         Lt = self._interp(px, py, pos)  # targets: the nodes
         # sources: ∫ L_b(y(s)) N_j(s) ds over the elements (4-point Gauss)
@@ -860,8 +876,7 @@ class ChannelBEM(RigidBEM):
         left[0::2], left[1::2] = Lt @ Uk[0::2], Lt @ Uk[1::2]
         right = np.empty((2 * ns, Vk.shape[1]))
         right[0::2], right[1::2] = Ls @ Vk[0::2], Ls @ Vk[1::2]
-        G_free += left @ right.T
-        return G_free
+        return left, right
 
     # -- solve -------------------------------------------------------------
     def system(self, pos):
@@ -896,13 +911,24 @@ class ChannelBEM(RigidBEM):
         ns = pos.shape[0]
         if self.flexible:
             self._check_inside(pos)
+        turn = self.theta != 0.0 and not self.sheet
         with blas_threads(2 * ns):
             S = None
+            body = False  # S already in the body frame
             if self.method == "proxy":
                 x0, x1, y0, y1 = self.proxy_box
                 if (pos[:, 0].min() >= x0 and pos[:, 0].max() <= x1 and pos[:, 1].min() >= y0
                         and pos[:, 1].max() <= y1):
-                    S = self._proxy_matrix(pos)
+                    # free space is the same in either frame: assemble it in the body frame and turn
+                    # only the rank-r factors of the correction (not the 2N × 2N matrix)
+                    left, right = self._proxy_factors(pos)
+                    if turn:
+                        S = self._free_matrix(pos_body)
+                        S += _turn_rows(left, self.theta) @ _turn_rows(right, self.theta).T
+                        body = True
+                    else:
+                        S = self._free_matrix(pos)
+                        S += left @ right.T
                     self.nproxy += 1
                 else:  # a node outside the proxy's box: this call takes the exact Schur complement
                     self.nproxy_outside += 1
@@ -914,9 +940,12 @@ class ChannelBEM(RigidBEM):
                 g[0::2] = 0.5 * (0.25 * self.W**2 - yy * yy) / self.cell_length
                 qG = self.W**3 / (12.0 * self.cell_length)
                 c = 1.0 / qG if self.far_field == "closed" else self.R_out / (self.R_out * qG + 1.0)
-                S -= c * np.outer(g, self._flux_weights(pos))
+                q = self._flux_weights(pos)
+                if body:
+                    g, q = _turn_rows(g, self.theta), _turn_rows(q, self.theta)
+                S -= c * np.outer(g, q)
         self.nassemble += 1
-        if self.theta != 0.0 and not self.sheet:
+        if turn and not body:
             S = _rotate_to_body(S, self.theta)
         return S
 
@@ -1049,6 +1078,17 @@ def _rotate_to_body(S: np.ndarray, theta: float) -> np.ndarray:
     ux, uy = out[0::2].copy(), out[1::2].copy()
     out[0::2] = c * ux + s * uy
     out[1::2] = c * uy - s * ux
+    return out
+
+
+def _turn_rows(X: np.ndarray, theta: float) -> np.ndarray:
+    """Rᵀ X for the block-diagonal rotation R(θ) (interleaved (x, y) rows of
+    a vector or of the columns of a matrix): lab-frame components to the
+    body frame."""
+    c, s = math.cos(theta), math.sin(theta)
+    out = np.empty_like(X)
+    out[0::2] = c * X[0::2] + s * X[1::2]
+    out[1::2] = c * X[1::2] - s * X[0::2]
     return out
 
 
