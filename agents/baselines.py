@@ -177,10 +177,10 @@ def candidate_actions(env, n_actions: int = 5) -> list:
     return [np.array(v, dtype=np.float32) for v in itertools.product(vals, repeat=space.shape[0])]
 
 
-def steady_velocity(env, action) -> float:
-    """The cycle-averaged velocity [λ/T] of the settled gait under the
-    command of ``action`` in the stiffness modes, from the quasi-static model
-    (the env's (H, Fm) table at the material's Fm, fixed material; the
+def steady_cycle(env, action) -> tuple:
+    """(U [λ/T], power [the backend's units]) of the settled gait under the
+    command of ``action`` in the stiffness modes, from the quasi-static
+    model (the env's (H, Fm) table at the material's Fm, fixed material; the
     smooth flagellum or the rigid table below the map's heights)."""
     import math
 
@@ -192,9 +192,21 @@ def steady_velocity(env, action) -> float:
     H, S = u.decode_action(action)
     lnFm = u._lnFm(H, S)
     if not H > 0 or not b.H_range[0] <= H <= b.H_range[1]:
-        return float(b.cycle_average(H)[0]) if H > 0 else float(b._rigid.cycle(H=0.0)["U"])
+        if H > 0:
+            U, P = b.cycle_average(H)
+        else:
+            c = b._rigid.cycle(H=0.0)
+            U, P = c["U"], c["power"]
+        return float(U), float(P)
     Fm = math.exp(max(lnFm, b.hair.lnFm_lo))
-    return float(b.table.cycle(H=H, Fm=Fm)["U"])
+    c = b.table.cycle(H=H, Fm=Fm)
+    return float(c["U"]), float(c["power"])
+
+
+def steady_velocity(env, action) -> float:
+    """The settled gait's cycle-averaged velocity [λ/T] under ``action``
+    (``steady_cycle``)."""
+    return steady_cycle(env, action)[0]
 
 
 class QuasiStaticBangBang(BangBang):
@@ -292,4 +304,4 @@ def default_baselines(env) -> dict:
 
 
 __all__ = ["BangBang", "FixedGait", "RandomPolicy", "default_baselines", "hover_command", "command_to_action",
-           "QuasiStaticBangBang", "Relay", "flex_baselines", "steady_velocity", "candidate_actions"]
+           "QuasiStaticBangBang", "Relay", "flex_baselines", "steady_velocity", "steady_cycle", "candidate_actions"]

@@ -222,10 +222,13 @@ def rollout_protocol(env, ctrl, seed: int) -> dict:
 def idle_return(env) -> float:
     """The return of staying put for a whole episode at the least power (no
     progress, no switch, no contact, no bonus): −c_min·N, c_min the least
-    power cost of a step (2-D: over the surrogate's tables; 1-D height
-    mode: over the commands' cycle averages), N the step limit.  The low
-    reference of the per-seed normalisation (same meaning in every task:
-    0 = no better than not moving)."""
+    power cost of a step and N the step limit.  c_min: 2-D, over the
+    surrogate's tables; 1-D height mode, over the commands' cycle averages;
+    the stiffness modes ("stiffness", "both"), over the commands' settled
+    gaits in the quasi-static (H, Fm) table (``idle_power``; the env must run
+    the table: fidelity "transient" or "quasistatic").  The low reference of
+    the per-seed normalisation (same meaning in every task: 0 = no better
+    than not moving)."""
     from .steer_oracle import bound_terms, time_limit
 
     u = env.unwrapped
@@ -233,12 +236,31 @@ def idle_return(env) -> float:
         _, info = env.reset(seed=0)
         return -bound_terms(env, info)["c_min"] * time_limit(env)
     if getattr(u, "_flex", False):
-        raise ValueError("idle_return: the stiffness modes' least power is not tabulated here")
-    space = u.action_space
-    levels = (u._levels if hasattr(space, "n") else np.linspace(0.0, u.H_max, 33))
-    P_min = min(float(u.backend.cycle_average(float(h))[1]) for h in levels)  # [P_ref units of the backend]
+        P_min = idle_power(env)
+    else:
+        space = u.action_space
+        levels = (u._levels if hasattr(space, "n") else np.linspace(0.0, u.H_max, 33))
+        P_min = min(float(u.backend.cycle_average(float(h))[1]) for h in levels)  # [P_ref units of the backend]
     c_min = u.config["w_power"] * P_min * u.step_beats / u._P_ref
     return -c_min * time_limit(env)
+
+
+def idle_power(env) -> float:
+    """The stiffness modes' least power [the backend's units, as ``_P_ref``]
+    of a settled gait over the commands (every discrete action, or a 5-point
+    grid per commanded quantity of a Box space): the quasi-static table's
+    power at the command's height and the material's Fm there
+    (``agents.baselines.steady_cycle``)."""
+    from .baselines import candidate_actions, steady_cycle
+
+    return min(steady_cycle(env, a)[1] for a in candidate_actions(env))
+
+
+def idle_fidelity(env_kwargs: dict | None) -> str:
+    """The fidelity whose tables give ``idle_return``: the surrogate, or in
+    the stiffness modes the transient model (the (H, Fm) table)."""
+    mode = (env_kwargs or {}).get("action_mode", "height")
+    return "surrogate" if mode == "height" else "transient"
 
 
 def from_compare(result: dict, exclude=("dp",)) -> dict:
@@ -249,7 +271,7 @@ def from_compare(result: dict, exclude=("dp",)) -> dict:
 
     raw = {k: [v] for k, v in result["episodes_raw"].items() if k not in exclude}
     seeds = [e["seed"] for e in next(iter(raw.values()))[0]]
-    env = make_env(result["env_id"], "surrogate", result["env_kwargs"])
+    env = make_env(result["env_id"], idle_fidelity(result["env_kwargs"]), result["env_kwargs"])
     low = idle_return(env)
     env.close()
     return {"env_id": result["env_id"], "fidelity": result["fidelity"], "env_kwargs": result["env_kwargs"],
@@ -307,7 +329,7 @@ def run_protocol(env_id: str, controllers: dict, episodes: int = 50, env_kwargs:
         raw[name] = [[rollout_protocol(env, c, s) for s in seeds] for c in cs]
         if progress:
             print(f"  {name}: {len(cs)} run(s) x {len(seeds)} episodes", flush=True)
-    sur = make_env(env_id, "surrogate", env_kwargs)
+    sur = make_env(env_id, idle_fidelity(env_kwargs), env_kwargs)
     low = idle_return(sur)
     sur.close()
     env.close()
