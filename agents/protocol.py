@@ -378,6 +378,18 @@ def summarise_protocol(res: dict, reference: str | None = None, reps: int = 2000
     return out
 
 
+def summarise_best_heuristic(res: dict, heuristics, reps: int = 2000):
+    """``summarise_protocol`` with P(run beats the best heuristic): of the
+    ``heuristics`` present, the one with the highest IQM (ties: the higher
+    mean score).  Returns (summary, its name)."""
+    summ = summarise_protocol(res, reps=reps)
+    heur = [k for k in summ["rows"] if k in tuple(heuristics)]
+    if not heur:
+        raise ValueError(f"none of the heuristics {tuple(heuristics)} is in the table ({sorted(summ['rows'])})")
+    ref = max(heur, key=lambda k: (summ["rows"][k]["iqm"], summ["rows"][k]["mean_score"]))
+    return summarise_protocol(res, reference=ref, reps=reps), ref
+
+
 def from_compare_2d(result: dict, exclude=("dp",)) -> dict:
     """``from_compare`` for a ``compare_2d`` result."""
     return from_compare(result, exclude)

@@ -57,16 +57,6 @@ def reach_controllers(ekw: dict) -> dict:
     return {k: c[k] for k in names}
 
 
-def summarise_best_heuristic(res: dict, reps: int):
-    """``summarise_protocol`` with P(run beats the best heuristic): the heuristic with the higher IQM."""
-    from agents import protocol
-
-    summ = protocol.summarise_protocol(res, reps=reps)
-    heur = [k for k in summ["rows"] if k in HEURISTICS]
-    ref = max(heur, key=lambda k: (summ["rows"][k]["iqm"], summ["rows"][k]["mean_score"]))
-    return protocol.summarise_protocol(res, reference=ref, reps=reps), ref
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--episodes", type=int, default=50)
@@ -106,7 +96,7 @@ def main(argv=None) -> int:
     ctrls = {"ppo": runs} if runs else {}
     ctrls.update(reach_controllers(ekw))
     res = protocol.run_protocol(ENV_ID, ctrls, a.episodes, ekw, fidelity=fidelity_of(mode))
-    summ, ref = summarise_best_heuristic(res, a.reps)
+    summ, ref = protocol.summarise_best_heuristic(res, HEURISTICS, a.reps)
     eval_s = time.time() - t0
     table = protocol.markdown_protocol(res, summ, f"Reach ({mode} mode)", reference=ref)
     prov = protocol.provenance(cmd, seeds=[protocol.EVAL_SEED0, protocol.EVAL_SEED0 + a.episodes - 1],

@@ -20,7 +20,13 @@
    The envs' swimmer costs ~3-5 s per env step, so this is not in the
    default budget; ``--fsi-options '{"n_per_wavelength": 16, ...}'`` runs a
    coarse swimmer.
-5. Writes DIR/results.md and results.json (tables, targets with pass/fail,
+5. The same episodes under the evaluation protocol (``agents.protocol``:
+   per-seed scores of the unshaped return between the idle return and the
+   best any controller reached, IQM with bootstrap intervals, success, time
+   to goal, unshaped return and its cost part, P(agent beats the better of
+   the relay and the quasi-static bang-bang)).  One training run per
+   algorithm: the N-run table is ``scripts/benchmark_1d.py --action-mode``.
+6. Writes DIR/results.md and results.json (tables, targets with pass/fail,
    wall-clock per phase, the data files' provenance), learning_curve_*.png,
    trajectories_*.png (coloured by the material's stiffness: red stiff,
    swims +x; blue floppy) and returns.png.
@@ -54,6 +60,7 @@ from pathlib import Path
 ENV_ID = "flagenv/Reach-v0"
 TARGET_SCORE = 0.9
 TARGET_GAP = 0.05  # the quasi-static bang-bang must be at least this far below the oracle
+HEURISTICS = ("relay", "qs-bang-bang")  # the observation-only rules; P(agent beats the better of them)
 
 
 def check_data(stiffness_map, transient_model) -> dict:
@@ -83,12 +90,13 @@ def _train_one(args) -> dict:
     import torch
 
     torch.set_num_threads(1)
+    from agents.protocol import train_env_seed
     from agents.train import load_hyperparams, train
 
     gamma = load_hyperparams(algo, ENV_ID, mode=mode).get("gamma", 0.99)
     t0, c0 = time.time(), time.process_time()
     cfg = train(ENV_ID, algo, timesteps, run, seed=seed, mode=mode, progress=False, eval_freq=20_000,
-                save_freq=50_000, env_kwargs={"gamma": gamma, **data_kw})
+                save_freq=50_000, env_kwargs={"gamma": gamma, **data_kw}, env_seed=train_env_seed(seed))
     cfg["cpu_s"] = time.process_time() - c0
     cfg["run_wall_s"] = time.time() - t0
     (Path(run) / "cpu.json").write_text(json.dumps({"cpu_s": cfg["cpu_s"], "wall_s": cfg["run_wall_s"]}))
@@ -162,6 +170,7 @@ def main(argv=None) -> int:
     from agents import plots
     from agents.flex_eval import (evaluate_flex, flex_controllers, flex_table, gap_to_oracle, transfer,
                                   transfer_rows, transfer_table)
+    from agents import protocol
     from agents.evaluate import strip_raw
     from agents.train import TrainedAgent
 
@@ -170,7 +179,7 @@ def main(argv=None) -> int:
     t_all = time.time()
     c_all = time.process_time()
     load0 = os.getloadavg()
-    wall, results, runs, checks = {}, {}, {}, {}
+    wall, results, runs, checks, protocol_tables = {}, {}, {}, {}, {}
 
     def log(msg):
         if not a.quiet:
@@ -214,6 +223,11 @@ def main(argv=None) -> int:
         ctrls = flex_controllers(ENV_ID, kw, agents)
         res = evaluate_flex(ENV_ID, ctrls, kw, a.episodes, "transient", progress=not a.quiet)
         results[mode] = {"transient": res}
+        # the same episodes under the protocol: per-seed scores of the unshaped return, IQM with bootstrap
+        # intervals, P(agent beats the best heuristic)
+        pres = protocol.from_compare(res)
+        psum, pref = protocol.summarise_best_heuristic(pres, HEURISTICS)
+        protocol_tables[mode] = {"result": pres, "summary": psum, "reference": pref}
         wall[f"evaluate_{mode}"] = time.time() - t0
         # targets
         best = max(agents, key=lambda n: res["controllers"][n]["score"]["mean"]) if agents else None
@@ -268,6 +282,10 @@ def main(argv=None) -> int:
                 md += [f"- {r['algo']}: {r['num_timesteps']} steps, seed {r['seed']}, {r['wall_s']:.0f} s wall"
                        + (f", {cpu['cpu_s']:.0f} s CPU" if "cpu_s" in cpu else "")]
         md += ["", flex_table(rr["transient"]), ""]
+        pt = protocol_tables[mode]
+        md += ["Under the protocol (`agents.protocol`; one training run per algorithm, so the intervals are over "
+               "seeds):", "", protocol.markdown_protocol(pt["result"], pt["summary"], f"Reach ({mode} mode)",
+                                                          reference=pt["reference"]), ""]
         g = gap_to_oracle(rr["transient"])
         md += [f"Gap between the quasi-static bang-bang and the oracle: {g['gap']:.3f} "
                f"(95% CI [{g['lo']:.3f}, {g['hi']:.3f}])"
@@ -298,6 +316,10 @@ def main(argv=None) -> int:
         "env_id": ENV_ID, "data": data, "train": runs,
         "results": {m: {f: strip_raw(r, True) for f, r in rr.items()} for m, rr in results.items()},
         "targets": {k: {"met": bool(ok), "value": v} for k, (ok, v) in checks.items()},
+        "protocol": {m: {"summary": t["summary"], "reference": t["reference"], "idle_return": t["result"]["idle_return"]}
+                     for m, t in protocol_tables.items()},
+        "provenance": protocol.provenance("python scripts/stiffness_job.py " + " ".join(
+            argv if argv is not None else sys.argv[1:]), seeds=[protocol.EVAL_SEED0, protocol.EVAL_SEED0 + a.episodes - 1]),
         "wall_s": wall, "cpu_s_main": cpu_main, "cpus": os.cpu_count(), "loadavg_start": load0, "loadavg_end": load1}, indent=1,
         default=float))
     if not a.quiet:

@@ -32,3 +32,35 @@ def test_benchmark_trains_disjoint_runs_and_writes_the_protocol_table(tmp_path):
     best = [max(v[j] for m in nav["summary"]["normalised"].values() for v in m) for j in range(3)]
     assert best == pytest.approx([1.0, 1.0, 1.0])  # per seed, the best controller scores 1
     assert "| pivot | 1 |" in (out / "benchmark.md").read_text() and (out / "profiles.png").exists()
+
+
+def _job_1d():
+    spec = importlib.util.spec_from_file_location("benchmark_1d", ROOT / "scripts" / "benchmark_1d.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.slow
+def test_benchmark_1d_stiffness_mode_under_the_protocol(tmp_path):
+    """--action-mode stiffness: the mode's YAML entry, the transient model,
+    the stiffness relay and the quasi-static bang-bang, the idle reference of
+    the stiffness mode, disjoint run seeds."""
+    import gymnasium as gym
+
+    from agents import protocol
+
+    out = tmp_path / "b1d"
+    rc = _job_1d().main(["--action-mode", "stiffness", "--episodes", "2", "--train-runs", "2", "--timesteps", "512",
+                         "--reps", "50", "--out", str(out)])
+    assert rc == 0
+    res = json.loads((out / "benchmark.json").read_text())
+    assert [r["seed"] for r in res["train"]] == [0, 1] and res["train"][1]["env_seeds"] == [1000, 1007]
+    rows = res["summary"]["rows"]
+    assert set(rows) == {"ppo", "oracle", "relay", "qs-bang-bang", "random"} and rows["ppo"]["runs"] == 2
+    ref = "relay" if rows["relay"]["iqm"] >= rows["qs-bang-bang"]["iqm"] else "qs-bang-bang"
+    assert "p_beats_" + ref in rows["ppo"]
+    env = gym.make("flagenv/Reach-v0", action_mode="stiffness", fidelity="transient")
+    assert res["summary"]["idle_return"] == pytest.approx(protocol.idle_return(env))
+    md = (out / "benchmark.md").read_text()
+    assert "fidelity `transient`" in md and "'action_mode': 'stiffness'" in md and f"P(run beats {ref})" in md

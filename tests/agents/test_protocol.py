@@ -219,3 +219,52 @@ def test_reach_compare_under_the_protocol():
         -u.hold_bonus * (u.gamma - 1.0) * sum(range(1, u.hold_steps)), rel=1e-6, abs=1e-9)
     md = protocol.markdown_protocol(pres, summ, "Reach", reference="relay")
     assert "| relay | 1 |" in md and "P(run beats relay)" in md
+
+
+@pytest.mark.parametrize("mode", ["stiffness", "both"])
+def test_idle_return_in_the_stiffness_modes_is_the_least_power_held(mode):
+    """The stiffness modes' idle reference −c_min·N against the env's own
+    power accounting: holding each command for a whole episode at the
+    quasi-static model, the least realised power sum is the idle return (the
+    settled gait's table power; the lag from the reset's command is small),
+    and no command holds for less."""
+    from agents.baselines import candidate_actions
+
+    env = gym.make("flagenv/Reach-v0", action_mode=mode, fidelity="quasistatic")
+    low = protocol.idle_return(env)
+    held = []
+    for a in candidate_actions(env):
+        env.reset(seed=3)
+        Rp = 0.0
+        while True:
+            _, _, term, trunc, info = env.step(a)
+            Rp += info["reward_power"]
+            if term or trunc:
+                break
+        held.append(Rp)
+    assert low < 0
+    assert max(held) == pytest.approx(low, rel=0.01)
+    assert all(h <= low * (1 - 0.01) for h in held)  # none holds for less than the idle power (1 % lag slack)
+    assert protocol.idle_fidelity({"action_mode": mode}) == "transient"
+    assert protocol.idle_fidelity({}) == "surrogate"
+
+
+def test_p_improvement_is_against_the_heuristic_with_the_higher_iqm():
+    """``summarise_best_heuristic`` picks, of the heuristics in the table, the
+    one with the highest IQM, and P(run beats it) is the Mann–Whitney
+    fraction against that one (here by construction: 'b' is best on every
+    seed, so a run that beats 'a' everywhere and loses to 'b' everywhere has
+    P = 0)."""
+    def eps(vals):
+        return [{"unshaped": v, "success": True, "time": 1.0, "cost": 0.0, "return": v} for v in vals]
+
+    res = {"seeds": [0, 1, 2, 3], "idle_return": 0.0,
+           "episodes": {"ppo": [eps([2.0, 2.0, 2.0, 2.0]), eps([2.5, 2.5, 2.5, 2.5])],
+                        "a": [eps([1.0, 1.0, 1.0, 1.0])], "b": [eps([3.0, 3.0, 3.0, 3.0])],
+                        "oracle": [eps([4.0, 4.0, 4.0, 4.0])]}}
+    summ, ref = protocol.summarise_best_heuristic(res, ("a", "b"), reps=50)
+    assert ref == "b"
+    assert summ["rows"]["ppo"]["p_beats_b"]["point"] == 0.0
+    assert summ["rows"]["a"]["p_beats_b"]["point"] == 0.0 and summ["rows"]["oracle"]["p_beats_b"]["point"] == 1.0
+    with pytest.raises(ValueError, match="heuristics"):
+        protocol.summarise_best_heuristic(res, ("relay",), reps=10)

@@ -64,5 +64,9 @@ def test_job_end_to_end_on_synthetic_data(tmp_path):
     res = json.loads((out / "results.json").read_text())
     assert res["results"]["stiffness"]["transient"]["seeds"] == [100_000, 100_002]
     assert len(res["results"]["stiffness"]["transient"]["episodes"]["oracle"]) == 3
+    assert "Under the protocol" in md and "IQM score [95 % CI]" in md  # the same episodes, agents.protocol's table
+    pt = res["protocol"]["stiffness"]
+    assert pt["reference"] in ("relay", "qs-bang-bang") and "p_beats_" + pt["reference"] in pt["summary"]["rows"]["ppo"]
+    assert pt["idle_return"] < 0 and len(res["provenance"]["commit"]) == 40
     for png in ("learning_curve_ppo_stiffness.png", "trajectories_stiffness.png", "returns.png"):
         assert (out / png).exists(), png
