@@ -17,7 +17,7 @@ the discount the runs trained with.  The statistics are
 ``agents.protocol``'s (IQM over runs with stratified bootstrap intervals,
 P(run beats the best heuristic): the heuristic, relay or bang-bang, with
 the higher IQM).  Writes ``--out``/benchmark.md and benchmark.json (table,
-per-seed scores, provenance).
+per-seed scores, provenance) and the performance profiles ``--figure``.
 """
 from __future__ import annotations
 
@@ -67,6 +67,7 @@ def main(argv=None) -> int:
     p.add_argument("--reps", type=int, default=2000, help="bootstrap replications")
     p.add_argument("--action-mode", default="height", choices=("height", "stiffness", "both"))
     p.add_argument("--out", default=None, help="default runs/benchmark_ppo_reach[_<mode>]")
+    p.add_argument("--figure", default=None, help="performance-profile figure (default: --out/profiles.png)")
     a = p.parse_args(argv)
     import numpy as np
     import torch
@@ -99,6 +100,9 @@ def main(argv=None) -> int:
     summ, ref = protocol.summarise_best_heuristic(res, HEURISTICS, a.reps)
     eval_s = time.time() - t0
     table = protocol.markdown_protocol(res, summ, f"Reach ({mode} mode)", reference=ref)
+    fig = Path(a.figure) if a.figure else out / "profiles.png"
+    fig.parent.mkdir(parents=True, exist_ok=True)
+    protocol.profile_figure({f"Reach, {mode} mode ({fidelity_of(mode)})": summ}, fig)
     prov = protocol.provenance(cmd, seeds=[protocol.EVAL_SEED0, protocol.EVAL_SEED0 + a.episodes - 1],
                                extra={"wall_s": time.time() - t_all, "eval_wall_s": eval_s, "loadavg_start": load0,
                                       "loadavg_end": os.getloadavg(), "cpus": os.cpu_count(),

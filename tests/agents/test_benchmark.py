@@ -63,4 +63,5 @@ def test_benchmark_1d_stiffness_mode_under_the_protocol(tmp_path):
     env = gym.make("flagenv/Reach-v0", action_mode="stiffness", fidelity="transient")
     assert res["summary"]["idle_return"] == pytest.approx(protocol.idle_return(env))
     md = (out / "benchmark.md").read_text()
+    assert (out / "profiles.png").exists()
     assert "fidelity `transient`" in md and "'action_mode': 'stiffness'" in md and f"P(run beats {ref})" in md
