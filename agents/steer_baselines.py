@@ -22,6 +22,10 @@ episode, ``action = ctrl.act(env, obs)``.
   Ω ≈ ±0.012 rad/T), then steer gently with mixed levels (1, 2) / (2, 1)
   (U ≈ 0.020 λ/T, Ω ≈ ±0.011 rad/T), straight with both rows tall; inside
   Navigate's disc it holds with both rows at half height (U ≈ 0.0024 λ/T).
+* ``LaneSteerer`` -- Transit only: the pivot steerer aimed at a lane
+  y = ±``frac``·W/2 on the start's side instead of the axis (against a
+  counter-flow, the Poiseuille flow u_c (1 − (2y/W)²) is slower there:
+  at frac = 0.7 about half the axis's).
 * ``RandomPolicy`` -- ``agents.baselines.RandomPolicy`` (uniform samples of
   the action space, seeded per episode).
 """
@@ -107,6 +111,34 @@ class PivotSteerer:
         return self._action(2, 2)
 
 
+class LaneSteerer(PivotSteerer):
+    """``PivotSteerer`` aimed at the lane y = side·``frac``·W/2, ``lookahead``
+    ahead along the channel, side the sign of the start's y (Transit only;
+    observation only: obs[4] = y/(W/2))."""
+
+    def __init__(self, env=None, frac: float = 0.55, **kw):
+        super().__init__(env, **kw)
+        if self.navigate:
+            raise ValueError("LaneSteerer steers Transit (Navigate has a target to aim at)")
+        if not (isinstance(frac, (int, float)) and 0.0 <= frac < 1.0):
+            raise ValueError(f"frac={frac!r} must lie in [0, 1): the lane is inside the channel")
+        self.frac = float(frac)
+        self.name = f"lane{self.frac:g}"
+        self.side = None
+
+    def reset(self, seed=None):
+        super().reset(seed)
+        self.side = None
+
+    def aim(self, obs) -> tuple:
+        y = float(obs[4])  # y / (W/2)
+        if self.side is None:
+            self.side = 1.0 if y >= 0.0 else -1.0
+        c, s = float(obs[2]), float(obs[3])
+        dx, dy = self.lookahead, (self.side * self.frac - y) * self.half_w  # [λ] lab frame
+        return c * dx + s * dy, -s * dx + c * dy
+
+
 def steer_baselines(env, strong: bool = False) -> dict:
     """The 2-D tasks' baselines by name: pursuit and random (and, with
     ``strong``, the pivot steerer first)."""
@@ -115,4 +147,4 @@ def steer_baselines(env, strong: bool = False) -> dict:
     return out
 
 
-__all__ = ["PursuitSteerer", "PivotSteerer", "RandomPolicy", "steer_baselines"]
+__all__ = ["PursuitSteerer", "PivotSteerer", "LaneSteerer", "RandomPolicy", "steer_baselines"]

@@ -8,11 +8,15 @@ same ``--episodes`` held-out seeds (100 000..) at the surrogate, a trained
 run with its deterministic policy, on the discount it trained with (the
 YAML's, 0.995).  Controllers: the pivot steerer (the strong heuristic,
 ``agents.steer_baselines.PivotSteerer``), pursuit (the naive baseline),
-random, and, with ``--train-runs N``, N PPO runs trained one after another
+random, with ``--lanes`` the pivot steerer aimed at lanes off the axis
+(Transit; ``agents.steer_baselines.LaneSteerer``), and, with
+``--train-runs N``, N PPO runs trained one after another
 (seed S = base + i, envs S·1000 + k; ``--timesteps`` steps each).
-Writes ``--out``/benchmark.md and benchmark.json (tables, the per-seed
-scores, provenance: commit, versions, command, seeds) and the
-performance-profile figure ``--figure``.
+P(run beats the best heuristic) is against the hand-written rule with the
+highest IQM (``protocol.summarise_best_heuristic``).  Writes
+``--out``/benchmark.md and benchmark.json (tables, the per-seed scores,
+provenance: commit, versions, command, seeds) and the performance-profile
+figure ``--figure``.
 """
 from __future__ import annotations
 
@@ -49,6 +53,7 @@ def parse_args(argv=None):
     p.add_argument("--base-seed", type=int, default=0)
     p.add_argument("--reuse", action="store_true", help="reuse runs already trained in --out")
     p.add_argument("--reps", type=int, default=2000, help="bootstrap replications")
+    p.add_argument("--lanes", default="", help="Transit: comma-separated lanes frac (of W/2) for LaneSteerer rows")
     p.add_argument("--out", default="runs/benchmark")
     p.add_argument("--figure", default=None, help="performance-profile figure (default: --out/profiles.png)")
     return p.parse_args(argv)
@@ -61,7 +66,7 @@ def main(argv=None) -> int:
     torch.set_num_threads(1)
     from agents import protocol
     from agents.evaluate import make_env
-    from agents.steer_baselines import steer_baselines
+    from agents.steer_baselines import LaneSteerer, steer_baselines
     from agents.train import load_hyperparams
 
     out = Path(a.out)
@@ -81,18 +86,25 @@ def main(argv=None) -> int:
             ctrls["ppo"], train_rec = protocol.train_runs(
                 env_id, a.train_runs, a.timesteps, out, f"ppo_{tag}", base_seed=a.base_seed, env_kwargs=kw,
                 reuse=a.reuse, n_envs=a.n_envs, eval_freq=max(10_000, a.timesteps // 10), n_eval_episodes=5)
-        ctrls.update(steer_baselines(make_env(env_id, "surrogate", ekw), strong=True))
+        design = make_env(env_id, "surrogate", ekw)
+        ctrls.update(steer_baselines(design, strong=True))
+        if a.lanes and env_id.startswith("flagenv/Transit"):
+            for f in a.lanes.split(","):
+                lane = LaneSteerer(design, frac=float(f))
+                ctrls[lane.name] = lane
         t0 = time.time()
         res = protocol.run_protocol(env_id, ctrls, a.episodes, ekw)
-        summ = protocol.summarise_protocol(res, reference="pivot", reps=a.reps)
+        heur = [k for k in ctrls if k != "ppo" and k != "random"]  # the hand-written rules; P(run beats the best)
+        summ, ref = protocol.summarise_best_heuristic(res, heur, a.reps)
         title = "Navigate" if tag == "navigate" else f"Transit, u_c = {kw['flow_speed']:+g} λ/T"
         summaries[title] = summ
-        md += [f"### {title}", "", protocol.markdown_protocol(res, summ, title, reference="pivot"), ""]
+        md += [f"### {title}", "", protocol.markdown_protocol(res, summ, title, reference=ref), ""]
         if train_rec:
             md += [f"PPO: {len(train_rec)} runs of {train_rec[0]['timesteps']} steps (seeds "
                    f"{[r['seed'] for r in train_rec]}, envs S·1000 + k), {sum(r['wall_s'] for r in train_rec):.0f} s "
                    "of training.", ""]
-        rec[tag] = {"env_id": env_id, "env_kwargs": ekw, "train": train_rec, "eval_wall_s": time.time() - t0,
+        rec[tag] = {"env_id": env_id, "env_kwargs": ekw, "train": train_rec, "reference": ref,
+                    "eval_wall_s": time.time() - t0,
                     "summary": summ, "episodes": res["episodes"]}
     fig = Path(a.figure) if a.figure else out / "profiles.png"
     fig.parent.mkdir(parents=True, exist_ok=True)

@@ -28,7 +28,9 @@ def test_benchmark_trains_disjoint_runs_and_writes_the_protocol_table(tmp_path):
     assert [r["seed"] for r in nav["train"]] == [0, 1]
     assert nav["train"][0]["env_seeds"] == [0, 1] and nav["train"][1]["env_seeds"] == [1000, 1001]
     rows = nav["summary"]["rows"]
-    assert rows["ppo"]["runs"] == 2 and rows["pivot"]["runs"] == 1 and "p_beats_pivot" in rows["ppo"]
+    ref = nav["reference"]
+    assert ref in ("pivot", "pursuit") and rows[ref]["iqm"] == max(rows[k]["iqm"] for k in ("pivot", "pursuit"))
+    assert rows["ppo"]["runs"] == 2 and rows["pivot"]["runs"] == 1 and "p_beats_" + ref in rows["ppo"]
     best = [max(v[j] for m in nav["summary"]["normalised"].values() for v in m) for j in range(3)]
     assert best == pytest.approx([1.0, 1.0, 1.0])  # per seed, the best controller scores 1
     assert "| pivot | 1 |" in (out / "benchmark.md").read_text() and (out / "profiles.png").exists()

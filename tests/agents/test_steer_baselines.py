@@ -105,3 +105,35 @@ def test_pivot_steerer_beats_pursuit_from_the_observation_only(env_id, kw):
     R_piv = [rollout_2d(env, Blind(), s)["return"] for s in seeds]
     R_pur = [rollout_2d(env, PursuitSteerer(env), s)["return"] for s in seeds]
     assert np.mean(R_piv) > np.mean(R_pur), (R_piv, R_pur)
+
+
+def test_lane_steerer_aims_at_its_lane_on_the_starts_side():
+    """On its lane and heading along the channel it swims straight (both rows
+    tall); below the lane it turns counter-clockwise (toward +y), above it
+    clockwise; the side is the start's and stays for the episode."""
+    import gymnasium as gym
+    import numpy as np
+    import pytest
+
+    from agents.steer_baselines import LaneSteerer
+
+    env = gym.make("flagenv/Transit-v0")
+    lane = LaneSteerer(env, frac=0.5)
+    obs = np.zeros(env.observation_space.shape, dtype=np.float32)
+    obs[2], obs[3] = 1.0, 0.0  # heading +x (cos θ, sin θ)
+    obs[4] = 0.5  # on the upper lane
+    lane.reset(0)
+    assert list(lane.act(env, obs)) == [2, 2] and lane.side == 1.0
+    obs[4] = 0.0  # below it (the side stays +1): aim up-left of the body's axis -> counter-clockwise
+    along, across = lane.aim(obs)
+    assert along == pytest.approx(lane.lookahead) and across == pytest.approx(0.5 * lane.half_w)
+    a = lane.act(env, obs)
+    assert list(a) in ([1, 2], [0, 2], [0, 1])  # the lower row leads: counter-clockwise
+    lane.reset(1)
+    obs[4] = -0.2  # a start below the axis: the lower lane y = -0.5 W/2, below the swimmer -> clockwise
+    lane.act(env, obs)
+    assert lane.side == -1.0 and lane.aim(obs)[1] == pytest.approx(-0.3 * lane.half_w)
+    with pytest.raises(ValueError, match="frac"):
+        LaneSteerer(env, frac=1.0)
+    with pytest.raises(ValueError, match="Transit"):
+        LaneSteerer(gym.make("flagenv/Navigate-v0"))
