@@ -8,8 +8,9 @@ quasi-static bang-bang in the stiffness modes) and random, on the same
 held-out seeds (100 000..), at the surrogate (height mode) or the transient
 model (stiffness modes), with gamma 0.99 (the PPO entries').  Prints a
 markdown table (score = (R − R_random)/(R_oracle − R_random) of the mean
-returns, the project's 1-D normalisation), the height mode's episodes under
-the protocol (``agents.protocol``) and the provenance.
+returns, the project's 1-D normalisation), each mode's episodes under the
+protocol (``agents.protocol``: per-seed scores of the unshaped return, P(·
+beats the better of the relay and the bang-bang)) and the provenance.
 """
 from __future__ import annotations
 
@@ -34,6 +35,7 @@ def main(argv=None) -> int:
     from agents.protocol import provenance
 
     t0 = time.time()
+    proto = []
     lines = ["| mode | controller | normalised score (oracle = 1) | return | success | time to target [T] |",
              "|---|---|---|---|---|---|"]
     for mode in a.modes.split(","):
@@ -42,21 +44,21 @@ def main(argv=None) -> int:
             ctrls = {k: v for k, v in controllers_for("flagenv/Reach-v0", kw).items()
                      if k in ("oracle", "relay", "bang-bang", "random")}
             r = compare("flagenv/Reach-v0", ctrls, "surrogate", a.episodes, kw, progress=False, record=0)
-            pres = protocol.from_compare(r)  # the same episodes under the protocol (per-seed, unshaped)
-            proto = protocol.markdown_protocol(pres, protocol.summarise_protocol(pres, reference="relay"),
-                                               "Reach (height mode)", reference="relay")
         else:
             ctrls = {k: v for k, v in flex_controllers("flagenv/Reach-v0", kw).items()
                      if k in ("oracle", "relay", "qs-bang-bang", "random")}
             r = evaluate_flex("flagenv/Reach-v0", ctrls, kw, a.episodes, progress=False)
+        pres = protocol.from_compare(r)  # the same episodes under the protocol (per-seed, unshaped)
+        summ, ref = protocol.summarise_best_heuristic(pres, ("relay", "bang-bang", "qs-bang-bang"))
+        proto.append(protocol.markdown_protocol(pres, summ, f"Reach ({mode} mode)", reference=ref))
         for k, v in r["controllers"].items():
             lines.append(f"| {mode} | {k} | {_fmt(v.get('score'))} | {_fmt(v['return'])} | "
                          f"{_fmt(v['success'], pct=True)} | {_fmt(v['time_to_target'], 1)} |")
     prov = provenance("python scripts/heuristics_1d.py " + " ".join(argv if argv is not None else sys.argv[1:]),
                       seeds=[100_000, 100_000 + a.episodes - 1])
     print("\n".join(lines))
-    if "height" in a.modes.split(","):
-        print("\n" + proto)
+    for t in proto:
+        print("\n" + t)
     print(f"\ncommit {prov['commit'][:10]}{' (with local changes)' if prov['local_changes'] else ''}, "
           f"{time.time() - t0:.0f} s; versions {prov['versions']}")
     return 0
