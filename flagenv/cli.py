@@ -8,6 +8,13 @@ Bad input gives a one-line message on stderr and exit code 2, never a
 traceback, and is refused before any long work: parameters, every point of a
 sweep, output paths and formats, environment ids and fidelities are checked
 first.
+
+``flagenv velocity`` with the FSI (flexible hairs) reports each beat of the
+periodic-state solve on stderr (beat, U, state residual, leading
+eigenvalue; ``--quiet`` silences it; never on stdout, so ``--json`` stays
+one object) and stops after ``--max-beats`` beats (default
+DEFAULT_MAX_BEATS; 0: no limit) with one line on stderr (the last U and the
+state residual) and exit code 3.
 """
 from __future__ import annotations
 
@@ -23,7 +30,7 @@ import numpy as np
 
 from agents import cli as agents_cli  # flagenv train / evaluate, and the input checks shared with them
 from agents.cli import check_output, make_env_or_refuse
-from .physics.errors import NearContactError, SolverError
+from .physics.errors import BeatBudgetError, NearContactError, SolverError
 from .physics.params import DOMAINS, MODES, SwimmerParams, check_int, check_range, default_n_per_hair
 from .fidelity.solve import FIDELITIES, check_rows, resolve_fidelity, swimming_velocity
 from .envs.scripted import POLICIES, scripted_action  # the render command's hand-written policies
@@ -44,6 +51,12 @@ LABELS = {"U_star": "U* = U/U_smooth", "A": "A* = A/λ", "L": "L* = L/λ", "H": 
           "W": "W* = W/λ (channel width)", "y0": "y0/λ (offset from the centre line)", "theta": "theta [rad]",
           "Q": "Q, flux through the channel [λ²/T]", "dp": "Δp over the cell [μ/T]"}
 VIDEO_SUFFIXES = (".gif", ".mp4")
+# the beat budget of `flagenv velocity` with the FSI: 300 beats of the
+# reference scene (A* = 0.1, Nm = 8, H* = 1/8, Fm = 1000) took 170 s on one
+# core (docs/flexible.md, "The extremes table"); the slowest gait the docs
+# report (Fm = 100 on that scene) settles in 215-275 beats
+DEFAULT_MAX_BEATS = 300
+EXIT_BUDGET = 3  # exit code of a solve stopped at its beat budget
 
 
 class CLIError(Exception):
@@ -148,7 +161,16 @@ def _prepare(ns: dict):
         opts.pop("Fm")
         opts.pop("steps_per_cycle", None)
         fid = fid or "bem"
-    check_rows(p, resolve_fidelity(fid, opts.get("Fm")))  # an unknown fidelity, or one without unequal rows
+    resolved = resolve_fidelity(fid, opts.get("Fm"))
+    check_rows(p, resolved)  # an unknown fidelity, or one without unequal rows
+    if ns.get("max_beats") is not None:
+        check_int("--max-beats", ns["max_beats"], 0, 10**7)
+        if resolved != "fsi":
+            raise CLIError(f"--max-beats bounds the FSI's periodic-state solve: it needs --fidelity fsi "
+                           f"(or --Fm > 0), not {resolved!r}")
+    if resolved == "fsi" and "max_beats" in ns:  # (flagenv velocity; a sweep has no budget)
+        budget = DEFAULT_MAX_BEATS if ns["max_beats"] is None else ns["max_beats"]
+        opts["max_beats"] = budget or None  # 0: no limit
     return p, fid, opts
 
 
@@ -157,8 +179,23 @@ def _solve(prepared, progress: bool = False) -> dict:
     return swimming_velocity(p, fid, progress=progress, **opts)
 
 
+def _beat_reporter(stream=None):
+    """A progress callback of the FSI's periodic-state solve that writes
+    one line per beat (``fsi_periodic.BeatProgress.line``) to stderr."""
+
+    def report(info):
+        print(f"flagenv: {info.line()}", file=stream or sys.stderr, flush=True)
+
+    return report
+
+
 def cmd_velocity(args) -> int:
-    out = _solve(_prepare(vars(args)), progress=not args.json and sys.stderr.isatty())
+    prepared = _prepare(vars(args))
+    if resolve_fidelity(prepared[1], prepared[2].get("Fm")) == "fsi":
+        progress = False if args.quiet else _beat_reporter()
+    else:
+        progress = not args.json and not args.quiet and sys.stderr.isatty()
+    out = _solve(prepared, progress=progress)
     if args.json:
         print(json.dumps(out))
         return 0
@@ -399,6 +436,11 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("velocity", help="cycle-averaged swimming velocity of one swimmer")
     _add_swimmer_args(v)
     v.add_argument("--json", action="store_true", help="print one JSON object")
+    v.add_argument("--max-beats", type=int, default=None,
+                   help=f"FSI: the most beats of the periodic-state solve (default {DEFAULT_MAX_BEATS}, a few minutes "
+                        "on the reference scene; 0: no limit); past it the solve stops with the last U and the "
+                        f"state residual on stderr and exit code {EXIT_BUDGET}")
+    v.add_argument("--quiet", action="store_true", help="no progress on stderr (the FSI's beats, a phase bar)")
     v.set_defaults(func=cmd_velocity)
     s = sub.add_parser("sweep", help="grid over one or two parameters, written as CSV (and a plot)")
     _add_swimmer_args(s)
@@ -438,6 +480,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         return args.func(args)
+    except BeatBudgetError as exc:  # not bad input: the solve ran out of beats (one line, its own exit code)
+        print(f"flagenv: {exc}; raise --max-beats (0: no limit)", file=sys.stderr)
+        return EXIT_BUDGET
     except (CLIError, ValueError, NearContactError, SolverError) as exc:
         print(f"flagenv: error: {exc}", file=sys.stderr)
         return 2

@@ -21,3 +21,10 @@ class SolverError(RuntimeError):
 
 class ConvergenceError(SolverError):
     """An iteration (Newton, cycle-to-cycle) did not reach its tolerance."""
+
+
+class BeatBudgetError(ConvergenceError):
+    """A periodic-state solve reached its beat budget (``max_beats``) before
+    the hair state became periodic.  ``state["result"]`` is the cycle result
+    of the last beat (not converged); the message is one line with the
+    beats, the last U and the state residual."""

@@ -268,7 +268,7 @@ from .fsi_integrator import (BDF2_MAX_RATIO, CONTACT_EXTRA_DEPTH, FLUID_GEOMETRI
 from .fsi_newton import (CHORD_MAX_MORE, CHORD_MAX_RATE, CHORD_MAX_UPDATE, FAST_START_MAX_RESIDUAL,
                          FAST_START_MAX_UPDATE, NEWTON_MAX_HALVINGS, ROUNDOFF_RESIDUAL, ROUNDOFF_UPDATE, DenseLU,
                          LinearSolver, NewtonSolver)
-from .fsi_periodic import CYCLE_METHODS, FALLBACK_KICK, FSICycleResult, PeriodicGaitSolver
+from .fsi_periodic import CYCLE_METHODS, FALLBACK_KICK, BeatBudgetError, BeatProgress, FSICycleResult, PeriodicGaitSolver
 from .fsi_problem import (FM_MAX, FM_MIN, FluidOperator, FSIProblem, PredictorContact,
                           bending_rigidity, check_int, check_number, fluid_operator)
 from .fsi_state import FSIState, rescale_height
@@ -291,7 +291,8 @@ __all__ = [
     "CHORD_MAX_UPDATE", "CHORD_MAX_RATE", "CHORD_MAX_MORE", "FAST_START_MAX_UPDATE", "FAST_START_MAX_RESIDUAL",
     "ROUNDOFF_UPDATE", "ROUNDOFF_RESIDUAL", "NEWTON_MAX_HALVINGS", "FALLBACK_KICK", "CONTACT_EXTRA_DEPTH",
     "PREDICTOR_MIN_GAP", "FluidOperator", "fluid_operator", "LinearSolver", "DenseLU", "FSIProblem",
-    "NewtonSolver", "FSIStepper", "PeriodicGaitSolver", "ConvergenceError", "NearContactError", "SolverError",
+    "NewtonSolver", "FSIStepper", "PeriodicGaitSolver", "BeatBudgetError", "BeatProgress", "ConvergenceError",
+    "NearContactError", "SolverError",
 ]
 
 
@@ -344,6 +345,12 @@ class FlexibleFSI:
             periodic fallback below may march as many again).  400: at
             Fm = 100 (H* = 1/8, Nm = 8, A* = 0.1) the periodic solve needs
             215 beats (ρ = 0.98) and marching 399.
+        max_beats: the most beats one ``cycle()`` runs in all, the periodic
+            fallback's included (default None: no budget beyond
+            max_cycles per phase); past it ``cycle()`` stops with
+            ``fsi_periodic.BeatBudgetError`` (one line: the beats, the last
+            U and the state residual), or with ``strict=False`` returns the
+            last beat's result, not converged.
         periodic_fallback: with ``cycle_method="periodic"``, march (with
             the same state criterion) when the Anderson solve lands on an
             unstable gait (|λ| > 1: march on from it, kicked by
@@ -459,6 +466,7 @@ class FlexibleFSI:
     state_tol = _Part("gait")
     anderson_depth = _Part("gait")
     max_cycles = _Part("gait")
+    max_beats = _Part("gait")
     periodic_fallback = _Part("gait")
     cycle_rtol = _Part("gait")
     cycle_atol = _Part("gait")
@@ -480,6 +488,7 @@ class FlexibleFSI:
         cycle_atol: float = 1e-5,
         min_cycles: int = 2,
         max_cycles: int = 400,
+        max_beats: int | None = None,
         fluid_geometry: str = "predictor",
         implicit_max_iter: int = 20,
         strict: bool = True,
@@ -521,6 +530,8 @@ class FlexibleFSI:
             raise ValueError("cycle_rtol and cycle_atol cannot both be 0")
         min_cycles = check_int("min_cycles", min_cycles, 1, 10000)
         max_cycles = check_int("max_cycles", max_cycles, min_cycles, 10000)
+        if max_beats is not None:
+            max_beats = check_int("max_beats", max_beats, 1, 10**7)
         if fluid_geometry not in FLUID_GEOMETRIES:
             raise ValueError(f"fluid_geometry={fluid_geometry!r} is not one of {FLUID_GEOMETRIES}")
         implicit_max_iter = check_int("implicit_max_iter", implicit_max_iter, 1, 1000)
@@ -539,7 +550,7 @@ class FlexibleFSI:
             contact=bool(contact), contact_delta=contact_delta, contact_stiffness=contact_stiffness,
             thickness_ratio=thickness_ratio, axial_floor=axial_floor, newton_tol=newton_tol, newton_max_iter=newton_max_iter,
             cycle_rtol=cycle_rtol, cycle_atol=cycle_atol, min_cycles=min_cycles,
-            max_cycles=max_cycles, fluid_geometry=fluid_geometry, implicit_max_iter=implicit_max_iter,
+            max_cycles=max_cycles, max_beats=max_beats, fluid_geometry=fluid_geometry, implicit_max_iter=implicit_max_iter,
             strict=bool(strict), isolate_hair=isolate_hair, extrapolate=bool(extrapolate),
             quadratic_start=bool(quadratic_start), max_substep_depth=max_substep_depth,
         )
@@ -557,7 +568,7 @@ class FlexibleFSI:
         self.gait = PeriodicGaitSolver(cycle_method=cycle_method, state_tol=state_tol, anderson_depth=anderson_depth,
                                        max_cycles=max_cycles, periodic_fallback=bool(periodic_fallback),
                                        cycle_rtol=cycle_rtol, cycle_atol=cycle_atol, min_cycles=min_cycles,
-                                       strict=bool(strict))
+                                       strict=bool(strict), max_beats=max_beats)
 
     @property
     def status(self) -> dict:

@@ -16,6 +16,16 @@ Units: U, V [λ/T] in the body frame (``bem.VELOCITY_FRAME``), Ω [rad/T],
 power [μλ²/T²]; the state residual in H (positions) and rad (angles).
 Status and work: the result's ``counters`` (beats, state residual, leading
 eigenvalue, restarts, fallback, and the solver's work counters).
+
+Progress and budget.  ``solve(progress=...)`` reports every beat: ``True``
+draws a tqdm bar (the state residual and |λ| in its postfix); a callable is
+called after each beat with a ``BeatProgress`` (beat count, U of the beat,
+its state residual, the running estimate of the leading eigenvalue, the
+phase: Anderson, fallback march or march, wall time).  ``max_beats`` caps
+the beats of one solve, the fallback's included (None: no cap beyond
+``max_cycles`` per phase): the solve stops before the beat past it and
+returns (``strict=False``) or raises ``BeatBudgetError`` with the last
+beat's U and state residual, never a result passed off as converged.
 """
 from __future__ import annotations
 
@@ -27,12 +37,135 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .bem import CycleResult
-from .errors import ConvergenceError
+from .errors import BeatBudgetError, ConvergenceError, NearContactError, SolverError
 from .fsi_state import FSIState
-from .periodic import BeatMap, FixedPointResult, anderson_fixed_point, march_fixed_point, state_from_vector, state_vector
+from .periodic import (BeatMap, FixedPointResult, anderson_fixed_point, march_fixed_point, ritz_leading_eigenvalue,
+                       state_from_vector, state_vector)
 
 CYCLE_METHODS = ("periodic", "march")
 FALLBACK_KICK = 1e-4  # [H, rad] the kick off an unstable periodic gait before marching on from it
+PROGRESS_EIG_PAIRS = 4  # secant pairs of the progress report's running |λ| estimate (Anderson's depth)
+
+
+class _BudgetReached(Exception):
+    """Raised by ``ReportingBeatMap`` before a beat past the budget (not a
+    ``SolverError``: the Anderson safeguards must not catch it)."""
+
+
+@dataclass
+class BeatProgress:
+    """One beat of a periodic-state solve, as handed to a progress callback.
+
+    beat: beats run so far in this solve (1 for the first); max_beats: the
+    budget (None: none); U: cycle-mean U of this beat [λ/T, body frame];
+    state_residual: ‖Φ(x) − x‖_∞ of this beat [H, rad]; best_residual: the
+    smallest so far; state_tol: the target [H, rad]; leading_eigenvalue: the
+    running estimate of |λ| of the beat map (Rayleigh–Ritz on the last
+    PROGRESS_EIG_PAIRS secant pairs of consecutive beats; nan before two);
+    phase: "anderson", "fallback march" or "march"; substeps: step halvings
+    in this beat; beat_s, wall_s: this beat's and the solve's wall time [s];
+    Fm: the solver's flexibility number."""
+
+    beat: int
+    max_beats: int | None
+    U: float
+    state_residual: float
+    best_residual: float
+    state_tol: float
+    leading_eigenvalue: float
+    phase: str
+    substeps: int
+    beat_s: float
+    wall_s: float
+    Fm: float
+
+    def line(self) -> str:
+        """One line for a log: beat, U, residual, |λ|, time."""
+        cap = "" if self.max_beats is None else f"/{self.max_beats}"
+        lam = "nan" if not math.isfinite(self.leading_eigenvalue) else f"{self.leading_eigenvalue:.3f}"
+        return (f"FSI Fm={self.Fm:g} beat {self.beat}{cap} ({self.phase}): U = {self.U:.6g} λ/T, state residual "
+                f"{self.state_residual:.2e} (best {self.best_residual:.2e}, tol {self.state_tol:.0e}), |λ| ≈ {lam}"
+                f"{f', {self.substeps} step halvings' if self.substeps else ''}, {self.beat_s:.1f} s/beat, "
+                f"{self.wall_s:.0f} s")
+
+
+class ReportingBeatMap:
+    """The beat map Φ (``periodic.BeatMap``) with a budget and a report per
+    beat: raises ``_BudgetReached`` instead of running beat max_beats + 1,
+    and after each beat hands a ``BeatProgress`` to ``callback``.  Keeps the
+    last beat (x, Φ(x), its record) for a stop at the budget.  Delegates
+    ``feasible``, ``beats``, ``records`` and ``fsi`` to the map."""
+
+    def __init__(self, phi: BeatMap, *, max_beats: int | None = None, callback=None, state_tol: float = float("nan")):
+        self.phi = phi
+        self.max_beats = max_beats
+        self.callback = callback
+        self.state_tol = state_tol
+        self.phase = "anderson"
+        self.t0 = time.perf_counter()
+        self.last = None  # (x, Φ(x), BeatRecord) of the last beat
+        self.residuals: list[float] = []
+        self.U_beats: list[float] = []
+        self._pairs = []  # (x, Φ(x)) of the last PROGRESS_EIG_PAIRS + 1 beats
+
+    fsi = property(lambda self: self.phi.fsi)
+    beats = property(lambda self: self.phi.beats)
+    records = property(lambda self: self.phi.records)
+
+    def feasible(self, x):
+        return self.phi.feasible(x)
+
+    def leading_eigenvalue(self) -> complex:
+        """Ritz estimate of Φ's leading eigenvalue from consecutive beats."""
+        pr = self._pairs
+        pairs = [(b[0] - a[0], b[1] - a[1]) for a, b in zip(pr[:-1], pr[1:])]
+        pairs = [(u, v) for u, v in pairs if np.any(u)]  # (a repeated start, e.g. after a restart, spans nothing)
+        if not pairs:
+            return complex("nan")
+        try:
+            return ritz_leading_eigenvalue([u for u, _ in pairs], [v for _, v in pairs])
+        except np.linalg.LinAlgError:
+            return complex("nan")
+
+    def __call__(self, x):
+        if self.max_beats is not None and self.phi.beats >= self.max_beats:
+            raise _BudgetReached()
+        fsi = self.phi.fsi
+        n_sub, t1 = fsi.nsubsteps, time.perf_counter()
+        fx, rec = self.phi(x)
+        r = float(np.abs(fx - x).max())
+        self.last = (np.array(x, dtype=float), fx, rec)
+        self.residuals.append(r)
+        self.U_beats.append(rec.U)
+        self._pairs = (self._pairs + [(self.last[0], fx)])[-(PROGRESS_EIG_PAIRS + 1):]
+        if self.callback is not None:
+            now = time.perf_counter()
+            self.callback(BeatProgress(
+                beat=int(self.phi.beats), max_beats=self.max_beats, U=float(rec.U), state_residual=r,
+                best_residual=float(np.nanmin(self.residuals)), state_tol=self.state_tol,
+                leading_eigenvalue=float(abs(self.leading_eigenvalue())), phase=self.phase,
+                substeps=int(fsi.nsubsteps - n_sub), beat_s=now - t1, wall_s=now - self.t0, Fm=float(fsi.Fm)))
+        return fx, rec
+
+    def stopped_result(self, method: str) -> FixedPointResult:
+        """The last beat as a non-converged fixed-point result (a stop at the budget)."""
+        x, fx, rec = self.last
+        return FixedPointResult(x=x, fx=fx, residual=self.residuals[-1], residuals=list(self.residuals),
+                                beats=len(self.residuals), converged=False, record=rec, method=method,
+                                leading_eigenvalue=self.leading_eigenvalue(),
+                                eigenvalue_source="Rayleigh-Ritz on the last secant pairs of consecutive beats",
+                                U_beats=list(self.U_beats))
+
+
+def _tqdm_callback(bar):
+    """A progress callback that moves a tqdm bar and shows the residual and |λ|."""
+
+    def report(info: BeatProgress):
+        bar.update(1)
+        bar.set_postfix_str(f"residual {info.state_residual:.1e}, |λ|≈{info.leading_eigenvalue:.3f}, U={info.U:.5g}",
+                            refresh=False)
+
+    return report
 
 
 @dataclass
@@ -118,8 +251,8 @@ class PeriodicGaitSolver:
 
     Fields: ``FlexibleFSI``'s options of the same names: cycle_method,
     state_tol [H, rad], anderson_depth, max_cycles, periodic_fallback,
-    cycle_rtol, cycle_atol [λ/T], min_cycles, strict (checked by the
-    caller).
+    cycle_rtol, cycle_atol [λ/T], min_cycles, strict, max_beats (checked
+    by the caller).
     """
 
     cycle_method: str = "periodic"
@@ -131,7 +264,9 @@ class PeriodicGaitSolver:
     cycle_atol: float = 1e-5
     min_cycles: int = 2
     strict: bool = True
+    max_beats: int | None = None  # the most beats of one solve, fallback included (None: no budget)
     last: dict = field(default_factory=dict)  # the last solve's status (``status``)
+    _pending_fallback: dict | None = field(default=None, repr=False)  # why the fallback marches, while it does
 
     def __post_init__(self):
         if self.cycle_method not in CYCLE_METHODS:
@@ -152,42 +287,79 @@ class PeriodicGaitSolver:
         if fsi.t != 0.0:
             raise ValueError(f"cycle(state=...) needs a state at a whole beat, got t={state.t}")
 
-    def solve(self, fsi, progress: bool = False, keep_snapshots: bool = False, *, method: str | None = None,
+    def solve(self, fsi, progress=False, keep_snapshots: bool = False, *, method: str | None = None,
               state: FSIState | None = None, anderson=anderson_fixed_point) -> FSICycleResult:
         """The periodic gait and its cycle averages on ``fsi`` (whose state it
         drives), by ``method`` (default ``cycle_method``); ``anderson`` is
-        the fixed-point solver (``FlexibleFSI.cycle``)."""
+        the fixed-point solver (``FlexibleFSI.cycle``).  ``progress``: False,
+        True (a tqdm bar) or a callable taking a ``BeatProgress`` after each
+        beat.  At ``max_beats`` beats the solve stops (module docstring)."""
         method = self.cycle_method if method is None else method
         if method not in CYCLE_METHODS:
             raise ValueError(f"method={method!r} is not one of {CYCLE_METHODS}")
+        if progress is not None and not isinstance(progress, bool) and not callable(progress):
+            raise ValueError(f"progress must be a bool or a callable taking a BeatProgress, got {type(progress).__name__}")
         t0 = time.perf_counter()
         self._start(fsi, state)
         bar = None
         fallback = None
-        if progress:
+        callback = progress if callable(progress) else None
+        if progress is True:
             from tqdm import tqdm
 
-            bar = tqdm(total=self.max_cycles, desc=f"FSI Fm={fsi.Fm:g} beats", leave=False)
-        phi = BeatMap(fsi, keep_snapshots=keep_snapshots, progress=bar)
+            total = self.max_cycles if self.max_beats is None else min(self.max_beats, 2 * self.max_cycles)
+            bar = tqdm(total=total, desc=f"FSI Fm={fsi.Fm:g} beats", leave=False)
+            callback = _tqdm_callback(bar)
+        phi = ReportingBeatMap(BeatMap(fsi, keep_snapshots=keep_snapshots), max_beats=self.max_beats,
+                               callback=callback, state_tol=self.state_tol)
+        phi.phase = "anderson" if method == "periodic" else "march"
         x0 = state_vector(fsi)
+        stopped = False
         try:
             if method == "periodic":
                 sol = anderson(phi, x0, tol=self.state_tol, max_beats=self.max_cycles,
                                depth=self.anderson_depth, feasible=phi.feasible)
                 converged = sol.converged
                 if self.periodic_fallback:
+                    phi.phase = "fallback march"
                     sol, fallback = self.fallback(phi, x0, sol)
                     converged = sol.converged
             else:
                 sol = self.march_U_rule(phi, x0)
                 converged = sol.converged
+        except (SolverError, NearContactError) as exc:
+            # a beat failed past the safeguards: the error says where, and
+            # here also what the solve had reached (one line)
+            if phi.last is not None and exc.args and isinstance(exc.args[0], str):
+                last_U, last_res = phi.U_beats[-1], phi.residuals[-1]
+                exc.args = (f"{exc.args[0]} [in beat {phi.beats} of the periodic-state solve ({phi.phase}); "
+                            f"the last completed beat: U = {last_U:.6g} λ/T, state residual {last_res:.3g}]",
+                            ) + exc.args[1:]
+                if isinstance(getattr(exc, "state", None), dict):
+                    exc.state.update(beats=len(phi.residuals), last_U=last_U, last_state_residual=last_res)
+            raise
+        except _BudgetReached:
+            stopped, converged = True, False
+            sol = phi.stopped_result(method)
+            if phi.phase == "fallback march" and fallback is None:
+                fallback = self._pending_fallback
         finally:
             if bar is not None:
                 bar.close()
+            self._pending_fallback = None
         res = self._result(fsi, phi, sol, method, converged, fallback, time.perf_counter() - t0)
+        res.counters["stopped_at_budget"] = stopped
+        res.counters["max_beats"] = self.max_beats
         self.last = {"method": method, "beats": int(phi.beats), "converged": bool(converged),
                      "state_residual": res.state_residual, "leading_eigenvalue": res.leading_eigenvalue,
-                     "fallback": res.counters["fallback"]}
+                     "fallback": res.counters["fallback"], "stopped_at_budget": stopped}
+        if stopped and self.strict:
+            raise BeatBudgetError(
+                f"stopped at the beat budget of {self.max_beats} beats ({res.wall_time_s:.0f} s, Fm={fsi.Fm:g}) "
+                f"without a periodic gait: last U = {res.U:.6g} λ/T (body frame), state residual "
+                f"{res.state_residual:.3g} (tol {self.state_tol:g}), |λ| ≈ {res.leading_eigenvalue:.3f}",
+                result=res, Fm=fsi.Fm, params=fsi.params, beats=int(phi.beats), U=res.U,
+                state_residual=res.state_residual)
         if not converged and self.strict:
             what = ("the hair state did not become periodic" if method == "periodic" else "cycle-averaged U did not settle")
             raise ConvergenceError(
@@ -295,6 +467,7 @@ class PeriodicGaitSolver:
         else:
             start = x0
             info["why"] = "periodic solve did not converge: marched from straight hairs"
+        self._pending_fallback = info  # (a stop at the budget during the march still reports why it marched)
         march = march_fixed_point(phi, start, tol=self.state_tol, max_beats=self.max_cycles)
         return march, info
 

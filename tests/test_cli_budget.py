@@ -1,0 +1,73 @@
+"""``flagenv velocity`` with the FSI: the beat budget (``--max-beats``), the
+one line it stops with, and the progress of the periodic-state solve on
+stderr (never on stdout)."""
+import json
+import re
+
+import pytest
+
+from flagenv.cli import DEFAULT_MAX_BEATS, EXIT_BUDGET, _prepare, build_parser, main
+
+# the coarse test swimmer: its periodic gait takes about 9 beats
+COARSE_FSI = ["velocity", "--A", "0.1", "--H", "0.125", "--Nm", "8", "--Fm", "1", "--n-per-wavelength", "32",
+              "--n-per-hair", "3", "--steps-per-cycle", "16"]
+BEAT_LINE = re.compile(r"^flagenv: FSI Fm=1 beat (\d+)(?:/(\d+))? \(anderson\): U = (\S+) λ/T, state residual (\S+) .*\|λ\| ≈ ")
+
+
+def test_budget_stop_is_one_line_with_the_last_U_and_residual_and_exit_3(capsys):
+    rc = main(COARSE_FSI + ["--max-beats", "2", "--json"])
+    cap = capsys.readouterr()
+    assert rc == EXIT_BUDGET != 0
+    assert cap.out == ""  # no JSON passed off for a solve that did not finish
+    lines = cap.err.strip().splitlines()
+    beats = [BEAT_LINE.match(line) for line in lines[:-1]]
+    assert len(lines) == 3 and all(beats), cap.err  # one progress line per beat, then the stop
+    assert [(int(m.group(1)), int(m.group(2))) for m in beats] == [(1, 2), (2, 2)]
+    stop = lines[-1]
+    m = re.search(r"last U = (\S+) λ/T \(body frame\), state residual (\S+) \(tol", stop)
+    assert stop.startswith("flagenv: stopped at the beat budget of 2 beats") and m, stop
+    # the stop line's U and residual are those of the last beat reported
+    assert float(m.group(1)) == pytest.approx(float(beats[-1].group(3)), rel=1e-5)
+    assert float(m.group(2)) == pytest.approx(float(beats[-1].group(4)), rel=1e-2)
+
+
+def test_progress_goes_to_stderr_and_json_stays_one_object_on_stdout(capsys):
+    rc = main(COARSE_FSI + ["--max-beats", "0", "--json"])  # 0: no limit
+    cap = capsys.readouterr()
+    assert rc == 0
+    out = json.loads(cap.out)  # stdout is exactly the JSON object
+    assert out["converged"] is True and out["max_beats"] is None and out["stopped_at_budget"] is False
+    beats = [BEAT_LINE.match(line) for line in cap.err.strip().splitlines()]
+    assert all(beats) and [int(m.group(1)) for m in beats] == list(range(1, out["cycles"] + 1)), cap.err
+    assert float(beats[-1].group(4)) < out["state_tol"] and float(beats[-1].group(3)) == pytest.approx(out["U"], rel=1e-5)
+    assert main(COARSE_FSI + ["--max-beats", "1", "--quiet"]) == EXIT_BUDGET
+    assert capsys.readouterr().err.count("\n") == 1  # --quiet: the stop line only
+
+
+@pytest.mark.parametrize("value,budget", [(None, DEFAULT_MAX_BEATS), ("0", None), ("7", 7)])
+def test_max_beats_default_and_zero_reach_the_solver(value, budget):
+    argv = COARSE_FSI + ([] if value is None else ["--max-beats", value])
+    _, fid, opts = _prepare(vars(build_parser().parse_args(argv)))
+    assert opts["max_beats"] == budget
+
+
+@pytest.mark.parametrize("args,word", [
+    (["--max-beats", "-1"], "--max-beats=-1"),
+    (["--max-beats", "ten"], "--max-beats"),
+    (["--max-beats", "2.5"], "--max-beats"),
+])
+def test_bad_max_beats_is_refused_in_one_line(args, word, capsys):
+    try:
+        rc = main(COARSE_FSI + args)
+    except SystemExit as exc:  # argparse's own refusal (not an int)
+        rc = exc.code
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert word in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_max_beats_without_the_fsi_is_refused(capsys):
+    # the rigid solver has no beats to bound: refused, not ignored
+    assert main(["velocity", "--H", "0.125", "--Nm", "8", "--max-beats", "5"]) == 2
+    err = capsys.readouterr().err
+    assert "--max-beats" in err and "fsi" in err and err.count("\n") == 1
