@@ -168,6 +168,12 @@ def _prepare(ns: dict):
         if resolved != "fsi":
             raise CLIError(f"--max-beats bounds the FSI's periodic-state solve: it needs --fidelity fsi "
                            f"(or --Fm > 0), not {resolved!r}")
+    if ns.get("contact_delta") is not None:
+        check_range("--contact-delta", ns["contact_delta"], 0.0, math.inf, lo_open=True)
+        if resolved != "fsi":
+            raise CLIError(f"--contact-delta is the FSI's contact range: it needs --fidelity fsi (or --Fm > 0), "
+                           f"not {resolved!r}")
+        opts["contact_delta"] = ns["contact_delta"]
     if resolved == "fsi" and "max_beats" in ns:  # (flagenv velocity; a sweep has no budget)
         budget = DEFAULT_MAX_BEATS if ns["max_beats"] is None else ns["max_beats"]
         opts["max_beats"] = budget or None  # 0: no limit
@@ -441,6 +447,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "on the reference scene; 0: no limit); past it the solve stops with the last U and the "
                         f"state residual on stderr and exit code {EXIT_BUDGET}")
     v.add_argument("--quiet", action="store_true", help="no progress on stderr (the FSI's beats, a phase bar)")
+    v.add_argument("--contact-delta", type=float, default=None,
+                   help="FSI: range δ [λ] of the contact barrier between hairs and the flagellum (default "
+                        "max(0.05 H, 0.4/n-per-wavelength)); a larger δ keeps floppy hairs further from the "
+                        "elements they fold onto, where the discrete drag can lose positivity")
     v.set_defaults(func=cmd_velocity)
     s = sub.add_parser("sweep", help="grid over one or two parameters, written as CSV (and a plot)")
     _add_swimmer_args(s)

@@ -65,10 +65,10 @@ def stability_table(max_cycles=3):
     from flex_reference import stability_cases
 
     cases = stability_cases()
-    print(f"| case | outcome | U [λ/T] | cycles | Newton max | substeps | wall [s] |")
-    print("|---|---|---|---|---|---|---|")
+    print("| case | outcome | U [λ/T] | cycles | Newton max | substeps | wall [s] | CPU [s] |")
+    print("|---|---|---|---|---|---|---|---|")
     for label, p, Fm, S, beats, in_box in cases:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             f = FlexibleFSI(p, Fm, steps_per_cycle=S, min_cycles=1, max_cycles=beats, strict=False)
             r = f.cycle(method="march")
@@ -77,7 +77,47 @@ def stability_table(max_cycles=3):
             row = (out, f"{r.U:.5g}", f"{r.cycles}", f"{r.newton_iterations_max}", f"{r.counters['nsubsteps']}")
         except (NearContactError, SolverError) as exc:
             row = (f"{type(exc).__name__}: {str(exc)[:110]}", "-", "-", "-", "-")
-        print(f"| {label}{'' if in_box else ' (outside the box)'} | " + " | ".join(row) + f" | {time.perf_counter() - t0:.1f} |", flush=True)
+        print(f"| {label}{'' if in_box else ' (outside the box)'} | " + " | ".join(row)
+              + f" | {time.perf_counter() - t0:.1f} | {time.process_time() - c0:.1f} |", flush=True)
+
+
+def box_table(max_beats, cases=None, log=None):
+    """Each box-corner case (``flex_reference.box_corner_cases``: the CLI's
+    resolution, as ``flagenv velocity ... --fidelity fsi`` runs them) and its
+    periodic-state solve under the beat budget
+    ``max_beats`` (None: none): converged (U, beats, residual, |λ|), stopped
+    at the budget (the last beat's U and residual) or the solver's error,
+    with its wall time.  One progress line per beat goes to ``log``."""
+    from flagenv.physics.errors import BeatBudgetError, NearContactError, SolverError
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "physics"))
+    from flex_reference import box_corner_cases
+
+    rows = []
+    print("| case | outcome | U [λ/T] | beats | state residual | abs(λ) | wall [s] | CPU [s] |")
+    print("|---|---|---|---|---|---|---|---|")
+    for label, p, Fm, opts, _known in (box_corner_cases() if cases is None else cases):
+        t0, c0 = time.perf_counter(), time.process_time()
+        f = FlexibleFSI(p, Fm, max_beats=max_beats, **opts)
+        report = None if log is None else (lambda info, lab=label: print(f"{lab}: {info.line()}", file=log, flush=True))
+        try:
+            r = f.cycle(progress=report or False)
+            out = "converged" + (f", {r.counters['fallback']}" if r.counters.get("fallback") else "")
+        except BeatBudgetError as exc:
+            r = exc.state["result"]
+            out = f"stopped at the budget of {max_beats} beats"
+        except (NearContactError, SolverError) as exc:  # (the message names the last completed beat)
+            r, st = None, getattr(exc, "state", {})
+            out = f"{type(exc).__name__}: {exc}"
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        if r is not None:
+            row = (out, f"{r.U:.6g}", f"{r.cycles}", f"{r.state_residual:.2g}", f"{r.leading_eigenvalue:.3f}")
+        else:  # the last completed beat's U and residual, if one completed
+            row = (out, f"{st['last_U']:.6g}" if "last_U" in st else "-", f"{st.get('beats', 0)} completed",
+                   f"{st['last_state_residual']:.2g}" if "last_state_residual" in st else "-", "-")
+        rows.append((label, *row, wall, cpu))
+        print(f"| {label} | " + " | ".join(row) + f" | {wall:.0f} | {cpu:.0f} |", flush=True)
+    return rows
 
 
 def main(argv=None):
@@ -89,10 +129,21 @@ def main(argv=None):
     ap.add_argument("--steps-per-cycle", type=int, default=64)
     ap.add_argument("--repeat", type=int, default=20)
     ap.add_argument("--no-cycle", action="store_true", help="skip the converged-cycle timing")
-    ap.add_argument("--stability", action="store_true", help="print the stability table at the extremes instead")
+    ap.add_argument("--stability", action="store_true", help="print the stability table at the extremes instead "
+                    "(then the box-corner cases at the CLI's resolution, under --max-beats)")
+    ap.add_argument("--box-only", action="store_true", help="with --stability: only the box-corner cases")
+    ap.add_argument("--max-beats", type=int, default=None,
+                    help="with --stability: the box-corner cases' beat budget (default: flagenv velocity's; 0: none)")
     args = ap.parse_args(argv)
     if args.stability:
-        return stability_table()
+        from flagenv.cli import DEFAULT_MAX_BEATS
+
+        if not args.box_only:
+            stability_table()
+            print()
+        budget = DEFAULT_MAX_BEATS if args.max_beats is None else args.max_beats
+        box_table(budget or None, log=sys.stderr)
+        return None
 
     p = SwimmerParams(A=args.A, L=1.0, H=args.H, Nm=args.Nm)
     S = args.steps_per_cycle

@@ -332,8 +332,11 @@ class PeriodicGaitSolver:
             # here also what the solve had reached (one line)
             if phi.last is not None and exc.args and isinstance(exc.args[0], str):
                 last_U, last_res = phi.U_beats[-1], phi.residuals[-1]
+                gap = fsi.min_gap / fsi.contact.delta if fsi.contact is not None else float("inf")
+                near = (f"; the smallest contact gap at the last converged step {gap:.2f} δ (δ = {fsi.contact.delta:.3g} λ)"
+                        if math.isfinite(gap) else "")
                 exc.args = (f"{exc.args[0]} [in beat {phi.beats} of the periodic-state solve ({phi.phase}); "
-                            f"the last completed beat: U = {last_U:.6g} λ/T, state residual {last_res:.3g}]",
+                            f"the last completed beat: U = {last_U:.6g} λ/T, state residual {last_res:.3g}{near}]",
                             ) + exc.args[1:]
                 if isinstance(getattr(exc, "state", None), dict):
                     exc.state.update(beats=len(phi.residuals), last_U=last_U, last_state_residual=last_res)

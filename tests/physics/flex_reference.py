@@ -95,3 +95,28 @@ def stability_cases():
 # radius of curvature 1/(A k²) (0.127 λ at A* = 0.2), so a start from straight
 # hairs is not a body there.
 KNOWN_BOX_FAILURES = {"Fm=1e-4 A*=0.2 H*=0.25 Nm=16": "straight hairs cross at every phase (H > 1/(A k²))"}
+
+
+def box_corner_cases():
+    """The two corners of the box (Fm <= 1e3, H* <= 0.25, Nm <= 16,
+    A* <= 0.2) that `flagenv velocity ... --fidelity fsi` found hardest, at
+    the CLI's resolution (64 elements per λ, the default hairs): (label,
+    params, Fm, FlexibleFSI options beyond the CLI's, known failure or
+    None).  Shared by tests/physics/test_fsi_box_corner.py and
+    scripts/bench_fsi.py --stability."""
+    from flagenv.physics import SwimmerParams
+    from flagenv.physics.params import default_n_per_hair
+
+    def cli(A, H, Nm):
+        return SwimmerParams(A=A, L=1.0, H=H, Nm=Nm, n_per_hair=default_n_per_hair(H, Nm))
+
+    return [
+        ("A*=0.2 H*=0.125 Nm=8 Fm=100", cli(0.2, 0.125, 8), 100.0, {},
+         "the last hair folds round the flagellum's free end, where the discrete drag M G⁻¹ loses positivity "
+         "(the smallest eigenvalue of its symmetric part, on the end node and that hair, falls from +0.022 "
+         "to −31 at t = 2.38 T and −1450 at 2.58 T): Newton fails in beat 3; with twice the contact range "
+         "(contact_delta = 0.0125 λ) it converges"),
+        ("A*=0.2 H*=0.125 Nm=8 Fm=100 contact_delta=0.0125", cli(0.2, 0.125, 8), 100.0,
+         {"contact_delta": 0.0125}, None),
+        ("A*=0.05 H*=0.25 Nm=16 Fm=1e3", cli(0.05, 0.25, 16), 1000.0, {}, None),
+    ]
