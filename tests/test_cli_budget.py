@@ -71,3 +71,17 @@ def test_max_beats_without_the_fsi_is_refused(capsys):
     assert main(["velocity", "--H", "0.125", "--Nm", "8", "--max-beats", "5"]) == 2
     err = capsys.readouterr().err
     assert "--max-beats" in err and "fsi" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("args", [["--contact-delta", "0"], ["--contact-delta", "-0.01"], ["--contact-delta", "nan"]])
+def test_bad_contact_delta_is_refused_in_one_line(args, capsys):
+    assert main(COARSE_FSI + args) == 2
+    err = capsys.readouterr().err
+    assert "--contact-delta" in err and err.count("\n") == 1
+
+
+def test_contact_delta_reaches_the_fsi_and_only_the_fsi(capsys):
+    _, _, opts = _prepare(vars(build_parser().parse_args(COARSE_FSI + ["--contact-delta", "0.0125"])))
+    assert opts["contact_delta"] == 0.0125
+    assert main(["velocity", "--H", "0.125", "--Nm", "8", "--contact-delta", "0.01"]) == 2
+    assert "needs --fidelity fsi" in capsys.readouterr().err

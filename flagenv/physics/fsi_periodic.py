@@ -39,8 +39,8 @@ import numpy as np
 from .bem import CycleResult
 from .errors import BeatBudgetError, ConvergenceError, NearContactError, SolverError
 from .fsi_state import FSIState
-from .periodic import (BeatMap, FixedPointResult, anderson_fixed_point, march_fixed_point, ritz_leading_eigenvalue,
-                       state_from_vector, state_vector)
+from .periodic import (RESTART_GROWTH, BeatMap, FixedPointResult, anderson_fixed_point, march_fixed_point,
+                       ritz_leading_eigenvalue, state_from_vector, state_vector)
 
 CYCLE_METHODS = ("periodic", "march")
 FALLBACK_KICK = 1e-4  # [H, rad] the kick off an unstable periodic gait before marching on from it
@@ -61,7 +61,9 @@ class BeatProgress:
     state_residual: ‖Φ(x) − x‖_∞ of this beat [H, rad]; best_residual: the
     smallest so far; state_tol: the target [H, rad]; leading_eigenvalue: the
     running estimate of |λ| of the beat map (Rayleigh–Ritz on the last
-    PROGRESS_EIG_PAIRS secant pairs of consecutive beats; nan before two);
+    PROGRESS_EIG_PAIRS secant pairs of consecutive beats, none across an
+    iterate whose residual exceeds RESTART_GROWTH times the best; nan
+    before two);
     phase: "anderson", "fallback march" or "march"; substeps: step halvings
     in this beat; beat_s, wall_s: this beat's and the solve's wall time [s];
     Fm: the solver's flexibility number."""
@@ -135,9 +137,15 @@ class ReportingBeatMap:
         fx, rec = self.phi(x)
         r = float(np.abs(fx - x).max())
         self.last = (np.array(x, dtype=float), fx, rec)
+        best = min(self.residuals, default=math.inf)
         self.residuals.append(r)
         self.U_beats.append(rec.U)
-        self._pairs = (self._pairs + [(self.last[0], fx)])[-(PROGRESS_EIG_PAIRS + 1):]
+        if not r <= RESTART_GROWTH * best:
+            # an iterate the Anderson safeguards reject (its residual far above
+            # the best): the secant pairs start again after it
+            self._pairs = []
+        else:
+            self._pairs = (self._pairs + [(self.last[0], fx)])[-(PROGRESS_EIG_PAIRS + 1):]
         if self.callback is not None:
             now = time.perf_counter()
             self.callback(BeatProgress(

@@ -44,6 +44,15 @@ class _LinearBeatMap:
         return self.xs + self.J @ (x - self.xs), rec
 
 
+class _CubicBeatMap(_LinearBeatMap):
+    """The linear map plus 0.5 e ‖x − x*‖³ (e = ones): the same fixed point
+    and Jacobian there, a far field that is not."""
+
+    def __call__(self, x):
+        fx, rec = super().__call__(x)
+        return fx + 0.5 * np.linalg.norm(x - self.xs) ** 3, rec
+
+
 def test_running_eigenvalue_of_the_report_finds_the_known_rho_of_a_plain_march():
     """Marching a linear map with leading eigenvalue 0.9: the report's
     Ritz estimate from consecutive beats converges to 0.9 (the other
@@ -61,6 +70,24 @@ def test_running_eigenvalue_of_the_report_finds_the_known_rho_of_a_plain_march()
     assert seen[0].leading_eigenvalue != seen[0].leading_eigenvalue  # nan before two beats
     assert seen[-1].leading_eigenvalue == pytest.approx(0.9, abs=1e-3)
     assert seen[-1].best_residual == min(s.state_residual for s in seen)
+
+
+def test_running_eigenvalue_skips_an_iterate_the_safeguards_reject():
+    """A wild iterate (residual far above the best, as an Anderson
+    extrapolation that the safeguards discard) in a nonlinear map: the secant
+    pairs across it would span the map's far field; the report drops them,
+    and three beats later its estimate is that of the fixed point again."""
+    phi = _CubicBeatMap(rho=0.9)
+    seen = []
+    rep = ReportingBeatMap(phi, callback=seen.append)
+    x = phi.xs + 1e-3
+    for _ in range(20):
+        x, _ = rep(x)
+    assert seen[-1].leading_eigenvalue == pytest.approx(0.9, abs=1e-2)
+    rep(x + 10.0)  # the wild iterate
+    for _ in range(3):  # the restart from the current iterate, and on
+        x, _ = rep(x)
+    assert seen[-1].leading_eigenvalue == pytest.approx(0.9, abs=1e-2)
 
 
 def test_budget_stops_anderson_before_the_beat_past_it():
