@@ -51,11 +51,12 @@ LABELS = {"U_star": "U* = U/U_smooth", "A": "A* = A/λ", "L": "L* = L/λ", "H": 
           "W": "W* = W/λ (channel width)", "y0": "y0/λ (offset from the centre line)", "theta": "theta [rad]",
           "Q": "Q, flux through the channel [λ²/T]", "dp": "Δp over the cell [μ/T]"}
 VIDEO_SUFFIXES = (".gif", ".mp4")
-# the beat budget of `flagenv velocity` with the FSI: 300 beats of the
-# reference scene (A* = 0.1, Nm = 8, H* = 1/8, Fm = 1000) took 170 s on one
-# core (docs/flexible.md, "The extremes table"); the slowest gait the docs
-# report (Fm = 100 on that scene) settles in 215-275 beats
-DEFAULT_MAX_BEATS = 300
+# the beat budget of `flagenv velocity` with the FSI: a beat of the reference
+# scene (A* = 0.1, Nm = 8, H* = 1/8) costs about 1.9 s of CPU at Fm = 1000,
+# where the periodic solve does not settle (docs/flexible.md, "The extremes
+# table"), so 150 beats keep it to about 5 minutes; the gaits that settle
+# take 3-24 beats at Fm <= 10 there (docs/flexible.md, "Convergence")
+DEFAULT_MAX_BEATS = 150
 EXIT_BUDGET = 3  # exit code of a solve stopped at its beat budget
 
 

@@ -348,7 +348,7 @@ class FlexibleFSI:
         max_beats: the most beats one ``cycle()`` runs in all, the periodic
             fallback's included (default None: no budget beyond
             max_cycles per phase); past it ``cycle()`` stops with
-            ``fsi_periodic.BeatBudgetError`` (one line: the beats, the last
+            ``errors.BeatBudgetError`` (one line: the beats, the last
             U and the state residual), or with ``strict=False`` returns the
             last beat's result, not converged.
         periodic_fallback: with ``cycle_method="periodic"``, march (with
@@ -731,6 +731,10 @@ class FlexibleFSI:
           the cycle-averaged U settles (the cycle-to-cycle rule of
           ``cycle_rtol`` / ``cycle_atol``); the state residual of the last
           beat is reported too.
+
+        ``progress``: False, True (a tqdm bar), or a callable that gets a
+        ``fsi_periodic.BeatProgress`` (beat, U, state residual, running
+        |λ| estimate) after every beat.
         """
         return self.gait.solve(self, progress, keep_snapshots, method=method, state=state,
                                anderson=anderson_fixed_point)

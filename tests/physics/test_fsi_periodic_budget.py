@@ -124,13 +124,13 @@ def test_fsi_budget_result_is_the_last_beat_and_the_error_one_line():
     assert seen[-1].state_residual == res.state_residual and seen[-1].max_beats == 2
     assert seen[-1].U == res.U and seen[0].phase == "anderson"
     # strict (the default): one line with the last U and the residual, the result attached
-    g = FlexibleFSI(COARSE, 1.0, steps_per_cycle=S, max_beats=2)
+    g = FlexibleFSI(COARSE, 1.0, steps_per_cycle=S, max_beats=1)
     with pytest.raises(BeatBudgetError) as ei:
         g.cycle()
-    msg = str(ei.value)
-    assert "\n" not in msg and f"last U = {res.U:.6g}" in msg and f"state residual {res.state_residual:.3g}" in msg
-    assert isinstance(ei.value, ConvergenceError) and ei.value.state["result"].cycles == 2
-    assert g.status["gait"]["stopped_at_budget"] is True
+    msg, first = str(ei.value), ei.value.state["result"]
+    assert first.cycles == 1 and first.U == seen[0].U and first.state_residual == seen[0].state_residual
+    assert "\n" not in msg and f"last U = {first.U:.6g}" in msg and f"state residual {first.state_residual:.3g}" in msg
+    assert isinstance(ei.value, ConvergenceError) and g.status["gait"]["stopped_at_budget"] is True
 
 
 @pytest.mark.parametrize("bad", [0, -1, 2.5, True])
