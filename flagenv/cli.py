@@ -51,12 +51,12 @@ LABELS = {"U_star": "U* = U/U_smooth", "A": "A* = A/λ", "L": "L* = L/λ", "H": 
           "W": "W* = W/λ (channel width)", "y0": "y0/λ (offset from the centre line)", "theta": "theta [rad]",
           "Q": "Q, flux through the channel [λ²/T]", "dp": "Δp over the cell [μ/T]"}
 VIDEO_SUFFIXES = (".gif", ".mp4")
-# the beat budget of `flagenv velocity` with the FSI: a beat of the reference
-# scene (A* = 0.1, Nm = 8, H* = 1/8) costs about 1.9 s of CPU at Fm = 1000,
-# where the periodic solve does not settle (docs/flexible.md, "The extremes
-# table"), so 150 beats keep it to about 5 minutes; the gaits that settle
-# take 3-24 beats at Fm <= 10 there (docs/flexible.md, "Convergence")
-DEFAULT_MAX_BEATS = 150
+# the beat budget of `flagenv velocity` with the FSI: on the reference scene
+# (A* = 0.1, Nm = 8, H* = 1/8) at Fm = 1000, where the periodic solve does not
+# settle, 150 beats took 337 s of CPU (2.2 s a beat; docs/flexible.md, "The
+# extremes table"), so 100 beats keep it to about 4 minutes; the gaits that
+# settle take 3-24 beats at Fm <= 10 there (docs/flexible.md, "Convergence")
+DEFAULT_MAX_BEATS = 100
 EXIT_BUDGET = 3  # exit code of a solve stopped at its beat budget
 
 

@@ -66,7 +66,9 @@ class BeatProgress:
     before two);
     phase: "anderson", "fallback march" or "march"; substeps: step halvings
     in this beat; beat_s, wall_s: this beat's and the solve's wall time [s];
-    Fm: the solver's flexibility number."""
+    Fm: the solver's flexibility number; failed: the error of a beat that
+    raised (the Anderson safeguards restart after it; then U and
+    state_residual are nan), else empty."""
 
     beat: int
     max_beats: int | None
@@ -80,10 +82,14 @@ class BeatProgress:
     beat_s: float
     wall_s: float
     Fm: float
+    failed: str = ""  # the error of a beat that failed (then U, state_residual are nan)
 
     def line(self) -> str:
         """One line for a log: beat, U, residual, |λ|, time."""
         cap = "" if self.max_beats is None else f"/{self.max_beats}"
+        if self.failed:
+            return (f"FSI Fm={self.Fm:g} beat {self.beat}{cap} ({self.phase}) failed: {self.failed} "
+                    f"(best residual so far {self.best_residual:.2e}), {self.beat_s:.1f} s, {self.wall_s:.0f} s")
         lam = "nan" if not math.isfinite(self.leading_eigenvalue) else f"{self.leading_eigenvalue:.3f}"
         return (f"FSI Fm={self.Fm:g} beat {self.beat}{cap} ({self.phase}): U = {self.U:.6g} λ/T, state residual "
                 f"{self.state_residual:.2e} (best {self.best_residual:.2e}, tol {self.state_tol:.0e}), |λ| ≈ {lam}"
@@ -108,6 +114,7 @@ class ReportingBeatMap:
         self.last = None  # (x, Φ(x), BeatRecord) of the last beat
         self.residuals: list[float] = []
         self.U_beats: list[float] = []
+        self.failed = 0  # beats that raised (the safeguards restarted after them)
         self._pairs = []  # (x, Φ(x)) of the last PROGRESS_EIG_PAIRS + 1 beats
 
     fsi = property(lambda self: self.phi.fsi)
@@ -134,7 +141,20 @@ class ReportingBeatMap:
             raise _BudgetReached()
         fsi = self.phi.fsi
         n_sub, t1 = fsi.nsubsteps, time.perf_counter()
-        fx, rec = self.phi(x)
+        try:
+            fx, rec = self.phi(x)
+        except (SolverError, NearContactError) as exc:
+            # a failed beat (the Anderson safeguards restart after it): reported, not counted as a residual
+            self.failed += 1
+            if self.callback is not None:
+                now = time.perf_counter()
+                self.callback(BeatProgress(
+                    beat=int(self.phi.beats), max_beats=self.max_beats, U=float("nan"), state_residual=float("nan"),
+                    best_residual=min(self.residuals, default=float("nan")), state_tol=self.state_tol,
+                    leading_eigenvalue=float("nan"), phase=self.phase, substeps=int(fsi.nsubsteps - n_sub),
+                    beat_s=now - t1, wall_s=now - self.t0, Fm=float(fsi.Fm),
+                    failed=f"{type(exc).__name__}: {str(exc).split(' (')[0][:120]}"))
+            raise
         r = float(np.abs(fx - x).max())
         self.last = (np.array(x, dtype=float), fx, rec)
         best = min(self.residuals, default=math.inf)
@@ -364,11 +384,17 @@ class PeriodicGaitSolver:
         self.last = {"method": method, "beats": int(phi.beats), "converged": bool(converged),
                      "state_residual": res.state_residual, "leading_eigenvalue": res.leading_eigenvalue,
                      "fallback": res.counters["fallback"], "stopped_at_budget": stopped}
+        if stopped:
+            k = int(np.argmin(phi.residuals))
+            res.counters.update(best_beat_residual=float(phi.residuals[k]), best_beat_U=float(phi.U_beats[k]),
+                                failed_beats=int(phi.failed))
         if stopped and self.strict:
+            failed = f", {phi.failed} failed beats" if phi.failed else ""
             raise BeatBudgetError(
-                f"stopped at the beat budget of {self.max_beats} beats ({res.wall_time_s:.0f} s, Fm={fsi.Fm:g}) "
+                f"stopped at the beat budget of {self.max_beats} beats ({res.wall_time_s:.0f} s, Fm={fsi.Fm:g}{failed}) "
                 f"without a periodic gait: last U = {res.U:.6g} λ/T (body frame), state residual "
-                f"{res.state_residual:.3g} (tol {self.state_tol:g}), |λ| ≈ {res.leading_eigenvalue:.3f}",
+                f"{res.state_residual:.3g} (tol {self.state_tol:g}), |λ| ≈ {res.leading_eigenvalue:.3f}; the "
+                f"smallest residual {phi.residuals[k]:.3g} (U = {phi.U_beats[k]:.6g} λ/T)",
                 result=res, Fm=fsi.Fm, params=fsi.params, beats=int(phi.beats), U=res.U,
                 state_residual=res.state_residual)
         if not converged and self.strict:

@@ -90,6 +90,29 @@ def test_running_eigenvalue_skips_an_iterate_the_safeguards_reject():
     assert seen[-1].leading_eigenvalue == pytest.approx(0.9, abs=1e-2)
 
 
+class _FailingBeatMap(_LinearBeatMap):
+    """The linear map, whose third beat fails (a Newton failure)."""
+
+    def __call__(self, x):
+        if self.beats == 2:
+            self.beats += 1
+            raise ConvergenceError("Newton did not converge in 25 iterations at t=2.5 T (Fm=1.0): last update 0.1")
+        return super().__call__(x)
+
+
+def test_a_failed_beat_is_reported_and_anderson_restarts_after_it():
+    phi = _FailingBeatMap(rho=0.5)
+    seen = []
+    rep = ReportingBeatMap(phi, callback=seen.append)
+    sol = anderson_fixed_point(rep, np.zeros(30), tol=1e-8, max_beats=60, feasible=rep.feasible)
+    assert sol.converged and sol.restarts >= 1 and rep.failed == 1
+    assert [s.beat for s in seen] == list(range(1, phi.beats + 1))  # every beat, the failed one too
+    bad = seen[2]
+    assert bad.failed.startswith("ConvergenceError: Newton did not converge") and bad.U != bad.U
+    assert "beat 3 (anderson) failed: ConvergenceError" in bad.line() and "\n" not in bad.line()
+    assert not any(s.failed for s in seen[:2] + seen[3:])
+
+
 def test_budget_stops_anderson_before_the_beat_past_it():
     phi = _LinearBeatMap(rho=0.99)
     rep = ReportingBeatMap(phi, max_beats=7)
