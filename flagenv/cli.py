@@ -53,9 +53,9 @@ LABELS = {"U_star": "U* = U/U_smooth", "A": "A* = A/λ", "L": "L* = L/λ", "H": 
 VIDEO_SUFFIXES = (".gif", ".mp4")
 # the beat budget of `flagenv velocity` with the FSI: on the reference scene
 # (A* = 0.1, Nm = 8, H* = 1/8) at Fm = 1000, where the periodic solve does not
-# settle, 150 beats took 337 s of CPU (2.2 s a beat; docs/flexible.md, "The
-# extremes table"), so 100 beats keep it to about 4 minutes; the gaits that
-# settle take 3-24 beats at Fm <= 10 there (docs/flexible.md, "Convergence")
+# settle, 100 beats take 194 s of CPU (1.9 s a beat; docs/flexible.md, "The
+# extremes table"); the gaits that settle take 3-24 beats at Fm <= 10 there
+# (docs/flexible.md, "Convergence")
 DEFAULT_MAX_BEATS = 100
 EXIT_BUDGET = 3  # exit code of a solve stopped at its beat budget
 
