@@ -1,18 +1,13 @@
 """scripts/benchmark.py under the protocol on a tiny budget (slow)."""
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.scripts import load_script
 
 
 def _job():
-    spec = importlib.util.spec_from_file_location("benchmark", ROOT / "scripts" / "benchmark.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("benchmark")
 
 
 @pytest.mark.slow
@@ -37,10 +32,7 @@ def test_benchmark_trains_disjoint_runs_and_writes_the_protocol_table(tmp_path):
 
 
 def _job_1d():
-    spec = importlib.util.spec_from_file_location("benchmark_1d", ROOT / "scripts" / "benchmark_1d.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("benchmark_1d")
 
 
 @pytest.mark.slow

@@ -1,18 +1,13 @@
 """scripts/steer_job.py end to end on a tiny budget (slow: ~30 s)."""
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.scripts import load_script
 
 
 def _job():
-    spec = importlib.util.spec_from_file_location("steer_job", ROOT / "scripts" / "steer_job.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("steer_job")
 
 
 @pytest.mark.slow

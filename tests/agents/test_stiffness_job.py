@@ -1,7 +1,6 @@
 """scripts/stiffness_job.py: it stops at once, with one line naming the
 missing data file, and (slow) runs end to end on the synthetic tables of
 tests/envs/conftest.py (test data, not physics)."""
-import importlib.util
 import json
 import subprocess
 import sys
@@ -10,17 +9,14 @@ from pathlib import Path
 import pytest
 
 from tests.envs.conftest import write_synthetic_flex_data
+from tests.scripts import load_script
 
 ROOT = Path(__file__).resolve().parents[2]
 JOB = ROOT / "scripts" / "stiffness_job.py"
 
 
 def _load_job():
-    spec = importlib.util.spec_from_file_location("stiffness_job", JOB)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # the parallel training pickles its worker function by module name
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("stiffness_job")  # registered: the parallel training pickles its worker by module name
 
 
 def test_job_fails_clearly_without_the_data(tmp_path, capsys):

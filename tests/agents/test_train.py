@@ -115,13 +115,9 @@ def test_flagenv_train_tensorboard_writes_event_files(tmp_path):
 
 def test_bench_plain_sb3_smoke(tmp_path, capsys):
     """scripts/bench_plain_sb3.py end to end at a tiny budget (no timing asserted)."""
-    import importlib.util
-    from pathlib import Path
+    from tests.scripts import load_script
 
-    path = Path(__file__).resolve().parents[2] / "scripts" / "bench_plain_sb3.py"
-    spec = importlib.util.spec_from_file_location("bench_plain_sb3", path)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script("bench_plain_sb3")
     out = tmp_path / "b.json"
     assert bench.main(["--budgets", "1x64", "--seeds", "2", "--episodes", "1", "--json", str(out)]) == 0
     r = json.loads(out.read_text())
