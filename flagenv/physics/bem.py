@@ -347,14 +347,7 @@ class RigidBEM:
         cached = self._phase_cache.get(key) if self.cache_phases else None
         if cached is not None:
             return self.solve_state(t, pos, vel, factors=cached)
-        if self.params.has_hairs:
-            hit = find_crossing(self.topo, pos)
-            if hit is not None:
-                raise NearContactError(
-                    f"elements {hit[0]} and {hit[1]} intersect at t={t:.4g}: rigid mastigonemes cross each other "
-                    f"or the flagellum ({self.params.heights_text()}, Nm={self.params.Nm}, A={self.params.A}); "
-                    "lower H, Nm or A"
-                )
+        self._check_crossing(t, pos)
         factors = self._factorise(t, pos)
         if self.cache_phases and (len(self._phase_cache) + 1) * factors[0][0].nbytes <= self.cache_bytes:
             self._phase_cache[key] = factors
