@@ -42,7 +42,7 @@ def resolve_fidelity(fidelity: str | None, Fm: float | None) -> str:
 
 
 WALL_FIDELITIES = ("bem", "fsi")  # the rungs that model channel walls (domain="channel")
-ROW_FIDELITIES = ("bem", "rft")  # the rungs that take unequal hair rows (H_top != H_bottom)
+ROW_FIDELITIES = ("bem", "rft", "fsi")  # the rungs that take unequal hair rows (H_top != H_bottom)
 _ROW_REFUSAL = {
     "fsi": "the FSI (fidelity 'fsi', flexible hairs)",
     "envelope": "envelope theory (paper Eq. (9), one height H both sides)",

@@ -814,6 +814,9 @@ class ChannelBEM(RigidBEM):
             err = float(np.abs(approx - K_chk).max() / scale)
             if err <= self.proxy_tol:
                 self._proxy = (px, py, Uk, Vk)
+                # per component, side by side (P × 2r), contiguous (``_proxy_factors``)
+                self._proxy_cols = (np.ascontiguousarray(np.hstack([Uk[0::2], Uk[1::2]])),
+                                    np.ascontiguousarray(np.hstack([Vk[0::2], Vk[1::2]])))
                 self.proxy_shape = (nx, ny, r)
                 return True, err
             if nx == PROXY_MAX and ny == PROXY_MAX:
@@ -857,25 +860,31 @@ class ChannelBEM(RigidBEM):
 
     def _proxy_factors(self, pos):
         """(left, right), each (2N × r): the proxy's correction to the
-        free-space single layer is left rightᵀ (lab frame, nodes at ``pos``)."""
+        free-space single layer is left rightᵀ (lab frame, nodes at ``pos``).
+
+        With the table K_c ≈ U_k V_kᵀ on the grid (interleaved components)
+        and the tensor Lagrange basis L, left = (L(targets) ⊗ I) U_k and
+        right = (∫ L(y(s)) N_j(s) ds ⊗ I) V_k.  Both components are one
+        product with the contiguous (P × 2r) factor [U_x | U_y] (the rows of
+        U_k per component side by side), whose (N × 2r) result read as
+        (2N × r) is the interleaved factor."""
         ns = pos.shape[0]
         topo = self.topo
         a_s, b_s = element_endpoints(topo, pos)
         px, py, Uk, Vk = self._proxy
+        r = Uk.shape[1]
+        U2, V2 = self._proxy_cols
         Lt = self._interp(px, py, pos)  # targets: the nodes
-        # sources: ∫ L_b(y(s)) N_j(s) ds over the elements (4-point Gauss)
+        # sources: ∫ L_b(y(s)) N_j(s) ds over the elements (4-point Gauss), one sparse
+        # (nodes × Gauss points) map of the weights le·w_q·(1 - x_q) and le·w_q·x_q
         xg, wg = gauss01(4)
+        ne, nq = a_s.shape[0], xg.size
         le = np.linalg.norm(b_s - a_s, axis=1)
         pts = a_s[:, None, :] + xg[None, :, None] * (b_s - a_s)[:, None, :]
-        Lg = self._interp(px, py, pts.reshape(-1, 2)).reshape(a_s.shape[0], xg.size, -1)
-        Ea = np.einsum("eqp,q->ep", Lg, wg * (1 - xg)) * le[:, None]
-        Eb = np.einsum("eqp,q->ep", Lg, wg * xg) * le[:, None]
-        Ls = _scatter_rows(topo.elems, Ea, Eb, topo.n_nodes)
-        # rank-r update: (Lt ⊗ I) U_k V_kᵀ (Ls ⊗ I)ᵀ
-        left = np.empty((2 * ns, Uk.shape[1]))
-        left[0::2], left[1::2] = Lt @ Uk[0::2], Lt @ Uk[1::2]
-        right = np.empty((2 * ns, Vk.shape[1]))
-        right[0::2], right[1::2] = Ls @ Vk[0::2], Ls @ Vk[1::2]
+        Lg = self._interp(px, py, pts.reshape(-1, 2))
+        Ls = _gauss_scatter(topo.elems, le, wg * (1 - xg), wg * xg, topo.n_nodes) @ Lg
+        left = (Lt @ U2).reshape(2 * ns, r)
+        right = (Ls @ V2).reshape(2 * ns, r)
         return left, right
 
     # -- solve -------------------------------------------------------------
@@ -1092,14 +1101,17 @@ def _turn_rows(X: np.ndarray, theta: float) -> np.ndarray:
     return out
 
 
-def _scatter_rows(elems, Ea, Eb, n_nodes):
-    """Sum element rows into node rows: out[elems[e, 0]] += Ea[e], out[elems[e, 1]] += Eb[e]."""
+def _gauss_scatter(elems, le, w_a, w_b, n_nodes):
+    """The sparse (n_nodes × n_elems·n_q) map that integrates values at each
+    element's Gauss points against the two hat functions: row elems[e, 0]
+    gets le[e]·w_a[q] at (e, q), row elems[e, 1] gets le[e]·w_b[q]."""
     import scipy.sparse as sp
 
-    m = elems.shape[0]
-    rows = np.concatenate([elems[:, 0], elems[:, 1]])
-    inc = sp.csr_matrix((np.ones(2 * m), (rows, np.arange(2 * m))), shape=(n_nodes, 2 * m))
-    return inc @ np.concatenate([Ea, Eb])
+    m, nq = elems.shape[0], w_a.size
+    cols = np.arange(m * nq).reshape(m, nq)
+    rows = np.concatenate([np.repeat(elems[:, 0], nq), np.repeat(elems[:, 1], nq)])
+    vals = np.concatenate([(le[:, None] * w_a[None, :]).ravel(), (le[:, None] * w_b[None, :]).ravel()])
+    return sp.csr_matrix((vals, (rows, np.concatenate([cols.ravel(), cols.ravel()]))), shape=(n_nodes, m * nq))
 
 
 def _expand(L: np.ndarray) -> np.ndarray:

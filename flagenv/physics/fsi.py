@@ -278,6 +278,7 @@ from .fsi_problem import (FM_MAX, FM_MIN, FluidOperator, FSIProblem, PredictorCo
                           bending_rigidity, check_int, check_number, fluid_operator)
 from .fsi_state import FSIState, rescale_height
 from .beam import LOADS
+from .bem import body_to_lab
 from .geometry import body_state
 from .params import SwimmerParams
 from .periodic import anderson_fixed_point
@@ -732,5 +733,10 @@ class FlexibleFSI:
           ``cycle_rtol`` / ``cycle_atol``); the state residual of the last
           beat is reported too.
         """
-        return self.gait.solve(self, progress, keep_snapshots, method=method, state=state,
-                               anderson=anderson_fixed_point)
+        res = self.gait.solve(self, progress, keep_snapshots, method=method, state=state,
+                              anderson=anderson_fixed_point)
+        if getattr(self.bem, "supports_walls", False):
+            # between walls, as the rigid channel results: the lab components [λ/T] along and across the
+            # channel beside the body-frame (U, V); the pose θ is held, so the mean turns with it exactly
+            res.U_lab, res.V_lab = (float(v) for v in body_to_lab(res.U, res.V, self.bem.theta))
+        return res
