@@ -118,6 +118,9 @@ FLEXIBLE_METHOD = "auto"
 # (measured at the regression record's channel scene: per-step U within 1e-14 λ/T, power within 2e-13 μλ²/T²,
 # against 3e-10 and 7e-9 at PROXY_TOL; docs/walls.md)
 FLEXIBLE_PROXY_TOL = 1e-11
+# the exact flexible operator's table of the periodic images (``ChannelBEM._exact_body``): smooth, so tabulated to
+# round-off (relative to its largest entry, at random check pairs)
+IMAGE_TOL = 1e-13
 FLEXIBLE_STRETCH = 1.05  # the proxy's box holds every point within this many H of a hair root (stretched hairs)
 _INV_4PI = 1.0 / (4.0 * math.pi)
 
@@ -362,6 +365,15 @@ class ChannelWalls:
     def size(self) -> int:
         return self.B.shape[0]
 
+    @property
+    def B_inv(self) -> np.ndarray:
+        """B⁻¹, formed on first use (the exact flexible operator multiplies by
+        it every step: two products instead of a solve and a product)."""
+        if getattr(self, "_B_inv", None) is None:
+            with blas_threads(self.size):
+                self._B_inv = sla.lu_solve(self.B_lu, np.eye(self.size), check_finite=False)
+        return self._B_inv
+
     def kernel_blocks(self, targets, target_ids, a, b, elems, n_nodes, w_cols):
         """Single-layer matrix of the periodic kernel (+ kernel_constant in K_xx)."""
         G, _ = single_layer_matrix(targets, target_ids, a, b, elems, n_nodes, self.kernel,
@@ -398,6 +410,29 @@ class ChannelWalls:
         C_sw, C_ws = self.coupling(pos, topo, Ms)
         X = sla.lu_solve(self.B_lu, C_ws, check_finite=False)
         return G_bb - C_sw @ X, X
+
+    def wall_term(self, pos, topo, Ms):
+        """C_sw B⁻¹ C_ws (2N × 2N), the walls' part of ``schur`` (S = G_bb -
+        this), by the blocks that are not zero: with G_sw, G_ws the kernel
+        blocks, e the u₀ column (1 on the x rows) and m the net-force row,
+        C_sw = [G_sw, e, 0] and C_ws = [G_ws; m; 0], so only the first
+        2n_w + 1 rows and columns of B⁻¹ enter (no padded copies, no solve)."""
+        ns = pos.shape[0]
+        nw = self.walls.n_nodes
+        a_s, b_s = element_endpoints(topo, pos)
+        a_w, b_w, e_w = self.w_ab
+        G_sw = self.kernel_blocks(pos, -np.ones(ns, dtype=int), a_w, b_w, e_w, nw, self.w_weights)
+        w_s = _node_weights(a_s, b_s, topo.elems, topo.n_nodes)
+        G_ws = self.kernel_blocks(self.pos_w, -np.ones(nw, dtype=int), a_s, b_s, topo.elems, topo.n_nodes, w_s)
+        n = 2 * nw + 1 if self.net_force_row else 2 * nw
+        Bi = self.B_inv[:n, :n]
+        T = G_sw @ Bi[:2 * nw]  # (2N × n)
+        if self.net_force_row:
+            T[0::2] += Bi[2 * nw][None, :]  # e: u0 on the body's x rows
+            out = T[:, :2 * nw] @ G_ws
+            out += np.outer(T[:, 2 * nw], _interleave_mass(Ms, v_x=np.ones(ns)))
+            return out
+        return T @ G_ws
 
     def wall_unknowns(self, X, f):
         """(wall tractions (n_wall_nodes, 2), u0, c_k) from z_w = -X f."""
@@ -447,11 +482,11 @@ class ChannelWalls:
         u[:, 0] += u0
         return u
 
-    def correction_kernel(self, tgt: np.ndarray, src: np.ndarray) -> np.ndarray:
-        """K_c(x, x') [velocity per unit point force, 1/(4πμ) included] for
-        targets × sources, (2T × 2S) interleaved: everything the periodic
-        images, the walls and the multipliers add to the free-space Stokeslet
-        -ln r δ + r r / r² (ln with length λ)."""
+    def image_kernel(self, tgt: np.ndarray, src: np.ndarray) -> np.ndarray:
+        """What the periodic images add to the free-space Stokeslet (and
+        the kernel's constant), (2T × 2S) interleaved, 1/(4πμ) included:
+        the periodic kernel minus -ln r δ + r r / r², smooth for
+        |x - x'| < ℓ_cell (its value at r = 0 is the limit)."""
         nt, nsrc = tgt.shape[0], src.shape[0]
         dx = self.kernel.wrap(tgt[:, None, 0] - src[None, :, 0])
         dy = tgt[:, None, 1] - src[None, :, 1]
@@ -466,6 +501,16 @@ class ChannelWalls:
         K = np.empty((2 * nt, 2 * nsrc))
         K[0::2, 0::2], K[0::2, 1::2], K[1::2, 0::2], K[1::2, 1::2] = reg[0], reg[1], reg[1], reg[2]
         K *= _INV_4PI
+        return K
+
+    def correction_kernel(self, tgt: np.ndarray, src: np.ndarray) -> np.ndarray:
+        """K_c(x, x') [velocity per unit point force, 1/(4πμ) included] for
+        targets × sources, (2T × 2S) interleaved: everything the periodic
+        images, the walls and the multipliers add to the free-space Stokeslet
+        -ln r δ + r r / r² (ln with length λ)."""
+        K = self.image_kernel(tgt, src)
+        nsrc = src.shape[0]
+        nt = tgt.shape[0]
         # the walls' response: wall velocities of the point forces, then the
         # densities and multipliers, and their field at the targets
         dxw = self.kernel.wrap(self.pos_w[:, None, 0] - src[None, :, 0])
@@ -654,6 +699,8 @@ class ChannelBEM(RigidBEM):
         self.nproxy = 0  # single_layer calls by the proxy
         self.nproxy_outside = 0  # single_layer calls that left the proxy's box (direct instead)
         self._wall_above = tuple(yw >= self.envelope[3] for yw in walls_y)
+        self._image = None  # the images' table of the exact flexible operator (``_image_table``), on first use
+        self.image_shape = None
         self.method = self._choose_method(method)
 
     # -- scene set-up ----------------------------------------------------
@@ -765,12 +812,8 @@ class ChannelBEM(RigidBEM):
     def _build_proxy(self):
         """Tabulate K_c on a Chebyshev grid over the beat's box; grow the grid
         until the interpolant meets ``proxy_tol`` at random check pairs."""
-        x_lo, x_hi, y_lo, y_hi = self.envelope
-        pad = 1e-3 * max(x_hi - x_lo, 1e-3)
-        if self.flexible and self.params.has_hairs:
-            # the envelope holds the points within H of a root; a stretched hair reaches a little further
-            pad += (FLEXIBLE_STRETCH - 1.0) * self.params.H
-        box = (x_lo - pad, x_hi + pad, y_lo - pad, y_hi + pad)
+        # the envelope holds the points within H of a root; a stretched hair reaches a little further
+        box = self._flexible_box()
         self.proxy_box = box
         rng = np.random.default_rng(12)
         n_chk = 24
@@ -858,7 +901,7 @@ class ChannelBEM(RigidBEM):
         self.nassemble += 1
         return G_free
 
-    def _proxy_factors(self, pos):
+    def _proxy_factors(self, pos, table=None):
         """(left, right), each (2N × r): the proxy's correction to the
         free-space single layer is left rightᵀ (lab frame, nodes at ``pos``).
 
@@ -867,13 +910,14 @@ class ChannelBEM(RigidBEM):
         right = (∫ L(y(s)) N_j(s) ds ⊗ I) V_k.  Both components are one
         product with the contiguous (P × 2r) factor [U_x | U_y] (the rows of
         U_k per component side by side), whose (N × 2r) result read as
-        (2N × r) is the interleaved factor."""
+        (2N × r) is the interleaved factor.  ``table``: another such table
+        (px, py, U_k, V_k, [U_x | U_y], [V_x | V_y]) (``_image_table``)."""
         ns = pos.shape[0]
         topo = self.topo
         a_s, b_s = element_endpoints(topo, pos)
-        px, py, Uk, Vk = self._proxy
+        px, py, Uk, Vk = self._proxy if table is None else table[:4]
         r = Uk.shape[1]
-        U2, V2 = self._proxy_cols
+        U2, V2 = self._proxy_cols if table is None else table[4:]
         Lt = self._interp(px, py, pos)  # targets: the nodes
         # sources: ∫ L_b(y(s)) N_j(s) ds over the elements (4-point Gauss), one sparse
         # (nodes × Gauss points) map of the weights le·w_q·(1 - x_q) and le·w_q·x_q
@@ -941,6 +985,9 @@ class ChannelBEM(RigidBEM):
                     self.nproxy += 1
                 else:  # a node outside the proxy's box: this call takes the exact Schur complement
                     self.nproxy_outside += 1
+            if S is None and self.flexible:
+                S = self._exact_body(pos_body, pos, turn)
+                body = turn
             if S is None:
                 S, _ = self.scene.schur(pos, self.topo, mass_matrix(self.topo, pos))
             if self.has_G:
@@ -957,6 +1004,92 @@ class ChannelBEM(RigidBEM):
         if turn and not body:
             S = _rotate_to_body(S, self.theta)
         return S
+
+    def _exact_body(self, pos_body, pos, turn):
+        """The exact Schur complement of the flexible operator, in the body
+        frame when ``turn`` (else the lab frame), arranged for speed:
+
+            S = G_free + K_img - C_sw B⁻¹ C_ws
+
+        G_free the free-space single layer, K_img what the periodic images add, as a
+        low-rank table over the box the hairs can reach (``_image_table``:
+        smooth, its nearest singularity a cell away, so a small table meets
+        IMAGE_TOL; the periodic assembly of G_bb where it does not), and
+        C_sw B⁻¹ C_ws with B⁻¹ formed once per scene.  The same operator as
+        ``ChannelWalls.schur`` to round-off (tests/physics/test_channel_fsi.py)."""
+        topo = self.topo
+        Ms = mass_matrix(topo, pos)
+        table = self._image_table()
+        if table is not None:
+            x0, x1, y0, y1 = self._flexible_box()
+            if not (pos[:, 0].min() >= x0 and pos[:, 0].max() <= x1 and pos[:, 1].min() >= y0
+                    and pos[:, 1].max() <= y1):
+                table = None  # a node outside the table's box
+        self.nschur += 1
+        if table is None:  # the periodic assembly of the swimmer's own block
+            a_s, b_s = element_endpoints(topo, pos)
+            w_s = _node_weights(a_s, b_s, topo.elems, topo.n_nodes)
+            S = self.scene.kernel_blocks(pos, np.arange(topo.n_nodes), a_s, b_s, topo.elems, topo.n_nodes, w_s)
+            S -= self.scene.wall_term(pos, topo, Ms)
+            return _rotate_to_body(S, self.theta) if turn else S
+        # all in the lab frame, turned once: the free-space assembly at the body-frame positions
+        # differs from the turned lab-frame one by ~1e-9 relative (its quadrature), the direct method's
+        # numbers are the lab frame's
+        left, right = self._proxy_factors(pos, table)
+        S = self._free_matrix(pos)
+        S += left @ right.T
+        S -= self.scene.wall_term(pos, topo, Ms)
+        return _rotate_to_body(S, self.theta) if turn else S
+
+    def _image_table(self):
+        """The low-rank Chebyshev table of ``ChannelWalls.image_kernel`` over
+        the padded box the hairs can reach, (px, py, U_k, V_k, [U_x | U_y],
+        [V_x | V_y]) as ``_proxy_factors`` takes it; None where it misses
+        IMAGE_TOL at its check points (built once, on first use)."""
+        if self._image is not None:
+            return self._image or None
+        box = self._flexible_box()
+        rng = np.random.default_rng(13)
+        n_chk = 24
+        chk_t = np.stack([rng.uniform(box[0], box[1], n_chk), rng.uniform(box[2], box[3], n_chk)], axis=1)
+        chk_s = np.stack([rng.uniform(box[0], box[1], n_chk), rng.uniform(box[2], box[3], n_chk)], axis=1)
+        K_chk = self.scene.image_kernel(chk_t, chk_s)
+        scale = np.abs(K_chk).max()
+        # the images' nearest singularity: a source's image a cell away, at least ℓ_cell - (x extent) off
+        delta = self.cell_length - (box[1] - box[0])
+        self._image = False
+        if not delta > 0.0:
+            return None
+
+        def n_for(half):
+            rho = delta / half + math.sqrt(1.0 + (delta / half) ** 2)
+            return math.ceil(math.log(1.0 / IMAGE_TOL) / math.log(rho)) + 3
+
+        nx, ny = max(4, n_for(0.5 * (box[1] - box[0]))), max(4, n_for(0.5 * (box[3] - box[2])))
+        if nx > PROXY_MAX or ny > PROXY_MAX:
+            return None
+        px, py = _cheb_points(box[0], box[1], nx), _cheb_points(box[2], box[3], ny)
+        grid = np.stack(np.meshgrid(px, py, indexing="ij"), axis=-1).reshape(-1, 2)
+        u, sig, vt = np.linalg.svd(self.scene.image_kernel(grid, grid))
+        r = max(1, int(np.sum(sig > 0.1 * IMAGE_TOL * sig[0])))
+        Uk, Vk = u[:, :r] * sig[:r], vt[:r].T
+        approx = (_expand(self._interp(px, py, chk_t)) @ Uk) @ (_expand(self._interp(px, py, chk_s)) @ Vk).T
+        self.image_error = float(np.abs(approx - K_chk).max() / scale)
+        if self.image_error > IMAGE_TOL:
+            return None
+        self._image = (px, py, Uk, Vk, np.ascontiguousarray(np.hstack([Uk[0::2], Uk[1::2]])),
+                       np.ascontiguousarray(np.hstack([Vk[0::2], Vk[1::2]])))
+        self.image_shape = (nx, ny, r)
+        return self._image
+
+    def _flexible_box(self):
+        """The lab-frame box [λ] (x0, x1, y0, y1) the swimmer's nodes can reach:
+        the envelope, padded for stretched hairs (``_build_proxy``'s box)."""
+        x_lo, x_hi, y_lo, y_hi = self.envelope
+        pad = 1e-3 * max(x_hi - x_lo, 1e-3)
+        if self.flexible and self.params.has_hairs:
+            pad += (FLEXIBLE_STRETCH - 1.0) * self.params.H
+        return (x_lo - pad, x_hi + pad, y_lo - pad, y_hi + pad)
 
     def _check_inside(self, pos):
         """Every node [λ, lab frame] on the swimmer's side of every wall, off

@@ -105,6 +105,30 @@ def test_flexible_operator_defaults_to_the_proxy_where_it_meets_its_tolerance(pr
     assert np.allclose(S_far, ChannelBEM(FRAME, flexible=True, method="direct").single_layer(far), rtol=0, atol=1e-14)
 
 
+def test_exact_flexible_operator_is_the_schur_complement():
+    # the exact path of the FSI's operator (free space + the images' table + the walls' term with B⁻¹)
+    # against the Schur complement of the periodic kernel's assembly (``ChannelWalls.schur``, the rigid
+    # solver's route), turned to the body frame: round-off apart, inside the box and with a node outside it
+    op = ChannelBEM(FRAME, flexible=True, method="direct")
+    pos_b, _ = body_state(FRAME, op.topo, 0.2)
+    far = pos_b.copy()
+    far[-1, 0] += 0.3  # the last hair tip past the box's end: the periodic assembly of the swimmer's block
+    for p_b in (pos_b, far):
+        pos, _ = op.to_lab(p_b, np.zeros_like(p_b))
+        S_ref, _ = op.scene.schur(pos, op.topo, mass_matrix(op.topo, pos))
+        S_ref = channel._rotate_to_body(S_ref, op.theta)
+        q = op._flux_weights(pos)  # Δ eliminated as in single_layer (closed ends): S - g qᵀ / q_G
+        yy = pos[:, 1] - op.y_c
+        g = np.zeros(2 * pos.shape[0])
+        g[0::2] = 0.5 * (0.25 * op.W**2 - yy * yy) / op.cell_length
+        S_ref -= channel._rotate_to_body(np.outer(g, q), op.theta) * (12.0 * op.cell_length / op.W**3)
+        S = op.single_layer(p_b)
+        assert np.abs(S - S_ref).max() < 1e-13 * np.abs(S_ref).max()
+    assert op.image_shape is not None and op.image_error <= channel.IMAGE_TOL
+    # the images' table is what the periodic kernel adds: without it the operator misses
+    assert np.abs(op.scene.image_kernel(pos[:3], pos[3:6])).max() > 1e-3
+
+
 def test_a_pose_that_does_not_fit_is_refused():
     with pytest.raises(ValueError, match="crosses the wall"):
         FlexibleFSI(COARSE.replace(y0=0.85), 1.0)  # hairs (reach H) and the beat cross y = 1
