@@ -261,12 +261,14 @@ def speed(blocks: int = 8, per_block: int = 4, poses=((0.3, 0.4), (0.0, 0.0), (0
                    step_direct_s=m["direct"], ratio_default=statistics.median(ratios["default"]),
                    ratio_direct=statistics.median(ratios["direct"]),
                    beats_per_s_free=1.0 / (S * m["free"]), beats_per_s_default=1.0 / (S * m["default"]),
-                   beats_per_s_direct=1.0 / (S * m["direct"]), proxy_outside=dflt.bem.nproxy_outside)
+                   beats_per_s_direct=1.0 / (S * m["direct"]), proxy_outside=dflt.bem.nproxy_outside,
+                   image_shape=direct.bem.image_shape)
         out["rows"].append(row)
         print(f"(y0, theta) = ({y0}, {th}), gap {row['gap']:.3f} λ: default method {row['method']} "
               f"(set-up {t_set:.2f} s, proxy grid/rank {row['proxy_shape']}); step free {m['free'] * 1e3:.1f} ms, "
               f"channel default {m['default'] * 1e3:.1f} ms (ratio {row['ratio_default']:.2f}), direct "
-              f"{m['direct'] * 1e3:.1f} ms (ratio {row['ratio_direct']:.2f}); beats/s at S = {S}: free "
+              f"{m['direct'] * 1e3:.1f} ms (ratio {row['ratio_direct']:.2f}, images' grid/rank {row['image_shape']}); "
+              f"beats/s at S = {S}: free "
               f"{row['beats_per_s_free']:.2f}, default {row['beats_per_s_default']:.2f}, direct "
               f"{row['beats_per_s_direct']:.2f}", flush=True)
     return out

@@ -44,7 +44,6 @@ def resolve_fidelity(fidelity: str | None, Fm: float | None) -> str:
 WALL_FIDELITIES = ("bem", "fsi")  # the rungs that model channel walls (domain="channel")
 ROW_FIDELITIES = ("bem", "rft", "fsi")  # the rungs that take unequal hair rows (H_top != H_bottom)
 _ROW_REFUSAL = {
-    "fsi": "the FSI (fidelity 'fsi', flexible hairs)",
     "envelope": "envelope theory (paper Eq. (9), one height H both sides)",
     "surrogate": "the surrogate (its tables are over symmetric H)",
     "auto": "fidelity 'auto' (benchmarked on symmetric swimmers)",

@@ -79,7 +79,11 @@ free-space matrix.  ``method="auto"`` takes the proxy where its measured
 interpolation error is below ``PROXY_TOL`` and the direct method otherwise.
 With flexible hairs (the FSI's operator, ``single_layer``) the proxy's box is
 the one the hairs can reach and its tolerance ``FLEXIBLE_PROXY_TOL``; a call
-with a node outside the box takes the direct method (``FLEXIBLE_METHOD``).
+with a node outside the box takes the direct method (``FLEXIBLE_METHOD``),
+which for the flexible operator is free space + a low-rank table of the
+periodic images + the walls' term C_sw B⁻¹ C_ws with B⁻¹ formed once
+(``ChannelBEM._exact_body``, the same operator as ``ChannelWalls.schur`` to
+round-off).
 """
 from __future__ import annotations
 

@@ -266,7 +266,7 @@ class SwimmerParams:
         model that cannot take unequal rows (e.g. "the FSI")."""
         if not self.rows_symmetric:
             raise ValueError(f"H_top={self.H_top!r}, H_bottom={self.H_bottom!r}: {what} needs equal rows "
-                             "(give H only); unequal rows run with fidelity 'bem' or 'rft'")
+                             "(give H only); unequal rows run with fidelity 'bem', 'rft' or 'fsi'")
 
     def _check_channel(self) -> None:
         if self.domain != "channel":
