@@ -10,6 +10,8 @@ import math
 import numba as nb
 import numpy as np
 
+from ._beam_numba import element_state_numba
+
 
 @nb.njit(cache=True)
 def all_finite(x):
@@ -116,4 +118,109 @@ def hermite_chain_load(p1, p2, AX, TR, MO, idx, size):
                         else:
                             v = MO[i, j] * l * l * (n0 if b == 0 else n1)
                         out[idx[base + (3 * i + comp) * 4 + 2 * j + b]] += v
+    return out
+
+
+@nb.njit(cache=True)
+def beam_iterate(pos0, xh, nf, theta, clamp, he_a, he_b, he_first, he_clamp, he_theta_a, he_theta_b, l0, z, EA, EI,
+                 force_idx, nd, pos, p1, p2, th_a, th_b, f):
+    """The beams' part of ``StepSystem.evaluate`` in one pass: the node
+    positions pos = pos0 with the hair nodes at xh (2 n_hn,) [λ]; the
+    element ends p1, p2, angles th_a (the clamp angle at a clamped root),
+    th_b [rad] and forces f (m_e, 6) (``_beam_numba.element_state_numba``);
+    and the internal force F_int (nd,) scattered from f as ``np.bincount``
+    does (each entry added in turn, a clamped dof to the dropped slot nd).
+    The numpy forms' operations in their order (``FSIProblem.beam``).
+    Returns (F_int, the index of a collapsed element or −1)."""
+    nn = pos0.shape[0]
+    for i in range(nf):
+        pos[i, 0] = pos0[i, 0]
+        pos[i, 1] = pos0[i, 1]
+    for i in range(nf, nn):
+        pos[i, 0] = xh[2 * (i - nf)]
+        pos[i, 1] = xh[2 * (i - nf) + 1]
+    m = he_a.size
+    for e in range(m):
+        a, b = he_a[e], he_b[e]
+        p1[e, 0], p1[e, 1] = pos[a, 0], pos[a, 1]
+        p2[e, 0], p2[e, 1] = pos[b, 0], pos[b, 1]
+        th_b[e] = theta[he_theta_b[e]]
+        th_a[e] = clamp[he_clamp[e]] if he_first[e] else theta[he_theta_a[e]]
+    K = np.empty((0, 6, 6))
+    bad = element_state_numba(p1, p2, th_a, th_b, l0, z, z, z, EA, EI, False, f, K, np.empty(m))
+    F = np.zeros(nd + 1)
+    if bad >= 0:
+        return F[:nd], bad
+    fr = f.ravel()
+    for k in range(fr.size):
+        F[force_idx[k]] += fr[k]
+    return F[:nd], -1
+
+
+@nb.njit(cache=True)
+def step_residual(F, fluid_h, force):
+    """The residual [F_int + L t; force] of ``StepSystem.evaluate`` (force
+    = MRᵀ t, numpy's product: numba's BLAS call for it differs in the last
+    bit) and whether it is finite."""
+    nd, nr = F.size, force.size
+    res = np.empty(nd + nr)
+    for i in range(nd):
+        res[i] = F[i] + fluid_h[i]
+    for i in range(nr):
+        res[nd + i] = force[i]
+    ok = True
+    for i in range(res.size):
+        if not math.isfinite(res[i]):
+            ok = False
+            break
+    return res, ok
+
+
+@nb.njit(cache=True)
+def _chain_solve(Kinv, r, out, sign):
+    """out = sign · K⁻¹ r chain by chain (``Kinv @ r.reshape(nc, m, 1)``:
+    numba's ``np.dot`` calls the same BLAS product as numpy's ``@``)."""
+    nc, m = Kinv.shape[0], Kinv.shape[1]
+    for c in range(nc):
+        y = np.dot(Kinv[c], r[c * m:(c + 1) * m])
+        for i in range(m):
+            out[c * m + i] = sign * y[i]
+
+
+@nb.njit(cache=True)
+def newton_rhs(Kinv, res, nd, dpos, hp, c_dt, Om, N, res_fluid, has_fluid):
+    """The right-hand side of the condensed Newton system
+    (``FSIProblem.newton_matrix``'s ``solve``): −P_h B E K⁻¹ r_q on the hair
+    rows, less the no-slip residual if given, and −r_ξ; B the hair-velocity
+    operator (``fsi_integrator.NodeRate``: c_dt [1/T], Om (n_hn,) [rad/T]).
+    The numpy form's operations in its order."""
+    nr = res.size - nd
+    z = np.empty(nd)
+    _chain_solve(Kinv, res[:nd], z, 1.0)
+    rhs = np.zeros(N + nr)
+    for j in range(Om.size):
+        x = z[dpos[2 * j]]
+        y = z[dpos[2 * j + 1]]
+        rhs[hp[2 * j]] = -(c_dt * x - Om[j] * y)
+        rhs[hp[2 * j + 1]] = -(Om[j] * x + c_dt * y)
+    if has_fluid:
+        for i in range(N):
+            rhs[i] = rhs[i] - res_fluid[i]
+    for i in range(nr):
+        rhs[N + i] = -res[nd + i]
+    return rhs
+
+
+@nb.njit(cache=True)
+def newton_update(Kinv, res, nd, fl, s, N):
+    """[−K⁻¹ (r_q + L δt); δξ] from the condensed solution s = [δt; δξ] and
+    fl = L δt (``FSIProblem.newton_matrix``'s ``solve``)."""
+    nr = res.size - nd
+    w = np.empty(nd)
+    for i in range(nd):
+        w[i] = res[i] + fl[i]
+    out = np.empty(nd + nr)
+    _chain_solve(Kinv, w, out, -1.0)
+    for i in range(nr):
+        out[nd + i] = s[N + i]
     return out

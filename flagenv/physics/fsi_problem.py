@@ -38,7 +38,7 @@ from .beam import assemble_tangent as beam_assemble_tangent
 from .beam import HERMITE_LOAD, LOADS, element_load_matrix, element_state
 from ._assembly_numba import first_pair_crossing_numba
 from ._beam_numba import element_state_compiled, element_state_numba
-from ._fsi_numba import all_finite, hermite_chain_load, update_size
+from ._fsi_numba import all_finite, beam_iterate, hermite_chain_load, newton_rhs, newton_update, step_residual, update_size
 from .bem import RigidBEM, rigid_modes
 from .contact import STIFFNESS, ContactModel
 from .errors import ConvergenceError, NearContactError, SolverError
@@ -380,18 +380,46 @@ class FSIProblem:
         F = np.bincount(self._he_force_idx, weights=f.ravel(), minlength=nd + 1)[:nd]
         if self.contact is not None:
             self.contact.add_forces(pos, F, None)
+        if tangent:
+            return F, self._tangent_dense(pos, p1, p2, th_a, th_b)
+        return F, self._tangent_assembler(pos, p1, p2, th_a, th_b)
 
-        def kt(K=None):
-            if K is None:
-                K = self._elements(p1, p2, th_a, th_b, True)[1]
-            Kt = beam_assemble_tangent(K, self.he_dofs, nd)
-            if self.contact is not None:
-                self.contact.add_forces(pos, np.zeros(nd), Kt)
-            return Kt
+    def beam_iterate(self, pos0, xh, theta, clamp):
+        """``beam(pos, theta, clamp, tangent=False)`` at the node positions
+        pos0 with the hair nodes at xh (2 n_hn,) [λ], in one compiled pass
+        (``_fsi_numba.beam_iterate``: the same numbers).  Returns (pos,
+        F_int, the tangent's assembler)."""
+        m = self.he_a.size
+        pos = np.empty_like(pos0)
+        p1, p2 = np.empty((m, 2)), np.empty((m, 2))
+        th_a, th_b = np.empty(m), np.empty(m)
+        F, bad = beam_iterate(pos0, xh, self.topo.n_flag, theta, clamp.reshape(-1), self.he_a, self.he_b, self.he_first,
+                              self._he_clamp, self._he_theta_a, self._he_theta_b, self._l0_c, self._he_zeros,
+                              self._EA_c, self._EI_c, self._he_force_idx, self.ndof, pos, p1, p2, th_a, th_b,
+                              np.empty((m, 6)))
+        if bad >= 0:
+            raise ValueError("a beam element has collapsed to zero length")
+        if self.contact is not None:
+            self.contact.add_forces(pos, F, None)
+        return pos, F, self._tangent_assembler(pos, p1, p2, th_a, th_b)
+
+    def _tangent_dense(self, pos, p1, p2, th_a, th_b, K=None):
+        """K_t (ndof, ndof): the beams' tangent and the contact barrier's."""
+        nd = self.ndof
+        if K is None:
+            K = self._elements(p1, p2, th_a, th_b, True)[1]
+        Kt = beam_assemble_tangent(K, self.he_dofs, nd)
+        if self.contact is not None:
+            self.contact.add_forces(pos, np.zeros(nd), Kt)
+        return Kt
+
+    def _tangent_assembler(self, pos, p1, p2, th_a, th_b):
+        """A function that returns the tangent as the chains' diagonal
+        blocks (n_chain, 3 nh, 3 nh), or, when a contact pair joins two
+        chains, the dense (ndof, ndof)."""
+        nd = self.ndof
 
         def kt_chains():
-            # the tangent as the chains' diagonal blocks (n_chain, 3 nh, 3 nh),
-            # or, when a contact pair joins two chains, the dense (ndof, ndof)
             K = self._elements(p1, p2, th_a, th_b, True)[1]
             nc, m = self.n_chain, 3 * self.params.n_per_hair
             Kb = np.bincount(self._chain_K_idx, weights=K.ravel(), minlength=nc * (m + 1) * (m + 1))
@@ -401,16 +429,14 @@ class FSIProblem:
                 return Kb
             uk, Ku, joins = terms
             if joins:
-                return kt(K)
+                return self._tangent_dense(pos, p1, p2, th_a, th_b, K)
             ci, li = np.divmod(uk, m)
             same = ci[:, None] == ci[None, :]
             I, J = np.nonzero(same)
             Kb[ci[I], li[I], li[J]] += Ku[I, J]
             return Kb
 
-        if tangent:
-            return F, kt()
-        return F, kt_chains
+        return kt_chains
 
     def axial_strain(self, pos, theta, t) -> float:
         """Largest axial (Lagrange) strain |ε| = |P|/EA of any hair element,
@@ -619,6 +645,7 @@ class FSIProblem:
                 return self.apply_load(Lc, t)
         else:  # contact joins chains: K⁻¹ from a dense LU
             self.ncoupled += 1
+            Kinv = None
             Ld = np.zeros((nd, N))
             Ld[np.arange(nd).reshape(nc, m)[:, :, None], cols[:, None, :]] = Lc
             try:
@@ -640,12 +667,20 @@ class FSIProblem:
         fac = linear.factorize(C, overwrite=True, context=f"FSI Jacobian LU failed at t={t_new:.6g} T", t=t_new, Fm=self.Fm)
         dpos = self.dof_pos
 
-        def solve(res, res_fluid=None):
+        def solve(res, res_fluid=None, compiled=True):
             """(δq and δξ (ndof + n_ξ,), δt (2N,)) for the residual (beam
             dofs, force balance) and, if given, the no-slip residual
-            G t − u (2N,)."""
+            G t − u (2N,).  With the chains' blocks, the right-hand side and
+            the update are compiled (``_fsi_numba.newton_rhs``,
+            ``newton_update``: the numpy form below, the same numbers;
+            ``compiled=False`` runs that form)."""
             if self._buf_gen != gen:
                 raise RuntimeError("these Newton-matrix factors were overwritten by a later newton_matrix")
+            if Kinv is not None and compiled:
+                rf = res_fluid if res_fluid is not None else res
+                rhs = newton_rhs(Kinv, res, nd, dpos, hp, Bv.c_dt, Bv.Omega, N, rf, res_fluid is not None)
+                s = fac.solve(rhs)
+                return newton_update(Kinv, res, nd, l_apply(s[:N]), s, N), s[:N]
             rq, rx = res[:nd], res[nd:]
             rhs = np.zeros(N + nr)
             rhs[hp] = -(Bv @ k_solve(rq)[dpos])
@@ -700,18 +735,27 @@ class StepSystem:
         u[self.problem.hpos_idx] += self.Bv @ dxh
         return u
 
-    def evaluate(self, dxh, theta, xi, trac):
+    def evaluate(self, dxh, theta, xi, trac, compiled=True):
         """(node positions, residual (ndof + n_ξ,), the tangent's assembler,
-        the fluid load L t on the hair dofs) at the iterate."""
+        the fluid load L t on the hair dofs) at the iterate.  The beams'
+        part in one compiled pass (``FSIProblem.beam_iterate``, the same
+        numbers as ``compiled=False``: ``FSIProblem.beam`` and numpy)."""
         p, nd = self.problem, self.nd
-        pos = np.array(self.pos0)
-        pos[p.topo.n_flag :] = (self.xh_old + dxh).reshape(-1, 2)
-        Fint, kt = p.beam(pos, theta, self.clamp, tangent=False)
+        if compiled:
+            pos, Fint, kt = p.beam_iterate(self.pos0, self.xh_old + dxh, theta, self.clamp)
+        else:
+            pos = np.array(self.pos0)
+            pos[p.topo.n_flag :] = (self.xh_old + dxh).reshape(-1, 2)
+            Fint, kt = p.beam(pos, theta, self.clamp, tangent=False)
         fluid_h = p.apply_load(self.Lc, trac)
-        res = np.empty(nd + self.nr)
-        res[:nd] = Fint + fluid_h
-        res[nd:] = self.MR.T @ trac
-        if not all_finite(res):
+        if compiled:
+            res, ok = step_residual(Fint, fluid_h, self.MR.T @ trac)  # [F_int + L t; MRᵀ t]
+        else:
+            res = np.empty(nd + self.nr)
+            res[:nd] = Fint + fluid_h
+            res[nd:] = self.MR.T @ trac
+            ok = all_finite(res)
+        if not ok:
             raise SolverError(f"non-finite FSI residual at t={self.t_new:.6g} T (Fm={p.Fm})", t=self.t_new, Fm=p.Fm, params=p.params)
         return pos, res, kt, fluid_h
 

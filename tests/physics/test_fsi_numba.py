@@ -145,3 +145,37 @@ def test_compiled_chain_load_equals_element_loads_and_bincount():
     nc, m, q = p.n_chain, 3 * COARSE.n_per_hair, p._chain_cols.shape[1]
     ref = np.bincount(p._chain_load_idx, weights=Le.ravel(), minlength=nc * (m + 1) * q).reshape(nc, m + 1, q)[:, :m, :]
     assert np.array_equal(p.chain_load(pos), ref)
+
+
+def test_compiled_residual_and_newton_solve_equal_their_numpy_forms():
+    """A step's residual (``StepSystem.evaluate``: the beams' compiled pass
+    ``_fsi_numba.beam_iterate`` and ``step_residual``) and the Newton
+    matrix's solve (``newton_rhs``, ``newton_update``) give the numpy
+    forms' numbers bit for bit, at iterates away from the predictor."""
+    f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16)
+    f.advance(0.25)
+    t_new = f.t + f.dt
+    pos, theta = f._predict(t_new)
+    u0, Bv, _ = f._velocity_operator(t_new, f.dt, pos)
+    sys = f.problem.step_system(t_new, pos, f.pos, pos, u0, Bv)
+    rng = np.random.default_rng(6)
+    nf = f.topo.n_flag
+    for scale in (0.0, 0.02, 0.2):
+        dxh = pos[nf:].ravel() - sys.xh_old + scale * COARSE.H * rng.uniform(-1, 1, 2 * f.problem.n_hn)
+        th = theta + scale * rng.uniform(-1, 1, theta.size)
+        xi, trac = rng.normal(size=sys.nr), rng.normal(size=sys.N)
+        new, ref = sys.evaluate(dxh, th, xi, trac), sys.evaluate(dxh, th, xi, trac, compiled=False)
+        for a, b in zip((new[0], new[1], new[3]), (ref[0], ref[1], ref[3])):
+            assert np.array_equal(a, b)
+        Kb_new, Kb_ref = new[2](), ref[2]()
+        assert np.array_equal(Kb_new, Kb_ref)
+        newton = sys.tangent(Kb_new, DenseLU())
+        for rf in (None, rng.normal(size=sys.N)):
+            (dw, dt), (dw_ref, dt_ref) = newton(new[1], rf), newton(new[1], rf, compiled=False)
+            assert np.array_equal(dw, dw_ref) and np.array_equal(dt, dt_ref)
+            assert np.all(np.isfinite(dw)) and np.abs(dw).max() > 0.0
+    with pytest.raises(ValueError, match="collapsed"):
+        bad = sys.xh_old.copy().reshape(-1, 2)
+        hn = f.topo.hair_nodes[0, 0]
+        bad[hn[2] - nf] = bad[hn[1] - nf]  # two nodes of one element at one point
+        sys.evaluate(bad.ravel() - sys.xh_old, theta, np.zeros(sys.nr), np.zeros(sys.N))
