@@ -176,6 +176,12 @@ def instrument(clock: Clock):
         return F_, (clock.timed(BEAM, kt) if callable(kt) else kt)
 
     patch(fp.FSIProblem, "beam", BEAM, result=wrap_beam)
+
+    def wrap_beam_iterate(out):  # (pos, F_int, the tangent's assembler)
+        pos, F_, kt = out
+        return pos, F_, clock.timed(BEAM, kt)
+
+    patch(fp.FSIProblem, "beam_iterate", BEAM, result=wrap_beam_iterate)
     for name in ("evaluate", "merit", "update_size", "velocity", "load_scale"):
         patch(fp.StepSystem, name, LOGIC)
     for name in ("solve", "_start", "line_search", "converged", "chord_policy", "_tangent", "_check_update"):

@@ -224,3 +224,61 @@ def newton_update(Kinv, res, nd, fl, s, N):
     for i in range(nr):
         out[nd + i] = s[N + i]
     return out
+
+
+@nb.njit(cache=True)
+def add_newton_blocks(Kinv, Lc, nh, c_dt, Om, Cflat, idx):
+    """Add each chain's block P_h B E K⁻¹ L to the Newton matrix (raveled,
+    Cflat) at the flat indices idx (``FSIProblem._newton_block_index``);
+    Kinv (n_chain, 3 nh, 3 nh), Lc (n_chain, 3 nh, q) the chains' load
+    blocks, B the hair-velocity operator (c_dt [1/T], Om (n_hn,) [rad/T]).
+    K⁻¹ L by numba's ``np.dot`` per chain (the BLAS product of numpy's
+    stacked ``Kinv @ Lc``), then numpy's ``newton_matrix`` operations in
+    their order.  Returns whether every added entry is finite."""
+    nc, q = Kinv.shape[0], Lc.shape[2]
+    ok = True
+    for c in range(nc):
+        Y = np.dot(Kinv[c], np.ascontiguousarray(Lc[c]))
+        for i in range(nh):
+            j = c * nh + i
+            o = Om[j]
+            base = (c * 2 * nh + 2 * i) * q
+            for k in range(q):
+                x, y = Y[3 * i, k], Y[3 * i + 1, k]
+                d0 = c_dt * x - o * y
+                d1 = o * x + c_dt * y
+                if not (math.isfinite(d0) and math.isfinite(d1)):
+                    ok = False
+                Cflat[idx[base + k]] += d0
+                Cflat[idx[base + q + k]] += d1
+    return ok
+
+
+@nb.njit(cache=True)
+def merit_norm(res, rot, H):
+    """‖r‖₂ with the entries at rot divided by H (``StepSystem.merit``'s
+    numpy form: the same quotients, and ``np.linalg.norm``'s √(r·r) with
+    the BLAS dot product, which numba's ``np.dot`` calls too)."""
+    r = res.copy()
+    for i in rot:
+        r[i] = r[i] / H
+    return math.sqrt(np.dot(r, r))
+
+
+@nb.njit(cache=True)
+def trial_iterate(dxh, theta, xi, trac, dw, dtr, alpha, dpos, drot, nd):
+    """The iterate (Δx_h + α dw[dpos], θ + α dw[drot], ξ + α dw[nd:], t + α
+    dtr) of the line search (elementwise: numpy's numbers)."""
+    a = np.empty(dxh.size)
+    for i in range(dxh.size):
+        a[i] = dxh[i] + alpha * dw[dpos[i]]
+    b = np.empty(theta.size)
+    for i in range(theta.size):
+        b[i] = theta[i] + alpha * dw[drot[i]]
+    c = np.empty(xi.size)
+    for i in range(xi.size):
+        c[i] = xi[i] + alpha * dw[nd + i]
+    d = np.empty(trac.size)
+    for i in range(trac.size):
+        d[i] = trac[i] + alpha * dtr[i]
+    return a, b, c, d

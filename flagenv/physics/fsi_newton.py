@@ -28,7 +28,7 @@ from typing import Protocol
 import numpy as np
 import scipy.linalg as sla
 
-from ._fsi_numba import all_finite, max_abs
+from ._fsi_numba import all_finite, max_abs, trial_iterate
 from .errors import ConvergenceError, SolverError
 
 _EPS = float(np.finfo(float).eps)
@@ -238,7 +238,8 @@ class NewtonSolver:
             raise ConvergenceError(f"Newton update at t={t_new:.6g} T runs straight into contact",
                                    t=t_new, Fm=p.Fm, params=p.params)
         for _ls in range(NEWTON_MAX_HALVINGS + 1):
-            trial = (dxh + alpha * dw[dpos], theta + alpha * dw[drot], xi + alpha * dw[nd:], trac + alpha * dtr)
+            # (dxh + α dw[dpos], θ + α dw[drot], ξ + α dw[nd:], t + α dtr), compiled
+            trial = trial_iterate(dxh, theta, xi, trac, dw, dtr, alpha, dpos, drot, nd)
             try:
                 out = sys.evaluate(*trial)
                 m1 = sys.merit(out[1])

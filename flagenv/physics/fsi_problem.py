@@ -38,7 +38,8 @@ from .beam import assemble_tangent as beam_assemble_tangent
 from .beam import HERMITE_LOAD, LOADS, element_load_matrix, element_state
 from ._assembly_numba import first_pair_crossing_numba
 from ._beam_numba import element_state_compiled, element_state_numba
-from ._fsi_numba import all_finite, beam_iterate, hermite_chain_load, newton_rhs, newton_update, step_residual, update_size
+from ._fsi_numba import (add_newton_blocks, all_finite, beam_iterate, hermite_chain_load, merit_norm, newton_rhs,
+                         newton_update, step_residual, update_size)
 from .bem import RigidBEM, rigid_modes
 from .contact import STIFFNESS, ContactModel
 from .errors import ConvergenceError, NearContactError, SolverError
@@ -594,7 +595,7 @@ class FSIProblem:
         self._buf_gen += 1
         return self._buf, self._buf_gen
 
-    def newton_matrix(self, Kt, G, Lc, Bv, R, MR, t_new, linear):
+    def newton_matrix(self, Kt, G, Lc, Bv, R, MR, t_new, linear, compiled=True):
         """The Newton update as a function of the residual, for the beam
         tangent Kt and the frozen fluid geometry; the condensed matrix is
         factorised by ``linear`` (a ``fsi_newton.LinearSolver``).
@@ -615,7 +616,9 @@ class FSIProblem:
         which was the largest cost of a step.  K couples the dofs of one
         chain (a hair side) only, unless a contact pair joins two chains: Kt
         is then given dense (ndof, ndof) and K⁻¹ comes from one dense LU,
-        else as the chains' blocks (n_chain, 3 nh, 3 nh)."""
+        else as the chains' blocks (n_chain, 3 nh, 3 nh), whose products
+        with L are added compiled (``compiled=False``: their numpy form, the
+        same numbers)."""
         N, nr, nd = G.shape[0], R.shape[1], self.ndof
         nc, m = Lc.shape[0], Lc.shape[1]
         hp, cols, lpos = self.hpos_idx, self._chain_cols, self._chain_lpos
@@ -631,12 +634,15 @@ class FSIProblem:
                 Kinv = np.linalg.inv(Kt)
             except np.linalg.LinAlgError as exc:
                 raise SolverError(f"FSI beam tangent is singular at t={t_new:.6g} T: {exc}", t=t_new, Fm=self.Fm) from exc
-            Y = Kinv @ Lc  # K⁻¹ L, chain by chain (nc, m, q)
-            D = (Bv @ Y[:, lpos, :].reshape(2 * self.n_hn, -1)).reshape(nc, len(lpos), -1)
             # the hair rows × the chain's traction columns (distinct (row, column) pairs)
             idx = self._newton_block_index(N + nr)
-            C.ravel()[idx] += D.ravel()
-            finite = bool(np.all(np.isfinite(D)))  # (G is checked where it is built; R and MR are geometry)
+            if compiled:  # ``_fsi_numba.add_newton_blocks``: the numpy form below, the same numbers
+                finite = add_newton_blocks(Kinv, Lc, self.params.n_per_hair, Bv.c_dt, Bv.Omega, C.reshape(-1), idx)
+            else:
+                Y = Kinv @ Lc  # K⁻¹ L, chain by chain (nc, m, q)
+                D = (Bv @ Y[:, lpos, :].reshape(2 * self.n_hn, -1)).reshape(nc, len(lpos), -1)
+                C.ravel()[idx] += D.ravel()
+                finite = bool(np.all(np.isfinite(D)))  # (G is checked where it is built; R and MR are geometry)
 
             def k_solve(r):
                 return (Kinv @ r.reshape(nc, m, 1)).reshape(-1)
@@ -766,9 +772,7 @@ class StepSystem:
         memo = self._merit_memo
         if memo is not None and memo[0] is res:
             return memo[1]
-        r = res.copy()
-        r[self.problem.dof_rot] /= self.H
-        m = float(np.linalg.norm(r))
+        m = float(merit_norm(res, self.problem.dof_rot, self.H))  # compiled: the numpy form's number
         self._merit_memo = (res, m)
         return m
 
@@ -786,10 +790,10 @@ class StepSystem:
         dpos_n[p.topo.n_flag :] = dw[:self.nd].reshape(-1, 3)[:, :2]
         return p.contact.safe_step(pos, dpos_n)
 
-    def tangent(self, Kt, linear):
+    def tangent(self, Kt, linear, compiled=True):
         """The Newton update as a function of the residual for the beam
         tangent Kt (``FSIProblem.newton_matrix``)."""
-        return self.problem.newton_matrix(Kt, self.G, self.Lc, self.Bv, self.R, self.MR, self.t_new, linear)
+        return self.problem.newton_matrix(Kt, self.G, self.Lc, self.Bv, self.R, self.MR, self.t_new, linear, compiled)
 
     def load_scale(self, trac):
         """|L| |t| (ndof,): the round-off scale of the fluid force."""

@@ -9,7 +9,7 @@ import pytest
 import scipy.linalg as sla
 
 from flagenv.physics import SwimmerParams
-from flagenv.physics._fsi_numba import all_finite, max_abs, update_size
+from flagenv.physics._fsi_numba import all_finite, max_abs, merit_norm, trial_iterate, update_size
 from flagenv.physics.beam import element_load_matrix
 from flagenv.physics.bem import rigid_modes
 from flagenv.physics.errors import SolverError
@@ -43,6 +43,20 @@ def test_small_kernels_equal_their_numpy_forms():
         y[1] = np.nan
         assert np.isnan(max_abs(y))
     assert max_abs(np.zeros(0)) == 0.0  # np.abs(x).max(initial=0.0) of an empty residual block
+    for n in (6, 60, 603):
+        res = rng.standard_normal(n) * 10.0 ** rng.integers(-9, 3, n)
+        rot = np.arange(2, n - 3, 3)
+        r = res.copy()
+        r[rot] /= 0.125
+        assert merit_norm(res, rot, 0.125) == float(np.linalg.norm(r))
+        nd, nr = n - 3, 3
+        dw, dtr = rng.standard_normal(n), rng.standard_normal(40)
+        dxh, theta, xi, trac = rng.standard_normal(2 * nd // 3), rng.standard_normal(nd // 3), rng.standard_normal(nr), rng.standard_normal(40)
+        dpos = (3 * np.arange(nd // 3)[:, None] + np.arange(2)).ravel()
+        for alpha in (1.0, 0.5 ** 3, 0.3):
+            got = trial_iterate(dxh, theta, xi, trac, dw, dtr, alpha, dpos, rot[:nd // 3], nd)
+            ref = (dxh + alpha * dw[dpos], theta + alpha * dw[rot[:nd // 3]], xi + alpha * dw[nd:], trac + alpha * dtr)
+            assert all(np.array_equal(a, b) for a, b in zip(got, ref))
 
 
 def test_contact_kernels_equal_the_numpy_forms():
@@ -150,7 +164,8 @@ def test_compiled_chain_load_equals_element_loads_and_bincount():
 def test_compiled_residual_and_newton_solve_equal_their_numpy_forms():
     """A step's residual (``StepSystem.evaluate``: the beams' compiled pass
     ``_fsi_numba.beam_iterate`` and ``step_residual``) and the Newton
-    matrix's solve (``newton_rhs``, ``newton_update``) give the numpy
+    matrix's blocks and solve (``add_newton_blocks``, ``newton_rhs``,
+    ``newton_update``) give the numpy
     forms' numbers bit for bit, at iterates away from the predictor."""
     f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16)
     f.advance(0.25)
@@ -174,6 +189,10 @@ def test_compiled_residual_and_newton_solve_equal_their_numpy_forms():
             (dw, dt), (dw_ref, dt_ref) = newton(new[1], rf), newton(new[1], rf, compiled=False)
             assert np.array_equal(dw, dw_ref) and np.array_equal(dt, dt_ref)
             assert np.all(np.isfinite(dw)) and np.abs(dw).max() > 0.0
+        # the Newton matrix's chain blocks added compiled (``add_newton_blocks``) or by numpy
+        dw_c = sys.tangent(Kb_new, DenseLU())(new[1])[0]
+        dw_np = sys.tangent(Kb_new, DenseLU(), compiled=False)(new[1], compiled=False)[0]
+        assert np.array_equal(dw_c, dw_np)
     with pytest.raises(ValueError, match="collapsed"):
         bad = sys.xh_old.copy().reshape(-1, 2)
         hn = f.topo.hair_nodes[0, 0]
