@@ -79,12 +79,14 @@ def first_contact_numba(pos, dpos, P, A, B, Ashift, Bshift, k):
 
 
 @nb.njit(cache=True)
-def max_displacement_numba(pos, ref):
-    """max_i |pos_i − ref_i| [λ] over the rows (NaN if any row is NaN):
-    the neighbour list's largest node displacement (``ContactModel.near``)."""
+def _max_row_norm(pos, ref, has_ref):
+    """max_i |pos_i − ref_i| over the rows (ref taken as 0 without
+    ``has_ref``), NaN if any row is NaN."""
     best = 0.0
     for i in range(pos.shape[0]):
-        dx, dy = pos[i, 0] - ref[i, 0], pos[i, 1] - ref[i, 1]
+        dx, dy = pos[i, 0], pos[i, 1]
+        if has_ref:
+            dx, dy = dx - ref[i, 0], dy - ref[i, 1]
         v = dx * dx + dy * dy
         if v != v:
             return np.nan
@@ -94,16 +96,16 @@ def max_displacement_numba(pos, ref):
 
 
 @nb.njit(cache=True)
+def max_displacement_numba(pos, ref):
+    """max_i |pos_i − ref_i| [λ] over the rows (NaN if any row is NaN):
+    the neighbour list's largest node displacement (``ContactModel.near``)."""
+    return _max_row_norm(pos, ref, True)
+
+
+@nb.njit(cache=True)
 def max_norm_numba(d):
     """max_i |d_i| over the rows (NaN if any row is NaN)."""
-    best = 0.0
-    for i in range(d.shape[0]):
-        v = d[i, 0] * d[i, 0] + d[i, 1] * d[i, 1]
-        if v != v:
-            return np.nan
-        if v > best:
-            best = v
-    return math.sqrt(best)
+    return _max_row_norm(d, d, False)
 
 
 @nb.njit(cache=True)

@@ -385,15 +385,23 @@ class ChannelWalls:
         _shift_xx(G, w_cols, self.kernel_constant)
         return G
 
+    def kernel_couplings(self, pos, topo):
+        """The periodic kernel's blocks between body and walls: G_sw (body
+        rows × wall tractions) and G_ws (wall rows × body tractions)."""
+        a_s, b_s = element_endpoints(topo, pos)
+        a_w, b_w, e_w = self.w_ab
+        G_sw = self.kernel_blocks(pos, -np.ones(pos.shape[0], dtype=int), a_w, b_w, e_w, self.walls.n_nodes,
+                                  self.w_weights)
+        w_s = _node_weights(a_s, b_s, topo.elems, topo.n_nodes)
+        G_ws = self.kernel_blocks(self.pos_w, -np.ones(self.walls.n_nodes, dtype=int), a_s, b_s, topo.elems,
+                                  topo.n_nodes, w_s)
+        return G_sw, G_ws
+
     def coupling(self, pos, topo, Ms):
         """C_sw (body rows × wall unknowns) and C_ws (wall rows × body tractions)."""
         ns = pos.shape[0]
         nw = self.walls.n_nodes
-        a_s, b_s = element_endpoints(topo, pos)
-        a_w, b_w, e_w = self.w_ab
-        G_sw = self.kernel_blocks(pos, -np.ones(ns, dtype=int), a_w, b_w, e_w, nw, self.w_weights)
-        w_s = _node_weights(a_s, b_s, topo.elems, topo.n_nodes)
-        G_ws = self.kernel_blocks(self.pos_w, -np.ones(nw, dtype=int), a_s, b_s, topo.elems, topo.n_nodes, w_s)
+        G_sw, G_ws = self.kernel_couplings(pos, topo)
         nb = self.size
         C_sw = np.zeros((2 * ns, nb))
         C_sw[:, :2 * nw] = G_sw
@@ -423,11 +431,7 @@ class ChannelWalls:
         2n_w + 1 rows and columns of B⁻¹ enter (no padded copies, no solve)."""
         ns = pos.shape[0]
         nw = self.walls.n_nodes
-        a_s, b_s = element_endpoints(topo, pos)
-        a_w, b_w, e_w = self.w_ab
-        G_sw = self.kernel_blocks(pos, -np.ones(ns, dtype=int), a_w, b_w, e_w, nw, self.w_weights)
-        w_s = _node_weights(a_s, b_s, topo.elems, topo.n_nodes)
-        G_ws = self.kernel_blocks(self.pos_w, -np.ones(nw, dtype=int), a_s, b_s, topo.elems, topo.n_nodes, w_s)
+        G_sw, G_ws = self.kernel_couplings(pos, topo)
         n = 2 * nw + 1 if self.net_force_row else 2 * nw
         Bi = self.B_inv[:n, :n]
         T = G_sw @ Bi[:2 * nw]  # (2N × n)

@@ -120,3 +120,16 @@ def box_corner_cases():
          {"contact_delta": 0.0125}, None),
         ("A*=0.05 H*=0.25 Nm=16 Fm=1e3", cli(0.05, 0.25, 16), 1000.0, {}, None),
     ]
+
+
+def newton_inputs(f, t_advance: float):
+    """The pieces of one Newton matrix of FSI ``f`` after ``f.advance(t_advance)``
+    [T]: (t_new, pos, theta, G, R, Lc, Bv, MR) at the next step's predicted
+    geometry, as the step builds them (for tests of ``_newton_matrix``)."""
+    f.advance(t_advance)
+    t_new = f.t + f.dt
+    pos, theta = f._predict(t_new)
+    G, R, Mb = f._fluid(pos, t_new)
+    Lc = f._chain_load(pos)
+    _, Bv, _ = f._velocity_operator(t_new, f.dt, pos)
+    return t_new, pos, theta, G, R, Lc, Bv, f._mkron(Mb, R)

@@ -183,6 +183,15 @@ def test_stiff_hairs_match_the_rigid_channel_solver(direct_fsi):
         assert abs(a - b) < 0.005 * abs(rig.U), (f.U, f.V, f.Omega, rig.U, rig.V, rig.Omega)
 
 
+def _second_beat_error(p, Fm, rig):
+    """max |Δ(U, V, Ω)| [λ/T, rad/T] of the FSI's second beat from straight
+    hairs at Fm against the rigid solver's cycle ``rig`` (body frame)."""
+    fsi = FlexibleFSI(p, Fm, steps_per_cycle=S)
+    fsi.advance(1.0)
+    f = fsi.advance(1.0)
+    return max(abs(f.U - rig.U), abs(f.V - rig.V), abs(f.Omega - rig.Omega))
+
+
 def test_rows_of_different_height_tend_to_the_rigid_channel_solver(direct_fsi):
     # H_top = 1/8, H_bottom = 1/16 (each row graded over its own height, its
     # Fm of its own H) at θ = 0.4, y0 = 0.3: the second beat's means against
@@ -191,12 +200,7 @@ def test_rows_of_different_height_tend_to_the_rigid_channel_solver(direct_fsi):
     # other row's rest lengths would be stretched at rest and miss by O(U).
     p = COARSE.replace(H_top=0.125, H_bottom=0.0625, phases=S)
     rig = ChannelBEM(p, flexible=True, method="direct").cycle()
-    err = []
-    for Fm in (0.01, 0.001):
-        fsi = FlexibleFSI(p, Fm, steps_per_cycle=S)
-        fsi.advance(1.0)
-        f = fsi.advance(1.0)
-        err.append(max(abs(f.U - rig.U), abs(f.V - rig.V), abs(f.Omega - rig.Omega)))
+    err = [_second_beat_error(p, Fm, rig) for Fm in (0.01, 0.001)]
     assert err[0] < 0.005 * abs(rig.U) and err[1] < 0.2 * err[0], err
 
 
@@ -238,12 +242,7 @@ def test_rows_of_different_height_in_free_space_tend_to_the_rigid_solver():
     p = SwimmerParams(A=0.05, L=1.0, H_top=0.125, H_bottom=0.0625, Nm=8, n_per_wavelength=16, n_per_hair=3,
                       mode="free", phases=S)
     rig = RigidBEM(p).cycle()
-    err = []
-    for Fm in (0.01, 0.001):
-        fsi = FlexibleFSI(p, Fm, steps_per_cycle=S)
-        fsi.advance(1.0)
-        f = fsi.advance(1.0)
-        err.append(max(abs(f.U - rig.U), abs(f.V - rig.V), abs(f.Omega - rig.Omega)))
+    err = [_second_beat_error(p, Fm, rig) for Fm in (0.01, 0.001)]
     assert err[0] < 0.005 * abs(rig.U) and err[1] < 0.2 * err[0], err
 
 

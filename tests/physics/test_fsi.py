@@ -355,13 +355,7 @@ def test_newton_update_chain_blocks_equal_dense_tangent():
     a contact pair joins two chains), and that update solves the linearised
     step: K δq + L δt = −r_q, G δt − P_h B δx − R δξ = −r_F, MRᵀ δt = −r_ξ."""
     f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16)
-    f.advance(0.5)
-    t_new = f.t + f.dt
-    pos, theta = f._predict(t_new)
-    G, R, Mb = f._fluid(pos, t_new)
-    Lc = f._chain_load(pos)
-    _, Bv, _ = f._velocity_operator(t_new, f.dt, pos)
-    MR = f._mkron(Mb, R)
+    t_new, pos, theta, G, R, Lc, Bv, MR = ref.newton_inputs(f, 0.5)
     F, kt_chains = f._beam(pos, theta, f._clamp_angles(t_new), tangent=False)
     Kb = kt_chains()
     Kd = f._beam(pos, theta, f._clamp_angles(t_new), tangent=True)[1]

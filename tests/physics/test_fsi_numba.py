@@ -15,6 +15,7 @@ from flagenv.physics.bem import rigid_modes
 from flagenv.physics.errors import SolverError
 from flagenv.physics.fsi import FlexibleFSI
 from flagenv.physics.fsi_newton import DenseLU
+from tests.physics.flex_reference import newton_inputs
 
 COARSE = SwimmerParams(A=0.1, L=1.0, H=0.125, Nm=8, n_per_wavelength=32, n_per_hair=3)
 
@@ -129,13 +130,7 @@ def test_newton_matrix_buffer_is_reused_and_stale_factors_refuse():
     the factors of the last matrix solve; an older one's solve raises
     instead of using overwritten factors."""
     f = FlexibleFSI(COARSE, 1.0, steps_per_cycle=16)
-    f.advance(0.25)
-    t_new = f.t + f.dt
-    pos, theta = f._predict(t_new)
-    G, R, Mb = f._fluid(pos, t_new)
-    Lc = f._chain_load(pos)
-    _, Bv, _ = f._velocity_operator(t_new, f.dt, pos)
-    MR = f._mkron(Mb, R)
+    t_new, pos, theta, G, R, Lc, Bv, MR = newton_inputs(f, 0.25)
     Kb = f._beam(pos, theta, f._clamp_angles(t_new), tangent=False)[1]()
     res = np.random.default_rng(4).normal(size=f.ndof + R.shape[1])
     first = f._newton_matrix(Kb, G, Lc, Bv, R, MR, t_new)
