@@ -1,7 +1,8 @@
-"""How the cost of a rigid phase grows with the unknowns N: the LU path, the
-reuse path and a bare LU of the same matrix, from N ≈ 400 to N ≈ 4,100.
+"""How the cost of a rigid phase and of an FSI step grows with the unknowns
+N: the LU path, the reuse path and a bare LU of the same matrix, from
+N ≈ 400 to N ≈ 4,100.
 
-    python scripts/bench_scaling.py [--phases-per-row 9] [--out docs/figures/scaling.png]
+    python scripts/bench_scaling.py [--phases-per-row 9] [--fsi-steps 6] [--out docs/figures/scaling.png]
 
 One BLAS thread and one numba thread (set before numpy loads).  Scenes:
 A* = 0.05, H* = 1/8, paper mode, 64 elements per λ, 32 phases per beat,
@@ -18,6 +19,14 @@ alternation in one process:
   phases per refactorisation, so the default 9 phases hold one
   refactorisation);
 * bare LU: ``scipy.linalg.lu_factor`` of a copy of the phase's system matrix.
+
+and, for the FSI (``measure_fsi``; ``--fsi-steps 0`` leaves it out), one
+step of ``FlexibleFSI(p, Fm=1, 64 steps per beat)`` on its LU path
+(``linear="lu"``: a fresh LU of every Newton matrix) and on its reuse path
+(``linear="reuse"``: ``linsolve.ReusedLU`` with the FSI's settings), in
+alternation, --fsi-steps steps each after two warm-up steps: the LU path's
+median, the reuse path's mean (its refactorisations included), LUs per
+step and FGMRES iterations per solve, and max |U_reuse − U_LU|.
 
 Reported: medians of the LU path and the bare LU; for the reuse path the
 MEAN over the phases (the refactorising phase included, i.e. the amortised
@@ -88,6 +97,43 @@ def measure(p, k_phases):
             "dU": float(max(dU)), "bound": bound, "counters": re_solver.counters(), "system": float(np.median(t_sys))}
 
 
+FSI_FM = 1.0  # the FSI scenes' flexibility number (hairs bend: Newton takes several iterations a step)
+
+
+def measure_fsi(p, k_steps, warm=2):
+    """One FSI step (``FlexibleFSI(p, FSI_FM, 64 steps per beat).step()``)
+    on the LU path (``linear="lu"``) and on the reuse path
+    (``linear="reuse"``), in alternation, after ``warm`` steps of each (the
+    reuse path's first factorisation among them).  Returns the LU path's
+    median, the reuse path's mean (refactorisations included) and median,
+    max |U_reuse − U_LU| [λ/T] and the reuse path's work in the measured
+    steps."""
+    from flagenv.physics.fsi import FlexibleFSI
+
+    lu = FlexibleFSI(p, FSI_FM, linear="lu")
+    re = FlexibleFSI(p, FSI_FM, linear="reuse")
+    for _ in range(warm):
+        lu.step()
+        re.step()
+    ls = re.newton.linear
+    c0 = (ls.nfactor, ls.niter, ls.nsolve, lu.newton.linear.nfactor)
+    t_lu, t_re, dU = [], [], []
+    for _ in range(k_steps):
+        t0 = time.perf_counter()
+        r_lu = lu.step()
+        t_lu.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        r_re = re.step()
+        t_re.append(time.perf_counter() - t0)
+        dU.append(abs(r_re.U - r_lu.U))
+    nsolve = ls.nsolve - c0[2]
+    return {"fsi_lu": float(np.median(t_lu)), "fsi_reuse_mean": float(np.mean(t_re)),
+            "fsi_reuse_median": float(np.median(t_re)), "fsi_dU": float(max(dU)),
+            "fsi_lu_factor": (lu.newton.linear.nfactor - c0[3]) / k_steps,
+            "fsi_reuse_factor": (ls.nfactor - c0[0]) / k_steps,
+            "fsi_iters": (ls.niter - c0[1]) / max(nsolve, 1)}
+
+
 def assembly_options(p, repeat=3):
     """Full assembly of G against the update from the phase 1/32 T earlier
     (``assembly_reuse``), medians of ``repeat``, and the share of the pairs
@@ -144,12 +190,19 @@ def main(argv=None):
     ap.add_argument("--phases-per-row", type=int, default=linsolve.MAX_DEPTH + 1)
     ap.add_argument("--out", default="docs/figures/scaling.png")
     ap.add_argument("--max-L", type=float, default=6.0, help="leave out scenes longer than this [λ]")
+    ap.add_argument("--fsi-steps", type=int, default=6,
+                    help="FSI steps per scene and path after 2 warm-up steps (0: no FSI rows)")
     ap.add_argument("--depth-table", action="store_true",
                     help="only: the steady phase at L*=4, Nm=32 against linsolve's max_depth")
     args = ap.parse_args(argv)
     if args.depth_table:
         return depth_table()
     rows = []
+    # numba compiles the reuse path's kernels on first use (no cache in a
+    # fresh checkout): a throwaway solver takes that out of the first row
+    warm = RigidBEM(scene(1.0, 16, 4), reuse=True, cache_phases=False)
+    warm.solve_phase(0.0)
+    warm.solve_phase(1 / 32)
     print(f"one BLAS thread; {args.phases_per_row} phases per scene; REUSE_MIN_UNKNOWNS = {REUSE_MIN_UNKNOWNS}; "
           f"load average {os.getloadavg()[0]:.1f}")
     print(f"{'scene':>18} {'N':>6} {'LU path [s]':>11} {'reuse [s]':>10} {'(median)':>9} {'bare LU [s]':>11} "
@@ -165,10 +218,20 @@ def main(argv=None):
         print(f"{name:>18} {r['N']:>6d} {r['lu']:>11.4f} {r['reuse_mean']:>10.4f} {r['reuse_median']:>9.4f} "
               f"{r['bare']:>11.4f} {r['lu'] / r['bare']:>8.2f} {r['reuse_mean'] / r['bare']:>10.2f} "
               f"{r['dU']:>14.1e} {r['bound']:>9.1e}", flush=True)
+        if args.fsi_steps > 0:
+            r.update(measure_fsi(p, args.fsi_steps))
+            print(f"{'  FSI step':>18} {r['N']:>6d}  LU path {r['fsi_lu']:.4f} s ({r['fsi_lu_factor']:.2f} LU/step), "
+                  f"reuse path {r['fsi_reuse_mean']:.4f} s mean, {r['fsi_reuse_median']:.4f} s median "
+                  f"({r['fsi_reuse_factor']:.2f} LU/step, {r['fsi_iters']:.1f} FGMRES iterations/solve); "
+                  f"reuse/LU {r['fsi_reuse_mean'] / r['fsi_lu']:.2f}; max|dU| {r['fsi_dU']:.1e} λ/T", flush=True)
     rows.sort(key=lambda r: r["N"])
     cross = [r["N"] for r in rows if r["reuse_mean"] < r["lu"]]
     print("crossover: the reuse path is faster than the LU path from N =", cross[0] if cross else "none measured",
           "(rows where it is:", cross, ")")
+    if args.fsi_steps > 0:
+        cross = [r["N"] for r in rows if r["fsi_reuse_mean"] < r["fsi_lu"]]
+        print(f"FSI crossover (FSI_REUSE_MIN_UNKNOWNS = {linsolve.FSI_REUSE_MIN_UNKNOWNS}): the reuse path's step is "
+              "faster from N =", cross[0] if cross else "none measured", "(rows where it is:", cross, ")")
     big = [r for r in rows if r["family"] == "big" and r["L"] == 4.0]
     if big:
         r = big[0]
@@ -193,16 +256,18 @@ def plot(rows, out):
 
     N = np.array([r["N"] for r in rows], dtype=float)
     fig, ax = plt.subplots(figsize=(6.0, 4.4))
-    for key, label, mk in (("lu", "rigid phase, LU path", "o"), ("reuse_mean", "rigid phase, reuse path (mean)", "s"),
-                           ("bare", "bare LU (scipy lu_factor)", "^")):
-        ax.loglog(N, [r[key] for r in rows], mk + "-", label=label)
+    for key, label, mk in (("lu", "rigid phase, LU path", "o-"), ("reuse_mean", "rigid phase, reuse path (mean)", "s-"),
+                           ("bare", "bare LU (scipy lu_factor)", "^-"), ("fsi_lu", "FSI step, LU path", "D--"),
+                           ("fsi_reuse_mean", "FSI step, reuse path (mean)", "v--")):
+        if key in rows[0]:
+            ax.loglog(N, [r[key] for r in rows], mk, label=label)
     ref = rows[-1]
     xs = np.array([N.min(), N.max()])
     ax.loglog(xs, ref["bare"] * (xs / N.max()) ** 3, "k--", lw=0.8, label="slope N³")
     ax.loglog(xs, ref["reuse_mean"] * (xs / N.max()) ** 2, "k:", lw=0.8, label="slope N²")
     ax.set_xlabel("unknowns N")
-    ax.set_ylabel("time per phase [s], one core")
-    ax.set_title("Rigid phase cost against N (A*=0.05, H*=1/8)")
+    ax.set_ylabel("time per phase or step [s], one core")
+    ax.set_title(f"Rigid phase and FSI step (Fm={FSI_FM:g}) against N (A*=0.05, H*=1/8)", fontsize=10)
     ax.legend(fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()

@@ -279,6 +279,7 @@ from .fsi_problem import (FM_MAX, FM_MIN, FluidOperator, FSIProblem, PredictorCo
 from .fsi_state import FSIState, rescale_height
 from .beam import LOADS
 from .geometry import body_state
+from .linsolve import FSI_LINEAR_CHOICES, fsi_linear_solver
 from .params import SwimmerParams
 from .periodic import anderson_fixed_point
 
@@ -386,6 +387,21 @@ class FlexibleFSI:
         fluid_load: "hermite" (default: the load integrated against the
             beam's shape functions, moments included) or "linear" (the
             paper's A (M ⊗ I), no moments); module docstring, "Load".
+        linear: the Newton matrix's linear solver (``linsolve.
+            fsi_linear_solver``): "lu" a fresh LU of every Newton matrix,
+            "reuse" ``linsolve.ReusedLU`` (the LU of an earlier Newton matrix,
+            kept across iterations and steps, preconditions FGMRES on the new
+            one, refactorised when a solve needs more than 30 iterations), or
+            "auto" (default): "reuse" from ``linsolve.FSI_REUSE_MIN_UNKNOWNS``
+            unknowns (2 N_nodes + the rigid modes) on, "lu" below, so the
+            shipped scenes keep the LU path.  Bound: every reuse-path solve
+            stops at ‖b − C x‖₂ ≤ 1e-12 ‖b‖₂ (recomputed from C; a solve
+            that misses it is finished by a fresh LU), so each Newton update
+            differs from the LU path's by at most ‖C⁻¹‖₂ · 1e-12 ‖b‖₂ plus
+            the LU's own round-off; the step is accepted by the same
+            nonlinear test on the true residual, so both paths return steps
+            converged to ``newton_tol``, and U agrees to 1e-10 λ/T over a
+            beat (``tests/physics/test_fsi_reuse.py``).
 
     Counters (scipy-style), summed from the parts: ``nassemble`` G
     assemblies, ``nlu`` LU factorisations (of G and of the Newton matrix),
@@ -502,6 +518,7 @@ class FlexibleFSI:
         contact_stiffness: float = STIFFNESS,
         integrator: str = "bdf2",
         fluid_load: str = "hermite",
+        linear: str = "auto",
     ):
         if not isinstance(params, SwimmerParams):
             raise ValueError(f"params must be a SwimmerParams, got {type(params).__name__}")
@@ -541,7 +558,9 @@ class FlexibleFSI:
             raise ValueError(f"integrator={integrator!r} is not one of {INTEGRATORS}")
         if fluid_load not in LOADS:
             raise ValueError(f"fluid_load={fluid_load!r} is not one of {LOADS}")
-        self._options = dict(integrator=integrator, fluid_load=fluid_load,
+        if linear not in FSI_LINEAR_CHOICES:
+            raise ValueError(f"linear={linear!r} is not one of {FSI_LINEAR_CHOICES}")
+        self._options = dict(integrator=integrator, fluid_load=fluid_load, linear=linear,
             cycle_method=cycle_method, state_tol=state_tol, anderson_depth=anderson_depth,
             periodic_fallback=bool(periodic_fallback),
             contact=bool(contact), contact_delta=contact_delta, contact_stiffness=contact_stiffness,
@@ -556,7 +575,9 @@ class FlexibleFSI:
                                   isolate_hair=isolate_hair, contact=bool(contact), contact_delta=contact_delta,
                                   contact_stiffness=contact_stiffness, fluid_load=fluid_load)
         # (the fast start's cap is read here, so that it can be set for a solver built after)
-        self.newton = NewtonSolver(newton_tol, newton_max_iter, linear=DenseLU(),
+        # the Newton matrix's size: 2 N_nodes tractions + the rigid modes
+        n_unknowns = getattr(self.problem.bem, "n_unknowns", 2 * self.problem.topo.n_nodes)
+        self.newton = NewtonSolver(newton_tol, newton_max_iter, linear=fsi_linear_solver(linear, n_unknowns),
                                    fast_start_max_update=FAST_START_MAX_UPDATE, steps_per_cycle=steps_per_cycle)
         self.stepper = FSIStepper(self.problem, self.newton, steps_per_cycle, integrator=integrator,
                                   fluid_geometry=fluid_geometry, implicit_max_iter=implicit_max_iter,

@@ -38,6 +38,18 @@ tolerates the preconditioner's rounding, and the iterate and residual stay in
 float64, so the tolerance is the same.  A fresh single-precision LU then
 needs a few iterations on its own matrix too.
 
+The FSI.  ``FlexibleFSI(linear="reuse")`` (or "auto" from
+``FSI_REUSE_MIN_UNKNOWNS`` unknowns on) solves its Newton matrices with one
+``ReusedLU`` (``fsi_linear_solver``: float32 factors, refreshed after a
+solve of more than ``FSI_STALE_ITERS`` iterations), kept across Newton
+iterations and steps; no relabelling is claimed (the hairs bend), so the
+kept LU is a plain preconditioner.  The LU path already reuses one LU
+within a step (Newton's chord iterations), so the reuse path saves the
+step's one to three LUs and pays a few FGMRES iterations per Newton
+solve: it pays only on big scenes (scripts/bench_scaling.py, docs/speed.md
+"Big scenes").  G's own LU (a Newton slow start) goes through the same
+solver, on a kept factorisation of its own shape.
+
 Interface: that of ``fsi_newton.LinearSolver`` (``factorize(A, overwrite=,
 context=, **info)`` returning an object with ``solve(b)``, ``nfactor``), with
 one kept factorisation per matrix shape (an FSI factorises two matrices of
@@ -60,6 +72,32 @@ RTOL = 1e-12  # default relative residual ‖b − A x‖₂ / ‖b‖₂ of an 
 MAX_ITER = 80  # FGMRES iterations (one cycle, no restart) before a solve falls back to a fresh LU
 STALE_ITERS = 30  # a solve that needed more iterations than this makes the next factorize refactorise
 MAX_DEPTH = 8  # low-rank levels on one LU: each level makes every later one dearer (scripts/bench_scaling.py)
+# the FSI's Newton matrix (2 N_nodes + the rigid modes unknowns) is solved by
+# ReusedLU from this size on, by an exact DenseLU below it (``fsi_linear_solver``;
+# the crossover measured by scripts/bench_scaling.py --fsi, docs/speed.md "Big scenes")
+FSI_REUSE_MIN_UNKNOWNS = 2000
+FSI_LINEAR_CHOICES = ("auto", "lu", "reuse")
+# the FSI's ReusedLU: float32 factors (half an LU, half a triangular solve's
+# memory traffic) refreshed once a solve needs more than 10 iterations (the
+# fewest mean step time among 8, 12, 20 at N = 1,539 and 2,051; 30, the
+# rigid path's, left ~18 iterations a solve and a slower step)
+FSI_STALE_ITERS = 10
+FSI_PRECISION = "single"
+
+
+def fsi_linear_solver(choice: str, n_unknowns: int):
+    """The linear solver of an FSI's Newton iteration: ``"lu"`` an exact
+    ``fsi_newton.DenseLU`` (a fresh LU of every Newton matrix: the shipped
+    numbers), ``"reuse"`` a ``ReusedLU`` (the kept LU of an earlier Newton
+    matrix preconditions FGMRES on the new one, to ``RTOL``), ``"auto"`` the
+    reuse path from ``FSI_REUSE_MIN_UNKNOWNS`` unknowns on."""
+    from .fsi_newton import DenseLU
+
+    if choice not in FSI_LINEAR_CHOICES:
+        raise ValueError(f"linear={choice!r} is not one of {FSI_LINEAR_CHOICES}")
+    if choice == "reuse" or (choice == "auto" and n_unknowns >= FSI_REUSE_MIN_UNKNOWNS):
+        return ReusedLU(stale_iters=FSI_STALE_ITERS, precision=FSI_PRECISION)
+    return DenseLU()
 
 
 class _Factors:
@@ -246,7 +284,10 @@ class ReusedLU:
         self._stale.clear()
 
     def _fresh(self, A, *, keep, overwrite, context, info):
-        f = lu_factors(A, overwrite=overwrite and not keep, dtype=self.dtype, context=context, **info)
+        # never in A's memory: the factors are kept for later matrices, and a
+        # caller that gives its matrix away (``overwrite``) may refill that
+        # memory with the next one (the FSI's Newton-matrix buffer does)
+        f = lu_factors(A, overwrite=False, dtype=self.dtype, context=context, **info)
         self.nfactor += 1
         chain = self._kept[A.shape] = _Chain(f)
         self._stale.discard(A.shape)
@@ -258,8 +299,9 @@ class ReusedLU:
                   changed_rows=None, changed_cols=None, keep: bool = False, **info):
         """An object whose ``solve(b)`` returns A⁻¹ b (to ``rtol``).
 
-        A fresh float64 LU solves exactly (``overwrite`` lets it work in A's
-        memory unless ``keep``).  Otherwise A is kept, unchanged, for the
+        A fresh float64 LU solves exactly; it factorises a copy of A
+        (``overwrite`` is accepted for the interface and not used: the kept
+        factors must outlive the caller's buffer).  Otherwise A is kept, unchanged, for the
         products; the caller must not change it while the returned object is
         in use.  Without ``like`` the kept factors of A's shape (the latest
         node) precondition the solve.
