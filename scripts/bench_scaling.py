@@ -1,14 +1,15 @@
 """How the cost of a rigid phase and of an FSI step grows with the unknowns
 N: the LU path, the reuse path and a bare LU of the same matrix, from
-N ≈ 400 to N ≈ 4,100.
+N ≈ 400 to N ≈ 6,100.
 
-    python scripts/bench_scaling.py [--phases-per-row 9] [--fsi-steps 6] [--out docs/figures/scaling.png]
+    python scripts/bench_scaling.py [--phases-per-row 9] [--fsi-steps 4] [--out docs/figures/scaling.png]
 
 One BLAS thread and one numba thread (set before numpy loads).  Scenes:
 A* = 0.05, H* = 1/8, paper mode, 64 elements per λ, 32 phases per beat,
 in two families: the env swimmer's (Nm = 16, 4 elements per hair) at
 L* = 1, 2, 4, 6, and the big-scene family (Nm = 32, 7 elements per hair,
-the fewest that ``check_hair_resolution`` allows) at L* = 1, 2, 3, 4.
+the fewest that ``check_hair_resolution`` allows) at L* = 1, 2, 3, 4, 6
+(``--max-L 4`` leaves out the last, N = 6,147: minutes on its own).
 
 For each scene and each phase t_k = k/32 (k = 1 … --phases-per-row), in
 alternation in one process:
@@ -57,7 +58,7 @@ from flagenv.physics.bem import REUSE_MIN_UNKNOWNS, RigidBEM  # noqa: E402
 from flagenv.physics.geometry import body_state  # noqa: E402
 from flagenv.physics.params import SwimmerParams  # noqa: E402
 
-SCENES = [("env", L, 16, 4) for L in (1.0, 2.0, 4.0, 6.0)] + [("big", L, 32, 7) for L in (1.0, 2.0, 3.0, 4.0)]
+SCENES = [("env", L, 16, 4) for L in (1.0, 2.0, 4.0, 6.0)] + [("big", L, 32, 7) for L in (1.0, 2.0, 3.0, 4.0, 6.0)]
 
 
 def scene(L, Nm, nph):
@@ -190,7 +191,7 @@ def main(argv=None):
     ap.add_argument("--phases-per-row", type=int, default=linsolve.MAX_DEPTH + 1)
     ap.add_argument("--out", default="docs/figures/scaling.png")
     ap.add_argument("--max-L", type=float, default=6.0, help="leave out scenes longer than this [λ]")
-    ap.add_argument("--fsi-steps", type=int, default=6,
+    ap.add_argument("--fsi-steps", type=int, default=4,
                     help="FSI steps per scene and path after 2 warm-up steps (0: no FSI rows)")
     ap.add_argument("--depth-table", action="store_true",
                     help="only: the steady phase at L*=4, Nm=32 against linsolve's max_depth")

@@ -73,14 +73,17 @@ MAX_ITER = 80  # FGMRES iterations (one cycle, no restart) before a solve falls 
 STALE_ITERS = 30  # a solve that needed more iterations than this makes the next factorize refactorise
 MAX_DEPTH = 8  # low-rank levels on one LU: each level makes every later one dearer (scripts/bench_scaling.py)
 # the FSI's Newton matrix (2 N_nodes + the rigid modes unknowns) is solved by
-# ReusedLU from this size on, by an exact DenseLU below it (``fsi_linear_solver``;
-# the crossover measured by scripts/bench_scaling.py --fsi, docs/speed.md "Big scenes")
-FSI_REUSE_MIN_UNKNOWNS = 2000
+# ReusedLU from this size on, by an exact DenseLU below it (``fsi_linear_solver``).
+# Measured by scripts/bench_scaling.py (docs/speed.md "Big scenes"): the reuse
+# path's FSI step is 1.12-1.37x the LU path's from 771 to 4,099 unknowns and
+# 0.78x at 6,147; the threshold sits between the last two.
+FSI_REUSE_MIN_UNKNOWNS = 5000
 FSI_LINEAR_CHOICES = ("auto", "lu", "reuse")
 # the FSI's ReusedLU: float32 factors (half an LU, half a triangular solve's
-# memory traffic) refreshed once a solve needs more than 10 iterations (the
-# fewest mean step time among 8, 12, 20 at N = 1,539 and 2,051; 30, the
-# rigid path's, left ~18 iterations a solve and a slower step)
+# memory traffic) refreshed once a solve needs more than 10 iterations (in a
+# one-off comparison at N = 1,539 and 2,051, 8 and 12 gave about the same
+# step time and 20 a slower one; 30, the rigid path's, with float64 factors
+# left ~18 iterations a solve and a step 2.2x the LU path's)
 FSI_STALE_ITERS = 10
 FSI_PRECISION = "single"
 

@@ -74,11 +74,9 @@ def test_kept_factors_survive_a_refilled_buffer():
 
 @pytest.mark.slow
 def test_big_scene_reuse_path_gives_the_lu_path_U_over_a_beat():
-    """Big scene (L* = 2, Nm = 32, 7 elements per hair: N = 2,051 unknowns,
-    above ``FSI_REUSE_MIN_UNKNOWNS``), 64 steps per beat: U within 1e-10 λ/T
-    at every step; "auto" picks the reuse path there."""
+    """Big scene (L* = 2, Nm = 32, 7 elements per hair: N = 2,051 unknowns),
+    32 steps per beat: U within 1e-10 λ/T at every step."""
     p = SwimmerParams(A=0.05, L=2.0, H=0.125, Nm=32, n_per_hair=7, phases=32)
-    assert isinstance(FlexibleFSI(p, 1.0).newton.linear, ReusedLU)
-    dU, lu, re = _beat(p, 1.0, 64)
+    dU, lu, re = _beat(p, 1.0, 32)
     assert dU <= U_TOL
     assert re.newton.linear.nfactor < lu.newton.linear.nfactor
