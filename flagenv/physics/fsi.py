@@ -390,11 +390,12 @@ class FlexibleFSI:
         linear: the Newton matrix's linear solver (``linsolve.
             fsi_linear_solver``): "lu" a fresh LU of every Newton matrix,
             "reuse" ``linsolve.ReusedLU`` (the LU of an earlier Newton matrix,
-            kept across iterations and steps, preconditions FGMRES on the new
-            one, refactorised when a solve needs more than 30 iterations), or
-            "auto" (default): "reuse" from ``linsolve.FSI_REUSE_MIN_UNKNOWNS``
-            unknowns (2 N_nodes + the rigid modes) on, "lu" below, so the
-            shipped scenes keep the LU path.  Bound: every reuse-path solve
+            kept across iterations and steps in float32, preconditions FGMRES
+            on the new one, refactorised when a solve needs more than
+            ``linsolve.FSI_STALE_ITERS`` iterations), or "auto" (default):
+            "reuse" from ``linsolve.FSI_REUSE_MIN_UNKNOWNS`` (5,000) unknowns
+            (2 N_nodes + the rigid modes) on, where it measured faster, "lu"
+            below, so the shipped scenes keep the LU path.  Bound: every reuse-path solve
             stops at ‖b − C x‖₂ ≤ 1e-12 ‖b‖₂ (recomputed from C; a solve
             that misses it is finished by a fresh LU), so each Newton update
             differs from the LU path's by at most ‖C⁻¹‖₂ · 1e-12 ‖b‖₂ plus
