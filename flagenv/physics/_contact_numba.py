@@ -22,17 +22,23 @@ import numpy as np
 
 
 @nb.njit(cache=True)
+def _pair_distance(pos, P, A, B, Ashift, Bshift, k):
+    """Distance [λ] of node P[k] from the segment A[k]–B[k] (ends shifted)."""
+    px, py = pos[P[k], 0], pos[P[k], 1]
+    ax, ay = pos[A[k], 0] + Ashift[k, 0], pos[A[k], 1] + Ashift[k, 1]
+    ex, ey = pos[B[k], 0] + Bshift[k, 0] - ax, pos[B[k], 1] + Bshift[k, 1] - ay
+    rx, ry = px - ax, py - ay
+    tau = (rx * ex + ry * ey) / (ex * ex + ey * ey)
+    tau = min(1.0, max(0.0, tau))
+    return math.hypot(rx - tau * ex, ry - tau * ey)
+
+
+@nb.njit(cache=True)
 def pair_distances_numba(pos, P, A, B, Ashift, Bshift):
     n = P.size
     out = np.empty(n)
     for k in range(n):
-        px, py = pos[P[k], 0], pos[P[k], 1]
-        ax, ay = pos[A[k], 0] + Ashift[k, 0], pos[A[k], 1] + Ashift[k, 1]
-        ex, ey = pos[B[k], 0] + Bshift[k, 0] - ax, pos[B[k], 1] + Bshift[k, 1] - ay
-        rx, ry = px - ax, py - ay
-        tau = (rx * ex + ry * ey) / (ex * ex + ey * ey)
-        tau = min(1.0, max(0.0, tau))
-        out[k] = math.hypot(rx - tau * ex, ry - tau * ey)
+        out[k] = _pair_distance(pos, P, A, B, Ashift, Bshift, k)
     return out
 
 
@@ -126,12 +132,5 @@ def listed_distances_numba(pos, P, A, B, Ashift, Bshift, idx):
     n = idx.size
     out = np.empty(n)
     for kk in range(n):
-        k = idx[kk]
-        px, py = pos[P[k], 0], pos[P[k], 1]
-        ax, ay = pos[A[k], 0] + Ashift[k, 0], pos[A[k], 1] + Ashift[k, 1]
-        ex, ey = pos[B[k], 0] + Bshift[k, 0] - ax, pos[B[k], 1] + Bshift[k, 1] - ay
-        rx, ry = px - ax, py - ay
-        tau = (rx * ex + ry * ey) / (ex * ex + ey * ey)
-        tau = min(1.0, max(0.0, tau))
-        out[kk] = math.hypot(rx - tau * ex, ry - tau * ey)
+        out[kk] = _pair_distance(pos, P, A, B, Ashift, Bshift, idx[kk])
     return out

@@ -317,6 +317,14 @@ def _lagrange_matrix(nodes: np.ndarray, x: np.ndarray) -> np.ndarray:
     return L
 
 
+def _check_points(box, seed: int, n: int = 24):
+    """n random target and n random source points [λ] in box (x0, x1, y0, y1),
+    where a table's interpolant is checked against the kernel."""
+    rng = np.random.default_rng(seed)
+    pts = [np.stack([rng.uniform(box[0], box[1], n), rng.uniform(box[2], box[3], n)], axis=1) for _ in range(2)]
+    return pts[0], pts[1]
+
+
 class ChannelWalls:
     """The walls of one scene: their mesh, the periodic kernel of period
     ``walls.period`` and the factorised wall block
@@ -823,10 +831,7 @@ class ChannelBEM(RigidBEM):
         # the envelope holds the points within H of a root; a stretched hair reaches a little further
         box = self._flexible_box()
         self.proxy_box = box
-        rng = np.random.default_rng(12)
-        n_chk = 24
-        chk_t = np.stack([rng.uniform(box[0], box[1], n_chk), rng.uniform(box[2], box[3], n_chk)], axis=1)
-        chk_s = np.stack([rng.uniform(box[0], box[1], n_chk), rng.uniform(box[2], box[3], n_chk)], axis=1)
+        chk_t, chk_s = _check_points(box, 12)
         K_chk = self.scene.correction_kernel(chk_t, chk_s)
         scale = np.abs(K_chk).max()
         # Chebyshev interpolation of a function whose nearest singularity lies
@@ -1057,10 +1062,7 @@ class ChannelBEM(RigidBEM):
         if self._image is not None:
             return self._image or None
         box = self._flexible_box()
-        rng = np.random.default_rng(13)
-        n_chk = 24
-        chk_t = np.stack([rng.uniform(box[0], box[1], n_chk), rng.uniform(box[2], box[3], n_chk)], axis=1)
-        chk_s = np.stack([rng.uniform(box[0], box[1], n_chk), rng.uniform(box[2], box[3], n_chk)], axis=1)
+        chk_t, chk_s = _check_points(box, 13)
         K_chk = self.scene.image_kernel(chk_t, chk_s)
         scale = np.abs(K_chk).max()
         # the images' nearest singularity: a source's image a cell away, at least ℓ_cell - (x extent) off
