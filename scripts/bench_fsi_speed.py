@@ -51,6 +51,7 @@ import sys
 import time
 
 import numpy as np
+from _workers import ask_line
 
 from flagenv.physics import SwimmerParams
 from flagenv.physics.bem import RigidBEM
@@ -347,12 +348,7 @@ def against(rev: str, rounds: int = 5, S: int = DEFAULT_S, parts=("steps", "beat
                                             stdin=subprocess.PIPE, stdout=subprocess.PIPE)
 
         def ask(label, msg):
-            procs[label].stdin.write(msg + "\n")
-            procs[label].stdin.flush()
-            out = procs[label].stdout.readline()
-            if not out:
-                raise RuntimeError(f"the {label} worker died")
-            return out.split()
+            return ask_line(procs, label, msg).split()
 
         def alternate(msg):
             rec = {label: [] for label in trees}

@@ -57,6 +57,8 @@ from collections import defaultdict
 if "--worker" not in sys.argv:  # a worker imports the tree on its PYTHONPATH (``--against``)
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
+from _workers import ask_line  # noqa: E402
+
 from flagenv.physics import SwimmerParams  # noqa: E402
 from flagenv.physics.bem import RigidBEM  # noqa: E402
 from flagenv.physics.fsi import FlexibleFSI  # noqa: E402
@@ -365,12 +367,7 @@ def against(rev, scenes, Fms, beats, block, markdown, clock):
                                             text=True, stdin=subprocess.PIPE, stdout=subprocess.PIPE)
 
         def ask(label, msg):
-            procs[label].stdin.write(msg + "\n")
-            procs[label].stdin.flush()
-            out = procs[label].stdout.readline()
-            if not out:
-                raise RuntimeError(f"the {label} worker died")
-            return json.loads(out)
+            return json.loads(ask_line(procs, label, msg))
 
         for name, key in scenes:
             for Fm in Fms:

@@ -1,21 +1,13 @@
 """scripts/profile_fsi_step.py: the timers see every part of a step, add
 up to the step, and come off again (the solver carries no timing code)."""
-import importlib.util
-import sys
-from pathlib import Path
 
 from flagenv.physics import fsi_problem
 from flagenv.physics.fsi import FlexibleFSI
-
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "profile_fsi_step.py"
+from tests.scripts import load_script
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("profile_fsi_step", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("profile_fsi_step")
 
 
 def test_profile_parts_add_up_and_the_timers_come_off():
