@@ -32,7 +32,6 @@ import math
 from typing import Protocol
 
 import numpy as np
-import scipy.linalg as sla
 
 from .beam import assemble_tangent as beam_assemble_tangent
 from .beam import HERMITE_LOAD, LOADS, element_load_matrix, element_state
@@ -43,6 +42,7 @@ from ._fsi_numba import (add_newton_blocks, all_finite, beam_iterate, hermite_ch
 from .bem import RigidBEM, rigid_modes
 from .contact import STIFFNESS, ContactModel
 from .errors import ConvergenceError, NearContactError, SolverError
+from .fsi_newton import DenseLU
 from .geometry import K_WAVE, OMEGA, MassOperator, Topology, body_state, root_frames
 from .kernels import make_kernel
 from .params import SwimmerParams
@@ -654,16 +654,15 @@ class FSIProblem:
             Kinv = None
             Ld = np.zeros((nd, N))
             Ld[np.arange(nd).reshape(nc, m)[:, :, None], cols[:, None, :]] = Lc
-            try:
-                lu_k = sla.lu_factor(Kt, check_finite=True)
-            except (ValueError, np.linalg.LinAlgError) as exc:
-                raise SolverError(f"FSI beam tangent LU failed at t={t_new:.6g} T: {exc}", t=t_new, Fm=self.Fm) from exc
+            # the beams' tangent is small and changes every step: the exact LU (no reuse)
+            lu_k = DenseLU().factorize(Kt, context=f"FSI beam tangent LU failed at t={t_new:.6g} T", t=t_new,
+                                       Fm=self.Fm)
             cs = self._load_col_set
-            Y = sla.lu_solve(lu_k, Ld[:, cs], check_finite=False)
+            Y = lu_k.solve(Ld[:, cs])
             C[np.ix_(hp, cs)] += Bv @ Y[self.dof_pos]
 
             def k_solve(r):
-                return sla.lu_solve(lu_k, r, check_finite=False)
+                return lu_k.solve(r)
 
             def l_apply(t):
                 return Ld @ t
