@@ -5,6 +5,7 @@ on ``ChannelBEM.single_layer`` (docs/walls.md, "Flexible hairs between walls").
     python scripts/channel_fsi.py --validate      # rigid limit, mirror, periodic state
     python scripts/channel_fsi.py --heights       # rows of different height, rigid limit
     python scripts/channel_fsi.py --proxy         # the proxy's tolerance against the exact operator
+    python scripts/channel_fsi.py --near          # the near-wall proxy tier against the exact operator
     python scripts/channel_fsi.py --convergence   # time-step and mesh table of the periodic gait
     python scripts/channel_fsi.py --convergence --fine   # with a fourth mesh level
     python scripts/channel_fsi.py --speed         # a channel FSI step against the free-space one, alternated
@@ -169,6 +170,48 @@ def proxy_tolerance() -> dict:
     return out
 
 
+NEAR_POSES = ((0.6, 0.0), (0.45, 0.3), (-0.55, 0.3))  # (y0 [λ], θ [rad]) near a wall (the last: direct)
+
+
+def near_wall(poses=NEAR_POSES) -> list:
+    """The operator near a wall, where the proxy misses FLEXIBLE_PROXY_TOL and
+    ``method="auto"`` takes it at FLEXIBLE_NEAR_TOL: the environments'
+    swimmer (ENV, Fm = 1, 64 steps per beat, W = 2), the second beat from
+    straight hairs, against the exact Schur complement: the largest per-step
+    |ΔU|, |ΔV| [λ/T], |ΔΩ| [rad/T] and the beat means' differences (body frame)."""
+    out = []
+    print(f"near a wall: the proxy at FLEXIBLE_NEAR_TOL = {channel.FLEXIBLE_NEAR_TOL:g} vs the exact Schur "
+          "complement (env swimmer, Fm = 1, 64 steps, the second beat from straight hairs, body frame)", flush=True)
+    for y0, th in poses:
+        p = ENV.replace(domain="channel", W=ENV_W, y0=y0, theta=th)
+        saved = channel.FLEXIBLE_METHOD
+        channel.FLEXIBLE_METHOD = "direct"
+        try:
+            ex = FlexibleFSI(p, 1.0, steps_per_cycle=64)
+        finally:
+            channel.FLEXIBLE_METHOD = saved
+        t0 = time.perf_counter()
+        px = FlexibleFSI(p, 1.0, steps_per_cycle=64)
+        t_set = time.perf_counter() - t0
+        b = px.bem
+        ex.advance(1.0)
+        px.advance(1.0)
+        re, rp = ex.advance(1.0), px.advance(1.0)
+        d = {k: float(np.abs(getattr(rp, k) - getattr(re, k)).max()) for k in ("U_t", "V_t", "Omega_t")}
+        dm = {k: abs(getattr(rp, k) - getattr(re, k)) for k in ("U", "V", "Omega")}
+        row = dict(y0=y0, theta=th, gap=b._gap_min, method=b.method, tier=b.proxy_tier, proxy_tol=b.proxy_tol,
+                   proxy_error=b.proxy_error, proxy_shape=getattr(b, "proxy_shape", None), setup_s=t_set,
+                   outside=b.nproxy_outside, U=re.U, V=re.V, Omega=re.Omega, dU_step=d["U_t"], dV_step=d["V_t"],
+                   dOmega_step=d["Omega_t"], dU=dm["U"], dV=dm["V"], dOmega=dm["Omega"])
+        out.append(row)
+        print(f"  (y0, theta) = ({y0}, {th}), gap {row['gap']:.3f} λ: {b.method} ({b.proxy_tier}, tol "
+              f"{b.proxy_tol:g}, error {b.proxy_error:.1e}, grid/rank {row['proxy_shape']}, set-up {t_set:.2f} s, "
+              f"{b.nproxy_outside} calls outside); U = {re.U:.6f}, V = {re.V:.3e}, Omega = {re.Omega:.3e}; "
+              f"max per-step |dU| = {d['U_t']:.1e}, |dV| = {d['V_t']:.1e}, |dOmega| = {d['Omega_t']:.1e}; "
+              f"beat means |dU| = {dm['U']:.1e}, |dV| = {dm['V']:.1e}, |dOmega| = {dm['Omega']:.1e}", flush=True)
+    return out
+
+
 def _order(e):
     return [math.log2(a / b) if a > 0 and b > 0 else float("nan") for a, b in zip(e[:-1], e[1:])]
 
@@ -257,6 +300,7 @@ def speed(blocks: int = 8, per_block: int = 4, poses=((0.3, 0.4), (0.0, 0.0), (0
                 ratios[k].append(med[k] / med["free"])
         m = {k: statistics.median(v) for k, v in times.items()}
         row = dict(y0=y0, theta=th, method=dflt.bem.method, proxy_shape=getattr(dflt.bem, "proxy_shape", None),
+                   proxy_tol=dflt.bem.proxy_tol if dflt.bem.method == "proxy" else None,
                    setup_s=t_set, gap=dflt.bem._gap_min, step_free_s=m["free"], step_default_s=m["default"],
                    step_direct_s=m["direct"], ratio_default=statistics.median(ratios["default"]),
                    ratio_direct=statistics.median(ratios["direct"]),
@@ -265,7 +309,7 @@ def speed(blocks: int = 8, per_block: int = 4, poses=((0.3, 0.4), (0.0, 0.0), (0
                    image_shape=direct.bem.image_shape)
         out["rows"].append(row)
         print(f"(y0, theta) = ({y0}, {th}), gap {row['gap']:.3f} λ: default method {row['method']} "
-              f"(set-up {t_set:.2f} s, proxy grid/rank {row['proxy_shape']}); step free {m['free'] * 1e3:.1f} ms, "
+              f"(tol {row['proxy_tol']}, set-up {t_set:.2f} s, proxy grid/rank {row['proxy_shape']}); step free {m['free'] * 1e3:.1f} ms, "
               f"channel default {m['default'] * 1e3:.1f} ms (ratio {row['ratio_default']:.2f}), direct "
               f"{m['direct'] * 1e3:.1f} ms (ratio {row['ratio_direct']:.2f}, images' grid/rank {row['image_shape']}); "
               f"beats/s at S = {S}: free "
@@ -281,6 +325,7 @@ def main(argv=None):
     ap.add_argument("--speed", action="store_true")
     ap.add_argument("--heights", action="store_true", help="rows of different height in the rigid limit (~20 s)")
     ap.add_argument("--proxy", action="store_true", help="the proxy's tolerance against the exact operator (~20 s)")
+    ap.add_argument("--near", action="store_true", help="the near-wall proxy tier against the exact operator (~1 min)")
     ap.add_argument("--all", action="store_true")
     ap.add_argument("--quick", action="store_true", help="one pose, fewer levels")
     ap.add_argument("--fine", action="store_true", help="--convergence: a fourth mesh level, (128, 8) (~10 min)")
@@ -288,11 +333,14 @@ def main(argv=None):
     ap.add_argument("--per-block", type=int, default=4)
     ap.add_argument("--json", metavar="FILE", help="write the numbers as JSON")
     args = ap.parse_args(argv)
-    if not (args.validate or args.convergence or args.speed or args.heights or args.proxy or args.all):
-        ap.error("give --validate, --heights, --proxy, --convergence, --speed or --all")
+    if not (args.validate or args.convergence or args.speed or args.heights or args.proxy or args.near or args.all):
+        ap.error("give --validate, --heights, --proxy, --near, --convergence, --speed or --all")
     rec = {}
     if args.proxy or args.all:
         rec["proxy"] = proxy_tolerance()
+        print()
+    if args.near or args.all:
+        rec["near"] = near_wall()
         print()
     if args.heights or args.all:
         rec["heights"] = heights()

@@ -78,7 +78,11 @@ scene at Chebyshev points and interpolated per phase: a rank-2P update of the
 free-space matrix.  ``method="auto"`` takes the proxy where its measured
 interpolation error is below ``PROXY_TOL`` and the direct method otherwise.
 With flexible hairs (the FSI's operator, ``single_layer``) the proxy's box is
-the one the hairs can reach and its tolerance ``FLEXIBLE_PROXY_TOL``; a call
+the one the hairs can reach and its tolerance ``FLEXIBLE_PROXY_TOL``; near a
+wall, where no grid of ``PROXY_MAX`` points per direction meets it, "auto"
+takes the proxy at ``FLEXIBLE_NEAR_TOL`` on a grid of up to
+``FLEXIBLE_NEAR_MAX`` (``proxy_tier`` "near"), and the direct method where
+that misses too; a call
 with a node outside the box takes the direct method (``FLEXIBLE_METHOD``),
 which for the flexible operator is free space + a low-rank table of the
 periodic images + the walls' term C_sw B⁻¹ C_ws with B⁻¹ formed once
@@ -122,6 +126,14 @@ FLEXIBLE_METHOD = "auto"
 # (measured at the regression record's channel scene: per-step U within 1e-14 λ/T, power within 2e-13 μλ²/T²,
 # against 3e-10 and 7e-9 at PROXY_TOL; docs/walls.md)
 FLEXIBLE_PROXY_TOL = 1e-11
+# near a wall (the walls' images within ~0.5 λ of the box: a gap below ~0.3 λ at the environments' swimmer)
+# the walls' correction kernel cannot be tabulated to FLEXIBLE_PROXY_TOL on a grid of PROXY_MAX points per
+# direction (nor, at 0.23 λ, of 48: its interpolation error levels off at a few 1e-11); there method="auto"
+# takes the proxy at this looser tolerance on a grid of up to FLEXIBLE_NEAR_MAX points per direction before the
+# exact path.  Measured against the exact operator at near-wall poses: U, V, Ω of every step of a beat within
+# ~1e-11 λ/T, rad/T (docs/walls.md, ``scripts/channel_fsi.py --near``)
+FLEXIBLE_NEAR_TOL = 1e-10
+FLEXIBLE_NEAR_MAX = 40
 # the exact flexible operator's table of the periodic images (``ChannelBEM._exact_body``): smooth, so tabulated to
 # round-off (relative to its largest entry, at random check pairs)
 IMAGE_TOL = 1e-13
@@ -657,6 +669,8 @@ class ChannelBEM(RigidBEM):
         self.method_requested = method
         self.kernel_constant = float(kernel_constant)
         self.proxy_tol = (FLEXIBLE_PROXY_TOL if self.flexible else PROXY_TOL) if proxy_tol is None else float(proxy_tol)
+        self._near_tier = self.flexible and proxy_tol is None  # may fall back to FLEXIBLE_NEAR_TOL (_choose_method)
+        self.proxy_tier = "tight"  # "near" where the proxy is at FLEXIBLE_NEAR_TOL
 
         # the beat's envelope in the lab frame (clearance, wall mesh, proxy box)
         env = self._sweep_positions()
@@ -816,7 +830,14 @@ class ChannelBEM(RigidBEM):
             method = FLEXIBLE_METHOD
         if method == "direct" or self.sheet:
             return "direct"
+        if self.proxy_tier == "near":  # a new choice starts from FLEXIBLE_PROXY_TOL again
+            self.proxy_tol, self.proxy_tier = FLEXIBLE_PROXY_TOL, "tight"
         ok, err = self._build_proxy()
+        if not ok and self._near_tier and method == "auto":
+            # near a wall: the proxy at the looser tier on a larger grid, before the exact path
+            ok, err = self._build_proxy(FLEXIBLE_NEAR_TOL, FLEXIBLE_NEAR_MAX)
+            if ok:
+                self.proxy_tol, self.proxy_tier = FLEXIBLE_NEAR_TOL, "near"
         self.proxy_error = err
         if method == "proxy":
             if not ok:
@@ -825,9 +846,11 @@ class ChannelBEM(RigidBEM):
             return "proxy"
         return "proxy" if ok else "direct"
 
-    def _build_proxy(self):
+    def _build_proxy(self, tol: float | None = None, n_max: int = PROXY_MAX):
         """Tabulate K_c on a Chebyshev grid over the beat's box; grow the grid
-        until the interpolant meets ``proxy_tol`` at random check pairs."""
+        (at most ``n_max`` points per direction) until the interpolant meets
+        ``tol`` (default ``proxy_tol``) at random check pairs."""
+        tol = self.proxy_tol if tol is None else float(tol)
         # the envelope holds the points within H of a root; a stretched hair reaches a little further
         box = self._flexible_box()
         self.proxy_box = box
@@ -846,14 +869,14 @@ class ChannelBEM(RigidBEM):
 
         def n_for(half):
             rho = delta / half + math.sqrt(1.0 + (delta / half) ** 2)
-            return math.ceil(math.log(1.0 / self.proxy_tol) / math.log(rho)) + 2
+            return math.ceil(math.log(1.0 / tol) / math.log(rho)) + 2
 
         nx0 = max(4, n_for(0.5 * (box[1] - box[0])))
         ny0 = max(3, n_for(0.5 * (box[3] - box[2])))
         err = np.inf
         for grow in (1.0, 1.3, 1.7):
-            nx, ny = min(PROXY_MAX, math.ceil(grow * nx0)), min(PROXY_MAX, math.ceil(grow * ny0))
-            if nx0 > PROXY_MAX:
+            nx, ny = min(n_max, math.ceil(grow * nx0)), min(n_max, math.ceil(grow * ny0))
+            if nx0 > n_max:
                 break  # too close to a wall for the proxy
             px, py = _cheb_points(box[0], box[1], nx), _cheb_points(box[2], box[3], ny)
             grid = np.stack(np.meshgrid(px, py, indexing="ij"), axis=-1).reshape(-1, 2)
@@ -861,21 +884,21 @@ class ChannelBEM(RigidBEM):
             # K_c is smooth, so its table is numerically low-rank: keep the
             # singular triplets above tol/10 (checked with the rest below)
             u, sig, vt = np.linalg.svd(K)
-            r = max(1, int(np.sum(sig > 0.1 * self.proxy_tol * sig[0])))
+            r = max(1, int(np.sum(sig > 0.1 * tol * sig[0])))
             Uk = u[:, :r] * sig[:r]
             Vk = vt[:r].T
             Lt = self._interp(px, py, chk_t)
             Ls = self._interp(px, py, chk_s)
             approx = (_expand(Lt) @ Uk) @ (_expand(Ls) @ Vk).T
             err = float(np.abs(approx - K_chk).max() / scale)
-            if err <= self.proxy_tol:
+            if err <= tol:
                 self._proxy = (px, py, Uk, Vk)
                 # per component, side by side (P × 2r), contiguous (``_proxy_factors``)
                 self._proxy_cols = (np.ascontiguousarray(np.hstack([Uk[0::2], Uk[1::2]])),
                                     np.ascontiguousarray(np.hstack([Vk[0::2], Vk[1::2]])))
                 self.proxy_shape = (nx, ny, r)
                 return True, err
-            if nx == PROXY_MAX and ny == PROXY_MAX:
+            if nx == n_max and ny == n_max:
                 break
         return False, err
 

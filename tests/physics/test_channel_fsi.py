@@ -105,6 +105,33 @@ def test_flexible_operator_defaults_to_the_proxy_where_it_meets_its_tolerance(pr
     assert np.allclose(S_far, ChannelBEM(FRAME, flexible=True, method="direct").single_layer(far), rtol=0, atol=1e-14)
 
 
+def test_near_a_wall_the_proxy_at_the_looser_tier_gives_the_exact_operators_beat(monkeypatch):
+    # 0.23 λ from a wall the proxy cannot meet FLEXIBLE_PROXY_TOL (the walls' images lie within 0.5 λ of its
+    # box): method="auto" takes it at FLEXIBLE_NEAR_TOL on a larger grid.  U, V, Ω of a beat (every step)
+    # against the same FSI on the exact Schur complement: within 1e-10 λ/T, rad/T (measured ~1e-12 here and
+    # 2e-12 to 6e-12 on the environments' swimmer, ``scripts/channel_fsi.py --near``).
+    p = COARSE.replace(y0=0.6, theta=0.0)
+    near = FlexibleFSI(p, 1.0, steps_per_cycle=S)
+    op = near.bem
+    assert op.method == "proxy" and op.proxy_tier == "near"
+    assert op.proxy_tol == channel.FLEXIBLE_NEAR_TOL and op.proxy_error <= op.proxy_tol
+    assert max(op.proxy_shape[:2]) > channel.PROXY_MAX  # the larger grid
+    monkeypatch.setattr(channel, "FLEXIBLE_METHOD", "direct")
+    exact = FlexibleFSI(p, 1.0, steps_per_cycle=S)
+    assert exact.bem.method == "direct"
+    rn, re = near.advance(1.0), exact.advance(1.0)
+    assert op.nproxy >= S and op.nproxy_outside == 0
+    for k in ("U_t", "V_t", "Omega_t"):
+        d = np.abs(getattr(rn, k) - getattr(re, k)).max()
+        assert d < 1e-10, (k, d)
+    assert abs(re.Omega) > 1e-3  # the wall turns it: the comparison sees the walls
+    # set_method("auto") chooses afresh, from FLEXIBLE_PROXY_TOL
+    op.set_method("auto")
+    assert op.proxy_tier == "near" and op.proxy_tol == channel.FLEXIBLE_NEAR_TOL
+    with pytest.raises(ValueError, match="misses its tolerance"):
+        op.set_method("proxy")  # "proxy" alone holds FLEXIBLE_PROXY_TOL
+
+
 def test_exact_flexible_operator_is_the_schur_complement():
     # the exact path of the FSI's operator (free space + the images' table + the walls' term with B⁻¹)
     # against the Schur complement of the periodic kernel's assembly (``ChannelWalls.schur``, the rigid
