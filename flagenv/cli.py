@@ -14,7 +14,11 @@ periodic-state solve on stderr (beat, U, state residual, leading
 eigenvalue; ``--quiet`` silences it; never on stdout, so ``--json`` stays
 one object) and stops after ``--max-beats`` beats (default
 DEFAULT_MAX_BEATS; 0: no limit) with one line on stderr (the last U and the
-state residual) and exit code 3.
+state residual) and exit code 3.  A solve whose discrete drag loses
+positivity (``DiscreteDragError``: a hair closer to an element than the
+mesh resolves) stops with one line that names the time, the last completed
+beat's U and state residual, and the remedy as flags (``--n-per-wavelength``,
+``--contact-delta``), and exit code 4.
 """
 from __future__ import annotations
 
@@ -30,7 +34,7 @@ import numpy as np
 
 from agents import cli as agents_cli  # flagenv train / evaluate, and the input checks shared with them
 from agents.cli import check_output, make_env_or_refuse
-from .physics.errors import BeatBudgetError, NearContactError, SolverError
+from .physics.errors import BeatBudgetError, DiscreteDragError, NearContactError, SolverError
 from .physics.params import DOMAINS, MODES, SwimmerParams, check_int, check_range, default_n_per_hair
 from .fidelity.solve import FIDELITIES, check_rows, resolve_fidelity, swimming_velocity
 from .envs.scripted import POLICIES, scripted_action  # the render command's hand-written policies
@@ -58,6 +62,7 @@ VIDEO_SUFFIXES = (".gif", ".mp4")
 # (docs/flexible.md, "Convergence")
 DEFAULT_MAX_BEATS = 100
 EXIT_BUDGET = 3  # exit code of a solve stopped at its beat budget
+EXIT_RESOLUTION = 4  # exit code of a solve whose mesh no longer resolves the geometry (DiscreteDragError)
 
 
 class CLIError(Exception):
@@ -494,6 +499,11 @@ def main(argv=None) -> int:
     except BeatBudgetError as exc:  # not bad input: the solve ran out of beats (one line, its own exit code)
         print(f"flagenv: {exc}; raise --max-beats (0: no limit)", file=sys.stderr)
         return EXIT_BUDGET
+    except DiscreteDragError as exc:  # not bad input: the mesh stopped resolving the hairs (one line, its own code)
+        remedy = exc.state.get("remedy", {})
+        flags = " or ".join(f"--{k.replace('_', '-')} {v:g}" for k, v in remedy.items())
+        print(f"flagenv: error: {exc}; on the command line: {flags}", file=sys.stderr)
+        return EXIT_RESOLUTION
     except (CLIError, ValueError, NearContactError, SolverError) as exc:
         print(f"flagenv: error: {exc}", file=sys.stderr)
         return 2

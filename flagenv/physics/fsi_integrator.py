@@ -31,6 +31,7 @@ import numpy as np
 from .bem import blas_threads
 from ._fsi_numba import hair_velocity
 from .errors import ConvergenceError, NearContactError, SolverError
+from .fsi_drag import drag_error, drag_positivity
 from .fsi_problem import FM_MAX, FM_MIN, FSIProblem, PredictorContact, check_number
 from .fsi_state import FSIState
 from .geometry import body_state
@@ -160,6 +161,7 @@ class FSIStepper:
         self.quadratic_start = quadratic_start
         self.max_substep_depth = max_substep_depth
         self._gap_pos, self._gap = None, None  # the last converged step's node positions, and their min_gap
+        self._last_geometry = None  # (t [T], fluid geometry) of the last Newton solve tried (``check_drag``)
         self._rel_memo = None  # (pos, theta, t, root-frame shape) of the current state (``root_relative``)
         self._blas_held = False  # inside ``blas_scope``
         self.ncontact_refused = 0
@@ -461,8 +463,9 @@ class FSIStepper:
         except PredictorContact as exc:
             if depth >= self.max_substep_depth + CONTACT_EXTRA_DEPTH:
                 raise NearContactError(f"{exc} (after {depth} step halvings)") from exc
-        except ConvergenceError:
+        except ConvergenceError as exc:
             if depth >= self.max_substep_depth:
+                self.check_drag(exc)  # past the halvings: a DiscreteDragError where the mesh is the cause
                 raise
         self.nsubsteps += 1
         t_mid = self.t + 0.5 * (t_new - self.t)
@@ -470,6 +473,20 @@ class FSIStepper:
         r2 = self.step_adaptive(t_new, depth + 1)
         r2.newton_iterations += r1.newton_iterations
         return r2
+
+    def check_drag(self, exc):
+        """After a step failed past its halvings with ``exc``: the
+        positivity of the discrete drag (``fsi_drag``) at the fluid
+        geometry of the last Newton solve tried.  Not positive: raises a
+        ``DiscreteDragError`` (from ``exc``); positive: returns (the
+        failure is Newton's, ``exc`` goes on)."""
+        if self._last_geometry is None:
+            return
+        t, pos_geo = self._last_geometry
+        d = drag_positivity(self.problem, pos_geo, t)
+        if not d.positive:
+            why = str(exc).split(" (")[0].replace(f" at t={t:.6g} T", "")
+            raise drag_error(self.problem, t, why, d) from exc
 
     def take_step(self, t_new) -> StepResult:
         """One step to t_new: prediction, Newton solve (repeated on the
@@ -493,6 +510,7 @@ class FSIStepper:
                     f"FSI step to t={t_new:.6g} T: the predicted configuration passes through contact",
                     t=t_new, Fm=p.Fm, params=p.params)
         pos_geo = pos_pred
+        self._last_geometry = (t_new, pos_geo)  # (for ``check_drag`` after a failure)
         pos, theta = pos_pred, theta_pred
         if start is not None and (p.contact is None
                                   or p.contact.first_contact(pos_pred, start[0] - pos_pred) > 1.0):
@@ -509,6 +527,7 @@ class FSIStepper:
                 break
             change = np.abs(pos - pos_geo).max() / p.params.H
             pos_geo = pos
+            self._last_geometry = (t_new, pos_geo)
             if change < 1e3 * self.newton.tol:
                 break
         else:
@@ -539,11 +558,8 @@ class FSIStepper:
         # elements; P is the fluid's.)
         power = float(trac @ p.mkron(Mb, u_lab))
         if not power > 0.0:
-            raise SolverError(
-                f"non-positive dissipated power {power:.3g} at t={t_new:.6g} T (Fm={p.Fm}, {p.params}): the "
-                "discrete drag lost positivity (hairs closer to an element than the mesh resolves); raise "
-                "n_per_wavelength / n_per_hair or contact_delta",
-                t=t_new, Fm=p.Fm, params=p.params, power=power)
+            raise drag_error(p, t_new, f"the dissipated power of the step is {power:.3g}",
+                             drag_positivity(p, pos_geo, t_new), power=power)
         if p.contact is not None:
             self._gap_pos, self._gap = pos, None
         self._prev2, self._prev2_dt = (self._prev, self._prev_dt) if self._prev is not None else (None, None)

@@ -368,6 +368,11 @@ class PeriodicGaitSolver:
                             ) + exc.args[1:]
                 if isinstance(getattr(exc, "state", None), dict):
                     exc.state.update(beats=len(phi.residuals), last_U=last_U, last_state_residual=last_res)
+            elif phi.last is None and exc.args and isinstance(exc.args[0], str):
+                exc.args = (f"{exc.args[0]} [in beat {phi.beats} of the periodic-state solve ({phi.phase}); "
+                            "no beat completed]",) + exc.args[1:]
+                if isinstance(getattr(exc, "state", None), dict):
+                    exc.state.update(beats=0)
             raise
         except _BudgetReached:
             stopped, converged = True, False
