@@ -120,6 +120,28 @@ def box_table(max_beats, cases=None, log=None):
     return rows
 
 
+def drag_table(n_per_wavelength=(32, 64, 128, 256)):
+    """The extremes of the symmetric part of the discrete drag (M ⊗ I) G⁻¹
+    (``fsi_drag``) at straight hairs of the box corner A* = 0.2, H* = 1/8,
+    Nm = 8 (the CLI's hairs), and with the upper hair of the last pair laid
+    round the flagellum's free end at 1/128 λ (``test_fsi_drag.folded``, half
+    an element of the 64 per λ mesh), against the elements per wavelength."""
+    from flagenv.physics.fsi_drag import drag_positivity
+    from flagenv.physics.params import default_n_per_hair
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from tests.physics.test_fsi_drag import folded
+
+    print("| elements per λ | straight: λ_min [μ] | λ_max [μ] | folded at 1/128 λ: λ_min [μ] | its mode |")
+    print("|---|---|---|---|---|")
+    for n in n_per_wavelength:
+        p = SwimmerParams(A=0.2, L=1.0, H=0.125, Nm=8, n_per_wavelength=n, n_per_hair=default_n_per_hair(0.125, 8))
+        f = FlexibleFSI(p, 100.0)
+        d0 = drag_positivity(f.problem, f.pos, 0.0)
+        d1 = drag_positivity(f.problem, folded(f, n / 128)[0], 0.0)
+        print(f"| {n} | {d0.lam_min:.3g} | {d0.lam_max:.3g} | {d1.lam_min:.3g} | {d1.where()} |", flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--Fm", type=float, default=1.0)
@@ -134,7 +156,12 @@ def main(argv=None):
     ap.add_argument("--box-only", action="store_true", help="with --stability: only the box-corner cases")
     ap.add_argument("--max-beats", type=int, default=None,
                     help="with --stability: the box-corner cases' beat budget (default: flagenv velocity's; 0: none)")
+    ap.add_argument("--drag", action="store_true", help="print the discrete drag's extreme eigenvalues against "
+                    "the mesh instead (straight hairs, and a hair folded round the free end)")
     args = ap.parse_args(argv)
+    if args.drag:
+        drag_table()
+        return None
     if args.stability:
         from flagenv.cli import DEFAULT_MAX_BEATS
 

@@ -1,16 +1,18 @@
 """``flagenv velocity`` with the FSI: the beat budget (``--max-beats``), the
-one line it stops with, and the progress of the periodic-state solve on
+one line it stops with, the one line of a solve whose discrete drag loses
+positivity (exit code 4), and the progress of the periodic-state solve on
 stderr (never on stdout)."""
 import json
 import re
 
 import pytest
 
-from flagenv.cli import DEFAULT_MAX_BEATS, EXIT_BUDGET, _prepare, build_parser, main
+from flagenv.cli import DEFAULT_MAX_BEATS, EXIT_BUDGET, EXIT_RESOLUTION, _prepare, build_parser, main
 
 # the coarse test swimmer: its periodic gait takes about 9 beats
 COARSE_FSI = ["velocity", "--A", "0.1", "--H", "0.125", "--Nm", "8", "--Fm", "1", "--n-per-wavelength", "32",
               "--n-per-hair", "3", "--steps-per-cycle", "16"]
+BEAT_LINE_100 = re.compile(r"^flagenv: FSI Fm=100 beat \d+/\d+ \(anderson\): U = (\S+) λ/T, state residual (\S+) ")
 BEAT_LINE = re.compile(r"^flagenv: FSI Fm=1 beat (\d+)(?:/(\d+))? \(anderson\): U = (\S+) λ/T, state residual (\S+) .*\|λ\| ≈ ")
 
 
@@ -85,3 +87,31 @@ def test_contact_delta_reaches_the_fsi_and_only_the_fsi(capsys):
     assert opts["contact_delta"] == 0.0125
     assert main(["velocity", "--H", "0.125", "--Nm", "8", "--contact-delta", "0.01"]) == 2
     assert "needs --fidelity fsi" in capsys.readouterr().err
+
+
+# the box corner that loses the drag's positivity (A* = 0.2, H* = 1/8, Nm = 8, Fm = 100), at 32 steps a beat:
+# its fifth beat (the third failed one) fails in about 4 s
+DRAG_LOSS = ["velocity", "--A", "0.2", "--H", "0.125", "--Nm", "8", "--Fm", "100", "--fidelity", "fsi",
+             "--steps-per-cycle", "32"]
+
+
+@pytest.mark.slow
+def test_lost_drag_positivity_stops_in_one_line_with_the_last_beat_the_remedy_and_exit_4(capsys):
+    rc = main(DRAG_LOSS + ["--json"])
+    cap = capsys.readouterr()
+    assert rc == EXIT_RESOLUTION not in (0, 2, EXIT_BUDGET)
+    assert cap.out == ""  # nothing passed off as a result
+    lines = cap.err.strip().splitlines()
+    stop = lines[-1]
+    assert "Traceback" not in cap.err and stop.startswith("flagenv: error: the discrete drag is no longer positive at t=")
+    # the last completed beat's U and residual are those of the last beat reported
+    done = [m for m in map(BEAT_LINE_100.match, lines[:-1]) if m]
+    m = re.search(r"the last completed beat: U = (\S+) λ/T, state residual (\S+?);", stop)
+    assert done and m, stop
+    assert float(m.group(1)) == pytest.approx(float(done[-1].group(1)), rel=1e-5)
+    assert float(m.group(2)) == pytest.approx(float(done[-1].group(2)), rel=1e-2)
+    # the cause and the remedy, as flags that the parser takes
+    assert "folds round the flagellum's end" in stop
+    assert stop.endswith("on the command line: --contact-delta 0.0125 or --n-per-wavelength 128")
+    _, _, opts = _prepare(vars(build_parser().parse_args(DRAG_LOSS + ["--contact-delta", "0.0125"])))
+    assert opts["contact_delta"] == 0.0125

@@ -106,19 +106,22 @@ def drag_positivity(problem, pos_geo: np.ndarray, t: float) -> DragPositivity:
 def drag_error(problem, t: float, what: str, d: DragPositivity, *, power: float = float("nan")) -> DiscreteDragError:
     """The ``DiscreteDragError`` of a step to time t [T] of ``problem``:
     ``what`` went wrong there, the drag's spectrum ``d``, where its
-    non-dissipating mode lives, and the remedy (twice the elements per
-    wavelength, or twice the contact range), in one line."""
+    non-dissipating mode lives, and the settings to try (twice the contact
+    range, which keeps a folding hair further off the element; twice the
+    elements per wavelength), in one line.  Neither is a guarantee: a
+    finer flagellum under hairs of the same elements can lose positivity
+    by itself (``scripts/bench_fsi.py --drag``)."""
     n_wl = problem.params.n_per_wavelength
     delta = problem.contact.delta if problem.contact is not None else None
-    widen = (f" or widen the contact range (contact_delta = {2 * delta:.3g} λ, twice the {delta:.3g} λ in use)"
+    widen = (f"widen the contact range (contact_delta = {2 * delta:.3g} λ, twice the {delta:.3g} λ in use) or "
              if delta is not None else "")
     cause = ("a hair folds round the flagellum's end, closer to it than the mesh resolves" if d.free_end and d.hairs.size
-             else "a hair comes closer to an element than the mesh resolves")
+             else "the mesh does not resolve the flow round those nodes")
     return DiscreteDragError(
         f"the discrete drag is no longer positive at t={t:.6g} T ({what}): the smallest eigenvalue of the symmetric "
         f"part of (M ⊗ I) G⁻¹ is {d.lam_min:.3g} μ (largest {d.lam_max:.3g} μ), its mode on {d.where()}; {cause}, "
-        f"and the step's equations lose their viscous damping: refine the mesh (n_per_wavelength = {2 * n_wl}, "
-        f"twice the {n_wl} in use){widen}",
+        f"and the step's equations lose their viscous damping: {widen}refine the mesh "
+        f"(n_per_wavelength = {2 * n_wl}, twice the {n_wl} in use)",
         t=t, lam_min=d.lam_min, lam_max=d.lam_max, power=power, Fm=problem.Fm, params=problem.params,
         n_per_wavelength=n_wl, contact_delta=delta,
-        remedy={"n_per_wavelength": 2 * n_wl, **({} if delta is None else {"contact_delta": 2 * delta})})
+        remedy={**({} if delta is None else {"contact_delta": 2 * delta}), "n_per_wavelength": 2 * n_wl})
