@@ -119,7 +119,7 @@ def drag_error(problem, t: float, what: str, d: DragPositivity, *, power: float 
              else "the mesh does not resolve the flow round those nodes")
     return DiscreteDragError(
         f"the discrete drag is no longer positive at t={t:.6g} T ({what}): the smallest eigenvalue of the symmetric "
-        f"part of (M ⊗ I) G⁻¹ is {d.lam_min:.3g} μ (largest {d.lam_max:.3g} μ), its mode on {d.where()}; {cause}, "
+        f"part of the drag M G⁻¹ is {d.lam_min:.3g} μ (largest {d.lam_max:.3g} μ), its mode on {d.where()}; {cause}, "
         f"and the step's equations lose their viscous damping: {widen}refine the mesh "
         f"(n_per_wavelength = {2 * n_wl}, twice the {n_wl} in use)",
         t=t, lam_min=d.lam_min, lam_max=d.lam_max, power=power, Fm=problem.Fm, params=problem.params,
