@@ -27,6 +27,8 @@ module                     what it holds                                    pape
                            map, the stability estimate (|λ| of Φ), the      averages of Fig. 6, here
                            fallback to marching; ``FSICycleResult``         at the beat map's fixed point
 ``contact``                the steric barrier between elements              (not in the paper)
+``fsi_drag``               the positivity of the discrete drag M G⁻¹ after  (A10)–(A11): G and M
+                           a failed step (``DiscreteDragError``)
 ``fsi_state``              the state (``FSIState``) and its rescaling in H
 ``periodic``               the fixed-point algorithms and the beat map
 =========================  ===============================================  ==========================
@@ -208,7 +210,10 @@ precision (< 1e-13) with a relative residual below 1e-6 also counts
 (round-off limited, met at Fm ≲ 1e-3).  A step that fails within
 ``newton_max_iter`` iterations is retried as two half steps, recursively up
 to ``max_substep_depth`` times; failing that it raises ``ConvergenceError``
-with the step, time, update and residual history.  Every solve is checked
+with the step, time, update and residual history, or ``DiscreteDragError``
+where the discrete drag at the step's fluid geometry is not positive
+(``fsi_drag``, checked only then; a non-positive dissipated power raises it
+too).  Every solve is checked
 for non-finite numbers (``SolverError``); ``NearContactError`` from the
 quadrature passes through with the step's time added, and a step after which
 a hair element properly crosses another element raises ``NearContactError``.

@@ -13,7 +13,10 @@ discretises the no-slip velocity of the hair nodes (paper Eq. (A13): u =
 A Δd/Δt is backward Euler on absolute positions; here BDF2 on the
 root-frame shape, ``velocity_operator``), builds the step's equations on
 the predicted fluid geometry (``fsi_problem.StepSystem``) and hands them to
-the Newton solver (``fsi_newton``).
+the Newton solver (``fsi_newton``).  A step that fails past its halvings
+checks the positivity of the discrete drag at the fluid geometry it tried
+(``check_drag``, ``fsi_drag``): where it is lost, the failure is a
+``DiscreteDragError`` (the mesh), not the Newton solve's.
 
 Counters: ``nsteps``, ``nsubsteps`` (halvings), ``nbdf2`` (steps by BDF2),
 ``nquadratic_start`` (steps whose Newton iteration started from the
