@@ -33,12 +33,12 @@ class BeatBudgetError(ConvergenceError):
 class DiscreteDragError(SolverError):
     """The discretised fluid no longer dissipates at a step's geometry: the
     discrete drag (M ⊗ I) G⁻¹ has lost positivity (``fsi_drag``), or the
-    step's dissipated power came out non-positive.  A hair is closer to an
-    element than the mesh resolves (a floppy hair folding round the
+    step's dissipated power came out non-positive.  Typically a hair is
+    closer to an element than the mesh resolves (a floppy hair folding round the
     flagellum's free end); the remedy is resolution (more elements per
     wavelength) or a wider contact range, not more Newton iterations.
     ``state`` holds ``t`` [T], ``lam_min`` and ``lam_max`` (the extreme
-    eigenvalues of the drag's symmetric part, [μ]; NaN where only the
-    power was checked), ``power``, ``n_per_wavelength`` and
-    ``contact_delta`` [λ] (the values in use; None without contact) and
-    ``remedy`` (twice each: the settings to try)."""
+    eigenvalues of the drag's symmetric part [μ]), ``power`` (NaN where the
+    step did not converge), ``n_per_wavelength`` and ``contact_delta`` [λ]
+    (the values in use; None without contact) and ``remedy`` (twice each:
+    the settings to try)."""

@@ -486,7 +486,10 @@ class FSIStepper:
         if self._last_geometry is None:
             return
         t, pos_geo = self._last_geometry
-        d = drag_positivity(self.problem, pos_geo, t)
+        try:
+            d = drag_positivity(self.problem, pos_geo, t)
+        except (NearContactError, SolverError, np.linalg.LinAlgError, ValueError):
+            return  # no verdict on this geometry: ``exc`` goes on unmasked
         if not d.positive:
             why = str(exc).split(" (")[0].replace(f" at t={t:.6g} T", "")
             raise drag_error(self.problem, t, why, d) from exc
