@@ -146,14 +146,9 @@ class ReportingBeatMap:
         except (SolverError, NearContactError) as exc:
             # a failed beat (the Anderson safeguards restart after it): reported, not counted as a residual
             self.failed += 1
-            if self.callback is not None:
-                now = time.perf_counter()
-                self.callback(BeatProgress(
-                    beat=int(self.phi.beats), max_beats=self.max_beats, U=float("nan"), state_residual=float("nan"),
-                    best_residual=min(self.residuals, default=float("nan")), state_tol=self.state_tol,
-                    leading_eigenvalue=float("nan"), phase=self.phase, substeps=int(fsi.nsubsteps - n_sub),
-                    beat_s=now - t1, wall_s=now - self.t0, Fm=float(fsi.Fm),
-                    failed=f"{type(exc).__name__}: {str(exc).split(' (')[0][:120]}"))
+            self._report(t1, n_sub, U=float("nan"), state_residual=float("nan"),
+                         best_residual=min(self.residuals, default=float("nan")), leading_eigenvalue=float("nan"),
+                         failed=f"{type(exc).__name__}: {str(exc).split(' (')[0][:120]}")
             raise
         r = float(np.abs(fx - x).max())
         self.last = (np.array(x, dtype=float), fx, rec)
@@ -167,13 +162,19 @@ class ReportingBeatMap:
         else:
             self._pairs = (self._pairs + [(self.last[0], fx)])[-(PROGRESS_EIG_PAIRS + 1):]
         if self.callback is not None:
-            now = time.perf_counter()
-            self.callback(BeatProgress(
-                beat=int(self.phi.beats), max_beats=self.max_beats, U=float(rec.U), state_residual=r,
-                best_residual=float(np.nanmin(self.residuals)), state_tol=self.state_tol,
-                leading_eigenvalue=float(abs(self.leading_eigenvalue())), phase=self.phase,
-                substeps=int(fsi.nsubsteps - n_sub), beat_s=now - t1, wall_s=now - self.t0, Fm=float(fsi.Fm)))
+            self._report(t1, n_sub, U=float(rec.U), state_residual=r, best_residual=float(np.nanmin(self.residuals)),
+                         leading_eigenvalue=float(abs(self.leading_eigenvalue())))
         return fx, rec
+
+    def _report(self, t1, n_sub, **beat):
+        """Hand the beat that started at perf_counter t1 (step halvings
+        n_sub before it) to the callback, with the fields ``beat`` gives."""
+        if self.callback is None:
+            return
+        fsi, now = self.phi.fsi, time.perf_counter()
+        self.callback(BeatProgress(beat=int(self.phi.beats), max_beats=self.max_beats, state_tol=self.state_tol,
+                                   phase=self.phase, substeps=int(fsi.nsubsteps - n_sub), beat_s=now - t1,
+                                   wall_s=now - self.t0, Fm=float(fsi.Fm), **beat))
 
     def stopped_result(self, method: str) -> FixedPointResult:
         """The last beat as a non-converged fixed-point result (a stop at the budget)."""
