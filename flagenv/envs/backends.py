@@ -88,12 +88,13 @@ class SurrogateBackend:
 
     def rate_fn(self, key: tuple):
         """A function H -> (U, P) for the phase interval ``key``: the scalar
-        hot path, the same arithmetic as ``rates_batch``."""
+        hot path, the same arithmetic as ``rates_batch`` (a second argument,
+        the ln Fm of ``models.AxisModel.axis_fns``, is ignored: rigid hairs)."""
         tU, tP = self.tables(key)
         vU, sU, vP, sP = tU._vals, tU._slope, tP._vals, tP._slope
         x0, dx, last = tU.x0, tU.dx, tU._n - 1
 
-        def rate(H):
+        def rate(H, lnFm=None):
             u = (H - x0) / dx
             if not (0.0 <= u <= last):  # also catches NaN
                 tU(H)  # raises OutOfGridError naming the value
@@ -220,7 +221,7 @@ class SolverBackend:
         return float(w @ U_t), float(w @ P_t)
 
     def rate_fn(self, key: tuple):
-        return lambda H: self.rates(H, key)
+        return lambda H, lnFm=None: self.rates(H, key)
 
     def cycle_average(self, H: float):
         U_t, P_t = self.cycle_arrays(H)

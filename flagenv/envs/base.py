@@ -35,21 +35,20 @@ from gymnasium.utils import EzPickle
 
 from ..physics.errors import NearContactError, SolverError
 from ..fidelity.surrogate import OutOfGridError
+from .actuators import ACTION_MODES, ACTION_TYPES, SWITCH_MODELS, Actuators
 from .backends import make_backend, make_flex_backend, phase_key
+from .models import AxisModel
 
 FIDELITIES = ("surrogate", "rft", "bem", "fsi", "transient", "quasistatic")
 HEIGHT_FIDELITIES = ("surrogate", "rft", "bem", "fsi")
 FLEX_FIDELITIES = ("transient", "quasistatic", "fsi")  # action_mode "stiffness" / "both"
 RIGID_FIDELITIES = ("surrogate", "rft", "bem")  # rigid hairs: no stiffness to switch
-ACTION_MODES = ("height", "stiffness", "both")
 SOLVER_ERROR_MODES = ("raise", "truncate")
 # the defaults of the stiffness modes' own arguments (EzPickle records only those changed, so that
 # action_mode="height" envs pickle and report exactly as before)
 FLEX_DEFAULTS = {"Fm_range": (0.01, 10.0), "n_stiffness_levels": None, "H_fixed": None, "H_ref": None,
                  "H_min": 0.0, "stiffness_time": 1.0, "stiffness_map": None, "transient_model": None,
                  "fsi_options": None, "on_solver_error": "raise"}
-ACTION_TYPES = ("discrete", "continuous")
-SWITCH_MODELS = ("lag", "rate")
 WALLS = ("none",)
 V_REF = 0.05  # [λ/T] scale of the velocity observations
 # [λ] scale of the distance observation: five tolerance bands (0.05 λ each), so that the band is
@@ -176,6 +175,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         else:
             self.backend = make_backend(c["fidelity"], Fm=c["Fm"], hair_quantum=c["hair_quantum"],
                                         surrogate_path=surrogate_path)
+        self.model = AxisModel(self.backend)  # the physics-model interface (models.py) over the backend
         self.body_length = float(self.backend.fixed["L"])  # [λ]
         self.x_lo = 0.5 * self.body_length  # [λ] the centre's range between the end walls
         self.x_hi = c["channel_length"] - 0.5 * self.body_length
@@ -188,17 +188,21 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         self.dt = c["dt"]  # [T] solver step
         self.step_beats = c["beats_per_step"]  # [T] control step
         self.observe_phase = c["observe_phase"]
-        self._lag_decay = math.exp(-self.dt / c["switch_time"])
-        self._rate_dH = self.H_max * self.dt / c["switch_time"]  # [λ] per substep
+        # the actuator layer (actuators.py): both rows tied to one command
+        flex_act = {k: c[k] for k in ("H_min", "H_fixed", "H_ref", "Fm_range", "n_stiffness_levels",
+                                      "stiffness_time")} if self._flex else {}
+        self.act = Actuators(mode=c["action_mode"], action_type=c["action_type"], rows=1, n_levels=c["n_levels"],
+                             H_max=self.H_max, dt=self.dt, switch_time=c["switch_time"],
+                             switch_model=c["switch_model"], **flex_act)
+        self.action_space = self.act.action_space
+        self._lag_decay = self.act.lag_decay
+        self._rate_dH = self.act.rate_dH  # [λ] per substep
         self._P_ref = self.backend.cycle_average(0.0)[1]  # [μλ²/T²] smooth flagellum
         self._fns = None
         if self._flex:
             self._configure_flex()
         elif c["action_type"] == "discrete":
-            self.action_space = spaces.Discrete(c["n_levels"])
-            self._levels = [self.H_max * i / (c["n_levels"] - 1) for i in range(c["n_levels"])]
-        else:
-            self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+            self._levels = self.act.H_levels
         lo, hi = self._obs_bounds()
         self.observation_space = spaces.Box(np.asarray(lo, np.float32), np.asarray(hi, np.float32), dtype=np.float32)
         self._renderer = None
@@ -216,9 +220,9 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
 
     def _obs_bounds(self):
         d_max = self.config["channel_length"] / D_REF
-        n_cmd = 4 if self.config["action_mode"] == "both" else 2  # (actual, commanded) per commanded quantity
-        lo = [-d_max, -V_OBS_MAX / V_REF] + [0.0] * n_cmd
-        hi = [d_max, V_OBS_MAX / V_REF] + [1.0] * n_cmd
+        clo, chi = self.act.command_obs_bounds()  # (actual, commanded) per commanded quantity
+        lo = [-d_max, -V_OBS_MAX / V_REF] + clo
+        hi = [d_max, V_OBS_MAX / V_REF] + chi
         if self.observe_phase:
             lo += [-1.0, -1.0]
             hi += [1.0, 1.0]
@@ -254,35 +258,13 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
     def decode_action(self, action):
         """Commanded hair height H_cmd [λ] for ``action`` (action_mode
         "height"), or (H_cmd [λ], S_cmd = ln Fm_cmd) for "stiffness" and
-        "both" (``_decode_flex``); raises ValueError for an action outside
-        the space."""
-        if self._flex:
-            return self._decode_flex(action)
-        if self.config["action_type"] == "discrete":
-            if isinstance(action, np.ndarray):
-                if action.shape not in ((), (1,)) or action.dtype.kind not in "iu":
-                    raise ValueError(f"action {action!r} is not in {self.action_space}: expected one integer")
-                action = action.reshape(-1)[0]
-            if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
-                raise ValueError(f"action {action!r} is not in {self.action_space}: expected an integer")
-            a = int(action)
-            if not 0 <= a < self.action_space.n:
-                raise ValueError(f"action {a} is not in {self.action_space} (levels 0..{self.action_space.n - 1})")
-            return self._levels[a]
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape not in ((1,), ()):
-            raise ValueError(f"action {action!r} is not in {self.action_space}: expected shape (1,)")
-        v = float(a.reshape(-1)[0])
-        if not (-1.0 <= v <= 1.0):  # also rejects NaN
-            raise ValueError(f"action {action!r} is not in {self.action_space}: values must lie in [-1, 1]")
-        return 0.5 * (v + 1.0) * self.H_max
+        "both"; raises ValueError for an action outside the space
+        (``Actuators.decode``)."""
+        H_cmd, S_cmd = self.act.decode(action)
+        return (H_cmd, S_cmd) if self._flex else H_cmd
 
     def _hair_step(self, H: float, H_cmd: float) -> float:
-        if self.config["switch_model"] == "lag":
-            return H_cmd + (H - H_cmd) * self._lag_decay
-        d = H_cmd - H
-        r = self._rate_dH
-        return H_cmd if abs(d) <= r else H + math.copysign(r, d)
+        return self.act.height_step(H, H_cmd)
 
     def drift_mean(self, t0: float, dt: float) -> float:
         """Mean drift velocity [λ/T] over [t0, t0+dt]:
@@ -302,20 +284,32 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             return 0.0
         return s * math.sin(2.0 * math.pi * t / self.config["drift_period"] + self._drift_phase)
 
+    def _phase_keys(self, n_step: int) -> list:
+        """The phase intervals (``backends.phase_key``) of the substeps of
+        control step ``n_step``."""
+        t0 = n_step * self.step_beats
+        return [phase_key(t0 + j * self.dt, self.dt) for j in range(self.n_substeps)]
+
+    _flex_keys = _phase_keys  # the name agents/flex_oracle.py reads
+
     def _substep_fns(self, n_step: int):
-        """The backend's rate functions H -> (U, P) for the substeps of
-        control step ``n_step`` (cached when a control step is a whole number
-        of beats, so that every step sees the same phases)."""
+        """The model's functions (H, lnFm) -> (U, P) for the substeps of
+        control step ``n_step`` (``models.AxisModel.axis_fns``; cached when a
+        control step is a whole number of beats, so that every step sees the
+        same phases)."""
         if self._fns is not None:
             return self._fns
-        t0 = n_step * self.step_beats
-        fns = [self.backend.rate_fn(phase_key(t0 + j * self.dt, self.dt)) for j in range(self.n_substeps)]
+        fns = self.model.axis_fns(self._phase_keys(n_step), self.dt)
         if abs(self.step_beats - round(self.step_beats)) < 1e-12:
             self._fns = fns
         return fns
 
-    def _advance(self, H_cmd: float) -> dict:
-        """Advance one control step; returns the step record."""
+    def _advance(self, H_cmd: float, S_cmd: float | None = None) -> dict:
+        """Advance one control step; returns the step record.  Per substep:
+        the actuators (``Actuators``: the height's lag or rate limit, the
+        material's lag in the stiffness modes), the model's (U, P) at the
+        substep's mean height and material (on the axis V = Ω = 0), then the
+        swimmer between the end walls."""
         x0 = self.x
         H = self.H
         dt = self.dt
@@ -326,13 +320,28 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         swim = 0.0  # [λ] displacement by swimming
         drift = 0.0  # [λ] displacement by the drift
         wall = False
-        lag = self.config["switch_model"] == "lag"
-        decay = self._lag_decay
+        act = self.act
+        flex = self._flex
+        moves_H = act.commands_height
+        lag = act.lag
+        decay = act.lag_decay
+        if flex:
+            S = self.S
+            S_decay, S_mean = act.S_decay, act.S_mean
+            lnFm = act.lnFm
         has_drift = self.config["drift_speed"] != 0.0
         x_lo, x_hi = self.x_lo, self.x_hi
         for j in range(self.n_substeps):
-            H1 = H_cmd + (H - H_cmd) * decay if lag else self._hair_step(H, H_cmd)
-            U, P = fns[j](0.5 * (H + H1))
+            if not moves_H:
+                H1 = H
+            else:
+                H1 = H_cmd + (H - H_cmd) * decay if lag else act.height_step(H, H_cmd)
+            if flex:
+                Hm = 0.5 * (H + H1)
+                U, P = fns[j](Hm, lnFm(Hm, S_cmd + (S - S_cmd) * S_mean))
+                S = S_cmd + (S - S_cmd) * S_decay
+            else:
+                U, P = fns[j](0.5 * (H + H1))
             H = H1
             if has_drift:
                 ud = self.drift_mean(t0 + j * dt, dt)
@@ -347,9 +356,12 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             elif x > x_hi:
                 x, wall = x_hi, True
         T_step = self.step_beats
-        return {"x0": x0, "x": x, "H": H, "H_cmd": H_cmd, "energy": E, "power": E / T_step,
-                "velocity": (x - x0) / T_step, "U_swim": swim / T_step, "drift": drift / T_step, "wall": wall,
-                "dt": T_step}
+        st = {"x0": x0, "x": x, "H": H, "H_cmd": H_cmd, "energy": E, "power": E / T_step,
+              "velocity": (x - x0) / T_step, "U_swim": swim / T_step, "drift": drift / T_step, "wall": wall,
+              "dt": T_step}
+        if flex:
+            st["S"], st["S_cmd"] = S, S_cmd
+        return st
 
     # -- action modes "stiffness" and "both" ---------------------------------
     # Two clocks act on the hairs, kept apart: the env's actuators (the height
@@ -360,31 +372,17 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
     # material: Fm = Fm_ref (H / H_ref)^3 (EI is the material's).
     def _configure_flex(self) -> None:
         c = self.config
-        self.H_ref = c["H_ref"]
-        self.H_fixed = c["H_fixed"]
-        self.H_min = c["H_min"]
-        F_lo, F_hi = c["Fm_range"]
-        self.S_lo, self.S_hi = math.log(F_lo), math.log(F_hi)  # ln Fm command range (at H_ref)
-        self._S_span = self.S_hi - self.S_lo
-        self._S_decay = math.exp(-self.dt / c["stiffness_time"])
-        # the mean of the material's lag over a substep, S_cmd + (S - S_cmd) * _S_mean (exact for the lag)
-        self._S_mean = c["stiffness_time"] * (1.0 - self._S_decay) / self.dt
+        a = self.act  # the commands' ranges, levels and lags (names kept for the agents and tests)
+        self.H_ref, self.H_fixed, self.H_min = a.H_ref, a.H_fixed, a.H_min
+        self.S_lo, self.S_hi, self._S_span = a.S_lo, a.S_hi, a.S_span  # ln Fm command range (at H_ref)
+        self._S_decay, self._S_mean = a.S_decay, a.S_mean
         self._check_flex_ranges()
         if c["action_mode"] == "stiffness" and c["fidelity"] != "fsi":
             self.backend.fix_height(self.H_fixed)
-        ns = c["n_stiffness_levels"]
-        self._S_levels = [self.S_lo + self._S_span * i / (ns - 1) for i in range(ns)]
-        discrete = c["action_type"] == "discrete"
-        if c["action_mode"] == "stiffness":
-            self.action_space = spaces.Discrete(ns) if discrete else spaces.Box(-1.0, 1.0, shape=(1,),
-                                                                                dtype=np.float32)
-        else:
-            n = c["n_levels"]
-            self._H_levels = [self.H_min + (self.H_max - self.H_min) * i / (n - 1) for i in range(n)]
-            self.action_space = spaces.MultiDiscrete([n, ns]) if discrete else spaces.Box(-1.0, 1.0, shape=(2,),
-                                                                                          dtype=np.float32)
-        self._H_span = self.H_max - (self.H_min if c["action_mode"] == "both" else 0.0)
-        self._keys_cache = None
+        self._S_levels = a.S_levels
+        if c["action_mode"] == "both":
+            self._H_levels = a.H_levels
+        self._H_span = a.H_span
         self._started = False
         self.S = self.S_cmd = self.S_lo
         self.flex_steps = 0
@@ -423,126 +421,35 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
 
     def _Fm_material(self, H: float, S: float) -> float:
         """The material's Fm at height H [λ]: Fm_ref (H/H_ref)^3, Fm_ref = e^S."""
-        return math.exp(S) * (H / self.H_ref) ** 3
+        return self.act.Fm_material(H, S)
 
     def _lnFm(self, H: float, S: float) -> float:
         """ln of the material's Fm at height H (−inf for no hairs)."""
-        if self.config["action_mode"] == "stiffness":
-            return S
-        return S + 3.0 * math.log(H / self.H_ref) if H > 0 else -math.inf
-
-    def _decode_flex(self, action):
-        c = self.config
-        sp = self.action_space
-        if c["action_mode"] == "stiffness":
-            if c["action_type"] == "discrete":
-                if isinstance(action, np.ndarray):
-                    if action.shape not in ((), (1,)) or action.dtype.kind not in "iu":
-                        raise ValueError(f"action {action!r} is not in {sp}: expected one integer")
-                    action = action.reshape(-1)[0]
-                if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
-                    raise ValueError(f"action {action!r} is not in {sp}: expected an integer")
-                a = int(action)
-                if not 0 <= a < sp.n:
-                    raise ValueError(f"action {a} is not in {sp} (levels 0..{sp.n - 1})")
-                return self.H_fixed, self._S_levels[a]
-            a = np.asarray(action, dtype=np.float64)
-            if a.shape not in ((1,), ()):
-                raise ValueError(f"action {action!r} is not in {sp}: expected shape (1,)")
-            v = float(a.reshape(-1)[0])
-            if not (-1.0 <= v <= 1.0):
-                raise ValueError(f"action {action!r} is not in {sp}: values must lie in [-1, 1]")
-            return self.H_fixed, self.S_lo + 0.5 * (v + 1.0) * self._S_span
-        if c["action_type"] == "discrete":
-            a = np.asarray(action)
-            if a.shape != (2,) or a.dtype.kind not in "iu":
-                raise ValueError(f"action {action!r} is not in {sp}: expected two integers (height level, "
-                                 "stiffness level)")
-            i, j = int(a[0]), int(a[1])
-            if not (0 <= i < sp.nvec[0] and 0 <= j < sp.nvec[1]):
-                raise ValueError(f"action {action!r} is not in {sp}")
-            return self._H_levels[i], self._S_levels[j]
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (2,):
-            raise ValueError(f"action {action!r} is not in {sp}: expected shape (2,)")
-        if not np.all((a >= -1.0) & (a <= 1.0)):
-            raise ValueError(f"action {action!r} is not in {sp}: values must lie in [-1, 1]")
-        return (self.H_min + 0.5 * (float(a[0]) + 1.0) * (self.H_max - self.H_min),
-                self.S_lo + 0.5 * (float(a[1]) + 1.0) * self._S_span)
+        return self.act.lnFm(H, S)
 
     def _reset_flex(self) -> None:
         """Level 0 of every command (the lowest height, the stiffest
         material), the hairs settled at it (the backend's settled gait)."""
-        if self.config["action_mode"] == "stiffness":
-            self.H = self.H_cmd = self.H_fixed
-        else:
-            self.H = self.H_cmd = self.H_min
-        self.S = self.S_cmd = self.S_lo
-        self.backend.start(self.H, self._lnFm(self.H, self.S))
+        self.H = self.H_cmd = self.act.H0
+        self.S = self.S_cmd = self.act.S0
+        self.model.start(self.H, self._lnFm(self.H, self.S), (0.0, 0.0))
         self._started = True
-
-    def _flex_keys(self, n_step: int):
-        if self._keys_cache is not None:
-            return self._keys_cache
-        t0 = n_step * self.step_beats
-        keys = [phase_key(t0 + j * self.dt, self.dt) for j in range(self.n_substeps)]
-        if abs(self.step_beats - round(self.step_beats)) < 1e-12:
-            self._keys_cache = keys
-        return keys
-
-    def _advance_flex(self, H_cmd: float, S_cmd: float) -> dict:
-        """One control step of the stiffness modes: the actuators' lags, then
-        the backend's hairs, then the swimmer (as ``_advance``)."""
-        x0 = x = self.x
-        H, S = self.H, self.S
-        dt = self.dt
-        t0 = self.n_steps * self.step_beats
-        keys = self._flex_keys(self.n_steps)
-        both = self.config["action_mode"] == "both"
-        E = swim = drift = 0.0
-        wall = False
-        has_drift = self.config["drift_speed"] != 0.0
-        decay, s_mean = self._S_decay, self._S_mean
-        sub = self.backend.substep
-        for j in range(self.n_substeps):
-            H1 = self._hair_step(H, H_cmd) if both else H
-            S1 = S_cmd + (S - S_cmd) * decay
-            Hm = 0.5 * (H + H1)
-            U, P = sub(Hm, self._lnFm(Hm, S_cmd + (S - S_cmd) * s_mean), keys[j], dt)
-            H, S = H1, S1
-            if has_drift:
-                ud = self.drift_mean(t0 + j * dt, dt)
-                x += (U + ud) * dt
-                drift += ud * dt
-            else:
-                x += U * dt
-            swim += U * dt
-            E += P * dt
-            if x < self.x_lo:
-                x, wall = self.x_lo, True
-            elif x > self.x_hi:
-                x, wall = self.x_hi, True
-        T_step = self.step_beats
-        return {"x0": x0, "x": x, "H": H, "H_cmd": H_cmd, "S": S, "S_cmd": S_cmd, "energy": E, "power": E / T_step,
-                "velocity": (x - x0) / T_step, "U_swim": swim / T_step, "drift": drift / T_step, "wall": wall,
-                "dt": T_step}
 
     def _switch_cost(self, st: dict) -> float:
         """The switching term's |Δ command| (before the weight): |ΔH_cmd| / H_max
         in height mode; in the stiffness modes the change of the commanded
         ln Fm over its range, plus the height's over its range in "both"."""
-        if not self._flex:
-            return abs(st["H_cmd"] - st["H_cmd_prev"]) / self.H_max
-        cost = abs(st["S_cmd"] - st["S_cmd_prev"]) / self._S_span
-        if self.config["action_mode"] == "both":
-            cost += abs(st["H_cmd"] - st["H_cmd_prev"]) / self._H_span
-        return cost
+        return self.act.switch_cost(st["H_cmd"], st["H_cmd_prev"], st.get("S_cmd"), st.get("S_cmd_prev"))
+
+    def _switch_term(self, st: dict) -> float:
+        """The reward's switching term, −w_switch · ``_switch_cost``."""
+        return self.act.switch_penalty(self.config["w_switch"], st["H_cmd"], st["H_cmd_prev"], st.get("S_cmd"),
+                                       st.get("S_cmd_prev"))
 
     def _cmd_obs(self) -> list:
-        S = [(self.S - self.S_lo) / self._S_span, (self.S_cmd - self.S_lo) / self._S_span]
-        if self.config["action_mode"] == "both":
-            return [(self.H - self.H_min) / self._H_span, (self.H_cmd - self.H_min) / self._H_span] + S
-        return S
+        if self._flex:
+            return self.act.command_obs(self.H, self.H_cmd, self.S, self.S_cmd)
+        return self.act.command_obs(self.H, self.H_cmd)
 
     def _solver_failure(self, exc, H_cmd, S_cmd):
         """A solver failure inside ``step``: EnvSolverError with the state to
@@ -578,7 +485,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
              "dynamic": {k: self.__dict__[k] for k in keys if k in self.__dict__}}
         if self._flex:  # the material's rigidity and the hairs' hidden state
             d["flex"] = {"S": self.S, "S_cmd": self.S_cmd, "_started": self._started,
-                         "hidden": self.backend.get_hidden() if self._started else None}
+                         "hidden": self.model.get_hidden() if self._started else None}
         return d
 
     def __setstate__(self, d):
@@ -588,7 +495,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             f = d["flex"]
             self.S, self.S_cmd, self._started = f["S"], f["S_cmd"], f["_started"]
             if f["hidden"] is not None:
-                self.backend.set_hidden(f["hidden"])
+                self.model.set_hidden(f["hidden"])
 
     def solver_stats(self) -> dict:
         """The backend's work counters over the env's life (cycles solved,
@@ -608,7 +515,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
               "H": self.H, "H_cmd": self.H_cmd, "n_steps": self.n_steps, "target": self.target}
         if self._flex:
             st.update({"Fm_ref": math.exp(self.S), "Fm_ref_cmd": math.exp(self.S_cmd),
-                       "hidden": self.backend.hidden() if self._started else None})
+                       "hidden": self.model.hidden() if self._started else None})
         return st
 
     # -- gymnasium API -----------------------------------------------------
@@ -645,7 +552,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             H_cmd = self.decode_action(action)
         H_cmd_prev = self.H_cmd
         try:
-            st = self._advance_flex(H_cmd, S_cmd) if flex else self._advance(H_cmd)
+            st = self._advance(H_cmd, S_cmd) if flex else self._advance(H_cmd)
         except (SolverError, NearContactError, OutOfGridError, FloatingPointError) as exc:
             if flex:
                 return self._solver_failure(exc, H_cmd, S_cmd)
@@ -675,7 +582,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             "U": st["U_swim"], "drift": st["drift"], "power": st["power"], "energy": st["energy"], "H": self.H,
             "H_cmd": self.H_cmd, **(self._flex_info() if flex else {}), "wall_contact": st["wall"],
             "fidelity": self.fidelity,
-            "solver": {**self.backend.diagnostics(), "substeps": self.n_substeps, "dt": self.dt},
+            "solver": {**self.model.diagnostics(), "substeps": self.n_substeps, "dt": self.dt},
             **terms, **self._info(st),
         }
         self._last = st
@@ -691,11 +598,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
                 "Fm_ref_cmd": math.exp(self.S_cmd), "model": b.model, "hidden": b.hidden()}
 
     def _obs(self) -> np.ndarray:
-        if self._flex:
-            o = [(self.target - self.x) / D_REF, self.v_last / V_REF] + self._cmd_obs()
-        else:
-            o = [(self.target - self.x) / D_REF, self.v_last / V_REF,
-                 self.H / self.H_max, self.H_cmd / self.H_max]
+        o = [(self.target - self.x) / D_REF, self.v_last / V_REF] + self._cmd_obs()
         if self.observe_phase:
             ph = 2.0 * math.pi * ((self.n_steps * self.step_beats) % 1.0)
             o += [math.cos(ph), math.sin(ph)]

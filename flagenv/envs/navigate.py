@@ -141,12 +141,11 @@ class NavigateEnv(SwimmerPoseEnv):
         return [min(1.0, self.hold_count / self.hold_steps)]
 
     def _reward(self, st):
-        dcmd = abs(st["commands"][0] - st["commands_prev"][0]) + abs(st["commands"][1] - st["commands_prev"][1])
         phi_prev = self.hold_bonus * self._hold_prev
         phi = 0.0 if self.success else self.hold_bonus * self.hold_count
         return {"reward_progress": self.w_progress * (st["d_prev"] - st["d"]),
                 "reward_power": -self.w_power * st["energy"] / self._P_ref,
-                "reward_switch": -self.w_switch * dcmd / self.H_max,
+                "reward_switch": self._switch_term(st),
                 "reward_wall": -self.w_wall if st["contacts"] else 0.0,
                 "reward_bonus": self.gamma * phi - phi_prev + (self.success_bonus if self.success else 0.0)}
 

@@ -52,14 +52,15 @@ from gymnasium.utils import EzPickle
 
 from ..physics.errors import NearContactError, SolverError
 from ..fidelity.surrogate import OutOfGridError
+from .actuators import ACTION_MODES, ACTION_TYPES, SWITCH_MODELS, Actuators
+from .backends import phase_key
 from .base import GAMMA, V_OBS_MAX, V_REF, EnvSolverError, SwimmerChannelEnv, _check_real
 from .flow import PoiseuilleFlow
 from .kernels_2d import advance_one
-from .steer_model import WALL_MODELS, BEMModel, SurrogateModel
+from .models import pose_model
+from .steer_model import WALL_MODELS
 
 FIDELITIES_2D = ("surrogate", "bem")
-ACTION_TYPES = ("discrete", "continuous")
-SWITCH_MODELS = ("lag", "rate")
 D_REF_2D = 1.0  # [λ] scale of the target's body-frame coordinates (one body length)
 OMEGA_REF = 0.05  # [rad/T] scale of the observed turning rate (the one-row swimmer turns at ~0.034 rad/T)
 TRAIL_MAX = 4000  # poses kept for the rendered trail
@@ -101,10 +102,10 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
         render_mode: str | None = None,
         action_mode: str = "height",
     ):
-        if action_mode != "height":
-            raise ValueError(f"action_mode={action_mode!r}: the 2-D tasks (Navigate, Transit) switch the rows' "
-                             "heights only (action_mode='height'); switching stiffness runs on the 1-D ids "
-                             "(flagenv/Reach-v0, flagenv/Shuttle-v0)")
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode={action_mode!r} is not one of {ACTION_MODES}")
+        # EzPickle records action_mode only when it is not the default (the height mode pickles as before)
+        mode_kw = {} if action_mode == "height" else {"action_mode": action_mode}
         EzPickle.__init__(
             self, action_type=action_type, n_levels=n_levels, H_max=H_max, fidelity=fidelity, walls=walls,
             channel_length=channel_length, channel_width=channel_width, beats_per_step=beats_per_step,
@@ -112,7 +113,7 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
             flow_alignment=flow_alignment, observe_flow=observe_flow, w_progress=w_progress, w_power=w_power,
             w_switch=w_switch, w_wall=w_wall, gamma=gamma, start_pose=start_pose, bem_dH=bem_dH, bem_dy=bem_dy,
             bem_dtheta=bem_dtheta, map_path=map_path, free_path=free_path, render_mode=render_mode,
-            **self._task_kwargs(),
+            **mode_kw, **self._task_kwargs(),
         )
         if action_type not in ACTION_TYPES:
             raise ValueError(f"action_type={action_type!r} is not one of {ACTION_TYPES}")
@@ -146,12 +147,10 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
         self.w_wall = _check_real("w_wall", w_wall, 0.0)
         self.gamma = _check_real("gamma", gamma, 0.0, 1.0, lo_open=True)
         self.render_mode = render_mode
-        # the model
-        if fidelity == "surrogate":
-            self.model = SurrogateModel(walls=walls, channel_width=self.W, map_path=map_path, free_path=free_path)
-        else:
-            self.model = BEMModel(walls=walls, channel_width=self.W, dH=bem_dH, dy=bem_dy, dtheta=bem_dtheta,
-                                  map_path=map_path, free_path=free_path)
+        # the model: a rows=2 SwimmerModel (models.py) for the action mode and the fidelity
+        self.action_mode = action_mode
+        self.model = pose_model(action_mode, fidelity, walls=walls, channel_width=self.W, map_path=map_path,
+                                free_path=free_path, bem_dH=bem_dH, bem_dy=bem_dy, bem_dtheta=bem_dtheta)
         lo, hi = self.model.H_range
         if self.H_max > hi + 1e-12:
             raise ValueError(f"H_max={self.H_max!r} is above the tables' rows ({hi} λ)")
@@ -167,17 +166,18 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
                              f"{2 * self.r_turn + 0.5:.3f} λ")
         self.n_substeps = max(1, math.ceil(self.step_beats / solver_dt - 1e-9))
         self.dt = self.step_beats / self.n_substeps  # [T]
-        self._lag_decay = math.exp(-self.dt / self.switch_time)
-        self._rate_dH = self.H_max * self.dt / self.switch_time  # [λ] per substep
+        # the actuator layer (actuators.py): each row its own command
+        self.act = Actuators(mode=action_mode, action_type=action_type, rows=2, n_levels=self.n_levels,
+                             H_max=self.H_max, dt=self.dt, switch_time=self.switch_time, switch_model=switch_model)
+        self._lag_decay = self.act.lag_decay
+        self._rate_dH = self.act.rate_dH  # [λ] per substep
         self.flow = PoiseuilleFlow(self.flow_speed, self.W, self.flow_alignment) if self.flow_speed else None
         self._check_headway()
         self._P_ref = self.model.velocity(0.0, 0.0, 0.0, 0.0)[3]  # [μλ²/T²] smooth flagellum on the axis
         self.start_pose = None if start_pose is None else self.check_pose(start_pose, "start_pose")
+        self.action_space = self.act.action_space
         if action_type == "discrete":
-            self.action_space = spaces.MultiDiscrete([self.n_levels, self.n_levels])
-            self._levels = [self.H_max * i / (self.n_levels - 1) for i in range(self.n_levels)]
-        else:
-            self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+            self._levels = self.act.H_levels
         lo, hi = self._obs_bounds()
         self.observation_space = spaces.Box(np.asarray(lo, np.float32), np.asarray(hi, np.float32), dtype=np.float32)
         self._kernel = None
@@ -259,8 +259,9 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
     def _obs_bounds(self):
         d = math.hypot(self.length, self.W) / D_REF_2D
         v = V_OBS_MAX / V_REF
-        lo = [-d, -d, -1.0, -1.0, -1.0, -v, -v, -v, 0.0, 0.0, 0.0, 0.0]
-        hi = [d, d, 1.0, 1.0, 1.0, v, v, v, 1.0, 1.0, 1.0, 1.0]
+        clo, chi = self.act.command_obs_bounds()
+        lo = [-d, -d, -1.0, -1.0, -1.0, -v, -v, -v] + clo
+        hi = [d, d, 1.0, 1.0, 1.0, v, v, v] + chi
         if self.observe_flow:
             lo.append(-v)
             hi.append(v)
@@ -273,29 +274,15 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
 
     # -- actions ---------------------------------------------------------------
     def decode_action(self, action):
-        """(H_top_cmd, H_bottom_cmd) [λ]; ValueError for an action outside the space."""
-        a = np.asarray(action)
-        if a.shape != (2,):
-            raise ValueError(f"action {action!r} is not in {self.action_space}: expected shape (2,)")
-        if self.action_type == "discrete":
-            if a.dtype.kind not in "iu":
-                raise ValueError(f"action {action!r} is not in {self.action_space}: expected integers")
-            i, j = int(a[0]), int(a[1])
-            n = self.n_levels
-            if not (0 <= i < n and 0 <= j < n):
-                raise ValueError(f"action {action!r} is not in {self.action_space} (levels 0..{n - 1})")
-            return self._levels[i], self._levels[j]
-        a = a.astype(np.float64)
-        if not (np.all(a >= -1.0) and np.all(a <= 1.0)):  # also rejects NaN
-            raise ValueError(f"action {action!r} is not in {self.action_space}: values must lie in [-1, 1]")
-        return 0.5 * (float(a[0]) + 1.0) * self.H_max, 0.5 * (float(a[1]) + 1.0) * self.H_max
+        """(H_top_cmd, H_bottom_cmd) [λ]; ValueError for an action outside the space (``Actuators.decode``)."""
+        return self.act.decode(action)[0]
 
     def _hair(self, H: float, H_cmd: float) -> float:
-        if self.switch_model == "lag":
-            return H_cmd + (H - H_cmd) * self._lag_decay
-        d = H_cmd - H
-        r = self._rate_dH
-        return H_cmd if abs(d) <= r else H + math.copysign(r, d)
+        return self.act.height_step(H, H_cmd)
+
+    def _switch_term(self, st: dict) -> float:
+        """The reward's switching term, −w_switch · Σ_rows |Δcmd| / H_max (``Actuators.switch_penalty``)."""
+        return self.act.switch_penalty(self.w_switch, st["commands"], st["commands_prev"])
 
     # -- physics -----------------------------------------------------------------
     def _advance(self, cmd_top: float, cmd_bot: float) -> dict:
@@ -324,13 +311,14 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
                 "in_map_window": 1.0 if self.model.full else 0.0, "dt": T}
 
     def _advance_py(self, cmd_top: float, cmd_bot: float) -> dict:
-        """``_advance`` in Python, on ``self.model.velocity``."""
+        """``_advance`` in Python, on the model's ``substep`` (``models.SwimmerModel``)."""
         x, y, th = self.x, self.y, self.theta
         x0, y0, th0 = x, y, th
         ht, hb = self.H_top, self.H_bot
         dt = self.dt
         t0 = self.n_steps * self.step_beats
-        vel = self.model.velocity
+        sub, in_win = self.model.substep, self.model.in_window
+        keys = [phase_key(t0 + j * dt, dt) for j in range(self.n_substeps)]
         flow = self.flow
         halfW, r, hl = 0.5 * self.W, self.r_contact, 0.5 * self.body_length
         E = 0.0
@@ -339,7 +327,8 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
         in_window = 0
         for j in range(self.n_substeps):
             ht1, hb1 = self._hair(ht, cmd_top), self._hair(hb, cmd_bot)
-            U, V, Om, P, win = vel(0.5 * (ht + ht1), 0.5 * (hb + hb1), y, th)
+            U, V, Om, P = sub((0.5 * (ht + ht1), 0.5 * (hb + hb1)), None, (y, th), keys[j], dt)
+            win = in_win(y, th)
             ht, hb = ht1, hb1
             in_window += win
             sU += U
@@ -468,10 +457,9 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
         c, s = math.cos(self.theta), math.sin(self.theta)
         dx, dy = self.target[0] - self.x, self.target[1] - self.y
         U, V, Om = self.v_last
-        Hm = self.H_max
         o = [(c * dx + s * dy) / D_REF_2D, (-s * dx + c * dy) / D_REF_2D, c, s, 2.0 * self.y / self.W,
-             U / V_REF, V / V_REF, Om / OMEGA_REF, self.H_top / Hm, self.H_bot / Hm, self.cmd_top / Hm,
-             self.cmd_bot / Hm]
+             U / V_REF, V / V_REF, Om / OMEGA_REF] + \
+            self.act.command_obs((self.H_top, self.H_bot), (self.cmd_top, self.cmd_bot))
         if self.observe_flow:
             o.append((float(self.flow.u(self.y)) if self.flow is not None else 0.0) / V_REF)
         o += self._task_obs()

@@ -150,7 +150,7 @@ class ShuttleEnv(SwimmerChannelEnv):
         return {
             "reward_progress": c["w_progress"] * (abs(tgt - st["x0"]) - abs(tgt - st["x"])),
             "reward_power": -c["w_power"] * st["energy"] / self._P_ref,
-            "reward_switch": -c["w_switch"] * self._switch_cost(st),
+            "reward_switch": self._switch_term(st),
             "reward_bonus": bonus,
         }
 

@@ -94,8 +94,37 @@ class _Uniform:
         return self.lo - 1e-12 <= x <= self.hi + 1e-12
 
 
-class SurrogateModel:
+class _RigidRows:
+    """The ``models.SwimmerModel`` interface of a two-row model of rigid
+    hairs: ``substep`` is ``velocity`` at the rows and the pose (cycle means:
+    the phase interval does not change them), no hidden state."""
+
+    rows = 2
+    flexible = False
+
+    def start(self, H, lnFm, pose) -> None:
+        """Rigid hairs: nothing to settle."""
+
+    def substep(self, H, lnFm, pose, key, dt):
+        """(U [λ/T], V [λ/T], Ω [rad/T], P [μλ²/T²]), body frame, at rows
+        ``H`` = (upper, lower) [λ] and ``pose`` = (y [λ], θ [rad])."""
+        return self.velocity(H[0], H[1], pose[0], pose[1])[:4]
+
+    def get_hidden(self):
+        return None
+
+    def set_hidden(self, state) -> None:
+        if state is not None:
+            raise ValueError(f"a model of rigid hairs ({self.fidelity}) has no hidden state to set")
+
+    def hidden(self) -> dict:
+        return {}
+
+
+class SurrogateModel(_RigidRows):
     """The tabulated velocities (see the module docstring)."""
+
+    fidelity = "surrogate"
 
     def __init__(self, *, walls: str = "map", channel_width: float = 2.0, map_path=None, free_path=None):
         if walls not in WALL_MODELS:
@@ -189,6 +218,20 @@ class SurrogateModel:
     def U_max(self) -> float:
         """Largest |U| [λ/T] over the row states in free space."""
         return float(np.abs(self._F[..., 0]).max())
+
+    def in_window(self, y: float, theta: float) -> bool:
+        """Whether the channel map answers at this pose (else free space)."""
+        if self.map is None:
+            return False
+        yf, tf = _fold1(y, theta)
+        return -self.y_win <= yf <= self.y_win and -self.th_win <= tf <= self.th_win
+
+    def diagnostics(self) -> dict:
+        return {"backend": "surrogate", "walls": self.walls, "map": None if self.map is None else
+                self.map.layout.name}
+
+    def stats(self) -> dict:
+        return {}
 
     def window_jump(self) -> dict:
         """The jump of (U, V, Ω) at the channel map's window edge: the map
@@ -295,12 +338,14 @@ def _field_major(table):
     return hit[1]
 
 
-class BEMModel:
+class BEMModel(_RigidRows):
     """Per-call boundary-element solves, cached by bins (module docstring).
 
     ``dH`` [λ], ``dy`` [λ], ``dtheta`` [rad]: the bin sizes.  ``fixed``:
     the swimmer and mesh (default: the channel map's, so that the two
     fidelities solve the same swimmer)."""
+
+    fidelity = "bem"
 
     def __init__(self, *, walls: str = "map", channel_width: float = 2.0, dH: float = 0.125 / 8, dy: float = 0.05,
                  dtheta: float = 0.05, map_path=None, free_path=None, fixed: dict | None = None):
@@ -377,6 +422,13 @@ class BEMModel:
     def U_max(self) -> float:
         """Largest |U| [λ/T] over the row states in free space (the tables')."""
         return self._window.U_max()
+
+    def in_window(self, y: float, theta: float) -> bool:
+        """Whether the channel solve answers at this pose (else the free-space one)."""
+        return self._window.in_window(y, theta)
+
+    def diagnostics(self) -> dict:
+        return {"backend": "bem", "walls": self.walls, "bins": {"dH": self.dH, "dy": self.dy, "dtheta": self.dtheta}}
 
     def stats(self) -> dict:
         return {"solves": self.solves, "cache_hits": self.hits, "cache_size": len(self.cache),

@@ -88,11 +88,10 @@ class TransitEnv(SwimmerPoseEnv):
         return [min(1.0, max(0.0, self.x / self.length))]
 
     def _reward(self, st):
-        dcmd = abs(st["commands"][0] - st["commands_prev"][0]) + abs(st["commands"][1] - st["commands_prev"][1])
         wall = (-self.contact_penalty if st["side_contact"] else 0.0) - (self.w_wall if st["end_contact"] else 0.0)
         return {"reward_progress": self.w_progress * (st["x"] - st["x0"]),
                 "reward_power": -self.w_power * st["energy"] / self._P_ref,
-                "reward_switch": -self.w_switch * dcmd / self.H_max,
+                "reward_switch": self._switch_term(st),
                 "reward_wall": wall,
                 "reward_bonus": self.success_bonus if self.success else 0.0}
 

@@ -106,15 +106,11 @@ class SwimmerChannelVectorEnv(VectorEnv):
         self._whole_beats = abs(t.step_beats - round(t.step_beats)) < 1e-12
         self._keys = [phase_key(j * t.dt, t.dt) for j in range(t.n_substeps)]
         self._flex = t._flex
+        self.act = t.act  # the single env's actuator layer, used batched
         if self._flex:
             self.S = np.zeros(n)  # the material's ln Fm_ref
             self.S_cmd = np.zeros(n)
             self.phi = np.zeros(n)  # the hairs' hidden state ln Fm_eff
-            self._S_levels = np.asarray(t._S_levels)
-            if t.config["action_mode"] == "both":
-                self._H_levels = np.asarray(t._H_levels)
-        elif t.config["action_type"] == "discrete":
-            self._levels = np.asarray(t._levels)
 
     # -- reset ---------------------------------------------------------------
     def _reset_one(self, i: int) -> None:
@@ -127,7 +123,7 @@ class SwimmerChannelVectorEnv(VectorEnv):
         self.v_last[i] = 0.0
         self.H[i] = self.H_cmd[i] = 0.0
         if self._flex:  # level 0 of every command, the hairs settled at it (SwimmerChannelEnv._reset_flex)
-            H0 = t.H_fixed if self.config["action_mode"] == "stiffness" else t.H_min
+            H0 = self.act.H0
             self.H[i] = self.H_cmd[i] = H0
             self.S[i] = self.S_cmd[i] = t.S_lo
             self.phi[i] = self.backend.hair.target(t._lnFm(H0, t.S_lo))
@@ -152,48 +148,6 @@ class SwimmerChannelVectorEnv(VectorEnv):
         return self._obs(), self._reset_info()
 
     # -- step ----------------------------------------------------------------
-    def _decode_flex(self, actions):
-        """(H_cmd, S_cmd) arrays for the stiffness modes."""
-        t = self.template
-        a = np.asarray(actions)
-        n = self.num_envs
-        both = self.config["action_mode"] == "both"
-        if self.config["action_type"] == "discrete":
-            shape = (n, 2) if both else (n,)
-            if a.shape != shape or a.dtype.kind not in "iu":
-                raise ValueError(f"actions must be an integer array of shape {shape}, got {a.dtype} {a.shape}")
-            hi = np.asarray(t.action_space.nvec) if both else t.action_space.n
-            if np.any(a < 0) or np.any(a >= hi):
-                raise ValueError(f"actions outside {self.single_action_space}")
-            if both:
-                return self._H_levels[a[:, 0]], self._S_levels[a[:, 1]]
-            return np.full(n, t.H_fixed), self._S_levels[a]
-        a = np.asarray(a, dtype=np.float64)
-        shape = (n, 2) if both else (n, 1)
-        if a.shape != shape:
-            raise ValueError(f"actions must have shape {shape}, got {a.shape}")
-        if not np.all((a >= -1.0) & (a <= 1.0)):
-            raise ValueError(f"actions outside {self.single_action_space} (values must lie in [-1, 1])")
-        S = t.S_lo + 0.5 * (a[:, -1] + 1.0) * t._S_span
-        H = t.H_min + 0.5 * (a[:, 0] + 1.0) * (t.H_max - t.H_min) if both else np.full(n, t.H_fixed)
-        return H, S
-
-    def _decode(self, actions) -> np.ndarray:
-        a = np.asarray(actions)
-        n = self.num_envs
-        if self.config["action_type"] == "discrete":
-            if a.shape != (n,) or a.dtype.kind not in "iu":
-                raise ValueError(f"actions must be an integer array of shape ({n},), got {a.dtype} {a.shape}")
-            if np.any(a < 0) or np.any(a >= self._levels.size):
-                raise ValueError(f"actions outside {self.single_action_space}: {a[(a < 0) | (a >= self._levels.size)]}")
-            return self._levels[a]
-        a = np.asarray(a, dtype=np.float64)
-        if a.shape != (n, 1):
-            raise ValueError(f"actions must have shape ({n}, 1), got {a.shape}")
-        if not np.all((a >= -1.0) & (a <= 1.0)):
-            raise ValueError(f"actions outside {self.single_action_space} (values must lie in [-1, 1])")
-        return 0.5 * (a[:, 0] + 1.0) * self.template.H_max
-
     def _drift_mean(self, t0, dt):
         s = self.config["drift_speed"]
         if s == 0.0:
@@ -208,8 +162,8 @@ class SwimmerChannelVectorEnv(VectorEnv):
         n = self.num_envs
         resetting = self._needs_reset.copy()
         flex = self._flex
+        H_cmd, S_cmd = self.act.decode_batch(actions, n)
         if flex:
-            H_cmd, S_cmd = self._decode_flex(actions)
             H_cmd = np.where(resetting, self.H_cmd, H_cmd)
             S_cmd = np.where(resetting, self.S_cmd, S_cmd)
             S = self.S.copy()
@@ -217,7 +171,6 @@ class SwimmerChannelVectorEnv(VectorEnv):
             both = c["action_mode"] == "both"
             lnHref = math.log(t.H_ref)
         else:
-            H_cmd = self._decode(actions)
             H_cmd = np.where(resetting, 0.0, H_cmd)
         x0 = self.x.copy()
         H = self.H.copy()
@@ -235,12 +188,7 @@ class SwimmerChannelVectorEnv(VectorEnv):
             if flex:
                 U, P, phi, H, S = self._flex_substep(j, t0, H, H_cmd, S, S_cmd, phi, both, lnHref, lag)
             else:
-                if lag:
-                    H1 = H_cmd + (H - H_cmd) * t._lag_decay
-                else:
-                    d = H_cmd - H
-                    r = t._rate_dH
-                    H1 = np.where(np.abs(d) <= r, H_cmd, H + np.copysign(r, d))
+                H1 = self.act.height_step_batch(H, H_cmd)
                 Hm = 0.5 * (H + H1)
                 if self._whole_beats:
                     U, P = self.backend.rates_batch(Hm, self._keys[j])
@@ -308,8 +256,8 @@ class SwimmerChannelVectorEnv(VectorEnv):
             "reward_progress": np.where(live, c["w_progress"] * (np.abs(target_prev - x0) - np.abs(target_prev - x)),
                                         zero),
             "reward_power": np.where(live, -c["w_power"] * E / t._P_ref, zero),
-            "reward_switch": np.where(live, -c["w_switch"] * (self._switch_cost(H_cmd, H_cmd_prev, S_cmd, S_cmd_prev)
-                                                              if flex else np.abs(H_cmd - H_cmd_prev) / t.H_max), zero),
+            "reward_switch": np.where(live, self.act.switch_penalty(c["w_switch"], H_cmd, H_cmd_prev, S_cmd,
+                                                                    S_cmd_prev if flex else None), zero),
             "reward_bonus": np.where(live, bonus, zero),
         }
         reward = terms["reward_progress"] + terms["reward_power"] + terms["reward_switch"] + terms["reward_bonus"]
@@ -368,14 +316,9 @@ class SwimmerChannelVectorEnv(VectorEnv):
     def _obs(self) -> np.ndarray:
         t = self.template
         c = self.config
-        if self._flex:
-            cols = [(self.target - self.x) / D_REF, self.v_last / V_REF]
-            if c["action_mode"] == "both":
-                cols += [(self.H - t.H_min) / t._H_span, (self.H_cmd - t.H_min) / t._H_span]
-            cols += [(self.S - t.S_lo) / t._S_span, (self.S_cmd - t.S_lo) / t._S_span]
-        else:
-            cols = [(self.target - self.x) / D_REF, self.v_last / V_REF, self.H / t.H_max,
-                    self.H_cmd / t.H_max]
+        cols = [(self.target - self.x) / D_REF, self.v_last / V_REF]
+        cols += self.act.command_obs(self.H, self.H_cmd, self.S, self.S_cmd) if self._flex else \
+            self.act.command_obs(self.H, self.H_cmd)
         if t.observe_phase:
             ph = 2.0 * math.pi * ((self.n_steps * t.step_beats) % 1.0)
             cols += [np.cos(ph), np.sin(ph)]
@@ -393,14 +336,7 @@ class SwimmerChannelVectorEnv(VectorEnv):
         ``SwimmerChannelEnv._advance_flex``): returns (U, P, φ, H, S) at its end."""
         t = self.template
         dt = t.dt
-        if both:
-            if lag:
-                H1 = H_cmd + (H - H_cmd) * t._lag_decay
-            else:
-                d = H_cmd - H
-                H1 = np.where(np.abs(d) <= t._rate_dH, H_cmd, H + np.copysign(t._rate_dH, d))
-        else:
-            H1 = H
+        H1 = self.act.height_step_batch(H, H_cmd) if both else H
         S1 = S_cmd + (S - S_cmd) * t._S_decay
         Hm = 0.5 * (H + H1)
         Sm = S_cmd + (S - S_cmd) * t._S_mean  # the lag's mean over the substep
@@ -419,14 +355,6 @@ class SwimmerChannelVectorEnv(VectorEnv):
                 m = np.fromiter((k == key for k in keys), dtype=bool, count=n)
                 U[m], P[m], phi1[m] = self.backend.substep_batch(phi[m], Hm[m], lnFm[m], key, dt)
         return U, P, phi1, H1, S1
-
-    def _switch_cost(self, H_cmd, H_cmd_prev, S_cmd, S_cmd_prev):
-        """``SwimmerChannelEnv._switch_cost``, batched."""
-        t = self.template
-        cost = np.abs(S_cmd - S_cmd_prev) / t._S_span
-        if self.config["action_mode"] == "both":
-            cost = cost + np.abs(H_cmd - H_cmd_prev) / t._H_span
-        return cost
 
     def close_extras(self, **kwargs):
         self.template.close()
