@@ -108,6 +108,12 @@ class Actuators:
         # the state at reset: level 0 of every command (the lowest height, the stiffest material)
         self.H0 = self.H_fixed if mode == "stiffness" else self.H_lo
         self.S0 = self.S_lo if self.commands_stiffness else None
+        # the envs' hot paths: ``decode``, ``command_obs`` and ``switch_penalty`` specialised to this
+        # configuration (the same arithmetic as the general methods, which tests/envs/test_actuators.py
+        # holds them to)
+        self.decode = self._fast_decode()
+        self.command_obs = self._fast_command_obs()
+        self.switch_penalty = self._fast_switch_penalty()
 
     # -- actions -------------------------------------------------------------------
     def _components(self, action) -> list:
@@ -144,7 +150,8 @@ class Actuators:
         return vals
 
     def decode(self, action):
-        """(H_cmd, S_cmd) for ``action`` (module docstring)."""
+        """(H_cmd, S_cmd) for ``action`` (module docstring); the general form
+        (an instance's ``decode`` is ``_fast_decode``'s specialisation)."""
         comp = self._components(action)
         r = self.rows
         if self.commands_height:
@@ -240,7 +247,7 @@ class Actuators:
             cost += abs(H_cmd - H_prev) / self.H_span
         return cost
 
-    def switch_penalty(self, w: float, H_cmd, H_prev, S_cmd=None, S_prev=None) -> float:
+    def switch_penalty(self, w: float, H_cmd, H_prev, S_cmd=None, S_prev=None) -> float:  # _fast_switch_penalty
         """The reward's switching term, −w × the change of the commands:
         tied rows −w · ``switch_cost``; per row −w · Σ_rows |ΔH_cmd| / H_max
         (the sum over the rows before the division, as the 2-D tasks have
@@ -251,7 +258,7 @@ class Actuators:
             raise NotImplementedError("per-row stiffness commands have no switching cost yet")
         return -w * (abs(H_cmd[0] - H_prev[0]) + abs(H_cmd[1] - H_prev[1])) / self.H_span
 
-    def command_obs(self, H, H_cmd, S=None, S_cmd=None) -> list:
+    def command_obs(self, H, H_cmd, S=None, S_cmd=None) -> list:  # specialised per instance: _fast_command_obs
         """The commanded quantities in the observation, each on [0, 1] over
         its range: the actual heights (per row), their commands, then the
         actual rigidities and their commands (those that are commanded)."""
@@ -269,6 +276,94 @@ class Actuators:
             else:
                 o += [(S[0] - lo) / sp, (S[1] - lo) / sp, (S_cmd[0] - lo) / sp, (S_cmd[1] - lo) / sp]
         return o
+
+    # -- the specialisations ---------------------------------------------------------------
+    def _fast_decode(self):
+        sp, mode = self.action_space, self.mode
+        H_levels, H_lo, H_span, H_fixed = self.H_levels, self.H_lo, self.H_span, self.H_fixed
+        S_levels = getattr(self, "S_levels", None)
+        S_lo, S_span = getattr(self, "S_lo", None), getattr(self, "S_span", None)
+        if self.rows == 1 and self.n_components == 1:
+            height = mode == "height"
+            if self.discrete:
+                n = sp.n
+
+                def decode(action):
+                    if isinstance(action, np.ndarray):
+                        if action.shape not in ((), (1,)) or action.dtype.kind not in "iu":
+                            raise ValueError(f"action {action!r} is not in {sp}: expected one integer")
+                        action = action.reshape(-1)[0]
+                    if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+                        raise ValueError(f"action {action!r} is not in {sp}: expected an integer")
+                    a = int(action)
+                    if not 0 <= a < n:
+                        raise ValueError(f"action {a} is not in {sp} (levels 0..{n - 1})")
+                    return (H_levels[a], None) if height else (H_fixed, S_levels[a])
+                return decode
+
+            def decode(action):
+                a = np.asarray(action, dtype=np.float64)
+                if a.shape not in ((1,), ()):
+                    raise ValueError(f"action {action!r} is not in {sp}: expected shape (1,)")
+                v = float(a.reshape(-1)[0])
+                if not (-1.0 <= v <= 1.0):  # also rejects NaN
+                    raise ValueError(f"action {action!r} is not in {sp}: values must lie in [-1, 1]")
+                return (H_lo + 0.5 * (v + 1.0) * H_span, None) if height else (H_fixed, S_lo + 0.5 * (v + 1.0) * S_span)
+            return decode
+        if (self.rows == 2 and mode == "height") or (self.rows == 1 and mode == "both"):
+            per_row = self.rows == 2  # (H_top, H_bottom) or (H, S)
+            n0, n1 = self.nvec
+            if self.discrete:
+                L1 = H_levels if per_row else S_levels
+
+                def decode(action):
+                    a = np.asarray(action)
+                    if a.shape != (2,) or a.dtype.kind not in "iu":
+                        raise ValueError(f"action {action!r} is not in {sp}: expected 2 integers")
+                    i, j = int(a[0]), int(a[1])
+                    if not (0 <= i < n0 and 0 <= j < n1):
+                        raise ValueError(f"action {action!r} is not in {sp}")
+                    return ((H_levels[i], L1[j]), None) if per_row else (H_levels[i], L1[j])
+                return decode
+
+            def decode(action):
+                a = np.asarray(action, dtype=np.float64)
+                if a.shape != (2,):
+                    raise ValueError(f"action {action!r} is not in {sp}: expected shape (2,)")
+                if not (np.all(a >= -1.0) and np.all(a <= 1.0)):  # also rejects NaN
+                    raise ValueError(f"action {action!r} is not in {sp}: values must lie in [-1, 1]")
+                h = H_lo + 0.5 * (float(a[0]) + 1.0) * H_span
+                if per_row:
+                    return (h, H_lo + 0.5 * (float(a[1]) + 1.0) * H_span), None
+                return h, S_lo + 0.5 * (float(a[1]) + 1.0) * S_span
+            return decode
+        return self.decode  # the general form
+
+    def _fast_command_obs(self):
+        Hl, Hs = self.H_lo, self.H_span
+        Sl, Ss = getattr(self, "S_lo", None), getattr(self, "S_span", None)
+        if self.rows == 1:
+            if self.mode == "height":
+                return lambda H, H_cmd, S=None, S_cmd=None: [(H - Hl) / Hs, (H_cmd - Hl) / Hs]
+            if self.mode == "stiffness":
+                return lambda H, H_cmd, S, S_cmd: [(S - Sl) / Ss, (S_cmd - Sl) / Ss]
+            return lambda H, H_cmd, S, S_cmd: [(H - Hl) / Hs, (H_cmd - Hl) / Hs, (S - Sl) / Ss, (S_cmd - Sl) / Ss]
+        if self.mode == "height":
+            return lambda H, H_cmd, S=None, S_cmd=None: [(H[0] - Hl) / Hs, (H[1] - Hl) / Hs, (H_cmd[0] - Hl) / Hs,
+                                                          (H_cmd[1] - Hl) / Hs]
+        return self.command_obs
+
+    def _fast_switch_penalty(self):
+        Hs, Ss = self.H_span, getattr(self, "S_span", None)
+        if self.rows == 1:
+            if self.mode == "height":
+                return lambda w, H, Hp, S=None, Sp=None: -w * (abs(H - Hp) / Hs)
+            if self.mode == "stiffness":
+                return lambda w, H, Hp, S, Sp: -w * (abs(S - Sp) / Ss)
+            return lambda w, H, Hp, S, Sp: -w * (abs(S - Sp) / Ss + abs(H - Hp) / Hs)
+        if self.mode == "height":
+            return lambda w, H, Hp, S=None, Sp=None: -w * (abs(H[0] - Hp[0]) + abs(H[1] - Hp[1])) / Hs
+        return self.switch_penalty
 
     def command_obs_bounds(self):
         """(lo, hi) of ``command_obs``."""

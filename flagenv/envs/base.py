@@ -208,6 +208,8 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         self._renderer = None
         # state (set in reset)
         self.x = self.target = self.H = self.H_cmd = 0.0
+        if not self._flex:
+            self.S = self.S_cmd = None  # no rigidity command in height mode
         self.n_steps = 0
         self.v_last = 0.0
         self._drift_phase = 0.0
@@ -443,13 +445,10 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
 
     def _switch_term(self, st: dict) -> float:
         """The reward's switching term, −w_switch · ``_switch_cost``."""
-        return self.act.switch_penalty(self.config["w_switch"], st["H_cmd"], st["H_cmd_prev"], st.get("S_cmd"),
-                                       st.get("S_cmd_prev"))
-
-    def _cmd_obs(self) -> list:
         if self._flex:
-            return self.act.command_obs(self.H, self.H_cmd, self.S, self.S_cmd)
-        return self.act.command_obs(self.H, self.H_cmd)
+            return self.act.switch_penalty(self.config["w_switch"], st["H_cmd"], st["H_cmd_prev"], st["S_cmd"],
+                                           st["S_cmd_prev"])
+        return self.act.switch_penalty(self.config["w_switch"], st["H_cmd"], st["H_cmd_prev"])
 
     def _solver_failure(self, exc, H_cmd, S_cmd):
         """A solver failure inside ``step``: EnvSolverError with the state to
@@ -542,14 +541,12 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
 
     def step(self, action):
         flex = self._flex
-        if flex:  # (H_cmd, S_cmd): the stiffness modes' commands
-            H_cmd, S_cmd = self.decode_action(action)
+        H_cmd, S_cmd = self.act.decode(action)  # S_cmd: the stiffness modes' command (None in height mode)
+        if flex:
             S_cmd_prev = self.S_cmd
             t_wall = time.perf_counter()
             if self.backend.fidelity == "fsi":
                 self.backend.begin_step()
-        else:
-            H_cmd = self.decode_action(action)
         H_cmd_prev = self.H_cmd
         try:
             st = self._advance(H_cmd, S_cmd) if flex else self._advance(H_cmd)
@@ -598,7 +595,8 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
                 "Fm_ref_cmd": math.exp(self.S_cmd), "model": b.model, "hidden": b.hidden()}
 
     def _obs(self) -> np.ndarray:
-        o = [(self.target - self.x) / D_REF, self.v_last / V_REF] + self._cmd_obs()
+        o = [(self.target - self.x) / D_REF, self.v_last / V_REF] + \
+            self.act.command_obs(self.H, self.H_cmd, self.S, self.S_cmd)
         if self.observe_phase:
             ph = 2.0 * math.pi * ((self.n_steps * self.step_beats) % 1.0)
             o += [math.cos(ph), math.sin(ph)]

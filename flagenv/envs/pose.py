@@ -421,7 +421,7 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
                 "t": self.n_steps * self.step_beats, "n_steps": self.n_steps, "target": self.target}
 
     def step(self, action):
-        cmd_top, cmd_bot = self.decode_action(action)
+        cmd_top, cmd_bot = self.act.decode(action)[0]
         try:
             st = self._advance(cmd_top, cmd_bot)
         except (SolverError, NearContactError, OutOfGridError, FloatingPointError) as exc:

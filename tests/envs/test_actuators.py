@@ -155,3 +155,22 @@ def test_bad_configuration():
         make(switch_model="step")
     with pytest.raises(ValueError, match="rows"):
         make(rows=3)
+
+
+@pytest.mark.parametrize("mode", ["height", "stiffness", "both"])
+@pytest.mark.parametrize("rows", [1, 2])
+@pytest.mark.parametrize("action_type", ["discrete", "continuous"])
+def test_the_specialised_hot_paths_are_the_general_methods(mode, rows, action_type):
+    a = make(mode, action_type, rows)
+    a.action_space.seed(5)
+    for _ in range(50):
+        x, y = a.action_space.sample(), a.action_space.sample()
+        (H, S), (Hp, Sp) = a.decode(x), a.decode(y)
+        assert (H, S) == Actuators.decode(a, x)
+        if rows == 2 and mode != "height":
+            continue  # per-row rigidities: no bookkeeping yet
+        assert a.command_obs(H, Hp, S, Sp) == Actuators.command_obs(a, H, Hp, S, Sp)
+        assert a.switch_penalty(0.01, H, Hp, S, Sp) == Actuators.switch_penalty(a, 0.01, H, Hp, S, Sp)
+    for bad in (np.full(a.n_components + 1, 0), np.full(a.n_components, 99), np.full(a.n_components, 2.0)):
+        with pytest.raises(ValueError):
+            a.decode(bad)
