@@ -29,14 +29,13 @@ import math
 import time
 
 import numpy as np
-import gymnasium as gym
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
-from ..physics.errors import NearContactError, SolverError
-from ..fidelity.surrogate import OutOfGridError
 from .actuators import ACTION_MODES, ACTION_TYPES, SWITCH_MODELS, Actuators
 from .backends import make_backend, make_flex_backend, phase_key
+from .core import (GAMMA, SOLVER_FAILURES, V_OBS_MAX, V_REF, EnvCore, EnvSolverError, check_choice, check_levels,
+                   check_real, clock, same)
 from .models import AxisModel
 
 FIDELITIES = ("surrogate", "rft", "bem", "fsi", "transient", "quasistatic")
@@ -50,50 +49,16 @@ FLEX_DEFAULTS = {"Fm_range": (0.01, 10.0), "n_stiffness_levels": None, "H_fixed"
                  "H_min": 0.0, "stiffness_time": 1.0, "stiffness_map": None, "transient_model": None,
                  "fsi_options": None, "on_solver_error": "raise"}
 WALLS = ("none",)
-V_REF = 0.05  # [λ/T] scale of the velocity observations
 # [λ] scale of the distance observation: five tolerance bands (0.05 λ each), so that the band is
 # 0.2 in observation units and a plain MLP resolves it without VecNormalize (measured:
 # scripts/bench_plain_sb3.py learns in fewer steps than with distance / channel_length).
 D_REF = 0.25
-V_OBS_MAX = 1.0  # [λ/T] bound of the observed velocity: the wave speed c = λ/T
 WAVE_SPEED = 1.0  # c = λ/T in the package's units
-GAMMA = 0.99  # default discount of shaping potentials: the PPO gamma of flagenv/Reach-v0 (agents/hyperparams/ppo.yml)
+_same, _check_real = same, check_real  # the names other modules and scripts import
 
 
-class EnvSolverError(RuntimeError):
-    """The physics failed inside ``step``.  ``state`` holds everything needed
-    to reproduce it: the env's arguments, x, t, H, H_cmd, the step count and
-    the original exception (also chained as ``__cause__``)."""
-
-    def __init__(self, message: str, state: dict):
-        super().__init__(f"{message}; state={state}")
-        self.state = state
-
-
-def _same(a, b) -> bool:
-    """Whether an argument equals its default (tuples and lists alike)."""
-    if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
-        return list(a) == list(b)
-    return type(a) is type(b) and a == b if a is not None and b is not None else a is b
-
-
-def _check_real(name, v, lo=None, hi=None, lo_open=False):
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a real number, got {v!r}")
-    v = float(v)
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v!r}")
-    if lo is not None and (v <= lo if lo_open else v < lo):
-        raise ValueError(f"{name}={v!r} must be {'>' if lo_open else '>='} {lo}")
-    if hi is not None and v > hi:
-        raise ValueError(f"{name}={v!r} must be <= {hi}")
-    return v
-
-
-class SwimmerChannelEnv(gym.Env, EzPickle):
+class SwimmerChannelEnv(EnvCore):
     """Base class; see ``ReachEnv`` and ``ShuttleEnv`` for the documented tasks."""
-
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 15}
 
     def __init__(
         self,
@@ -138,7 +103,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         flex_kw = dict(Fm_range=Fm_range, n_stiffness_levels=n_stiffness_levels, H_fixed=H_fixed, H_ref=H_ref,
                        H_min=H_min, stiffness_time=stiffness_time, stiffness_map=stiffness_map,
                        transient_model=transient_model, fsi_options=fsi_options, on_solver_error=on_solver_error)
-        changed = {k: v for k, v in flex_kw.items() if not _same(v, FLEX_DEFAULTS[k])}
+        changed = {k: v for k, v in flex_kw.items() if not same(v, FLEX_DEFAULTS[k])}
         EzPickle.__init__(
             self, action_mode=action_mode, action_type=action_type, n_levels=n_levels, H_max=H_max,
             fidelity=fidelity, Fm=Fm, channel_length=channel_length, beats_per_step=beats_per_step,
@@ -157,9 +122,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
             **flex_kw,
         )
         c = self.config
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode={render_mode!r} is not one of {self.metadata['render_modes']}")
-        self.render_mode = render_mode
+        self._check_render_mode(render_mode)
         self.fidelity = c["fidelity"]
         if render_flow and c["fidelity"] != "bem":
             raise ValueError(f"render_flow=True draws the flow from the boundary-element tractions and needs "
@@ -550,7 +513,7 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         H_cmd_prev = self.H_cmd
         try:
             st = self._advance(H_cmd, S_cmd) if flex else self._advance(H_cmd)
-        except (SolverError, NearContactError, OutOfGridError, FloatingPointError) as exc:
+        except SOLVER_FAILURES as exc:
             if flex:
                 return self._solver_failure(exc, H_cmd, S_cmd)
             raise EnvSolverError(f"{self.fidelity} solver failed in step {self.n_steps}: {exc!r}",
@@ -571,21 +534,12 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         self.v_last = st["velocity"]
         self.n_steps += 1
         self._task_update(x_prev)
-        terms = self._reward(st)
-        reward = float(sum(terms.values()))
-        terminated = self._is_terminated()
-        info = {
+        return self._finish_step(st, {
             "x": self.x, "target": self.target, "t": self.n_steps * self.step_beats, "velocity": st["velocity"],
             "U": st["U_swim"], "drift": st["drift"], "power": st["power"], "energy": st["energy"], "H": self.H,
             "H_cmd": self.H_cmd, **(self._flex_info() if flex else {}), "wall_contact": st["wall"],
             "fidelity": self.fidelity,
-            "solver": {**self.model.diagnostics(), "substeps": self.n_substeps, "dt": self.dt},
-            **terms, **self._info(st),
-        }
-        self._last = st
-        if self.render_mode == "human":
-            self.render()
-        return self._obs(), reward, terminated, False, info
+            "solver": {**self.model.diagnostics(), "substeps": self.n_substeps, "dt": self.dt}})
 
     def _flex_info(self) -> dict:
         """The stiffness modes' step info: the material's Fm at the hairs'
@@ -606,85 +560,61 @@ class SwimmerChannelEnv(gym.Env, EzPickle):
         return np.array(o, dtype=np.float32)
 
     # -- rendering ---------------------------------------------------------
-    def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
-            return None
+    def _make_renderer(self):
         from .rendering import ChannelRenderer
 
-        if self._renderer is None:
-            self._renderer = ChannelRenderer(self)
-        frame = self._renderer.frame()
-        if self.render_mode == "human":
-            self._renderer.show(frame)
-            return None
-        return frame
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        return ChannelRenderer(self)
 
 
 def configure(**kw) -> dict:
     """Validate the scene's arguments; returns the config dict (shared by the
     single and the vector envs)."""
     c = dict(kw)
-    if c["action_mode"] not in ACTION_MODES:
-        raise ValueError(f"action_mode={c['action_mode']!r} is not one of {ACTION_MODES}")
+    check_choice("action_mode", c["action_mode"], ACTION_MODES)
     flex = c["action_mode"] != "height"
     if c["action_mode"] == "both" and c["action_type"] not in ACTION_TYPES:
         raise ValueError(f"action_type={c['action_type']!r}: action_mode='both' takes 'discrete' (MultiDiscrete: "
                          "height level, stiffness level) or 'continuous' (Box(-1, 1, (2,))); a mix of a discrete and "
                          "a continuous command is not supported")
-    if c["action_type"] not in ACTION_TYPES:
-        raise ValueError(f"action_type={c['action_type']!r} is not one of {ACTION_TYPES}")
-    if c["fidelity"] not in FIDELITIES:
-        raise ValueError(f"fidelity={c['fidelity']!r} is not one of {FIDELITIES}")
+    check_choice("action_type", c["action_type"], ACTION_TYPES)
+    check_choice("fidelity", c["fidelity"], FIDELITIES)
     if flex and c["fidelity"] in RIGID_FIDELITIES:
         raise ValueError(f"fidelity={c['fidelity']!r} has rigid hairs: action_mode={c['action_mode']!r} takes "
                          f"fidelity in {FLEX_FIDELITIES}")
     if not flex and c["fidelity"] not in HEIGHT_FIDELITIES:
         raise ValueError(f"fidelity={c['fidelity']!r} is a model of switching stiffness: action_mode='height' takes "
                          f"fidelity in {HEIGHT_FIDELITIES}")
-    if c["on_solver_error"] not in SOLVER_ERROR_MODES:
-        raise ValueError(f"on_solver_error={c['on_solver_error']!r} is not one of {SOLVER_ERROR_MODES}")
+    check_choice("on_solver_error", c["on_solver_error"], SOLVER_ERROR_MODES)
     if not flex and c["on_solver_error"] != "raise":
         raise ValueError(f"on_solver_error={c['on_solver_error']!r}: ending the episode on a solver failure is "
                          "offered in action_mode 'stiffness' and 'both'; action_mode='height' raises EnvSolverError")
-    if c["switch_model"] not in SWITCH_MODELS:
-        raise ValueError(f"switch_model={c['switch_model']!r} is not one of {SWITCH_MODELS}")
+    check_choice("switch_model", c["switch_model"], SWITCH_MODELS)
     if c["walls"] not in WALLS:
         raise ValueError(f"walls={c['walls']!r}: the 1-D tasks run on the channel's axis without side walls; "
                          f"available: {WALLS} (end walls are hard stops; the 2-D ids Navigate and Transit "
                          "model the side walls)")
-    n = c["n_levels"]
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-        raise ValueError(f"n_levels={n!r} must be an integer >= 2")
-    c["n_levels"] = int(n)
-    c["Fm"] = _check_real("Fm", c["Fm"], 0.0)
-    c["H_max"] = _check_real("H_max", c["H_max"], 0.0, 0.25, lo_open=True)
-    c["channel_length"] = _check_real("channel_length", c["channel_length"], 0.0, 1000.0, lo_open=True)
-    c["beats_per_step"] = _check_real("beats_per_step", c["beats_per_step"], 0.0, 100.0, lo_open=True)
-    c["solver_dt"] = _check_real("solver_dt", c["solver_dt"], 0.0, 100.0, lo_open=True)
-    c["switch_time"] = _check_real("switch_time", c["switch_time"], 0.0, 1e6, lo_open=True)
-    c["tolerance"] = _check_real("tolerance", c["tolerance"], 0.0, None, lo_open=True)
+    c["n_levels"] = check_levels("n_levels", c["n_levels"])
+    c["Fm"] = check_real("Fm", c["Fm"], 0.0)
+    c["H_max"] = check_real("H_max", c["H_max"], 0.0, 0.25, lo_open=True)
+    c["channel_length"] = check_real("channel_length", c["channel_length"], 0.0, 1000.0, lo_open=True)
+    c["beats_per_step"] = check_real("beats_per_step", c["beats_per_step"], 0.0, 100.0, lo_open=True)
+    c["solver_dt"] = check_real("solver_dt", c["solver_dt"], 0.0, 100.0, lo_open=True)
+    c["switch_time"] = check_real("switch_time", c["switch_time"], 0.0, 1e6, lo_open=True)
+    c["tolerance"] = check_real("tolerance", c["tolerance"], 0.0, None, lo_open=True)
     for w in ("w_progress", "w_power", "w_switch"):
-        c[w] = _check_real(w, c[w], 0.0)
-    c["gamma"] = _check_real("gamma", c["gamma"], 0.0, 1.0, lo_open=True)
-    c["drift_speed"] = _check_real("drift_speed", c["drift_speed"], 0.0, 0.5)
-    c["drift_period"] = _check_real("drift_period", c["drift_period"], 0.0, None, lo_open=True)
+        c[w] = check_real(w, c[w], 0.0)
+    c["gamma"] = check_real("gamma", c["gamma"], 0.0, 1.0, lo_open=True)
+    c["drift_speed"] = check_real("drift_speed", c["drift_speed"], 0.0, 0.5)
+    c["drift_period"] = check_real("drift_period", c["drift_period"], 0.0, None, lo_open=True)
     if c["hair_quantum"] is None:
         # solver nodes every tenth of a discrete level (levels are nodes), or H_max/40
         steps = 10 * (c["n_levels"] - 1) if c["action_type"] == "discrete" else 40
         c["hair_quantum"] = c["H_max"] / steps
-    c["hair_quantum"] = _check_real("hair_quantum", c["hair_quantum"], 0.0, 0.05, lo_open=True)
+    c["hair_quantum"] = check_real("hair_quantum", c["hair_quantum"], 0.0, 0.05, lo_open=True)
     c["observe_drift"] = bool(c["observe_drift"])
     if flex:
         _configure_flex_args(c)
-    n_sub = max(1, math.ceil(c["beats_per_step"] / c["solver_dt"] - 1e-9))
-    c["n_substeps"] = n_sub
-    c["dt"] = c["beats_per_step"] / n_sub
+    c["n_substeps"], c["dt"] = clock(c["beats_per_step"], c["solver_dt"])
     c["observe_phase"] = abs(c["beats_per_step"] - round(c["beats_per_step"])) > 1e-12
     return c
 
@@ -694,8 +624,8 @@ def _configure_flex_args(c: dict) -> None:
     fr = c["Fm_range"]
     if not (isinstance(fr, (tuple, list)) and len(fr) == 2):
         raise ValueError(f"Fm_range={fr!r} must be a pair (Fm_min, Fm_max)")
-    lo = _check_real("Fm_range[0]", fr[0], 0.0, lo_open=True)
-    hi = _check_real("Fm_range[1]", fr[1], 0.0, lo_open=True)
+    lo = check_real("Fm_range[0]", fr[0], 0.0, lo_open=True)
+    hi = check_real("Fm_range[1]", fr[1], 0.0, lo_open=True)
     if not lo < hi:
         raise ValueError(f"Fm_range={fr!r} must have Fm_min < Fm_max")
     c["Fm_range"] = (lo, hi)
@@ -703,18 +633,16 @@ def _configure_flex_args(c: dict) -> None:
         raise ValueError(f"Fm={c['Fm']!r}: in action_mode={c['action_mode']!r} the rigidity is the command "
                          "(Fm_range), not a fixed Fm")
     ns = c["n_levels"] if c["n_stiffness_levels"] is None else c["n_stiffness_levels"]
-    if isinstance(ns, bool) or not isinstance(ns, (int, np.integer)) or ns < 2:
-        raise ValueError(f"n_stiffness_levels={ns!r} must be an integer >= 2")
-    c["n_stiffness_levels"] = int(ns)
-    c["H_fixed"] = c["H_max"] if c["H_fixed"] is None else _check_real("H_fixed", c["H_fixed"], 0.0, 0.25,
+    c["n_stiffness_levels"] = check_levels("n_stiffness_levels", ns)
+    c["H_fixed"] = c["H_max"] if c["H_fixed"] is None else check_real("H_fixed", c["H_fixed"], 0.0, 0.25,
                                                                          lo_open=True)
-    c["H_ref"] = c["H_max"] if c["H_ref"] is None else _check_real("H_ref", c["H_ref"], 0.0, 0.25, lo_open=True)
+    c["H_ref"] = c["H_max"] if c["H_ref"] is None else check_real("H_ref", c["H_ref"], 0.0, 0.25, lo_open=True)
     if c["action_mode"] == "stiffness":
         c["H_ref"] = c["H_fixed"]  # the command is the Fm at the fixed height
-    c["H_min"] = _check_real("H_min", c["H_min"], 0.0, c["H_max"])
+    c["H_min"] = check_real("H_min", c["H_min"], 0.0, c["H_max"])
     if c["action_mode"] == "both" and not c["H_min"] < c["H_max"]:
         raise ValueError(f"H_min={c['H_min']!r} must be < H_max={c['H_max']!r}")
-    c["stiffness_time"] = _check_real("stiffness_time", c["stiffness_time"], 0.0, 1e6, lo_open=True)
+    c["stiffness_time"] = check_real("stiffness_time", c["stiffness_time"], 0.0, 1e6, lo_open=True)
     if c["fsi_options"] is not None and not isinstance(c["fsi_options"], dict):
         raise ValueError(f"fsi_options={c['fsi_options']!r} must be a dict (FlexibleFSI keywords, steps_per_cycle, "
                          "n_per_wavelength, n_per_hair, Nm)")

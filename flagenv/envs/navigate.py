@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
+from .core import check_nonnegative
 from .pose import SwimmerPoseEnv
 
 
@@ -81,10 +81,8 @@ class NavigateEnv(SwimmerPoseEnv):
 
     def __init__(self, *, tolerance: float = 0.2, hold_beats: float = 20.0, hold_bonus: float = 0.1,
                  success_bonus: float = 1.0, target: tuple | None = None, **kwargs):
-        for name, v in (("tolerance", tolerance), ("hold_beats", hold_beats), ("hold_bonus", hold_bonus),
-                        ("success_bonus", success_bonus)):
-            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name}={v!r} must be a finite number >= 0")
+        check_nonnegative(tolerance=tolerance, hold_beats=hold_beats, hold_bonus=hold_bonus,
+                          success_bonus=success_bonus)
         if tolerance <= 0:
             raise ValueError(f"tolerance={tolerance!r} must be > 0")
         self.tolerance = float(tolerance)

@@ -50,11 +50,10 @@ import gymnasium as gym
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
-from ..physics.errors import NearContactError, SolverError
-from ..fidelity.surrogate import OutOfGridError
 from .actuators import ACTION_MODES, ACTION_TYPES, SWITCH_MODELS, Actuators
 from .backends import phase_key
-from .base import GAMMA, V_OBS_MAX, V_REF, EnvSolverError, SwimmerChannelEnv, _check_real
+from .core import (GAMMA, SOLVER_FAILURES, V_OBS_MAX, V_REF, EnvCore, EnvSolverError, check_choice, check_levels,
+                   check_real, clock)
 from .flow import PoiseuilleFlow
 from .kernels_2d import advance_one
 from .models import pose_model
@@ -66,10 +65,8 @@ OMEGA_REF = 0.05  # [rad/T] scale of the observed turning rate (the one-row swim
 TRAIL_MAX = 4000  # poses kept for the rendered trail
 
 
-class SwimmerPoseEnv(gym.Env, EzPickle):
+class SwimmerPoseEnv(EnvCore):
     """Base class of the 2-D tasks; see ``NavigateEnv`` and ``TransitEnv``."""
-
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 15}
 
     def __init__(
         self,
@@ -102,8 +99,7 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
         render_mode: str | None = None,
         action_mode: str = "height",
     ):
-        if action_mode not in ACTION_MODES:
-            raise ValueError(f"action_mode={action_mode!r} is not one of {ACTION_MODES}")
+        check_choice("action_mode", action_mode, ACTION_MODES)
         # EzPickle records action_mode only when it is not the default (the height mode pickles as before)
         mode_kw = {} if action_mode == "height" else {"action_mode": action_mode}
         EzPickle.__init__(
@@ -115,38 +111,30 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
             bem_dtheta=bem_dtheta, map_path=map_path, free_path=free_path, render_mode=render_mode,
             **mode_kw, **self._task_kwargs(),
         )
-        if action_type not in ACTION_TYPES:
-            raise ValueError(f"action_type={action_type!r} is not one of {ACTION_TYPES}")
-        if fidelity not in FIDELITIES_2D:
-            raise ValueError(f"fidelity={fidelity!r} is not one of {FIDELITIES_2D} (the 2-D tasks)")
-        if walls not in WALL_MODELS:
-            raise ValueError(f"walls={walls!r} is not one of {WALL_MODELS}")
-        if switch_model not in SWITCH_MODELS:
-            raise ValueError(f"switch_model={switch_model!r} is not one of {SWITCH_MODELS}")
-        if isinstance(n_levels, bool) or not isinstance(n_levels, (int, np.integer)) or n_levels < 2:
-            raise ValueError(f"n_levels={n_levels!r} must be an integer >= 2")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode={render_mode!r} is not one of {self.metadata['render_modes']}")
+        check_choice("action_type", action_type, ACTION_TYPES)
+        check_choice("fidelity", fidelity, FIDELITIES_2D)
+        check_choice("walls", walls, WALL_MODELS)
+        check_choice("switch_model", switch_model, SWITCH_MODELS)
+        self.n_levels = check_levels("n_levels", n_levels)
+        self._check_render_mode(render_mode)
         self.action_type, self.fidelity, self.walls = action_type, fidelity, walls
-        self.n_levels = int(n_levels)
-        self.H_max = _check_real("H_max", H_max, 0.0, 0.25, lo_open=True)
-        self.length = _check_real("channel_length", channel_length, 0.0, 1000.0, lo_open=True)
-        self.W = _check_real("channel_width", channel_width, 0.0, 100.0, lo_open=True)
-        self.step_beats = _check_real("beats_per_step", beats_per_step, 0.0, 100.0, lo_open=True)
-        solver_dt = _check_real("solver_dt", solver_dt, 0.0, 100.0, lo_open=True)
-        self.switch_time = _check_real("switch_time", switch_time, 0.0, 1e6, lo_open=True)
+        self.H_max = check_real("H_max", H_max, 0.0, 0.25, lo_open=True)
+        self.length = check_real("channel_length", channel_length, 0.0, 1000.0, lo_open=True)
+        self.W = check_real("channel_width", channel_width, 0.0, 100.0, lo_open=True)
+        self.step_beats = check_real("beats_per_step", beats_per_step, 0.0, 100.0, lo_open=True)
+        solver_dt = check_real("solver_dt", solver_dt, 0.0, 100.0, lo_open=True)
+        self.switch_time = check_real("switch_time", switch_time, 0.0, 1e6, lo_open=True)
         self.switch_model = switch_model
-        self.flow_speed = _check_real("flow_speed", flow_speed, -0.5, 0.5)
-        self.flow_alignment = _check_real("flow_alignment", flow_alignment, 0.0, 1.0)
+        self.flow_speed = check_real("flow_speed", flow_speed, -0.5, 0.5)
+        self.flow_alignment = check_real("flow_alignment", flow_alignment, 0.0, 1.0)
         if self.flow_alignment >= 1.0:
             raise ValueError(f"flow_alignment={flow_alignment!r} must be < 1 (Bretherton's B of a finite body)")
         self.observe_flow = bool(observe_flow)
-        self.w_progress = _check_real("w_progress", w_progress, 0.0)
-        self.w_power = _check_real("w_power", w_power, 0.0)
-        self.w_switch = _check_real("w_switch", w_switch, 0.0)
-        self.w_wall = _check_real("w_wall", w_wall, 0.0)
-        self.gamma = _check_real("gamma", gamma, 0.0, 1.0, lo_open=True)
-        self.render_mode = render_mode
+        self.w_progress = check_real("w_progress", w_progress, 0.0)
+        self.w_power = check_real("w_power", w_power, 0.0)
+        self.w_switch = check_real("w_switch", w_switch, 0.0)
+        self.w_wall = check_real("w_wall", w_wall, 0.0)
+        self.gamma = check_real("gamma", gamma, 0.0, 1.0, lo_open=True)
         # the model: a rows=2 SwimmerModel (models.py) for the action mode and the fidelity
         self.action_mode = action_mode
         self.model = pose_model(action_mode, fidelity, walls=walls, channel_width=self.W, map_path=map_path,
@@ -164,8 +152,7 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
         if self.length <= 2.0 * self.r_turn + 0.5:
             raise ValueError(f"channel_length={self.length!r} leaves no room to swim: it needs > "
                              f"{2 * self.r_turn + 0.5:.3f} λ")
-        self.n_substeps = max(1, math.ceil(self.step_beats / solver_dt - 1e-9))
-        self.dt = self.step_beats / self.n_substeps  # [T]
+        self.n_substeps, self.dt = clock(self.step_beats, solver_dt)  # dt [T]
         # the actuator layer (actuators.py): each row its own command
         self.act = Actuators(mode=action_mode, action_type=action_type, rows=2, n_levels=self.n_levels,
                              H_max=self.H_max, dt=self.dt, switch_time=self.switch_time, switch_model=switch_model)
@@ -222,7 +209,7 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
         """(x, y, θ) as floats, refusing a pose whose body crosses a wall."""
         if not (isinstance(pose, (tuple, list, np.ndarray)) and len(pose) == 3):
             raise ValueError(f"{name}={pose!r} must be (x [λ], y [λ], theta [rad])")
-        x, y, th = (_check_real(f"{name}[{i}]", v) for i, v in enumerate(pose))
+        x, y, th = (check_real(f"{name}[{i}]", v) for i, v in enumerate(pose))
         ex, ey = self.extents(th)
         if abs(y) > 0.5 * self.W - ey + 1e-12:
             raise ValueError(f"{name}={tuple(pose)!r} crosses a side wall: at theta={th:.3g} rad the body reaches "
@@ -237,7 +224,7 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
         """(x*, y*) inside the region the swimmer's centre can reach."""
         if not (isinstance(target, (tuple, list, np.ndarray)) and len(target) == 2):
             raise ValueError(f"{name}={target!r} must be (x [λ], y [λ])")
-        x, y = (_check_real(f"{name}[{i}]", v) for i, v in enumerate(target))
+        x, y = (check_real(f"{name}[{i}]", v) for i, v in enumerate(target))
         ymax = 0.5 * self.W - self.r_contact
         xlo, xhi = self.x_range()
         if abs(y) > ymax or not (xlo <= x <= xhi):
@@ -424,7 +411,7 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
         cmd_top, cmd_bot = self.act.decode(action)[0]
         try:
             st = self._advance(cmd_top, cmd_bot)
-        except (SolverError, NearContactError, OutOfGridError, FloatingPointError) as exc:
+        except SOLVER_FAILURES as exc:
             raise EnvSolverError(f"{self.fidelity} model failed in step {self.n_steps}: {exc!r}",
                                  {**self._state(), "commands_new": (cmd_top, cmd_bot), "error": repr(exc)}) from exc
         if not (math.isfinite(st["x"]) and math.isfinite(st["y"]) and math.isfinite(st["energy"])) or \
@@ -440,18 +427,11 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
         self.n_steps += 1
         self.trail.append((self.x, self.y))
         self._task_update(st)
-        terms = self._reward(st)
-        reward = float(sum(terms.values()))
-        terminated = self._is_terminated()
-        info = {"pose": (self.x, self.y, self.theta), "target": self.target, "t": self.n_steps * self.step_beats,
-                "U": st["U"], "V": st["V"], "Omega": st["Omega"], "power": st["power"], "energy": st["energy"],
-                "rows": (self.H_top, self.H_bot), "commands": (cmd_top, cmd_bot),
-                "wall_contact": bool(st["contacts"]), "contacts": st["contacts"],
-                "in_map_window": st["in_map_window"], "fidelity": self.fidelity, **terms, **self._info(st)}
-        self._last = st
-        if self.render_mode == "human":
-            self.render()
-        return self._obs(), reward, terminated, False, info
+        return self._finish_step(st, {
+            "pose": (self.x, self.y, self.theta), "target": self.target, "t": self.n_steps * self.step_beats,
+            "U": st["U"], "V": st["V"], "Omega": st["Omega"], "power": st["power"], "energy": st["energy"],
+            "rows": (self.H_top, self.H_bot), "commands": (cmd_top, cmd_bot), "wall_contact": bool(st["contacts"]),
+            "contacts": st["contacts"], "in_map_window": st["in_map_window"], "fidelity": self.fidelity})
 
     def _obs(self) -> np.ndarray:
         c, s = math.cos(self.theta), math.sin(self.theta)
@@ -468,20 +448,10 @@ class SwimmerPoseEnv(gym.Env, EzPickle):
         return np.array(o, dtype=np.float32)
 
     # -- rendering -----------------------------------------------------------------
-    def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
-            return None
+    def _make_renderer(self):
         from .render2d import PoseRenderer
 
-        self._renderer = self._renderer or PoseRenderer(self)
-        frame = self._renderer.frame()
-        if self.render_mode != "human":
-            return frame
-        self._renderer.show(frame)
-        return None
-
-    close = SwimmerChannelEnv.close  # closes the renderer's window
+        return PoseRenderer(self)
 
 
 __all__ = ["SwimmerPoseEnv", "FIDELITIES_2D", "D_REF_2D", "OMEGA_REF"]

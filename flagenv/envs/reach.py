@@ -6,6 +6,7 @@ import math
 import numpy as np
 
 from .base import SwimmerChannelEnv
+from .core import check_nonnegative
 
 
 class ReachEnv(SwimmerChannelEnv):
@@ -151,9 +152,7 @@ class ReachEnv(SwimmerChannelEnv):
                  success_bonus: float = 1.0, **kwargs):
         if isinstance(n_stations, bool) or not isinstance(n_stations, (int, np.integer)) or n_stations < 1:
             raise ValueError(f"n_stations={n_stations!r} must be an integer >= 1")
-        for name, v in (("hold_beats", hold_beats), ("hold_bonus", hold_bonus), ("success_bonus", success_bonus)):
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name}={v!r} must be a finite number >= 0")
+        check_nonnegative(hold_beats=hold_beats, hold_bonus=hold_bonus, success_bonus=success_bonus)
         self.n_stations = int(n_stations)
         self.hold_beats = float(hold_beats)
         self.hold_bonus = float(hold_bonus)

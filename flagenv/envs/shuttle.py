@@ -1,9 +1,9 @@
 """Shuttle task: carry cargo between two stations, rewarded per delivery."""
 from __future__ import annotations
 
-import math
 
 from .base import SwimmerChannelEnv
+from .core import check_nonnegative
 from .reach import draw_start
 
 
@@ -95,10 +95,7 @@ class ShuttleEnv(SwimmerChannelEnv):
 
     def __init__(self, *, station_margin: float = 0.25, delivery_bonus: float = 1.0, pickup_bonus: float = 0.0,
                  **kwargs):
-        for name, v in (("station_margin", station_margin), ("delivery_bonus", delivery_bonus),
-                        ("pickup_bonus", pickup_bonus)):
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name}={v!r} must be a finite number >= 0")
+        check_nonnegative(station_margin=station_margin, delivery_bonus=delivery_bonus, pickup_bonus=pickup_bonus)
         self.station_margin = float(station_margin)
         self.delivery_bonus = float(delivery_bonus)
         self.pickup_bonus = float(pickup_bonus)

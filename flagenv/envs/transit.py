@@ -2,8 +2,8 @@
 without touching the side walls."""
 from __future__ import annotations
 
-import math
 
+from .core import check_nonnegative
 from .pose import SwimmerPoseEnv
 
 
@@ -50,10 +50,8 @@ class TransitEnv(SwimmerPoseEnv):
     def __init__(self, *, start_x: float = 1.0, goal_margin: float = 1.0, contact_penalty: float = 5.0,
                  success_bonus: float = 5.0, terminate_on_contact: bool = True, flow_speed: float = -0.01,
                  **kwargs):
-        for name, v in (("start_x", start_x), ("goal_margin", goal_margin), ("contact_penalty", contact_penalty),
-                        ("success_bonus", success_bonus)):
-            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name}={v!r} must be a finite number >= 0")
+        check_nonnegative(start_x=start_x, goal_margin=goal_margin, contact_penalty=contact_penalty,
+                          success_bonus=success_bonus)
         self.start_x, self.goal_margin = float(start_x), float(goal_margin)
         self.contact_penalty, self.success_bonus = float(contact_penalty), float(success_bonus)
         self.terminate_on_contact = bool(terminate_on_contact)

@@ -61,37 +61,64 @@ def seed_list(seed, n: int) -> list:
     return seeds
 
 
-class SwimmerChannelVectorEnv(VectorEnv):
-    """``num_envs`` copies of a task (``"reach"`` or ``"shuttle"``), batched."""
+class BatchedTaskEnv(VectorEnv):
+    """The frame both batched vector envs share (this module's 1-D one and
+    ``vector_2d``'s): the arguments' checks, a template single env that
+    validates the rest and gives the spaces, one random generator per env
+    (seeded as ``seed_list`` says), NEXT_STEP autoreset and the time limit
+    inside.  A family sets ``TASKS`` (name -> single-env class), ``BATCHED``
+    (the fidelities it batches) and ``UNBATCHED_HINT``."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": [], "render_fps": 15}
+    TASKS: dict = {}
+    BATCHED: tuple = ()
+    UNBATCHED_HINT = "use vectorization_mode='sync' or 'async'"
 
-    def __init__(self, task: str, num_envs: int, max_episode_steps: int | None = None, **kwargs):
-        if task not in TASKS:
-            raise ValueError(f"task={task!r} is not one of {sorted(TASKS)}")
+    def _setup(self, task: str, num_envs: int, max_episode_steps, kwargs: dict):
+        if task not in self.TASKS:
+            raise ValueError(f"task={task!r} is not one of {sorted(self.TASKS)}")
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
-        if kwargs.get("fidelity") not in (None,) + BATCHED:
-            raise ValueError(f"the vector entry point batches fidelity {BATCHED} only (got "
-                             f"{kwargs['fidelity']!r}); use vectorization_mode='sync' or 'async' for the solver rungs")
+        if kwargs.get("fidelity") not in (None,) + self.BATCHED:
+            raise ValueError(f"the vector entry point batches fidelity {self.BATCHED} only (got "
+                             f"{kwargs['fidelity']!r}); {self.UNBATCHED_HINT}")
         if kwargs.get("render_mode") is not None:
             raise ValueError("the batched vector env does not render; use vectorization_mode='sync' to render")
         self.task = task
-        self.num_envs = int(num_envs)
+        self.num_envs = n = int(num_envs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
-        self.template = TASKS[task](**kwargs)  # validates the arguments, builds spaces and stations
-        t = self.template
-        self.config = t.config
-        self.backend = t.backend
-        self.single_observation_space = t.observation_space
-        self.single_action_space = t.action_space
-        self.observation_space = batch_space(t.observation_space, self.num_envs)
-        self.action_space = batch_space(t.action_space, self.num_envs)
+        self.template = t = self.TASKS[task](**kwargs)  # validates the arguments, builds spaces and stations
+        self.single_observation_space, self.single_action_space = t.observation_space, t.action_space
+        self.observation_space = batch_space(t.observation_space, n)
+        self.action_space = batch_space(t.action_space, n)
         self.spec = None
         self.render_mode = None
         self.closed = False
-        n = self.num_envs
         self._rngs = [None] * n
+        self._needs_reset = np.ones(n, dtype=bool)
+        return t
+
+    def _seed(self, i: int, seed) -> None:
+        """Env ``i``'s generator: a new one from ``seed``, or a fresh one the first time."""
+        if seed is not None or self._rngs[i] is None:
+            self._rngs[i], _ = seeding.np_random(seed)
+
+    def close_extras(self, **kwargs):
+        self.template.close()
+
+
+class SwimmerChannelVectorEnv(BatchedTaskEnv):
+    """``num_envs`` copies of a task (``"reach"`` or ``"shuttle"``), batched."""
+
+    TASKS = TASKS
+    BATCHED = BATCHED
+    UNBATCHED_HINT = "use vectorization_mode='sync' or 'async' for the solver rungs"
+
+    def __init__(self, task: str, num_envs: int, max_episode_steps: int | None = None, **kwargs):
+        t = self._setup(task, num_envs, max_episode_steps, kwargs)
+        self.config = t.config
+        self.backend = t.backend
+        n = self.num_envs
         self.x = np.zeros(n)
         self.target = np.zeros(n)
         self.H = np.zeros(n)
@@ -102,7 +129,6 @@ class SwimmerChannelVectorEnv(VectorEnv):
         self.hold = np.zeros(n, dtype=np.int64)
         self.carrying = np.zeros(n, dtype=bool)
         self.deliveries = np.zeros(n, dtype=np.int64)
-        self._needs_reset = np.ones(n, dtype=bool)
         self._whole_beats = abs(t.step_beats - round(t.step_beats)) < 1e-12
         self._keys = [phase_key(j * t.dt, t.dt) for j in range(t.n_substeps)]
         self._flex = t._flex
@@ -115,10 +141,8 @@ class SwimmerChannelVectorEnv(VectorEnv):
     # -- reset ---------------------------------------------------------------
     def _reset_one(self, i: int) -> None:
         t = self.template
+        self._seed(i, None)
         rng = self._rngs[i]
-        if rng is None:
-            rng, _ = seeding.np_random()
-            self._rngs[i] = rng
         self.n_steps[i] = 0
         self.v_last[i] = 0.0
         self.H[i] = self.H_cmd[i] = 0.0
@@ -140,10 +164,8 @@ class SwimmerChannelVectorEnv(VectorEnv):
         self._needs_reset[i] = False
 
     def reset(self, *, seed=None, options=None):
-        seeds = seed_list(seed, self.num_envs)
-        for i, s in enumerate(seeds):
-            if s is not None or self._rngs[i] is None:
-                self._rngs[i], _ = seeding.np_random(s)
+        for i, s in enumerate(seed_list(seed, self.num_envs)):
+            self._seed(i, s)
             self._reset_one(i)
         return self._obs(), self._reset_info()
 
@@ -356,10 +378,6 @@ class SwimmerChannelVectorEnv(VectorEnv):
                 U[m], P[m], phi1[m] = self.backend.substep_batch(phi[m], Hm[m], lnFm[m], key, dt)
         return U, P, phi1, H1, S1
 
-    def close_extras(self, **kwargs):
-        self.template.close()
-
-
 def _constant(value, mask: np.ndarray) -> np.ndarray:
     """``value`` where ``mask``, else 0 (None for objects), in the array type
     ``VectorEnv._add_info`` gives it."""
@@ -379,4 +397,4 @@ def make_shuttle_vector(num_envs: int = 1, **kwargs) -> SwimmerChannelVectorEnv:
     return SwimmerChannelVectorEnv("shuttle", num_envs, **kwargs)
 
 
-__all__ = ["SwimmerChannelVectorEnv", "make_reach_vector", "make_shuttle_vector"]
+__all__ = ["BatchedTaskEnv", "SwimmerChannelVectorEnv", "make_reach_vector", "make_shuttle_vector"]

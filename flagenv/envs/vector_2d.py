@@ -28,9 +28,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from gymnasium.utils import seeding
-from gymnasium.vector import AutoresetMode
-from gymnasium.vector.utils import batch_space
 
 from . import kernels_2d as K
 from .base import V_OBS_MAX, V_REF, EnvSolverError
@@ -38,38 +35,22 @@ from .kernels_2d import decode_continuous, decode_discrete, model_args, obs_rows
 from .navigate import NavigateEnv
 from .pose import D_REF_2D, OMEGA_REF
 from .transit import TransitEnv
-from .vector import SwimmerChannelVectorEnv, seed_list
+from .vector import BatchedTaskEnv, seed_list
 
 TASKS_2D = {"navigate": NavigateEnv, "transit": TransitEnv}
 
 
-class SwimmerPoseVectorEnv(SwimmerChannelVectorEnv):
-    """``num_envs`` copies of ``"navigate"`` or ``"transit"``, batched.  It
-    takes ``close_extras`` from the 1-D vector env; its state, reset, step
-    and observations are its own (the 1-D ``__init__`` is not run)."""
+class SwimmerPoseVectorEnv(BatchedTaskEnv):
+    """``num_envs`` copies of ``"navigate"`` or ``"transit"``, batched (the
+    frame, seeding and closing are ``vector.BatchedTaskEnv``'s)."""
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": [], "render_fps": 15}
+    TASKS = TASKS_2D
+    BATCHED = ("surrogate",)
+    UNBATCHED_HINT = "use vectorization_mode='sync' for 'bem'"
 
     def __init__(self, task: str, num_envs: int, max_episode_steps: int | None = None, **kwargs):
-        if task not in TASKS_2D:
-            raise ValueError(f"task={task!r} is not one of {sorted(TASKS_2D)}")
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
-        if kwargs.get("fidelity", "surrogate") != "surrogate":
-            raise ValueError(f"fidelity={kwargs['fidelity']!r}: the vector entry point batches 'surrogate' only; "
-                             "use vectorization_mode='sync' for 'bem'")
-        if kwargs.get("render_mode") is not None:
-            raise ValueError("the batched vector env does not render; use vectorization_mode='sync' to render")
-        n = int(num_envs)
-        self.task, self.num_envs, self.template = task, n, TASKS_2D[task](**kwargs)
-        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
-        t = self.template
-        self.single_observation_space, self.single_action_space = t.observation_space, t.action_space
-        self.observation_space, self.action_space = (batch_space(sp, n) for sp in (t.observation_space,
-                                                                                   t.action_space))
-        self.spec = self.render_mode = None
-        self.closed = False
-        self._rngs = [None] * n
+        t = self._setup(task, num_envs, max_episode_steps, kwargs)
+        n = self.num_envs
         z = lambda: np.zeros(n)  # noqa: E731
         self.x, self.y, self.theta = z(), z(), z()
         self.cth, self.sth = z(), z()  # cos θ, sin θ (set with the observations: obs_rows, step_batch)
@@ -79,7 +60,6 @@ class SwimmerPoseVectorEnv(SwimmerChannelVectorEnv):
         self.n_steps = np.zeros(n, np.int64)
         self.hold = np.zeros(n, np.int64)
         self.d = z()
-        self._needs_reset = np.ones(n, bool)
         self._margs = model_args(t.model)
         self._prm = step_params(t)
         self._tp = task_params(t, self.max_episode_steps, D_REF_2D, V_REF, OMEGA_REF, V_OBS_MAX)
@@ -101,12 +81,10 @@ class SwimmerPoseVectorEnv(SwimmerChannelVectorEnv):
             mask = np.asarray(mask)
             if mask.shape != (n,) or mask.dtype != np.bool_ or not mask.any():
                 raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},) with a True entry")
-        seeds = seed_list(seed, n)
-        for i, s in enumerate(seeds):
+        for i, s in enumerate(seed_list(seed, n)):
             if mask is not None and not mask[i]:
                 continue
-            if s is not None or self._rngs[i] is None:
-                self._rngs[i], _ = seeding.np_random(s)
+            self._seed(i, s)
             self._reset_one(i, opts)
         return self._obs(), self._reset_info()
 
@@ -116,8 +94,7 @@ class SwimmerPoseVectorEnv(SwimmerChannelVectorEnv):
         constructor's ``start_pose``."""
         t = self.template
         opts = options or {}
-        if self._rngs[i] is None:
-            self._rngs[i], _ = seeding.np_random()
+        self._seed(i, None)
         t._task_reset(self._rngs[i], opts)
         if opts.get("start_pose") is not None:
             t.x, t.y, t.theta = t.check_pose(opts["start_pose"], "options['start_pose']")
