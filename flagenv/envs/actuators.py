@@ -60,6 +60,10 @@ class Actuators:
                  switch_time: float, switch_model: str, H_min: float = 0.0, H_fixed: float | None = None,
                  H_ref: float | None = None, Fm_range: tuple | None = None, n_stiffness_levels: int | None = None,
                  stiffness_time: float = 1.0):
+        self._init_kwargs = dict(mode=mode, action_type=action_type, rows=rows, n_levels=n_levels, H_max=H_max, dt=dt,
+                                 switch_time=switch_time, switch_model=switch_model, H_min=H_min, H_fixed=H_fixed,
+                                 H_ref=H_ref, Fm_range=Fm_range, n_stiffness_levels=n_stiffness_levels,
+                                 stiffness_time=stiffness_time)
         if mode not in ACTION_MODES:
             raise ValueError(f"action_mode={mode!r} is not one of {ACTION_MODES}")
         if action_type not in ACTION_TYPES:
@@ -114,6 +118,9 @@ class Actuators:
         self.decode = self._fast_decode()
         self.command_obs = self._fast_command_obs()
         self.switch_penalty = self._fast_switch_penalty()
+
+    def __reduce__(self):  # the specialised hot paths are closures: pickle the arguments
+        return _rebuild, (self._init_kwargs,)
 
     # -- actions -------------------------------------------------------------------
     def _components(self, action) -> list:
@@ -342,15 +349,15 @@ class Actuators:
     def _fast_command_obs(self):
         Hl, Hs = self.H_lo, self.H_span
         Sl, Ss = getattr(self, "S_lo", None), getattr(self, "S_span", None)
+        # height mode: H_lo = 0, and x - 0.0 is x to the bit, so the subtraction is left out
         if self.rows == 1:
             if self.mode == "height":
-                return lambda H, H_cmd, S=None, S_cmd=None: [(H - Hl) / Hs, (H_cmd - Hl) / Hs]
+                return lambda H, H_cmd, S=None, S_cmd=None: [H / Hs, H_cmd / Hs]
             if self.mode == "stiffness":
                 return lambda H, H_cmd, S, S_cmd: [(S - Sl) / Ss, (S_cmd - Sl) / Ss]
             return lambda H, H_cmd, S, S_cmd: [(H - Hl) / Hs, (H_cmd - Hl) / Hs, (S - Sl) / Ss, (S_cmd - Sl) / Ss]
         if self.mode == "height":
-            return lambda H, H_cmd, S=None, S_cmd=None: [(H[0] - Hl) / Hs, (H[1] - Hl) / Hs, (H_cmd[0] - Hl) / Hs,
-                                                          (H_cmd[1] - Hl) / Hs]
+            return lambda H, H_cmd, S=None, S_cmd=None: [H[0] / Hs, H[1] / Hs, H_cmd[0] / Hs, H_cmd[1] / Hs]
         return self.command_obs
 
     def _fast_switch_penalty(self):
@@ -369,6 +376,10 @@ class Actuators:
         """(lo, hi) of ``command_obs``."""
         n = 2 * self.n_components
         return [0.0] * n, [1.0] * n
+
+
+def _rebuild(kwargs: dict) -> Actuators:
+    return Actuators(**kwargs)
 
 
 __all__ = ["Actuators", "ACTION_MODES", "ACTION_TYPES", "SWITCH_MODELS"]

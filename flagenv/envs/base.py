@@ -158,6 +158,7 @@ class SwimmerChannelEnv(EnvCore):
                              H_max=self.H_max, dt=self.dt, switch_time=c["switch_time"],
                              switch_model=c["switch_model"], **flex_act)
         self.action_space = self.act.action_space
+        self._penalty, self._w_switch, self._cmd_obs = self.act.switch_penalty, c["w_switch"], self.act.command_obs
         self._lag_decay = self.act.lag_decay
         self._rate_dH = self.act.rate_dH  # [λ] per substep
         self._P_ref = self.backend.cycle_average(0.0)[1]  # [μλ²/T²] smooth flagellum
@@ -407,11 +408,10 @@ class SwimmerChannelEnv(EnvCore):
         return self.act.switch_cost(st["H_cmd"], st["H_cmd_prev"], st.get("S_cmd"), st.get("S_cmd_prev"))
 
     def _switch_term(self, st: dict) -> float:
-        """The reward's switching term, −w_switch · ``_switch_cost``."""
+        """The reward's switching term, −w_switch · ``_switch_cost`` (``Actuators.switch_penalty``)."""
         if self._flex:
-            return self.act.switch_penalty(self.config["w_switch"], st["H_cmd"], st["H_cmd_prev"], st["S_cmd"],
-                                           st["S_cmd_prev"])
-        return self.act.switch_penalty(self.config["w_switch"], st["H_cmd"], st["H_cmd_prev"])
+            return self._penalty(self._w_switch, st["H_cmd"], st["H_cmd_prev"], st["S_cmd"], st["S_cmd_prev"])
+        return self._penalty(self._w_switch, st["H_cmd"], st["H_cmd_prev"])
 
     def _solver_failure(self, exc, H_cmd, S_cmd):
         """A solver failure inside ``step``: EnvSolverError with the state to
@@ -549,8 +549,7 @@ class SwimmerChannelEnv(EnvCore):
                 "Fm_ref_cmd": math.exp(self.S_cmd), "model": b.model, "hidden": b.hidden()}
 
     def _obs(self) -> np.ndarray:
-        o = [(self.target - self.x) / D_REF, self.v_last / V_REF] + \
-            self.act.command_obs(self.H, self.H_cmd, self.S, self.S_cmd)
+        o = [(self.target - self.x) / D_REF, self.v_last / V_REF] + self._cmd_obs(self.H, self.H_cmd, self.S, self.S_cmd)
         if self.observe_phase:
             ph = 2.0 * math.pi * ((self.n_steps * self.step_beats) % 1.0)
             o += [math.cos(ph), math.sin(ph)]

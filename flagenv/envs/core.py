@@ -108,11 +108,12 @@ class EnvCore(gym.Env, EzPickle):
         terms = self._reward(st)
         reward = float(sum(terms.values()))
         terminated = self._is_terminated()
-        info = {**step_info, **terms, **self._info(st)}
+        step_info.update(terms)  # in place: the step's info, then the terms, then the task's
+        step_info.update(self._info(st))
         self._last = st
         if self.render_mode == "human":
             self.render()
-        return self._obs(), reward, terminated, False, info
+        return self._obs(), reward, terminated, False, step_info
 
     def render(self):
         if self.render_mode is None:

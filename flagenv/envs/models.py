@@ -78,6 +78,10 @@ class AxisModel:
         self.fidelity = backend.fidelity
         self.flexible = hasattr(backend, "start")  # TableHairBackend, FSILoopBackend
         self.fixed = backend.fixed
+        # the backend's own methods where they answer as the interface does (no wrapper on the env's step path)
+        self.diagnostics, self.stats = backend.diagnostics, backend.stats
+        if self.flexible:
+            self.get_hidden, self.set_hidden, self.hidden = backend.get_hidden, backend.set_hidden, backend.hidden
 
     def start(self, H, lnFm, pose=(0.0, 0.0)) -> None:
         if self.flexible:

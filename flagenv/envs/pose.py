@@ -163,6 +163,7 @@ class SwimmerPoseEnv(EnvCore):
         self._P_ref = self.model.velocity(0.0, 0.0, 0.0, 0.0)[3]  # [μλ²/T²] smooth flagellum on the axis
         self.start_pose = None if start_pose is None else self.check_pose(start_pose, "start_pose")
         self.action_space = self.act.action_space
+        self._cmd_obs = self.act.command_obs
         if action_type == "discrete":
             self._levels = self.act.H_levels
         lo, hi = self._obs_bounds()
@@ -438,8 +439,7 @@ class SwimmerPoseEnv(EnvCore):
         dx, dy = self.target[0] - self.x, self.target[1] - self.y
         U, V, Om = self.v_last
         o = [(c * dx + s * dy) / D_REF_2D, (-s * dx + c * dy) / D_REF_2D, c, s, 2.0 * self.y / self.W,
-             U / V_REF, V / V_REF, Om / OMEGA_REF] + \
-            self.act.command_obs((self.H_top, self.H_bot), (self.cmd_top, self.cmd_bot))
+             U / V_REF, V / V_REF, Om / OMEGA_REF] + self._cmd_obs((self.H_top, self.H_bot), (self.cmd_top, self.cmd_bot))
         if self.observe_flow:
             o.append((float(self.flow.u(self.y)) if self.flow is not None else 0.0) / V_REF)
         o += self._task_obs()
