@@ -42,9 +42,26 @@ import math
 import numpy as np
 from gymnasium import spaces
 
+from .core import check_choice
+
 ACTION_MODES = ("height", "stiffness", "both")
 ACTION_TYPES = ("discrete", "continuous")
 SWITCH_MODELS = ("lag", "rate")
+
+
+def _one_index(action, sp) -> int:
+    """The level index of an action of the Discrete space ``sp``: an integer,
+    or an integer array of shape () or (1,); ValueError otherwise."""
+    if isinstance(action, np.ndarray):
+        if action.shape not in ((), (1,)) or action.dtype.kind not in "iu":
+            raise ValueError(f"action {action!r} is not in {sp}: expected one integer")
+        action = action.reshape(-1)[0]
+    if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+        raise ValueError(f"action {action!r} is not in {sp}: expected an integer")
+    a = int(action)
+    if not 0 <= a < sp.n:
+        raise ValueError(f"action {a} is not in {sp} (levels 0..{sp.n - 1})")
+    return a
 
 
 class Actuators:
@@ -64,12 +81,9 @@ class Actuators:
                                  switch_time=switch_time, switch_model=switch_model, H_min=H_min, H_fixed=H_fixed,
                                  H_ref=H_ref, Fm_range=Fm_range, n_stiffness_levels=n_stiffness_levels,
                                  stiffness_time=stiffness_time)
-        if mode not in ACTION_MODES:
-            raise ValueError(f"action_mode={mode!r} is not one of {ACTION_MODES}")
-        if action_type not in ACTION_TYPES:
-            raise ValueError(f"action_type={action_type!r} is not one of {ACTION_TYPES}")
-        if switch_model not in SWITCH_MODELS:
-            raise ValueError(f"switch_model={switch_model!r} is not one of {SWITCH_MODELS}")
+        check_choice("action_mode", mode, ACTION_MODES)
+        check_choice("action_type", action_type, ACTION_TYPES)
+        check_choice("switch_model", switch_model, SWITCH_MODELS)
         if rows not in (1, 2):
             raise ValueError(f"rows={rows!r}: 1 (tied rows) or 2 (per row)")
         self.mode, self.action_type, self.rows = mode, action_type, int(rows)
@@ -129,16 +143,7 @@ class Actuators:
         sp = self.action_space
         if self.discrete:
             if self.n_components == 1:
-                if isinstance(action, np.ndarray):
-                    if action.shape not in ((), (1,)) or action.dtype.kind not in "iu":
-                        raise ValueError(f"action {action!r} is not in {sp}: expected one integer")
-                    action = action.reshape(-1)[0]
-                if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
-                    raise ValueError(f"action {action!r} is not in {sp}: expected an integer")
-                a = int(action)
-                if not 0 <= a < sp.n:
-                    raise ValueError(f"action {a} is not in {sp} (levels 0..{sp.n - 1})")
-                return [a]
+                return [_one_index(action, sp)]
             a = np.asarray(action)
             k = self.n_components
             if a.shape != (k,) or a.dtype.kind not in "iu":
@@ -293,18 +298,8 @@ class Actuators:
         if self.rows == 1 and self.n_components == 1:
             height = mode == "height"
             if self.discrete:
-                n = sp.n
-
                 def decode(action):
-                    if isinstance(action, np.ndarray):
-                        if action.shape not in ((), (1,)) or action.dtype.kind not in "iu":
-                            raise ValueError(f"action {action!r} is not in {sp}: expected one integer")
-                        action = action.reshape(-1)[0]
-                    if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
-                        raise ValueError(f"action {action!r} is not in {sp}: expected an integer")
-                    a = int(action)
-                    if not 0 <= a < n:
-                        raise ValueError(f"action {a} is not in {sp} (levels 0..{n - 1})")
+                    a = _one_index(action, sp)
                     return (H_levels[a], None) if height else (H_fixed, S_levels[a])
                 return decode
 

@@ -1,5 +1,12 @@
-"""The shared scene of every flagenv task: a swimmer in a straight channel,
-steered by switching the height of its mastigonemes.
+"""The 1-D scene (Reach, Shuttle): a swimmer on the axis of a straight
+channel, steered by switching the height (or the stiffness) of its
+mastigonemes, both rows tied to one command.
+
+It is one family over the env core (``core.EnvCore``): the commands and the
+actuators' lags are the actuator layer's (``actuators.Actuators``, rows=1),
+the velocities the physics model's (``models.AxisModel`` over a backend of
+``backends.py``); this module is the scene between them (the centre's
+motion between the end walls, the drift) and the step's bookkeeping.
 
 Two clocks (as in Gymnasium's MuJoCo ``frame_skip``): a control step lasts
 ``beats_per_step`` beat periods T; inside it the hair dynamics and the
@@ -11,9 +18,10 @@ Per solver step [t, t + dt]:
 1. the hair height H [λ] moves toward the command H_cmd, either as a
    first-order lag, H(t+dt) = H_cmd + (H - H_cmd) exp(-dt / switch_time), or
    rate-limited at H_max / switch_time per beat;
-2. the backend (``backends.py``, the one solver interface) returns the mean
+2. the model (``models.AxisModel``: on the axis V = Ω = 0) returns the mean
    velocity U [λ/T] and power P [μλ²/T²] over the phase interval at the
-   substep's mean height (H(t) + H(t+dt)) / 2;
+   substep's mean height (H(t) + H(t+dt)) / 2 (and, in the stiffness modes,
+   the material's mean ln Fm, advancing the hairs' hidden state);
 3. the swimmer's centre moves by (U + u_drift) dt, stopped by the end walls
    (hard stops at x = L/2 and channel_length - L/2; the swimmer's centre
    cannot leave them).  The background drift u_drift [λ/T] is a uniform

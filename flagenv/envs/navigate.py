@@ -102,9 +102,6 @@ class NavigateEnv(SwimmerPoseEnv):
         return {"tolerance": self.tolerance, "hold_beats": self.hold_beats, "hold_bonus": self.hold_bonus,
                 "success_bonus": self.success_bonus, "target": self._target_arg}
 
-    def _task_obs_bounds(self):
-        return [0.0], [1.0]
-
     def _task_reset(self, rng, options):
         if options.get("target") is not None:
             self.target = self.check_target(options["target"], "options['target']")

@@ -14,7 +14,8 @@ dt = beats_per_step / n_substeps ≤ ``solver_dt`` [T].  Per solver step:
 1. each row's height moves toward its command, as a first-order lag
    H ← H_cmd + (H − H_cmd) exp(−dt / switch_time) or rate-limited at
    H_max / switch_time per beat (``switch_model``);
-2. the model (``steer_model``) gives the cycle-averaged body-frame
+2. the model (a ``models.SwimmerModel`` of rows=2, from ``models.pose_model``:
+   ``steer_model``'s for the height mode) gives the cycle-averaged body-frame
    velocities (U, V, Ω) and power P at the substep's mean row heights and
    the pose at the substep's start (the channel solves behind it have the
    ``closed`` far field: the channel's ends are walls, no net flux);
@@ -35,7 +36,9 @@ dt = beats_per_step / n_substeps ≤ ``solver_dt`` [T].  Per solver step:
 The velocities are cycle averages: the beat's intra-cycle wobble is not
 integrated (steps of whole beats are the model's natural clock).
 
-The task subclasses (``navigate.py``, ``transit.py``) supply the hooks
+The env core (``core.EnvCore``) and the actuator layer
+(``actuators.Actuators``, rows=2: each row its own command) are the 1-D
+tasks' as well.  The task subclasses (``navigate.py``, ``transit.py``) supply the hooks
 ``_task_reset``, ``_task_update``, ``_task_obs``, ``_task_obs_bounds``,
 ``_reward``, ``_is_terminated``, ``_info`` and ``_task_kwargs``, as the 1-D
 tasks do.
@@ -185,6 +188,10 @@ class SwimmerPoseEnv(EnvCore):
     # -- configuration and bad input -------------------------------------------
     def _task_kwargs(self) -> dict:
         return {}
+
+    def _task_obs_bounds(self):
+        """The task's own observation entries: one on [0, 1] (Navigate's hold, Transit's progress)."""
+        return [0.0], [1.0]
 
     def _check_headway(self) -> None:
         """Refuse a flow the swimmer cannot make headway against anywhere it

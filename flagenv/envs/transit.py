@@ -67,9 +67,6 @@ class TransitEnv(SwimmerPoseEnv):
         return {"start_x": self.start_x, "goal_margin": self.goal_margin, "contact_penalty": self.contact_penalty,
                 "success_bonus": self.success_bonus, "terminate_on_contact": self.terminate_on_contact}
 
-    def _task_obs_bounds(self):
-        return [0.0], [1.0]
-
     def _task_reset(self, rng, options):
         self.target = (self.x_goal, 0.0)
         self.x, self.y, self.theta = self.draw_pose(rng, x_range=(self.start_x, self.start_x), y_frac=0.5)
