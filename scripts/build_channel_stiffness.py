@@ -1,0 +1,264 @@
+"""Build the channel stiffness model (``flagenv.fidelity.channel_stiffness``):
+the equivalent rigid row fitted on a free-space FSI line, measured against
+held-out FSI periodic gaits in the channel, and the per-row hidden state
+against channel FSI step responses.
+
+    nice -n 19 python scripts/build_channel_stiffness.py [--workers 2] [--dask ADDRESS]
+        [--inner 16] [--outer 8] [--seed 2026] [--store-dir runs/channel_stiffness] [--out FILE]
+
+Three stages, each a set of Dask tasks (a LocalCluster of ``--workers``
+single-threaded workers by default, or the scheduler at ``--dask``) with its
+own resumable JSON-lines store under ``--store-dir`` (a rerun solves only
+what is missing):
+
+1. ``free``: FSI periodic gaits in free space: the upper row stiff
+   (Fm = 0.01) and the lower row on the 13 quarter decades 0.01 … 10 (the
+   row fit), every pair of the 7 half decades (the pair fit), and four
+   pairs of two elastic rows (checks);
+2. ``heldout``: FSI periodic gaits in the channel (W = 2) at ``--inner``
+   poses with |η| ≤ 0.5 and ``--outer`` with 0.5 < |η| ≤ 0.9, rows drawn
+   from the environments' five stiffness levels (``held_out_points``);
+3. ``steps``: two step responses in the channel (one row's Fm switched).
+
+Then fits both kinds of equivalent rigid row, per row (H_eff(Fm), ρ(Fm):
+``fit_equivalent_rows``) and per pair (``fit_equivalent_pairs``), and for
+each kind solves the rigid
+channel problem at every held-out point's H_eff pair (``ChannelBEM``, to
+split the equivalent row's error from the map's interpolation), scores the
+hidden state, and writes the model with its provenance (git commit, command,
+wall times) to ``--out`` (default flagenv/fidelity/data/channel_stiffness.json),
+the kind with the smaller worst held-out error at |η| ≤ 0.5 as the default.
+"""
+from __future__ import annotations
+
+import os
+
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse
+import datetime as dt
+import json
+import math
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+import flagenv  # noqa: E402
+from flagenv.fidelity import _build  # noqa: E402
+from flagenv.fidelity import channel_stiffness as CS  # noqa: E402
+from flagenv.fidelity.channel_map import load_free_rows, load_rows, ROWS_MAP, FREE_ROWS_MAP  # noqa: E402
+
+FREE_CHECKS = ((0.0562341, 1.77828), (0.316228, 10.0), (1.77828, 1.77828), (10.0, 0.0562341))
+STEPS = ({"Fm_top_a": 0.01, "Fm_bottom_a": 0.01, "Fm_top_b": 0.01, "Fm_bottom_b": 1.7782794100389228,
+          "eta": 0.3, "theta": 0.4},
+         {"Fm_top_a": 0.01, "Fm_bottom_a": 1.7782794100389228, "Fm_top_b": 0.01, "Fm_bottom_b": 0.01,
+          "eta": 0.3, "theta": 0.4})
+STEP_BEATS = 8
+
+
+def _levels(x):
+    """A check pair's value as the exact level (ENV_FM_LEVELS or FM_NODES)."""
+    for v in (*CS.ENV_FM_LEVELS, *CS.FM_NODES):
+        if math.isclose(x, v, rel_tol=1e-5):
+            return v
+    return x
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--dask", default=None, help="scheduler address (default: a LocalCluster)")
+    ap.add_argument("--workers", type=int, default=2, help="LocalCluster workers (one thread each)")
+    ap.add_argument("--inner", type=int, default=16)
+    ap.add_argument("--outer", type=int, default=8)
+    ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--store-dir", default="runs/channel_stiffness")
+    ap.add_argument("--out", default=str(CS.DEFAULT_MODEL))
+    ap.add_argument("--no-steps", action="store_true", help="skip the step responses")
+    args = ap.parse_args(argv)
+    command = "python scripts/build_channel_stiffness.py" + "".join(f" {a}" for a in (argv or sys.argv[1:]))
+    commit, clean = _build.git_commit(), _build.package_tree_clean()
+    t_all = time.perf_counter()
+
+    cluster = None
+    if args.dask:
+        from dask.distributed import Client
+        client = Client(args.dask)
+    else:
+        from dask.distributed import Client, LocalCluster
+        cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, dashboard_address=None)
+        client = Client(cluster)
+    sd = args.store_dir
+    stats = {}
+    try:
+        free_pts = [{"Fm_top": CS.FM_STIFF, "Fm_bottom": F} for F in CS.FM_NODES]
+        free_pts += [{"Fm_top": _levels(a), "Fm_bottom": _levels(b)} for a, b in FREE_CHECKS]
+        F = CS.PAIR_NODES
+        free_pts += [{"Fm_top": F[i], "Fm_bottom": F[j]} for i in range(len(F)) for j in range(i, len(F))]
+        free, stats["free"] = CS.solve_stage(free_pts, CS.FREE_FIXED, axes=CS.FREE_AXES,
+                                             store_format=CS.FREE_STORE_FORMAT, client=client,
+                                             store=f"{sd}/free.jsonl", desc="free-space gaits")
+        held_pts = CS.held_out_points(args.inner, args.outer, args.seed)
+        held, stats["heldout"] = CS.solve_stage(held_pts, CS.CHANNEL_FIXED, axes=CS.GAIT_AXES,
+                                                store_format=CS.GAIT_STORE_FORMAT, client=client,
+                                                store=f"{sd}/heldout.jsonl", desc="channel gaits")
+        steps = {}
+        if not args.no_steps:
+            sfix = dict(CS.CHANNEL_FIXED, step_beats=STEP_BEATS)
+            steps, stats["steps"] = CS.solve_stage(STEPS, sfix, axes=CS.STEP_AXES, solve=CS.solve_step,
+                                                   store_format=CS.STEP_STORE_FORMAT, client=client,
+                                                   store=f"{sd}/steps.jsonl", desc="step responses")
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+    line = {r["point"]["Fm_bottom"]: r for r in free.values() if r["point"]["Fm_top"] == CS.FM_STIFF
+            and any(math.isclose(r["point"]["Fm_bottom"], F, rel_tol=1e-9) for F in CS.FM_NODES)}
+    fr = load_free_rows()
+    fit_row = CS.fit_equivalent_rows(line, fr)
+    grid = {(r["point"]["Fm_top"], r["point"]["Fm_bottom"]): r for r in free.values()}
+    fit_pair = CS.fit_equivalent_pairs(grid, fr, U_scale=fit_row["U_scale"], Omega_scale=fit_row["Omega_scale"])
+    rmap = load_rows()
+    fixed = {k: CS.CHANNEL_FIXED[k] for k in ("A", "L", "H", "Nm", "mode", "W", "steps_per_cycle")}
+    spec = {"format": CS.MODEL_FORMAT, "fixed": fixed, "fits": {"row": fit_row, "pair": fit_pair}}
+    rigid = CS.rigid_channel(rmap.fixed)
+    results = {}
+    for kind in ("row", "pair"):
+        model = CS.ChannelStiffnessModel(spec, rmap, kind=kind)
+        # two elastic rows in free space against free_rows at the model's rigid pair
+        checks = []
+        for a, b in FREE_CHECKS:
+            a, b = _levels(a), _levels(b)
+            r = free[_build.point_key({"Fm_top": a, "Fm_bottom": b}, CS.FREE_AXES)]
+            ht, hb, ex = (float(v) for v in model.heights(a, b))
+            c = {f: float(fr.interpolate(f, H_top=ht, H_bottom=hb).mean()) for f in ("U_t", "Omega_t", "power_t")}
+            P = c["power_t"] * (1 + ex)
+            checks.append({"Fm_top": a, "Fm_bottom": b, "U_fsi": r["U"], "Omega_fsi": r["Omega"], "P_fsi": r["power"],
+                           "U_model": c["U_t"], "Omega_model": c["Omega_t"], "P_model": P,
+                           "err_U": abs(c["U_t"] - r["U"]) / fit_row["U_scale"],
+                           "err_Omega": abs(c["Omega_t"] - r["Omega"]) / fit_row["Omega_scale"],
+                           "err_P": abs(P - r["power"]) / r["power"]})
+        t0 = time.perf_counter()
+        errors = CS.held_out_errors(model, list(held.values()), rigid_solve=rigid)
+        errors["rigid_solves_wall_s"] = round(time.perf_counter() - t0, 1)
+        hidden = []
+        for r in steps.values():
+            p = r["point"]
+            a, b = (p["Fm_top_a"], p["Fm_bottom_a"]), (p["Fm_top_b"], p["Fm_bottom_b"])
+            n = len(r["beat"]["U"])
+            sc = errors["scales"]
+            row = {"point": p, "fsi": r["beat"], "settled_a": r["settled_a"], "settled_b": r["settled_b"]}
+
+            def rms(x, y, s):
+                return float(np.sqrt(np.mean((np.asarray(x) - np.asarray(y)) ** 2)) / s)
+
+            for name, st in (("quasi_static", CS.RowHairState(model, quasi_static=True)),
+                             ("relaxing", CS.RowHairState(model))):
+                m = st.beats(a, b, p["eta"], p["theta"], n)
+                row[name] = m
+                row[name + "_rms_err_U"] = rms(m["U"], r["beat"]["U"], sc["U_range"])
+                row[name + "_rms_err_Omega"] = rms(m["Omega"], r["beat"]["Omega"], sc["max_abs_Omega"])
+            # the FSI's own settled gait b held from the switch on: the transient's share of the error
+            row["settled_b_rms_err_U"] = rms([r["settled_b"]["U"]] * n, r["beat"]["U"], sc["U_range"])
+            row["settled_b_rms_err_Omega"] = rms([r["settled_b"]["Omega"]] * n, r["beat"]["Omega"], sc["max_abs_Omega"])
+            hidden.append(row)
+        results[kind] = {"free_checks": checks, "held_out": errors, "hidden_state": hidden}
+
+    def worst(kind):
+        s = results[kind]["held_out"]["inner"]
+        return max(s["max_err_U"], s["max_err_Omega"])
+
+    best = min(results, key=worst)
+    spec["default_kind"] = best
+    spec["fit"] = spec["fits"][best]
+    spec["comparison"] = {k: {"inner": v["held_out"]["inner"], "outer": v["held_out"]["outer"],
+                              "free_checks": v["free_checks"]} for k, v in results.items()}
+    spec["free_checks"] = results[best]["free_checks"]
+    spec["held_out"] = results[best]["held_out"]
+    spec["hidden_state"] = {"model": "per row: transient.TransientParams tau (1-D, free-space calibration), the "
+                                     "model read at Fm = exp(phi) of each row; no rate term",
+                            "steps": results[best]["hidden_state"]}
+    errors, checks, hidden, fit = spec["held_out"], spec["free_checks"], spec["hidden_state"]["steps"], fit_row
+    walls = {k: [r["wall_s"] for r in v.values()] for k, v in (("free", free), ("heldout", held), ("steps", steps))}
+    spec["free_checks"] = checks
+    spec["held_out"] = errors
+    spec["hidden_state"] = {"model": "per row: transient.TransientParams tau (1-D, free-space calibration), the "
+                                     "model read at Fm = exp(phi) of each row; no rate term",
+                            "steps": hidden}
+    spec["provenance"] = {
+        "source_solver": "flagenv.physics.fsi.FlexibleFSI (periodic gait, cycle()); rigid rows: "
+                         "flagenv.physics.channel.ChannelBEM via the rows_eta channel map",
+        "frame": "body", "rigid_map": os.path.relpath(str(ROWS_MAP), os.getcwd()),
+        "free_rows": os.path.relpath(str(FREE_ROWS_MAP), os.getcwd()),
+        "rigid_map_commit": rmap.provenance.get("git_commit"),
+        "resolution": {"n_per_wavelength": 64, "n_per_hair": 4, "steps_per_cycle": CS.STEPS_PER_CYCLE,
+                       "note": "FSI: the package defaults for the environments' swimmer"},
+        "units": {"U": "λ/T", "V": "λ/T", "Omega": "rad/T", "P": "μλ²/T²", "H_eff": "λ", "rho": "1",
+                  "eta": "1 (y0 = eta · y_max(theta))", "theta": "rad", "Fm": "1"},
+        "held_out_seed": args.seed, "package_version": flagenv.__version__, "git_commit": commit,
+        "package_tree_clean": clean, "build_command": command,
+        "built_utc": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+        "build_wall_s": round(time.perf_counter() - t_all, 1),
+        "workers": 0 if args.dask else args.workers,
+        "stage_stats": {k: {kk: (round(vv, 1) if isinstance(vv, float) else vv) for kk, vv in v.items()}
+                        for k, v in stats.items()},
+        "solver_wall_s_total": {k: round(float(np.sum(v)), 1) for k, v in walls.items()},
+        "median_gait_wall_s": {k: round(float(np.median(v)), 1) for k, v in walls.items() if v},
+    }
+    with open(args.out, "w") as fh:
+        json.dump(spec, fh, indent=1)
+    print(f"default kind: {best}; inner worst error by kind: " + ", ".join(f"{k} {worst(k):.3f}" for k in results))
+    for k, v in results.items():
+        for reg in ("inner", "outer"):
+            s_ = v["held_out"][reg]
+            if s_["count"]:
+                print(f"  {k:4s} {reg}: max err_U {s_['max_err_U']:.3f}, max err_Omega {s_['max_err_Omega']:.3f}, "
+                      f"max err_P {s_['max_err_P']:.3f}, max |dV| {s_['max_abs_err_V']:.2e}")
+    print("pair fit nodes (free space): (Fm_top, Fm_bottom) -> (H_top, H_bottom) [λ], rho, residuals")
+    for n in fit_pair["nodes"]:
+        print(f"  ({n['Fm_top']:.4g}, {n['Fm_bottom']:.4g}) -> ({n['H_top']:.4f}, {n['H_bottom']:.4f}), rho "
+              f"{n['rho']:+.4f}, dU {n['err_U']:.4f}, dOmega {n['err_Omega']:.4f}")
+    print(f"row fit (free space, upper row Fm = 0.01): H_eff(Fm) [λ], rho")
+    for n in fit["nodes"]:
+        print(f"  Fm = {n['Fm']:8.4g}: H_eff = {n['H_eff']:.5f}, rho = {n['rho']:+.4f}; node residual "
+              f"dU/U_scale = {n['err_U']:.3f}, dOmega/Omega_scale = {n['err_Omega']:.3f}")
+    print("free space, two elastic rows (the per-row rule):")
+    for c in checks:
+        print(f"  ({c['Fm_top']:.4g}, {c['Fm_bottom']:.4g}): U {c['U_fsi']:+.5f} vs {c['U_model']:+.5f} "
+              f"({c['err_U']:.3f}), Omega {c['Omega_fsi']:+.5f} vs {c['Omega_model']:+.5f} ({c['err_Omega']:.3f}), "
+              f"P {c['err_P']:.3f}")
+    sc = errors["scales"]
+    print(f"held out (channel W = 2): max|Omega_model| = {sc['max_abs_Omega']:.5f} rad/T, U range = "
+          f"{sc['U_range']:.5f} λ/T")
+    print(f"{'Fm_top':>7} {'Fm_bot':>7} {'eta':>7} {'theta':>7} {'U_fsi':>9} {'U_mod':>9} {'Om_fsi':>9} {'Om_mod':>9} "
+          f"{'eU':>6} {'eOm':>6} {'eU_row':>6} {'eOm_row':>7} {'eP':>6} {'beats':>5} {'wall':>5}")
+    for r in errors["per_point"]:
+        p = r["point"]
+        print(f"{p['Fm_top']:7.4g} {p['Fm_bottom']:7.4g} {p['eta']:+7.3f} {p['theta']:+7.3f} {r['U_fsi']:+9.5f} "
+              f"{r['U_model']:+9.5f} {r['Omega_fsi']:+9.5f} {r['Omega_model']:+9.5f} {r['err_U']:6.3f} "
+              f"{r['err_Omega']:6.3f} {r['err_U_row']:6.3f} {r['err_Omega_row']:7.3f} {r['err_P']:6.3f} "
+              f"{r['beats']:5d} {r['wall_s']:5.0f}")
+    for k in ("inner", "outer"):
+        s = errors[k]
+        if s["count"]:
+            print(f"{k} ({'|eta| <= 0.5' if k == 'inner' else '|eta| > 0.5'}, {s['count']} points): max err_U "
+                  f"{s['max_err_U']:.3f} (rms {s['rms_err_U']:.3f}), max err_Omega {s['max_err_Omega']:.3f} (rms "
+                  f"{s['rms_err_Omega']:.3f}), max err_P {s['max_err_P']:.3f}; equivalent row alone: "
+                  f"{s['max_err_U_row']:.3f}, {s['max_err_Omega_row']:.3f}; map interpolation alone: "
+                  f"{s['max_err_U_interp']:.3f}, {s['max_err_Omega_interp']:.3f}")
+    for h in hidden:
+        print(f"step {h['point']}: rms err U / Omega: quasi-static {h['quasi_static_rms_err_U']:.3f} / "
+              f"{h['quasi_static_rms_err_Omega']:.3f}, relaxing {h['relaxing_rms_err_U']:.3f} / "
+              f"{h['relaxing_rms_err_Omega']:.3f}, FSI's own settled b {h['settled_b_rms_err_U']:.3f} / "
+              f"{h['settled_b_rms_err_Omega']:.3f}")
+    print(f"wrote {args.out}; stages {spec['provenance']['stage_stats']}; build wall "
+          f"{spec['provenance']['build_wall_s']} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
