@@ -5,8 +5,9 @@ against channel FSI step responses.
 
     nice -n 19 python scripts/build_channel_stiffness.py [--workers 2] [--dask ADDRESS]
         [--inner 16] [--outer 8] [--seed 2026] [--store-dir runs/channel_stiffness] [--out FILE]
+    python scripts/build_channel_stiffness.py --report     # the tables of the shipped model
 
-Three stages, each a set of Dask tasks (a LocalCluster of ``--workers``
+Four stages, each a set of Dask tasks (a LocalCluster of ``--workers``
 single-threaded workers by default, or the scheduler at ``--dask``) with its
 own resumable JSON-lines store under ``--store-dir`` (a rerun solves only
 what is missing):
@@ -18,16 +19,19 @@ what is missing):
 2. ``heldout``: FSI periodic gaits in the channel (W = 2) at ``--inner``
    poses with |η| ≤ 0.5 and ``--outer`` with 0.5 < |η| ≤ 0.9, rows drawn
    from the environments' five stiffness levels (``held_out_points``);
-3. ``steps``: two step responses in the channel (one row's Fm switched).
+3. ``steps``: two step responses in the channel (one row's Fm switched);
+4. ``rigid``: ``ChannelBEM`` with rigid rows at every held-out point's
+   equivalent pair, for every kind (the model's error split into the
+   equivalent row's and the rigid map's interpolation).
 
-Then fits both kinds of equivalent rigid row, per row (H_eff(Fm), ρ(Fm):
-``fit_equivalent_rows``) and per pair (``fit_equivalent_pairs``), and for
-each kind solves the rigid
-channel problem at every held-out point's H_eff pair (``ChannelBEM``, to
-split the equivalent row's error from the map's interpolation), scores the
-hidden state, and writes the model with its provenance (git commit, command,
+Between stages 3 and 4 it fits three kinds of equivalent rigid row: per row
+(H_eff(Fm), ρ(Fm): ``fit_equivalent_rows``), per pair
+(``fit_equivalent_pairs``) and per row with the pair fit's correction
+(``hybrid_fit``); after them it scores each on the held-out
+gaits and the hidden state on the step responses, and writes the model with its provenance (git commit, command,
 wall times) to ``--out`` (default flagenv/fidelity/data/channel_stiffness.json),
-the kind with the smaller worst held-out error at |η| ≤ 0.5 as the default.
+the kind with the smallest worst held-out error at |η| ≤ 0.5 as the default
+(a choice among three fits: no parameter is fitted to the held-out gaits).
 """
 from __future__ import annotations
 
@@ -50,7 +54,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import flagenv  # noqa: E402
 from flagenv.fidelity import _build  # noqa: E402
 from flagenv.fidelity import channel_stiffness as CS  # noqa: E402
-from flagenv.fidelity.channel_map import load_free_rows, load_rows, ROWS_MAP, FREE_ROWS_MAP  # noqa: E402
+from flagenv.fidelity.channel_map import (ETA_AXES, FREE_ROWS_MAP, ROWS_MAP, load_free_rows, load_rows,  # noqa: E402
+                                          solve_point)
 
 FREE_CHECKS = ((0.0562341, 1.77828), (0.316228, 10.0), (1.77828, 1.77828), (10.0, 0.0562341))
 STEPS = ({"Fm_top_a": 0.01, "Fm_bottom_a": 0.01, "Fm_top_b": 0.01, "Fm_bottom_b": 1.7782794100389228,
@@ -58,6 +63,7 @@ STEPS = ({"Fm_top_a": 0.01, "Fm_bottom_a": 0.01, "Fm_top_b": 0.01, "Fm_bottom_b"
          {"Fm_top_a": 0.01, "Fm_bottom_a": 1.7782794100389228, "Fm_top_b": 0.01, "Fm_bottom_b": 0.01,
           "eta": 0.3, "theta": 0.4})
 STEP_BEATS = 8
+KINDS = ("row", "pair", "hybrid")
 
 
 def _levels(x):
@@ -66,6 +72,66 @@ def _levels(x):
         if math.isclose(x, v, rel_tol=1e-5):
             return v
     return x
+
+
+def report(spec: dict) -> None:
+    """Print the model's fit, held-out table, hidden-state check and build
+    cost from a model file's contents (what docs/channel_stiffness.md shows)."""
+    best = spec["default_kind"]
+    print(f"default kind: {best}")
+    for k, v in spec["comparison"].items():
+        for reg in ("inner", "outer"):
+            s_ = v[reg]
+            if s_["count"]:
+                print(f"  {k:4s} {reg} ({s_['count']} points): max err_U {s_['max_err_U']:.3f} (|eta|<=0.5 scale "
+                      f"{s_['max_err_U_b']:.3f}), max err_Omega {s_['max_err_Omega']:.3f} ({s_['max_err_Omega_b']:.3f}), "
+                      f"rms {s_['rms_err_U']:.3f} / {s_['rms_err_Omega']:.3f}, max err_P {s_['max_err_P']:.3f}, max |dV| "
+                      f"{s_['max_abs_err_V']:.2e}; equivalent row alone {s_['max_err_U_row']:.3f} / "
+                      f"{s_['max_err_Omega_row']:.3f}, map interpolation alone {s_['max_err_U_interp']:.3f} / "
+                      f"{s_['max_err_Omega_interp']:.3f}")
+        for c in v["free_checks"]:
+            print(f"    free space ({c['Fm_top']:.4g}, {c['Fm_bottom']:.4g}): U {c['U_fsi']:+.5f} vs {c['U_model']:+.5f} "
+                  f"({c['err_U']:.3f}), Omega {c['Omega_fsi']:+.5f} vs {c['Omega_model']:+.5f} ({c['err_Omega']:.3f}), "
+                  f"P {c['P_fsi']:.4f} vs {c['P_model']:.4f} ({c['err_P']:.3f})")
+    print("pair fit nodes (free space): (Fm_top, Fm_bottom) -> (H_top, H_bottom) [λ], rho, residuals / scales")
+    for n in spec["fits"]["pair"]["nodes"]:
+        print(f"  ({n['Fm_top']:.4g}, {n['Fm_bottom']:.4g}) -> ({n['H_top']:.4f}, {n['H_bottom']:.4f}), rho "
+              f"{n['rho']:+.4f}, dU {n['err_U']:.4f}, dOmega {n['err_Omega']:.4f}")
+    print("row fit (free space, upper row Fm = 0.01): H_eff(Fm) [λ], rho, residuals / scales")
+    for n in spec["fits"]["row"]["nodes"]:
+        print(f"  Fm = {n['Fm']:8.4g}: H_eff = {n['H_eff']:.5f}, rho = {n['rho']:+.4f}; dU {n['err_U']:.4f}, "
+              f"dOmega {n['err_Omega']:.4f}")
+    errors = spec["held_out"]
+    sc, sb = errors["scales"], errors["scales_inner"]
+    print(f"held out (channel W = 2, kind {best}): max|Omega_model| = {sc['max_abs_Omega']:.5f} rad/T, U range = "
+          f"{sc['U_range']:.5f} λ/T ({sc['U_min']:+.5f} … {sc['U_max']:+.5f}); over |eta| <= 0.5: "
+          f"{sb['max_abs_Omega']:.5f}, {sb['U_range']:.5f}")
+    print(f"{'Fm_top':>7} {'Fm_bot':>7} {'eta':>7} {'theta':>7} {'U_fsi':>9} {'U_mod':>9} {'Om_fsi':>9} {'Om_mod':>9} "
+          f"{'eU':>6} {'eOm':>6} {'eU_b':>6} {'eOm_b':>6} {'eU_row':>6} {'eOm_row':>7} {'eP':>6} {'beats':>5} {'wall':>5}")
+    for r in errors["per_point"]:
+        p = r["point"]
+        print(f"{p['Fm_top']:7.4g} {p['Fm_bottom']:7.4g} {p['eta']:+7.3f} {p['theta']:+7.3f} {r['U_fsi']:+9.5f} "
+              f"{r['U_model']:+9.5f} {r['Omega_fsi']:+9.5f} {r['Omega_model']:+9.5f} {r['err_U']:6.3f} "
+              f"{r['err_Omega']:6.3f} {r['err_U_b']:6.3f} {r['err_Omega_b']:6.3f} {r['err_U_row']:6.3f} "
+              f"{r['err_Omega_row']:7.3f} {r['err_P']:6.3f} {r['beats']:5d} {r['wall_s']:5.0f}")
+    for h in spec["hidden_state"]["steps"]:
+        p = h["point"]
+        print(f"step ({p['Fm_top_a']:.4g}, {p['Fm_bottom_a']:.4g}) -> ({p['Fm_top_b']:.4g}, {p['Fm_bottom_b']:.4g}) at "
+              f"(eta, theta) = ({p['eta']}, {p['theta']}): rms err U / Omega: quasi-static "
+              f"{h['quasi_static_rms_err_U']:.4f} / {h['quasi_static_rms_err_Omega']:.4f}, relaxing "
+              f"{h['relaxing_rms_err_U']:.4f} / {h['relaxing_rms_err_Omega']:.4f}, the FSI's own settled gait b "
+              f"{h['settled_b_rms_err_U']:.4f} / {h['settled_b_rms_err_Omega']:.4f}")
+        print(f"  {'beat':>4} {'U_fsi':>9} {'U_qs':>9} {'U_rel':>9} {'Om_fsi':>9} {'Om_qs':>9} {'Om_rel':>9}")
+        for i in range(len(h["fsi"]["U"])):
+            print(f"  {i + 1:4d} {h['fsi']['U'][i]:+9.5f} {h['quasi_static']['U'][i]:+9.5f} "
+                  f"{h['relaxing']['U'][i]:+9.5f} {h['fsi']['Omega'][i]:+9.5f} {h['quasi_static']['Omega'][i]:+9.5f} "
+                  f"{h['relaxing']['Omega'][i]:+9.5f}")
+        print(f"  settled a: U {h['settled_a']['U']:+.5f}, Omega {h['settled_a']['Omega']:+.5f}; settled b: U "
+              f"{h['settled_b']['U']:+.5f}, Omega {h['settled_b']['Omega']:+.5f}")
+    pv = spec["provenance"]
+    print(f"build: {pv['build_command']} at {pv['git_commit'][:12]}; wall {pv['build_wall_s']} s on "
+          f"{pv['workers']} workers; stages {pv['stage_stats']}; solver wall summed {pv['solver_wall_s_total']}; "
+          f"median per task {pv['median_gait_wall_s']}")
 
 
 def main(argv=None):
@@ -78,7 +144,12 @@ def main(argv=None):
     ap.add_argument("--store-dir", default="runs/channel_stiffness")
     ap.add_argument("--out", default=str(CS.DEFAULT_MODEL))
     ap.add_argument("--no-steps", action="store_true", help="skip the step responses")
+    ap.add_argument("--report", action="store_true", help="print the tables of the model at --out; solve nothing")
     args = ap.parse_args(argv)
+    if args.report:
+        with open(args.out) as fh:
+            report(json.load(fh))
+        return 0
     command = "python scripts/build_channel_stiffness.py" + "".join(f" {a}" for a in (argv or sys.argv[1:]))
     commit, clean = _build.git_commit(), _build.package_tree_clean()
     t_all = time.perf_counter()
@@ -111,23 +182,29 @@ def main(argv=None):
             steps, stats["steps"] = CS.solve_stage(STEPS, sfix, axes=CS.STEP_AXES, solve=CS.solve_step,
                                                    store_format=CS.STEP_STORE_FORMAT, client=client,
                                                    store=f"{sd}/steps.jsonl", desc="step responses")
+        line = {r["point"]["Fm_bottom"]: r for r in free.values() if r["point"]["Fm_top"] == CS.FM_STIFF
+                and any(math.isclose(r["point"]["Fm_bottom"], F, rel_tol=1e-9) for F in CS.FM_NODES)}
+        fr = load_free_rows()
+        fit_row = CS.fit_equivalent_rows(line, fr)
+        grid = {(r["point"]["Fm_top"], r["point"]["Fm_bottom"]): r for r in free.values()}
+        fit_pair = CS.fit_equivalent_pairs(grid, fr, U_scale=fit_row["U_scale"], Omega_scale=fit_row["Omega_scale"])
+        rmap = load_rows()
+        fixed = {k: CS.CHANNEL_FIXED[k] for k in ("A", "L", "H", "Nm", "mode", "W", "steps_per_cycle")}
+        spec = {"format": CS.MODEL_FORMAT, "fixed": fixed,
+                "fits": {"row": fit_row, "pair": fit_pair, "hybrid": CS.hybrid_fit(fit_row, fit_pair)}}
+        # the rigid solver at every held-out point's equivalent pair, for both kinds (the split of the error)
+        rpts = [CS.rigid_point(CS.ChannelStiffnessModel(spec, rmap, kind=k), r["point"]) for k in KINDS
+                for r in held.values()]
+        rigid, stats["rigid"] = CS.solve_stage(rpts, dict(rmap.fixed), axes=ETA_AXES, solve=solve_point,
+                                               store_format=CS.RIGID_STORE_FORMAT, client=client,
+                                               store=f"{sd}/rigid.jsonl", desc="rigid solves")
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
 
-    line = {r["point"]["Fm_bottom"]: r for r in free.values() if r["point"]["Fm_top"] == CS.FM_STIFF
-            and any(math.isclose(r["point"]["Fm_bottom"], F, rel_tol=1e-9) for F in CS.FM_NODES)}
-    fr = load_free_rows()
-    fit_row = CS.fit_equivalent_rows(line, fr)
-    grid = {(r["point"]["Fm_top"], r["point"]["Fm_bottom"]): r for r in free.values()}
-    fit_pair = CS.fit_equivalent_pairs(grid, fr, U_scale=fit_row["U_scale"], Omega_scale=fit_row["Omega_scale"])
-    rmap = load_rows()
-    fixed = {k: CS.CHANNEL_FIXED[k] for k in ("A", "L", "H", "Nm", "mode", "W", "steps_per_cycle")}
-    spec = {"format": CS.MODEL_FORMAT, "fixed": fixed, "fits": {"row": fit_row, "pair": fit_pair}}
-    rigid = CS.rigid_channel(rmap.fixed)
     results = {}
-    for kind in ("row", "pair"):
+    for kind in KINDS:
         model = CS.ChannelStiffnessModel(spec, rmap, kind=kind)
         # two elastic rows in free space against free_rows at the model's rigid pair
         checks = []
@@ -142,9 +219,7 @@ def main(argv=None):
                            "err_U": abs(c["U_t"] - r["U"]) / fit_row["U_scale"],
                            "err_Omega": abs(c["Omega_t"] - r["Omega"]) / fit_row["Omega_scale"],
                            "err_P": abs(P - r["power"]) / r["power"]})
-        t0 = time.perf_counter()
-        errors = CS.held_out_errors(model, list(held.values()), rigid_solve=rigid)
-        errors["rigid_solves_wall_s"] = round(time.perf_counter() - t0, 1)
+        errors = CS.held_out_errors(model, list(held.values()), rigid=rigid)
         hidden = []
         for r in steps.values():
             p = r["point"]
@@ -182,13 +257,8 @@ def main(argv=None):
     spec["hidden_state"] = {"model": "per row: transient.TransientParams tau (1-D, free-space calibration), the "
                                      "model read at Fm = exp(phi) of each row; no rate term",
                             "steps": results[best]["hidden_state"]}
-    errors, checks, hidden, fit = spec["held_out"], spec["free_checks"], spec["hidden_state"]["steps"], fit_row
-    walls = {k: [r["wall_s"] for r in v.values()] for k, v in (("free", free), ("heldout", held), ("steps", steps))}
-    spec["free_checks"] = checks
-    spec["held_out"] = errors
-    spec["hidden_state"] = {"model": "per row: transient.TransientParams tau (1-D, free-space calibration), the "
-                                     "model read at Fm = exp(phi) of each row; no rate term",
-                            "steps": hidden}
+    walls = {k: [r["wall_s"] for r in v.values()] for k, v in (("free", free), ("heldout", held), ("steps", steps),
+                                                              ("rigid", rigid))}
     spec["provenance"] = {
         "source_solver": "flagenv.physics.fsi.FlexibleFSI (periodic gait, cycle()); rigid rows: "
                          "flagenv.physics.channel.ChannelBEM via the rows_eta channel map",
@@ -211,52 +281,7 @@ def main(argv=None):
     }
     with open(args.out, "w") as fh:
         json.dump(spec, fh, indent=1)
-    print(f"default kind: {best}; inner worst error by kind: " + ", ".join(f"{k} {worst(k):.3f}" for k in results))
-    for k, v in results.items():
-        for reg in ("inner", "outer"):
-            s_ = v["held_out"][reg]
-            if s_["count"]:
-                print(f"  {k:4s} {reg}: max err_U {s_['max_err_U']:.3f}, max err_Omega {s_['max_err_Omega']:.3f}, "
-                      f"max err_P {s_['max_err_P']:.3f}, max |dV| {s_['max_abs_err_V']:.2e}")
-    print("pair fit nodes (free space): (Fm_top, Fm_bottom) -> (H_top, H_bottom) [λ], rho, residuals")
-    for n in fit_pair["nodes"]:
-        print(f"  ({n['Fm_top']:.4g}, {n['Fm_bottom']:.4g}) -> ({n['H_top']:.4f}, {n['H_bottom']:.4f}), rho "
-              f"{n['rho']:+.4f}, dU {n['err_U']:.4f}, dOmega {n['err_Omega']:.4f}")
-    print(f"row fit (free space, upper row Fm = 0.01): H_eff(Fm) [λ], rho")
-    for n in fit["nodes"]:
-        print(f"  Fm = {n['Fm']:8.4g}: H_eff = {n['H_eff']:.5f}, rho = {n['rho']:+.4f}; node residual "
-              f"dU/U_scale = {n['err_U']:.3f}, dOmega/Omega_scale = {n['err_Omega']:.3f}")
-    print("free space, two elastic rows (the per-row rule):")
-    for c in checks:
-        print(f"  ({c['Fm_top']:.4g}, {c['Fm_bottom']:.4g}): U {c['U_fsi']:+.5f} vs {c['U_model']:+.5f} "
-              f"({c['err_U']:.3f}), Omega {c['Omega_fsi']:+.5f} vs {c['Omega_model']:+.5f} ({c['err_Omega']:.3f}), "
-              f"P {c['err_P']:.3f}")
-    sc = errors["scales"]
-    print(f"held out (channel W = 2): max|Omega_model| = {sc['max_abs_Omega']:.5f} rad/T, U range = "
-          f"{sc['U_range']:.5f} λ/T")
-    print(f"{'Fm_top':>7} {'Fm_bot':>7} {'eta':>7} {'theta':>7} {'U_fsi':>9} {'U_mod':>9} {'Om_fsi':>9} {'Om_mod':>9} "
-          f"{'eU':>6} {'eOm':>6} {'eU_row':>6} {'eOm_row':>7} {'eP':>6} {'beats':>5} {'wall':>5}")
-    for r in errors["per_point"]:
-        p = r["point"]
-        print(f"{p['Fm_top']:7.4g} {p['Fm_bottom']:7.4g} {p['eta']:+7.3f} {p['theta']:+7.3f} {r['U_fsi']:+9.5f} "
-              f"{r['U_model']:+9.5f} {r['Omega_fsi']:+9.5f} {r['Omega_model']:+9.5f} {r['err_U']:6.3f} "
-              f"{r['err_Omega']:6.3f} {r['err_U_row']:6.3f} {r['err_Omega_row']:7.3f} {r['err_P']:6.3f} "
-              f"{r['beats']:5d} {r['wall_s']:5.0f}")
-    for k in ("inner", "outer"):
-        s = errors[k]
-        if s["count"]:
-            print(f"{k} ({'|eta| <= 0.5' if k == 'inner' else '|eta| > 0.5'}, {s['count']} points): max err_U "
-                  f"{s['max_err_U']:.3f} (rms {s['rms_err_U']:.3f}), max err_Omega {s['max_err_Omega']:.3f} (rms "
-                  f"{s['rms_err_Omega']:.3f}), max err_P {s['max_err_P']:.3f}; equivalent row alone: "
-                  f"{s['max_err_U_row']:.3f}, {s['max_err_Omega_row']:.3f}; map interpolation alone: "
-                  f"{s['max_err_U_interp']:.3f}, {s['max_err_Omega_interp']:.3f}")
-    for h in hidden:
-        print(f"step {h['point']}: rms err U / Omega: quasi-static {h['quasi_static_rms_err_U']:.3f} / "
-              f"{h['quasi_static_rms_err_Omega']:.3f}, relaxing {h['relaxing_rms_err_U']:.3f} / "
-              f"{h['relaxing_rms_err_Omega']:.3f}, FSI's own settled b {h['settled_b_rms_err_U']:.3f} / "
-              f"{h['settled_b_rms_err_Omega']:.3f}")
-    print(f"wrote {args.out}; stages {spec['provenance']['stage_stats']}; build wall "
-          f"{spec['provenance']['build_wall_s']} s")
+    report(spec)
     return 0
 
 

@@ -93,6 +93,7 @@ STEP_AXES = ("Fm_top_a", "Fm_bottom_a", "Fm_top_b", "Fm_bottom_b", "eta", "theta
 FREE_STORE_FORMAT = "flagenv-channel-stiffness-free-points/1"
 GAIT_STORE_FORMAT = "flagenv-channel-stiffness-gait-points/1"
 STEP_STORE_FORMAT = "flagenv-channel-stiffness-step-points/1"
+RIGID_STORE_FORMAT = "flagenv-channel-stiffness-rigid-points/1"
 
 
 # --------------------------------------------------------------------------
@@ -300,6 +301,29 @@ def fit_equivalent_pairs(grid: dict, free_rows, *, U_scale: float, Omega_scale: 
                     "bilinear in (ln Fm_top, ln Fm_bottom)"}
 
 
+def hybrid_fit(fit_row: dict, fit_pair: dict) -> dict:
+    """The per-row heights (fine in Fm: ``FM_NODES``) plus the pair fit's
+    correction on its coarser grid: H_top(Fm_top, Fm_bottom) =
+    H_row(Fm_top) + ΔH_top(Fm_top, Fm_bottom), ΔH the pair fit's heights
+    less the per-row ones at the pair nodes, bilinear in (ln Fm_top, ln
+    Fm_bottom) between them; the power excess likewise.  At a pair node it
+    is the pair fit; along Fm_top = 0.01 the row fit up to the pair fit's
+    residual there."""
+    lnR = np.log([n["Fm"] for n in fit_row["nodes"]])
+    HR = np.array([n["H_eff"] for n in fit_row["nodes"]])
+    RR = np.array([n["rho"] for n in fit_row["nodes"]])
+    F = np.log(np.array(fit_pair["Fm_nodes"]))
+    hr, rr = np.interp(F, lnR, HR), np.interp(F, lnR, RR)
+    dHt = np.array(fit_pair["H_top"]) - hr[:, None]
+    dHb = np.array(fit_pair["H_bottom"]) - hr[None, :]
+    drho = np.array(fit_pair["rho"]) - (rr[:, None] + rr[None, :])
+    return {"kind": "hybrid", "row": {"nodes": [{k: n[k] for k in ("Fm", "H_eff", "rho")} for n in fit_row["nodes"]]},
+            "Fm_nodes": fit_pair["Fm_nodes"], "dH_top": dHt.tolist(), "dH_bottom": dHb.tolist(), "drho": drho.tolist(),
+            "rule": "H_top = H_row(Fm_top) + dH_top(Fm_top, Fm_bottom), H_bottom = H_row(Fm_bottom) + dH_bottom(...), "
+                    "rho = rho_row(Fm_top) + rho_row(Fm_bottom) + drho(...); H_row, rho_row linear in ln Fm on the "
+                    "row fit's nodes, the corrections bilinear in (ln Fm_top, ln Fm_bottom) on the pair fit's"}
+
+
 def _lookup(grid: dict, a: float, b: float) -> dict:
     for (x, y), r in grid.items():
         if math.isclose(x, a, rel_tol=1e-9) and math.isclose(y, b, rel_tol=1e-9):
@@ -349,18 +373,26 @@ class ChannelStiffnessModel:
         self.spec = spec
         fit = spec["fit"] if kind is None else spec["fits"][kind]
         self.kind = fit.get("kind", "row")
-        if self.kind == "row":
-            nodes = fit["nodes"]
+        if self.kind not in ("row", "pair", "hybrid"):
+            raise ValueError(f"unknown fit kind {self.kind!r}")
+        if self.kind in ("row", "hybrid"):
+            nodes = fit["nodes"] if self.kind == "row" else fit["row"]["nodes"]
             self.Fm_nodes = np.array([n["Fm"] for n in nodes])
             self.H_eff_nodes = np.array([n["H_eff"] for n in nodes])
             self.rho_nodes = np.array([n["rho"] for n in nodes])
-        elif self.kind == "pair":
+            self.lnFm_nodes = np.log(self.Fm_nodes)
+        if self.kind == "pair":
             self.Fm_nodes = np.array(fit["Fm_nodes"], float)
+            self.lnFm_nodes = np.log(self.Fm_nodes)
             self.H_top_table, self.H_bottom_table = np.array(fit["H_top"]), np.array(fit["H_bottom"])
             self.rho_table = np.array(fit["rho"])
-        else:
-            raise ValueError(f"unknown fit kind {self.kind!r}")
-        self.lnFm_nodes = np.log(self.Fm_nodes)
+        if self.kind == "hybrid":
+            self.lnFm_pair = np.log(np.array(fit["Fm_nodes"], float))
+            if not (np.isclose(self.lnFm_pair[0], self.lnFm_nodes[0]) and np.isclose(self.lnFm_pair[-1],
+                                                                                    self.lnFm_nodes[-1])):
+                raise ValueError("hybrid fit: the row and pair nodes must span the same Fm range")
+            self.dH_top, self.dH_bottom = np.array(fit["dH_top"]), np.array(fit["dH_bottom"])
+            self.drho = np.array(fit["drho"])
         self.map = load_rows() if rigid_map is None else rigid_map
         if self.map.layout.name != "rows_eta":
             raise ValueError("the channel stiffness model reads a rows_eta channel map")
@@ -393,14 +425,20 @@ class ChannelStiffnessModel:
         """The equivalent rigid rows' heights (H_top, H_bottom) [λ] and the
         relative power excess (1) at (Fm_top, Fm_bottom): per row, linear in
         ln Fm between the fitted nodes (``kind == "row"``), or per pair,
-        bilinear in (ln Fm_top, ln Fm_bottom) (``"pair"``);
+        bilinear in (ln Fm_top, ln Fm_bottom) (``"pair"``), or per row
+        plus the pair fit's bilinear correction (``"hybrid"``, ``hybrid_fit``);
         ``OutOfGridError`` outside the nodes."""
         lt = np.log(self._check_Fm("Fm_top", Fm_top))
         lb = np.log(self._check_Fm("Fm_bottom", Fm_bottom))
-        if self.kind == "row":
+        if self.kind in ("row", "hybrid"):
             ht = np.interp(lt, self.lnFm_nodes, self.H_eff_nodes)
             hb = np.interp(lb, self.lnFm_nodes, self.H_eff_nodes)
             ex = np.interp(lt, self.lnFm_nodes, self.rho_nodes) + np.interp(lb, self.lnFm_nodes, self.rho_nodes)
+            if self.kind == "hybrid":
+                F = self.lnFm_pair
+                ht = ht + _bilinear(F, self.dH_top, lt, lb)
+                hb = hb + _bilinear(F, self.dH_bottom, lt, lb)
+                ex = ex + _bilinear(F, self.drho, lt, lb)
             return ht, hb, ex
         return (_bilinear(self.lnFm_nodes, self.H_top_table, lt, lb),
                 _bilinear(self.lnFm_nodes, self.H_bottom_table, lt, lb),
@@ -529,26 +567,33 @@ def held_out_points(inner: int = 16, outer: int = 8, seed: int = 2026, eta_inner
     return pts
 
 
-def held_out_errors(model: ChannelStiffnessModel, solved, rigid_solve=None) -> dict:
+def held_out_errors(model: ChannelStiffnessModel, solved, rigid: dict | None = None) -> dict:
     """Per point and summary: |ΔΩ| / max|Ω_model| and |ΔU| / U range of the
-    model (``scales`` over the whole channel), |ΔV| [λ/T], |ΔP| / P, for
-    |η| ≤ 0.5 and beyond.  ``rigid_solve``: optional map point -> the rigid
-    solver's cycle means at the point's H_eff pair (to split the equivalent
-    row's error from the map's interpolation)."""
-    sc = model.scales()
+    model (``scales`` over the whole channel, |η| ≤ 1; the ``*_b`` columns
+    over |η| ≤ 0.5 only, a stricter bar), |ΔV| [λ/T], |ΔP| / P, for
+    |η| ≤ 0.5 and beyond.  ``rigid``: optional ``rigid_points`` key -> the
+    rigid solver's result at the point's H_eff pair (``channel_map.
+    solve_point``), to split the equivalent row's error from the map's
+    interpolation."""
+    from ._build import point_key
+    from .channel_map import ETA_AXES
+
+    sc, sb = model.scales(), model.scales(eta_max=0.5)
     rows = []
     for r in sorted(solved, key=lambda r: (abs(r["point"]["eta"]), r["point"]["theta"])):
         p = r["point"]
         m = model.cycle_mean(p["Fm_top"], p["Fm_bottom"], p["eta"], p["theta"])
+        ht, hb, _ = (float(v) for v in model.heights(p["Fm_top"], p["Fm_bottom"]))
         row = {"point": p, "U_fsi": r["U"], "V_fsi": r["V"], "Omega_fsi": r["Omega"], "P_fsi": r["power"],
                "U_model": m["U"], "V_model": m["V"], "Omega_model": m["Omega"], "P_model": m["P"],
                "err_U": abs(m["U"] - r["U"]) / sc["U_range"], "err_Omega": abs(m["Omega"] - r["Omega"]) / sc["max_abs_Omega"],
+               "err_U_b": abs(m["U"] - r["U"]) / sb["U_range"],
+               "err_Omega_b": abs(m["Omega"] - r["Omega"]) / sb["max_abs_Omega"],
                "abs_err_V": abs(m["V"] - r["V"]), "err_P": abs(m["P"] - r["power"]) / r["power"],
-               "H_eff_top": float(model.heights(p["Fm_top"], p["Fm_bottom"])[0]),
-               "H_eff_bottom": float(model.heights(p["Fm_top"], p["Fm_bottom"])[1]),
-               "beats": r["beats"], "wall_s": r["wall_s"]}
-        if rigid_solve is not None:
-            q = rigid_solve(row["H_eff_top"], row["H_eff_bottom"], p["eta"], p["theta"])
+               "H_eff_top": ht, "H_eff_bottom": hb, "beats": r["beats"], "wall_s": r["wall_s"]}
+        if rigid is not None:
+            q = rigid[point_key(rigid_point(model, p), ETA_AXES)]
+            q = {k[:-2]: float(np.mean(q[k])) for k in ("U_t", "Omega_t")}
             row.update({"U_rigid_exact": q["U"], "Omega_rigid_exact": q["Omega"],
                         "err_U_row": abs(q["U"] - r["U"]) / sc["U_range"],
                         "err_Omega_row": abs(q["Omega"] - r["Omega"]) / sc["max_abs_Omega"],
@@ -560,8 +605,8 @@ def held_out_errors(model: ChannelStiffnessModel, solved, rigid_solve=None) -> d
         if not sel:
             return {"count": 0}
         out = {"count": len(sel)}
-        for k in ("err_U", "err_Omega", "abs_err_V", "err_P", "err_U_row", "err_Omega_row", "err_U_interp",
-                  "err_Omega_interp"):
+        for k in ("err_U", "err_Omega", "err_U_b", "err_Omega_b", "abs_err_V", "err_P", "err_U_row",
+                  "err_Omega_row", "err_U_interp", "err_Omega_interp"):
             if k in sel[0]:
                 v = np.array([s[k] for s in sel])
                 out["max_" + k], out["rms_" + k] = float(v.max()), float(np.sqrt(np.mean(v ** 2)))
@@ -569,9 +614,10 @@ def held_out_errors(model: ChannelStiffnessModel, solved, rigid_solve=None) -> d
 
     inner = [r for r in rows if abs(r["point"]["eta"]) <= 0.5]
     outer = [r for r in rows if abs(r["point"]["eta"]) > 0.5]
-    return {"scales": sc, "inner": summary(inner), "outer": summary(outer), "per_point": rows,
-            "definitions": {"err_U": "|U_model - U_fsi| / (U_max - U_min of the model over the channel)",
-                            "err_Omega": "|Omega_model - Omega_fsi| / max |Omega_model| over the channel",
+    return {"scales": sc, "scales_inner": sb, "inner": summary(inner), "outer": summary(outer), "per_point": rows,
+            "definitions": {"err_U": "|U_model - U_fsi| / (U_max - U_min of the model over the channel, |eta| <= 1)",
+                            "err_Omega": "|Omega_model - Omega_fsi| / max |Omega_model| over the channel (|eta| <= 1)",
+                            "*_b": "the same over the model's scales at |eta| <= 0.5 only",
                             "err_P": "|P_model - P_fsi| / P_fsi", "abs_err_V": "|V_model - V_fsi| [λ/T]",
                             "*_row": "the rigid solver (ChannelBEM) at the point's H_eff pair against the FSI: the "
                                      "equivalent row's own error", "*_interp": "the model against that rigid solve: "
@@ -579,18 +625,12 @@ def held_out_errors(model: ChannelStiffnessModel, solved, rigid_solve=None) -> d
             "target": "err_U <= 0.05 and err_Omega <= 0.05 for |eta| <= 0.5"}
 
 
-def rigid_channel(fixed: dict):
-    """A function (H_top, H_bottom, η, θ) -> ChannelBEM cycle means at the
-    rigid map's resolution (``channel_map.solve_point``)."""
-    from .channel_map import load_rows, solve_point
-
-    mfix = dict(load_rows().fixed)
-
-    def solve(ht, hb, eta, theta):
-        r = solve_point(mfix, {"H_top": ht, "H_bottom": hb, "eta": eta, "theta": theta})
-        return {k[:-2]: float(np.mean(r[k])) for k in ("U_t", "V_t", "Omega_t", "power_t")}
-
-    return solve
+def rigid_point(model: ChannelStiffnessModel, p: dict) -> dict:
+    """The rigid map's point (H_top, H_bottom, η, θ) of a gait point: its
+    equivalent heights, rounded to 1e-6 λ (a store key)."""
+    ht, hb, _ = (float(v) for v in model.heights(p["Fm_top"], p["Fm_bottom"]))
+    eta, th = (float(v) for v in fold_pose(p["eta"], p["theta"]))
+    return {"H_top": round(ht, 6), "H_bottom": round(hb, 6), "eta": eta, "theta": th}
 
 
 _LOADED: dict = {}
@@ -605,5 +645,5 @@ def load_default(path=None) -> ChannelStiffnessModel:
 
 
 __all__ = ["ChannelStiffnessModel", "RowHairState", "OutOfGridError", "solve_gait", "solve_step", "solve_stage",
-           "synthetic_solve", "fit_equivalent_rows", "held_out_points", "held_out_errors", "fold_pose",
+           "synthetic_solve", "fit_equivalent_rows", "fit_equivalent_pairs", "hybrid_fit", "held_out_points", "held_out_errors", "fold_pose",
            "load_default", "FM_NODES", "ENV_FM_LEVELS", "FREE_FIXED", "CHANNEL_FIXED", "DEFAULT_MODEL"]

@@ -73,6 +73,16 @@ def test_pair_fit_recovers_known_pairs_and_fills_the_mirror():
     got = m.cycle_mean(F[1], F[4], 0.2, -0.3)
     want = rmap.cycle(H_top=float(Ht[1, 4]), H_bottom=float(Hb[1, 4]), eta=0.2, theta=-0.3)
     assert got["U"] == pytest.approx(want["U"], abs=1e-14) and got["Omega"] == pytest.approx(want["Omega"], abs=1e-14)
+    # the hybrid (per-row heights plus the pair fit's correction) is the pair fit at its nodes and the
+    # per-row fit plus a bilinear correction between them
+    row = {"kind": "row", "nodes": [{"Fm": F_, "H_eff": 0.125 - 0.03 * k / 12, "rho": 0.01 * k}
+                                    for k, F_ in enumerate(CS.FM_NODES)]}
+    hyb = CS.ChannelStiffnessModel({**spec, "fit": CS.hybrid_fit(row, fit)}, rmap)
+    for i in range(len(F)):
+        for j in range(len(F)):
+            ht, hb, ex = hyb.heights(F[i], F[j])
+            assert ht == pytest.approx(Ht[i, j], abs=1e-12) and hb == pytest.approx(Hb[i, j], abs=1e-12)
+            assert ex == pytest.approx(np.array(fit["rho"])[i, j], abs=1e-12)
 
 
 def test_model_keeps_the_mirror_symmetry(model):
@@ -105,11 +115,12 @@ def test_rigid_limit_is_the_rigid_map(model):
     ht, hb, _ = model.heights(0.01, 0.01)
     assert float(ht) == pytest.approx(0.125, rel=0.01) and float(hb) == float(ht)
     rmap = load_rows()
+    Om_max = model.spec["held_out"]["scales"]["max_abs_Omega"]
     for eta, th in ((0.0, 0.0), (0.4, 0.5), (-0.8, 1.2)):
         m = model.cycle_mean(0.01, 0.01, eta, th)
         r = rmap.cycle(H_top=0.125, H_bottom=0.125, eta=eta, theta=th)
         assert abs(m["U"] - r["U"]) < 0.01 * abs(r["U"]) + 1e-4
-        assert abs(m["Omega"] - r["Omega"]) < 0.01 * model.scales()["max_abs_Omega"]
+        assert abs(m["Omega"] - r["Omega"]) < 0.01 * Om_max
 
 
 @pytest.mark.parametrize("point", [dict(Fm_top=0.005, Fm_bottom=1.0, eta=0.0, theta=0.0),
