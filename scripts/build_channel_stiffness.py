@@ -62,6 +62,11 @@ STEPS = ({"Fm_top_a": 0.01, "Fm_bottom_a": 0.01, "Fm_top_b": 0.01, "Fm_bottom_b"
           "eta": 0.3, "theta": 0.4},
          {"Fm_top_a": 0.01, "Fm_bottom_a": 1.7782794100389228, "Fm_top_b": 0.01, "Fm_bottom_b": 0.01,
           "eta": 0.3, "theta": 0.4})
+# held out from the rate term's fit: the other row, other levels, another pose
+STEPS_CHECK = ({"Fm_top_a": 0.05623413251903491, "Fm_bottom_a": 0.31622776601683794, "Fm_top_b": 10.0,
+                "Fm_bottom_b": 0.31622776601683794, "eta": -0.2, "theta": -0.6},
+               {"Fm_top_a": 10.0, "Fm_bottom_a": 0.31622776601683794, "Fm_top_b": 0.05623413251903491,
+                "Fm_bottom_b": 0.31622776601683794, "eta": -0.2, "theta": -0.6})
 STEP_BEATS = 8
 KINDS = ("row", "pair", "hybrid")
 
@@ -117,17 +122,22 @@ def report(spec: dict) -> None:
     for h in spec["hidden_state"]["steps"]:
         p = h["point"]
         print(f"step ({p['Fm_top_a']:.4g}, {p['Fm_bottom_a']:.4g}) -> ({p['Fm_top_b']:.4g}, {p['Fm_bottom_b']:.4g}) at "
-              f"(eta, theta) = ({p['eta']}, {p['theta']}): rms err U / Omega: quasi-static "
-              f"{h['quasi_static_rms_err_U']:.4f} / {h['quasi_static_rms_err_Omega']:.4f}, relaxing "
-              f"{h['relaxing_rms_err_U']:.4f} / {h['relaxing_rms_err_Omega']:.4f}, the FSI's own settled gait b "
-              f"{h['settled_b_rms_err_U']:.4f} / {h['settled_b_rms_err_Omega']:.4f}")
-        print(f"  {'beat':>4} {'U_fsi':>9} {'U_qs':>9} {'U_rel':>9} {'Om_fsi':>9} {'Om_qs':>9} {'Om_rel':>9}")
+              f"(eta, theta) = ({p['eta']}, {p['theta']}), {h['role']}: rms err U / Omega (beat 1 Omega): "
+              + "; ".join(f"{m} {h[m + '_rms_err_U']:.4f} / {h[m + '_rms_err_Omega']:.4f} ({h[m + '_beat1_err_Omega']:.4f})"
+                          for m in ("quasi_static", "effective", "rate"))
+              + f"; the FSI's own settled gait b {h['settled_b_rms_err_U']:.4f} / {h['settled_b_rms_err_Omega']:.4f}")
+        print(f"  {'beat':>4} {'U_fsi':>9} {'U_qs':>9} {'U_rate':>9} {'Om_fsi':>9} {'Om_qs':>9} {'Om_eff':>9} {'Om_rate':>9}")
         for i in range(len(h["fsi"]["U"])):
             print(f"  {i + 1:4d} {h['fsi']['U'][i]:+9.5f} {h['quasi_static']['U'][i]:+9.5f} "
-                  f"{h['relaxing']['U'][i]:+9.5f} {h['fsi']['Omega'][i]:+9.5f} {h['quasi_static']['Omega'][i]:+9.5f} "
-                  f"{h['relaxing']['Omega'][i]:+9.5f}")
+                  f"{h['rate']['U'][i]:+9.5f} {h['fsi']['Omega'][i]:+9.5f} {h['quasi_static']['Omega'][i]:+9.5f} "
+                  f"{h['effective']['Omega'][i]:+9.5f} {h['rate']['Omega'][i]:+9.5f}")
         print(f"  settled a: U {h['settled_a']['U']:+.5f}, Omega {h['settled_a']['Omega']:+.5f}; settled b: U "
               f"{h['settled_b']['U']:+.5f}, Omega {h['settled_b']['Omega']:+.5f}")
+    hp = spec["hidden_state"].get("params")
+    if hp:
+        print("rate terms (upper row; fitted on the calibration steps): " + ", ".join(
+            f"{d}: tau {hp['tau'][d]:.3f} T, k_U {hp['k_U'][d]:+.2e} λ, k_V {hp['k_V'][d]:+.2e} λ, k_Omega "
+            f"{hp['k_Omega'][d]:+.2e} rad" for d in ("softening", "stiffening")))
     pv = spec["provenance"]
     print(f"build: {pv['build_command']} at {pv['git_commit'][:12]}; wall {pv['build_wall_s']} s on "
           f"{pv['workers']} workers; stages {pv['stage_stats']}; solver wall summed {pv['solver_wall_s_total']}; "
@@ -179,7 +189,7 @@ def main(argv=None):
         steps = {}
         if not args.no_steps:
             sfix = dict(CS.CHANNEL_FIXED, step_beats=STEP_BEATS)
-            steps, stats["steps"] = CS.solve_stage(STEPS, sfix, axes=CS.STEP_AXES, solve=CS.solve_step,
+            steps, stats["steps"] = CS.solve_stage(STEPS + STEPS_CHECK, sfix, axes=CS.STEP_AXES, solve=CS.solve_step,
                                                    store_format=CS.STEP_STORE_FORMAT, client=client,
                                                    store=f"{sd}/steps.jsonl", desc="step responses")
         line = {r["point"]["Fm_bottom"]: r for r in free.values() if r["point"]["Fm_top"] == CS.FM_STIFF
@@ -221,27 +231,32 @@ def main(argv=None):
                            "err_P": abs(P - r["power"]) / r["power"]})
         errors = CS.held_out_errors(model, list(held.values()), rigid=rigid)
         hidden = []
-        for r in steps.values():
+        sc = errors["scales"]
+        calib_keys = {_build.point_key(q, CS.STEP_AXES) for q in STEPS}
+        calib = [r for k_, r in steps.items() if k_ in calib_keys]
+        rate = CS.fit_rate_terms(calib, sc["U_range"], sc["max_abs_Omega"]) if calib else None
+
+        def rms(x, y, s):
+            return float(np.sqrt(np.mean((np.asarray(x) - np.asarray(y)) ** 2)) / s)
+
+        for key_, r in steps.items():
             p = r["point"]
             a, b = (p["Fm_top_a"], p["Fm_bottom_a"]), (p["Fm_top_b"], p["Fm_bottom_b"])
             n = len(r["beat"]["U"])
-            sc = errors["scales"]
-            row = {"point": p, "fsi": r["beat"], "settled_a": r["settled_a"], "settled_b": r["settled_b"]}
-
-            def rms(x, y, s):
-                return float(np.sqrt(np.mean((np.asarray(x) - np.asarray(y)) ** 2)) / s)
-
-            for name, st in (("quasi_static", CS.RowHairState(model, quasi_static=True)),
-                             ("relaxing", CS.RowHairState(model))):
-                m = st.beats(a, b, p["eta"], p["theta"], n)
-                row[name] = m
-                row[name + "_rms_err_U"] = rms(m["U"], r["beat"]["U"], sc["U_range"])
-                row[name + "_rms_err_Omega"] = rms(m["Omega"], r["beat"]["Omega"], sc["max_abs_Omega"])
+            row = {"point": p, "role": "calibration" if key_ in calib_keys else "check", "fsi": r["beat"],
+                   "settled_a": r["settled_a"], "settled_b": r["settled_b"]}
+            for mode in ("quasi_static", "effective", "rate"):
+                m = CS.RowHairState(model, rate, mode=mode).beats(a, b, p["eta"], p["theta"], n)
+                row[mode] = m
+                row[mode + "_rms_err_U"] = rms(m["U"], r["beat"]["U"], sc["U_range"])
+                row[mode + "_rms_err_Omega"] = rms(m["Omega"], r["beat"]["Omega"], sc["max_abs_Omega"])
+                row[mode + "_beat1_err_Omega"] = abs(m["Omega"][0] - r["beat"]["Omega"][0]) / sc["max_abs_Omega"]
             # the FSI's own settled gait b held from the switch on: the transient's share of the error
             row["settled_b_rms_err_U"] = rms([r["settled_b"]["U"]] * n, r["beat"]["U"], sc["U_range"])
             row["settled_b_rms_err_Omega"] = rms([r["settled_b"]["Omega"]] * n, r["beat"]["Omega"], sc["max_abs_Omega"])
             hidden.append(row)
-        results[kind] = {"free_checks": checks, "held_out": errors, "hidden_state": hidden}
+        hidden.sort(key=lambda h: (h["role"] != "calibration", str(h["point"])))
+        results[kind] = {"free_checks": checks, "held_out": errors, "hidden_state": hidden, "rate": rate}
 
     def worst(kind):
         s = results[kind]["held_out"]["inner"]
@@ -254,8 +269,9 @@ def main(argv=None):
                               "free_checks": v["free_checks"]} for k, v in results.items()}
     spec["free_checks"] = results[best]["free_checks"]
     spec["held_out"] = results[best]["held_out"]
-    spec["hidden_state"] = {"model": "per row: transient.TransientParams tau (1-D, free-space calibration), the "
-                                     "model read at Fm = exp(phi) of each row; no rate term",
+    spec["hidden_state"] = {"model": "RowHairState: per row, phi relaxing toward ln Fm* at tau_d, velocities = the "
+                                     "steady model at the materials' Fm* + k_d dphi/dt per row (the lower row "
+                                     "mirrored)", "params": results[best]["rate"],
                             "steps": results[best]["hidden_state"]}
     walls = {k: [r["wall_s"] for r in v.values()] for k, v in (("free", free), ("heldout", held), ("steps", steps),
                                                               ("rigid", rigid))}

@@ -38,12 +38,12 @@ channel axis.  A pose pointing backwards is the same swimmer rotated by π,
 The hidden hair state
 ---------------------
 ``RowHairState`` carries one hidden state per row, φ [ln Fm], relaxing
-toward the row's material ln Fm with the 1-D stiffness mode's time
-constants (``transient.TransientParams.tau_at``, calibrated on free-space
-FSI step responses), and reads the model at Fm = exp(φ) of each row.
-``data/channel_stiffness.json`` records it, and the quasi-static model
-(φ = ln Fm at once), against channel FSI step responses (one row's Fm
-switched at beat phase 0; per-beat U, V, Ω).
+toward the row's material ln Fm, and adds to the steady model a term in
+each row's rate dφ/dt (the form of the 1-D ``transient`` model, per row,
+with the mirror relating the rows), its τ and k calibrated on channel FSI
+step responses (``fit_rate_terms``) and checked on two others;
+``data/channel_stiffness.json`` records both, with the quasi-static model
+(φ = ln Fm at once) beside it.
 
 Builder
 -------
@@ -489,43 +489,84 @@ class ChannelStiffnessModel:
 # --------------------------------------------------------------------------
 
 
+RATE_FIELDS = ("U", "V", "Omega")
+# the mirror: the lower row's rate term is the upper row's with V and Ω negated
+RATE_SIGN_BOTTOM = {"U": 1.0, "V": -1.0, "Omega": -1.0}
+
+
 class RowHairState:
-    """One hidden hair state per row, φ [ln Fm]: it relaxes toward the
-    row's material ln Fm at the 1-D stiffness mode's rate (``transient``:
-    dφ/dt = −(φ − φ*)/τ_d(φ*), τ [T] by direction, softening or stiffening,
-    read at the target), updated exactly over a substep of fixed target;
-    the velocities are the model's at Fm = exp(φ) of each row, averaged at
-    the substep's midpoint state.  ``quasi_static=True``: φ = φ* at once."""
+    """One hidden hair state per row, φ [ln Fm], after the 1-D stiffness
+    mode (``transient``): φ relaxes toward the row's material ln Fm*,
 
-    def __init__(self, model: ChannelStiffnessModel, params=None, quasi_static: bool = False):
-        from .transient import load_transient_model
+        dφ/dt = −(φ − φ*) / τ_d          [τ in beats T, d = softening (φ* > φ) or stiffening]
 
-        self.model = model
-        self.quasi_static = quasi_static
-        self.params = None if quasi_static else (load_transient_model() if params is None else params)
+    exactly over a substep of fixed target, and the velocities are the
+    steady model's at the materials' own (Fm_top*, Fm_bottom*) plus a term
+    in each row's rate of change of shape,
 
-    def _tau(self, phi, target):
-        d = np.where(np.asarray(target) > np.asarray(phi), "softening", "stiffening")
-        return np.where(d == "softening", self.params.tau_at("softening", target),
-                        self.params.tau_at("stiffening", target))
+        X = X_ss(Fm_top*, Fm_bottom*, η, θ) + k_X,d(top) dφ_top/dt + s_X k_X,d(bottom) dφ_bottom/dt
+
+    for X = U, V [λ/T], Ω [rad/T] (k in λ, λ, rad per unit ln Fm; s_U = 1,
+    s_V = s_Ω = −1: the lower row is the upper one mirrored), dφ/dt the
+    substep's mean rate.  Power is quasi-static.  ``params``: {"tau":
+    {d: τ}, "k_U" / "k_V" / "k_Omega": {d: k}} for the upper row
+    (``fit_rate_terms``), by default the shipped model's
+    ``hidden_state.params``.  ``mode``: "rate" (the above), "quasi_static"
+    (φ = φ* at once, no rate term) or "effective" (the model read at
+    Fm = exp(φ) of each row, relaxing with the 1-D model's τ, no rate term:
+    the rule the 1-D docs found wanting, kept for the comparison)."""
+
+    MODES = ("rate", "quasi_static", "effective")
+
+    def __init__(self, model: ChannelStiffnessModel, params: dict | None = None, mode: str = "rate"):
+        if mode not in self.MODES:
+            raise ValueError(f"mode={mode!r} is not one of {self.MODES}")
+        self.model, self.mode = model, mode
+        if mode == "rate":
+            if params is None:
+                params = model.spec.get("hidden_state", {}).get("params")
+                if params is None:
+                    raise ValueError("no rate-term parameters: pass params= (fit_rate_terms) or load a model "
+                                     "file with hidden_state.params")
+            self.params = params
+        elif mode == "effective":
+            from .transient import load_transient_model
+
+            self.params = load_transient_model()
+
+    def _tau(self, phi: float, target: float) -> float:
+        d = "softening" if target > phi else "stiffening"
+        if self.mode == "effective":
+            return float(self.params.tau_at(d, target))
+        return float(self.params["tau"][d])
+
+    def _relax(self, phi, tgt, dt):
+        if phi == tgt:
+            return tgt, tgt, 0.0, "softening"
+        d = "softening" if tgt > phi else "stiffening"
+        tau = self._tau(phi, tgt)
+        mid = tgt + (phi - tgt) * math.exp(-0.5 * dt / tau)
+        end = tgt + (phi - tgt) * math.exp(-dt / tau)
+        return end, mid, (end - phi) / dt, d
 
     def step(self, phi_top, phi_bottom, Fm_top, Fm_bottom, eta, theta, dt: float):
         """Advance both rows' states by dt [T] toward the materials
-        (Fm_top, Fm_bottom); returns (phi_top, phi_bottom, the model's
-        cycle_mean dict at the midpoint states)."""
+        (Fm_top, Fm_bottom); returns (phi_top, phi_bottom, {U, V, Omega, P}
+        over the substep)."""
         tt, tb = math.log(Fm_top), math.log(Fm_bottom)
-        if self.quasi_static:
+        if self.mode == "quasi_static":
             return tt, tb, self.model.cycle_mean(Fm_top, Fm_bottom, eta, theta)
-        out = []
-        for phi, tgt in ((phi_top, tt), (phi_bottom, tb)):
-            tau = float(self._tau(phi, tgt))
-            mid = tgt + (phi - tgt) * math.exp(-0.5 * dt / tau)
-            end = tgt + (phi - tgt) * math.exp(-dt / tau)
-            out.append((end, mid))
-        lo, hi = math.log(self.model.Fm_min), math.log(self.model.Fm_max)
-        c = self.model.cycle_mean(math.exp(min(max(out[0][1], lo), hi)), math.exp(min(max(out[1][1], lo), hi)),
-                                  eta, theta)
-        return out[0][0], out[1][0], c
+        et, mt, rt, dt_ = self._relax(phi_top, tt, dt)
+        eb, mb, rb, db_ = self._relax(phi_bottom, tb, dt)
+        if self.mode == "effective":
+            lo, hi = math.log(self.model.Fm_min), math.log(self.model.Fm_max)
+            c = self.model.cycle_mean(math.exp(min(max(mt, lo), hi)), math.exp(min(max(mb, lo), hi)), eta, theta)
+            return et, eb, c
+        c = dict(self.model.cycle_mean(Fm_top, Fm_bottom, eta, theta))
+        for f in RATE_FIELDS:
+            k = self.params["k_" + f]
+            c[f] += k[dt_] * rt + RATE_SIGN_BOTTOM[f] * k[db_] * rb
+        return et, eb, c
 
     def beats(self, Fm_a: tuple, Fm_b: tuple, eta, theta, n: int, substeps: int = 16) -> dict:
         """Per-beat means of U, V, Omega, P over n beats after a switch from
@@ -541,6 +582,60 @@ class RowHairState:
             for k in rec:
                 rec[k].append(acc[k])
         return rec
+
+
+def _beat_rates(dphi: float, tau: float, n: int) -> np.ndarray:
+    """Per-beat mean dφ/dt over beats 1..n after a jump of the target by
+    dphi at t = 0, relaxing at τ [T]: dphi (e^{−(i−1)/τ} − e^{−i/τ})."""
+    i = np.arange(1, n + 1)
+    return dphi * (np.exp(-(i - 1) / tau) - np.exp(-i / tau))
+
+
+def fit_rate_terms(steps, U_scale: float, Omega_scale: float, V_scale: float | None = None) -> dict:
+    """τ_d and k_X,d (``RowHairState``) per direction from FSI step
+    responses (``solve_step`` results, one row switched in each): for each
+    τ on a log grid over [0.02, 10] T, the k's are the linear least
+    squares of the FSI's per-beat excess over its own settled gait b
+    against the per-beat rate; τ minimises the summed squared residuals of
+    U / U_scale, V / V_scale and Ω / Omega_scale.  The lower row's switches
+    enter mirrored (V, Ω negated)."""
+    V_scale = U_scale if V_scale is None else V_scale
+    scale = {"U": U_scale, "V": V_scale, "Omega": Omega_scale}
+    by_dir = {"softening": [], "stiffening": []}
+    for r in steps:
+        p = r["point"]
+        top = p["Fm_top_a"] != p["Fm_top_b"]
+        bottom = p["Fm_bottom_a"] != p["Fm_bottom_b"]
+        if top == bottom:
+            raise ValueError(f"fit_rate_terms: a step switches exactly one row, not {p}")
+        a, b = (p["Fm_top_a"], p["Fm_top_b"]) if top else (p["Fm_bottom_a"], p["Fm_bottom_b"])
+        dphi = math.log(b) - math.log(a)
+        sign = {f: 1.0 if top else RATE_SIGN_BOTTOM[f] for f in RATE_FIELDS}
+        exc = {f: sign[f] * (np.asarray(r["beat"][f]) - r["settled_b"][f]) for f in RATE_FIELDS}
+        by_dir["softening" if dphi > 0 else "stiffening"].append((dphi, exc))
+    taus = np.geomspace(0.02, 10.0, 400)
+    out = {"tau": {}, "k_U": {}, "k_V": {}, "k_Omega": {}, "residual": {}}
+    for d, recs in by_dir.items():
+        if not recs:
+            raise ValueError(f"fit_rate_terms: no {d} step")
+        best = None
+        for tau in taus:
+            ks, res = {}, 0.0
+            for f in RATE_FIELDS:
+                x = np.concatenate([_beat_rates(dp, tau, len(e[f])) for dp, e in recs])
+                y = np.concatenate([e[f] for _, e in recs])
+                k = float(x @ y / (x @ x))
+                ks[f] = k
+                res += float(np.sum(((y - k * x) / scale[f]) ** 2))
+            if best is None or res < best[0]:
+                best = (res, tau, ks)
+        out["tau"][d] = float(best[1])
+        for f in RATE_FIELDS:
+            out["k_" + f][d] = best[2][f]
+        out["residual"][d] = best[0]
+    out["rule"] = ("tau on a 400-point log grid over [0.02, 10] T, k by linear least squares of the FSI's per-beat "
+                   "excess over its settled gait b; per direction; for the upper row (the lower one mirrored)")
+    return out
 
 
 # --------------------------------------------------------------------------
@@ -645,5 +740,5 @@ def load_default(path=None) -> ChannelStiffnessModel:
 
 
 __all__ = ["ChannelStiffnessModel", "RowHairState", "OutOfGridError", "solve_gait", "solve_step", "solve_stage",
-           "synthetic_solve", "fit_equivalent_rows", "fit_equivalent_pairs", "hybrid_fit", "held_out_points", "held_out_errors", "fold_pose",
+           "synthetic_solve", "fit_rate_terms", "fit_equivalent_rows", "fit_equivalent_pairs", "hybrid_fit", "held_out_points", "held_out_errors", "fold_pose",
            "load_default", "FM_NODES", "ENV_FM_LEVELS", "FREE_FIXED", "CHANNEL_FIXED", "DEFAULT_MODEL"]

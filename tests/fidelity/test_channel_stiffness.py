@@ -144,17 +144,51 @@ def test_vectorised_equals_scalar(model):
         assert np.allclose(v["U_t"][i], s["U_t"]) and np.mean(s["U_t"]) == pytest.approx(s["U"], abs=1e-15)
 
 
-def test_row_hair_state_relaxes_to_the_steady_gait(model):
-    """Softening one row: the quasi-static state jumps to the new gait; the
-    relaxing one starts between the two gaits and ends on the new one."""
+PARAMS = {"tau": {"softening": 0.7, "stiffening": 0.15}, "k_U": {"softening": -4e-4, "stiffening": -8e-4},
+          "k_V": {"softening": 1e-4, "stiffening": 2e-4}, "k_Omega": {"softening": 1.8e-3, "stiffening": 2.2e-3}}
+
+
+def test_row_hair_state_rate_term_is_exact_and_mirrored(model):
+    """Softening the lower row: quasi-static jumps to the new gait; with
+    the rate term the first beat's excess over it is the exact beat mean
+    s k Δφ (1 − e^{−1/τ}) (s = −1 for Ω, V of the lower row, +1 for U), and
+    the state settles on the new gait; the same switch on the upper row at
+    the mirrored pose gives the mirrored record."""
     a, b, pose = (0.01, 0.01), (0.01, 10.0), (0.3, 0.4)
-    qs = CS.RowHairState(model, quasi_static=True).beats(a, b, *pose, 3)
-    rel = CS.RowHairState(model).beats(a, b, *pose, 30)
-    ua, ub = (model.cycle_mean(*x, *pose) for x in (a, b))
+    qs = CS.RowHairState(model, mode="quasi_static").beats(a, b, *pose, 3)
+    st = CS.RowHairState(model, PARAMS)
+    rec = st.beats(a, b, *pose, 30, substeps=8)
+    ub = model.cycle_mean(*b, *pose)
     assert qs["Omega"] == pytest.approx([ub["Omega"]] * 3, abs=1e-15)
-    lo, hi = sorted((ua["Omega"], ub["Omega"]))
-    assert lo < rel["Omega"][0] < hi
-    assert rel["Omega"][-1] == pytest.approx(ub["Omega"], abs=1e-6 * abs(ub["Omega"]) + 1e-12)
+    dphi, tau = math.log(10.0 / 0.01), PARAMS["tau"]["softening"]
+    for f, s_ in (("U", 1.0), ("V", -1.0), ("Omega", -1.0)):
+        want = s_ * PARAMS["k_" + f]["softening"] * dphi * (1 - math.exp(-1 / tau))
+        assert rec[f][0] - ub[f] == pytest.approx(want, rel=1e-9)
+        assert rec[f][-1] == pytest.approx(ub[f], abs=1e-9)
+    mir = st.beats(a[::-1], b[::-1], -pose[0], -pose[1], 3, substeps=8)
+    for f, s_ in (("U", 1.0), ("V", -1.0), ("Omega", -1.0), ("P", 1.0)):
+        assert mir[f] == pytest.approx([s_ * x for x in rec[f][:3]], abs=1e-12)
+
+
+def test_fit_rate_terms_recovers_synthetic_steps():
+    """Step records made by the rate model itself (one per direction, one
+    row each): the fit returns their τ (to its grid) and k."""
+    steps = []
+    for (a, b), top in (((0.01, 3.0), False), ((3.0, 0.05), True)):
+        d = "softening" if b > a else "stiffening"
+        dphi, tau = math.log(b / a), PARAMS["tau"][d]
+        x = CS._beat_rates(dphi, tau, 8)
+        settled = {"U": 0.02, "V": 0.003, "Omega": -0.01}
+        sign = {"U": 1.0, "V": 1.0 if top else -1.0, "Omega": 1.0 if top else -1.0}
+        beat = {f: (settled[f] + sign[f] * PARAMS["k_" + f][d] * x).tolist() for f in ("U", "V", "Omega")}
+        pt = {"Fm_top_a": a if top else 0.1, "Fm_top_b": b if top else 0.1,
+              "Fm_bottom_a": 0.1 if top else a, "Fm_bottom_b": 0.1 if top else b, "eta": 0.0, "theta": 0.0}
+        steps.append({"point": pt, "beat": beat, "settled_b": settled})
+    fit = CS.fit_rate_terms(steps, 0.07, 0.12)
+    for d in ("softening", "stiffening"):
+        assert fit["tau"][d] == pytest.approx(PARAMS["tau"][d], rel=0.02)
+        for f in ("U", "V", "Omega"):
+            assert fit["k_" + f][d] == pytest.approx(PARAMS["k_" + f][d], rel=0.03)
 
 
 def test_shipped_held_out_record_is_the_models(model):
