@@ -5,7 +5,7 @@ against channel FSI step responses.
 
     nice -n 19 python scripts/build_channel_stiffness.py [--workers 2] [--dask ADDRESS]
         [--inner 16] [--outer 8] [--seed 2026] [--store-dir runs/channel_stiffness] [--out FILE]
-    python scripts/build_channel_stiffness.py --report     # the tables of the shipped model
+    python scripts/build_channel_stiffness.py --report [--markdown]   # the tables of the shipped model
 
 Four stages, each a set of Dask tasks (a LocalCluster of ``--workers``
 single-threaded workers by default, or the scheduler at ``--dask``) with its
@@ -144,6 +144,52 @@ def report(spec: dict) -> None:
           f"median per task {pv['median_gait_wall_s']}")
 
 
+def _g(x, d=4):
+    return f"{x:.{d}g}" if abs(x) >= 1e-3 or x == 0 else f"{x:.2e}"
+
+
+def markdown(spec: dict) -> None:
+    """The docs' tables (docs/channel_stiffness.md) from a model file."""
+    e = spec["held_out"]
+    print("held-out table:")
+    for r in e["per_point"]:
+        p = r["point"]
+        print(f"| {_g(p['Fm_top'], 3)} | {_g(p['Fm_bottom'], 3)} | {p['eta']:+.3f} | {p['theta']:+.3f} | "
+              f"{r['U_fsi']:+.5f} | {r['U_model']:+.5f} | {r['Omega_fsi']:+.5f} | {r['Omega_model']:+.5f} | "
+              f"{100 * r['err_U']:.1f} % | {100 * r['err_Omega']:.1f} % | {100 * r['err_U_b']:.1f} % | "
+              f"{100 * r['err_Omega_b']:.1f} % | {100 * r['err_U_row']:.1f}, {100 * r['err_Omega_row']:.1f} % | "
+              f"{100 * r['err_P']:.1f} % |")
+    print("\nsummary:")
+    for k, v in spec["comparison"].items():
+        for reg, name in (("inner", "|η| ≤ 0.5"), ("outer", "0.5 < |η| ≤ 0.9")):
+            s_ = v[reg]
+            star = "**" if k == spec["default_kind"] else ""
+            print(f"| {star}{k}{star} | {name} ({s_['count']}) | {100 * s_['max_err_U']:.1f} % ({100 * s_['rms_err_U']:.1f}) | "
+                  f"{100 * s_['max_err_Omega']:.1f} % ({100 * s_['rms_err_Omega']:.1f}) | "
+                  f"{100 * s_['max_err_U_b']:.1f} % | {100 * s_['max_err_Omega_b']:.1f} % | "
+                  f"{100 * s_['max_err_P']:.1f} % | {s_['max_abs_err_V']:.1e} | "
+                  f"{100 * s_['max_err_U_row']:.1f}, {100 * s_['max_err_Omega_row']:.1f} % | "
+                  f"{100 * s_['max_err_U_interp']:.1f}, {100 * s_['max_err_Omega_interp']:.1f} % |")
+    print("\nhidden state:")
+    print("| step (Fm_top, Fm_bottom) | (η, θ) | role | quasi-static: RMS ε_U, ε_Ω | effective Fm | rate term | "
+          "beat-1 ε_Ω: quasi-static / rate |")
+    print("|---|---|---|---|---|---|---|")
+    for h in spec["hidden_state"]["steps"]:
+        p = h["point"]
+        print(f"| ({_g(p['Fm_top_a'], 3)}, {_g(p['Fm_bottom_a'], 3)}) → ({_g(p['Fm_top_b'], 3)}, "
+              f"{_g(p['Fm_bottom_b'], 3)}) | ({p['eta']}, {p['theta']}) | {h['role']} | "
+              + " | ".join(f"{100 * h[m + '_rms_err_U']:.1f}, {100 * h[m + '_rms_err_Omega']:.1f} %"
+                           for m in ("quasi_static", "effective", "rate"))
+              + f" | {100 * h['quasi_static_beat1_err_Omega']:.1f} / {100 * h['rate_beat1_err_Omega']:.1f} % |")
+    pv = spec["provenance"]
+    print("\nbuild:")
+    print("| stage | tasks | solver time summed [s] | median task [s] |")
+    print("|---|---|---|---|")
+    for k in ("free", "heldout", "steps", "rigid"):
+        n = sum(pv["stage_stats"][k][x] for x in ("reused", "computed")) if k in pv["stage_stats"] else 0
+        print(f"| {k} | {n} | {pv['solver_wall_s_total'].get(k, 0):.0f} | {pv['median_gait_wall_s'].get(k, 0):.1f} |")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--dask", default=None, help="scheduler address (default: a LocalCluster)")
@@ -155,10 +201,12 @@ def main(argv=None):
     ap.add_argument("--out", default=str(CS.DEFAULT_MODEL))
     ap.add_argument("--no-steps", action="store_true", help="skip the step responses")
     ap.add_argument("--report", action="store_true", help="print the tables of the model at --out; solve nothing")
+    ap.add_argument("--markdown", action="store_true", help="with --report: the docs' markdown tables")
     args = ap.parse_args(argv)
     if args.report:
         with open(args.out) as fh:
-            report(json.load(fh))
+            spec = json.load(fh)
+        (markdown if args.markdown else report)(spec)
         return 0
     command = "python scripts/build_channel_stiffness.py" + "".join(f" {a}" for a in (argv or sys.argv[1:]))
     commit, clean = _build.git_commit(), _build.package_tree_clean()
@@ -271,7 +319,8 @@ def main(argv=None):
     spec["held_out"] = results[best]["held_out"]
     spec["hidden_state"] = {"model": "RowHairState: per row, phi relaxing toward ln Fm* at tau_d, velocities = the "
                                      "steady model at the materials' Fm* + k_d dphi/dt per row (the lower row "
-                                     "mirrored)", "params": results[best]["rate"],
+                                     "mirrored), mode='rate'; mode='quasi_static' (the default) holds phi = ln Fm*",
+                            "default_mode": "quasi_static", "params": results[best]["rate"],
                             "steps": results[best]["hidden_state"]}
     walls = {k: [r["wall_s"] for r in v.values()] for k, v in (("free", free), ("heldout", held), ("steps", steps),
                                                               ("rigid", rigid))}

@@ -8,25 +8,32 @@ The model
 The swimmer is the environments' (A* = 0.05, L* = 1, Nm = 16, H* = 1/8 on
 both rows, free mode) in their channel (W = 2 λ); each row's hairs have
 their own flexibility number Fm (paper "Dimensional analysis": Fm = μ k A ω
-H³ / EI; Fm → 0 is rigid).  An elastic row at Fm swims, to the error
-measured below, as a *rigid* row of a lower height H_eff(Fm) ≤ H:
+H³ / EI; Fm → 0 is rigid).  An elastic row swims, to the error measured
+below, as a *rigid* row of a lower height:
 
-    (U, V, Ω)(Fm_top, Fm_bottom, η, θ) = map(H_eff(Fm_top), H_eff(Fm_bottom), η, θ)
-    P = P_map(H_eff(Fm_top), H_eff(Fm_bottom), η, θ) · (1 + ρ(Fm_top) + ρ(Fm_bottom))
+    (U, V, Ω)(Fm_top, Fm_bottom, η, θ) = map(H_top(Fm_top, Fm_bottom), H_bottom(Fm_top, Fm_bottom), η, θ)
+    P = P_map(H_top, H_bottom, η, θ) · (1 + ρ(Fm_top, Fm_bottom))
 
 with ``map`` the rigid channel map over (H_top, H_bottom, η, θ)
 (``channel_map.load_rows``, ``ChannelBEM``, rigid hairs, layout
-``rows_eta``: η = y0 / y_max(θ)).  H_eff(Fm) and the per-row power excess
-ρ(Fm) are fitted in *free space* only, on one line of FSI periodic gaits,
-the upper row stiff (Fm_top = 0.01) and the lower one at Fm on the quarter
-decades 0.01 … 10: at each node H_eff is the rigid lower-row height of
-``free_rows.json`` (``RigidBEM``) that best matches the FSI's cycle-mean U
-and Ω together (``fit_equivalent_rows``); between nodes H_eff and ρ are
-linear in ln Fm.  No channel gait enters the fit: the walls come in through
-the rigid map alone, and the held-out table (``held_out_errors``,
-``data/channel_stiffness.json``) measures the whole model against
-``FlexibleFSI`` periodic gaits in the channel at poses and rigidities
-drawn apart from every fit.
+``rows_eta``: η = y0 / y_max(θ)).  The equivalent heights and the power
+excess ρ are fitted in *free space* only, on FSI periodic gaits against
+the rigid free-space table ``free_rows.json`` (``RigidBEM``): at each node
+the rigid pair that best matches the FSI's cycle-mean U and Ω together.
+Three kinds of fit (``ChannelStiffnessModel(kind=...)``):
+
+* ``"row"`` (``fit_equivalent_rows``): one height per row, H_eff(Fm), from
+  a line of gaits with the upper row stiff (Fm = 0.01) and the lower one
+  on the quarter decades 0.01 … 10, linear in ln Fm; ρ a sum over rows;
+* ``"pair"`` (``fit_equivalent_pairs``): both heights at once on the
+  7 × 7 half decades of (Fm_top, Fm_bottom), bilinear in the logarithms;
+* ``"hybrid"`` (``hybrid_fit``, the shipped default): ``"row"`` plus the
+  pair fit's correction, bilinear between the pair nodes (exact at them).
+
+No channel gait enters any fit: the walls come in through the rigid map
+alone, and the held-out table (``held_out_errors``,
+``data/channel_stiffness.json``, docs/channel_stiffness.md) measures the
+whole model against ``FlexibleFSI`` periodic gaits in the channel.
 
 Frames and units: U along the body's axis (+x the wave's direction), V
 across it (+y the upper row's side), both body frame [λ/T]
@@ -38,12 +45,13 @@ channel axis.  A pose pointing backwards is the same swimmer rotated by π,
 The hidden hair state
 ---------------------
 ``RowHairState`` carries one hidden state per row, φ [ln Fm], relaxing
-toward the row's material ln Fm, and adds to the steady model a term in
-each row's rate dφ/dt (the form of the 1-D ``transient`` model, per row,
-with the mirror relating the rows), its τ and k calibrated on channel FSI
-step responses (``fit_rate_terms``) and checked on two others;
-``data/channel_stiffness.json`` records both, with the quasi-static model
-(φ = ln Fm at once) beside it.
+toward the row's material ln Fm, and (``mode="rate"``) adds to the steady
+model a term in each row's rate dφ/dt (the form of the 1-D ``transient``
+model, per row, with the mirror relating the rows), its τ and k calibrated
+on two channel FSI step responses (``fit_rate_terms``) and checked on two
+others, where it does worse than the quasi-static model (φ = ln Fm at
+once, the default mode); ``data/channel_stiffness.json`` records all
+three modes against the four step responses.
 
 Builder
 -------
@@ -512,13 +520,15 @@ class RowHairState:
     {d: τ}, "k_U" / "k_V" / "k_Omega": {d: k}} for the upper row
     (``fit_rate_terms``), by default the shipped model's
     ``hidden_state.params``.  ``mode``: "rate" (the above), "quasi_static"
-    (φ = φ* at once, no rate term) or "effective" (the model read at
+    (φ = φ* at once, no rate term; the default: on the two step responses
+    held out from the rate fit it is the better of the two, see
+    ``hidden_state`` in the model file) or "effective" (the model read at
     Fm = exp(φ) of each row, relaxing with the 1-D model's τ, no rate term:
     the rule the 1-D docs found wanting, kept for the comparison)."""
 
     MODES = ("rate", "quasi_static", "effective")
 
-    def __init__(self, model: ChannelStiffnessModel, params: dict | None = None, mode: str = "rate"):
+    def __init__(self, model: ChannelStiffnessModel, params: dict | None = None, mode: str = "quasi_static"):
         if mode not in self.MODES:
             raise ValueError(f"mode={mode!r} is not one of {self.MODES}")
         self.model, self.mode = model, mode

@@ -156,7 +156,7 @@ def test_row_hair_state_rate_term_is_exact_and_mirrored(model):
     the mirrored pose gives the mirrored record."""
     a, b, pose = (0.01, 0.01), (0.01, 10.0), (0.3, 0.4)
     qs = CS.RowHairState(model, mode="quasi_static").beats(a, b, *pose, 3)
-    st = CS.RowHairState(model, PARAMS)
+    st = CS.RowHairState(model, PARAMS, mode="rate")
     rec = st.beats(a, b, *pose, 30, substeps=8)
     ub = model.cycle_mean(*b, *pose)
     assert qs["Omega"] == pytest.approx([ub["Omega"]] * 3, abs=1e-15)
