@@ -84,6 +84,7 @@ nav:
       - Validation tables: validation.md
       - Flexible hairs: flexible.md
       - Channel walls: walls.md
+      - Rows of different rigidity between walls: channel_stiffness.md
       - The fidelity ladder: fidelity.md
       - The fidelity bench, full table: fidelity/bench.md
       - Speed: speed.md

@@ -161,7 +161,7 @@ def markdown(spec: dict) -> None:
               f"{100 * r['err_P']:.1f} % |")
     print("\nsummary:")
     for k, v in spec["comparison"].items():
-        for reg, name in (("inner", "|η| ≤ 0.5"), ("outer", "0.5 < |η| ≤ 0.9")):
+        for reg, name in (("inner", "\\|η\\| ≤ 0.5"), ("outer", "0.5 < \\|η\\| ≤ 0.9")):
             s_ = v[reg]
             star = "**" if k == spec["default_kind"] else ""
             print(f"| {star}{k}{star} | {name} ({s_['count']}) | {100 * s_['max_err_U']:.1f} % ({100 * s_['rms_err_U']:.1f}) | "
