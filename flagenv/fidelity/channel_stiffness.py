@@ -65,6 +65,7 @@ Importable without gymnasium (and without dask until a build runs).
 """
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from pathlib import Path
@@ -351,6 +352,20 @@ def _bilinear(lnF: np.ndarray, table: np.ndarray, x, y):
             + f * ((1 - g) * table[i + 1, j] + g * table[i + 1, j + 1]))
 
 
+def _cell(x: float, X: list) -> tuple:
+    """(cell index, fraction) of x on the ascending node list X."""
+    i = min(max(bisect.bisect_right(X, x) - 1, 0), len(X) - 2)
+    return i, (x - X[i]) / (X[i + 1] - X[i])
+
+
+def _bil1(x: float, y: float, X: list, T: list) -> float:
+    """Bilinear interpolation of the nested list T on nodes X × X (floats)."""
+    i, f = _cell(x, X)
+    j, g = _cell(y, X)
+    r0, r1 = T[i], T[i + 1]
+    return (1 - f) * ((1 - g) * r0[j] + g * r0[j + 1]) + f * ((1 - g) * r1[j] + g * r1[j + 1])
+
+
 # --------------------------------------------------------------------------
 # the model
 # --------------------------------------------------------------------------
@@ -451,6 +466,41 @@ class ChannelStiffnessModel:
         return (_bilinear(self.lnFm_nodes, self.H_top_table, lt, lb),
                 _bilinear(self.lnFm_nodes, self.H_bottom_table, lt, lb),
                 _bilinear(self.lnFm_nodes, self.rho_table, lt, lb))
+
+    def heights1(self, Fm_top: float, Fm_bottom: float) -> tuple:
+        """``heights`` for two floats, in plain Python (a few µs: the
+        environments' hot path).  With the env's rigid-row table
+        (``flagenv.envs.steer_model.SurrogateModel.velocity(h_top, h_bottom,
+        y, theta)``, the same rows_eta map) the swimmer's U, V, Ω are those
+        at (h_top, h_bottom) and P is that table's times (1 + excess)."""
+        if not (self.Fm_min * (1 - 1e-12) <= Fm_top <= self.Fm_max * (1 + 1e-12)):
+            self._check_Fm("Fm_top", Fm_top)
+        if not (self.Fm_min * (1 - 1e-12) <= Fm_bottom <= self.Fm_max * (1 + 1e-12)):
+            self._check_Fm("Fm_bottom", Fm_bottom)
+        lt = math.log(min(max(Fm_top, self.Fm_min), self.Fm_max))
+        lb = math.log(min(max(Fm_bottom, self.Fm_min), self.Fm_max))
+        if not hasattr(self, "_py"):
+            self._py = {k: np.asarray(v).tolist() for k, v in vars(self).items()
+                        if k in ("lnFm_nodes", "H_eff_nodes", "rho_nodes", "H_top_table", "H_bottom_table",
+                                 "rho_table", "lnFm_pair", "dH_top", "dH_bottom", "drho")}
+        py = self._py
+
+        if self.kind == "pair":
+            X = py["lnFm_nodes"]
+            return (_bil1(lt, lb, X, py["H_top_table"]), _bil1(lt, lb, X, py["H_bottom_table"]),
+                    _bil1(lt, lb, X, py["rho_table"]))
+        X = py["lnFm_nodes"]
+        i, f = _cell(lt, X)
+        j, g = _cell(lb, X)
+        H, R = py["H_eff_nodes"], py["rho_nodes"]
+        ht, hb = H[i] + f * (H[i + 1] - H[i]), H[j] + g * (H[j + 1] - H[j])
+        ex = R[i] + f * (R[i + 1] - R[i]) + R[j] + g * (R[j + 1] - R[j])
+        if self.kind == "hybrid":
+            P = py["lnFm_pair"]
+            ht += _bil1(lt, lb, P, py["dH_top"])
+            hb += _bil1(lt, lb, P, py["dH_bottom"])
+            ex += _bil1(lt, lb, P, py["drho"])
+        return ht, hb, ex
 
     def cycle_mean(self, Fm_top, Fm_bottom, eta, theta, *, per_phase: bool = False) -> dict:
         """Cycle means U, V [λ/T, body frame: U along the body's axis, V

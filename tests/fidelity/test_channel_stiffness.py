@@ -148,6 +148,18 @@ PARAMS = {"tau": {"softening": 0.7, "stiffening": 0.15}, "k_U": {"softening": -4
           "k_V": {"softening": 1e-4, "stiffening": 2e-4}, "k_Omega": {"softening": 1.8e-3, "stiffening": 2.2e-3}}
 
 
+@pytest.mark.parametrize("kind", ["row", "pair", "hybrid"])
+def test_scalar_heights_equal_the_vectorised(model, kind):
+    m = CS.ChannelStiffnessModel(model.spec, model.map, kind=kind)
+    rng = np.random.default_rng(4)
+    for a, b in np.exp(rng.uniform(math.log(0.01), math.log(10.0), (20, 2))).tolist() + [[0.01, 10.0], [10.0, 10.0]]:
+        assert m.heights1(a, b) == pytest.approx(tuple(float(v) for v in m.heights(a, b)), abs=1e-14)
+    with pytest.raises(OutOfGridError):
+        m.heights1(0.009, 1.0)
+    with pytest.raises(OutOfGridError):
+        m.heights1(1.0, float("nan"))
+
+
 def test_row_hair_state_rate_term_is_exact_and_mirrored(model):
     """Softening the lower row: quasi-static jumps to the new gait; with
     the rate term the first beat's excess over it is the exact beat mean
