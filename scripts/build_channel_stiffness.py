@@ -68,6 +68,10 @@ STEPS_CHECK = ({"Fm_top_a": 0.05623413251903491, "Fm_bottom_a": 0.31622776601683
                {"Fm_top_a": 10.0, "Fm_bottom_a": 0.31622776601683794, "Fm_top_b": 0.05623413251903491,
                 "Fm_bottom_b": 0.31622776601683794, "eta": -0.2, "theta": -0.6})
 STEP_BEATS = 8
+# held-out switching sequences (fsi in the loop): seeds and poses; 6 switches held 2 beats each
+SEQUENCES = ({"seed": 11, "eta": 0.25, "theta": 0.3}, {"seed": 12, "eta": -0.4, "theta": 1.0},
+             {"seed": 13, "eta": 0.7, "theta": -0.5})
+SEQ_FIXED = dict(seq_start=(0.05623413251903491, 0.31622776601683794), seq_switches=6, seq_hold=2)
 KINDS = ("row", "pair", "hybrid")
 
 
@@ -133,6 +137,12 @@ def report(spec: dict) -> None:
                   f"{h['effective']['Omega'][i]:+9.5f} {h['rate']['Omega'][i]:+9.5f}")
         print(f"  settled a: U {h['settled_a']['U']:+.5f}, Omega {h['settled_a']['Omega']:+.5f}; settled b: U "
               f"{h['settled_b']['U']:+.5f}, Omega {h['settled_b']['Omega']:+.5f}")
+    for q in spec["hidden_state"].get("sequences", []):
+        p = q["point"]
+        print(f"sequence seed {p['seed']:.0f} at (eta, theta) = ({p['eta']}, {p['theta']}), schedule {q['schedule']}: "
+              "rms err U / Omega (max err Omega): " + "; ".join(
+                  f"{m} {q[m + '_rms_err_U']:.4f} / {q[m + '_rms_err_Omega']:.4f} ({q[m + '_max_err_Omega']:.4f})"
+                  for m in ("quasi_static", "effective", "rate")))
     hp = spec["hidden_state"].get("params")
     if hp:
         print("rate terms (upper row; fitted on the calibration steps): " + ", ".join(
@@ -181,11 +191,19 @@ def markdown(spec: dict) -> None:
               + " | ".join(f"{100 * h[m + '_rms_err_U']:.1f}, {100 * h[m + '_rms_err_Omega']:.1f} %"
                            for m in ("quasi_static", "effective", "rate"))
               + f" | {100 * h['quasi_static_beat1_err_Omega']:.1f} / {100 * h['rate_beat1_err_Omega']:.1f} % |")
+    print("\nsequences:")
+    print("| seed | (η, θ) | quasi-static: RMS ε_U, ε_Ω (max ε_Ω) | effective Fm | rate term |")
+    print("|---|---|---|---|---|")
+    for q in spec["hidden_state"].get("sequences", []):
+        p = q["point"]
+        print(f"| {p['seed']:.0f} | ({p['eta']}, {p['theta']}) | " + " | ".join(
+            f"{100 * q[m + '_rms_err_U']:.1f}, {100 * q[m + '_rms_err_Omega']:.1f} % ({100 * q[m + '_max_err_Omega']:.1f} %)"
+            for m in ("quasi_static", "effective", "rate")) + " |")
     pv = spec["provenance"]
     print("\nbuild:")
     print("| stage | tasks | solver time summed [s] | median task [s] |")
     print("|---|---|---|---|")
-    for k in ("free", "heldout", "steps", "rigid"):
+    for k in ("free", "heldout", "steps", "sequences", "rigid"):
         n = sum(pv["stage_stats"][k][x] for x in ("reused", "computed")) if k in pv["stage_stats"] else 0
         print(f"| {k} | {n} | {pv['solver_wall_s_total'].get(k, 0):.0f} | {pv['median_gait_wall_s'].get(k, 0):.1f} |")
 
@@ -240,6 +258,12 @@ def main(argv=None):
             steps, stats["steps"] = CS.solve_stage(STEPS + STEPS_CHECK, sfix, axes=CS.STEP_AXES, solve=CS.solve_step,
                                                    store_format=CS.STEP_STORE_FORMAT, client=client,
                                                    store=f"{sd}/steps.jsonl", desc="step responses")
+        seqs = {}
+        if not args.no_steps:
+            seqs, stats["sequences"] = CS.solve_stage(SEQUENCES, dict(CS.CHANNEL_FIXED, **SEQ_FIXED), axes=CS.SEQ_AXES,
+                                                      solve=CS.solve_sequence, store_format=CS.SEQ_STORE_FORMAT,
+                                                      client=client, store=f"{sd}/sequences.jsonl",
+                                                      desc="switching sequences")
         line = {r["point"]["Fm_bottom"]: r for r in free.values() if r["point"]["Fm_top"] == CS.FM_STIFF
                 and any(math.isclose(r["point"]["Fm_bottom"], F, rel_tol=1e-9) for F in CS.FM_NODES)}
         fr = load_free_rows()
@@ -304,7 +328,21 @@ def main(argv=None):
             row["settled_b_rms_err_Omega"] = rms([r["settled_b"]["Omega"]] * n, r["beat"]["Omega"], sc["max_abs_Omega"])
             hidden.append(row)
         hidden.sort(key=lambda h: (h["role"] != "calibration", str(h["point"])))
-        results[kind] = {"free_checks": checks, "held_out": errors, "hidden_state": hidden, "rate": rate}
+        sequences = []
+        for r in seqs.values():
+            p = r["point"]
+            row = {"point": p, "schedule": r["schedule"], "fsi": r["beat"]}
+            for mode in ("quasi_static", "effective", "rate"):
+                m = CS.RowHairState(model, rate, mode=mode).sequence(tuple(SEQ_FIXED["seq_start"]), r["schedule"],
+                                                                     SEQ_FIXED["seq_hold"], p["eta"], p["theta"])
+                row[mode] = m
+                row[mode + "_rms_err_U"] = rms(m["U"], r["beat"]["U"], sc["U_range"])
+                row[mode + "_rms_err_Omega"] = rms(m["Omega"], r["beat"]["Omega"], sc["max_abs_Omega"])
+                row[mode + "_max_err_Omega"] = float(np.max(np.abs(np.asarray(m["Omega"]) - r["beat"]["Omega"]))
+                                                     / sc["max_abs_Omega"])
+            sequences.append(row)
+        results[kind] = {"free_checks": checks, "held_out": errors, "hidden_state": hidden, "rate": rate,
+                         "sequences": sequences}
 
     def worst(kind):
         s = results[kind]["held_out"]["inner"]
@@ -321,9 +359,12 @@ def main(argv=None):
                                      "steady model at the materials' Fm* + k_d dphi/dt per row (the lower row "
                                      "mirrored), mode='rate'; mode='quasi_static' (the default) holds phi = ln Fm*",
                             "default_mode": "quasi_static", "params": results[best]["rate"],
+                            "sequences": results[best]["sequences"],
+                            "sequence_rule": dict(SEQ_FIXED, levels=list(CS.ENV_FM_LEVELS),
+                                                  schedule="switching_schedule(seed, seq_switches)"),
                             "steps": results[best]["hidden_state"]}
     walls = {k: [r["wall_s"] for r in v.values()] for k, v in (("free", free), ("heldout", held), ("steps", steps),
-                                                              ("rigid", rigid))}
+                                                              ("sequences", seqs), ("rigid", rigid))}
     spec["provenance"] = {
         "source_solver": "flagenv.physics.fsi.FlexibleFSI (periodic gait, cycle()); rigid rows: "
                          "flagenv.physics.channel.ChannelBEM via the rows_eta channel map",

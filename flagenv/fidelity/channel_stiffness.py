@@ -194,6 +194,50 @@ def solve_step(fixed: dict, point: dict) -> dict:
             "wall_s": time.perf_counter() - t0}
 
 
+SEQ_AXES = ("seed", "eta", "theta")
+SEQ_STORE_FORMAT = "flagenv-channel-stiffness-sequence-points/1"
+
+
+def switching_schedule(seed: int, n_switches: int, levels=ENV_FM_LEVELS) -> list:
+    """A random switching sequence: ``n_switches`` (Fm_top, Fm_bottom)
+    pairs, each row's Fm drawn from ``levels`` at every switch (a row may
+    keep its level), by ``numpy.random.default_rng(seed)``."""
+    rng = np.random.default_rng(int(seed))
+    return [(float(levels[rng.integers(len(levels))]), float(levels[rng.integers(len(levels))]))
+            for _ in range(n_switches)]
+
+
+def solve_sequence(fixed: dict, point: dict) -> dict:
+    """``FlexibleFSI`` in the loop on a switching sequence at a fixed pose:
+    from the settled gait at ``fixed["seq_start"]`` = (Fm_top, Fm_bottom),
+    the rows switched at beat phase 0 every ``fixed["seq_hold"]`` beats to
+    ``switching_schedule(point["seed"], fixed["seq_switches"])``; per-beat
+    means U, V [λ/T, body frame], Ω [rad/T], power [μλ²/T²]."""
+    _threads_one()
+    from ..physics.fsi import FlexibleFSI
+
+    t0 = time.perf_counter()
+    p = gait_params(fixed, point)
+    S = int(fixed["steps_per_cycle"])
+    a = [float(x) for x in fixed["seq_start"]]
+    f = FlexibleFSI(p, a[0], S, Fm_bottom=a[1])
+    ra = f.cycle()
+    if not ra.converged:
+        raise RuntimeError(f"sequence {point}: the start gait did not converge")
+    f.set_state(ra.state)
+    sched = switching_schedule(point["seed"], int(fixed["seq_switches"]))
+    rec = {k: [] for k in ("U", "V", "Omega", "power")}
+    for top, bottom in sched:
+        f.set_Fm(top, bottom)
+        for _ in range(int(fixed["seq_hold"])):
+            beat = f.advance(1.0)
+            for k in rec:
+                rec[k].append(float(getattr(beat, k)))
+    return {"point": {k: float(v) for k, v in point.items()}, "schedule": sched, "beat": rec,
+            "settled_start": {k: float(getattr(ra, k)) for k in ("U", "V", "Omega", "power")},
+            "y0": float(p.y0), "wall_s": time.perf_counter() - t0}
+
+
 def synthetic_solve(fixed: dict, point: dict) -> dict:
     """A cheap stand-in for ``solve_gait`` (the fault test's): a fixed
     smooth function of the point after ``fixed["sleep_s"]`` of sleep, so a
@@ -631,16 +675,23 @@ class RowHairState:
     def beats(self, Fm_a: tuple, Fm_b: tuple, eta, theta, n: int, substeps: int = 16) -> dict:
         """Per-beat means of U, V, Omega, P over n beats after a switch from
         settled rows Fm_a = (top, bottom) to Fm_b at beat phase 0."""
-        pt, pb = math.log(Fm_a[0]), math.log(Fm_a[1])
+        return self.sequence(Fm_a, [tuple(Fm_b)], n, eta, theta, substeps)
+
+    def sequence(self, Fm_start: tuple, schedule, hold: int, eta, theta, substeps: int = 16) -> dict:
+        """Per-beat means of U, V, Omega, P from settled rows ``Fm_start``
+        through ``schedule`` ((Fm_top, Fm_bottom) pairs, each held for
+        ``hold`` beats, switched at beat phase 0)."""
+        pt, pb = math.log(Fm_start[0]), math.log(Fm_start[1])
         rec = {k: [] for k in ("U", "V", "Omega", "P")}
-        for _ in range(n):
-            acc = {k: 0.0 for k in rec}
-            for _ in range(substeps):
-                pt, pb, c = self.step(pt, pb, Fm_b[0], Fm_b[1], eta, theta, 1.0 / substeps)
-                for k in acc:
-                    acc[k] += c[k] / substeps
-            for k in rec:
-                rec[k].append(acc[k])
+        for top, bottom in schedule:
+            for _ in range(hold):
+                acc = {k: 0.0 for k in rec}
+                for _ in range(substeps):
+                    pt, pb, c = self.step(pt, pb, top, bottom, eta, theta, 1.0 / substeps)
+                    for k in acc:
+                        acc[k] += c[k] / substeps
+                for k in rec:
+                    rec[k].append(acc[k])
         return rec
 
 
@@ -800,5 +851,5 @@ def load_default(path=None) -> ChannelStiffnessModel:
 
 
 __all__ = ["ChannelStiffnessModel", "RowHairState", "OutOfGridError", "solve_gait", "solve_step", "solve_stage",
-           "synthetic_solve", "fit_rate_terms", "fit_equivalent_rows", "fit_equivalent_pairs", "hybrid_fit", "held_out_points", "held_out_errors", "fold_pose",
+           "synthetic_solve", "solve_sequence", "switching_schedule", "fit_rate_terms", "fit_equivalent_rows", "fit_equivalent_pairs", "hybrid_fit", "held_out_points", "held_out_errors", "fold_pose",
            "load_default", "FM_NODES", "ENV_FM_LEVELS", "FREE_FIXED", "CHANNEL_FIXED", "DEFAULT_MODEL"]
