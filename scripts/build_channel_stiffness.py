@@ -7,7 +7,7 @@ against channel FSI step responses.
         [--inner 16] [--outer 8] [--seed 2026] [--store-dir runs/channel_stiffness] [--out FILE]
     python scripts/build_channel_stiffness.py --report [--markdown]   # the tables of the shipped model
 
-Four stages, each a set of Dask tasks (a LocalCluster of ``--workers``
+Five stages, each a set of Dask tasks (a LocalCluster of ``--workers``
 single-threaded workers by default, or the scheduler at ``--dask``) with its
 own resumable JSON-lines store under ``--store-dir`` (a rerun solves only
 what is missing):
@@ -19,7 +19,10 @@ what is missing):
 2. ``heldout``: FSI periodic gaits in the channel (W = 2) at ``--inner``
    poses with |η| ≤ 0.5 and ``--outer`` with 0.5 < |η| ≤ 0.9, rows drawn
    from the environments' five stiffness levels (``held_out_points``);
-3. ``steps``: two step responses in the channel (one row's Fm switched);
+3. ``steps``: four step responses in the channel (one row's Fm switched;
+   two fit the rate term, two check it);
+3b. ``sequences``: three switching sequences with ``FlexibleFSI`` in the loop
+   (held out from every fit);
 4. ``rigid``: ``ChannelBEM`` with rigid rows at every held-out point's
    equivalent pair, for every kind (the model's error split into the
    equivalent row's and the rigid map's interpolation).
