@@ -263,12 +263,16 @@ class Actuators:
         """The reward's switching term, −w × the change of the commands:
         tied rows −w · ``switch_cost``; per row −w · Σ_rows |ΔH_cmd| / H_max
         (the sum over the rows before the division, as the 2-D tasks have
-        always summed it)."""
+        always summed it) for commanded heights, −w · Σ_rows |ΔS_cmd| / (ln
+        Fm range) for commanded rigidities (the sum of both in "both")."""
         if self.rows == 1:
             return -w * self.switch_cost(H_cmd, H_prev, S_cmd, S_prev)
-        if self.commands_stiffness:
-            raise NotImplementedError("per-row stiffness commands have no switching cost yet")
-        return -w * (abs(H_cmd[0] - H_prev[0]) + abs(H_cmd[1] - H_prev[1])) / self.H_span
+        cost = 0.0
+        if self.commands_stiffness:  # per row: Σ_rows |ΔS_cmd| / the ln Fm range, as the heights'
+            cost = (abs(S_cmd[0] - S_prev[0]) + abs(S_cmd[1] - S_prev[1])) / self.S_span
+            if not self.commands_height:
+                return -w * cost
+        return -w * ((abs(H_cmd[0] - H_prev[0]) + abs(H_cmd[1] - H_prev[1])) / self.H_span + cost)
 
     def command_obs(self, H, H_cmd, S=None, S_cmd=None) -> list:  # specialised per instance: _fast_command_obs
         """The commanded quantities in the observation, each on [0, 1] over
@@ -312,6 +316,28 @@ class Actuators:
                     raise ValueError(f"action {action!r} is not in {sp}: values must lie in [-1, 1]")
                 return (H_lo + 0.5 * (v + 1.0) * H_span, None) if height else (H_fixed, S_lo + 0.5 * (v + 1.0) * S_span)
             return decode
+        if self.rows == 2 and mode == "stiffness":
+            n0, n1 = self.nvec
+            H2 = (H_fixed, H_fixed)
+            if self.discrete:
+                def decode(action):
+                    a = np.asarray(action)
+                    if a.shape != (2,) or a.dtype.kind not in "iu":
+                        raise ValueError(f"action {action!r} is not in {sp}: expected 2 integers")
+                    i, j = int(a[0]), int(a[1])
+                    if not (0 <= i < n0 and 0 <= j < n1):
+                        raise ValueError(f"action {action!r} is not in {sp}")
+                    return H2, (S_levels[i], S_levels[j])
+                return decode
+
+            def decode(action):
+                a = np.asarray(action, dtype=np.float64)
+                if a.shape != (2,):
+                    raise ValueError(f"action {action!r} is not in {sp}: expected shape (2,)")
+                if not (np.all(a >= -1.0) and np.all(a <= 1.0)):  # also rejects NaN
+                    raise ValueError(f"action {action!r} is not in {sp}: values must lie in [-1, 1]")
+                return H2, (S_lo + 0.5 * (float(a[0]) + 1.0) * S_span, S_lo + 0.5 * (float(a[1]) + 1.0) * S_span)
+            return decode
         if (self.rows == 2 and mode == "height") or (self.rows == 1 and mode == "both"):
             per_row = self.rows == 2  # (H_top, H_bottom) or (H, S)
             n0, n1 = self.nvec
@@ -353,6 +379,9 @@ class Actuators:
             return lambda H, H_cmd, S, S_cmd: [(H - Hl) / Hs, (H_cmd - Hl) / Hs, (S - Sl) / Ss, (S_cmd - Sl) / Ss]
         if self.mode == "height":
             return lambda H, H_cmd, S=None, S_cmd=None: [H[0] / Hs, H[1] / Hs, H_cmd[0] / Hs, H_cmd[1] / Hs]
+        if self.mode == "stiffness":
+            return lambda H, H_cmd, S, S_cmd: [(S[0] - Sl) / Ss, (S[1] - Sl) / Ss, (S_cmd[0] - Sl) / Ss,
+                                               (S_cmd[1] - Sl) / Ss]
         return self.command_obs
 
     def _fast_switch_penalty(self):
@@ -365,6 +394,8 @@ class Actuators:
             return lambda w, H, Hp, S, Sp: -w * (abs(S - Sp) / Ss + abs(H - Hp) / Hs)
         if self.mode == "height":
             return lambda w, H, Hp, S=None, Sp=None: -w * (abs(H[0] - Hp[0]) + abs(H[1] - Hp[1])) / Hs
+        if self.mode == "stiffness":
+            return lambda w, H, Hp, S, Sp: -w * ((abs(S[0] - Sp[0]) + abs(S[1] - Sp[1])) / Ss)
         return self.switch_penalty
 
     def command_obs_bounds(self):

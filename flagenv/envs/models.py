@@ -27,6 +27,7 @@ Which fidelity implements it where:
 | surrogate, rft, bem, fsi (height mode) | 1 | ``AxisModel`` over ``SurrogateBackend`` / ``SolverBackend`` | backends.py |
 | transient, quasistatic, fsi (stiffness modes) | 1 | ``AxisModel`` over ``TableHairBackend`` / ``FSILoopBackend`` | backends.py |
 | surrogate, bem (height mode) | 2 | ``SurrogateModel``, ``BEMModel`` | steer_model.py |
+| quasistatic (stiffness mode) | 2 | ``RowStiffnessModel`` (the channel stiffness model) | stiff_model.py |
 
 The hot paths keep their compiled or closure forms of the same arithmetic:
 ``AxisModel.axis_fns`` (one closure per substep phase, H, lnFm -> (U, P):
@@ -35,8 +36,9 @@ of ``kernels_2d`` on the model's tables (``kernels_2d.model_args``);
 ``tests/envs/test_models.py`` checks each against ``substep``.
 
 ``pose_model`` is the 2-D tasks' plug-in point: a model per
-(action_mode, fidelity).  The stiffness modes of the 2-D tasks have none
-yet: they need a model of both rows' rigidity at any pose in the channel.
+(action_mode, fidelity).  ``"both"`` has none: the channel stiffness model
+holds one hair height (H* = 1/8), so heights and rigidities cannot be
+switched together in 2-D.
 """
 from __future__ import annotations
 
@@ -137,6 +139,15 @@ def _register_pose_models() -> None:
     POSE_MODELS[("height", "surrogate")] = lambda bem_dH, bem_dy, bem_dtheta, **kw: SurrogateModel(**kw)
     POSE_MODELS[("height", "bem")] = lambda bem_dH, bem_dy, bem_dtheta, **kw: BEMModel(
         dH=bem_dH, dy=bem_dy, dtheta=bem_dtheta, **kw)
+    from .stiff_model import RowStiffnessModel
+
+    POSE_MODELS[("stiffness", "quasistatic")] = lambda bem_dH, bem_dy, bem_dtheta, **kw: RowStiffnessModel(**kw)
+
+
+BOTH_2D_MESSAGE = ("action_mode='both': the 2-D tasks (Navigate, Transit) switch heights (action_mode='height') or "
+                   "rigidities at the fixed height H = 1/8 (action_mode='stiffness'), not both: the channel stiffness "
+                   "model (flagenv.fidelity.channel_stiffness) holds H = 1/8 only. Both together run on the 1-D ids "
+                   "(flagenv/Reach-v0, flagenv/Shuttle-v0)")
 
 
 def pose_model(action_mode: str, fidelity: str, **kwargs):
@@ -147,17 +158,19 @@ def pose_model(action_mode: str, fidelity: str, **kwargs):
     f = POSE_MODELS.get((action_mode, fidelity))
     if f is not None:
         return f(**kwargs)
+    if action_mode == "both":
+        raise ValueError(BOTH_2D_MESSAGE)
     modes = sorted({m for m, _ in POSE_MODELS})
     if action_mode not in modes:
-        raise ValueError(
-            f"action_mode={action_mode!r}: the 2-D tasks (Navigate, Transit) have no model of the rows' rigidity "
-            "yet. Switching stiffness per row needs a channel stiffness model (cycle-mean U, V, Ω, P over "
-            "(Fm_top, Fm_bottom, η, θ), each row with its own hidden hair state) registered in "
-            f"flagenv.envs.models.POSE_MODELS; available: action_mode in {modes}. Stiffness switching runs "
-            "on the 1-D ids (flagenv/Reach-v0, flagenv/Shuttle-v0)")
+        raise ValueError(f"action_mode={action_mode!r} is not one of {tuple(modes)} (the 2-D tasks)")
     fids = sorted(f for m, f in POSE_MODELS if m == action_mode)
+    hint = ""
+    if action_mode == "stiffness" and fidelity in ("surrogate", "bem"):
+        hint = f": fidelity {fidelity!r} has rigid hairs, no rigidity to switch"
+    elif action_mode == "height" and fidelity == "quasistatic":
+        hint = ": 'quasistatic' is the stiffness mode's model of elastic rows"
     raise ValueError(f"fidelity={fidelity!r} is not one of {tuple(fids)} (the 2-D tasks, action_mode="
-                     f"{action_mode!r})")
+                     f"{action_mode!r}){hint}")
 
 
-__all__ = ["SwimmerModel", "AxisModel", "POSE_MODELS", "pose_model"]
+__all__ = ["SwimmerModel", "AxisModel", "POSE_MODELS", "pose_model", "BOTH_2D_MESSAGE"]

@@ -59,10 +59,16 @@ from .core import (GAMMA, SOLVER_FAILURES, V_OBS_MAX, V_REF, EnvCore, EnvSolverE
                    check_real, clock)
 from .flow import PoiseuilleFlow
 from .kernels_2d import advance_one
-from .models import pose_model
+from .models import BOTH_2D_MESSAGE, pose_model
 from .steer_model import WALL_MODELS
 
-FIDELITIES_2D = ("surrogate", "bem")
+FIDELITIES_2D = ("surrogate", "bem")  # action_mode "height" (rigid rows)
+STIFFNESS_FIDELITIES_2D = ("quasistatic",)  # action_mode "stiffness" (elastic rows at H = 1/8)
+DEFAULT_FIDELITY_2D = {"height": "surrogate", "stiffness": "quasistatic"}
+# the stiffness mode's own arguments and their defaults (recorded by EzPickle in that mode only)
+STIFFNESS_DEFAULTS_2D = {"Fm_range": (0.01, 10.0), "n_stiffness_levels": None, "stiffness_time": 1.0,
+                         "stiffness_model": None}
+N_STIFFNESS_LEVELS_2D = 5  # the 1-D stiffness mode's five levels 0.01 … 10 (log-spaced), the channel model's
 D_REF_2D = 1.0  # [λ] scale of the target's body-frame coordinates (one body length)
 OMEGA_REF = 0.05  # [rad/T] scale of the observed turning rate (the one-row swimmer turns at ~0.034 rad/T)
 TRAIL_MAX = 4000  # poses kept for the rendered trail
@@ -77,7 +83,7 @@ class SwimmerPoseEnv(EnvCore):
         action_type: str = "discrete",
         n_levels: int = 3,
         H_max: float = 0.125,
-        fidelity: str = "surrogate",
+        fidelity: str | None = None,
         walls: str = "map",
         channel_length: float = 6.0,
         channel_width: float = 2.0,
@@ -101,10 +107,25 @@ class SwimmerPoseEnv(EnvCore):
         free_path: str | None = None,
         render_mode: str | None = None,
         action_mode: str = "height",
+        Fm_range: tuple = STIFFNESS_DEFAULTS_2D["Fm_range"],
+        n_stiffness_levels: int | None = None,
+        stiffness_time: float = 1.0,
+        stiffness_model: str | None = None,
     ):
         check_choice("action_mode", action_mode, ACTION_MODES)
-        # EzPickle records action_mode only when it is not the default (the height mode pickles as before)
-        mode_kw = {} if action_mode == "height" else {"action_mode": action_mode}
+        if action_mode == "both":
+            raise ValueError(BOTH_2D_MESSAGE)
+        stiff = action_mode == "stiffness"
+        if fidelity is None:  # the default rung of the action mode
+            fidelity = DEFAULT_FIDELITY_2D[action_mode]
+        stiff_kw = dict(Fm_range=Fm_range, n_stiffness_levels=n_stiffness_levels, stiffness_time=stiffness_time,
+                        stiffness_model=stiffness_model)
+        if not stiff and any(v != STIFFNESS_DEFAULTS_2D[k] for k, v in stiff_kw.items()):
+            raise ValueError(f"{[k for k, v in stiff_kw.items() if v != STIFFNESS_DEFAULTS_2D[k]]} are arguments of "
+                             "action_mode='stiffness'")
+        # EzPickle records action_mode and the stiffness arguments only in that mode (the height mode pickles as
+        # before)
+        mode_kw = {"action_mode": action_mode, **stiff_kw} if stiff else {}
         EzPickle.__init__(
             self, action_type=action_type, n_levels=n_levels, H_max=H_max, fidelity=fidelity, walls=walls,
             channel_length=channel_length, channel_width=channel_width, beats_per_step=beats_per_step,
@@ -115,7 +136,8 @@ class SwimmerPoseEnv(EnvCore):
             **mode_kw, **self._task_kwargs(),
         )
         check_choice("action_type", action_type, ACTION_TYPES)
-        check_choice("fidelity", fidelity, FIDELITIES_2D)
+        if fidelity not in (STIFFNESS_FIDELITIES_2D if stiff else FIDELITIES_2D):
+            pose_model(action_mode, fidelity)  # raises the one-line error naming the mode's fidelities
         check_choice("walls", walls, WALL_MODELS)
         check_choice("switch_model", switch_model, SWITCH_MODELS)
         self.n_levels = check_levels("n_levels", n_levels)
@@ -140,10 +162,21 @@ class SwimmerPoseEnv(EnvCore):
         self.gamma = check_real("gamma", gamma, 0.0, 1.0, lo_open=True)
         # the model: a rows=2 SwimmerModel (models.py) for the action mode and the fidelity
         self.action_mode = action_mode
+        self._stiff = stiff
+        mkw = {"stiffness_model": stiffness_model} if stiff else {}
         self.model = pose_model(action_mode, fidelity, walls=walls, channel_width=self.W, map_path=map_path,
-                                free_path=free_path, bem_dH=bem_dH, bem_dy=bem_dy, bem_dtheta=bem_dtheta)
+                                free_path=free_path, bem_dH=bem_dH, bem_dy=bem_dy, bem_dtheta=bem_dtheta, **mkw)
         lo, hi = self.model.H_range
-        if self.H_max > hi + 1e-12:
+        if stiff:
+            if abs(self.H_max - hi) > 1e-12:
+                raise ValueError(f"H_max={self.H_max!r}: action_mode='stiffness' switches rigidities at the channel "
+                                 f"stiffness model's one hair height H = {hi} λ; pass H_max={hi}")
+            Fm_range = self._check_Fm_range(Fm_range)
+            ns = N_STIFFNESS_LEVELS_2D if n_stiffness_levels is None else n_stiffness_levels
+            n_stiffness_levels = check_levels("n_stiffness_levels", ns)
+            stiffness_time = check_real("stiffness_time", stiffness_time, 0.0, 1e6, lo_open=True)
+            self.Fm_range, self.stiffness_time = Fm_range, stiffness_time
+        elif self.H_max > hi + 1e-12:
             raise ValueError(f"H_max={self.H_max!r} is above the tables' rows ({hi} λ)")
         fixed = self.model.fixed
         self.body_length = float(fixed["L"])  # [λ]
@@ -157,8 +190,11 @@ class SwimmerPoseEnv(EnvCore):
                              f"{2 * self.r_turn + 0.5:.3f} λ")
         self.n_substeps, self.dt = clock(self.step_beats, solver_dt)  # dt [T]
         # the actuator layer (actuators.py): each row its own command
+        flex_act = dict(H_fixed=self.H_max, H_ref=self.H_max, Fm_range=Fm_range,
+                        n_stiffness_levels=n_stiffness_levels, stiffness_time=stiffness_time) if stiff else {}
         self.act = Actuators(mode=action_mode, action_type=action_type, rows=2, n_levels=self.n_levels,
-                             H_max=self.H_max, dt=self.dt, switch_time=self.switch_time, switch_model=switch_model)
+                             H_max=self.H_max, dt=self.dt, switch_time=self.switch_time, switch_model=switch_model,
+                             **flex_act)
         self._lag_decay = self.act.lag_decay
         self._rate_dH = self.act.rate_dH  # [λ] per substep
         self.flow = PoiseuilleFlow(self.flow_speed, self.W, self.flow_alignment) if self.flow_speed else None
@@ -179,6 +215,11 @@ class SwimmerPoseEnv(EnvCore):
         self._renderer = None
         self.x = self.y = self.theta = 0.0
         self.H_top = self.H_bot = self.cmd_top = self.cmd_bot = 0.0
+        # the rows' material ln Fm and its commands (action_mode "stiffness"; None otherwise)
+        self.S_top = self.S_bot = self.Scmd_top = self.Scmd_bot = None
+        if stiff:
+            self.S_lo, self.S_hi = self.act.S_lo, self.act.S_hi
+            self._S_decay, self._S_mean = self.act.S_decay, self.act.S_mean
         self.target = (0.0, 0.0)
         self.n_steps = 0
         self.v_last = (0.0, 0.0, 0.0)
@@ -192,6 +233,20 @@ class SwimmerPoseEnv(EnvCore):
     def _task_obs_bounds(self):
         """The task's own observation entries: one on [0, 1] (Navigate's hold, Transit's progress)."""
         return [0.0], [1.0]
+
+    def _check_Fm_range(self, Fm_range) -> tuple:
+        """The rigidity command's (Fm_min, Fm_max) inside the model's Fm range."""
+        if not (isinstance(Fm_range, (tuple, list)) and len(Fm_range) == 2):
+            raise ValueError(f"Fm_range={Fm_range!r} must be a pair (Fm_min, Fm_max)")
+        lo = check_real("Fm_range[0]", Fm_range[0], 0.0, lo_open=True)
+        hi = check_real("Fm_range[1]", Fm_range[1], 0.0, lo_open=True)
+        m_lo, m_hi = self.model.Fm_range
+        if not lo < hi:
+            raise ValueError(f"Fm_range={Fm_range!r} must have Fm_min < Fm_max")
+        if lo < m_lo * (1 - 1e-9) or hi > m_hi * (1 + 1e-9):
+            raise ValueError(f"Fm_range={Fm_range!r}: the rigidity command must lie in the channel stiffness model's "
+                             f"Fm range [{m_lo:g}, {m_hi:g}]")
+        return (lo, hi)
 
     def _check_headway(self) -> None:
         """Refuse a flow the swimmer cannot make headway against anywhere it
@@ -276,7 +331,12 @@ class SwimmerPoseEnv(EnvCore):
         return self.act.height_step(H, H_cmd)
 
     def _switch_term(self, st: dict) -> float:
-        """The reward's switching term, −w_switch · Σ_rows |Δcmd| / H_max (``Actuators.switch_penalty``)."""
+        """The reward's switching term, −w_switch · Σ_rows |Δcmd| / H_max, or in
+        the stiffness mode −w_switch · Σ_rows |Δ ln Fm_cmd| / ln(Fm_max / Fm_min)
+        (``Actuators.switch_penalty``)."""
+        if self._stiff:
+            return self.act.switch_penalty(self.w_switch, st["commands"], st["commands_prev"], st["Fm_commands_ln"],
+                                           st["Fm_commands_ln_prev"])
         return self.act.switch_penalty(self.w_switch, st["commands"], st["commands_prev"])
 
     # -- physics -----------------------------------------------------------------
@@ -305,11 +365,20 @@ class SwimmerPoseEnv(EnvCore):
                 "U": U, "V": V, "Omega": Om, "energy": E, "power": E / T, "contacts": contacts,
                 "in_map_window": 1.0 if self.model.full else 0.0, "dt": T}
 
-    def _advance_py(self, cmd_top: float, cmd_bot: float) -> dict:
-        """``_advance`` in Python, on the model's ``substep`` (``models.SwimmerModel``)."""
+    def _advance_py(self, cmd_top: float, cmd_bot: float, S_cmd: tuple | None = None) -> dict:
+        """``_advance`` in Python, on the model's ``substep`` (``models.SwimmerModel``).
+        ``S_cmd``: the rows' commanded ln Fm (action_mode "stiffness"): each
+        row's material follows its command as a first-order lag of
+        ``stiffness_time`` and the model is read at the substep's mean
+        material (the heights stay at H_fixed)."""
         x, y, th = self.x, self.y, self.theta
         x0, y0, th0 = x, y, th
         ht, hb = self.H_top, self.H_bot
+        stiff = S_cmd is not None
+        if stiff:
+            st_, sb_ = self.S_top, self.S_bot
+            ct_, cb_ = S_cmd
+            S_decay, S_mean = self._S_decay, self._S_mean
         dt = self.dt
         t0 = self.n_steps * self.step_beats
         sub, in_win = self.model.substep, self.model.in_window
@@ -321,8 +390,14 @@ class SwimmerPoseEnv(EnvCore):
         contacts = None
         in_window = 0
         for j in range(self.n_substeps):
-            ht1, hb1 = self._hair(ht, cmd_top), self._hair(hb, cmd_bot)
-            U, V, Om, P = sub((0.5 * (ht + ht1), 0.5 * (hb + hb1)), None, (y, th), keys[j], dt)
+            if stiff:  # the materials' lags; the heights are fixed
+                ht1, hb1 = ht, hb
+                U, V, Om, P = sub((ht, hb), (ct_ + (st_ - ct_) * S_mean, cb_ + (sb_ - cb_) * S_mean), (y, th),
+                                  keys[j], dt)
+                st_, sb_ = ct_ + (st_ - ct_) * S_decay, cb_ + (sb_ - cb_) * S_decay
+            else:
+                ht1, hb1 = self._hair(ht, cmd_top), self._hair(hb, cmd_bot)
+                U, V, Om, P = sub((0.5 * (ht + ht1), 0.5 * (hb + hb1)), None, (y, th), keys[j], dt)
             win = in_win(y, th)
             ht, hb = ht1, hb1
             in_window += win
@@ -369,9 +444,12 @@ class SwimmerPoseEnv(EnvCore):
         n = self.n_substeps
         th = math.remainder(th, 2.0 * math.pi)
         T = self.step_beats
-        return {"x0": x0, "y0": y0, "theta0": th0, "x": x, "y": y, "theta": th, "H_top": ht, "H_bottom": hb,
-                "U": sU / n, "V": sV / n, "Omega": sW / n, "energy": E, "power": E / T, "contacts": contacts or [],
-                "in_map_window": in_window / n, "dt": T}
+        st = {"x0": x0, "y0": y0, "theta0": th0, "x": x, "y": y, "theta": th, "H_top": ht, "H_bottom": hb,
+              "U": sU / n, "V": sV / n, "Omega": sW / n, "energy": E, "power": E / T, "contacts": contacts or [],
+              "in_map_window": in_window / n, "dt": T}
+        if stiff:
+            st["S_top"], st["S_bottom"] = st_, sb_
+        return st
 
     # -- gymnasium API -----------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -379,6 +457,9 @@ class SwimmerPoseEnv(EnvCore):
         self.n_steps = 0
         self.v_last = (0.0, 0.0, 0.0)
         self.H_top = self.H_bot = self.cmd_top = self.cmd_bot = 0.0
+        if self._stiff:  # both rows at the fixed height, of the stiffest material (level 0), settled
+            self.H_top = self.H_bot = self.cmd_top = self.cmd_bot = self.act.H0
+            self.S_top = self.S_bot = self.Scmd_top = self.Scmd_bot = self.act.S0
         opts = dict(options or {})
         self._task_reset(self.np_random, opts)
         if "start_pose" in opts and opts["start_pose"] is not None:
@@ -387,6 +468,8 @@ class SwimmerPoseEnv(EnvCore):
             self.x, self.y, self.theta = self.start_pose
         self.trail.clear()
         self.trail.append((self.x, self.y))
+        if self._stiff:
+            self.model.start((self.H_top, self.H_bot), (self.S_top, self.S_bot), (self.y, self.theta))
         self._task_after_reset()
         self._last = None
         if self.render_mode == "human":
@@ -408,14 +491,30 @@ class SwimmerPoseEnv(EnvCore):
         return float(rng.uniform(lo, hi)), float(rng.uniform(-ymax, ymax)), th
 
     def _reset_info(self) -> dict:
-        return {"pose": (self.x, self.y, self.theta), "target": self.target, "fidelity": self.fidelity}
+        info = {"pose": (self.x, self.y, self.theta), "target": self.target, "fidelity": self.fidelity}
+        if self._stiff:
+            info.update(self._stiff_info())
+        return info
+
+    def _stiff_info(self) -> dict:
+        """The stiffness mode's info: the rows' material Fm (upper, lower) and
+        their commands, the model and its hidden hair state."""
+        return {"Fm": (math.exp(self.S_top), math.exp(self.S_bot)),
+                "Fm_cmd": (math.exp(self.Scmd_top), math.exp(self.Scmd_bot)), "model": "channel_stiffness",
+                "hidden": self.model.hidden()}
 
     def _state(self) -> dict:
-        return {"kwargs": dict(self._ezpickle_kwargs), "pose": (self.x, self.y, self.theta),
-                "rows": (self.H_top, self.H_bot), "commands": (self.cmd_top, self.cmd_bot),
-                "t": self.n_steps * self.step_beats, "n_steps": self.n_steps, "target": self.target}
+        d = {"kwargs": dict(self._ezpickle_kwargs), "pose": (self.x, self.y, self.theta),
+             "rows": (self.H_top, self.H_bot), "commands": (self.cmd_top, self.cmd_bot),
+             "t": self.n_steps * self.step_beats, "n_steps": self.n_steps, "target": self.target}
+        if self._stiff:
+            d.update({"lnFm": (self.S_top, self.S_bot), "lnFm_cmd": (self.Scmd_top, self.Scmd_bot),
+                      "hidden": self.model.get_hidden()})
+        return d
 
     def step(self, action):
+        if self._stiff:
+            return self._step_stiffness(action)
         cmd_top, cmd_bot = self.act.decode(action)[0]
         try:
             st = self._advance(cmd_top, cmd_bot)
@@ -441,12 +540,50 @@ class SwimmerPoseEnv(EnvCore):
             "rows": (self.H_top, self.H_bot), "commands": (cmd_top, cmd_bot), "wall_contact": bool(st["contacts"]),
             "contacts": st["contacts"], "in_map_window": st["in_map_window"], "fidelity": self.fidelity})
 
+    def _step_stiffness(self, action):
+        """``step`` in action_mode "stiffness": the rows' rigidity commands
+        (ln Fm per row), the materials' lags, the model at the pose."""
+        (cmd_top, cmd_bot), S_cmd = self.act.decode(action)
+        hid = self.model.get_hidden()
+        try:
+            st = self._advance_py(cmd_top, cmd_bot, S_cmd)
+        except SOLVER_FAILURES as exc:
+            self.model.set_hidden(hid)  # the env stays at the start of the failed step
+            raise EnvSolverError(f"{self.fidelity} model failed in step {self.n_steps}: {exc!r}",
+                                 {**self._state(), "lnFm_cmd_new": S_cmd, "error": repr(exc)}) from exc
+        if not (math.isfinite(st["x"]) and math.isfinite(st["y"]) and math.isfinite(st["energy"])) or \
+                max(abs(st["U"]), abs(st["V"]), abs(st["Omega"]) * self.body_length) > V_OBS_MAX:
+            self.model.set_hidden(hid)
+            raise EnvSolverError(f"{self.fidelity} gave an unphysical step (U, V, Omega = {st['U']!r}, {st['V']!r}, "
+                                 f"{st['Omega']!r})", {**self._state(), "lnFm_cmd_new": S_cmd})
+        st["commands_prev"] = (self.cmd_top, self.cmd_bot)
+        st["commands"] = (cmd_top, cmd_bot)
+        st["Fm_commands_ln_prev"] = (self.Scmd_top, self.Scmd_bot)
+        st["Fm_commands_ln"] = S_cmd
+        self.x, self.y, self.theta = st["x"], st["y"], st["theta"]
+        self.S_top, self.S_bot = st["S_top"], st["S_bottom"]
+        self.Scmd_top, self.Scmd_bot = S_cmd
+        self.v_last = (st["U"], st["V"], st["Omega"])
+        self.n_steps += 1
+        self.trail.append((self.x, self.y))
+        self._task_update(st)
+        return self._finish_step(st, {
+            "pose": (self.x, self.y, self.theta), "target": self.target, "t": self.n_steps * self.step_beats,
+            "U": st["U"], "V": st["V"], "Omega": st["Omega"], "power": st["power"], "energy": st["energy"],
+            "rows": (self.H_top, self.H_bot), "commands": (cmd_top, cmd_bot), **self._stiff_info(),
+            "wall_contact": bool(st["contacts"]), "contacts": st["contacts"], "in_map_window": st["in_map_window"],
+            "fidelity": self.fidelity})
+
     def _obs(self) -> np.ndarray:
         c, s = math.cos(self.theta), math.sin(self.theta)
         dx, dy = self.target[0] - self.x, self.target[1] - self.y
         U, V, Om = self.v_last
+        if self._stiff:  # the rows' material ln Fm and its commands, normalised on the command range
+            cmd = self._cmd_obs(None, None, (self.S_top, self.S_bot), (self.Scmd_top, self.Scmd_bot))
+        else:
+            cmd = self._cmd_obs((self.H_top, self.H_bot), (self.cmd_top, self.cmd_bot))
         o = [(c * dx + s * dy) / D_REF_2D, (-s * dx + c * dy) / D_REF_2D, c, s, 2.0 * self.y / self.W,
-             U / V_REF, V / V_REF, Om / OMEGA_REF] + self._cmd_obs((self.H_top, self.H_bot), (self.cmd_top, self.cmd_bot))
+             U / V_REF, V / V_REF, Om / OMEGA_REF] + cmd
         if self.observe_flow:
             o.append((float(self.flow.u(self.y)) if self.flow is not None else 0.0) / V_REF)
         o += self._task_obs()
@@ -461,4 +598,4 @@ class SwimmerPoseEnv(EnvCore):
         return PoseRenderer(self)
 
 
-__all__ = ["SwimmerPoseEnv", "FIDELITIES_2D", "D_REF_2D", "OMEGA_REF"]
+__all__ = ["SwimmerPoseEnv", "FIDELITIES_2D", "STIFFNESS_FIDELITIES_2D", "D_REF_2D", "OMEGA_REF"]

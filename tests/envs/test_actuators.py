@@ -167,10 +167,24 @@ def test_the_specialised_hot_paths_are_the_general_methods(mode, rows, action_ty
         x, y = a.action_space.sample(), a.action_space.sample()
         (H, S), (Hp, Sp) = a.decode(x), a.decode(y)
         assert (H, S) == Actuators.decode(a, x)
-        if rows == 2 and mode != "height":
-            continue  # per-row rigidities: no bookkeeping yet
         assert a.command_obs(H, Hp, S, Sp) == Actuators.command_obs(a, H, Hp, S, Sp)
         assert a.switch_penalty(0.01, H, Hp, S, Sp) == Actuators.switch_penalty(a, 0.01, H, Hp, S, Sp)
     for bad in (np.full(a.n_components + 1, 0), np.full(a.n_components, 99), np.full(a.n_components, 2.0)):
         with pytest.raises(ValueError):
             a.decode(bad)
+
+
+def test_per_row_switching_cost_sums_the_rows_as_the_heights_do():
+    # height mode: Σ_rows |ΔH_cmd| / H_max; stiffness: Σ_rows |Δ ln Fm_cmd| / ln(Fm_max / Fm_min); both: the sum
+    st = make("stiffness", "discrete", 2)
+    span = math.log(FLEX["Fm_range"][1] / FLEX["Fm_range"][0])
+    S, Sp = (math.log(1.0), math.log(0.01)), (math.log(10.0), math.log(0.01))
+    assert st.switch_penalty(0.01, (0.1, 0.1), (0.1, 0.1), S, Sp) == pytest.approx(-0.01 * math.log(10.0) / span,
+                                                                                   rel=1e-14)
+    assert st.switch_penalty(0.01, (0.1, 0.1), (0.1, 0.1), S, S) == 0.0
+    # swapping the rows' commands changes both rows: twice one row's change
+    assert st.switch_penalty(1.0, (0.1, 0.1), (0.1, 0.1), S[::-1], S) == pytest.approx(-2 * abs(S[0] - S[1]) / span)
+    both = make("both", "discrete", 2)
+    H, Hp = (0.125, 0.025), (0.025, 0.025)
+    assert both.switch_penalty(1.0, H, Hp, S, Sp) == pytest.approx(
+        -(0.1 / (0.125 - FLEX["H_min"]) + math.log(10.0) / span), rel=1e-14)
