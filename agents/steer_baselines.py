@@ -26,6 +26,20 @@ episode, ``action = ctrl.act(env, obs)``.
   y = ±``frac``·W/2 on the start's side instead of the axis (against a
   counter-flow, the Poiseuille flow u_c (1 − (2y/W)²) is slower there:
   at frac = 0.7 about half the axis's).
+* ``StiffnessSteerer`` -- the 2-D tasks in ``action_mode="stiffness"``
+  (rows of rigidity Fm at the fixed height 1/8, five levels 0.01 … 10):
+  soften the row on the side *away* from the turn.  In the channel
+  stiffness model a softer row swims as a lower rigid row, so a soft lower
+  row turns the swimmer clockwise and a soft upper row counter-clockwise
+  (on the axis, θ = 0: upper Fm = 0.01, lower 1.78: U ≈ 0.0155 λ/T,
+  Ω ≈ −0.0147 rad/T; rows swapped, Ω ≈ +0.0147 rad/T; the softest level
+  10 turns a little less, Ω ≈ ∓0.0140).  Large bearings: the strong turn
+  (levels (3, 0) / (0, 3)); small ones: a gentle turn (Fm 0.32 on one row,
+  Ω ≈ ±0.0063 rad/T); aligned: both rows stiff (U ≈ 0.035 λ/T).  Inside
+  Navigate's disc it holds by alternating equal rows at Fm 0.32 (U ≈
+  +0.016 λ/T) and 1.78 (U ≈ −0.0064 λ/T), one step in three on the first.
+  The smallest turning circle is ≈ 1 λ across, so a target inside it is
+  reached by circling.
 * ``RandomPolicy`` -- ``agents.baselines.RandomPolicy`` (uniform samples of
   the action space, seeded per episode).
 """
@@ -139,6 +153,55 @@ class LaneSteerer(PivotSteerer):
         return c * dx + s * dy, -s * dx + c * dy
 
 
+class StiffnessSteerer(PivotSteerer):
+    """Steer by rigidity (the module docstring), observation only: obs[0:2]
+    the aim's body-frame offset [λ] (Transit: a point on the axis
+    ``lookahead`` ahead, as ``PivotSteerer``), obs[-1] Navigate's hold
+    fraction.  Level indices of the five rigidity levels Fm = 0.01, 0.056,
+    0.32, 1.78, 10 (0 the stiffest), as (upper row, lower row).
+
+    ``turn`` [rad]: bearings above it take the strong turn; ``fine`` [rad]:
+    below it both rows stiff; ``hold_radius`` (× tolerance): inside it
+    Navigate holds."""
+
+    name = "stiffness"
+    TURN_LEVEL = 3  # Fm = 1.78: the strongest turn of the five levels (the softest, 10, turns a little less)
+    GENTLE_LEVEL = 2  # Fm = 0.32
+
+    def __init__(self, env=None, turn: float = 0.6, fine: float = 0.15, lookahead: float = 1.5,
+                 hold_radius: float = 0.6):
+        u = env.unwrapped if env is not None else None
+        if u is not None and getattr(u, "action_mode", "height") != "stiffness":
+            raise ValueError("StiffnessSteerer steers action_mode='stiffness' (use PivotSteerer for heights)")
+        self.n = int(getattr(u, "act").n_stiffness_levels) if u is not None else 5
+        if self.n != 5:
+            raise ValueError(f"StiffnessSteerer uses the five rigidity levels (n_stiffness_levels=5), not {self.n}")
+        super().__init__(None, pivot=turn, fine=fine, lookahead=lookahead, hold_radius=hold_radius)
+        self.navigate = u is None or hasattr(u, "tolerance")
+        self.tol = getattr(u, "tolerance", 0.2)  # [λ]
+        self.half_w = 0.5 * getattr(u, "W", 2.0)  # [λ]
+        self.continuous = u is not None and u.action_type == "continuous"
+
+    def _action(self, i: int, j: int):
+        if self.continuous:  # level i of n on [-1, 1]: the continuous map's value at that level's ln Fm
+            k = self.n - 1
+            return np.array([2.0 * i / k - 1.0, 2.0 * j / k - 1.0], dtype=np.float32)
+        return np.array([i, j], dtype=np.int64)
+
+    def act(self, env, obs):
+        self._k += 1
+        a, c = self.aim(obs)
+        if self.navigate and math.hypot(a, c) < self.hold_radius * self.tol:
+            lv = self.GENTLE_LEVEL if self._k % 3 == 0 else self.TURN_LEVEL  # mean U ≈ 0.001 λ/T, Ω ≈ 0
+            return self._action(lv, lv)
+        beta = math.atan2(c, a)  # [rad] bearing of the aim, counter-clockwise positive
+        if abs(beta) > self.pivot:  # strong turn: counter-clockwise by softening the upper row
+            return self._action(self.TURN_LEVEL, 0) if beta > 0 else self._action(0, self.TURN_LEVEL)
+        if abs(beta) > self.fine:
+            return self._action(self.GENTLE_LEVEL, 0) if beta > 0 else self._action(0, self.GENTLE_LEVEL)
+        return self._action(0, 0)
+
+
 def steer_baselines(env, strong: bool = False) -> dict:
     """The 2-D tasks' baselines by name: pursuit and random (and, with
     ``strong``, the pivot steerer first)."""
@@ -147,4 +210,4 @@ def steer_baselines(env, strong: bool = False) -> dict:
     return out
 
 
-__all__ = ["PursuitSteerer", "PivotSteerer", "LaneSteerer", "RandomPolicy", "steer_baselines"]
+__all__ = ["PursuitSteerer", "PivotSteerer", "LaneSteerer", "StiffnessSteerer", "RandomPolicy", "steer_baselines"]

@@ -131,11 +131,20 @@ def _substep(x, y, th, c, s, h1, h2, cti, cbi, rows, tab, walls):
     the argument count that numba's inliner takes."""
     dt, lag, decay, rate_dH = rows
     C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap = tab
-    flow_uc, flow_B, hw, r, hl, ell = walls
     g1 = _hair(h1, cti, lag, decay, rate_dH)
     g2 = _hair(h2, cbi, lag, decay, rate_dH)
     U, V, Om, P = _velocity(0.5 * (h1 + g1), 0.5 * (h2 + g2), y, th, c, s, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n,
                             kind, y_win, th_win, W, m_hw, m_hl, m_rc, m_gap)
+    x, y, th, c, s, code = _move(x, y, th, c, s, U, V, Om, dt, W, walls)
+    return x, y, th, c, s, g1, g2, U, V, Om, P, code
+
+
+@njit(cache=True, inline="always")
+def _move(x, y, th, c, s, U, V, Om, dt, W, walls):
+    """The pose after ``dt`` [T] at constant body-frame (U, V, Ω) plus the
+    flow (exact arc), then the hard walls; ``c``, ``s`` = cos θ, sin θ.
+    Returns (x, y, θ, cos θ, sin θ, contact code)."""
+    flow_uc, flow_B, hw, r, hl, ell = walls
     uf = 0.0
     wf = 0.0
     if flow_uc != 0.0:
@@ -172,7 +181,7 @@ def _substep(x, y, th, c, s, h1, h2, cti, cbi, rows, tab, walls):
     elif x > ell - ex:
         x = ell - ex
         code += 8
-    return x, y, th, c, s, g1, g2, U, V, Om, P, code
+    return x, y, th, c, s, code
 
 
 @njit(cache=True, error_model="numpy")
@@ -444,9 +453,106 @@ def step_batch(resetting, ctn, cbn, x, y, th, cth, sth, Ht, Hb, ct, cb, vU, vV, 
     return 0
 
 
+# -- the stiffness mode (action_mode="stiffness"): the rows' rigidity at the fixed height -----------------------
+@njit(cache=True, inline="always")
+def _node_cell(x, X):
+    """(cell index, fraction) of x on the ascending nodes X (``channel_stiffness._cell``: bisect_right, clamped)."""
+    n = X.size
+    i = 0
+    while i < n and X[i] <= x:  # bisect_right
+        i += 1
+    i -= 1
+    if i > n - 2:
+        i = n - 2
+    if i < 0:
+        i = 0
+    return i, (x - X[i]) / (X[i + 1] - X[i])
+
+
+@njit(cache=True, inline="always")
+def _bil_nodes(x, y, X, T):
+    i, f = _node_cell(x, X)
+    j, g = _node_cell(y, X)
+    return (1 - f) * ((1 - g) * T[i, j] + g * T[i, j + 1]) + f * ((1 - g) * T[i + 1, j] + g * T[i + 1, j + 1])
+
+
+@njit(cache=True, inline="always")
+def _equivalent_rows(lt, lb, X, He, Rh, XP, dHt, dHb, dR):
+    """The hybrid fit's equivalent rigid rows (h_top, h_bottom [λ]) and power
+    excess at the rows' ln Fm (``ChannelStiffnessModel.heights1``, kind
+    "hybrid": per row linear in ln Fm on X, plus the pair correction bilinear
+    on XP); ln Fm clamped to the nodes' range."""
+    lo, hi = X[0], X[X.size - 1]
+    lt = min(max(lt, lo), hi)
+    lb = min(max(lb, lo), hi)
+    i, f = _node_cell(lt, X)
+    j, g = _node_cell(lb, X)
+    ht = He[i] + f * (He[i + 1] - He[i])
+    hb = He[j] + g * (He[j + 1] - He[j])
+    ex = Rh[i] + f * (Rh[i + 1] - Rh[i]) + Rh[j] + g * (Rh[j + 1] - Rh[j])
+    ht += _bil_nodes(lt, lb, XP, dHt)
+    hb += _bil_nodes(lt, lb, XP, dHb)
+    ex += _bil_nodes(lt, lb, XP, dR)
+    return ht, hb, ex
+
+
+@njit(cache=True)
+def advance_one_stiff(x, y, th, St, Sb, Sct, Scb, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, prm, S_decay, S_mean, X, He,
+                      Rh, XP, dHt, dHb, dR, rec):
+    """One env, one control step of the stiffness mode (the single env's hot
+    path; ``SwimmerPoseEnv._advance_py`` with ``S_cmd`` is the same in
+    Python): per substep each row's material ln Fm lags toward its command
+    (``S_decay``; the model read at the substep's mean, ``S_mean``), the
+    equivalent rigid rows of the channel stiffness model, the rigid table's
+    (U, V, Ω) there and P times (1 + excess), then the pose (``_move``).
+    ``prm``: ``step_params``; ``rec`` as ``advance_one``.  Returns (x, y, θ,
+    ln Fm_top, ln Fm_bottom, the last substep's mean ln Fm of each row, U, V,
+    Ω means, E)."""
+    n_sub = int(prm[0])
+    dt = prm[1]
+    kind, y_win, th_win, W = int(prm[5]), prm[6], prm[7], prm[8]
+    m_hw, m_hl, m_rc, m_gap = prm[9], prm[10], prm[11], prm[12]
+    walls = (prm[13], prm[14], prm[15], prm[16], prm[17], prm[18])
+    sU = sV = sW = E = 0.0
+    mt = St
+    mb = Sb
+    c, s = math.cos(th), math.sin(th)
+    for j in range(n_sub):
+        mt = Sct + (St - Sct) * S_mean
+        mb = Scb + (Sb - Scb) * S_mean
+        ht, hb, ex = _equivalent_rows(mt, mb, X, He, Rh, XP, dHt, dHb, dR)
+        U, V, Om, P = _velocity(ht, hb, y, th, c, s, C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win, th_win, W,
+                                m_hw, m_hl, m_rc, m_gap)
+        P = P * (1.0 + ex)
+        x, y, th, c, s, code = _move(x, y, th, c, s, U, V, Om, dt, W, walls)
+        St = Sct + (St - Sct) * S_decay
+        Sb = Scb + (Sb - Scb) * S_decay
+        sU += U
+        sV += V
+        sW += Om
+        E += P * dt
+        rec[j, 0] = code
+        rec[j, 1] = x
+        rec[j, 2] = y
+        rec[j, 3] = th
+    return x, y, _rem2pi(th), St, Sb, mt, mb, sU / n_sub, sV / n_sub, sW / n_sub, E
+
+
+def stiffness_args(csm) -> tuple:
+    """The hybrid channel stiffness model's nodes and tables in
+    ``advance_one_stiff``'s order (X, He, Rh, XP, dHt, dHb, dR)."""
+    if csm.kind != "hybrid":
+        raise ValueError(f"the stiffness kernel reads a hybrid fit, not {csm.kind!r}")
+    f = np.ascontiguousarray
+    return (f(csm.lnFm_nodes, dtype=np.float64), f(csm.H_eff_nodes, dtype=np.float64),
+            f(csm.rho_nodes, dtype=np.float64), f(csm.lnFm_pair, dtype=np.float64), f(csm.dH_top, dtype=np.float64),
+            f(csm.dH_bottom, dtype=np.float64), f(csm.drho, dtype=np.float64))
+
+
 def step_params(env) -> np.ndarray:
-    """The scalars ``advance_one`` and ``step_batch`` take, from a ``SwimmerPoseEnv``."""
-    a = model_args(env.model)
+    """The scalars ``advance_one`` and ``step_batch`` take, from a ``SwimmerPoseEnv``
+    (in the stiffness mode, of its model's rigid rows' table)."""
+    a = model_args(getattr(env.model, "rigid", env.model))
     fl = env.flow
     return np.array([env.n_substeps, env.dt, 1.0 if env.switch_model == "lag" else 0.0, env._lag_decay,
                      env._rate_dH, a[8], a[9], a[10], a[11], a[12], a[13], a[14], a[15],
@@ -505,5 +611,5 @@ def model_args(model) -> tuple:
     return (C, c_lo, c_d, c_n, F, f_lo, f_d, f_n, kind, y_win, th_win, model.W) + m
 
 
-__all__ = ["advance_batch", "advance_one", "decode_continuous", "decode_discrete", "model_args", "obs_rows",
+__all__ = ["advance_batch", "advance_one", "advance_one_stiff", "stiffness_args", "decode_continuous", "decode_discrete", "model_args", "obs_rows",
            "step_batch", "step_params", "task_params"]

@@ -58,7 +58,7 @@ from .backends import phase_key
 from .core import (GAMMA, SOLVER_FAILURES, V_OBS_MAX, V_REF, EnvCore, EnvSolverError, check_choice, check_levels,
                    check_real, clock)
 from .flow import PoiseuilleFlow
-from .kernels_2d import advance_one
+from .kernels_2d import advance_one, advance_one_stiff
 from .models import BOTH_2D_MESSAGE, pose_model
 from .steer_model import WALL_MODELS
 
@@ -212,6 +212,12 @@ class SwimmerPoseEnv(EnvCore):
             from .kernels_2d import model_args, step_params
 
             self._kernel = (model_args(self.model)[:8], step_params(self), np.zeros((self.n_substeps, 4)))
+        self._stiff_kernel = None
+        if stiff and (self.model.map is None or self.model.full) and self.model.csm.kind == "hybrid":
+            from .kernels_2d import model_args, step_params, stiffness_args
+
+            self._stiff_kernel = (model_args(self.model.rigid)[:8], step_params(self), self.act.S_decay,
+                                  self.act.S_mean, stiffness_args(self.model.csm), np.zeros((self.n_substeps, 4)))
         self._renderer = None
         self.x = self.y = self.theta = 0.0
         self.H_top = self.H_bot = self.cmd_top = self.cmd_bot = 0.0
@@ -351,6 +357,14 @@ class SwimmerPoseEnv(EnvCore):
         x0, y0, th0 = self.x, self.y, self.theta
         x, y, th, ht, hb, U, V, Om, E = advance_one(x0, y0, th0, self.H_top, self.H_bot, cmd_top, cmd_bot,
                                                     *margs, prm, rec)
+        contacts = self._contacts(rec)
+        T = self.step_beats
+        return {"x0": x0, "y0": y0, "theta0": th0, "x": x, "y": y, "theta": th, "H_top": ht, "H_bottom": hb,
+                "U": U, "V": V, "Omega": Om, "energy": E, "power": E / T, "contacts": contacts,
+                "in_map_window": 1.0 if self.model.full else 0.0, "dt": T}
+
+    def _contacts(self, rec) -> list:
+        """The contacts of a kernel's step record ``rec`` (per substep: code, x, y, θ)."""
         contacts = []
         if rec[:, 0].any():
             t0 = self.n_steps * self.step_beats
@@ -360,10 +374,24 @@ class SwimmerPoseEnv(EnvCore):
                     if code & bit:
                         contacts.append({"wall": wall, "t": t0 + (j + 1) * self.dt, "x": float(rec[j, 1]),
                                          "y": float(rec[j, 2]), "theta": float(rec[j, 3])})
+        return contacts
+
+    def _advance_stiff(self, S_cmd: tuple) -> dict:
+        """One control step of the stiffness mode: compiled
+        (``kernels_2d.advance_one_stiff``) where the model allows it, else
+        ``_advance_py`` (the reference, the same arithmetic in Python)."""
+        if self._stiff_kernel is None:
+            return self._advance_py(self.H_top, self.H_bot, S_cmd)
+        margs, prm, sdec, smean, sargs, rec = self._stiff_kernel
+        x0, y0, th0 = self.x, self.y, self.theta
+        x, y, th, St, Sb, mt, mb, U, V, Om, E = advance_one_stiff(x0, y0, th0, self.S_top, self.S_bot, S_cmd[0],
+                                                                  S_cmd[1], *margs, prm, sdec, smean, *sargs, rec)
+        self.model.phi = (mt, mb)  # the quasi-static hairs: at the last substep's mean material
         T = self.step_beats
-        return {"x0": x0, "y0": y0, "theta0": th0, "x": x, "y": y, "theta": th, "H_top": ht, "H_bottom": hb,
-                "U": U, "V": V, "Omega": Om, "energy": E, "power": E / T, "contacts": contacts,
-                "in_map_window": 1.0 if self.model.full else 0.0, "dt": T}
+        return {"x0": x0, "y0": y0, "theta0": th0, "x": x, "y": y, "theta": th, "H_top": self.H_top,
+                "H_bottom": self.H_bot, "U": U, "V": V, "Omega": Om, "energy": E, "power": E / T,
+                "contacts": self._contacts(rec), "in_map_window": 1.0 if self.model.full else 0.0, "dt": T,
+                "S_top": St, "S_bottom": Sb}
 
     def _advance_py(self, cmd_top: float, cmd_bot: float, S_cmd: tuple | None = None) -> dict:
         """``_advance`` in Python, on the model's ``substep`` (``models.SwimmerModel``).
@@ -546,7 +574,7 @@ class SwimmerPoseEnv(EnvCore):
         (cmd_top, cmd_bot), S_cmd = self.act.decode(action)
         hid = self.model.get_hidden()
         try:
-            st = self._advance_py(cmd_top, cmd_bot, S_cmd)
+            st = self._advance_stiff(S_cmd)
         except SOLVER_FAILURES as exc:
             self.model.set_hidden(hid)  # the env stays at the start of the failed step
             raise EnvSolverError(f"{self.fidelity} model failed in step {self.n_steps}: {exc!r}",

@@ -49,6 +49,10 @@ class SwimmerPoseVectorEnv(BatchedTaskEnv):
     UNBATCHED_HINT = "use vectorization_mode='sync' for 'bem'"
 
     def __init__(self, task: str, num_envs: int, max_episode_steps: int | None = None, **kwargs):
+        if kwargs.get("action_mode", "height") != "height":
+            raise ValueError(f"action_mode={kwargs['action_mode']!r}: the batched 2-D vector entry point steps "
+                             "action_mode='height' only; for 'stiffness' use vectorization_mode='sync' (or "
+                             "'async'), which steps the single env")
         t = self._setup(task, num_envs, max_episode_steps, kwargs)
         n = self.num_envs
         z = lambda: np.zeros(n)  # noqa: E731
