@@ -71,12 +71,22 @@ def test_equal_rows_on_the_axis_of_the_2d_model_do_not_turn():
     assert Us[0] < 0 < Us[2]
 
 
-@pytest.mark.parametrize("mode", ["stiffness", "both"])
-def test_pose_model_names_what_is_missing(mode):
-    with pytest.raises(ValueError, match="channel stiffness model"):
-        pose_model(mode, "surrogate")
+def test_pose_model_names_what_is_missing():
+    with pytest.raises(ValueError, match="holds H = 1/8 only"):
+        pose_model("both", "quasistatic")
+    with pytest.raises(ValueError, match="rigid hairs"):
+        pose_model("stiffness", "surrogate")
     with pytest.raises(ValueError, match="fidelity='fsi'"):
         pose_model("height", "fsi")
+    m = pose_model("stiffness", "quasistatic", walls="map", channel_width=2.0, map_path=None, free_path=None,
+                   bem_dH=0.1, bem_dy=0.1, bem_dtheta=0.1)
+    assert isinstance(m, SwimmerModel) and m.rows == 2 and m.flexible and m.H_range == (0.125, 0.125)
+    # substep is velocity_ln at the rows' ln Fm; the hairs settle on it at once (quasi-static)
+    S = (math.log(0.05), math.log(3.0))
+    assert m.substep((0.125, 0.125), S, (0.2, 0.4), (0.0, 1.0), 1.0) == m.velocity_ln(*S, 0.2, 0.4)[:4]
+    assert m.get_hidden() == S
+    m.set_hidden((0.0, 0.0))
+    assert m.hidden() == {"mode": "quasi_static", "phi_top": 0.0, "phi_bottom": 0.0}
 
 
 def test_the_1d_env_steps_through_its_model():

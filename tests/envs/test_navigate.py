@@ -62,12 +62,12 @@ def test_a_pursuit_steerer_reaches_a_target():
 
 
 @pytest.mark.parametrize("env_id", ["flagenv/Navigate-v0", "flagenv/TransitContinuous-v0"])
-@pytest.mark.parametrize("mode", ["stiffness", "both"])
-def test_2d_ids_refuse_a_stiffness_action_mode_in_one_line(env_id, mode):
-    # no model of the rows' rigidity at any pose is plugged in (envs/models.py, POSE_MODELS): the error names it
-    with pytest.raises(ValueError, match="channel stiffness model") as e:
-        gym.make(env_id, action_mode=mode)
+def test_2d_ids_refuse_both_in_one_line_and_take_height_and_stiffness(env_id):
+    # the channel stiffness model holds one hair height (1/8): heights and rigidities are not switched together
+    with pytest.raises(ValueError, match="H = 1/8") as e:
+        gym.make(env_id, action_mode="both")
     assert "\n" not in str(e.value)
     with pytest.raises(ValueError, match="not one of"):
         gym.make(env_id, action_mode="rigidity")
-    gym.make(env_id, action_mode="height").close()  # the one mode they have is accepted
+    for mode in ("height", "stiffness"):
+        gym.make(env_id, action_mode=mode).close()
