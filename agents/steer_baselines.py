@@ -211,3 +211,42 @@ def steer_baselines(env, strong: bool = False) -> dict:
 
 
 __all__ = ["PursuitSteerer", "PivotSteerer", "LaneSteerer", "StiffnessSteerer", "RandomPolicy", "steer_baselines"]
+
+
+def evaluate_stiffness(env_id: str = "flagenv/Navigate-v0", seeds=range(100000, 100050)) -> dict:
+    """Mean return (and its standard error) and success rate of
+    ``StiffnessSteerer`` and ``RandomPolicy`` on ``env_id`` in
+    action_mode="stiffness", one episode per seed (the held-out seeds
+    100000–100049 by default)."""
+    import gymnasium as gym
+
+    import flagenv  # noqa: F401
+
+    env = gym.make(env_id, action_mode="stiffness")
+    out = {}
+    for ctrl in (StiffnessSteerer(env), RandomPolicy(env)):
+        returns, success = [], []
+        for seed in seeds:
+            obs, _ = env.reset(seed=int(seed))
+            ctrl.reset(int(seed))
+            total, done = 0.0, False
+            while not done:
+                obs, r, term, trunc, info = env.step(ctrl.act(env, obs))
+                total += r
+                done = term or trunc
+            returns.append(total)
+            success.append(bool(info["is_success"]))
+        R = np.asarray(returns)
+        out[ctrl.name] = {"mean_return": float(R.mean()), "se_return": float(R.std(ddof=1) / np.sqrt(R.size)),
+                          "success": float(np.mean(success)), "episodes": int(R.size)}
+    env.close()
+    return out
+
+
+if __name__ == "__main__":  # python -m agents.steer_baselines [ENV_ID]: the stiffness steerer beside random
+    import sys
+
+    env_id = sys.argv[1] if len(sys.argv) > 1 else "flagenv/Navigate-v0"
+    for name, r in evaluate_stiffness(env_id).items():
+        print(f"{env_id} action_mode=stiffness {name}: mean return {r['mean_return']:.2f} ± {r['se_return']:.2f} "
+              f"(s.e.), success {r['success']:.2f} over {r['episodes']} seeds 100000-100049")
