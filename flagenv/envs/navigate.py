@@ -31,6 +31,16 @@ class NavigateEnv(SwimmerPoseEnv):
     to [0, H_max] per row.  Each row follows its command with the lag
     `switch_time` (`switch_model` "lag" or "rate").
 
+    `action_mode="stiffness"`: both rows at the fixed height 1/8, each row's
+    rigidity commanded: `MultiDiscrete([5, 5])` levels Fm = 0.01 … 10 evenly
+    in ln Fm over `Fm_range` (`n_stiffness_levels`), or `Box(-1, 1, (2,))`
+    linear in ln Fm; each row's material lags its command (`stiffness_time`);
+    fidelity "quasistatic" (the channel stiffness model, quasi-static hairs;
+    `stiff_model.RowStiffnessModel`).  Entries 8–11 of the observation are
+    then the rows' material and commands, (ln Fm − ln Fm_min) / ln(Fm_max /
+    Fm_min), and the switching cost is in ln Fm over that range.
+    `action_mode="both"` raises a ValueError (the model holds H = 1/8 only).
+
     ## Observation Space
     `Box(low, high, (13,), float32)` (14 with `observe_flow`):
     | Num | Observation | Scale |
@@ -65,7 +75,10 @@ class NavigateEnv(SwimmerPoseEnv):
     Truncation: `max_episode_steps` (400 for the registered ids, 800 beats).
 
     ## Arguments
-    Those of `SwimmerPoseEnv` (pose.py): `fidelity` ("surrogate" or "bem"),
+    Those of `SwimmerPoseEnv` (pose.py): `action_mode` ("height" or
+    "stiffness"), `fidelity` ("surrogate" or "bem"; "quasistatic" in the
+    stiffness mode), `Fm_range`, `n_stiffness_levels`, `stiffness_time`,
+    `stiffness_model` (the stiffness mode's),
     `walls` ("map": the two-row channel map where it applies, else free
     space; "free": free space everywhere), `channel_length` (6 λ),
     `channel_width` (2 λ), `beats_per_step` (2 T), `solver_dt` (1 T),

@@ -98,8 +98,12 @@ class PoseRenderer(ChannelRenderer):
         return body, up, lo
 
     def legend_labels(self):
-        """The legend's two row entries, each with the row's current height [λ]."""
+        """The legend's two row entries, each with the row's current height [λ]
+        (the stiffness mode: the row's material Fm at the fixed height)."""
         env = self.env
+        if getattr(env, "_stiff", False):
+            return (f"upper row (body +y side) Fm = {math.exp(env.S_top):.3g}, H = {env.H_top:.3f} λ",
+                    f"lower row (−y side) Fm = {math.exp(env.S_bot):.3g}, H = {env.H_bot:.3f} λ")
         return (f"upper row H_top (body +y side) = {env.H_top:.3f} λ",
                 f"lower row H_bottom (−y side) = {env.H_bot:.3f} λ")
 

@@ -21,7 +21,8 @@ class TransitEnv(SwimmerPoseEnv):
 
     ## Action and Observation Spaces
     As `NavigateEnv` (`flagenv/Transit-v0`: MultiDiscrete;
-    `flagenv/TransitContinuous-v0`: Box(-1, 1, (2,))).  The target of the
+    `flagenv/TransitContinuous-v0`: Box(-1, 1, (2,)); `action_mode=
+    "stiffness"`: the rows' rigidities, as `NavigateEnv`'s).  The target of the
     observation is the goal line's point (ℓ − goal_margin, 0); the last
     entry is the progress x / ℓ.  `observe_flow` (True for the registered
     ids) adds the local flow speed.

@@ -191,3 +191,15 @@ def test_a_narrower_range_and_fewer_levels():
     assert np.exp(env.act.S_levels) == pytest.approx([0.1, math.sqrt(0.1), 1.0], rel=1e-12)
     env.reset(seed=0)
     assert env.step(np.array([2, 0]))[4]["Fm_cmd"] == pytest.approx((1.0, 0.1), rel=1e-12)
+
+
+def test_the_renderer_labels_the_rows_by_their_rigidity():
+    env = gym.make("flagenv/Navigate-v0", action_mode="stiffness", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(np.array([4, 0]))
+    frame = env.render()
+    assert frame.ndim == 3 and frame.dtype == np.uint8
+    up, lo = env.unwrapped._renderer.legend_labels()
+    S = env.unwrapped.S_top
+    assert f"Fm = {math.exp(S):.3g}" in up and "Fm = 0.01," in lo
+    env.close()
