@@ -101,8 +101,8 @@ ROWS = [
     (TRAIN[:1] + ["--out", "{tmp}/file/run"], "--out"),
     (TRAIN + ["--tensorboard", "{tmp}/file/tb"], "--tensorboard"),
     (TRAIN + ["--algo", "dqn"], "--algo"),
-    # the 2-D ids switch heights only: refused in one line, not a TypeError's text
-    (TRAIN + ["--env", "flagenv/Navigate-v0", "--mode", "stiffness"], "heights only"),
+    # the 2-D ids switch heights or rigidities, not both: refused in one line, not a TypeError's text
+    (TRAIN + ["--env", "flagenv/Navigate-v0", "--mode", "both"], "H = 1/8"),
     # evaluate
     (["evaluate", "--model", "no-such-run"], "--model"),
     (["evaluate", "--model", "{tmp}"], "--model"),  # a folder without model.zip
