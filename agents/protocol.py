@@ -59,30 +59,51 @@ def train_env_seeds(S: int, n_envs: int) -> list:
     return [s0 + k for k in range(int(n_envs))] + [s0 + EVAL_CALLBACK_OFFSET]
 
 
-def train_runs(env_id: str, n: int, timesteps: int, out, prefix: str, *, base_seed: int = 0,
-               env_kwargs: dict | None = None, reuse: bool = False, log=None, **train_kw):
-    """N independent PPO runs of ``env_id`` under the protocol's seeds (run i:
-    seed S = ``run_seed(base_seed, i)``, envs from ``train_env_seed(S)``), each
-    in ``out / f"{prefix}_seed{S}"`` (kept and reused with ``reuse``).  Returns
-    (the ``TrainedAgent`` list, one record per run: folder, seed, env seeds,
-    steps, wall [s]); ``log(record)`` is called after each run."""
+def train_runs(env_id: str, n: int, timesteps: int | None, out, prefix: str, *, base_seed: int = 0,
+               env_kwargs: dict | None = None, reuse: bool = False, log=None, algo: str = "ppo",
+               reuse_from=None, **train_kw):
+    """N independent runs of ``algo`` (default PPO) on ``env_id`` under the
+    protocol's seeds (run i: seed S = ``run_seed(base_seed, i)``, envs from
+    ``train_env_seed(S)``), each in ``out / f"{prefix}_seed{S}"`` (kept and
+    reused with ``reuse``).  ``reuse_from``: a folder whose
+    ``{prefix}_seed{S}`` runs are taken instead (never trained there; a
+    missing run is an error).  A reused run must be of ``algo`` and have the
+    budget asked (``timesteps``, default the YAML's ``n_timesteps`` for
+    ``train_kw["mode"]``), else ValueError.  Returns (the ``TrainedAgent``
+    list, one record per run: folder, seed, env seeds, steps, wall [s],
+    whether it was reused); ``log(record)`` is called after each run."""
     import json
     import time
     from pathlib import Path
 
-    from .train import TrainedAgent, train
+    from .train import TrainedAgent, canonical_algo, load_hyperparams, train
 
+    algo = canonical_algo(algo)
+    budget = int(timesteps) if timesteps is not None else int(
+        load_hyperparams(algo, env_id, mode=train_kw.get("mode"))["n_timesteps"])
     agents, records = [], []
     for i in range(int(n)):
         S = run_seed(base_seed, i)
-        rd = Path(out) / f"{prefix}_seed{S}"
+        rd = Path(reuse_from if reuse_from is not None else out) / f"{prefix}_seed{S}"
         t0 = time.time()
-        if not (reuse and (rd / "model.zip").exists()):
-            train(env_id, "ppo", timesteps, rd, seed=S, env_seed=train_env_seed(S), env_kwargs=env_kwargs,
+        reused = (reuse or reuse_from is not None) and (rd / "model.zip").exists()
+        if reuse_from is not None and not reused:
+            raise FileNotFoundError(f"{rd / 'model.zip'} is missing (reuse_from={reuse_from})")
+        if not reused:
+            train(env_id, algo, timesteps, rd, seed=S, env_seed=train_env_seed(S), env_kwargs=env_kwargs,
                   save_freq=10**12, progress=False, **train_kw)
         cfg = json.loads((rd / "config.json").read_text())
-        records.append({"run": str(rd), "seed": S, "env_seeds": cfg.get("env_seeds"),
-                        "timesteps": cfg["num_timesteps"], "wall_s": time.time() - t0})
+        if reused:
+            if canonical_algo(cfg.get("algo", "?")) != algo:
+                raise ValueError(f"{rd} is a run of {cfg.get('algo')!r}, not {algo!r}")
+            if int(cfg.get("total_timesteps", -1)) != budget:
+                raise ValueError(f"{rd} was trained for {cfg.get('total_timesteps')} steps, not the {budget} asked "
+                                 "(pass --timesteps)")
+            if cfg.get("env_seeds") is not None and int(cfg["env_seeds"][0]) != train_env_seed(S):
+                raise ValueError(f"{rd}: env seeds {cfg['env_seeds']} are not the protocol's ({train_env_seed(S)}..)")
+        records.append({"run": str(rd), "algo": algo, "seed": S, "env_seeds": cfg.get("env_seeds"),
+                        "timesteps": cfg["num_timesteps"], "wall_s": time.time() - t0, "reused": bool(reused),
+                        "train_wall_s": float(cfg.get("wall_s", float("nan")))})
         if log is not None:
             log(records[-1])
         agents.append(TrainedAgent(rd))
@@ -215,8 +236,11 @@ def rollout_protocol(env, ctrl, seed: int) -> dict:
             t_succ = float(info["t"])
         if term or trunc:
             break
-    return {"seed": int(seed), "return": R, "unshaped": Ru, "cost": cost, "success": bool(info.get("is_success")),
-            "time": t_succ if t_succ is not None else float("nan"), "steps": n}
+    ep = {"seed": int(seed), "return": R, "unshaped": Ru, "cost": cost, "success": bool(info.get("is_success")),
+          "time": t_succ if t_succ is not None else float("nan"), "steps": n}
+    if "solver_failure" in info:  # ended by a solver failure (on_solver_error="truncate"); kept in every metric
+        ep["solver_failure"] = str(info["solver_failure"].get("error", info["solver_failure"]))
+    return ep
 
 
 def idle_return(env) -> float:
@@ -390,6 +414,77 @@ def summarise_best_heuristic(res: dict, heuristics, reps: int = 2000):
     return summarise_protocol(res, reference=ref, reps=reps), ref
 
 
+def transfer_gap(ref: dict, ref_summary: dict, other: dict, reps: int = 2000) -> dict:
+    """The gap between two fidelities on the same seeds.  ``ref``: a
+    ``run_protocol`` result (the fidelity the controllers were designed or
+    trained on) and ``ref_summary`` its ``summarise_protocol``; ``other``: the
+    same controllers (the same runs, in the same order) by ``run_protocol`` at
+    another fidelity on a subset of ``ref``'s seeds.  Both are scored with
+    ``ref``'s per-seed references (its R_idle and the best unshaped return of
+    its table on that seed), so a score means the same yardstick at both
+    fidelities.  Per controller: the (runs × seeds) score gap other − ref and
+    unshaped-return gap, the per-run mean gaps, their mean with the
+    stratified bootstrap interval over runs (a single run: over seeds),
+    success and solver failures at both fidelities on those seeds."""
+    seeds = list(other["seeds"])
+    try:
+        idx = [ref["seeds"].index(s) for s in seeds]
+    except ValueError as exc:
+        raise ValueError(f"the seeds {seeds} are not all among the reference's") from exc
+    best = np.asarray(ref_summary["best_per_seed"], float)[idx]
+    low = np.full(len(seeds), float(ref["idle_return"]))
+    rows = {}
+    for name, runs in other["episodes"].items():
+        if name not in ref["episodes"]:
+            raise ValueError(f"{name!r} is not in the reference table")
+        ref_runs = ref["episodes"][name]
+        if len(ref_runs) != len(runs):
+            raise ValueError(f"{name!r}: {len(runs)} runs here, {len(ref_runs)} in the reference")
+        for run, rr in zip(runs, ref_runs):
+            if [e["seed"] for e in run] != seeds or [rr[j]["seed"] for j in idx] != seeds:
+                raise ValueError(f"{name!r}: the episodes are not on the seeds {seeds}")
+        Ro = np.array([[e["unshaped"] for e in run] for run in runs])
+        Rr = np.array([[rr[j]["unshaped"] for j in idx] for rr in ref_runs])
+        So, Sr = normalise_per_seed(Ro, low, best), normalise_per_seed(Rr, low, best)
+        G, Gu = So - Sr, Ro - Rr
+        mean = lambda m: float(np.mean(m))  # noqa: E731  (equal seeds per run: the mean of the run means)
+        one = G.shape[0] == 1
+        e = interval_estimate(G.T if one else G, func=mean, reps=reps)
+        eu = interval_estimate(Gu.T if one else Gu, func=mean, reps=reps)
+        rows[name] = {"runs": int(G.shape[0]), "ci_over": "seeds" if one else "runs",
+                      "score_ref": float(Sr.mean()), "score_other": float(So.mean()),
+                      "gap": e["point"], "gap_lo": e["lo"], "gap_hi": e["hi"],
+                      "run_gaps": G.mean(axis=1).tolist(), "gap_matrix": G.tolist(),
+                      "unshaped_ref": float(Rr.mean()), "unshaped_other": float(Ro.mean()),
+                      "unshaped_gap": eu["point"], "unshaped_gap_lo": eu["lo"], "unshaped_gap_hi": eu["hi"],
+                      "success_ref": float(np.mean([rr[j]["success"] for rr in ref_runs for j in idx])),
+                      "success_other": float(np.mean([x["success"] for run in runs for x in run])),
+                      "solver_failures": int(sum("solver_failure" in x for run in runs for x in run)),
+                      "episodes": int(G.size)}
+    return {"seeds": seeds, "fidelity_ref": ref["fidelity"], "fidelity_other": other["fidelity"], "rows": rows}
+
+
+def markdown_transfer(gap: dict) -> str:
+    fr, fo = gap["fidelity_ref"], gap["fidelity_other"]
+    s = gap["seeds"]
+    lines = [f"Transfer from `{fr}` to `{fo}` on the held-out seeds {s[0]}–{s[-1]} ({len(s)}), the same for every "
+             f"controller; both scored with the `{fr}` table's per-seed references.  Gap = {fo} − {fr}, per "
+             "(run, seed); its mean with the 95 % stratified bootstrap interval (over runs; for a single run over "
+             "seeds).", "",
+             f"| controller | runs | score at {fr} | score at {fo} | gap [95 % CI] | per-run gaps | "
+             f"unshaped return at {fr} | at {fo} | return gap [95 % CI] | success at {fr} | at {fo} | "
+             "solver failures |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for k, r in gap["rows"].items():
+        lines.append(f"| {k} | {r['runs']} | {r['score_ref']:.3f} | {r['score_other']:.3f} | {r['gap']:+.3f} "
+                     f"[{r['gap_lo']:+.3f}, {r['gap_hi']:+.3f}] | "
+                     + ", ".join(f"{g:+.3f}" for g in r["run_gaps"])
+                     + f" | {r['unshaped_ref']:.2f} | {r['unshaped_other']:.2f} | {r['unshaped_gap']:+.2f} "
+                     f"[{r['unshaped_gap_lo']:+.2f}, {r['unshaped_gap_hi']:+.2f}] | {100 * r['success_ref']:.0f}% | "
+                     f"{100 * r['success_other']:.0f}% | {r['solver_failures']}/{r['episodes']} |")
+    return "\n".join(lines)
+
+
 def from_compare_2d(result: dict, exclude=("dp",)) -> dict:
     """``from_compare`` for a ``compare_2d`` result."""
     return from_compare(result, exclude)
@@ -408,7 +503,8 @@ def markdown_protocol(res: dict, summ: dict, title: str, reference: str | None =
     for k, r in summ["rows"].items():
         p = r.get("p_beats_" + reference) if reference else None
         lines.append(f"| {k} | {r['runs']} | {r['iqm']:.3f} [{r['iqm_lo']:.3f}, {r['iqm_hi']:.3f}] | "
-                     f"{r['mean_score']:.3f} | {100 * r['success']:.0f}% | {r['time']:.0f} | {r['unshaped']:.2f} | "
+                     f"{r['mean_score']:.3f} | {100 * r['success']:.0f}% | "
+                     + (f"{r['time']:.0f}" if math.isfinite(r["time"]) else "–") + f" | {r['unshaped']:.2f} | "
                      f"{r['cost']:.3f} | {r['return']:.2f} |"
                      + ((f" {p['point']:.2f} [{p['lo']:.2f}, {p['hi']:.2f}] |" if p else " – |") if reference else ""))
     return "\n".join(lines)
