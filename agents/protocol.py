@@ -332,15 +332,21 @@ def provenance(command: str | None = None, seeds=None, extra: dict | None = None
 
 # -- a benchmark under the protocol -----------------------------------------------------
 def run_protocol(env_id: str, controllers: dict, episodes: int = 50, env_kwargs: dict | None = None,
-                 fidelity: str = "surrogate", seed0: int = EVAL_SEED0, progress: bool = False) -> dict:
+                 fidelity: str = "surrogate", seed0: int = EVAL_SEED0, progress: bool = False,
+                 wrap=None) -> dict:
     """Every controller on the same held-out seeds.  ``controllers``: name ->
     a controller, or a list of them (the N trained runs of one algorithm);
     a trained run is evaluated with its deterministic policy, on the
-    discount it trained with (``check_gamma``).  Returns the episodes per
-    name and run, the idle reference and the provenance's seeds."""
+    discount it trained with (``check_gamma``).  ``wrap``: a callable
+    env -> env applied to the evaluation env (a task variant that the env's
+    arguments do not express; the idle reference is the unwrapped env's).
+    Returns the episodes per name and run, the idle reference and the
+    provenance's seeds."""
     from .evaluate import make_env
 
     env = make_env(env_id, fidelity, env_kwargs)
+    if wrap is not None:
+        env = wrap(env)
     groups = {k: (list(v) if isinstance(v, (list, tuple)) else [v]) for k, v in controllers.items()}
     check_gamma({f"{k}[{i}]": c for k, cs in groups.items() for i, c in enumerate(cs)}, env)
     for cs in groups.values():

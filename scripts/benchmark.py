@@ -34,13 +34,89 @@ TASKS = {"navigate": ("flagenv/Navigate-v0", {}), "transit-0.005": ("flagenv/Tra
          "transit-0.02": ("flagenv/Transit-v0", {"flow_speed": -0.02})}
 
 
+RANDOM_FLOW_STREAM = 0xF10  # the flow's draw: its own stream, keyed by the reset seed, not the env's
+
+
+class RandomFlow:
+    """Transit with an unobserved flow randomised per episode: at each reset
+    the centreline speed u_c [λ/T] (lab frame, + toward the goal) is drawn
+    uniform in [−``u_max``, +``u_max``] from a generator of its own, reseeded
+    by ``reset(seed=S)`` from (S, ``RANDOM_FLOW_STREAM``), so every
+    controller meets the same flow on the same held-out seed.  The env must
+    be built with ``flow_speed = −u_max`` (the constructor checks the fastest
+    counter-flow against the swimmer) and ``observe_flow=False``.  The flow
+    is set on the env's ``flow`` (``flagenv.envs.flow.PoiseuilleFlow``) and
+    its compiled step's parameters (``kernels_2d.step_params``); ``u_c`` of
+    the episode is in the reset info."""
+
+    def __init__(self, env, u_max: float):
+        import gymnasium as gym
+        import numpy as np
+
+        u = env.unwrapped
+        if not (0.0 < float(u_max) < 0.5):
+            raise ValueError(f"u_max={u_max!r} must lie in (0, 0.5) λ/T")
+        if getattr(u, "observe_flow", False):
+            raise ValueError("RandomFlow is the unobserved flow: build the env with observe_flow=False")
+        if not np.isclose(getattr(u, "flow_speed", 0.0), -float(u_max)):
+            raise ValueError(f"build the env with flow_speed = -u_max = {-float(u_max)} (the headway check), "
+                             f"not {getattr(u, 'flow_speed', None)!r}")
+        self.env, self.u_max = env, float(u_max)
+        self._rng = np.random.default_rng(RANDOM_FLOW_STREAM)
+        self._gym = gym
+        self.u_c = None
+
+    def __getattr__(self, name):
+        return getattr(self.env, name)
+
+    def set_flow(self, u_c: float) -> None:
+        from flagenv.envs.flow import PoiseuilleFlow
+
+        u = self.env.unwrapped
+        u.flow_speed = float(u_c)
+        u.flow = PoiseuilleFlow(u_c, u.W, u.flow_alignment)
+        if getattr(u, "_kernel", None) is not None:
+            from flagenv.envs.kernels_2d import step_params
+
+            margs, _, rec = u._kernel
+            u._kernel = (margs, step_params(u), rec)
+        self.u_c = float(u_c)
+
+    def reset(self, *, seed=None, options=None):
+        import numpy as np
+
+        if seed is not None:
+            self._rng = np.random.default_rng([int(seed), RANDOM_FLOW_STREAM])
+        self.set_flow(float(self._rng.uniform(-self.u_max, self.u_max)))
+        obs, info = self.env.reset(seed=seed, options=options)
+        return obs, {**info, "flow_speed": self.u_c}
+
+    def step(self, action):
+        return self.env.step(action)
+
+    def close(self):
+        return self.env.close()
+
+
 def task_of(tag: str):
-    """(env id, env kwargs) of a task tag: ``navigate``, or ``transit<u_c>`` (``transit-0.04``: u_c = −0.04 λ/T)."""
+    """(env id, env kwargs) of a task tag: ``navigate``, ``transit<u_c>`` (``transit-0.04``: u_c = −0.04 λ/T),
+    or ``transit-random<u_max>`` (an unobserved flow, u_c uniform in ±u_max per episode: ``RandomFlow``)."""
     if tag in TASKS:
         return TASKS[tag]
+    if tag.startswith("transit-random"):
+        u_max = float(tag[len("transit-random"):])
+        return "flagenv/Transit-v0", {"flow_speed": -u_max, "observe_flow": False}
     if tag.startswith("transit"):
         return "flagenv/Transit-v0", {"flow_speed": float(tag[len("transit"):])}
-    raise SystemExit(f"unknown task {tag!r}: navigate or transit<u_c>, e.g. transit-0.02")
+    raise SystemExit(f"unknown task {tag!r}: navigate, transit<u_c> (e.g. transit-0.02) or transit-random<u_max>")
+
+
+def wrapper_of(tag: str):
+    """The env wrapper of a task tag (``RandomFlow`` for ``transit-random<u_max>``), or None."""
+    if tag.startswith("transit-random"):
+        u_max = float(tag[len("transit-random"):])
+        return lambda env: RandomFlow(env, u_max)
+    return None
 
 
 def parse_args(argv=None):
@@ -82,6 +158,8 @@ def main(argv=None) -> int:
         ekw = {**kw, "gamma": gamma}
         ctrls = {}
         train_rec = []
+        if a.train_runs > 0 and wrapper_of(tag) is not None:
+            raise SystemExit(f"{tag}: training under the wrapper is not supported (heuristics only)")
         if a.train_runs > 0:
             ctrls["ppo"], train_rec = protocol.train_runs(
                 env_id, a.train_runs, a.timesteps, out, f"ppo_{tag}", base_seed=a.base_seed, env_kwargs=kw,
@@ -93,10 +171,12 @@ def main(argv=None) -> int:
                 lane = LaneSteerer(design, frac=float(f))
                 ctrls[lane.name] = lane
         t0 = time.time()
-        res = protocol.run_protocol(env_id, ctrls, a.episodes, ekw)
+        res = protocol.run_protocol(env_id, ctrls, a.episodes, ekw, wrap=wrapper_of(tag))
         heur = [k for k in ctrls if k != "ppo" and k != "random"]  # the hand-written rules; P(run beats the best)
         summ, ref = protocol.summarise_best_heuristic(res, heur, a.reps)
-        title = "Navigate" if tag == "navigate" else f"Transit, u_c = {kw['flow_speed']:+g} λ/T"
+        title = ("Navigate" if tag == "navigate" else
+                 f"Transit, unobserved u_c uniform in ±{-kw['flow_speed']:g} λ/T per episode" if wrapper_of(tag)
+                 else f"Transit, u_c = {kw['flow_speed']:+g} λ/T")
         summaries[title] = summ
         md += [f"### {title}", "", protocol.markdown_protocol(res, summ, title, reference=ref), ""]
         if train_rec:
