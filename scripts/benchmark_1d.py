@@ -110,6 +110,10 @@ def main(argv=None) -> int:
     p.add_argument("--transfer", default=None, help="another fidelity (e.g. fsi) to evaluate the runs and the relay "
                    "on, on the first --transfer-episodes held-out seeds")
     p.add_argument("--transfer-episodes", type=int, default=5)
+    p.add_argument("--transfer-max-steps", type=int, default=None,
+                   help="cut the transfer's episodes to N steps; the reference is then the same cut episodes at the "
+                        "table's fidelity (scored between R_idle of N steps and the best cut return of these "
+                        "controllers)")
     p.add_argument("--transfer-controllers", default=None,
                    help="comma list (default: the trained algorithms and the relay)")
     p.add_argument("--out", default=None, help="default runs/benchmark_ppo_reach[_<mode>]")
@@ -165,14 +169,28 @@ def main(argv=None) -> int:
         missing = [k for k in sel if k not in ctrls]
         if missing:
             raise SystemExit(f"--transfer-controllers {missing} are not in the table ({sorted(ctrls)})")
+        cut = {} if a.transfer_max_steps is None else {"max_episode_steps": int(a.transfer_max_steps)}
+        if cut:  # the reference: the same cut episodes at the table's fidelity
+            ref_res = protocol.run_protocol(ENV_ID, {k: ctrls[k] for k in sel}, a.transfer_episodes,
+                                            {**ekw, **cut}, fidelity=fidelity_of(mode))
+            ref_summ = protocol.summarise_protocol(ref_res, reps=a.reps)
+        else:
+            ref_res, ref_summ = res, summ
         t1 = time.time()
-        tkw = dict(ekw, on_solver_error="truncate")  # a solver failure ends the episode and is counted
+        tkw = dict(ekw, on_solver_error="truncate", **cut)  # a solver failure ends the episode and is counted
         tres = protocol.run_protocol(ENV_ID, fsi_controllers({k: ctrls[k] for k in sel}), a.transfer_episodes,
                                      tkw, fidelity=a.transfer, progress=True)
         transfer_s = time.time() - t1
-        transfer = {"result": tres, "gap": protocol.transfer_gap(res, summ, tres, a.reps), "wall_s": transfer_s}
-        transfer_md = ["", protocol.markdown_transfer(transfer["gap"]),
-                       "", f"Transfer: {len(sel)} controllers, {transfer_s:.0f} s at `{a.transfer}`."]
+        steps = sum(e["steps"] for runs in tres["episodes"].values() for run in runs for e in run)
+        transfer = {"result": tres, "reference": ref_res if cut else None,
+                    "gap": protocol.transfer_gap(ref_res, ref_summ, tres, a.reps), "wall_s": transfer_s,
+                    "steps": steps, "max_episode_steps": a.transfer_max_steps}
+        transfer_md = ["", (f"Episodes cut to {a.transfer_max_steps} steps at both fidelities "
+                            f"(R_idle = {ref_res['idle_return']:.3f} for {a.transfer_max_steps} steps; R_best over "
+                            "these controllers' cut episodes).  " if cut else "")
+                       + protocol.markdown_transfer(transfer["gap"]),
+                       "", f"Transfer: {len(sel)} controllers, {steps} env steps at `{a.transfer}` in "
+                           f"{transfer_s:.0f} s ({transfer_s / max(steps, 1):.2f} s a step, resets included)."]
     prov = protocol.provenance(cmd, seeds=[protocol.EVAL_SEED0, protocol.EVAL_SEED0 + a.episodes - 1],
                                extra={"wall_s": time.time() - t_all, "eval_wall_s": eval_s, "loadavg_start": load0,
                                       "loadavg_end": os.getloadavg(), "cpus": os.cpu_count(),
