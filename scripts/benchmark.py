@@ -9,9 +9,14 @@ run with its deterministic policy, on the discount it trained with (the
 YAML's, 0.995).  Controllers: the pivot steerer (the strong heuristic,
 ``agents.steer_baselines.PivotSteerer``), pursuit (the naive baseline),
 random, with ``--lanes`` the pivot steerer aimed at lanes off the axis
-(Transit; ``agents.steer_baselines.LaneSteerer``), and, with
-``--train-runs N``, N PPO runs trained one after another
-(seed S = base + i, envs S·1000 + k; ``--timesteps`` steps each).
+(Transit; ``agents.steer_baselines.LaneSteerer``), with ``--dp`` the DP
+planner (``agents.steer_oracle.SteerDPController``: one value iteration
+per Navigate target, one per Transit flow), and, with ``--train-runs N``,
+N PPO runs trained one after another (seed S = base + i, envs
+S·1000 + k; ``--timesteps`` steps each; ``--runs-from DIR`` takes runs
+trained earlier, refusing one of another budget).  ``transit-random<u_max>``
+is Transit with an unobserved flow drawn per episode uniform in ±u_max
+(``RandomFlow``, heuristics only).
 P(run beats the best heuristic) is against the hand-written rule with the
 highest IQM (``protocol.summarise_best_heuristic``).  Writes
 ``--out``/benchmark.md and benchmark.json (tables, the per-seed scores,
@@ -128,6 +133,12 @@ def parse_args(argv=None):
     p.add_argument("--n-envs", type=int, default=None)
     p.add_argument("--base-seed", type=int, default=0)
     p.add_argument("--reuse", action="store_true", help="reuse runs already trained in --out")
+    p.add_argument("--runs-from", default=None, metavar="DIR",
+                   help="take the PPO runs from DIR (trained there earlier, ppo_<task>_seed<S>; their budget must be "
+                        "--timesteps')")
+    p.add_argument("--dp", action="store_true",
+                   help="add the DP planner (agents.steer_oracle.SteerDPController, grid --dp-grid) on every seed")
+    p.add_argument("--dp-grid", default="49,15,48", help="DP grid nx,ny,ntheta")
     p.add_argument("--reps", type=int, default=2000, help="bootstrap replications")
     p.add_argument("--lanes", default="", help="Transit: comma-separated lanes frac (of W/2) for LaneSteerer rows")
     p.add_argument("--out", default="runs/benchmark")
@@ -163,28 +174,40 @@ def main(argv=None) -> int:
         if a.train_runs > 0:
             ctrls["ppo"], train_rec = protocol.train_runs(
                 env_id, a.train_runs, a.timesteps, out, f"ppo_{tag}", base_seed=a.base_seed, env_kwargs=kw,
-                reuse=a.reuse, n_envs=a.n_envs, eval_freq=max(10_000, a.timesteps // 10), n_eval_episodes=5)
+                reuse=a.reuse, reuse_from=a.runs_from, n_envs=a.n_envs, eval_freq=max(10_000, a.timesteps // 10), n_eval_episodes=5)
         design = make_env(env_id, "surrogate", ekw)
         ctrls.update(steer_baselines(design, strong=True))
         if a.lanes and env_id.startswith("flagenv/Transit"):
             for f in a.lanes.split(","):
                 lane = LaneSteerer(design, frac=float(f))
                 ctrls[lane.name] = lane
+        dp_solve_s = None
+        if a.dp:
+            from agents.steer_oracle import SteerDPController
+
+            nx, ny, nth = (int(v) for v in a.dp_grid.split(","))
+            ctrls["dp"] = SteerDPController(design, nx=nx, ny=ny, nth=nth, tol=1e-3)
         t0 = time.time()
         res = protocol.run_protocol(env_id, ctrls, a.episodes, ekw, wrap=wrapper_of(tag))
-        heur = [k for k in ctrls if k != "ppo" and k != "random"]  # the hand-written rules; P(run beats the best)
+        if a.dp:
+            dp_solve_s = list(ctrls["dp"].solve_s)
+        # the hand-written rules (not the trained runs, random or the DP planner); P(run beats the best)
+        heur = [k for k in ctrls if k not in ("ppo", "random", "dp")]
         summ, ref = protocol.summarise_best_heuristic(res, heur, a.reps)
         title = ("Navigate" if tag == "navigate" else
                  f"Transit, unobserved u_c uniform in ±{-kw['flow_speed']:g} λ/T per episode" if wrapper_of(tag)
                  else f"Transit, u_c = {kw['flow_speed']:+g} λ/T")
         summaries[title] = summ
         md += [f"### {title}", "", protocol.markdown_protocol(res, summ, title, reference=ref), ""]
+        if dp_solve_s:
+            md += [f"DP planner (grid {a.dp_grid}): {len(dp_solve_s)} solve(s), {sum(dp_solve_s):.0f} s in all; "
+                   f"evaluation {time.time() - t0:.0f} s.", ""]
         if train_rec:
             md += [f"PPO: {len(train_rec)} runs of {train_rec[0]['timesteps']} steps (seeds "
                    f"{[r['seed'] for r in train_rec]}, envs S·1000 + k), {sum(r['wall_s'] for r in train_rec):.0f} s "
                    "of training.", ""]
         rec[tag] = {"env_id": env_id, "env_kwargs": ekw, "train": train_rec, "reference": ref,
-                    "eval_wall_s": time.time() - t0,
+                    "eval_wall_s": time.time() - t0, "dp_solve_s": dp_solve_s,
                     "summary": summ, "episodes": res["episodes"]}
     fig = Path(a.figure) if a.figure else out / "profiles.png"
     fig.parent.mkdir(parents=True, exist_ok=True)
