@@ -204,8 +204,10 @@ def main(argv=None) -> int:
                    f"evaluation {time.time() - t0:.0f} s.", ""]
         if train_rec:
             md += [f"PPO: {len(train_rec)} runs of {train_rec[0]['timesteps']} steps (seeds "
-                   f"{[r['seed'] for r in train_rec]}, envs S·1000 + k), {sum(r['wall_s'] for r in train_rec):.0f} s "
-                   "of training.", ""]
+                   f"{[r['seed'] for r in train_rec]}, envs S·1000 + k), {sum(r['train_wall_s'] for r in train_rec):.0f} s "
+                   "of training" + ("; reused from " + ", ".join(sorted({str(Path(r["run"]).parent) for r in train_rec
+                                                                        if r["reused"]}))
+                                    if any(r["reused"] for r in train_rec) else "") + ".", ""]
         rec[tag] = {"env_id": env_id, "env_kwargs": ekw, "train": train_rec, "reference": ref,
                     "eval_wall_s": time.time() - t0, "dp_solve_s": dp_solve_s,
                     "summary": summ, "episodes": res["episodes"]}
