@@ -49,7 +49,7 @@ def test_benchmark_1d_stiffness_mode_under_the_protocol(tmp_path):
                          "--reps", "50", "--out", str(out)])
     assert rc == 0
     res = json.loads((out / "benchmark.json").read_text())
-    assert [r["seed"] for r in res["train"]] == [0, 1] and res["train"][1]["env_seeds"] == [1000, 1007]
+    assert [r["seed"] for r in res["train"]["ppo"]] == [0, 1] and res["train"]["ppo"][1]["env_seeds"] == [1000, 1007]
     rows = res["summary"]["rows"]
     assert set(rows) == {"ppo", "oracle", "relay", "qs-bang-bang", "random"} and rows["ppo"]["runs"] == 2
     ref = "relay" if rows["relay"]["iqm"] >= rows["qs-bang-bang"]["iqm"] else "qs-bang-bang"
@@ -59,3 +59,34 @@ def test_benchmark_1d_stiffness_mode_under_the_protocol(tmp_path):
     md = (out / "benchmark.md").read_text()
     assert (out / "profiles.png").exists()
     assert "fidelity `transient`" in md and "'action_mode': 'stiffness'" in md and f"P(run beats {ref})" in md
+
+
+@pytest.mark.slow
+def test_benchmark_1d_recurrent_ppo_runs_and_a_cut_transfer(tmp_path):
+    """--algos ppo,recurrent_ppo: N runs of each under the protocol's seeds,
+    a row each; --runs-from takes them again (and refuses another budget);
+    --transfer with cut episodes: the gap table against the same cut episodes
+    at the table's fidelity."""
+    out = tmp_path / "b1d"
+    args = ["--action-mode", "stiffness", "--algos", "ppo,recurrent_ppo", "--episodes", "2", "--train-runs", "2",
+            "--timesteps", "ppo=512,recurrent_ppo=1024", "--reps", "50"]
+    assert _job_1d().main(args + ["--out", str(out)]) == 0
+    res = json.loads((out / "benchmark.json").read_text())
+    assert set(res["train"]) == {"ppo", "recurrent_ppo"}
+    assert [r["env_seeds"] for r in res["train"]["recurrent_ppo"]] == [[0, 7], [1000, 1007]]
+    rows = res["summary"]["rows"]
+    assert rows["recurrent_ppo"]["runs"] == 2 and "p_beats_" + res["reference"] in rows["recurrent_ppo"]
+    again = tmp_path / "again"
+    assert _job_1d().main(args + ["--out", str(again), "--runs-from", f"recurrent_ppo={out}",
+                                  "--runs-from", f"ppo={out}", "--transfer", "quasistatic",
+                                  "--transfer-episodes", "2", "--transfer-max-steps", "5"]) == 0
+    res2 = json.loads((again / "benchmark.json").read_text())
+    assert all(r["reused"] for r in res2["train"]["recurrent_ppo"])
+    assert res2["summary"]["rows"]["recurrent_ppo"]["unshaped"] == rows["recurrent_ppo"]["unshaped"]
+    gap = res2["transfer"]["gap"]
+    assert set(gap["rows"]) == {"ppo", "recurrent_ppo", "relay"} and res2["transfer"]["steps"] <= 5 * 2 * 5
+    assert gap["fidelity_other"] == "quasistatic" and gap["rows"]["ppo"]["runs"] == 2
+    with pytest.raises(ValueError, match="steps"):
+        _job_1d().main(["--action-mode", "stiffness", "--algos", "recurrent_ppo", "--episodes", "2",
+                        "--train-runs", "2", "--timesteps", "4096", "--out", str(tmp_path / "x"),
+                        "--runs-from", f"recurrent_ppo={out}"])
