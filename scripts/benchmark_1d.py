@@ -51,18 +51,21 @@ def fidelity_of(mode: str) -> str:
     return "surrogate" if mode == "height" else "transient"
 
 
-def reach_controllers(ekw: dict) -> dict:
+def reach_controllers(ekw: dict, qs_planner: bool = False) -> dict:
     """The oracle, the relay, the bang-bang (quasi-static in the stiffness modes) and random, designed on the
-    evaluation fidelity's model."""
+    evaluation fidelity's model; with ``qs_planner`` (stiffness modes) also the quasi-static planner, the
+    oracle's dynamic programming on the quasi-static model (the best that ignores the hairs' memory)."""
     from agents.evaluate import controllers_for
     from agents.flex_eval import flex_controllers
 
     if ekw.get("action_mode", "height") == "height":
+        if qs_planner:
+            raise SystemExit("--qs-planner is for the stiffness modes (height mode has no hidden hair state)")
         c = controllers_for(ENV_ID, ekw)
         names = ("oracle", "relay", "bang-bang", "random")
     else:
         c = flex_controllers(ENV_ID, ekw)
-        names = ("oracle", "relay", "qs-bang-bang", "random")
+        names = ("oracle",) + (("qs-planner",) if qs_planner else ()) + ("relay", "qs-bang-bang", "random")
     return {k: c[k] for k in names}
 
 
@@ -116,6 +119,8 @@ def main(argv=None) -> int:
                         "controllers)")
     p.add_argument("--transfer-controllers", default=None,
                    help="comma list (default: the trained algorithms and the relay)")
+    p.add_argument("--qs-planner", action="store_true",
+                   help="stiffness modes: add the quasi-static planner (the DP that ignores the hairs' memory)")
     p.add_argument("--out", default=None, help="default runs/benchmark_ppo_reach[_<mode>]")
     p.add_argument("--figure", default=None, help="performance-profile figure (default: --out/profiles.png)")
     a = p.parse_args(argv)
@@ -153,7 +158,7 @@ def main(argv=None) -> int:
             eval_freq=25_000, n_eval_episodes=5)
         ekw = protocol.eval_env_kwargs(ctrls[algo][0], ekw)
     t0 = time.time()
-    ctrls.update(reach_controllers(ekw))
+    ctrls.update(reach_controllers(ekw, qs_planner=a.qs_planner))
     res = protocol.run_protocol(ENV_ID, ctrls, a.episodes, ekw, fidelity=fidelity_of(mode))
     summ, ref = protocol.summarise_best_heuristic(res, HEURISTICS, a.reps)
     eval_s = time.time() - t0
