@@ -174,7 +174,8 @@ def main(argv=None) -> int:
         if a.train_runs > 0:
             ctrls["ppo"], train_rec = protocol.train_runs(
                 env_id, a.train_runs, a.timesteps, out, f"ppo_{tag}", base_seed=a.base_seed, env_kwargs=kw,
-                reuse=a.reuse, reuse_from=a.runs_from, n_envs=a.n_envs, eval_freq=max(10_000, a.timesteps // 10), n_eval_episodes=5)
+                reuse=a.reuse, reuse_from=a.runs_from, n_envs=a.n_envs, eval_freq=max(10_000, a.timesteps // 10),
+                n_eval_episodes=5)
         design = make_env(env_id, "surrogate", ekw)
         ctrls.update(steer_baselines(design, strong=True))
         if a.lanes and env_id.startswith("flagenv/Transit"):
@@ -204,7 +205,8 @@ def main(argv=None) -> int:
                    f"evaluation {time.time() - t0:.0f} s.", ""]
         if train_rec:
             md += [f"PPO: {len(train_rec)} runs of {train_rec[0]['timesteps']} steps (seeds "
-                   f"{[r['seed'] for r in train_rec]}, envs S·1000 + k), {sum(r['train_wall_s'] for r in train_rec):.0f} s "
+                   f"{[r['seed'] for r in train_rec]}, envs S·1000 + k), "
+                   f"{sum(r['train_wall_s'] for r in train_rec):.0f} s "
                    "of training" + ("; reused from " + ", ".join(sorted({str(Path(r["run"]).parent) for r in train_rec
                                                                         if r["reused"]}))
                                     if any(r["reused"] for r in train_rec) else "") + ".", ""]

@@ -4,7 +4,8 @@
     OMP_NUM_THREADS=1 python scripts/benchmark_1d.py --action-mode stiffness --algos ppo,recurrent_ppo \
         --train-runs 5 --out runs/benchmark_rppo_reach_stiffness
     OMP_NUM_THREADS=1 python scripts/benchmark_1d.py --action-mode stiffness --timesteps 200000 \
-        --runs-from ppo=runs/benchmark_ppo_reach_stiffness_200k --transfer fsi --transfer-episodes 5
+        --runs-from ppo=runs/benchmark_ppo_reach_stiffness_200k --transfer fsi --transfer-episodes 5 \
+        --transfer-max-steps 20
 
 flagenv/Reach-v0 in ``--action-mode`` (height: at the surrogate; stiffness
 and both: at the transient model, the hairs' hidden state): N runs of each
