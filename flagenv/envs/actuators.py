@@ -64,6 +64,30 @@ def _one_index(action, sp) -> int:
     return a
 
 
+def _two_indices(action, sp, n0: int, n1: int) -> tuple:
+    """The two level indices of an action of the MultiDiscrete([n0, n1])
+    space ``sp``: an integer array of shape (2,); ValueError otherwise."""
+    a = np.asarray(action)
+    if a.shape != (2,) or a.dtype.kind not in "iu":
+        raise ValueError(f"action {action!r} is not in {sp}: expected 2 integers")
+    i, j = int(a[0]), int(a[1])
+    if not (0 <= i < n0 and 0 <= j < n1):
+        raise ValueError(f"action {action!r} is not in {sp}")
+    return i, j
+
+
+def _two_fractions(action, sp) -> tuple:
+    """The two components of an action of the Box(-1, 1, (2,)) space ``sp``
+    mapped onto [0, 1]; ValueError for another shape or a value outside
+    [-1, 1] (NaN included)."""
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape != (2,):
+        raise ValueError(f"action {action!r} is not in {sp}: expected shape (2,)")
+    if not (np.all(a >= -1.0) and np.all(a <= 1.0)):  # also rejects NaN
+        raise ValueError(f"action {action!r} is not in {sp}: values must lie in [-1, 1]")
+    return 0.5 * (float(a[0]) + 1.0), 0.5 * (float(a[1]) + 1.0)
+
+
 class Actuators:
     """The commands and the actuators of one env (module docstring).
 
@@ -321,22 +345,13 @@ class Actuators:
             H2 = (H_fixed, H_fixed)
             if self.discrete:
                 def decode(action):
-                    a = np.asarray(action)
-                    if a.shape != (2,) or a.dtype.kind not in "iu":
-                        raise ValueError(f"action {action!r} is not in {sp}: expected 2 integers")
-                    i, j = int(a[0]), int(a[1])
-                    if not (0 <= i < n0 and 0 <= j < n1):
-                        raise ValueError(f"action {action!r} is not in {sp}")
+                    i, j = _two_indices(action, sp, n0, n1)
                     return H2, (S_levels[i], S_levels[j])
                 return decode
 
             def decode(action):
-                a = np.asarray(action, dtype=np.float64)
-                if a.shape != (2,):
-                    raise ValueError(f"action {action!r} is not in {sp}: expected shape (2,)")
-                if not (np.all(a >= -1.0) and np.all(a <= 1.0)):  # also rejects NaN
-                    raise ValueError(f"action {action!r} is not in {sp}: values must lie in [-1, 1]")
-                return H2, (S_lo + 0.5 * (float(a[0]) + 1.0) * S_span, S_lo + 0.5 * (float(a[1]) + 1.0) * S_span)
+                f0, f1 = _two_fractions(action, sp)
+                return H2, (S_lo + f0 * S_span, S_lo + f1 * S_span)
             return decode
         if (self.rows == 2 and mode == "height") or (self.rows == 1 and mode == "both"):
             per_row = self.rows == 2  # (H_top, H_bottom) or (H, S)
@@ -345,25 +360,16 @@ class Actuators:
                 L1 = H_levels if per_row else S_levels
 
                 def decode(action):
-                    a = np.asarray(action)
-                    if a.shape != (2,) or a.dtype.kind not in "iu":
-                        raise ValueError(f"action {action!r} is not in {sp}: expected 2 integers")
-                    i, j = int(a[0]), int(a[1])
-                    if not (0 <= i < n0 and 0 <= j < n1):
-                        raise ValueError(f"action {action!r} is not in {sp}")
+                    i, j = _two_indices(action, sp, n0, n1)
                     return ((H_levels[i], L1[j]), None) if per_row else (H_levels[i], L1[j])
                 return decode
 
             def decode(action):
-                a = np.asarray(action, dtype=np.float64)
-                if a.shape != (2,):
-                    raise ValueError(f"action {action!r} is not in {sp}: expected shape (2,)")
-                if not (np.all(a >= -1.0) and np.all(a <= 1.0)):  # also rejects NaN
-                    raise ValueError(f"action {action!r} is not in {sp}: values must lie in [-1, 1]")
-                h = H_lo + 0.5 * (float(a[0]) + 1.0) * H_span
+                f0, f1 = _two_fractions(action, sp)
+                h = H_lo + f0 * H_span
                 if per_row:
-                    return (h, H_lo + 0.5 * (float(a[1]) + 1.0) * H_span), None
-                return h, S_lo + 0.5 * (float(a[1]) + 1.0) * S_span
+                    return (h, H_lo + f1 * H_span), None
+                return h, S_lo + f1 * S_span
             return decode
         return self.decode  # the general form
 
