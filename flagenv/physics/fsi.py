@@ -666,6 +666,26 @@ class FlexibleFSI:
         twin.set_state(st)
         return twin
 
+    def moved(self, y0: float, theta: float) -> "FlexibleFSI":
+        """A solver for the same swimmer at another pose in the channel,
+        the centre's offset ``y0`` [λ] from the axis and the body's angle
+        ``theta`` [rad], carrying the current state over unchanged: the
+        state (hair dofs, the BDF2 and predictor history, t, Fm) is in the
+        body frame, so only the walls' position relative to the body
+        changes (a new ``ChannelBEM`` at the pose, its clearance checked:
+        ValueError where the swimmer does not fit).  The same twin as
+        ``FlexibleFSI(params at the pose, ...)`` given this state by
+        ``set_state``, so its trajectory is that solver's bit for bit."""
+        if self.params.domain != "channel":
+            raise ValueError(f"moved: domain={self.params.domain!r} has no walls to move the swimmer between "
+                             "(domain='channel' only)")
+        p_new = self.params.replace(y0=float(y0), theta=float(theta))
+        st = self.get_state()
+        st.params = p_new
+        twin = FlexibleFSI(p_new, self.Fm, self.steps_per_cycle, Fm_bottom=self.Fm_bottom, **self._options)
+        twin.set_state(st)
+        return twin
+
     def rigid_positions(self, t):
         return body_state(self.params, self.topo, t)[0]
 
