@@ -28,6 +28,7 @@ Which fidelity implements it where:
 | transient, quasistatic, fsi (stiffness modes) | 1 | ``AxisModel`` over ``TableHairBackend`` / ``FSILoopBackend`` | backends.py |
 | surrogate, bem (height mode) | 2 | ``SurrogateModel``, ``BEMModel`` | steer_model.py |
 | quasistatic (stiffness mode) | 2 | ``RowStiffnessModel`` (the channel stiffness model) | stiff_model.py |
+| fsi (stiffness mode) | 2 | ``FSIPoseModel`` (FlexibleFSI in the channel, the pose held over a control step) | fsi_pose_model.py |
 
 The hot paths keep their compiled or closure forms of the same arithmetic:
 ``AxisModel.axis_fns`` (one closure per substep phase, H, lnFm -> (U, P):
@@ -142,6 +143,9 @@ def _register_pose_models() -> None:
     from .stiff_model import RowStiffnessModel
 
     POSE_MODELS[("stiffness", "quasistatic")] = lambda bem_dH, bem_dy, bem_dtheta, **kw: RowStiffnessModel(**kw)
+    from .fsi_pose_model import FSIPoseModel
+
+    POSE_MODELS[("stiffness", "fsi")] = lambda bem_dH, bem_dy, bem_dtheta, **kw: FSIPoseModel(**kw)
 
 
 BOTH_2D_MESSAGE = ("action_mode='both': the 2-D tasks (Navigate, Transit) switch heights (action_mode='height') or "

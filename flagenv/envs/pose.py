@@ -63,11 +63,11 @@ from .models import BOTH_2D_MESSAGE, pose_model
 from .steer_model import WALL_MODELS
 
 FIDELITIES_2D = ("surrogate", "bem")  # action_mode "height" (rigid rows)
-STIFFNESS_FIDELITIES_2D = ("quasistatic",)  # action_mode "stiffness" (elastic rows at H = 1/8)
+STIFFNESS_FIDELITIES_2D = ("quasistatic", "fsi")  # action_mode "stiffness" (elastic rows at H = 1/8)
 DEFAULT_FIDELITY_2D = {"height": "surrogate", "stiffness": "quasistatic"}
 # the stiffness mode's own arguments and their defaults (recorded by EzPickle in that mode only)
 STIFFNESS_DEFAULTS_2D = {"Fm_range": (0.01, 10.0), "n_stiffness_levels": None, "stiffness_time": 1.0,
-                         "stiffness_model": None}
+                         "stiffness_model": None, "fsi_options": None}
 N_STIFFNESS_LEVELS_2D = 5  # the 1-D stiffness mode's five levels 0.01 … 10 (log-spaced), the channel model's
 D_REF_2D = 1.0  # [λ] scale of the target's body-frame coordinates (one body length)
 OMEGA_REF = 0.05  # [rad/T] scale of the observed turning rate (the one-row swimmer turns at ~0.034 rad/T)
@@ -111,6 +111,7 @@ class SwimmerPoseEnv(EnvCore):
         n_stiffness_levels: int | None = None,
         stiffness_time: float = 1.0,
         stiffness_model: str | None = None,
+        fsi_options: dict | None = None,
     ):
         check_choice("action_mode", action_mode, ACTION_MODES)
         if action_mode == "both":
@@ -119,7 +120,7 @@ class SwimmerPoseEnv(EnvCore):
         if fidelity is None:  # the default rung of the action mode
             fidelity = DEFAULT_FIDELITY_2D[action_mode]
         stiff_kw = dict(Fm_range=Fm_range, n_stiffness_levels=n_stiffness_levels, stiffness_time=stiffness_time,
-                        stiffness_model=stiffness_model)
+                        stiffness_model=stiffness_model, fsi_options=fsi_options)
         if not stiff and any(v != STIFFNESS_DEFAULTS_2D[k] for k, v in stiff_kw.items()):
             raise ValueError(f"{[k for k, v in stiff_kw.items() if v != STIFFNESS_DEFAULTS_2D[k]]} are arguments of "
                              "action_mode='stiffness'")
@@ -164,6 +165,14 @@ class SwimmerPoseEnv(EnvCore):
         self.action_mode = action_mode
         self._stiff = stiff
         mkw = {"stiffness_model": stiffness_model} if stiff else {}
+        if fsi_options is not None:
+            if not isinstance(fsi_options, dict):
+                raise ValueError(f"fsi_options={fsi_options!r} must be a dict (FlexibleFSI keywords, steps_per_cycle, "
+                                 "the mesh, pose_bucket, cache_dir)")
+            if fidelity != "fsi":
+                raise ValueError(f"fsi_options given with fidelity={fidelity!r}: they are fidelity 'fsi''s")
+            fo = dict(fsi_options)
+            mkw.update({k: fo.pop(k) for k in ("pose_bucket", "cache_dir") if k in fo}, fsi_options=fo)
         self.model = pose_model(action_mode, fidelity, walls=walls, channel_width=self.W, map_path=map_path,
                                 free_path=free_path, bem_dH=bem_dH, bem_dy=bem_dy, bem_dtheta=bem_dtheta, **mkw)
         lo, hi = self.model.H_range
@@ -213,7 +222,8 @@ class SwimmerPoseEnv(EnvCore):
 
             self._kernel = (model_args(self.model)[:8], step_params(self), np.zeros((self.n_substeps, 4)))
         self._stiff_kernel = None
-        if stiff and (self.model.map is None or self.model.full) and self.model.csm.kind == "hybrid":
+        if stiff and fidelity == "quasistatic" and (self.model.map is None or self.model.full) and \
+                self.model.csm.kind == "hybrid":
             from .kernels_2d import model_args, step_params, stiffness_args
 
             self._stiff_kernel = (model_args(self.model.rigid)[:8], step_params(self), self.act.S_decay,
@@ -411,6 +421,9 @@ class SwimmerPoseEnv(EnvCore):
         t0 = self.n_steps * self.step_beats
         sub, in_win = self.model.substep, self.model.in_window
         keys = [phase_key(t0 + j * dt, dt) for j in range(self.n_substeps)]
+        begin = getattr(self.model, "begin_step", None)
+        if begin is not None:  # a model that holds the pose over the control step (fsi_pose_model)
+            begin((y, th))
         flow = self.flow
         halfW, r, hl = 0.5 * self.W, self.r_contact, 0.5 * self.body_length
         E = 0.0
