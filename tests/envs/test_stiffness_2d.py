@@ -165,7 +165,7 @@ def test_determinism_reset_and_pickling():
 def test_bad_modes_and_fidelities_are_refused_in_one_line():
     for kw, match in ((dict(action_mode="both"), "H = 1/8"),
                       (dict(action_mode="stiffness", fidelity="surrogate"), "rigid hairs"),
-                      (dict(action_mode="stiffness", fidelity="fsi"), "not one of"),
+                      (dict(action_mode="stiffness", fidelity="transient"), "not one of"),
                       (dict(fidelity="quasistatic"), "stiffness mode"),
                       (dict(action_mode="stiffness", H_max=0.1), "one hair height"),
                       (dict(action_mode="stiffness", Fm_range=(0.001, 10.0)), "Fm range"),
