@@ -46,14 +46,16 @@ def test_moved_keeps_the_state_and_is_the_solver_built_there(direct_fsi):
     # the solver built at B given the same state: the same next beat, bit for bit
     ref = FlexibleFSI(COARSE.replace(y0=POSE_B[0], theta=POSE_B[1]), 3.0, S, Fm_bottom=0.1)
     ref.set_state(sb)
-    assert np.array_equal(_beat(b), _beat(ref))
+    beat_b = _beat(b)
+    assert np.array_equal(beat_b, _beat(ref))
     # and the pose matters: the same state at A gives another beat (the test can fail)
-    assert not np.allclose(_beat(a), _beat(ref.moved(COARSE.y0, COARSE.theta).moved(*POSE_B)), atol=1e-6)
+    assert not np.allclose(_beat(a), beat_b, rtol=0, atol=1e-6)
 
 
 def test_moved_round_trip_from_a_settled_state(direct_fsi):
-    """Settled (two beats of a nearly rigid row) at B, moved to A and back:
-    the next beat at B the same bit for bit as the unmoved solver's."""
+    """Two beats on at B (a nearly rigid upper row, Fm = 0.01, and Fm = 1
+    below: near its gait), moved to A and back: the state and the next beat
+    at B the same bit for bit as the unmoved solver's."""
     pb = COARSE.replace(y0=POSE_B[0], theta=POSE_B[1])
     b = FlexibleFSI(pb, 0.01, S, Fm_bottom=1.0)
     b.advance(2.0)
