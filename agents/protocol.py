@@ -233,6 +233,8 @@ def idle_return(env) -> float:
 
     u = env.unwrapped
     if hasattr(u, "model") and hasattr(u, "step_beats") and type(u).__name__ in ("NavigateEnv", "TransitEnv"):
+        if getattr(u.model, "flexible", False):  # the 2-D stiffness mode (quasistatic): ``row_stiffness_P_min``
+            return -u.w_power * row_stiffness_P_min(u.model) * u.step_beats / u._P_ref * time_limit(env)
         _, info = env.reset(seed=0)
         return -bound_terms(env, info)["c_min"] * time_limit(env)
     if getattr(u, "_flex", False):
@@ -243,6 +245,22 @@ def idle_return(env) -> float:
         P_min = min(float(u.backend.cycle_average(float(h))[1]) for h in levels)  # [P_ref units of the backend]
     c_min = u.config["w_power"] * P_min * u.step_beats / u._P_ref
     return -c_min * time_limit(env)
+
+
+def row_stiffness_P_min(model) -> float:
+    """The 2-D stiffness mode's least power [μλ²/T²] (a lower bound of the
+    model's P at any pose and rows' material): the rigid rows' table's least
+    node power (the surrogate is multilinear, ``steer_oracle.table_extremes``)
+    times the least (1 + power excess) of the channel stiffness model,
+    piecewise (bi)linear in (ln Fm_top, ln Fm_bottom) on its nodes, so read at
+    every pair of its ln Fm nodes (``RowStiffnessModel``)."""
+    r, csm = model.rigid, model.csm
+    P = min(float(t[..., 3].min()) for t in [r._F] + ([r._C] if r.map is not None else []))
+    nodes = sorted({float(v) for v in np.ravel(csm.lnFm_nodes)} | {float(v) for v in np.ravel(getattr(csm, "lnFm_pair", []))})
+    ex = min(model.rows_at(a, b)[2] for a in nodes for b in nodes)
+    if P <= 0.0 or 1.0 + ex <= 0.0:
+        raise ValueError(f"non-positive least power (P_min = {P}, 1 + excess = {1.0 + ex}): no idle reference")
+    return P * (1.0 + ex)
 
 
 def idle_power(env) -> float:
@@ -256,10 +274,13 @@ def idle_power(env) -> float:
     return min(steady_cycle(env, a)[1] for a in candidate_actions(env))
 
 
-def idle_fidelity(env_kwargs: dict | None) -> str:
+def idle_fidelity(env_kwargs: dict | None, env_id: str | None = None) -> str:
     """The fidelity whose tables give ``idle_return``: the surrogate, or in
-    the stiffness modes the transient model (the (H, Fm) table)."""
+    the stiffness modes the transient model (the (H, Fm) table; the 2-D
+    tasks' ``env_id``: "quasistatic")."""
     mode = (env_kwargs or {}).get("action_mode", "height")
+    if mode != "height" and env_id is not None and env_id.split("/")[-1].startswith(("Navigate", "Transit")):
+        return "quasistatic"  # the 2-D stiffness mode's one fidelity
     return "surrogate" if mode == "height" else "transient"
 
 
@@ -329,7 +350,7 @@ def run_protocol(env_id: str, controllers: dict, episodes: int = 50, env_kwargs:
         raw[name] = [[rollout_protocol(env, c, s) for s in seeds] for c in cs]
         if progress:
             print(f"  {name}: {len(cs)} run(s) x {len(seeds)} episodes", flush=True)
-    sur = make_env(env_id, idle_fidelity(env_kwargs), env_kwargs)
+    sur = make_env(env_id, idle_fidelity(env_kwargs, env_id), env_kwargs)
     low = idle_return(sur)
     sur.close()
     env.close()

@@ -31,7 +31,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 TASKS = {"navigate": ("flagenv/Navigate-v0", {}), "transit-0.005": ("flagenv/Transit-v0", {"flow_speed": -0.005}),
-         "transit-0.02": ("flagenv/Transit-v0", {"flow_speed": -0.02})}
+         "transit-0.02": ("flagenv/Transit-v0", {"flow_speed": -0.02}),
+         "navigate-stiffness": ("flagenv/Navigate-v0", {"action_mode": "stiffness"})}
 
 
 def task_of(tag: str):
@@ -45,7 +46,8 @@ def task_of(tag: str):
 
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--tasks", default="navigate,transit-0.005,transit-0.02", help="comma-separated: navigate, transit<u_c> [λ/T]")
+    p.add_argument("--tasks", default="navigate,transit-0.005,transit-0.02",
+                   help="comma-separated: navigate, navigate-stiffness, transit<u_c> [λ/T]")
     p.add_argument("--episodes", type=int, default=50)
     p.add_argument("--train-runs", type=int, default=0, help="PPO runs per task (0: heuristics only)")
     p.add_argument("--timesteps", type=int, default=1_000_000, help="PPO steps per run")
@@ -66,7 +68,7 @@ def main(argv=None) -> int:
     torch.set_num_threads(1)
     from agents import protocol
     from agents.evaluate import make_env
-    from agents.steer_baselines import LaneSteerer, steer_baselines
+    from agents.steer_baselines import LaneSteerer, RandomPolicy, StiffnessSteerer, steer_baselines
     from agents.train import load_hyperparams
 
     out = Path(a.out)
@@ -78,25 +80,30 @@ def main(argv=None) -> int:
     md, rec, summaries = [], {}, {}
     for tag in a.tasks.split(","):
         env_id, kw = task_of(tag)
-        gamma = load_hyperparams("ppo", env_id).get("gamma", 0.99)
+        mode = kw.get("action_mode")  # the stiffness mode: its YAML entry, fidelity and heuristics
+        gamma = load_hyperparams("ppo", env_id, mode=mode).get("gamma", 0.99)
         ekw = {**kw, "gamma": gamma}
         ctrls = {}
         train_rec = []
         if a.train_runs > 0:
             ctrls["ppo"], train_rec = protocol.train_runs(
                 env_id, a.train_runs, a.timesteps, out, f"ppo_{tag}", base_seed=a.base_seed, env_kwargs=kw,
-                reuse=a.reuse, n_envs=a.n_envs, eval_freq=max(10_000, a.timesteps // 10), n_eval_episodes=5)
-        design = make_env(env_id, "surrogate", ekw)
-        ctrls.update(steer_baselines(design, strong=True))
+                reuse=a.reuse, n_envs=a.n_envs, eval_freq=max(10_000, a.timesteps // 10), n_eval_episodes=5,
+                mode=mode)
+        fid = protocol.idle_fidelity(kw, env_id)  # "surrogate"; the stiffness mode's "quasistatic"
+        design = make_env(env_id, fid, ekw)
+        ctrls.update(steer_baselines(design, strong=True) if mode is None
+                     else {"stiffness": StiffnessSteerer(design), "random": RandomPolicy(design)})
         if a.lanes and env_id.startswith("flagenv/Transit"):
             for f in a.lanes.split(","):
                 lane = LaneSteerer(design, frac=float(f))
                 ctrls[lane.name] = lane
         t0 = time.time()
-        res = protocol.run_protocol(env_id, ctrls, a.episodes, ekw)
+        res = protocol.run_protocol(env_id, ctrls, a.episodes, ekw, fidelity=fid)
         heur = [k for k in ctrls if k != "ppo" and k != "random"]  # the hand-written rules; P(run beats the best)
         summ, ref = protocol.summarise_best_heuristic(res, heur, a.reps)
-        title = "Navigate" if tag == "navigate" else f"Transit, u_c = {kw['flow_speed']:+g} λ/T"
+        title = ("Navigate" + (f", {mode} mode" if mode else "") if env_id.startswith("flagenv/Navigate")
+                 else f"Transit, u_c = {kw['flow_speed']:+g} λ/T")
         summaries[title] = summ
         md += [f"### {title}", "", protocol.markdown_protocol(res, summ, title, reference=ref), ""]
         if train_rec:

@@ -147,3 +147,27 @@ flagenv/Transit-v0:
   ent_coef: 0.005
   vf_coef: 0.5
   max_grad_norm: 0.5
+
+# Navigate in the stiffness mode (action_mode "stiffness": each row's
+# rigidity at the fixed height H = 1/8, MultiDiscrete([5, 5]); fidelity
+# "quasistatic", the channel stiffness model): the height-mode settings.  The
+# material follows its command with a 1 T lag and is observed, so an MLP sees
+# the whole state.  Measured under the protocol in docs/steering.md
+# ("Navigate in stiffness mode").
+flagenv/Navigate-v0:stiffness:
+  n_timesteps: 600000
+  policy: MlpPolicy
+  n_envs: 8
+  normalize: "{'norm_obs': True, 'norm_reward': True}"
+  env_kwargs: {gamma: 0.995, action_mode: stiffness}
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.995
+  gae_lambda: 0.95
+  learning_rate: 0.0003
+  clip_range: 0.2
+  ent_coef: 0.005
+  vf_coef: 0.5
+  max_grad_norm: 0.5
