@@ -49,7 +49,8 @@ def test_mode_entries_are_what_the_zoo_and_the_trainer_accept(algo, cls, mode):
     assert "stiffness_map" not in hp["env_kwargs"]  # the data paths are the caller's, never the YAML's
     # the zoo's conf module maps the env id to the mode's entry
     conf = importlib.import_module(f"agents.hyperparams.{algo}_{mode}")
-    assert conf.hyperparams == {"flagenv/Reach-v0": entry}
+    assert conf.hyperparams["flagenv/Reach-v0"] == entry
+    assert conf.hyperparams == {k[: -len(mode) - 1]: v for k, v in raw.items() if k.endswith(f":{mode}")}
 
 
 def test_keys_and_algo_names():
