@@ -152,10 +152,11 @@ flagenv/Transit-v0:
 # rigidity at the fixed height H = 1/8, MultiDiscrete([5, 5]); fidelity
 # "quasistatic", the channel stiffness model): the height-mode settings.  The
 # material follows its command with a 1 T lag and is observed, so an MLP sees
-# the whole state.  Measured under the protocol in docs/steering.md
-# ("Navigate in stiffness mode").
+# the whole state.  Measured under the protocol (docs/steering.md, "Navigate
+# in stiffness mode"): 1M steps a run, 5 runs: IQM score 0.964, success 96 %
+# on the 50 held-out seeds (300k steps: one run, 60 % success).
 flagenv/Navigate-v0:stiffness:
-  n_timesteps: 600000
+  n_timesteps: 1000000
   policy: MlpPolicy
   n_envs: 8
   normalize: "{'norm_obs': True, 'norm_reward': True}"
