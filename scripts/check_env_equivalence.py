@@ -65,6 +65,10 @@ CASES = [
     ("transit-surrogate-discrete", "flagenv/Transit-v0", {}, 600, None, False),
     ("transit-surrogate-continuous", "flagenv/TransitContinuous-v0", {"beats_per_step": 1.0}, 400, None, False),
     ("navigate-bem-discrete", "flagenv/Navigate-v0", {"fidelity": "bem"}, 8, None, True),
+    ("navigate-stiffness-quasistatic-discrete", "flagenv/Navigate-v0", {"action_mode": "stiffness"}, 600, None,
+     False),
+    ("transit-stiffness-quasistatic-continuous", "flagenv/TransitContinuous-v0", {"action_mode": "stiffness"}, 400,
+     None, False),
     # the batched vector entry points
     ("vec-reach-height-surrogate", "flagenv/Reach-v0", {}, 300, 16, False),
     ("vec-reach-continuous-rate", "flagenv/ReachContinuous-v0", {"switch_model": "rate"}, 300, 16, False),

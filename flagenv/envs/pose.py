@@ -554,23 +554,41 @@ class SwimmerPoseEnv(EnvCore):
         return d
 
     def step(self, action):
-        if self._stiff:
-            return self._step_stiffness(action)
-        cmd_top, cmd_bot = self.act.decode(action)[0]
+        """One control step.  Height mode: the rows' height commands; stiffness
+        mode: their rigidity commands (ln Fm per row), the materials' lags and
+        the model's hidden hair state, restored if the step fails."""
+        stiff = self._stiff
+        if stiff:
+            (cmd_top, cmd_bot), S_cmd = self.act.decode(action)
+            new = {"lnFm_cmd_new": S_cmd}
+            hid = self.model.get_hidden()
+        else:
+            cmd_top, cmd_bot = self.act.decode(action)[0]
+            new = {"commands_new": (cmd_top, cmd_bot)}
         try:
-            st = self._advance(cmd_top, cmd_bot)
+            st = self._advance_stiff(S_cmd) if stiff else self._advance(cmd_top, cmd_bot)
         except SOLVER_FAILURES as exc:
+            if stiff:
+                self.model.set_hidden(hid)  # the env stays at the start of the failed step
             raise EnvSolverError(f"{self.fidelity} model failed in step {self.n_steps}: {exc!r}",
-                                 {**self._state(), "commands_new": (cmd_top, cmd_bot), "error": repr(exc)}) from exc
+                                 {**self._state(), **new, "error": repr(exc)}) from exc
         if not (math.isfinite(st["x"]) and math.isfinite(st["y"]) and math.isfinite(st["energy"])) or \
                 max(abs(st["U"]), abs(st["V"]), abs(st["Omega"]) * self.body_length) > V_OBS_MAX:
+            if stiff:
+                self.model.set_hidden(hid)
             raise EnvSolverError(f"{self.fidelity} gave an unphysical step (U, V, Omega = {st['U']!r}, {st['V']!r}, "
-                                 f"{st['Omega']!r})", {**self._state(), "commands_new": (cmd_top, cmd_bot)})
+                                 f"{st['Omega']!r})", {**self._state(), **new})
         st["commands_prev"] = (self.cmd_top, self.cmd_bot)
         st["commands"] = (cmd_top, cmd_bot)
         self.x, self.y, self.theta = st["x"], st["y"], st["theta"]
-        self.H_top, self.H_bot = st["H_top"], st["H_bottom"]
-        self.cmd_top, self.cmd_bot = cmd_top, cmd_bot
+        if stiff:
+            st["Fm_commands_ln_prev"] = (self.Scmd_top, self.Scmd_bot)
+            st["Fm_commands_ln"] = S_cmd
+            self.S_top, self.S_bot = st["S_top"], st["S_bottom"]
+            self.Scmd_top, self.Scmd_bot = S_cmd
+        else:
+            self.H_top, self.H_bot = st["H_top"], st["H_bottom"]
+            self.cmd_top, self.cmd_bot = cmd_top, cmd_bot
         self.v_last = (st["U"], st["V"], st["Omega"])
         self.n_steps += 1
         self.trail.append((self.x, self.y))
@@ -578,40 +596,7 @@ class SwimmerPoseEnv(EnvCore):
         return self._finish_step(st, {
             "pose": (self.x, self.y, self.theta), "target": self.target, "t": self.n_steps * self.step_beats,
             "U": st["U"], "V": st["V"], "Omega": st["Omega"], "power": st["power"], "energy": st["energy"],
-            "rows": (self.H_top, self.H_bot), "commands": (cmd_top, cmd_bot), "wall_contact": bool(st["contacts"]),
-            "contacts": st["contacts"], "in_map_window": st["in_map_window"], "fidelity": self.fidelity})
-
-    def _step_stiffness(self, action):
-        """``step`` in action_mode "stiffness": the rows' rigidity commands
-        (ln Fm per row), the materials' lags, the model at the pose."""
-        (cmd_top, cmd_bot), S_cmd = self.act.decode(action)
-        hid = self.model.get_hidden()
-        try:
-            st = self._advance_stiff(S_cmd)
-        except SOLVER_FAILURES as exc:
-            self.model.set_hidden(hid)  # the env stays at the start of the failed step
-            raise EnvSolverError(f"{self.fidelity} model failed in step {self.n_steps}: {exc!r}",
-                                 {**self._state(), "lnFm_cmd_new": S_cmd, "error": repr(exc)}) from exc
-        if not (math.isfinite(st["x"]) and math.isfinite(st["y"]) and math.isfinite(st["energy"])) or \
-                max(abs(st["U"]), abs(st["V"]), abs(st["Omega"]) * self.body_length) > V_OBS_MAX:
-            self.model.set_hidden(hid)
-            raise EnvSolverError(f"{self.fidelity} gave an unphysical step (U, V, Omega = {st['U']!r}, {st['V']!r}, "
-                                 f"{st['Omega']!r})", {**self._state(), "lnFm_cmd_new": S_cmd})
-        st["commands_prev"] = (self.cmd_top, self.cmd_bot)
-        st["commands"] = (cmd_top, cmd_bot)
-        st["Fm_commands_ln_prev"] = (self.Scmd_top, self.Scmd_bot)
-        st["Fm_commands_ln"] = S_cmd
-        self.x, self.y, self.theta = st["x"], st["y"], st["theta"]
-        self.S_top, self.S_bot = st["S_top"], st["S_bottom"]
-        self.Scmd_top, self.Scmd_bot = S_cmd
-        self.v_last = (st["U"], st["V"], st["Omega"])
-        self.n_steps += 1
-        self.trail.append((self.x, self.y))
-        self._task_update(st)
-        return self._finish_step(st, {
-            "pose": (self.x, self.y, self.theta), "target": self.target, "t": self.n_steps * self.step_beats,
-            "U": st["U"], "V": st["V"], "Omega": st["Omega"], "power": st["power"], "energy": st["energy"],
-            "rows": (self.H_top, self.H_bot), "commands": (cmd_top, cmd_bot), **self._stiff_info(),
+            "rows": (self.H_top, self.H_bot), "commands": (cmd_top, cmd_bot), **(self._stiff_info() if stiff else {}),
             "wall_contact": bool(st["contacts"]), "contacts": st["contacts"], "in_map_window": st["in_map_window"],
             "fidelity": self.fidelity})
 
