@@ -202,6 +202,68 @@ class StiffnessSteerer(PivotSteerer):
         return self._action(0, 0)
 
 
+class StiffnessPivotSteerer(StiffnessSteerer):
+    """Steer by rigidity with a pivot, a proportional turn, a wall guard and
+    a hold that brakes (the module docstring), observation only: obs[0:2]
+    the target's body-frame offset [λ], obs[2:4] cos θ, sin θ, obs[4]
+    y/(W/2).  Level indices as ``StiffnessSteerer`` (upper row, lower row).
+
+    The pairs come from the channel stiffness model's table on the axis
+    (η = 0, θ = 0; ``python -m agents.steer_baselines --table``):
+    ``PIVOT`` (2, 3): U ≈ 0.0052 λ/T, Ω ≈ −0.0084 rad/T (turning radius
+    ≈ 0.6 λ); ``TURNS`` (0, j), j = 1, 2, 3: Ω ≈ −0.0004, −0.0063, −0.0147
+    rad/T at U ≈ 0.034, 0.026, 0.016 λ/T; rows swapped, the mirror.
+
+    ``pivot`` [rad]: bearings above it pivot when the target is nearer
+    than ``near`` [λ] (else the strongest turn); ``gain`` [rad/T per rad]:
+    the proportional turn's wanted Ω = gain·β, met by the (0, j) pair of
+    nearest Ω; ``margin`` [λ]: the wall guard's clearance (the body's
+    rectangle, half-extent e_y(θ) = (L/2)|sin θ| + r_c|cos θ| across the
+    channel); ``hold_radius`` (× tolerance): inside it the swimmer brakes
+    toward the target with equal rows, (2, 2) U ≈ +0.016 or (3, 3) U ≈
+    −0.0064 λ/T."""
+
+    name = "stiffpivot"
+    PIVOT = 2, 3  # clockwise pivot (upper Fm 0.32, lower 1.78)
+    TURN_OMEGA = (0.0004, 0.0063, 0.0147)  # [rad/T] |Ω| of (0, 1), (0, 2), (0, 3) on the axis
+
+    def __init__(self, env=None, pivot: float = 1.2, near: float = 1.5, gain: float = 0.03, margin: float = 0.08,
+                 hold_radius: float = 0.6, body_length: float = 1.0):
+        super().__init__(env, turn=pivot, hold_radius=hold_radius)
+        u = env.unwrapped if env is not None else None
+        self.r_c = float(getattr(u, "r_contact", 0.175))  # [λ]
+        self.near, self.gain, self.margin, self.L = near, gain, margin, body_length
+
+    def _turn(self, sign: float, pair: tuple):
+        """``pair`` (upper, lower) for a clockwise turn; counter-clockwise (sign > 0) the rows swapped."""
+        return self._action(pair[1], pair[0]) if sign > 0 else self._action(pair[0], pair[1])
+
+    def act(self, env, obs):
+        self._k += 1
+        a, c = float(obs[0]), float(obs[1])
+        d = math.hypot(a, c)
+        if d < self.hold_radius * self.tol:  # brake toward the target
+            return self._action(2, 2) if a > 0 else self._action(3, 3)
+        beta = math.atan2(c, a)  # [rad] bearing of the target, counter-clockwise positive
+        cth, sth = float(obs[2]), float(obs[3])
+        y = float(obs[4]) * self.half_w  # [λ]
+        e_y = 0.5 * self.L * abs(sth) + self.r_c * abs(cth)
+        clear = self.half_w - abs(y) - e_y  # [λ]
+        if clear < self.margin and abs(beta) > self.fine:
+            side = 1.0 if y > 0 else -1.0
+            # d e_y / dθ for a counter-clockwise turn; the wanted turn's sign is sign(β)
+            de = 0.5 * self.L * math.copysign(1.0, sth) * cth - self.r_c * math.copysign(1.0, cth) * sth
+            if de * beta > 0:  # the turn swings the body into the wall: first leave it
+                if sth * side < 0:
+                    return self._action(0, 0)  # heading away from the wall: straight on
+                return self._turn(-math.copysign(1.0, cth) * side, (0, 3))  # turn the nose off the wall
+        if abs(beta) > self.pivot:
+            return self._turn(beta, self.PIVOT if d < self.near else (0, 3))
+        want = self.gain * abs(beta)  # [rad/T]
+        j = int(np.argmin([abs(w - want) for w in (0.0,) + self.TURN_OMEGA]))
+        return self._action(0, 0) if j == 0 else self._turn(beta, (0, j))
+
+
 def steer_baselines(env, strong: bool = False) -> dict:
     """The 2-D tasks' baselines by name: pursuit and random (and, with
     ``strong``, the pivot steerer first)."""
@@ -210,7 +272,7 @@ def steer_baselines(env, strong: bool = False) -> dict:
     return out
 
 
-__all__ = ["PursuitSteerer", "PivotSteerer", "LaneSteerer", "StiffnessSteerer", "RandomPolicy", "steer_baselines"]
+__all__ = ["PursuitSteerer", "PivotSteerer", "LaneSteerer", "StiffnessSteerer", "StiffnessPivotSteerer", "RandomPolicy", "steer_baselines"]
 
 
 def evaluate_stiffness(env_id: str = "flagenv/Navigate-v0", seeds=range(100000, 100050)) -> dict:
