@@ -227,7 +227,7 @@ class StiffnessPivotSteerer(StiffnessSteerer):
     PIVOT = 2, 3  # clockwise pivot (upper Fm 0.32, lower 1.78)
     TURN_OMEGA = (0.0004, 0.0063, 0.0147)  # [rad/T] |Ω| of (0, 1), (0, 2), (0, 3) on the axis
 
-    def __init__(self, env=None, pivot: float = 1.2, near: float = 1.5, gain: float = 0.03, margin: float = 0.08,
+    def __init__(self, env=None, pivot: float = 0.8, near: float = 1.5, gain: float = 0.06, margin: float = 0.08,
                  hold_radius: float = 0.6, body_length: float = 1.0):
         super().__init__(env, turn=pivot, hold_radius=hold_radius)
         u = env.unwrapped if env is not None else None

@@ -157,7 +157,7 @@ def main(argv=None) -> int:
     torch.set_num_threads(1)
     from agents import protocol
     from agents.evaluate import make_env
-    from agents.steer_baselines import LaneSteerer, RandomPolicy, StiffnessSteerer, steer_baselines
+    from agents.steer_baselines import LaneSteerer, RandomPolicy, StiffnessPivotSteerer, StiffnessSteerer, steer_baselines
     from agents.train import load_hyperparams
 
     out = Path(a.out)
@@ -184,7 +184,8 @@ def main(argv=None) -> int:
         fid = protocol.idle_fidelity(kw, env_id)  # "surrogate"; the stiffness mode's "quasistatic"
         design = make_env(env_id, fid, ekw)
         ctrls.update(steer_baselines(design, strong=True) if mode is None
-                     else {"stiffness": StiffnessSteerer(design), "random": RandomPolicy(design)})
+                     else {"stiffness": StiffnessSteerer(design), "stiffpivot": StiffnessPivotSteerer(design),
+                           "random": RandomPolicy(design)})
         if a.lanes and env_id.startswith("flagenv/Transit"):
             for f in a.lanes.split(","):
                 lane = LaneSteerer(design, frac=float(f))
