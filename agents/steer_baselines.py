@@ -40,6 +40,16 @@ episode, ``action = ctrl.act(env, obs)``.
   +0.016 λ/T) and 1.78 (U ≈ −0.0064 λ/T), one step in three on the first.
   The smallest turning circle is ≈ 1 λ across, so a target inside it is
   reached by circling.
+* ``StiffnessPivotSteerer`` -- Navigate in ``action_mode="stiffness"``,
+  the stiffness steerer with three changes: large bearings (> 0.8 rad)
+  with the target nearer than 1.5 λ pivot on the pair (0.32, 1.78) (U ≈
+  0.0052 λ/T, Ω ≈ ∓0.0084 rad/T, a circle ≈ 0.6 λ in radius instead of
+  ≈ 1 λ); smaller bearings take the (stiff, j) pair whose Ω is nearest
+  0.06·β rad/T; a wall guard on the body's rectangle (clearance below
+  0.08 λ and a turn that would swing the body into the wall: go straight
+  when heading away from it, else turn the nose off it); inside the disc
+  it brakes toward the target with equal rows (0.32: U ≈ +0.016, 1.78:
+  U ≈ −0.0064 λ/T).  Tuned on seeds 0–49.
 * ``RandomPolicy`` -- ``agents.baselines.RandomPolicy`` (uniform samples of
   the action space, seeded per episode).
 """
@@ -209,7 +219,8 @@ class StiffnessPivotSteerer(StiffnessSteerer):
     y/(W/2).  Level indices as ``StiffnessSteerer`` (upper row, lower row).
 
     The pairs come from the channel stiffness model's table on the axis
-    (η = 0, θ = 0; ``python -m agents.steer_baselines --table``):
+    (η = 0, θ = 0; ``ChannelStiffnessModel.load().cycle_mean``, checked in
+    ``tests/agents/test_stiffness_pivot.py``):
     ``PIVOT`` (2, 3): U ≈ 0.0052 λ/T, Ω ≈ −0.0084 rad/T (turning radius
     ≈ 0.6 λ); ``TURNS`` (0, j), j = 1, 2, 3: Ω ≈ −0.0004, −0.0063, −0.0147
     rad/T at U ≈ 0.034, 0.026, 0.016 λ/T; rows swapped, the mirror.
