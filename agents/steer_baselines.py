@@ -45,7 +45,7 @@ episode, ``action = ctrl.act(env, obs)``.
   with the target nearer than 1.5 λ pivot on the pair (0.32, 1.78) (U ≈
   0.0052 λ/T, Ω ≈ ∓0.0084 rad/T, a circle ≈ 0.6 λ in radius instead of
   ≈ 1 λ); smaller bearings take the (stiff, j) pair whose Ω is nearest
-  0.06·β rad/T; a wall guard on the body's rectangle (clearance below
+  0.045·β rad/T; a wall guard on the body's rectangle (clearance below
   0.08 λ and a turn that would swing the body into the wall: go straight
   when heading away from it, else turn the nose off it); inside the disc
   it brakes toward the target with equal rows (0.32: U ≈ +0.016, 1.78:
@@ -236,9 +236,10 @@ class StiffnessPivotSteerer(StiffnessSteerer):
 
     name = "stiffpivot"
     PIVOT = 2, 3  # clockwise pivot (upper Fm 0.32, lower 1.78)
+    GUARD = 0, 3  # the wall guard's clockwise turn (the strongest)
     TURN_OMEGA = (0.0004, 0.0063, 0.0147)  # [rad/T] |Ω| of (0, 1), (0, 2), (0, 3) on the axis
 
-    def __init__(self, env=None, pivot: float = 0.8, near: float = 1.5, gain: float = 0.06, margin: float = 0.08,
+    def __init__(self, env=None, pivot: float = 0.8, near: float = 1.5, gain: float = 0.045, margin: float = 0.08,
                  hold_radius: float = 0.6, body_length: float = 1.0):
         super().__init__(env, turn=pivot, hold_radius=hold_radius)
         u = env.unwrapped if env is not None else None
@@ -267,7 +268,7 @@ class StiffnessPivotSteerer(StiffnessSteerer):
             if de * beta > 0:  # the turn swings the body into the wall: first leave it
                 if sth * side < 0:
                     return self._action(0, 0)  # heading away from the wall: straight on
-                return self._turn(-math.copysign(1.0, cth) * side, (0, 3))  # turn the nose off the wall
+                return self._turn(-math.copysign(1.0, cth) * side, self.GUARD)  # turn the nose off the wall
         if abs(beta) > self.pivot:
             return self._turn(beta, self.PIVOT if d < self.near else (0, 3))
         want = self.gain * abs(beta)  # [rad/T]
