@@ -18,7 +18,8 @@ trained earlier, refusing one of another budget).  ``transit-random<u_max>``
 is Transit with an unobserved flow drawn per episode uniform in ±u_max
 (``RandomFlow``, heuristics only).  ``navigate-stiffness`` is Navigate in
 the stiffness mode at fidelity ``quasistatic``, against the stiffness steerer
-(``agents.steer_baselines.StiffnessSteerer``) and random.
+(``agents.steer_baselines.StiffnessSteerer``), the stiffness pivot steerer
+(``StiffnessPivotSteerer``) and random.
 P(run beats the best heuristic) is against the hand-written rule with the
 highest IQM (``protocol.summarise_best_heuristic``).  Writes
 ``--out``/benchmark.md and benchmark.json (tables, the per-seed scores,
