@@ -352,17 +352,80 @@ def provenance(command: str | None = None, seeds=None, extra: dict | None = None
 
 
 # -- a benchmark under the protocol -----------------------------------------------------
+def _episode_task(env_id: str, fidelity: str, env_kwargs: dict | None, wrap, ctrl, seed: int) -> dict:
+    """One protocol episode on a Dask worker: its own env (as ``run_protocol``
+    builds it) and its own copy of the controller (unpickled there), so an
+    episode depends only on (controller, seed), as on the serial path, where
+    every episode starts with ``env.reset(seed)`` and ``ctrl.reset(seed)``."""
+    import sys
+
+    from .evaluate import make_env
+
+    if "torch" in sys.modules:  # a trained run: one thread a worker, as TrainedAgent sets it in-process
+        sys.modules["torch"].set_num_threads(1)
+    env = make_env(env_id, fidelity, env_kwargs)
+    if wrap is not None:
+        env = wrap(env)
+    try:
+        return rollout_protocol(env, ctrl, seed)
+    finally:
+        env.close()
+
+
+def _rollouts_dask(env_id: str, fidelity: str, env_kwargs, wrap, groups: dict, seeds: list, dask,
+                   n_workers: int | None, retries: int, progress: bool) -> dict:
+    """``run_protocol``'s episodes on Dask, one task per (controller, seed),
+    assembled in the serial path's order (name, run, seed).  The controllers
+    travel pickled (cloudpickle) inside each task, not scattered: scattered
+    data would be lost with the worker that holds it, a task's own arguments
+    are resubmitted with it.  A task whose worker dies is rerun by the
+    scheduler (up to its ``allowed-failures``, default 3); ``retries``
+    reruns a task that raised."""
+    from dask.distributed import as_completed
+    from tqdm import tqdm
+
+    from flagenv.fidelity._build import dask_client
+
+    if not (dask == "local" or isinstance(dask, str) or hasattr(dask, "submit")):
+        raise ValueError(f"dask={dask!r}: 'local', a scheduler address or a distributed.Client")
+    address = None if dask == "local" else dask
+    with dask_client(address, n_workers=n_workers) as client:
+        futs, where = [], {}
+        for name, cs in groups.items():
+            for i, c in enumerate(cs):
+                for j, s in enumerate(seeds):
+                    f = client.submit(_episode_task, env_id, fidelity, env_kwargs, wrap, c, s, pure=False,
+                                      retries=int(retries))
+                    futs.append(f)
+                    where[f.key] = (name, i, j)
+        eps = {}
+        bar = tqdm(total=len(futs), disable=not progress, desc=f"episodes at {fidelity}")
+        for f in as_completed(futs):
+            eps[where[f.key]] = f.result()
+            bar.update(1)
+        bar.close()
+    return {name: [[eps[(name, i, j)] for j in range(len(seeds))] for i in range(len(cs))]
+            for name, cs in groups.items()}
+
+
 def run_protocol(env_id: str, controllers: dict, episodes: int = 50, env_kwargs: dict | None = None,
                  fidelity: str = "surrogate", seed0: int = EVAL_SEED0, progress: bool = False,
-                 wrap=None) -> dict:
+                 wrap=None, dask=None, n_workers: int | None = None, retries: int = 2) -> dict:
     """Every controller on the same held-out seeds.  ``controllers``: name ->
     a controller, or a list of them (the N trained runs of one algorithm);
     a trained run is evaluated with its deterministic policy, on the
     discount it trained with (``check_gamma``).  ``wrap``: a callable
     env -> env applied to the evaluation env (a task variant that the env's
     arguments do not express; the idle reference is the unwrapped env's).
-    Returns the episodes per name and run, the idle reference and the
-    provenance's seeds."""
+    ``dask``: None rolls the episodes one after another in this process;
+    "local" on a LocalCluster of ``n_workers`` single-threaded worker
+    processes (default one per core); a scheduler address (or a
+    ``distributed.Client``) on that cluster; one task per (controller, seed)
+    episode, each on its own env, submitted with ``retries``.  The episodes
+    are the serial path's bit for bit (every episode starts from
+    ``env.reset(seed)`` and ``ctrl.reset(seed)``; deterministic policies),
+    in the same order.  Returns the episodes per name and run, the idle
+    reference and the provenance's seeds."""
     from .evaluate import make_env
 
     env = make_env(env_id, fidelity, env_kwargs)
@@ -376,7 +439,9 @@ def run_protocol(env_id: str, controllers: dict, episodes: int = 50, env_kwargs:
                 raise ValueError("the protocol evaluates trained runs with their deterministic policy")
     seeds = eval_seeds(episodes, seed0)
     raw = {}
-    for name, cs in groups.items():
+    if dask is not None:
+        raw = _rollouts_dask(env_id, fidelity, env_kwargs, wrap, groups, seeds, dask, n_workers, retries, progress)
+    for name, cs in (groups.items() if dask is None else ()):
         raw[name] = [[rollout_protocol(env, c, s) for s in seeds] for c in cs]
         if progress:
             print(f"  {name}: {len(cs)} run(s) x {len(seeds)} episodes", flush=True)

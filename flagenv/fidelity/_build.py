@@ -19,6 +19,7 @@ import json
 import os
 import subprocess
 import time
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -59,6 +60,33 @@ def read_store(path, fixed: dict, store_format: str, axes: Sequence[str]) -> dic
     return done
 
 
+@contextmanager
+def dask_client(client=None, n_workers: int | None = None):
+    """A Dask client for the duration of a ``with``: None starts a
+    LocalCluster with ``n_workers`` (default one per core) single-threaded
+    worker processes, closed at the end; a string is a scheduler address
+    (the client is closed at the end, the cluster is left running); a
+    ``distributed.Client`` is used as it is and left open."""
+    from dask.distributed import Client, LocalCluster
+
+    if client is not None and not isinstance(client, str):
+        yield client
+        return
+    cluster = None
+    if client is None:
+        cluster = LocalCluster(n_workers=int(n_workers or os.cpu_count() or 1), threads_per_worker=1,
+                               dashboard_address=None)
+        c = Client(cluster)
+    else:
+        c = Client(client)
+    try:
+        yield c
+    finally:
+        c.close()
+        if cluster is not None:
+            cluster.close()
+
+
 def solve_points(points, fixed: dict, solve: Callable[[dict, dict], dict], *, axes: Sequence[str],
                  store_format: str, client=None, store=None, progress: bool = True, desc: str = "points",
                  max_points: int | None = None) -> tuple[dict, dict]:
@@ -88,16 +116,9 @@ def solve_points(points, fixed: dict, solve: Callable[[dict, dict], dict], *, ax
             with open(store, "w") as fh:
                 fh.write(json.dumps({"format": store_format, "fixed": fixed}) + "\n")
     if pending:
-        from dask.distributed import Client, LocalCluster, as_completed
+        from dask.distributed import as_completed
 
-        own = client is None or isinstance(client, str)
-        cluster = None
-        if client is None:
-            cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, dashboard_address=None)
-            client = Client(cluster)
-        elif isinstance(client, str):
-            client = Client(client)
-        try:
+        with dask_client(client) as client:
             futs = client.map(solve, [fixed] * len(pending), pending, pure=False)
             bar = tqdm(total=len(wanted), initial=len(have), disable=not progress, desc=desc)
             for fut in as_completed(futs):
@@ -110,11 +131,6 @@ def solve_points(points, fixed: dict, solve: Callable[[dict, dict], dict], *, ax
                         fh.flush()
                 bar.update(1)
             bar.close()
-        finally:
-            if own:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
     stats["wall_s"] = time.perf_counter() - t0
     return have, stats
 
