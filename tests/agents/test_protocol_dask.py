@@ -46,20 +46,30 @@ def test_same():
     assert not same([float("nan")], [0.0])
 
 
-def _heuristics():
+def _heuristics(names=("relay", "bang-bang", "random")):
     c = controllers_for(ENV, {})
-    return {k: c[k] for k in ("oracle", "relay", "bang-bang", "random")}
+    return {k: c[k] for k in names}
 
 
 def test_dask_equals_serial_heuristics(cluster):
     ctrls = _heuristics()
     serial = protocol.run_protocol(ENV, ctrls, 3, {})
-    dask = protocol.run_protocol(ENV, _heuristics(), 3, {}, dask=cluster)
+    dask = protocol.run_protocol(ENV, _heuristics(), 3, {}, dask=cluster)  # fresh copies: no shared state
     assert list(dask["episodes"]) == list(serial["episodes"])
     assert same(dask, serial)  # every float of every episode, in the same (name, run, seed) order
     assert all(e["steps"] > 1 for runs in dask["episodes"].values() for run in runs for e in run)
 
 
+@pytest.mark.slow
+def test_dask_equals_serial_oracle(cluster):
+    """The dynamic-programming oracle (1 s an episode) and the relay, on a LocalCluster made by run_protocol."""
+    ctrls = _heuristics(("oracle", "relay"))
+    serial = protocol.run_protocol(ENV, ctrls, 3, {})
+    dask = protocol.run_protocol(ENV, ctrls, 3, {}, dask="local", n_workers=2)
+    assert same(dask, serial)
+
+
+@pytest.mark.slow  # 9 s: training, and torch imported on the workers
 def test_dask_equals_serial_trained_run(cluster, tmp_path):
     from agents.train import TrainedAgent, train
 
