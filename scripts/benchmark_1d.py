@@ -23,7 +23,9 @@ stratified bootstrap intervals, P(run beats the best heuristic): the
 heuristic, relay or bang-bang, with the higher IQM).  ``--transfer FID``
 evaluates the runs and the relay again at fidelity FID (e.g. ``fsi``, the
 FSI in the loop) on the first ``--transfer-episodes`` held-out seeds and
-reports the gap per run with its interval over runs
+reports the gap per run with its interval over runs; its episodes run on
+Dask, one task an episode (``--dask``: default a LocalCluster, or a
+scheduler address; ``--dask none``: serial)
 (``protocol.transfer_gap``: both fidelities scored with the main table's
 per-seed references).  Writes ``--out``/benchmark.md and benchmark.json
 (table, per-seed scores, provenance) and the performance profiles
@@ -88,6 +90,17 @@ def parse_budgets(text, algos) -> dict:
     return out
 
 
+def dask_paths(text) -> tuple:
+    """``--dask``: (the main table's, the transfer's) ``run_protocol(dask=...)``.  Unset: the main table serial
+    (a surrogate or transient step takes microseconds: Dask's overhead would dominate), the transfer on a
+    LocalCluster (an fsi step takes seconds); 'none': both serial; 'local' or an address: both there."""
+    if text is None:
+        return None, "local"
+    if text.lower() == "none":
+        return None, None
+    return text, text
+
+
 def parse_runs_from(items, algos) -> dict:
     out = {}
     for it in items or []:
@@ -122,9 +135,15 @@ def main(argv=None) -> int:
                    help="comma list (default: the trained algorithms and the relay)")
     p.add_argument("--qs-planner", action="store_true",
                    help="stiffness modes: add the quasi-static planner (the DP that ignores the hairs' memory)")
+    p.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run the episodes on Dask, one task an episode: a scheduler address, 'local' (a LocalCluster, "
+                        "one single-threaded worker per core) or 'none' (serial, in this process).  Default: the "
+                        "--transfer episodes on a LocalCluster, the main table serial")
+    p.add_argument("--dask-workers", type=int, default=None, help="workers of --dask local (default one per core)")
     p.add_argument("--out", default=None, help="default runs/benchmark_ppo_reach[_<mode>]")
     p.add_argument("--figure", default=None, help="performance-profile figure (default: --out/profiles.png)")
     a = p.parse_args(argv)
+    dask_main, dask_transfer = dask_paths(a.dask)
     import numpy as np
     import torch
 
@@ -160,7 +179,8 @@ def main(argv=None) -> int:
         ekw = protocol.eval_env_kwargs(ctrls[algo][0], ekw)
     t0 = time.time()
     ctrls.update(reach_controllers(ekw, qs_planner=a.qs_planner))
-    res = protocol.run_protocol(ENV_ID, ctrls, a.episodes, ekw, fidelity=fidelity_of(mode))
+    res = protocol.run_protocol(ENV_ID, ctrls, a.episodes, ekw, fidelity=fidelity_of(mode), dask=dask_main,
+                                n_workers=a.dask_workers)
     summ, ref = protocol.summarise_best_heuristic(res, HEURISTICS, a.reps)
     eval_s = time.time() - t0
     table = protocol.markdown_protocol(res, summ, f"Reach ({mode} mode)", reference=ref)
@@ -178,14 +198,16 @@ def main(argv=None) -> int:
         cut = {} if a.transfer_max_steps is None else {"max_episode_steps": int(a.transfer_max_steps)}
         if cut:  # the reference: the same cut episodes at the table's fidelity
             ref_res = protocol.run_protocol(ENV_ID, {k: ctrls[k] for k in sel}, a.transfer_episodes,
-                                            {**ekw, **cut}, fidelity=fidelity_of(mode))
+                                            {**ekw, **cut}, fidelity=fidelity_of(mode), dask=dask_main,
+                                            n_workers=a.dask_workers)
             ref_summ = protocol.summarise_protocol(ref_res, reps=a.reps)
         else:
             ref_res, ref_summ = res, summ
         t1 = time.time()
         tkw = dict(ekw, on_solver_error="truncate", **cut)  # a solver failure ends the episode and is counted
         tres = protocol.run_protocol(ENV_ID, fsi_controllers({k: ctrls[k] for k in sel}), a.transfer_episodes,
-                                     tkw, fidelity=a.transfer, progress=True)
+                                     tkw, fidelity=a.transfer, progress=True, dask=dask_transfer,
+                                     n_workers=a.dask_workers)
         transfer_s = time.time() - t1
         steps = sum(e["steps"] for runs in tres["episodes"].values() for run in runs for e in run)
         transfer = {"result": tres, "reference": ref_res if cut else None,
@@ -196,11 +218,14 @@ def main(argv=None) -> int:
                             "these controllers' cut episodes).  " if cut else "")
                        + protocol.markdown_transfer(transfer["gap"]),
                        "", f"Transfer: {len(sel)} controllers, {steps} env steps at `{a.transfer}` in "
-                           f"{transfer_s:.0f} s ({transfer_s / max(steps, 1):.2f} s a step, resets included)."]
+                           f"{transfer_s:.0f} s ({transfer_s / max(steps, 1):.2f} s a step, resets included; "
+                           + ("serial" if dask_transfer is None else f"on Dask, {dask_transfer}") + ")."]
     prov = protocol.provenance(cmd, seeds=[protocol.EVAL_SEED0, protocol.EVAL_SEED0 + a.episodes - 1],
                                extra={"wall_s": time.time() - t_all, "eval_wall_s": eval_s, "loadavg_start": load0,
                                       "loadavg_end": os.getloadavg(), "cpus": os.cpu_count(),
-                                      "commit_at_start": commit0, "transfer_wall_s": transfer_s})
+                                      "commit_at_start": commit0, "transfer_wall_s": transfer_s,
+                                      "dask_main": dask_main, "dask_transfer": dask_transfer,
+                                      "dask_workers": a.dask_workers})
     head = [f"Command: `{cmd.strip()}`; commit {commit0[:10]}"
             + ("" if prov["commit"] == commit0 else f" (at the end {prov['commit'][:10]})")
             + (" (with local changes)" if prov["local_changes"] else "") + f"; {prov['wall_s']:.0f} s on "

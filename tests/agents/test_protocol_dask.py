@@ -137,3 +137,33 @@ def test_killed_worker_loses_no_episode():
     finally:
         client.close()
         lc.close()
+
+
+def test_benchmark_1d_dask_paths():
+    """--dask unset: the main table serial, the fsi transfer on a LocalCluster; 'none': serial; else both there."""
+    from tests.scripts import load_script
+
+    paths = load_script("benchmark_1d").dask_paths
+    assert paths(None) == (None, "local")
+    assert paths("none") == (None, None) and paths("None") == (None, None)
+    assert paths("local") == ("local", "local")
+    assert paths("tcp://10.0.0.1:8786") == ("tcp://10.0.0.1:8786",) * 2
+
+
+@pytest.mark.slow
+def test_benchmark_1d_transfer_on_dask_equals_serial(tmp_path):
+    """The cut transfer (here to the quasi-static model) of the relay: the same gap table on a LocalCluster of 2
+    workers as with --dask none."""
+    import json
+
+    from tests.scripts import load_script
+
+    args = ["--action-mode", "stiffness", "--train-runs", "0", "--episodes", "2", "--reps", "50",
+            "--transfer", "quasistatic", "--transfer-episodes", "2", "--transfer-max-steps", "5"]
+    job = load_script("benchmark_1d")
+    assert job.main(args + ["--out", str(tmp_path / "s"), "--dask", "none"]) == 0
+    assert job.main(args + ["--out", str(tmp_path / "d"), "--dask-workers", "2"]) == 0
+    s, d = (json.loads((tmp_path / k / "benchmark.json").read_text()) for k in "sd")
+    assert d["provenance"]["dask_transfer"] == "local" and s["provenance"]["dask_transfer"] is None
+    assert json.dumps(d["transfer"]["result"]) == json.dumps(s["transfer"]["result"])
+    assert json.dumps(d["transfer"]["gap"]) == json.dumps(s["transfer"]["gap"])
