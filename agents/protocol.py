@@ -386,8 +386,6 @@ def _rollouts_dask(env_id: str, fidelity: str, env_kwargs, wrap, groups: dict, s
 
     from flagenv.fidelity._build import dask_client
 
-    if not (dask == "local" or isinstance(dask, str) or hasattr(dask, "submit")):
-        raise ValueError(f"dask={dask!r}: 'local', a scheduler address or a distributed.Client")
     address = None if dask == "local" else dask
     with dask_client(address, n_workers=n_workers) as client:
         futs, where = [], {}
@@ -428,6 +426,8 @@ def run_protocol(env_id: str, controllers: dict, episodes: int = 50, env_kwargs:
     reference and the provenance's seeds."""
     from .evaluate import make_env
 
+    if not (dask is None or isinstance(dask, str) or hasattr(dask, "submit")):
+        raise ValueError(f"dask={dask!r}: None, 'local', a scheduler address or a distributed.Client")
     env = make_env(env_id, fidelity, env_kwargs)
     if wrap is not None:
         env = wrap(env)
