@@ -87,7 +87,7 @@ def test_the_stiffness_entry_of_the_ppo_yaml():
 @pytest.mark.slow
 def test_benchmark_navigate_stiffness_task(tmp_path):
     """--tasks navigate-stiffness: the mode's YAML entry and fidelity, the
-    stiffness steerer as the one heuristic (height-mode rules are not in the
+    stiffness steerers as the heuristics (height-mode rules are not in the
     table), the 2-D stiffness idle reference, disjoint run seeds."""
     out = tmp_path / "bs"
     rc = load_script("benchmark").main(["--tasks", "navigate-stiffness", "--episodes", "2", "--train-runs", "2",
@@ -96,13 +96,14 @@ def test_benchmark_navigate_stiffness_task(tmp_path):
     res = json.loads((out / "benchmark.json").read_text())["tasks"]["navigate-stiffness"]
     assert res["env_kwargs"] == {"action_mode": "stiffness", "gamma": 0.995}
     assert [r["seed"] for r in res["train"]] == [0, 1] and res["train"][1]["env_seeds"] == [1000, 1001]
-    assert set(res["summary"]["rows"]) == {"ppo", "stiffness", "random"} and res["reference"] == "stiffness"
+    assert set(res["summary"]["rows"]) == {"ppo", "stiffness", "stiffpivot", "random"}
+    assert res["reference"] in ("stiffness", "stiffpivot")  # the stiffness rule with the higher IQM
     assert res["summary"]["idle_return"] == pytest.approx(
         protocol.idle_return(gym.make(NAV, action_mode="stiffness", gamma=0.995)))
     cfg = json.loads((out / "ppo_navigate-stiffness_seed0" / "config.json").read_text())
     assert cfg["env_kwargs"]["action_mode"] == "stiffness"
     md = (out / "benchmark.md").read_text()
-    assert "fidelity `quasistatic`" in md and "P(run beats stiffness)" in md
+    assert "fidelity `quasistatic`" in md and f"P(run beats {res['reference']})" in md
 
 
 @pytest.mark.slow
