@@ -261,9 +261,9 @@ class FSIPoseModel:
             raise ValueError(f"the fsi model's hidden state is an FSIState, got {type(state).__name__}")
         s = self.solver
         if s is None or state.params != s.params:
-            s = FlexibleFSI(state.params, state.Fm, self.steps_per_cycle, Fm_bottom=state.Fm_bottom,
-                            **self.options)
-        s.set_state(state)
+            s = FlexibleFSI.from_state(state, self.steps_per_cycle, **self.options)
+        else:
+            s.set_state(state)
         self.solver = s
         self._held = None
 

@@ -662,8 +662,16 @@ class FlexibleFSI:
         Fm_bot = None if self.Fm_bottom is None else check_number("Fm_bottom", self.Fm_bottom * scale, FM_MIN, FM_MAX)
         st = rescale_height(self.get_state(), p_new, Fm_new)
         st.Fm_bottom = Fm_bot
-        twin = FlexibleFSI(p_new, Fm_new, self.steps_per_cycle, Fm_bottom=Fm_bot, **self._options)
-        twin.set_state(st)
+        return FlexibleFSI.from_state(st, self.steps_per_cycle, **self._options)
+
+    @classmethod
+    def from_state(cls, state: FSIState, steps_per_cycle: int = STEPS_PER_CYCLE, **options) -> "FlexibleFSI":
+        """A solver for ``state``'s swimmer (``state.params``) and rows'
+        rigidities (``state.Fm``, ``state.Fm_bottom``), continuing from
+        ``state``; ``options`` as the constructor's (``solver_options()`` of
+        the solver the state came from gives its twin)."""
+        twin = cls(state.params, state.Fm, steps_per_cycle, Fm_bottom=state.Fm_bottom, **options)
+        twin.set_state(state)
         return twin
 
     def moved(self, y0: float, theta: float) -> "FlexibleFSI":
@@ -679,12 +687,9 @@ class FlexibleFSI:
         if self.params.domain != "channel":
             raise ValueError(f"moved: domain={self.params.domain!r} has no walls to move the swimmer between "
                              "(domain='channel' only)")
-        p_new = self.params.replace(y0=float(y0), theta=float(theta))
         st = self.get_state()
-        st.params = p_new
-        twin = FlexibleFSI(p_new, self.Fm, self.steps_per_cycle, Fm_bottom=self.Fm_bottom, **self._options)
-        twin.set_state(st)
-        return twin
+        st.params = self.params.replace(y0=float(y0), theta=float(theta))
+        return FlexibleFSI.from_state(st, self.steps_per_cycle, **self._options)
 
     def rigid_positions(self, t):
         return body_state(self.params, self.topo, t)[0]
